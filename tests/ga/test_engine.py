@@ -476,3 +476,27 @@ def test_without_elitism_the_best_ever_is_still_reported():
     assert res.fitness == best_ever
     assert neg_sphere(res.x[None])[0] == best_ever
     assert res.history["best"] == sorted(res.history["best"])
+
+
+def test_cutoff_quantile_passes_the_population_quantile():
+    """With cutoff_quantile the children's batch comes with cutoff = that quantile of the
+    current population's fitness; without it, evaluate is called as before."""
+    from pamid.errors import OptimizerError
+
+    seen = []
+
+    def sphere(x, cutoff=None):
+        seen.append(cutoff)
+        return -np.sum((x - 0.3) ** 2, axis=1)
+
+    opts = GAOptions(population=30, generations=3, cutoff_quantile=0.25)
+    ga = GeneticAlgorithm(sphere, 4, opts, np.random.default_rng(0))
+    state = ga.init()
+    assert seen == [None]
+    q = float(np.quantile(state.fitness, 0.25))
+    state = ga.step(state)
+    assert seen[-1] == pytest.approx(q)
+    with pytest.raises(OptimizerError, match="cutoff"):
+        GeneticAlgorithm(lambda x: -np.sum(x, axis=1), 4, opts, np.random.default_rng(0))
+    with pytest.raises(OptimizerError, match="cutoff_quantile"):
+        GAOptions(cutoff_quantile=1.0)

@@ -92,3 +92,25 @@ def test_bad_bounds_are_refused(sample_problem):
     with pytest.raises(ConfigError, match=r"parameters.Gain.fixed: fixed value 2.0 lies outside"):
         IdentificationProblem(p.model, p.experiments, p.fitness_spec, ARM_PARAMS.lower, ARM_PARAMS.upper,
                               fixed={"Gain": 2.0})
+
+
+def test_cutoff_keeps_the_good_exact_and_bounds_the_rest(sample_problem):
+    """evaluate_params(cutoff=f): every candidate at or above f is exact; the others stop
+    early (status 3) with a fitness between their exact one and f."""
+    from pamid.models.arm import ARM_PARAMS
+    from pamid.sim.replay import STATUS_STOPPED
+
+    p = sample_problem
+    rng = np.random.default_rng(3)
+    vals = np.clip(ARM_PARAMS.defaults * (1 + 0.08 * rng.standard_normal((60, len(ARM_PARAMS)))),
+                   ARM_PARAMS.lower, ARM_PARAMS.upper)
+    exact = p.evaluate_params(vals)
+    f = float(np.median(exact.fitness))
+    cut = p.evaluate_params(vals, cutoff=f)
+    above = exact.fitness >= f
+    np.testing.assert_allclose(cut.fitness[above], exact.fitness[above], rtol=1e-12)
+    stopped = cut.status == STATUS_STOPPED
+    assert stopped.sum() >= 10 and not np.any(stopped & above)
+    assert np.all(cut.fitness[stopped] < f)
+    assert np.all(cut.fitness[stopped] >= exact.fitness[stopped] * (1 - 1e-12))
+    np.testing.assert_allclose(cut.fitness[~stopped], exact.fitness[~stopped], rtol=1e-12)

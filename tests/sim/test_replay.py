@@ -7,7 +7,7 @@ import pytest
 
 from pamid.models.arm import ARM_PARAMS, ArmModel
 from pamid.sim.reference import dop853_replay
-from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_UNSTABLE, replay, substeps_for
+from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_STOPPED, STATUS_UNSTABLE, replay, substeps_for
 
 
 def test_default_step_agrees_with_dop853_on_the_sample(sample_problem):
@@ -102,38 +102,81 @@ def test_shapes_are_checked():
         replay(m, c, v, np.zeros((4, 1)), np.zeros((10, 2)), 0.01, 1)
 
 
-def test_lane_kernel_equals_the_generic_kernel_bit_for_bit(sample_problem):
-    """The arm runs on the lane-blocked kernel; the generic per-candidate kernel, built for the
-    same model, must give identical numbers: a population that does not fill its last block
-    (13 = 8 + 5), with invalid and unstable candidates in both blocks, traces recorded."""
+def _lane_population(n, rng):
+    vals = np.clip(ARM_PARAMS.defaults * (1 + 0.05 * rng.standard_normal((n, len(ARM_PARAMS)))),
+                   ARM_PARAMS.lower, ARM_PARAMS.upper)
+    return vals
+
+
+@pytest.mark.parametrize("queues", [1, 3])
+def test_lane_kernel_equals_the_generic_kernel(sample_problem, queues):
+    """The arm runs on the lane (SIMD) kernel, whose lanes take a queue's next candidate when
+    theirs is done; the generic per-candidate kernel, built for the same model, must give
+    the same numbers to rounding (vector code contracts and orders operations differently):
+    more candidates than lanes per queue (refills), invalid and unstable candidates spread
+    over the queues, a queue whose candidates all fail, traces recorded."""
     from pamid.sim import replay as R
 
     p = sample_problem
     e = p.experiments[0]  # short: J_S matters
-    rng = np.random.default_rng(4)
-    vals = np.clip(ARM_PARAMS.defaults * (1 + 0.05 * rng.standard_normal((13, len(ARM_PARAMS)))),
-                   ARM_PARAMS.lower, ARM_PARAMS.upper)
-    vals[3, ARM_PARAMS.index("J_S")] = 1e-6  # unstable at this step
-    vals[9, ARM_PARAMS.index("J_S")] = 1e-6
-    vals[5, ARM_PARAMS.index("D")] = -1.0  # invalid
-    vals[11, ARM_PARAMS.index("D")] = -1.0
-    vals[8:, ARM_PARAMS.index("J_S")] = 1e-6  # the whole last block fails: it stops early, same numbers
-    vals[[10, 12], ARM_PARAMS.index("D")] = -1.0
+    n = 2 * R.LANES + 5
+    vals = _lane_population(n, np.random.default_rng(4))
+    js, d = ARM_PARAMS.index("J_S"), ARM_PARAMS.index("D")
+    vals[[3, 17, 30], js] = 1e-6  # unstable at this step
+    vals[[5, 20, 33], d] = -1.0  # invalid
+    vals[-5:, js] = 1e-6  # the last candidates all fail
+    vals[[-4, -2], d] = -1.0
     c, valid = p.model.pack(ARM_PARAMS.to_si(vals))
     x0 = p._initial_states(e, c)
     t = 600
-    args = (e.inputs[:t], c, valid)
     lane = R._kernel_for(p.model)
     generic = R._make_kernel(ArmModel.rhs, ArmModel.output, ArmModel.check, 4, 3, p.model.kernel_key())
-    assert lane is not generic and R.LANES == 8
+    assert lane is not generic and R.LANES == 16
     out = []
     for kern in (lane, generic):
-        sse, status, fail = np.zeros((3, 13)), np.zeros(13, np.int8), np.full(13, -1, np.int64)
-        traces = np.full((t, 3, 13), np.nan)
-        kern(x0, *args, e.dt / 5, 5, e.measured[:t], True, traces, sse, status, fail)
+        sse, status, fail = np.zeros((3, n)), np.zeros(n, np.int8), np.full(n, -1, np.int64)
+        traces = np.full((t, 3, n), np.nan)
+        extra = (queues, np.zeros(3), np.zeros((3, n)), np.inf) if kern is lane else ()
+        kern(x0, e.inputs[:t], c, valid, e.dt / 5, 5, e.measured[:t], True, traces, sse, status, fail, *extra)
         out.append((sse, status, fail, traces))
     st = out[0][1].tolist()
-    assert st[8:] == [STATUS_UNSTABLE] * 2 + [STATUS_INVALID] * 3
-    assert st.count(STATUS_UNSTABLE) == 3 and st.count(STATUS_INVALID) == 4
-    for a, b in zip(*out):
-        assert np.array_equal(a, b, equal_nan=True)
+    assert st[-5:] == [STATUS_UNSTABLE, STATUS_INVALID, STATUS_UNSTABLE, STATUS_INVALID, STATUS_UNSTABLE]
+    assert st.count(STATUS_UNSTABLE) == 6 and st.count(STATUS_INVALID) == 4  # 33 is both in the list and -4
+    (sse_l, st_l, fail_l, tr_l), (sse_g, st_g, fail_g, tr_g) = out
+    assert np.array_equal(st_l, st_g) and np.array_equal(fail_l, fail_g)
+    ok = st_l == STATUS_OK
+    assert np.all(np.isinf(sse_l[:, ~ok])) and np.all(np.isinf(sse_g[:, ~ok]))
+    np.testing.assert_allclose(sse_l[:, ok], sse_g[:, ok], rtol=1e-9)
+    assert np.array_equal(np.isnan(tr_l), np.isnan(tr_g))
+    np.testing.assert_allclose(tr_l[:, :, ok], tr_g[:, :, ok], rtol=1e-10, atol=1e-12)
+
+
+def test_early_stop_stops_exactly_where_the_bound_is_crossed(sample_problem):
+    """replay(stop=): a candidate stops at the first sample where
+    sum_j coef_j sqrt(prev_j + sse_j(t)) exceeds the limit, with its partial sums; the others
+    are untouched. The reference is the cumulative error of a full run's traces."""
+    p = sample_problem
+    e = p.experiments[1]
+    n = 40
+    vals = _lane_population(n, np.random.default_rng(9))
+    vals[::3, ARM_PARAMS.index("Cf")] *= 3.0  # a spread of errors
+    c, valid = p.model.pack(ARM_PARAMS.to_si(vals))
+    x0 = p._initial_states(e, c)
+    full = replay(p.model, c, valid, x0, e.inputs, e.dt, 5, e.measured, record=True)
+    assert np.all(full.status == STATUS_OK)
+    coef = np.array([1.0, 1e-4, 2e-4])
+    prev = np.random.default_rng(1).uniform(0.0, 1e-3, (3, n))
+    cum = np.cumsum((full.traces - e.measured[:, :, None]) ** 2, axis=0)  # (T, Y, N)
+    total = np.sum(coef[None, :, None] * np.sqrt(prev[None] + cum), axis=1)  # (T, N)
+    limit = float(np.median(total[-1]))
+    r = replay(p.model, c, valid, x0, e.inputs, e.dt, 5, e.measured, stop=(coef, prev, limit))
+    t_len = e.inputs.shape[0]
+    over = total[1:t_len - 1] > limit  # checked after each step, not at the last sample
+    stops = over.any(axis=0)
+    assert 5 < stops.sum() < n - 5
+    assert np.array_equal(r.status == STATUS_STOPPED, stops)
+    first = over.argmax(axis=0) + 1
+    assert np.array_equal(r.fail_sample[stops], first[stops])
+    np.testing.assert_allclose(r.sse[:, stops], cum[first[stops], :, np.flatnonzero(stops)].T, rtol=1e-9)
+    np.testing.assert_allclose(r.sse[:, ~stops], full.sse[:, ~stops], rtol=1e-12)
+    assert np.all(r.status[~stops] == STATUS_OK)

@@ -20,8 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
-from pamid.models.arm import (B, BSQ, GAIN, GAMMA, J_L, J_S, KN, L0, L2, L3, PATM, PAYLOAD, PS, R, RMIN2,
-                              RSPAN2, RT, muscle_force, muscle_volume, valve_psi)
+from pamid.models.arm import (B, BSQ, GAIN, GAMMA, KN, L0, PATM, PS, R, RT, arm_inertia, muscle_force,
+                              muscle_volume, valve_psi)
 from pamid.models.ops import where
 
 __all__ = ["jerk_model", "hosmc", "smc2", "tsmc", "pid", "sat"]
@@ -49,8 +49,7 @@ def jerk_model(theta, omega, pa, pb, theta2, ch):
     lb = ch[L0] - r * theta
     ka = (3.0 * la * la - b2) * kn
     kb = (3.0 * lb * lb - b2) * kn
-    rho2 = ch[L2] * ch[L2] + ch[L3] * ch[L3] - 2.0 * ch[L2] * ch[L3] * np.cos(theta2)
-    inertia = ch[J_S] + (ch[J_L] - ch[J_S]) * ((rho2 - ch[RMIN2]) / ch[RSPAN2]) + ch[PAYLOAD] * rho2
+    inertia = arm_inertia(theta2, ch)
     fa = muscle_force(pa, la, b2, kn, ch[PATM])
     fb = muscle_force(pb, lb, b2, kn, ch[PATM])
     acc = (r * (fb - fa) - ch[B] * omega) / inertia

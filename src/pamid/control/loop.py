@@ -18,9 +18,9 @@ import numpy as np
 from numba import njit, prange
 
 from pamid.control.laws import pid_update
-from pamid.models.arm import L2, L3
-from pamid.models.raxis import ACTIVE, PMAX2, two_axis_check, two_axis_rhs
-from pamid.sim.replay import FASTMATH
+from pamid.models.arm import L2, L3, arm_dynamics, arm_inertia
+from pamid.models.raxis import ACTIVE, PMAX2, raxis_derivatives, two_axis_check
+from pamid.sim.replay import FASTMATH, LANES
 
 __all__ = ["LoopInputs", "LoopResult", "run_loop", "METRICS"]
 
@@ -108,112 +108,203 @@ class LoopResult:
         return np.where(self.status == 0, v, np.inf)
 
 
+@njit(cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
+def _plant_block(x_io, uu_io, cc_io, h, substeps):
+    """``substeps`` RK4 steps of the two-axis plant for one block of :data:`LANES` lanes:
+    states ``x_io`` (7, W) updated in place, held inputs ``uu_io`` (3, W), constants
+    ``cc_io`` (K, W). Compiled once for every control law (their kernels call it).
+
+    The work arrays are local with constant shapes, so that LLVM sees they do not alias,
+    and each stage is loops over the lanes (its state, the arm's 1/J(theta2), then the
+    derivatives inlined once): they vectorise.
+    """
+    S = 7
+    W = LANES
+    n_c = cc_io.shape[0]
+    x = np.empty((S, W))
+    uu = np.empty((3, W))
+    cc = np.empty((n_c, W))
+    for j in range(S):
+        for w in range(W):
+            x[j, w] = x_io[j, w]
+    for j in range(3):
+        for w in range(W):
+            uu[j, w] = uu_io[j, w]
+    for j in range(n_c):
+        for w in range(W):
+            cc[j, w] = cc_io[j, w]
+    k = np.zeros((4, S, W))
+    xs = np.empty((S, W))
+    inv_j = np.empty(W)
+    for _ in range(substeps):
+        for sg in range(4):
+            # stage sg evaluates at xs = x + f k[sg - 1] (f = 0 for the first stage); the
+            # derivative loop reads xs, not k, so LLVM needs no aliasing checks against
+            # its stores into k[sg]
+            f = 0.0 if sg == 0 else (0.5 * h if sg < 3 else h)
+            p = sg - 1 if sg > 0 else 0
+            for j in range(S):
+                for w in range(W):
+                    xs[j, w] = x[j, w] + f * k[p, j, w]
+            for w in range(W):
+                inv_j[w] = 1.0 / arm_inertia(xs[4, w], cc, w)
+            for w in range(W):
+                d0, d1, d2, d3 = arm_dynamics(xs[0, w], xs[1, w], xs[2, w], xs[3, w],
+                                              uu[0, w], inv_j[w], uu[2, w], cc, w)
+                e0, e1, e2 = raxis_derivatives(xs[4, w], xs[5, w], xs[6, w], uu[1, w], cc, w)
+                k[sg, 0, w] = d0
+                k[sg, 1, w] = d1
+                k[sg, 2, w] = d2
+                k[sg, 3, w] = d3
+                k[sg, 4, w] = e0
+                k[sg, 5, w] = e1
+                k[sg, 6, w] = e2
+        for j in range(S):
+            for w in range(W):
+                x[j, w] += (h / 6.0) * (k[0, j, w] + 2.0 * k[1, j, w] + 2.0 * k[2, j, w] + k[3, j, w])
+    for j in range(S):
+        for w in range(W):
+            x_io[j, w] = x[j, w]
+
+
 def _make_kernel(law, key: str):
+    """The closed-loop kernel of one law, candidates in blocks of :data:`LANES`.
+
+    Per sample, each lane's sensors and control law run as scalar code (the laws branch);
+    the plant's RK4 steps then run vectorised over the block's lanes (:func:`_plant_block`,
+    as in the replay's lane kernel :func:`pamid.sim.replay._make_lane_kernel`). Spare lanes
+    of the last block repeat its first candidate and are never read.
+    """
     KEY = key
     S = 7
+    W = LANES
 
-    @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH))
+    @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
     def kernel(gains, ref1, ref2, x0, c, ch, g2, ts, substeps, q1, q2, noise, velocity, tau, circ,
                record, metrics, status, traces):
         n = gains.shape[1]
+        n_g = gains.shape[0]
         t_len = ref1.shape[0]
+        n_c = c.shape[0]
         if len(KEY) == 0:  # pragma: no cover - keys the cache only
             return
         h = ts / substeps
-        for i in prange(n):
-            g = gains[:, i].copy()
-            x = x0.copy()
-            xt = np.empty(S)
-            k1 = np.empty(S)
-            k2 = np.empty(S)
-            k3 = np.empty(S)
-            k4 = np.empty(S)
-            u = np.zeros(3)
-            y = np.zeros(5)
-            st = np.zeros(8)
-            st2 = np.zeros(4)
+        active = c[ACTIVE] > 0.0
+        for b in prange((n + W - 1) // W):
+            o = b * W
+            m = min(W, n - o)
+            cc = np.empty((n_c, W))  # the plant's constants, the same in every lane
+            x = np.empty((S, W))
+            for w in range(W):
+                for j in range(n_c):
+                    cc[j, w] = c[j]
+                for j in range(S):
+                    x[j, w] = x0[j]
+            uu = np.zeros((3, W))
+            gs = np.empty((n_g, W))
+            for w in range(W):
+                for j in range(n_g):
+                    gs[j, w] = gains[j, o + w if w < m else o]
+            st = np.zeros((8, W))
+            st2 = np.zeros((4, W))
             if g2[1] > 0.0:  # bumpless start: the integral holds the initial pressure command
-                st2[0] = g2[5] / g2[1]
-            acc = np.zeros(8)
-            prev1 = 0.0
-            ok = True
-            for k in range(t_len):
-                # true-state metrics at the sample instant
-                e1 = x[0] - ref1[k, 0]
-                e2 = x[4] - ref2[k, 0]
-                acc[0] += e1 * e1
-                acc[1] = max(acc[1], abs(e1))
-                if c[ACTIVE] > 0.0:
-                    acc[2] += e2 * e2
-                    acc[3] = max(acc[3], abs(e2))
-                rho = np.sqrt(max(c[L2] * c[L2] + c[L3] * c[L3] - 2.0 * c[L2] * c[L3] * np.cos(x[4]), 0.0))
-                px = rho * np.cos(x[0])
-                py = rho * np.sin(x[0])
-                if circ[0] > 0.0:
-                    ce = abs(np.sqrt((px - circ[1]) ** 2 + (py - circ[2]) ** 2) - circ[3])
-                    acc[4] += ce * ce
-                    acc[5] = max(acc[5], ce)
-                # sensors
-                m1 = x[0] if q1 <= 0.0 else np.round(x[0] / q1) * q1
-                m2 = x[4] if q2 <= 0.0 else np.round(x[4] / q2) * q2
-                if velocity == 1:
-                    w1 = (m1 - prev1) / ts if k > 0 else x[1]
-                else:
-                    w1 = x[1]
-                prev1 = m1
-                y[0] = m1
-                y[1] = w1
-                y[2] = x[2] + noise[k, 0]
-                y[3] = x[3] + noise[k, 1]
-                y[4] = m2
-                raw = law(y, ref1[k], st, g, ch, ts)
-                if not np.isfinite(raw):  # the law cannot act (e.g. p(x) = 0 in its model): a failed run
-                    ok = False
+                for w in range(W):
+                    st2[0, w] = g2[5] / g2[1]
+            acc = np.zeros((8, W))
+            prev1 = np.zeros(W)
+            alive = np.zeros(W, dtype=np.bool_)
+            for w in range(m):
+                alive[w] = True
+            g = np.empty(n_g)
+            stl = np.empty(8)
+            st2l = np.empty(4)
+            xl = np.empty(S)
+            y = np.zeros(5)
+            for kk in range(t_len):
+                n_alive = 0
+                for w in range(m):
+                    if not alive[w]:
+                        continue
+                    i = o + w
+                    # true-state metrics at the sample instant
+                    e1 = x[0, w] - ref1[kk, 0]
+                    e2 = x[4, w] - ref2[kk, 0]
+                    acc[0, w] += e1 * e1
+                    acc[1, w] = max(acc[1, w], abs(e1))
+                    if active:
+                        acc[2, w] += e2 * e2
+                        acc[3, w] = max(acc[3, w], abs(e2))
+                    rho = np.sqrt(max(c[L2] * c[L2] + c[L3] * c[L3] - 2.0 * c[L2] * c[L3] * np.cos(x[4, w]), 0.0))
+                    px = rho * np.cos(x[0, w])
+                    py = rho * np.sin(x[0, w])
+                    if circ[0] > 0.0:
+                        ce = abs(np.sqrt((px - circ[1]) ** 2 + (py - circ[2]) ** 2) - circ[3])
+                        acc[4, w] += ce * ce
+                        acc[5, w] = max(acc[5, w], ce)
+                    # sensors
+                    m1 = x[0, w] if q1 <= 0.0 else np.round(x[0, w] / q1) * q1
+                    m2 = x[4, w] if q2 <= 0.0 else np.round(x[4, w] / q2) * q2
+                    if velocity == 1:
+                        w1 = (m1 - prev1[w]) / ts if kk > 0 else x[1, w]
+                    else:
+                        w1 = x[1, w]
+                    prev1[w] = m1
+                    y[0] = m1
+                    y[1] = w1
+                    y[2] = x[2, w] + noise[kk, 0]
+                    y[3] = x[3, w] + noise[kk, 1]
+                    y[4] = m2
+                    for j in range(n_g):
+                        g[j] = gs[j, w]
+                    for j in range(8):
+                        stl[j] = st[j, w]
+                    raw = law(y, ref1[kk], stl, g, ch, ts)
+                    for j in range(8):
+                        st[j, w] = stl[j]
+                    if not np.isfinite(raw):  # the law cannot act (e.g. p(x) = 0 in its model): a failed run
+                        alive[w] = False
+                        status[i] = 2
+                        continue
+                    ucmd = min(max(raw, -1.0), 1.0)
+                    if abs(raw) >= 1.0:
+                        acc[7, w] += 1.0
+                    acc[6, w] += ucmd * ucmd
+                    uu[0, w] = ucmd
+                    if active:
+                        err2 = (ref2[kk, 0] - m2) * g2[4]
+                        for j in range(4):
+                            st2l[j] = st2[j, w]
+                        uu[1, w] = _pid2(err2, st2l, g2, ts, c[PMAX2] / 1e5) * 1e5  # bar -> Pa (gauge)
+                        for j in range(4):
+                            st2[j, w] = st2l[j]
+                    uu[2, w] = tau[kk]
+                    if record:
+                        traces[kk, 0, i] = x[0, w]
+                        traces[kk, 1, i] = x[4, w]
+                        traces[kk, 2, i] = ucmd
+                        traces[kk, 3, i] = x[2, w]
+                        traces[kk, 4, i] = x[3, w]
+                        traces[kk, 5, i] = x[6, w]
+                        traces[kk, 6, i] = px
+                        traces[kk, 7, i] = py
+                    n_alive += 1
+                if kk + 1 == t_len or n_alive == 0:
                     break
-                ucmd = min(max(raw, -1.0), 1.0)
-                if abs(raw) >= 1.0:
-                    acc[7] += 1.0
-                acc[6] += ucmd * ucmd
-                u[0] = ucmd
-                if c[ACTIVE] > 0.0:
-                    err2 = (ref2[k, 0] - m2) * g2[4]
-                    u[1] = _pid2(err2, st2, g2, ts, c[PMAX2] / 1e5) * 1e5  # bar -> Pa (gauge)
-                u[2] = tau[k]
-                if record:
-                    traces[k, 0, i] = x[0]
-                    traces[k, 1, i] = x[4]
-                    traces[k, 2, i] = ucmd
-                    traces[k, 3, i] = x[2]
-                    traces[k, 4, i] = x[3]
-                    traces[k, 5, i] = x[6]
-                    traces[k, 6, i] = px
-                    traces[k, 7, i] = py
-                if k + 1 == t_len:
-                    break
-                # The RK4 stages are spelled out as in sim/replay.py: a shared register_jitable
-                # stepper called from both kernels measured 8 % slower on the open loop.
-                for _ in range(substeps):
-                    two_axis_rhs(x, u, c, k1)
-                    for j in range(S):
-                        xt[j] = x[j] + 0.5 * h * k1[j]
-                    two_axis_rhs(xt, u, c, k2)
-                    for j in range(S):
-                        xt[j] = x[j] + 0.5 * h * k2[j]
-                    two_axis_rhs(xt, u, c, k3)
-                    for j in range(S):
-                        xt[j] = x[j] + h * k3[j]
-                    two_axis_rhs(xt, u, c, k4)
-                    for j in range(S):
-                        x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-                if not two_axis_check(x, c):
-                    ok = False
-                    break
-            for r in range(8):
-                metrics[r, i] = acc[r]
-            if not ok:
-                status[i] = 2
-                for r in (0, 1, 2, 3, 4, 5):
-                    metrics[r, i] = np.inf
+                _plant_block(x, uu, cc, h, substeps)
+                for w in range(m):
+                    if alive[w]:
+                        for j in range(S):
+                            xl[j] = x[j, w]
+                        if not two_axis_check(xl, c):
+                            alive[w] = False
+                            status[o + w] = 2
+            for w in range(m):
+                i = o + w
+                for r in range(8):
+                    metrics[r, i] = acc[r, w]
+                if status[i] != 0:
+                    for r in (0, 1, 2, 3, 4, 5):
+                        metrics[r, i] = np.inf
 
     return kernel
 
@@ -233,9 +324,12 @@ def kernel_for(law):
 
         import pamid.control.laws as laws_mod
         import pamid.models.arm as arm_mod
+        import pamid.models.ops as ops_mod
         import pamid.models.raxis as raxis_mod
+        import pamid.models.vmath as vmath_mod
 
-        src = "".join(inspect.getsource(m) for m in (laws_mod, arm_mod, raxis_mod)) + inspect.getsource(_make_kernel)
+        src = "".join(inspect.getsource(m) for m in (laws_mod, arm_mod, raxis_mod, ops_mod, vmath_mod))
+        src += inspect.getsource(_make_kernel)
         kern = _make_kernel(law, hashlib.sha256(src.encode()).hexdigest()[:16])
         _KERNELS[law] = kern
     return kern

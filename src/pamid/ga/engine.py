@@ -16,6 +16,7 @@ parent they were copied from. The state between generations is an explicit
 
 from __future__ import annotations
 
+import inspect
 import math
 import numbers
 import time
@@ -37,6 +38,15 @@ Evaluate = Callable[[np.ndarray], Any]
 
 
 # --------------------------------------------------------------------------- options
+def _takes_cutoff(fn: Callable) -> bool:
+    """Whether ``fn`` accepts a ``cutoff`` keyword."""
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+    return "cutoff" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+
+
 def _fmt(value: object) -> str:
     """``repr`` of a value for messages, numpy scalars shown as Python numbers."""
     if isinstance(value, np.generic):
@@ -94,6 +104,13 @@ class GAOptions:
     max_time_s : float or None
         Wall-clock budget in seconds (``> 0``), measured by the engine's clock
         over :meth:`GeneticAlgorithm.init` and every :meth:`~GeneticAlgorithm.step`.
+    cutoff_quantile : float or None
+        Early stop of hopeless children, in ``(0, 1)``: each generation's children are
+        evaluated as ``evaluate(genomes, cutoff=f)`` with ``f`` this quantile of the
+        current population's fitness; the objective may then return, for a child certainly
+        below ``f``, any value in ``[its fitness, f)`` (an upper bound) instead of the exact
+        fitness. Children above ``f``, and so every elite and the best, stay exact; only
+        the order among children below ``f`` may change. ``None`` (default) disables it.
 
     Raises
     ------
@@ -114,6 +131,7 @@ class GAOptions:
     stall_tol: float = 0.0
     target_fitness: float | None = None
     max_time_s: float | None = None
+    cutoff_quantile: float | None = None
 
     def __post_init__(self) -> None:
         def fail(name: str, what: str, hint: str | None = None) -> None:
@@ -173,6 +191,10 @@ class GAOptions:
             if not _is_real(self.max_time_s) or float(self.max_time_s) <= 0.0:
                 fail("max_time_s", "a finite number of seconds > 0 or null", "null disables it")
             put("max_time_s", float(self.max_time_s))
+        if self.cutoff_quantile is not None:
+            if not _is_real(self.cutoff_quantile) or not 0.0 < float(self.cutoff_quantile) < 1.0:
+                fail("cutoff_quantile", "a number in (0, 1) or null", "0.5: children below the median may stop early")
+            put("cutoff_quantile", float(self.cutoff_quantile))
 
 
 # --------------------------------------------------------------------------- state
@@ -274,7 +296,8 @@ class GeneticAlgorithm:
         ``(n, d)`` with values in ``[0, 1]``; it must return ``n`` fitness values
         (larger is better). Non-finite values (NaN, +-inf) count as ``-inf``.
         It is called once for the initial population and at most once per
-        generation, with all new genomes of that generation in one batch.
+        generation, with all new genomes of that generation in one batch. With
+        ``options.cutoff_quantile`` it is called as ``evaluate(genomes, cutoff=f)``.
     dim : int
         Genome length ``d >= 1``.
     options : GAOptions, optional
@@ -350,6 +373,12 @@ class GeneticAlgorithm:
             raise OptimizerError(
                 f"clock must be callable, got {type(clock).__name__}", where="ga.clock"
             )
+        if options.cutoff_quantile is not None and not _takes_cutoff(evaluate):
+            raise OptimizerError(
+                "cutoff_quantile is set but evaluate does not take a cutoff= argument",
+                where="ga.cutoff_quantile",
+                hint="remove cutoff_quantile, or give evaluate a cutoff keyword (see GAOptions)",
+            )
         self._evaluate = evaluate
         self._dim = int(dim)
         self._options = options
@@ -411,8 +440,8 @@ class GeneticAlgorithm:
         seeds[:, self._fixed_idx] = self._fixed_val
         return seeds
 
-    def _call_evaluate(self, genomes: np.ndarray) -> np.ndarray:
-        out = self._evaluate(genomes)
+    def _call_evaluate(self, genomes: np.ndarray, cutoff: float | None = None) -> np.ndarray:
+        out = self._evaluate(genomes) if cutoff is None else self._evaluate(genomes, cutoff=cutoff)
         try:
             fit = np.asarray(out, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -556,7 +585,12 @@ class GeneticAlgorithm:
         new = np.any(children != pop[src], axis=1)
         n_new = int(np.count_nonzero(new))
         if n_new:
-            child_fit[new] = self._call_evaluate(children[new])
+            cutoff = None
+            if opt.cutoff_quantile is not None:
+                finite = fit[np.isfinite(fit)]
+                if finite.size:
+                    cutoff = float(np.quantile(finite, opt.cutoff_quantile))
+            child_fit[new] = self._call_evaluate(children[new], cutoff)
 
         new_pop = np.concatenate([pop[elite_idx], children], axis=0)
         new_fit = np.concatenate([fit[elite_idx], child_fit])

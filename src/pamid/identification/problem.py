@@ -22,7 +22,7 @@ import numpy as np
 from pamid.errors import ConfigError
 from pamid.identification.metrics import fit_percent, rmse
 from pamid.models.base import Model, as_population
-from pamid.sim.replay import STATUS_OK, replay, substeps_for
+from pamid.sim.replay import STATUS_OK, STATUS_STOPPED, replay, substeps_for
 
 __all__ = ["Experiment", "FitnessSpec", "IdentificationProblem", "Evaluation"]
 
@@ -94,7 +94,9 @@ class Evaluation:
     rmse : ndarray, shape (N, Y)
         Pooled RMSE per output in report units (``inf`` where flagged).
     status : ndarray of int8, shape (N,)
-        Worst status over the logs (0 ok, 1 invalid, 2 unstable).
+        Worst status over the logs (0 ok, 1 invalid, 2 unstable, 3 stopped early below
+        the cutoff: its fitness and RMSEs are bounds, see
+        :meth:`IdentificationProblem.evaluate_params`).
     """
 
     fitness: np.ndarray
@@ -204,33 +206,52 @@ class IdentificationProblem:
         y0.update({name: e.measured[0, j] for j, name in enumerate(self.model.outputs)})
         return self.model.initial_state(y0, e.dy0, c)
 
-    def evaluate_params(self, values: np.ndarray) -> Evaluation:
-        """Fitness and pooled RMSEs for parameter sets ``(n, d)`` in user units."""
+    def evaluate_params(self, values: np.ndarray, cutoff: float | None = None) -> Evaluation:
+        """Fitness and pooled RMSEs for parameter sets ``(n, d)`` in user units.
+
+        ``cutoff`` (a fitness, optional): candidates whose fitness is certainly below it
+        may stop early (:func:`~pamid.sim.replay.replay`'s ``stop``). The fitness is
+        ``1 / sum_j w_j RMSE_j`` and every RMSE only grows along a log, so once the partial
+        sum exceeds ``1 / cutoff`` the candidate cannot reach the cutoff; it gets status 3
+        and the fitness of its partial errors (an upper bound of its true fitness, below
+        ``cutoff``). Candidates at or above the cutoff are exact.
+        """
         vals = as_population(values, self.dim)
         n = vals.shape[0]
         c, valid = self.model.pack(self.spec.to_si(vals))
         y = self.model.n_outputs
         sse = np.zeros((y, n))
         status = np.where(valid, STATUS_OK, 1).astype(np.int8)
+        w = np.where(self._used, self.fitness_spec.weights, 0.0)
+        # sum_j coef_j sqrt(SSE_j) is the fitness's denominator, SSE in SI
+        coef = w * self.fitness_spec.scales / np.sqrt(np.where(self._used, self._n_total, 1.0))
+        if self.fitness_spec.variant == "nrmse":
+            coef = np.where(self._used, coef / np.where(self._used, self._std, 1.0), 0.0)
+        cut = cutoff is not None and np.isfinite(cutoff) and cutoff > 0
+        live = valid.copy()
         for e, sub in zip(self.experiments, self.substeps):
-            r = replay(self.model, c, valid, self._initial_states(e, c), e.inputs, e.dt, sub,
-                       e.measured, backend=self.backend)
-            sse += np.where(e.used[:, None], r.sse, 0.0)
-            status = np.maximum(status, r.status)
+            stop = (np.where(e.used, coef, 0.0), sse, 1.0 / cutoff) if cut else None
+            r = replay(self.model, c, live, self._initial_states(e, c), e.inputs, e.dt, sub,
+                       e.measured, backend=self.backend, stop=stop)
+            ran = live  # candidates stopped or flagged before this log were not replayed
+            sse[:, ran] += np.where(e.used[:, None], r.sse[:, ran], 0.0)
+            status[ran] = np.maximum(status[ran], r.status[ran])
+            live = live & (r.status == STATUS_OK)
         with np.errstate(invalid="ignore", divide="ignore"):
             r_si = np.sqrt(sse / np.where(self._used, self._n_total, 1.0)[:, None])  # (Y, n)
         rm = (r_si * self.fitness_spec.scales[:, None]).T  # (n, Y) report units
-        rm[status != STATUS_OK] = np.inf
+        scored = (status == STATUS_OK) | (status == STATUS_STOPPED)
+        rm[~scored] = np.inf
         terms = rm if self.fitness_spec.variant == "rmse" else rm / self._std
-        w = np.where(self._used, self.fitness_spec.weights, 0.0)
         total = np.sum(np.where(w > 0, terms * w, 0.0), axis=1)  # inf where flagged
         fit = 1.0 / np.maximum(total, 1e-12)  # a perfect fit is capped, never inf
-        fit[(status != STATUS_OK) | ~np.isfinite(total)] = 0.0
+        fit[~scored | ~np.isfinite(total)] = 0.0
         return Evaluation(fitness=fit, rmse=rm, status=status)
 
-    def evaluate(self, genomes: np.ndarray) -> np.ndarray:
-        """GA objective: fitness ``(n,)`` of unit-cube genomes ``(n, d)`` (to maximise)."""
-        return self.evaluate_params(self.decode(genomes)).fitness
+    def evaluate(self, genomes: np.ndarray, cutoff: float | None = None) -> np.ndarray:
+        """GA objective: fitness ``(n,)`` of unit-cube genomes ``(n, d)`` (to maximise);
+        ``cutoff`` as in :meth:`evaluate_params`."""
+        return self.evaluate_params(self.decode(genomes), cutoff).fitness
 
     # ---------------------------------------------------------------- reporting
     def simulate(self, values: np.ndarray) -> list[dict]:

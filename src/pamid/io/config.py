@@ -257,6 +257,9 @@ class GAConfig(Strict):
     stall_tol: float = Field(0.0, ge=0, description="improvement that resets the stall counter")
     target_fitness: float | None = Field(None, description="stop when the best fitness reaches this")
     max_time_s: float | None = Field(None, gt=0, description="wall-clock budget (s)")
+    cutoff_quantile: float | None = Field(None, gt=0, lt=1, description=(
+        "early stop: children whose fitness is certainly below this quantile of the population's "
+        "stop simulating and keep an upper bound (identify only; null: every child exact)"))
     checkpoint_every: int = Field(10, ge=0, description="write a checkpoint every K generations (0: never; "
                                                        "Ctrl-C always writes one)")
     polish: PolishConfig = PolishConfig()
@@ -267,7 +270,8 @@ class GAConfig(Strict):
 
         return GAOptions(population=self.population, generations=self.generations, pc=self.pc, pm=self.pm,
                          elite=self.elite, tournament=self.tournament, stall_generations=self.stall_generations,
-                         stall_tol=self.stall_tol, target_fitness=self.target_fitness, max_time_s=self.max_time_s)
+                         stall_tol=self.stall_tol, target_fitness=self.target_fitness, max_time_s=self.max_time_s,
+                         cutoff_quantile=self.cutoff_quantile)
 
     @model_validator(mode="after")
     def _sizes(self) -> "GAConfig":

@@ -20,11 +20,13 @@ from dataclasses import dataclass
 import numpy as np
 from numba.extending import register_jitable
 
-from pamid.models.ops import clip, maximum, minimum, where
+from pamid.models.ops import clip, col, maximum, minimum, where
+from pamid.models.vmath import vcos, vexp, vlog
 from pamid.models.base import Model, Param, ParamSpec, as_population
 from pamid.models import kinematics
 
-__all__ = ["ArmModel", "ARM_PARAMS", "muscle_turns", "muscle_force", "muscle_volume", "valve_psi", "mass_flow"]
+__all__ = ["ArmModel", "ARM_PARAMS", "muscle_turns", "muscle_force", "muscle_volume", "valve_psi", "mass_flow",
+           "arm_inertia", "arm_dynamics", "arm_derivatives"]
 
 #: Table 4 of the paper (MODEL.md section 5): name, unit, scale to SI, SI unit, optimum, range.
 ARM_PARAMS = ParamSpec((
@@ -52,7 +54,7 @@ def muscle_turns(L0, D, b):
     return b * np.sqrt(np.maximum(1.0 - cos0 * cos0, 0.0)) / (math.pi * D)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def muscle_force(p, L, b2, kn, p_atm):
     """Chou-Hannaford force (N): (p - p_atm)(3 L^2 - b^2) kn, clamped at >= 0.
 
@@ -61,70 +63,103 @@ def muscle_force(p, L, b2, kn, p_atm):
     return maximum((p - p_atm) * (3.0 * L * L - b2) * kn, 0.0)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def muscle_volume(L, b2, kn):
     """Muscle volume (m^3): L (b^2 - L^2) kn."""
     return L * (b2 - L * L) * kn
 
 
-@register_jitable
-def valve_psi(p_up, p_down, c):
+@register_jitable(inline="always")
+def valve_psi(p_up, p_down, c, w=None):
     """Flow function psi (kg/s at full opening) of MODEL.md section 4, with Cf*A_v folded in.
 
     Choked (p_down/p_up <= Cr): Cf A p_up C1; otherwise
-    Cf A p_up C2 sqrt(1 - r^((g-1)/g)) r^(1/g), computed with one power as
-    r^(1/g) = r / r^((g-1)/g). ``p_up`` >= ``p_down`` > 0 (Pa).
+    Cf A p_up C2 sqrt(1 - r^((g-1)/g)) r^(1/g). Both powers come from one logarithm,
+    r^a = exp(a ln r), in the vectorisable arithmetic of :mod:`pamid.models.vmath`.
+    ``p_up`` >= ``p_down`` > 0 (Pa). ``c`` a column of packed constants, or with lane
+    ``w`` a block (see :func:`~pamid.models.ops.col`).
     """
+    e1 = col(c, E1, w)
     ratio = clip(p_down / p_up, 1e-9, 1.0)
-    q = ratio ** c[E1]
-    sub = c[C_SUB] * np.sqrt(maximum(1.0 - q, 0.0)) * (ratio / q)
-    return c[CFA] * p_up * where(ratio <= c[CR], c[C_CHOKED], sub)
+    ln_r = vlog(ratio)
+    sub = col(c, C_SUB, w) * np.sqrt(maximum(1.0 - vexp(e1 * ln_r), 0.0)) * vexp((1.0 - e1) * ln_r)
+    return col(c, CFA, w) * p_up * where(ratio <= col(c, CR, w), col(c, C_CHOKED, w), sub)
 
 
-@register_jitable
-def mass_flow(opening, p, c):
+@register_jitable(inline="always")
+def mass_flow(opening, p, c, w=None):
     """Mass flow into a chamber (kg/s) for valve opening ``opening`` in [-1, 1].
 
     opening > 0 charges from the supply (up = p_s, down = p); opening < 0 vents to the
     atmosphere (up = p, down = p_atm); reversed pressures flip the flow's sign.
     """
     charging = opening > 0.0
-    up = where(charging, c[PS], p)
-    down = where(charging, p, c[PATM])
+    up = where(charging, col(c, PS, w), p)
+    down = where(charging, p, col(c, PATM, w))
     hi = maximum(up, down)
     lo = minimum(up, down)
     sign = where(down > up, -1.0, 1.0)
-    return opening * sign * valve_psi(hi, lo, c)
+    return opening * sign * valve_psi(hi, lo, c, w)
 
 
-@register_jitable
-def arm_derivatives(theta, omega, pa, pb, u_cmd, theta2, tau_load, c):
-    """Time derivatives ``(dtheta, domega, dp_a, dp_b)`` of the arm (MODEL.md 2-4), SI units.
+@register_jitable(inline="always")
+def arm_inertia(theta2, c, w=None):
+    """Inertia of the theta1 axis (kg m^2) at fold angle ``theta2`` (rad), payload included:
+    J = J_S + (J_L - J_S) (rho^2 - rho_min^2) / (rho_max^2 - rho_min^2) + m rho^2."""
+    l2 = col(c, L2, w)
+    l3 = col(c, L3, w)
+    rho2 = l2 * l2 + l3 * l3 - 2.0 * l2 * l3 * vcos(theta2)
+    js = col(c, J_S, w)
+    return js + (col(c, J_L, w) - js) * ((rho2 - col(c, RMIN2, w)) / col(c, RSPAN2, w)) + col(c, PAYLOAD, w) * rho2
 
-    ``u_cmd`` is the normalised valve command, ``theta2`` the fold angle (rad) that sets the
-    inertia, ``tau_load`` an external torque (N m) opposing positive theta1.
+
+@register_jitable(inline="always")
+def arm_dynamics(theta, omega, pa, pb, u_cmd, inv_inertia, tau_load, c, w=None):
+    """Time derivatives ``(dtheta, domega, dp_a, dp_b)`` of the arm (MODEL.md 2-4), SI units,
+    given ``1 / J(theta2)`` (1/(kg m^2)) instead of theta2 (see :func:`arm_derivatives`).
+
+    ``c`` is a column of packed constants (or population rows in numpy); with ``w``, lane
+    ``w`` of a block ``(K, W)``, which is how the replay's lane kernel calls it (no views,
+    so that its loop over lanes vectorises).
     """
-    r = c[R]
-    b2 = c[BSQ]
-    kn = c[KN]
-    la = c[L0] + r * theta
-    lb = c[L0] - r * theta
-    fa = muscle_force(pa, la, b2, kn, c[PATM])
-    fb = muscle_force(pb, lb, b2, kn, c[PATM])
-    # inertia follows theta2: J = J_S + (J_L - J_S) frac + m rho^2
-    rho2 = c[L2] * c[L2] + c[L3] * c[L3] - 2.0 * c[L2] * c[L3] * np.cos(theta2)
-    inertia = c[J_S] + (c[J_L] - c[J_S]) * ((rho2 - c[RMIN2]) / c[RSPAN2]) + c[PAYLOAD] * rho2
-    domega = (r * (fb - fa) - c[B] * omega - tau_load) / inertia
+    r = col(c, R, w)
+    b2 = col(c, BSQ, w)
+    kn = col(c, KN, w)
+    patm = col(c, PATM, w)
+    la = col(c, L0, w) + r * theta
+    lb = col(c, L0, w) - r * theta
+    fa = muscle_force(pa, la, b2, kn, patm)
+    fb = muscle_force(pb, lb, b2, kn, patm)
+    domega = (r * (fb - fa) - col(c, B, w) * omega - tau_load) * inv_inertia
     va = muscle_volume(la, b2, kn)
     vb = muscle_volume(lb, b2, kn)
     dva = (b2 - 3.0 * la * la) * kn * (r * omega)
     dvb = -(b2 - 3.0 * lb * lb) * kn * (r * omega)
-    opening = clip(c[GAIN] * u_cmd, -1.0, 1.0)
-    mdot_a = mass_flow(-opening, pa, c)
-    mdot_b = mass_flow(opening, pb, c)
-    dpa = c[GAMMA] * (c[RT] * mdot_a - pa * dva) / va
-    dpb = c[GAMMA] * (c[RT] * mdot_b - pb * dvb) / vb
+    opening = clip(col(c, GAIN, w) * u_cmd, -1.0, 1.0)
+    mdot_a = mass_flow(-opening, pa, c, w)
+    mdot_b = mass_flow(opening, pb, c, w)
+    g_rt = col(c, GAMMA, w)
+    rt = col(c, RT, w)
+    dpa = g_rt * (rt * mdot_a - pa * dva) / va
+    dpb = g_rt * (rt * mdot_b - pb * dvb) / vb
     return omega, domega, dpa, dpb
+
+
+@register_jitable(inline="always")
+def arm_lane_inputs(u_cmd, theta2, tau_load, c, w):
+    """The inputs as :func:`arm_dynamics` takes them, once per sample: (u_cmd, 1/J, tau)."""
+    return u_cmd, 1.0 / arm_inertia(theta2, c, w), tau_load
+
+
+@register_jitable(inline="always")
+def arm_derivatives(theta, omega, pa, pb, u_cmd, theta2, tau_load, c, w=None):
+    """Time derivatives ``(dtheta, domega, dp_a, dp_b)`` of the arm (MODEL.md 2-4), SI units.
+
+    ``u_cmd`` is the normalised valve command, ``theta2`` the fold angle (rad) that sets the
+    inertia, ``tau_load`` an external torque (N m) opposing positive theta1; ``c`` and ``w``
+    as in :func:`arm_dynamics`.
+    """
+    return arm_dynamics(theta, omega, pa, pb, u_cmd, 1.0 / arm_inertia(theta2, c, w), tau_load, c, w)
 
 
 @register_jitable
@@ -202,8 +237,9 @@ class ArmModel(Model):
     inputs = ("u_cmd", "theta2", "tau_load")
     outputs = ("theta1", "p_a", "p_b")
     rhs = staticmethod(arm_rhs)
-    #: scalar form used by the replay's lane kernel (pamid.sim.replay._make_lane_kernel)
-    lane_derivatives = staticmethod(arm_derivatives)
+    #: scalar forms used by the replay's lane kernel (pamid.sim.replay._make_lane_kernel)
+    lane_inputs = staticmethod(arm_lane_inputs)
+    lane_derivatives = staticmethod(arm_dynamics)
     output = staticmethod(arm_output)
     check = staticmethod(arm_check)
 

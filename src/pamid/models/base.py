@@ -224,10 +224,10 @@ class Model:
 
     def kernel_key(self) -> str:
         """A hash of the source of the kernels, so compiled caches follow code edits."""
-        from pamid.models import ops
+        from pamid.models import ops, vmath
 
         h = hashlib.sha256()
-        modules = {inspect.getmodule(fn) for fn in (self.rhs, self.output, self.check)} | {ops}
+        modules = {inspect.getmodule(fn) for fn in (self.rhs, self.output, self.check)} | {ops, vmath}
         for mod in sorted(modules, key=lambda m: m.__name__):
             h.update(inspect.getsource(mod).encode())
         return h.hexdigest()[:16]

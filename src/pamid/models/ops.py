@@ -4,16 +4,19 @@ Model kernels (see :mod:`pamid.models.base`) run on one candidate's scalars insi
 numba kernel and on whole population rows in the numpy backend. ``np.where`` works in
 both but allocates a 0-d array per call on numba scalars, which is slow in the hot loop;
 these helpers compile to a plain branch-free select on scalars and stay ``np.where`` /
-``np.clip`` on arrays.
+``np.clip`` on arrays. On scalars they are one LLVM ``select`` each, inlined
+(``inline="always"``): a call left in a loop body, even to a one-line function, stops LLVM
+from vectorising the loop (the builtins ``min`` / ``max`` are such calls too), and an
+inlined ``a if c else b`` makes numba warn about its branch variables.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import types
-from numba.extending import overload
+from numba.extending import intrinsic, overload
 
-__all__ = ["where", "clip", "maximum", "minimum"]
+__all__ = ["where", "clip", "maximum", "minimum", "col"]
 
 
 def where(cond, a, b):
@@ -36,45 +39,66 @@ def minimum(a, b):
     return np.minimum(a, b)
 
 
-@overload(maximum)
+@intrinsic
+def _select(typingctx, cond, a, b):
+    """LLVM ``select``: ``a`` if ``cond`` else ``b``, in the numbers' common type."""
+    if not (isinstance(cond, types.Boolean) and isinstance(a, types.Number) and isinstance(b, types.Number)):
+        return None
+    out = typingctx.unify_types(a, b)
+
+    def codegen(context, builder, signature, args):  # pragma: no cover - compiled
+        c, x, y = args
+        x = context.cast(builder, x, a, out)
+        y = context.cast(builder, y, b, out)
+        return builder.select(c, x, y)
+    return out(cond, a, b), codegen
+
+
+def _scalars(*args):
+    return all(isinstance(t, types.Number) for t in args)
+
+
+@overload(maximum, inline="always")
 def _maximum_numba(a, b):
-    if isinstance(a, types.Number) and isinstance(b, types.Number):
-        def impl(a, b):  # pragma: no cover - compiled
-            return a if a >= b else b
-    else:
-        def impl(a, b):  # pragma: no cover - compiled
-            return np.maximum(a, b)
-    return impl
+    if _scalars(a, b):
+        return lambda a, b: _select(a >= b, a, b)  # pragma: no cover - compiled
+    return lambda a, b: np.maximum(a, b)  # pragma: no cover - compiled
 
 
-@overload(minimum)
+@overload(minimum, inline="always")
 def _minimum_numba(a, b):
-    if isinstance(a, types.Number) and isinstance(b, types.Number):
-        def impl(a, b):  # pragma: no cover - compiled
-            return a if a <= b else b
-    else:
-        def impl(a, b):  # pragma: no cover - compiled
-            return np.minimum(a, b)
-    return impl
+    if _scalars(a, b):
+        return lambda a, b: _select(a <= b, a, b)  # pragma: no cover - compiled
+    return lambda a, b: np.minimum(a, b)  # pragma: no cover - compiled
 
 
-@overload(where)
+@overload(where, inline="always")
 def _where_numba(cond, a, b):
-    if isinstance(cond, types.Boolean):
-        def impl(cond, a, b):  # pragma: no cover - compiled
-            return a if cond else b
-    else:
-        def impl(cond, a, b):  # pragma: no cover - compiled
-            return np.where(cond, a, b)
-    return impl
+    if isinstance(cond, types.Boolean) and _scalars(a, b):
+        return lambda cond, a, b: _select(cond, a, b)  # pragma: no cover - compiled
+    return lambda cond, a, b: np.where(cond, a, b)  # pragma: no cover - compiled
 
 
-@overload(clip)
+@overload(clip, inline="always")
 def _clip_numba(x, lo, hi):
-    if isinstance(x, types.Number):
-        def impl(x, lo, hi):  # pragma: no cover - compiled
-            return min(max(x, lo), hi)
+    if _scalars(x, lo, hi):
+        return lambda x, lo, hi: _select(x < lo, lo, _select(x > hi, hi, x))  # pragma: no cover - compiled
+    return lambda x, lo, hi: np.minimum(np.maximum(x, lo), hi)  # pragma: no cover - compiled
+
+
+def col(c, k, w):
+    """Constant ``k`` of a packed constant array: ``c[k]`` when ``w`` is None (a column
+    ``(K,)``, or population rows ``(K, N)`` in the numpy backend), else ``c[k, w]`` (lane
+    ``w`` of a block ``(K, W)`` in a lane kernel, read without making a view)."""
+    return c[k] if w is None else c[k, w]
+
+
+@overload(col, inline="always")
+def _col_numba(c, k, w):
+    if w is None or isinstance(w, (types.NoneType, types.Omitted)):
+        def impl(c, k, w):  # pragma: no cover - compiled
+            return c[k]
     else:
-        def impl(x, lo, hi):  # pragma: no cover - compiled
-            return np.minimum(np.maximum(x, lo), hi)
+        def impl(c, k, w):  # pragma: no cover - compiled
+            return c[k, w]
     return impl

@@ -32,7 +32,7 @@ from numba.extending import register_jitable
 
 from pamid.models.arm import ARM_PARAMS, N_CONSTS as ARM_K, PATM, ArmModel, arm_derivatives, arm_check, muscle_turns
 from pamid.models.base import Model, ParamSpec
-from pamid.models.ops import clip, maximum
+from pamid.models.ops import clip, col, maximum
 
 __all__ = ["RAxis", "TwoAxisPlant"]
 
@@ -89,21 +89,37 @@ class RAxis:
         return p_atm + (self.stiffness * theta2 + self.preload) / (self.lever * coef)
 
 
-@register_jitable
-def raxis_derivatives(theta2, omega2, p2, p_cmd, c):
-    """``(dtheta2, domega2, dp2)`` of the R axis; ``p_cmd`` gauge (Pa), ``p2`` absolute (Pa)."""
-    target = c[PATM] + clip(p_cmd, 0.0, c[PMAX2])
-    length = c[L02] - c[R2] * theta2
-    force = maximum((p2 - c[PATM]) * (3.0 * length * length - c[B2SQ]) * c[KN2], 0.0)
-    domega = (c[R2] * force - c[K2] * theta2 - c[PRE2] - c[BV2] * omega2) / c[J2]
-    return omega2 * c[ACTIVE], domega * c[ACTIVE], (target - p2) / c[TAU2] * c[ACTIVE]
+@register_jitable(inline="always")
+def raxis_derivatives(theta2, omega2, p2, p_cmd, c, w=None):
+    """``(dtheta2, domega2, dp2)`` of the R axis; ``p_cmd`` gauge (Pa), ``p2`` absolute (Pa).
+
+    ``c`` a column of packed constants, or with lane ``w`` a block (see
+    :func:`~pamid.models.ops.col`).
+    """
+    patm = col(c, PATM, w)
+    active = col(c, ACTIVE, w)
+    r2 = col(c, R2, w)
+    target = patm + clip(p_cmd, 0.0, col(c, PMAX2, w))
+    length = col(c, L02, w) - r2 * theta2
+    force = maximum((p2 - patm) * (3.0 * length * length - col(c, B2SQ, w)) * col(c, KN2, w), 0.0)
+    domega = (r2 * force - col(c, K2, w) * theta2 - col(c, PRE2, w) - col(c, BV2, w) * omega2) / col(c, J2, w)
+    return omega2 * active, domega * active, (target - p2) / col(c, TAU2, w) * active
+
+
+@register_jitable(inline="always")
+def two_axis_derivatives(x0, x1, x2, x3, x4, x5, x6, u_cmd, p2_cmd, tau_load, c, w=None):
+    """The seven state derivatives of the two-axis plant (SI); ``c``, ``w`` as in
+    :func:`raxis_derivatives`. The arm's inertia follows the state theta2 = ``x4``."""
+    d0, d1, d2, d3 = arm_derivatives(x0, x1, x2, x3, u_cmd, x4, tau_load, c, w)
+    e0, e1, e2 = raxis_derivatives(x4, x5, x6, p2_cmd, c, w)
+    return d0, d1, d2, d3, e0, e1, e2
 
 
 @register_jitable
 def two_axis_rhs(x, u, c, dx):
     """Right-hand side of the two-axis plant (SI); writes ``dx``."""
-    d0, d1, d2, d3 = arm_derivatives(x[0], x[1], x[2], x[3], u[0], x[4], u[2], c)
-    e0, e1, e2 = raxis_derivatives(x[4], x[5], x[6], u[1], c)
+    d0, d1, d2, d3, e0, e1, e2 = two_axis_derivatives(x[0], x[1], x[2], x[3], x[4], x[5], x[6],
+                                                      u[0], u[1], u[2], c)
     dx[0] = d0
     dx[1] = d1
     dx[2] = d2

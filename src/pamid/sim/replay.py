@@ -20,17 +20,20 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numba
 import numpy as np
 from numba import njit, prange
 
 from pamid.errors import SimulationError
 from pamid.models.base import Model
 
-__all__ = ["ReplayResult", "replay", "rk4_step", "advance", "substeps_for", "STATUS_OK", "STATUS_INVALID", "STATUS_UNSTABLE"]
+__all__ = ["ReplayResult", "replay", "rk4_step", "advance", "substeps_for", "STATUS_OK", "STATUS_INVALID",
+           "STATUS_UNSTABLE", "STATUS_STOPPED"]
 
 STATUS_OK = 0
 STATUS_INVALID = 1  #: physically invalid parameters, never simulated
 STATUS_UNSTABLE = 2  #: state went non-finite or non-physical during the run
+STATUS_STOPPED = 3  #: stopped early: its error already exceeded the caller's limit (see ``replay(stop=)``)
 
 Backend = Literal["numba", "numpy"]
 
@@ -47,9 +50,10 @@ class ReplayResult:
     n_samples : int
         Samples compared per output (the log's length).
     status : ndarray of int8, shape (N,)
-        ``STATUS_OK``, ``STATUS_INVALID`` or ``STATUS_UNSTABLE``.
+        ``STATUS_OK``, ``STATUS_INVALID``, ``STATUS_UNSTABLE`` or ``STATUS_STOPPED``.
     fail_sample : ndarray of int64, shape (N,)
-        Index of the sample at which an unstable candidate was flagged, -1 otherwise.
+        Index of the sample at which an unstable candidate was flagged or a candidate
+        stopped early, -1 otherwise.
     traces : ndarray, shape (T, Y, N) or None
         Simulated outputs at the sample instants when ``record=True``; NaN after a failure.
     """
@@ -155,85 +159,120 @@ def _make_kernel(rhs, output, check, n_states: int, n_outputs: int, key: str):
 
 
 #: candidates per block of the lane kernel
-LANES = 8
+LANES = 16
 
 
-def _make_lane_kernel(deriv, output, check, n_outputs: int, key: str):
-    """RK4 replay kernel for models of 4 states and 3 inputs with a scalar derivative
-    ``deriv(x0, x1, x2, x3, u0, u1, u2, c_col) -> (dx0, dx1, dx2, dx3)`` (the arm's
-    :func:`~pamid.models.arm.arm_derivatives`).
+def _make_lane_kernel(inputs, deriv, output, check, n_outputs: int, key: str):
+    """RK4 replay kernel for models of 4 states and 3 inputs written for lanes (the arm):
+    ``inputs(u0, u1, u2, c, w) -> (v0, v1, v2)`` turns one sample's inputs into what
+    ``deriv(x0, x1, x2, x3, v0, v1, v2, c, w) -> (dx0, dx1, dx2, dx3)`` takes, once per
+    sample and lane (the arm's 1/J(theta2)), and ``deriv`` reads lane ``w`` of a constant
+    block ``c`` ``(K, W)`` (:func:`~pamid.models.arm.arm_dynamics`).
 
-    Candidates run in blocks of :data:`LANES` whose RK4 stages are interleaved lane by lane,
-    the stage values passed as scalars instead of through ``dx`` arrays: the same arithmetic
-    in the same order as :func:`_make_kernel` (bit-identical results, tested), about 1.35x
-    faster (docs/performance.md). Lanes are never skipped inside a block (a constant trip
-    count); a lane whose state fails ``check`` is flagged and its values are not read again;
-    IEEE division (``error_model="numpy"``) so that such a lane cannot raise.
+    Candidates are split into ``n_queues`` contiguous queues, one block of :data:`LANES`
+    lanes each (``prange`` over the queues). Each RK4 stage is one loop over the lanes with
+    the derivative inlined and the constants read in place, which LLVM turns into SIMD code
+    (4 lanes per AVX2 instruction); the model's arithmetic is branch-free and its powers come
+    from :mod:`pamid.models.vmath`. A lane whose candidate is done (the log's end, a state
+    that fails ``check``, or an early stop) takes the next candidate of its queue, each lane
+    at its own sample index, so that finished candidates cost nothing. IEEE division
+    (``error_model="numpy"``) so that a lane that went bad cannot raise.
+
+    Early stop (``cut_limit`` finite): a lane stops once
+    ``sum_j cut_coef[j] * sqrt(cut_prev[j, i] + sse_j) > cut_limit`` (status 3, its partial
+    sums returned); the sum only grows, so the candidate's final value would exceed it too.
     """
     Y = n_outputs
     W = LANES
     KEY = key
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
-    def kernel(x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail):
+    def kernel(x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail,
+               n_queues, cut_coef, cut_prev, cut_limit):
         n = x0.shape[1]
         t_len = u.shape[0]
         n_c = c.shape[0]
         if len(KEY) == 0:  # pragma: no cover - the key only keys the cache
             return
-        for b in prange((n + W - 1) // W):
-            o = b * W
-            m = min(W, n - o)
-            # W lanes always; spare lanes of the last block copy its first candidate, unread
+        cutting = cut_limit < np.inf
+        for b in prange(n_queues):
+            q1 = n * (b + 1) // n_queues
+            nxt = n * b // n_queues
+            if nxt >= q1:
+                continue
+            # every lane starts on the queue's first candidate's numbers (finite, unread)
             cc = np.empty((n_c, W))
             x = np.empty((4, W))
             for w in range(W):
-                src = o + w if w < m else o
                 for j in range(n_c):
-                    cc[j, w] = c[j, src]
+                    cc[j, w] = c[j, nxt]
                 for j in range(4):
-                    x[j, w] = x0[j, src]
-            k = np.empty((4, 4, W))
+                    x[j, w] = x0[j, nxt]
+            k = np.zeros((4, 4, W))
+            xs = np.empty((4, W))
+            v = np.empty((3, W))
             acc = np.zeros((Y, W))
-            alive = np.zeros(W, dtype=np.bool_)
+            cand = np.full(W, -1, dtype=np.int64)
+            tt = np.zeros(W, dtype=np.int64)
+            needs = np.ones(W, dtype=np.bool_)
             xl = np.empty(4)
             y = np.empty(Y)
-            for w in range(m):
-                i = o + w
-                if not valid[i]:
-                    status[i] = 1
-                    continue
-                alive[w] = True
-                for j in range(4):
-                    xl[j] = x[j, w]
-                output(xl, cc[:, w], y)
-                for j in range(Y):
-                    e = y[j] - y_meas[0, j]
-                    acc[j, w] += e * e
-                    if record:
-                        traces[0, j, i] = y[j]
-            for t in range(t_len - 1):
-                n_alive = 0
-                for w in range(m):
-                    if alive[w]:
-                        n_alive += 1
-                if n_alive == 0:  # every lane of the block invalid or failed: nothing left to integrate
+            while True:
+                # 1. lanes without a candidate take the queue's next valid one
+                n_active = 0
+                for w in range(W):
+                    while needs[w] and nxt < q1:
+                        i = nxt
+                        nxt += 1
+                        if not valid[i]:
+                            status[i] = 1
+                            for j in range(Y):
+                                sse[j, i] = np.inf
+                            continue
+                        for j in range(n_c):
+                            cc[j, w] = c[j, i]
+                        for j in range(4):
+                            x[j, w] = x0[j, i]
+                            xl[j] = x0[j, i]
+                            k[3, j, w] = 0.0
+                        output(xl, cc[:, w], y)
+                        for j in range(Y):
+                            e = y[j] - y_meas[0, j]
+                            acc[j, w] = e * e
+                            if record:
+                                traces[0, j, i] = y[j]
+                        if t_len == 1:  # nothing to integrate
+                            for j in range(Y):
+                                sse[j, i] = acc[j, w]
+                            continue
+                        cand[w] = i
+                        tt[w] = 0
+                        needs[w] = False
+                    if needs[w]:
+                        cand[w] = -1
+                    else:
+                        n_active += 1
+                if n_active == 0:
                     break
-                u0 = u[t, 0]
-                u1 = u[t, 1]
-                u2 = u[t, 2]
+                # 2. one sample of RK4 on every lane (idle lanes compute unread numbers)
+                for w in range(W):
+                    t = tt[w]
+                    v0, v1, v2 = inputs(u[t, 0], u[t, 1], u[t, 2], cc, w)
+                    v[0, w] = v0
+                    v[1, w] = v1
+                    v[2, w] = v2
                 for _ in range(substeps):
                     for st in range(4):
+                        # stage st at xs = x + f k[st - 1] (f = 0 first); the derivative loop
+                        # reads xs, not k, so LLVM needs no aliasing checks to vectorise it
+                        f = 0.0 if st == 0 else (0.5 * h if st < 3 else h)
+                        p = st - 1 if st > 0 else 3
+                        for j in range(4):
+                            for w in range(W):
+                                xs[j, w] = x[j, w] + f * k[p, j, w]
                         for w in range(W):
-                            if st == 0:
-                                a0, a1, a2, a3 = x[0, w], x[1, w], x[2, w], x[3, w]
-                            else:
-                                f = 0.5 * h if st < 3 else h
-                                a0 = x[0, w] + f * k[st - 1, 0, w]
-                                a1 = x[1, w] + f * k[st - 1, 1, w]
-                                a2 = x[2, w] + f * k[st - 1, 2, w]
-                                a3 = x[3, w] + f * k[st - 1, 3, w]
-                            d0, d1, d2, d3 = deriv(a0, a1, a2, a3, u0, u1, u2, cc[:, w])
+                            d0, d1, d2, d3 = deriv(xs[0, w], xs[1, w], xs[2, w], xs[3, w],
+                                                   v[0, w], v[1, w], v[2, w], cc, w)
                             k[st, 0, w] = d0
                             k[st, 1, w] = d1
                             k[st, 2, w] = d2
@@ -241,42 +280,64 @@ def _make_lane_kernel(deriv, output, check, n_outputs: int, key: str):
                     for j in range(4):
                         for w in range(W):
                             x[j, w] += (h / 6.0) * (k[0, j, w] + 2.0 * k[1, j, w] + 2.0 * k[2, j, w] + k[3, j, w])
+                # 3. each active lane: check, compare with the log, finish or go on
                 for w in range(W):
-                    if not alive[w]:
+                    i = cand[w]
+                    if i < 0:
                         continue
-                    i = o + w
+                    t = tt[w] + 1
+                    tt[w] = t
                     for j in range(4):
                         xl[j] = x[j, w]
                     ci = cc[:, w]
                     if not check(xl, ci):
-                        alive[w] = False
                         status[i] = 2
-                        fail[i] = t + 1
+                        fail[i] = t
+                        for j in range(Y):
+                            sse[j, i] = np.inf
                         if record:
-                            for kk in range(t + 1, t_len):
+                            for kk in range(t, t_len):
                                 for j in range(Y):
                                     traces[kk, j, i] = np.nan
+                        needs[w] = True
                         continue
                     output(xl, ci, y)
                     for j in range(Y):
-                        e = y[j] - y_meas[t + 1, j]
+                        e = y[j] - y_meas[t, j]
                         acc[j, w] += e * e
                         if record:
-                            traces[t + 1, j, i] = y[j]
-            for w in range(m):
-                for j in range(Y):
-                    sse[j, o + w] = acc[j, w] if alive[w] else np.inf
+                            traces[t, j, i] = y[j]
+                    if t == t_len - 1:
+                        for j in range(Y):
+                            sse[j, i] = acc[j, w]
+                        needs[w] = True
+                    elif cutting:
+                        total = 0.0
+                        for j in range(Y):
+                            total += cut_coef[j] * np.sqrt(cut_prev[j, i] + acc[j, w])
+                        if total > cut_limit:
+                            status[i] = 3
+                            fail[i] = t
+                            for j in range(Y):
+                                sse[j, i] = acc[j, w]
+                            needs[w] = True
 
     return kernel
+
+
+def _is_lane(model: Model) -> bool:
+    """Whether ``model`` runs on the lane kernel (it provides the lane forms)."""
+    cls = type(model)
+    return getattr(cls, "lane_derivatives", None) is not None and model.n_states == 4 and model.n_inputs == 3
 
 
 def _kernel_for(model: Model):
     cls = type(model)
     kern = _KERNELS.get(cls)
     if kern is None:
-        lane = getattr(cls, "lane_derivatives", None)
-        if lane is not None and model.n_states == 4 and model.n_inputs == 3:
-            kern = _make_lane_kernel(lane, cls.output, cls.check, model.n_outputs, model.kernel_key())
+        if _is_lane(model):
+            kern = _make_lane_kernel(cls.lane_inputs, cls.lane_derivatives, cls.output, cls.check,
+                                     model.n_outputs, model.kernel_key())
         else:
             kern = _make_kernel(cls.rhs, cls.output, cls.check, model.n_states, model.n_outputs, model.kernel_key())
         _KERNELS[cls] = kern
@@ -366,7 +427,8 @@ def advance(model: Model, x: np.ndarray, u: np.ndarray, c: np.ndarray, dt: float
 
 def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np.ndarray,
            dt_sample: float, substeps: int, y_meas: np.ndarray | None = None, *,
-           record: bool = False, backend: Backend = "numba") -> ReplayResult:
+           record: bool = False, backend: Backend = "numba",
+           stop: tuple[np.ndarray, np.ndarray, float] | None = None) -> ReplayResult:
     """Replay one log's inputs for every candidate.
 
     Parameters
@@ -391,6 +453,13 @@ def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np
         Keep the simulated outputs at every sample (memory T x Y x N).
     backend : {"numba", "numpy"}
         Which implementation runs the loop.
+    stop : (coef, prev, limit), optional
+        Early stop of hopeless candidates: ``coef`` ``(Y,)``, ``prev`` ``(Y, N)`` (or
+        broadcastable), ``limit`` a number. A candidate stops at the first sample where
+        ``sum_j coef[j] * sqrt(prev[j, i] + sse_j) > limit`` (``sse_j`` its sum so far, SI);
+        it gets ``STATUS_STOPPED``, ``fail_sample`` that sample, and ``sse`` its partial sums
+        (a lower bound of the full ones). Only the numba lane kernel (the arm) stops early;
+        elsewhere every candidate runs to the end, which gives the same fitness ranking.
 
     Returns
     -------
@@ -420,7 +489,22 @@ def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np
     fail = np.full(n, -1, dtype=np.int64)
     traces = np.full((t_len, Y, n) if record else (1, Y, 1), np.nan)
     if backend == "numba":
-        _kernel_for(model)(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail)
+        kern = _kernel_for(model)
+        if _is_lane(model):
+            if stop is None:
+                coef, prev, limit = np.zeros(Y), np.zeros((Y, n)), np.inf
+            else:
+                coef, prev, limit = stop
+                coef = np.ascontiguousarray(coef, dtype=float)
+                prev = np.ascontiguousarray(np.broadcast_to(prev, (Y, n)), dtype=float)
+                if coef.shape != (Y,):
+                    raise SimulationError(f"stop coefficients must have shape ({Y},), got {coef.shape}")
+            # a few queues per thread: lanes refill from their queue, threads share the queues
+            queues = max(1, min((n + LANES - 1) // LANES, 2 * numba.get_num_threads()))
+            kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
+                 queues, coef, prev, float(limit))
+        else:
+            kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail)
     elif backend == "numpy":
         _replay_numpy(model, x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail)
     else:
