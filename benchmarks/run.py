@@ -2,15 +2,19 @@
 
     python benchmarks/run.py [--out benchmarks/results.json] [--quick]
 
-Measures, on the shipped sample logs (data/, both logs, 2000 samples each):
+Measures, on the shipped sample logs (data/, both logs, 2000 samples each), at the step
+of the shipped configs (configs/quickstart.yaml, configs/paper.yaml: 5 ms) and at the
+schema default (2 ms):
 
 1. open-loop population throughput (candidates x RK4 steps / s) for N = 500, numba on all
    threads, numba on one thread, numpy;
 2. the baseline a user would otherwise write, ``scipy.integrate.solve_ivp`` per candidate
    (RK45 with defaults; LSODA with rtol 1e-6) on 10 candidates, extrapolated to 500;
-3. the accuracy of the default step against a 0.1 ms RK4 reference over the population;
+3. the accuracy of each step against a 0.1 ms RK4 reference over the population;
 4. one GA generation of identify and of tune-controller (population 500), and the paper's
-   full budget (500 x 1000) extrapolated from a measured run of 20 generations;
+   full budget (500 x 1000): measured in full with configs/paper.yaml as shipped, and
+   extrapolated from 50 measured generations at 2 ms and with the early stop
+   (``ga.cutoff_quantile: 0.5``);
 5. the closed-loop throughput; peak memory of population runs; whether a second process
    recompiles (numba cache).
 """
@@ -125,12 +129,15 @@ def ga_generation(problem, n, rng):
     return time.perf_counter() - t0
 
 
-def paper_budget(generations):
-    """Seconds of `generations` generations of configs/paper.yaml (population 500), in-process."""
+def paper_budget(generations, **overrides):
+    """Seconds of `generations` generations of configs/paper.yaml (population 500), in-process,
+    with the GA only (no polish, no checkpoints); ``overrides`` per config section."""
     from pamid import api
 
+    ov = {"ga": {"generations": generations, "checkpoint_every": 0, "polish": {"enabled": False},
+                 **overrides.pop("ga", {})}, **overrides}
     t0 = time.perf_counter()
-    res = api.identify(PAPER, overrides={"ga": {"generations": generations}})
+    res = api.identify(PAPER, overrides=ov)
     return time.perf_counter() - t0, res
 
 
@@ -196,10 +203,13 @@ def main() -> None:
                  "step_ms": problem.step * 1e3, "N": n}
     rows = []
 
-    # 1. open loop
+    # 1. open loop, at the shipped configs' step and at the 2 ms default
     all_threads = numba.config.NUMBA_NUM_THREADS
+    problem2 = build_problem(QUICKSTART, overrides={"simulator": {"step_ms": 2.0}})
     secs, steps = open_loop(problem, vals, "numba")
     res["open_loop_numba_all"] = steps / secs
+    secs2, steps2 = open_loop(problem2, vals, "numba")
+    res["open_loop_numba_all_2ms"] = steps2 / secs2
     numba.set_num_threads(1)
     secs1, _ = open_loop(problem, vals, "numba")
     numba.set_num_threads(all_threads)
@@ -207,9 +217,11 @@ def main() -> None:
     secs_np, steps_np = open_loop(problem, vals, "numpy", samples=100 if args.quick else 400)
     res["open_loop_numpy"] = steps_np / secs_np
     per_candidate = secs / n
-    rows += [("open loop, numba, %d threads" % all_threads, f"{res['open_loop_numba_all']:.3g} cand-steps/s"),
-             ("open loop, numba, 1 thread", f"{res['open_loop_numba_1']:.3g} cand-steps/s"),
-             ("open loop, numpy", f"{res['open_loop_numpy']:.3g} cand-steps/s")]
+    step_ms = problem.step * 1e3
+    rows += [(f"open loop, numba, {all_threads} threads, {step_ms:g} ms", f"{res['open_loop_numba_all']:.3g} cand-steps/s"),
+             (f"open loop, numba, {all_threads} threads, 2 ms", f"{res['open_loop_numba_all_2ms']:.3g} cand-steps/s"),
+             (f"open loop, numba, 1 thread, {step_ms:g} ms", f"{res['open_loop_numba_1']:.3g} cand-steps/s"),
+             (f"open loop, numpy, {step_ms:g} ms", f"{res['open_loop_numpy']:.3g} cand-steps/s")]
 
     # 2. scipy baselines, 10 candidates extrapolated to 500
     sub = vals[:3 if args.quick else 10]
@@ -219,14 +231,16 @@ def main() -> None:
     res["scipy_lsoda_s_per_candidate"] = lsoda
     res["speedup_vs_rk45"] = rk45 / per_candidate
     res["speedup_vs_lsoda"] = lsoda / per_candidate
-    rows += [("solve_ivp RK45 (defaults), 500 candidates", f"{rk45 * n:.1f} s (pamid {secs:.2f} s: {rk45 / per_candidate:.0f}x)"),
+    res["speedup_vs_rk45_2ms"] = rk45 / (secs2 / n)
+    rows += [("solve_ivp RK45 (defaults), 500 candidates", f"{rk45 * n:.1f} s (pamid {secs:.2f} s: {rk45 / per_candidate:.0f}x; "
+                                                           f"at 2 ms {secs2:.2f} s: {res['speedup_vs_rk45_2ms']:.0f}x)"),
              ("solve_ivp LSODA rtol 1e-6, 500 candidates", f"{lsoda * n:.1f} s ({lsoda / per_candidate:.0f}x)")]
 
     # 3. accuracy of the default step
-    th, pr = accuracy(problem, vals[:50 if args.quick else 500])
-    res["accuracy_rad"], res["accuracy_pa"] = th, pr
-    rows.append((f"default step {problem.step * 1e3:g} ms vs 0.1 ms RK4, worst over the population",
-                 f"{th:.2e} rad, {pr:.2e} Pa"))
+    for prob, key in ((problem, ""), (problem2, "_2ms")):
+        th, pr = accuracy(prob, vals[:50 if args.quick else 500])
+        res["accuracy_rad" + key], res["accuracy_pa" + key] = th, pr
+        rows.append((f"step {prob.step * 1e3:g} ms vs 0.1 ms RK4, worst over the population", f"{th:.2e} rad, {pr:.2e} Pa"))
 
     # 4. GA generations and the paper's budget
     g_id = ga_generation(problem, n, np.random.default_rng(1))
@@ -238,23 +252,32 @@ def main() -> None:
     tprob.evaluate(np.full((2, 3), 0.5))
     g_tu = ga_generation(tprob, n, np.random.default_rng(1))
     res["ga_generation_tune_s"] = g_tu
-    gens = 5 if args.quick else 20
-    t_paper, r_paper = paper_budget(gens)
-    res["paper_generations_measured"] = gens
-    res["paper_measured_s"] = t_paper
-    res["paper_full_budget_extrapolated_s"] = t_paper / (gens + 1) * 1001
-    res["paper_fitness_after_measured"] = r_paper.fitness
     rows += [("one GA generation, identify (N=500)", f"{g_id:.2f} s"),
-             ("one GA generation, tune-controller (N=500)", f"{g_tu:.2f} s"),
-             (f"paper budget 500 x 1000 (extrapolated from {gens} generations, {t_paper:.0f} s)",
-              f"{res['paper_full_budget_extrapolated_s']:.0f} s")]
+             ("one GA generation, tune-controller (N=500)", f"{g_tu:.2f} s")]
+    full = 10 if args.quick else 1000
+    t_paper, r_paper = paper_budget(full)
+    res["paper_generations_measured"] = full
+    res["paper_measured_s"] = t_paper
+    res["paper_fitness"] = r_paper.fitness
+    rows.append((f"paper budget 500 x {full}, configs/paper.yaml ({step_ms:g} ms), measured",
+                 f"{t_paper:.0f} s (fitness {r_paper.fitness:.5f})"))
+    gens = 5 if args.quick else 50
+    for label, key, ov in (("2 ms", "2ms", {"simulator": {"step_ms": 2.0}}),
+                           (f"{step_ms:g} ms, early stop (cutoff_quantile 0.5)", "cutoff", {"ga": {"cutoff_quantile": 0.5}})):
+        t_g, r_g = paper_budget(gens, **ov)
+        res[f"paper_{key}_measured_s"] = t_g
+        res[f"paper_{key}_generations"] = gens
+        res[f"paper_{key}_extrapolated_s"] = t_g / (gens + 1) * 1001
+        rows.append((f"paper budget at {label}, extrapolated from {gens} generations ({t_g:.1f} s)",
+                     f"{res[f'paper_{key}_extrapolated_s']:.0f} s"))
 
     # 5. closed loop, memory, cache
     secs_cl, steps_cl = closed_loop(n, np.random.default_rng(3))
     res["closed_loop_numba_all"] = steps_cl / secs_cl
-    res["closed_over_open"] = res["open_loop_numba_all"] / res["closed_loop_numba_all"]
-    rows.append(("closed loop (HOSMC, two-axis plant), numba", f"{steps_cl / secs_cl:.3g} cand-steps/s "
-                 f"(open loop is {res['closed_over_open']:.2f}x faster)"))
+    # both at 2 ms steps, 5 per 10 ms sample (configs/tune-quick.yaml)
+    res["closed_over_open"] = res["open_loop_numba_all_2ms"] / res["closed_loop_numba_all"]
+    rows.append(("closed loop (HOSMC, two-axis plant, 2 ms), numba", f"{steps_cl / secs_cl:.3g} cand-steps/s "
+                 f"(open loop at 2 ms is {res['closed_over_open']:.2f}x faster)"))
     mem = {m: peak_memory(problem, m, np.random.default_rng(4)) for m in (500, 2000)}
     res["peak_memory_bytes"] = mem
     rows.append(("peak memory of a population evaluation", ", ".join(f"N={k}: {v / 1e6:.2f} MB" for k, v in mem.items())))

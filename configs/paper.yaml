@@ -16,7 +16,9 @@ experiments:
   - {name: long, log: ../data/sample_long.csv, configuration: long}
 parameters: {}            # Table 4 ranges for every parameter
 simulator:
-  step_ms: 2.0
+  step_ms: 5.0   # 2.5x faster than the 2 ms default and within 1.4e-4 rad, 61 Pa of a 0.1 ms reference near
+                 # this sample's optimum; candidates with J_S below ~1000 kg mm^2 go unstable (score 0): if your
+                 # arm may be that light, use 2 (docs/model.md section 11). identify checks the result at half the step.
   backend: numba
 ga:
   population: 500

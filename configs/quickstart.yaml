@@ -1,5 +1,5 @@
 # Quick start: identify the arm from the shipped synthetic sample (data/, made by
-# `pamid synth configs/synth-sample.yaml`). Finishes in about 40 s on 2 cores.
+# `pamid synth configs/synth-sample.yaml`). Finishes in about 20 s on 2 cores.
 #   pamid identify configs/quickstart.yaml
 seed: 1
 output_dir: ../runs/quickstart
@@ -14,7 +14,9 @@ experiments:
   - {name: short, log: ../data/sample_short.csv, configuration: short}
   - {name: long, log: ../data/sample_long.csv, configuration: long}
 simulator:
-  step_ms: 2.0
+  step_ms: 5.0   # 2.5x faster than the 2 ms default and within 1.4e-4 rad, 61 Pa of a 0.1 ms reference near
+                 # this sample's optimum; candidates with J_S below ~1000 kg mm^2 go unstable (score 0): if your
+                 # arm may be that light, use 2 (docs/model.md section 11). identify checks the result at half the step.
   backend: numba
 ga:
   population: 80

@@ -27,7 +27,8 @@ def small_config(tmp_path, root):
     for e in cfg["experiments"]:
         e["log"] = str(root / "data" / e["log"].split("/")[-1])
         e["window"] = [0.0, 4.0]
-    cfg["ga"] = {"population": 16, "generations": 60, "checkpoint_every": 1}
+    # enough generations that a kill or Ctrl-C a moment after the first checkpoint lands in the GA
+    cfg["ga"] = {"population": 16, "generations": 400, "checkpoint_every": 1}
     cfg["seed"] = 9
     p = tmp_path / "run.yaml"
     p.write_text(yaml.safe_dump(cfg))
@@ -58,7 +59,7 @@ def test_sigkill_then_resume_is_bit_identical(small_config, tmp_path):
     assert proc.poll() is None, f"the run ended before it could be killed: {proc.communicate()[1]}"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert 5 <= gen < 60
+    assert 5 <= gen < 400
     assert not (out / "params.yaml").exists()
     res = subprocess.run(_pamid("identify", small_config, "--resume", out, "--quiet"), capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
@@ -67,7 +68,7 @@ def test_sigkill_then_resume_is_bit_identical(small_config, tmp_path):
     params = yaml.safe_load((out / "params.yaml").read_text())["parameters"]
     assert params == ref.params  # bit-identical floats
     state, _, meta = load_checkpoint(out / "checkpoint")
-    assert meta["generation"] == 60
+    assert meta["generation"] == 400
 
 
 def test_checkpoint_of_another_config_is_refused(small_config, tmp_path):
