@@ -3,6 +3,9 @@
     pip install -e ".[bench]"        # pymoo, for this benchmark only
     python benchmarks/ga_quality.py [--seeds 5] [--out benchmarks/ga_quality.json]
 
+The identification is also run with pamid's early stop (``ga.cutoff_quantile: 0.5``), to
+show what it costs in quality at the same number of evaluations.
+
 Problems (all minimised; pamid's GA maximises the negative): the identification of the
 shipped sample (the sum of the three pooled RMSEs, deg + kPa + kPa, i.e. 1 / eq. 20),
 Rastrigin-10 on [-5.12, 5.12]^10 and Rosenbrock-10 on [-2.048, 2.048]^10. Every optimiser
@@ -39,8 +42,10 @@ def identification():
     p = build_problem(ROOT / "configs" / "quickstart.yaml")
     free = [i for i in range(p.dim) if i not in p.ga_fixed()]
 
-    def f(z):
-        fit = p.evaluate(z)
+    def f(z, cutoff=None):
+        """Sum of RMSEs; with ``cutoff`` (a sum) candidates certainly above it may stop early
+        and return a lower bound that is still above it."""
+        fit = p.evaluate(z, cutoff=None if cutoff is None else 1.0 / cutoff)
         return np.where(fit > 0, 1.0 / np.maximum(fit, 1e-300), 1e6)
 
     return f, len(free)
@@ -52,9 +57,9 @@ class Counted:
     def __init__(self, f):
         self.f, self.n, self.best = f, 0, np.inf
 
-    def __call__(self, z):
+    def __call__(self, z, **kw):
         z = np.atleast_2d(z)
-        v = self.f(np.clip(z, 0, 1))
+        v = self.f(np.clip(z, 0, 1), **kw)
         self.n += z.shape[0]
         self.best = min(self.best, float(np.min(v)))
         return v
@@ -65,6 +70,24 @@ def run_pamid(f, d, budget, seed, pop=50):
 
     cf = Counted(f)
     ga = GeneticAlgorithm(lambda z: -cf(z), d, GAOptions(population=pop, generations=10 ** 6),
+                          np.random.default_rng(seed))
+    state = ga.init()
+    while cf.n < budget:
+        state = ga.step(state)
+    return cf.best, cf.n
+
+
+def run_pamid_cut(f, d, budget, seed, pop=50):
+    """pamid's GA with the early stop (``cutoff_quantile 0.5``): children certainly worse than
+    the population's median stop simulating (identification only)."""
+    from pamid.ga import GAOptions, GeneticAlgorithm
+
+    cf = Counted(f)
+
+    def neg(z, cutoff=None):  # the GA maximises -sum; its cutoff is a -sum
+        return -cf(z, cutoff=None if cutoff is None or cutoff >= 0 else -cutoff)
+
+    ga = GeneticAlgorithm(neg, d, GAOptions(population=pop, generations=10 ** 6, cutoff_quantile=0.5),
                           np.random.default_rng(seed))
     state = ga.init()
     while cf.n < budget:
@@ -119,10 +142,13 @@ def main() -> None:
         runners["pymoo GA"] = run_pymoo
     except ImportError:
         print("pymoo is not installed (pip install -e '.[bench]'): its column is left out")
+    runners["pamid GA, early stop"] = run_pamid_cut
     results = {}
     for pname, (f, d, budget) in problems.items():
         results[pname] = {"budget": budget}
         for rname, run in runners.items():
+            if run is run_pamid_cut and f is not ident:
+                continue  # the early stop needs an objective that can stop (a simulation)
             t0 = time.perf_counter()
             vals = [run(f, d, budget, seed)[0] for seed in range(args.seeds)]
             results[pname][rname] = {"median": float(np.median(vals)), "worst": float(np.max(vals)),
@@ -130,7 +156,8 @@ def main() -> None:
     names = list(runners)
     print(f"{'problem (evaluations)':<40}" + "".join(f"{n:>24}" for n in names))
     for pname, r in results.items():
-        cells = "".join(f"{r[n]['median']:>12.4g} ({r[n]['worst']:.3g})" .rjust(24) for n in names)
+        cells = "".join((f"{r[n]['median']:>12.4g} ({r[n]['worst']:.3g})" if n in r else "-").rjust(24)
+                        for n in names)
         print(f"{pname + ' (' + str(r['budget']) + ')':<40}{cells}")
     print(f"median best over {args.seeds} seeds (worst in parentheses); lower is better")
     Path(args.out).write_text(json.dumps(results, indent=2))

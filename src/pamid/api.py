@@ -241,13 +241,16 @@ def report_signals(cfg: IdentifyConfig) -> tuple[str, ...]:
     return ("theta1", "p_left", "p_right") if cfg.muscles.left == "a" else ("theta1", "p_right", "p_left")
 
 
-def build_problem(config: IdentifyConfig | str | Path, *, outputs_optional: bool = False) -> IdentificationProblem:
+def build_problem(config: IdentifyConfig | str | Path, *, overrides: Mapping | None = None,
+                  outputs_optional: bool = False) -> IdentificationProblem:
     """Load the logs of a config and build its :class:`IdentificationProblem`.
 
-    ``outputs_optional`` accepts logs without the measured outputs (to simulate them; the
-    arm always needs its pressures for the initial state).
+    ``overrides`` is merged into the config as in :func:`identify` (e.g.
+    ``{"simulator": {"step_ms": 2}}``). ``outputs_optional`` accepts logs without the
+    measured outputs (to simulate them; the arm always needs its pressures for the initial
+    state).
     """
-    cfg = _as_config(config)
+    cfg = _as_config(config, overrides)
     model = cfg.build_model()
     experiments = []
     for e in cfg.experiments:

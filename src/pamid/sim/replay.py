@@ -162,12 +162,14 @@ def _make_kernel(rhs, output, check, n_states: int, n_outputs: int, key: str):
 LANES = 16
 
 
-def _make_lane_kernel(inputs, deriv, output, check, n_outputs: int, key: str):
+def _make_lane_kernel(inputs, deriv, output, check, lane_output, lane_check, n_outputs: int, key: str):
     """RK4 replay kernel for models of 4 states and 3 inputs written for lanes (the arm):
     ``inputs(u0, u1, u2, c, w) -> (v0, v1, v2)`` turns one sample's inputs into what
     ``deriv(x0, x1, x2, x3, v0, v1, v2, c, w) -> (dx0, dx1, dx2, dx3)`` takes, once per
     sample and lane (the arm's 1/J(theta2)), and ``deriv`` reads lane ``w`` of a constant
-    block ``c`` ``(K, W)`` (:func:`~pamid.models.arm.arm_dynamics`).
+    block ``c`` ``(K, W)`` (:func:`~pamid.models.arm.arm_dynamics`);
+    ``lane_output(x0, .., x3, c, w)`` (a tuple of the outputs) and ``lane_check(x0, .., x3,
+    c, w)`` are ``output`` and ``check`` in that form, run for all lanes after each sample.
 
     Candidates are split into ``n_queues`` contiguous queues, one block of :data:`LANES`
     lanes each (``prange`` over the queues). Each RK4 stage is one loop over the lanes with
@@ -217,6 +219,8 @@ def _make_lane_kernel(inputs, deriv, output, check, n_outputs: int, key: str):
             needs = np.ones(W, dtype=np.bool_)
             xl = np.empty(4)
             y = np.empty(Y)
+            ok = np.empty(W, dtype=np.bool_)
+            yv = np.empty((Y, W))
             while True:
                 # 1. lanes without a candidate take the queue's next valid one
                 n_active = 0
@@ -280,17 +284,20 @@ def _make_lane_kernel(inputs, deriv, output, check, n_outputs: int, key: str):
                     for j in range(4):
                         for w in range(W):
                             x[j, w] += (h / 6.0) * (k[0, j, w] + 2.0 * k[1, j, w] + 2.0 * k[2, j, w] + k[3, j, w])
-                # 3. each active lane: check, compare with the log, finish or go on
+                # 3. check and outputs of every lane (one vectorised loop), then each active
+                # lane: compare with the log, finish or go on
+                for w in range(W):
+                    ok[w] = lane_check(x[0, w], x[1, w], x[2, w], x[3, w], cc, w)
+                    yt = lane_output(x[0, w], x[1, w], x[2, w], x[3, w], cc, w)
+                    for j in range(Y):
+                        yv[j, w] = yt[j]
                 for w in range(W):
                     i = cand[w]
                     if i < 0:
                         continue
                     t = tt[w] + 1
                     tt[w] = t
-                    for j in range(4):
-                        xl[j] = x[j, w]
-                    ci = cc[:, w]
-                    if not check(xl, ci):
+                    if not ok[w]:
                         status[i] = 2
                         fail[i] = t
                         for j in range(Y):
@@ -301,12 +308,11 @@ def _make_lane_kernel(inputs, deriv, output, check, n_outputs: int, key: str):
                                     traces[kk, j, i] = np.nan
                         needs[w] = True
                         continue
-                    output(xl, ci, y)
                     for j in range(Y):
-                        e = y[j] - y_meas[t, j]
+                        e = yv[j, w] - y_meas[t, j]
                         acc[j, w] += e * e
                         if record:
-                            traces[t, j, i] = y[j]
+                            traces[t, j, i] = yv[j, w]
                     if t == t_len - 1:
                         for j in range(Y):
                             sse[j, i] = acc[j, w]
@@ -337,7 +343,7 @@ def _kernel_for(model: Model):
     if kern is None:
         if _is_lane(model):
             kern = _make_lane_kernel(cls.lane_inputs, cls.lane_derivatives, cls.output, cls.check,
-                                     model.n_outputs, model.kernel_key())
+                                     cls.lane_output, cls.lane_check, model.n_outputs, model.kernel_key())
         else:
             kern = _make_kernel(cls.rhs, cls.output, cls.check, model.n_states, model.n_outputs, model.kernel_key())
         _KERNELS[cls] = kern
