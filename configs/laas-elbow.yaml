@@ -43,6 +43,11 @@ parameters:
   R: {fixed: 15.0}
   theta0: {lower: -30.0, upper: 90.0}
   Fp: {lower: 0.0, upper: 0.3}    # braid friction per bar of p1 + p2
+  Fs: {fixed: 0.0}       # options of the model, held at their neutral values: no Stribeck friction,
+  ws: {fixed: 0.1}
+  rex: {fixed: 1.0}      # one regulator lag for filling and exhausting,
+  dpmax: {fixed: 0.0}    # no rate limit,
+  deps2: {fixed: 0.0}    # a symmetric pair
 
 simulator:
   step_ms: 2.5

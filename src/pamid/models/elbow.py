@@ -4,11 +4,16 @@ Two McKibben muscles, each fed by a proportional pressure regulator, pull a pull
 radius R against each other; the link moves against viscous and Coulomb friction and
 gravity::
 
-    p_i'  = (p_cmd_i - p_atm - p_i) / tau                  first-order regulator lag (gauge Pa)
-    eps_1 = eps0 + R (theta - theta0) / l0,  eps_2 = eps0 - R (theta - theta0) / l0   contraction ratios
+    p_i'  = (p_cmd_i - p_atm - p_i) / tau_i                first-order regulator lag (gauge Pa),
+            tau_i = tau filling, rex tau exhausting, |p_i'| <= dpmax where dpmax > 0
+    eps_1 = eps0 + R (theta - theta0) / l0,  eps_2 = eps0 + deps2 - R (theta - theta0) / l0   contraction ratios
     F_i   = pi r0^2 p_i [a (1 - k eps_i)^2 - b],  a = 3 / tan^2(alpha0), b = 1 / sin^2(alpha0),
             clamped at >= 0 (Tondu's law; k = 1 is Chou-Hannaford's)
-    J theta'' = R (F_1 - F_2) - B omega - (Fc + Fp (p_1 + p_2)) tanh(omega / omega_c) - mgl sin(theta + offset)
+    J theta'' = R (F_1 - F_2) - B omega - (Fc + Fp (p_1 + p_2) + Fs exp(-(omega / ws)^2)) tanh(omega / omega_c)
+                - mgl sin(theta + offset)
+
+The options Fs (Stribeck static friction), rex, dpmax (regulator) and deps2 (asymmetric pair)
+are neutral at their defaults (0, 1, 0, 0): the model is then the plain one.
 
 States ``(theta [rad], omega [rad/s], p1 [Pa], p2 [Pa])`` (gauge pressures), inputs
 ``(p1_cmd, p2_cmd)`` [Pa absolute, as every pressure inside pamid; the log loader adds
@@ -30,7 +35,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from pamid.models.base import Model, Param, ParamSpec, as_population
-from pamid.models.ops import maximum
+from pamid.models.ops import clip, maximum, where
 
 __all__ = ["ElbowModel", "ELBOW_PARAMS", "tondu_force"]
 
@@ -50,11 +55,17 @@ ELBOW_PARAMS = ParamSpec((
     Param("R", "mm", 1e-3, "m", 15.0, 5.0, 40.0, "pulley radius"),
     Param("theta0", "deg", math.pi / 180, "rad", 0.0, -90.0, 90.0, "angle at which both muscles contract by eps0"),
     Param("Fp", "N m/bar", 1e-5, "N m/Pa", 0.0, 0.0, 1.0, "Coulomb friction per bar of p1 + p2 (braid friction)"),
+    # options, neutral at their defaults (the model above)
+    Param("Fs", "N m", 1.0, "N m", 0.0, 0.0, 2.0, "static friction above the Coulomb friction (Stribeck)"),
+    Param("ws", "rad/s", 1.0, "rad/s", 0.1, 1e-3, 5.0, "Stribeck velocity of the static friction Fs"),
+    Param("rex", "-", 1.0, "-", 1.0, 0.1, 10.0, "exhaust lag / fill lag of the regulator (1: one lag tau)"),
+    Param("dpmax", "bar/s", 1e5, "Pa/s", 0.0, 0.0, 1000.0, "regulator rate limit |p'| <= dpmax (0: none)"),
+    Param("deps2", "-", 1.0, "-", 0.0, -0.2, 0.2, "extra contraction of muscle 2 (an asymmetric pair)"),
 ))
 
-J, BV, FC, MGL, OFF, TAU, R0, A0, KT, EPS0, L0, RP, TH0, FP = range(14)
-AA, BB, AREA, WC, PATM = 14, 15, 16, 17, 18
-N_CONSTS = 19
+J, BV, FC, MGL, OFF, TAU, R0, A0, KT, EPS0, L0, RP, TH0, FP, FS, WS, REX, DPMAX, DEPS2 = range(19)
+AA, BB, AREA, WC, PATM = 19, 20, 21, 22, 23
+N_CONSTS = 24
 
 
 @register_jitable
@@ -65,18 +76,30 @@ def tondu_force(p, eps, c):
 
 
 @register_jitable
+def regulator(p_cmd, p, c):
+    """Rate of the regulated gauge pressure (Pa/s): a first-order lag tau towards the command,
+    tau * rex while exhausting, limited to |p'| <= dpmax where dpmax > 0."""
+    e = p_cmd - p
+    r = e / (c[TAU] * where(e >= 0.0, 1.0, c[REX]))
+    lim = c[DPMAX]
+    return where(lim > 0.0, clip(r, -lim, lim), r)
+
+
+@register_jitable
 def elbow_rhs(x, u, c, dx):
     """Right-hand side (SI); writes ``dx``."""
     theta = x[0]
     omega = x[1]
     e1 = c[EPS0] + c[RP] * (theta - c[TH0]) / c[L0]
-    e2 = c[EPS0] - c[RP] * (theta - c[TH0]) / c[L0]
+    e2 = c[EPS0] + c[DEPS2] - c[RP] * (theta - c[TH0]) / c[L0]
     torque = c[RP] * (tondu_force(x[2], e1, c) - tondu_force(x[3], e2, c))
-    friction = c[BV] * omega + (c[FC] + c[FP] * (x[2] + x[3])) * np.tanh(omega / c[WC])
+    vs = omega / c[WS]
+    coulomb = c[FC] + c[FP] * (x[2] + x[3]) + c[FS] * np.exp(-vs * vs)
+    friction = c[BV] * omega + coulomb * np.tanh(omega / c[WC])
     dx[0] = omega
     dx[1] = (torque - friction - c[MGL] * np.sin(theta + c[OFF])) / c[J]
-    dx[2] = (u[0] - c[PATM] - x[2]) / c[TAU]
-    dx[3] = (u[1] - c[PATM] - x[3]) / c[TAU]
+    dx[2] = regulator(u[0] - c[PATM], x[2], c)
+    dx[3] = regulator(u[1] - c[PATM], x[3], c)
 
 
 @register_jitable
@@ -121,15 +144,17 @@ class ElbowModel(Model):
         return ELBOW_PARAMS
 
     def pack(self, theta_si: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Constants ``(19, N)``: the parameters plus a, b, pi r0^2, omega_c and p_atm; validity:
-        finite, J > 0, tau > 0, l0 > 0, 0 < alpha0 < 90 deg, non-negative frictions."""
+        """Constants ``(24, N)``: the parameters plus a, b, pi r0^2, omega_c and p_atm; validity:
+        finite, J > 0, tau > 0, l0 > 0, 0 < alpha0 < 90 deg, non-negative frictions, ws > 0,
+        rex > 0, dpmax >= 0."""
         th = as_population(theta_si, len(ELBOW_PARAMS))
         valid = (np.all(np.isfinite(th), axis=1) & (th[:, J] > 0) & (th[:, TAU] > 0) & (th[:, L0] > 0)
-                 & (th[:, A0] > 0) & (th[:, A0] < math.pi / 2) & (th[:, BV] >= 0) & (th[:, FC] >= 0) & (th[:, FP] >= 0) & (th[:, R0] > 0))
+                 & (th[:, A0] > 0) & (th[:, A0] < math.pi / 2) & (th[:, BV] >= 0) & (th[:, FC] >= 0) & (th[:, FP] >= 0) & (th[:, R0] > 0)
+                 & (th[:, FS] >= 0) & (th[:, WS] > 0) & (th[:, REX] > 0) & (th[:, DPMAX] >= 0))
         safe = np.where(valid[:, None], th, ELBOW_PARAMS.to_si(ELBOW_PARAMS.defaults)[None, :])
         c = np.empty((N_CONSTS, th.shape[0]))
         c[PATM] = self.p_atm
-        c[:14] = safe.T
+        c[:19] = safe.T
         c[AA] = 3.0 / np.tan(safe[:, A0]) ** 2
         c[BB] = 1.0 / np.sin(safe[:, A0]) ** 2
         c[AREA] = math.pi * safe[:, R0] ** 2
