@@ -48,6 +48,7 @@ parameters:
   rex: {fixed: 1.0}      # one regulator lag for filling and exhausting,
   dpmax: {fixed: 0.0}    # no rate limit,
   deps2: {fixed: 0.0}    # a symmetric pair
+  zh: {fixed: 1.0}       # (friction: dahl only)
 
 simulator:
   step_ms: 2.5

@@ -22,7 +22,7 @@ from pamid.errors import ConfigError
 from pamid.io.logs import LogFormat
 from pamid.models.arm import ARM_PARAMS, ArmModel
 from pamid.models.base import Model, ParamSpec
-from pamid.models.elbow import ELBOW_PARAMS, ElbowModel
+from pamid.models.elbow import ELBOW_PARAMS, ElbowDahlModel, ElbowModel
 from pamid.models.tanks import TANKS_PARAMS, TanksModel
 
 __all__ = [
@@ -95,10 +95,14 @@ class JointConstants(Strict):
                                                       "rounded to whole samples")
     coulomb_velocity_rad_s: float = Field(0.1, gt=0, description="velocity scale of the smooth Coulomb "
                                                                 "friction Fc tanh(omega / this) (rad/s)")
+    friction: Literal["coulomb", "dahl"] = Field(
+        "coulomb", description="Coulomb friction (Fc + Fp (p1 + p2)) as tanh(omega / omega_c), or as Dahl's "
+                               "friction with pre-sliding angle zh (a fifth state)")
 
     def model(self) -> ElbowModel:
         """The joint model with these constants (SI)."""
-        return ElbowModel(omega_c=self.coulomb_velocity_rad_s, p_atm=self.p_atm_kPa * 1e3)
+        cls = ElbowDahlModel if self.friction == "dahl" else ElbowModel
+        return cls(omega_c=self.coulomb_velocity_rad_s, p_atm=self.p_atm_kPa * 1e3)
 
 
 class TanksConstants(Strict):

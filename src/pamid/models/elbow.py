@@ -37,7 +37,7 @@ from numba.extending import register_jitable
 from pamid.models.base import Model, Param, ParamSpec, as_population
 from pamid.models.ops import clip, maximum, where
 
-__all__ = ["ElbowModel", "ELBOW_PARAMS", "tondu_force"]
+__all__ = ["ElbowModel", "ElbowDahlModel", "ELBOW_PARAMS", "tondu_force"]
 
 #: defaults from the authors' simulator (shared/data/laas-elbow/README.md) where given
 ELBOW_PARAMS = ParamSpec((
@@ -61,11 +61,13 @@ ELBOW_PARAMS = ParamSpec((
     Param("rex", "-", 1.0, "-", 1.0, 0.1, 10.0, "exhaust lag / fill lag of the regulator (1: one lag tau)"),
     Param("dpmax", "bar/s", 1e5, "Pa/s", 0.0, 0.0, 1000.0, "regulator rate limit |p'| <= dpmax (0: none)"),
     Param("deps2", "-", 1.0, "-", 0.0, -0.2, 0.2, "extra contraction of muscle 2 (an asymmetric pair)"),
+    Param("zh", "deg", math.pi / 180, "rad", 1.0, 0.1, 20.0, "pre-sliding angle of the Dahl friction (friction: dahl only)"),
 ))
 
-J, BV, FC, MGL, OFF, TAU, R0, A0, KT, EPS0, L0, RP, TH0, FP, FS, WS, REX, DPMAX, DEPS2 = range(19)
-AA, BB, AREA, WC, PATM = 19, 20, 21, 22, 23
-N_CONSTS = 24
+J, BV, FC, MGL, OFF, TAU, R0, A0, KT, EPS0, L0, RP, TH0, FP, FS, WS, REX, DPMAX, DEPS2, ZH = range(20)
+AA, BB, AREA, WC, PATM = 20, 21, 22, 23, 24
+N_CONSTS = 25
+N_PARAMS = 20
 
 
 @register_jitable
@@ -100,6 +102,36 @@ def elbow_rhs(x, u, c, dx):
     dx[1] = (torque - friction - c[MGL] * np.sin(theta + c[OFF])) / c[J]
     dx[2] = regulator(u[0] - c[PATM], x[2], c)
     dx[3] = regulator(u[1] - c[PATM], x[3], c)
+
+
+@register_jitable
+def elbow_dahl_rhs(x, u, c, dx):
+    """The joint with Dahl friction (SI); writes ``dx``. The friction state z (rad) follows
+    z' = omega - |omega| z / zh, and the Coulomb torques (Fc + Fp (p1 + p2)) act as
+    (Fc + Fp (p1 + p2)) z / zh: a pre-sliding stiffness (Fc + Fp (p1 + p2)) / zh at a
+    reversal, the Coulomb level once the joint has slid a few zh. The Stribeck term stays
+    Fs exp(-(omega / ws)^2) tanh(omega / omega_c)."""
+    theta = x[0]
+    omega = x[1]
+    z = x[4]
+    e1 = c[EPS0] + c[RP] * (theta - c[TH0]) / c[L0]
+    e2 = c[EPS0] + c[DEPS2] - c[RP] * (theta - c[TH0]) / c[L0]
+    torque = c[RP] * (tondu_force(x[2], e1, c) - tondu_force(x[3], e2, c))
+    vs = omega / c[WS]
+    friction = (c[BV] * omega + (c[FC] + c[FP] * (x[2] + x[3])) * z / c[ZH]
+                + c[FS] * np.exp(-vs * vs) * np.tanh(omega / c[WC]))
+    dx[0] = omega
+    dx[1] = (torque - friction - c[MGL] * np.sin(theta + c[OFF])) / c[J]
+    dx[2] = regulator(u[0] - c[PATM], x[2], c)
+    dx[3] = regulator(u[1] - c[PATM], x[3], c)
+    dx[4] = omega - np.abs(omega) * z / c[ZH]
+
+
+@register_jitable
+def elbow_dahl_check(x, c):
+    """Finite state within a turn either way, the friction state finite."""
+    return (np.isfinite(x[0]) & np.isfinite(x[1]) & np.isfinite(x[2]) & np.isfinite(x[3]) & np.isfinite(x[4])
+            & (np.abs(x[0]) < 2 * math.pi))
 
 
 @register_jitable
@@ -144,17 +176,17 @@ class ElbowModel(Model):
         return ELBOW_PARAMS
 
     def pack(self, theta_si: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Constants ``(24, N)``: the parameters plus a, b, pi r0^2, omega_c and p_atm; validity:
+        """Constants ``(25, N)``: the parameters plus a, b, pi r0^2, omega_c and p_atm; validity:
         finite, J > 0, tau > 0, l0 > 0, 0 < alpha0 < 90 deg, non-negative frictions, ws > 0,
-        rex > 0, dpmax >= 0."""
+        rex > 0, dpmax >= 0, zh > 0."""
         th = as_population(theta_si, len(ELBOW_PARAMS))
         valid = (np.all(np.isfinite(th), axis=1) & (th[:, J] > 0) & (th[:, TAU] > 0) & (th[:, L0] > 0)
                  & (th[:, A0] > 0) & (th[:, A0] < math.pi / 2) & (th[:, BV] >= 0) & (th[:, FC] >= 0) & (th[:, FP] >= 0) & (th[:, R0] > 0)
-                 & (th[:, FS] >= 0) & (th[:, WS] > 0) & (th[:, REX] > 0) & (th[:, DPMAX] >= 0))
+                 & (th[:, FS] >= 0) & (th[:, WS] > 0) & (th[:, REX] > 0) & (th[:, DPMAX] >= 0) & (th[:, ZH] > 0))
         safe = np.where(valid[:, None], th, ELBOW_PARAMS.to_si(ELBOW_PARAMS.defaults)[None, :])
         c = np.empty((N_CONSTS, th.shape[0]))
         c[PATM] = self.p_atm
-        c[:19] = safe.T
+        c[:N_PARAMS] = safe.T
         c[AA] = 3.0 / np.tan(safe[:, A0]) ** 2
         c[BB] = 1.0 / np.sin(safe[:, A0]) ** 2
         c[AREA] = math.pi * safe[:, R0] ** 2
@@ -170,3 +202,18 @@ class ElbowModel(Model):
         x0[2] = y0.get("p1_cmd", self.p_atm) - self.p_atm
         x0[3] = y0.get("p2_cmd", self.p_atm) - self.p_atm
         return x0
+
+
+@dataclass(frozen=True)
+class ElbowDahlModel(ElbowModel):
+    """The joint with Dahl friction instead of the smooth Coulomb friction
+    (``constants.friction: dahl``): a fifth state z (rad), see :func:`elbow_dahl_rhs`."""
+
+    states = ("theta", "omega", "p1", "p2", "z")
+    rhs = staticmethod(elbow_dahl_rhs)
+    check = staticmethod(elbow_dahl_check)
+
+    def initial_state(self, y0, dy0, c) -> np.ndarray:
+        """As :meth:`ElbowModel.initial_state`, the friction state at 0 (no pre-sliding)."""
+        x4 = super().initial_state(y0, dy0, c)
+        return np.vstack([x4, np.zeros((1, x4.shape[1]))])
