@@ -182,3 +182,14 @@ def test_a_nonuniform_log_file_points_to_the_first_experiment(tanks_case):
     df.to_csv(d / "jitter.csv", index=False)
     with pytest.raises(PamidError, match=r"non-uniform sampling.*config's first experiment: set `resample: true`"):
         api.simulate(d / "tanks.yaml", d / "truth.yaml", log=d / "jitter.csv")
+
+
+def test_joint_friction_constant_selects_the_dahl_model(tmp_path):
+    from pamid.models.elbow import ElbowDahlModel, ElbowModel
+
+    base = {"model": "pam-joint", "experiments": [{"log": "x.csv"}], "format": {"signals": {}}}
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(base))
+    assert type(load_identify_config(tmp_path / "c.yaml").build_model()) is ElbowModel
+    (tmp_path / "d.yaml").write_text(yaml.safe_dump({**base, "constants": {"friction": "dahl"}}))
+    m = load_identify_config(tmp_path / "d.yaml").build_model()
+    assert isinstance(m, ElbowDahlModel) and m.states[-1] == "z"

@@ -119,3 +119,73 @@ def test_braid_friction_grows_with_the_pressures():
     elbow_rhs(x, np.array([[2.5e5, 2.5e5], [1.5e5, 1.5e5]]) + 101_300.0, c, dx)
     extra = 0.1 * (3.0 + 1.0) * math.tanh(0.2 / 0.01)  # N m: 0.1 N m/bar x 4 bar
     assert (dx[1, 0] - dx[1, 1]) * 0.0036 == pytest.approx(extra, rel=1e-9)
+
+
+def test_options_are_neutral_at_their_defaults():
+    """Fs = 0, rex = 1, dpmax = 0, deps2 = 0 (the defaults) give the plain model's derivatives."""
+    m = ElbowModel()
+    d = ELBOW_PARAMS.defaults
+    names = ("Fs", "ws", "rex", "dpmax", "deps2", "zh")
+    assert [d[ELBOW_PARAMS.index(n)] for n in names] == [0.0, 0.1, 1.0, 0.0, 0.0, 1.0]
+    c, _ = m.pack(ELBOW_PARAMS.to_si(d)[None, :])
+    x = np.array([[0.1], [0.2], [3e5], [1e5]])
+    dx = np.empty_like(x)
+    elbow_rhs(x, np.array([1.5e5, 2.5e5]) + 101_300.0, c, dx)  # one muscle filling, one exhausting
+    assert dx[2:, 0] == pytest.approx([(1.5e5 - 3e5) / 0.1, (2.5e5 - 1e5) / 0.1], rel=1e-12)
+
+
+def test_regulator_options_by_hand():
+    """Exhausting with lag rex * tau, filling with tau, both limited to |p'| <= dpmax."""
+    m = ElbowModel()
+    slow_exhaust = ELBOW_PARAMS.from_dict({"rex": 2.0})
+    limited = ELBOW_PARAMS.from_dict({"dpmax": 10.0})  # bar/s
+    c, _ = m.pack(ELBOW_PARAMS.to_si(np.stack([slow_exhaust, limited])))
+    x = np.array([[0.1, 0.1], [0.0, 0.0], [3e5, 3e5], [1e5, 1e5]])
+    dx = np.empty_like(x)
+    u = np.array([[1.5e5, 1.5e5], [2.5e5, 1.2e5]]) + 101_300.0
+    elbow_rhs(x, u, c, dx)
+    assert dx[2:, 0] == pytest.approx([(1.5e5 - 3e5) / 0.2, (2.5e5 - 1e5) / 0.1], rel=1e-12)
+    assert dx[2:, 1] == pytest.approx([-10e5, (1.2e5 - 1e5) / 0.1], rel=1e-12)  # the exhaust limited, the fill not
+
+
+def test_stribeck_and_asymmetry_by_hand():
+    m = ElbowModel()
+    vals = ELBOW_PARAMS.from_dict({"Fs": 0.2, "ws": 0.5, "deps2": 0.03})
+    c, _ = m.pack(ELBOW_PARAMS.to_si(vals)[None, :])
+    cc = c[:, 0]
+    x = np.array([[0.1], [0.2], [3e5], [1e5]])
+    dx = np.empty_like(x)
+    elbow_rhs(x, np.array([3e5, 1e5]) + 101_300.0, c, dx)
+    e1, e2 = 0.15 + 0.015 * 0.1 / 0.185, 0.15 + 0.03 - 0.015 * 0.1 / 0.185
+    torque = 0.015 * (tondu_force(3e5, e1, cc) - tondu_force(1e5, e2, cc))
+    fr = 0.05 * 0.2 + (0.05 + 0.2 * math.exp(-(0.2 / 0.5) ** 2)) * math.tanh(0.2 / 0.01)
+    assert dx[1, 0] == pytest.approx((torque - fr - 3.5 * math.sin(0.1)) / 0.0036, rel=1e-9)
+
+
+def test_dahl_friction_by_hand_and_against_dop853():
+    from pamid.models.elbow import ElbowDahlModel, elbow_dahl_rhs
+
+    m = ElbowDahlModel()
+    vals = ELBOW_PARAMS.from_dict({"zh": 2.0, "Fc": 0.1, "Fp": 0.02, "J": 0.03, "B": 0.2})
+    c, valid = m.pack(ELBOW_PARAMS.to_si(vals)[None, :])
+    zh = math.radians(2.0)
+    x = np.array([[0.1], [0.3], [3e5], [1e5], [0.5 * zh]])
+    dx = np.empty_like(x)
+    elbow_dahl_rhs(x, np.array([3e5, 1e5]) + 101_300.0, c, dx)
+    cc = c[:, 0]
+    e1, e2 = 0.15 + 0.015 * 0.1 / 0.185, 0.15 - 0.015 * 0.1 / 0.185
+    torque = 0.015 * (tondu_force(3e5, e1, cc) - tondu_force(1e5, e2, cc))
+    fr = 0.2 * 0.3 + (0.1 + 0.02 * 4.0) * 0.5
+    assert dx[1, 0] == pytest.approx((torque - fr - 3.5 * math.sin(0.1)) / 0.03, rel=1e-9)
+    assert dx[4, 0] == pytest.approx(0.3 - 0.3 * 0.5, rel=1e-12)
+    # the replay converges to DOP853 on a sine (the Dahl state is smooth enough for RK4)
+    t = np.arange(300) * 0.01
+    u = 101_300.0 + np.column_stack([2.1e5 + 0.5e5 * np.sin(2 * np.pi * 0.5 * t),
+                                     2.1e5 - 0.5e5 * np.sin(2 * np.pi * 0.5 * t)])
+    x0 = m.initial_state({"theta": 0.3, "p1_cmd": u[0, 0], "p2_cmd": u[0, 1]}, {}, c)
+    assert x0.shape == (5, 1) and x0[4, 0] == 0.0
+    ref = dop853_replay(m, c, x0, u, 0.01, atol=[1e-12, 1e-10, 1e-3, 1e-3, 1e-12])
+    r = replay(m, c, valid, x0, u, 0.01, 4, record=True)
+    assert r.status[0] == 0
+    assert np.max(np.abs(r.traces[:, 0, 0] - ref[:, 0])) < 1e-4  # rad, at 2.5 ms
+    assert np.ptp(ref[:, 0]) > 0.05
