@@ -14,7 +14,8 @@ constants:
   p_atm_kPa: 101.3
   force_law: tondu              # or chou-hannaford (k = 1)
   dead_time_ms: 0
-  coulomb_velocity_rad_s: 0.2   # smoothing of Fc tanh(omega / 0.2 rad/s)
+  friction: dahl                # (Fc + Fp (p1 + p2)) as Dahl friction of pre-sliding angle zh
+  coulomb_velocity_rad_s: 0.02  # smoothing of the Stribeck term Fs exp(-(omega / ws)^2) tanh(omega / 0.02 rad/s)
 
 format:
   time: {column: time_s, unit: s}
@@ -29,33 +30,33 @@ experiments:             # windows from rest, through the excitation (the ROS lo
   - {name: sine, log: ../../shared/data/laas-elbow/opensimulationsinwave.csv, window: [45, 200], resample: true}
 
 parameters:
-  J: {lower: 0.002, upper: 0.05}
-  B: {lower: 0.0, upper: 2.0}
-  Fc: {lower: 0.0, upper: 0.3}
-  mgl: {lower: 0.0, upper: 8.0}
-  offset: {lower: -60.0, upper: 60.0}
-  tau: {lower: 0.01, upper: 0.5}
-  r0: {lower: 6.0, upper: 12.0}
-  alpha0: {lower: 15.0, upper: 35.0}
-  k: {lower: 1.0, upper: 2.0}
-  eps0: {lower: 0.0, upper: 0.25}
+  J: {lower: 0.002, upper: 0.05, initial: 0.0334757}
+  B: {lower: 0.0, upper: 2.0, initial: 0.214787}
+  Fc: {lower: 0.0, upper: 0.3, initial: 6.09067e-05}
+  mgl: {lower: 0.0, upper: 8.0, initial: 1.42104}
+  offset: {lower: -60.0, upper: 60.0, initial: 0.189427}
+  tau: {lower: 0.01, upper: 0.5, initial: 0.112253}
+  r0: {lower: 4.0, upper: 12.0, initial: 4.52474}
+  alpha0: {lower: 15.0, upper: 35.0, initial: 22.3913}
+  k: {lower: 1.0, upper: 2.0, initial: 1.1216}
+  eps0: {lower: 0.0, upper: 0.25, initial: 0.129115}
   l0: {fixed: 185.0}     # the authors' simulator constants
   R: {fixed: 15.0}
-  theta0: {lower: -30.0, upper: 90.0}
-  Fp: {lower: 0.0, upper: 0.3}    # braid friction per bar of p1 + p2
-  Fs: {fixed: 0.0}       # options of the model, held at their neutral values: no Stribeck friction,
-  ws: {fixed: 0.1}
-  rex: {fixed: 1.0}      # one regulator lag for filling and exhausting,
-  dpmax: {fixed: 0.0}    # no rate limit,
-  deps2: {fixed: 0.0}    # a symmetric pair
-  zh: {fixed: 1.0}       # (friction: dahl only)
+  theta0: {lower: -30.0, upper: 120.0, initial: 94.7824}
+  Fp: {lower: 0.0, upper: 0.3, initial: 0.05042}    # braid friction per bar of p1 + p2
+  Fs: {lower: 0.0, upper: 1.0, initial: 0.0493415}    # static (Stribeck) friction above the Dahl level
+  ws: {lower: 0.01, upper: 1.0, initial: 0.0401792}
+  rex: {lower: 0.2, upper: 5.0, initial: 1.43593}   # exhaust lag / fill lag of the regulators
+  dpmax: {fixed: 0.0}    # no regulator rate limit
+  deps2: {lower: -0.1, upper: 0.1, initial: 0.0258116}  # extra contraction of muscle 2
+  zh: {lower: 0.05, upper: 5.0, initial: 0.863245}   # Dahl pre-sliding angle (deg)
 
 simulator:
   step_ms: 2.5
 
-ga:
-  population: 100
-  generations: 150
+ga:                      # seeded with the initial values above (see docs/validation.md)
+  population: 60
+  generations: 80
   pc: 0.9
   pm: 0.5
   elite: 2

@@ -40,7 +40,7 @@ def test_elbow_params_predict_a_run_not_used_for_fitting(run, window):
                                                  "window": window})
     res = api.simulate(cfg.model_copy(update={"experiments": [exp]}), ROOT / "configs" / "laas-elbow.params.yaml")
     assert res.metrics["logs"][run]["status"] == "ok"
-    # measured (benchmarks/validation.py): 0.083, 0.043, 0.080 rad; the target of 0.03 rad is not
+    # measured (benchmarks/validation.py): 0.068, 0.030, 0.046 rad; the target of 0.03 rad is not
     # reached yet (docs/validation.md), the published linear model does 0.53, 0.60, 0.82 rad
     assert res.rmse["theta"] < 0.1
     theta = res.traces["theta_measured"].to_numpy()

@@ -55,13 +55,14 @@ ELBOW_PARAMS = ParamSpec((
     Param("R", "mm", 1e-3, "m", 15.0, 5.0, 40.0, "pulley radius"),
     Param("theta0", "deg", math.pi / 180, "rad", 0.0, -90.0, 90.0, "angle at which both muscles contract by eps0"),
     Param("Fp", "N m/bar", 1e-5, "N m/Pa", 0.0, 0.0, 1.0, "Coulomb friction per bar of p1 + p2 (braid friction)"),
-    # options, neutral at their defaults (the model above)
-    Param("Fs", "N m", 1.0, "N m", 0.0, 0.0, 2.0, "static friction above the Coulomb friction (Stribeck)"),
-    Param("ws", "rad/s", 1.0, "rad/s", 0.1, 1e-3, 5.0, "Stribeck velocity of the static friction Fs"),
-    Param("rex", "-", 1.0, "-", 1.0, 0.1, 10.0, "exhaust lag / fill lag of the regulator (1: one lag tau)"),
-    Param("dpmax", "bar/s", 1e5, "Pa/s", 0.0, 0.0, 1000.0, "regulator rate limit |p'| <= dpmax (0: none)"),
-    Param("deps2", "-", 1.0, "-", 0.0, -0.2, 0.2, "extra contraction of muscle 2 (an asymmetric pair)"),
-    Param("zh", "deg", math.pi / 180, "rad", 1.0, 0.1, 20.0, "pre-sliding angle of the Dahl friction (friction: dahl only)"),
+    # options, neutral at their defaults (the model above) and held there unless a config gives
+    # them a range (their default bounds have zero width)
+    Param("Fs", "N m", 1.0, "N m", 0.0, 0.0, 0.0, "static friction above the Coulomb friction (Stribeck)"),
+    Param("ws", "rad/s", 1.0, "rad/s", 0.1, 0.1, 0.1, "Stribeck velocity of the static friction Fs"),
+    Param("rex", "-", 1.0, "-", 1.0, 1.0, 1.0, "exhaust lag / fill lag of the regulator (1: one lag tau)"),
+    Param("dpmax", "bar/s", 1e5, "Pa/s", 0.0, 0.0, 0.0, "regulator rate limit |p'| <= dpmax (0: none)"),
+    Param("deps2", "-", 1.0, "-", 0.0, 0.0, 0.0, "extra contraction of muscle 2 (an asymmetric pair)"),
+    Param("zh", "deg", math.pi / 180, "rad", 1.0, 1.0, 1.0, "pre-sliding angle of the Dahl friction (friction: dahl only)"),
 ))
 
 J, BV, FC, MGL, OFF, TAU, R0, A0, KT, EPS0, L0, RP, TH0, FP, FS, WS, REX, DPMAX, DEPS2, ZH = range(20)
