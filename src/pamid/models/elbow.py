@@ -13,7 +13,11 @@ gravity::
                 - mgl sin(theta + offset)
 
 The options Fs (Stribeck static friction), rex, dpmax (regulator) and deps2 (asymmetric pair)
-are neutral at their defaults (0, 1, 0, 0): the model is then the plain one.
+are neutral at their defaults (0, 1, 0, 0): the model is then the plain one; their default
+bounds have zero width, so a config holds them there unless it gives them a range.
+:class:`ElbowDahlModel` (``constants.friction: dahl``) replaces the smooth Coulomb term
+(Fc + Fp (p_1 + p_2)) tanh(omega / omega_c) by Dahl's friction (Fc + Fp (p_1 + p_2)) z / zh,
+with a fifth state z' = omega - |omega| z / zh (see :func:`elbow_dahl_rhs`).
 
 States ``(theta [rad], omega [rad/s], p1 [Pa], p2 [Pa])`` (gauge pressures), inputs
 ``(p1_cmd, p2_cmd)`` [Pa absolute, as every pressure inside pamid; the log loader adds
