@@ -189,3 +189,16 @@ def test_dahl_friction_by_hand_and_against_dop853():
     assert r.status[0] == 0
     assert np.max(np.abs(r.traces[:, 0, 0] - ref[:, 0])) < 1e-4  # rad, at 2.5 ms
     assert np.ptp(ref[:, 0]) > 0.05
+
+
+def test_joint_stop_by_hand():
+    """Kstop max(theta_stop - theta, 0): a compliant lower stop, nothing above theta_stop."""
+    m = ElbowModel()
+    vals = ELBOW_PARAMS.from_dict({"Kstop": 5.0, "theta_stop": 2.0, "Fc": 0.0})
+    plain = ELBOW_PARAMS.from_dict({"Fc": 0.0})
+    c, _ = m.pack(ELBOW_PARAMS.to_si(np.stack([vals, plain, vals, plain])))
+    x = np.array([[-0.1, -0.1, 0.1, 0.1], [0.0] * 4, [2e5] * 4, [2e5] * 4])
+    dx = np.empty_like(x)
+    elbow_rhs(x, np.full((2, 4), 2e5 + 101_300.0), c, dx)
+    assert (dx[1, 0] - dx[1, 1]) * 0.0036 == pytest.approx(5.0 * (math.radians(2.0) + 0.1), rel=1e-9)
+    assert dx[1, 2] == dx[1, 3]

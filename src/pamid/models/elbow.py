@@ -10,10 +10,11 @@ gravity::
     F_i   = pi r0^2 p_i [a (1 - k eps_i)^2 - b],  a = 3 / tan^2(alpha0), b = 1 / sin^2(alpha0),
             clamped at >= 0 (Tondu's law; k = 1 is Chou-Hannaford's)
     J theta'' = R (F_1 - F_2) - B omega - (Fc + Fp (p_1 + p_2) + Fs exp(-(omega / ws)^2)) tanh(omega / omega_c)
-                - mgl sin(theta + offset)
+                - mgl sin(theta + offset) + Kstop max(theta_stop - theta, 0)
 
-The options Fs (Stribeck static friction), rex, dpmax (regulator) and deps2 (asymmetric pair)
-are neutral at their defaults (0, 1, 0, 0): the model is then the plain one; their default
+The options Fs (Stribeck static friction), rex, dpmax (regulator), deps2 (asymmetric pair) and
+Kstop (a compliant lower stop at theta_stop) are neutral at their defaults (0, 1, 0, 0, 0): the
+model is then the plain one; their default
 bounds have zero width, so a config holds them there unless it gives them a range.
 :class:`ElbowDahlModel` (``constants.friction: dahl``) replaces the smooth Coulomb term
 (Fc + Fp (p_1 + p_2)) tanh(omega / omega_c) by Dahl's friction (Fc + Fp (p_1 + p_2)) z / zh,
@@ -67,12 +68,15 @@ ELBOW_PARAMS = ParamSpec((
     Param("dpmax", "bar/s", 1e5, "Pa/s", 0.0, 0.0, 0.0, "regulator rate limit |p'| <= dpmax (0: none)"),
     Param("deps2", "-", 1.0, "-", 0.0, 0.0, 0.0, "extra contraction of muscle 2 (an asymmetric pair)"),
     Param("zh", "deg", math.pi / 180, "rad", 1.0, 1.0, 1.0, "pre-sliding angle of the Dahl friction (friction: dahl only)"),
+    Param("Kstop", "N m/rad", 1.0, "N m/rad", 0.0, 0.0, 0.0, "stiffness of a lower joint stop (0: none)"),
+    Param("theta_stop", "deg", math.pi / 180, "rad", 0.0, 0.0, 0.0, "angle of the lower joint stop"),
 ))
 
-J, BV, FC, MGL, OFF, TAU, R0, A0, KT, EPS0, L0, RP, TH0, FP, FS, WS, REX, DPMAX, DEPS2, ZH = range(20)
-AA, BB, AREA, WC, PATM = 20, 21, 22, 23, 24
-N_CONSTS = 25
-N_PARAMS = 20
+(J, BV, FC, MGL, OFF, TAU, R0, A0, KT, EPS0, L0, RP, TH0, FP, FS, WS, REX, DPMAX, DEPS2, ZH,
+ KSTOP, THSTOP) = range(22)
+AA, BB, AREA, WC, PATM = 22, 23, 24, 25, 26
+N_CONSTS = 27
+N_PARAMS = 22
 
 
 @register_jitable
@@ -99,7 +103,7 @@ def elbow_rhs(x, u, c, dx):
     omega = x[1]
     e1 = c[EPS0] + c[RP] * (theta - c[TH0]) / c[L0]
     e2 = c[EPS0] + c[DEPS2] - c[RP] * (theta - c[TH0]) / c[L0]
-    torque = c[RP] * (tondu_force(x[2], e1, c) - tondu_force(x[3], e2, c))
+    torque = c[RP] * (tondu_force(x[2], e1, c) - tondu_force(x[3], e2, c)) + c[KSTOP] * maximum(c[THSTOP] - theta, 0.0)
     vs = omega / c[WS]
     coulomb = c[FC] + c[FP] * (x[2] + x[3]) + c[FS] * np.exp(-vs * vs)
     friction = c[BV] * omega + coulomb * np.tanh(omega / c[WC])
@@ -121,7 +125,7 @@ def elbow_dahl_rhs(x, u, c, dx):
     z = x[4]
     e1 = c[EPS0] + c[RP] * (theta - c[TH0]) / c[L0]
     e2 = c[EPS0] + c[DEPS2] - c[RP] * (theta - c[TH0]) / c[L0]
-    torque = c[RP] * (tondu_force(x[2], e1, c) - tondu_force(x[3], e2, c))
+    torque = c[RP] * (tondu_force(x[2], e1, c) - tondu_force(x[3], e2, c)) + c[KSTOP] * maximum(c[THSTOP] - theta, 0.0)
     vs = omega / c[WS]
     friction = (c[BV] * omega + (c[FC] + c[FP] * (x[2] + x[3])) * z / c[ZH]
                 + c[FS] * np.exp(-vs * vs) * np.tanh(omega / c[WC]))
@@ -181,13 +185,13 @@ class ElbowModel(Model):
         return ELBOW_PARAMS
 
     def pack(self, theta_si: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Constants ``(25, N)``: the parameters plus a, b, pi r0^2, omega_c and p_atm; validity:
+        """Constants ``(27, N)``: the parameters plus a, b, pi r0^2, omega_c and p_atm; validity:
         finite, J > 0, tau > 0, l0 > 0, 0 < alpha0 < 90 deg, non-negative frictions, ws > 0,
-        rex > 0, dpmax >= 0, zh > 0."""
+        rex > 0, dpmax >= 0, zh > 0, Kstop >= 0."""
         th = as_population(theta_si, len(ELBOW_PARAMS))
         valid = (np.all(np.isfinite(th), axis=1) & (th[:, J] > 0) & (th[:, TAU] > 0) & (th[:, L0] > 0)
                  & (th[:, A0] > 0) & (th[:, A0] < math.pi / 2) & (th[:, BV] >= 0) & (th[:, FC] >= 0) & (th[:, FP] >= 0) & (th[:, R0] > 0)
-                 & (th[:, FS] >= 0) & (th[:, WS] > 0) & (th[:, REX] > 0) & (th[:, DPMAX] >= 0) & (th[:, ZH] > 0))
+                 & (th[:, FS] >= 0) & (th[:, WS] > 0) & (th[:, REX] > 0) & (th[:, DPMAX] >= 0) & (th[:, ZH] > 0) & (th[:, KSTOP] >= 0))
         safe = np.where(valid[:, None], th, ELBOW_PARAMS.to_si(ELBOW_PARAMS.defaults)[None, :])
         c = np.empty((N_CONSTS, th.shape[0]))
         c[PATM] = self.p_atm
