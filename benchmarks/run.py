@@ -2,9 +2,9 @@
 
     python benchmarks/run.py [--out benchmarks/results.json] [--quick]
 
-Measures, on the shipped sample logs (data/, both logs, 2000 samples each), at the step
-of the shipped configs (configs/quickstart.yaml, configs/paper.yaml: 5 ms) and at the
-schema default (2 ms):
+Measures, on the shipped sample logs (data/, both logs, 2000 samples each), at the default
+step (5 ms, as in configs/quickstart.yaml and configs/paper.yaml) and at 2 ms (the default
+until session 3, for arms lighter than the sample's):
 
 1. open-loop population throughput (candidates x RK4 steps / s) for N = 500, numba on all
    threads, numba on one thread, numpy;
@@ -12,9 +12,10 @@ schema default (2 ms):
    (RK45 with defaults; LSODA with rtol 1e-6) on 10 candidates, extrapolated to 500;
 3. the accuracy of each step against a 0.1 ms RK4 reference over the population;
 4. one GA generation of identify and of tune-controller (population 500), and the paper's
-   full budget (500 x 1000): measured in full with configs/paper.yaml as shipped, and
-   extrapolated from 50 measured generations at 2 ms and with the early stop
-   (``ga.cutoff_quantile: 0.5``);
+   full budget (500 x 1000): measured in full with configs/paper.yaml as shipped (5 ms,
+   early stop ``ga.cutoff_quantile: 0.5``) and without the early stop, and at 2 ms
+   extrapolated from 50 measured generations (a lower bound: the first generations hold
+   many invalid or unstable candidates, which cost little);
 5. the closed-loop throughput; peak memory of population runs; whether a second process
    recompiles (numba cache).
 """
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import subprocess
@@ -79,21 +81,60 @@ def open_loop(problem, vals, backend, samples=None):
     return best_of(run, 2 if backend == "numpy" else 3), steps
 
 
+def user_rhs(x, u, c):
+    """The right-hand side a user would write for solve_ivp: MODEL.md sections 2-4 on one
+    candidate's floats with the math module (``c`` one column of ``ArmModel.pack``).
+    pamid's own numpy kernel is no fair stand-in: it spells the power in vectorisable
+    arithmetic, which is slow on single floats."""
+    from pamid.models import arm as A
+
+    th, om, pa, pb = x
+    u_cmd, theta2, tau = u
+    r, b2, kn, patm, ps = c[A.R], c[A.BSQ], c[A.KN], c[A.PATM], c[A.PS]
+    la, lb = c[A.L0] + r * th, c[A.L0] - r * th
+    fa = max((pa - patm) * (3 * la * la - b2) * kn, 0.0)
+    fb = max((pb - patm) * (3 * lb * lb - b2) * kn, 0.0)
+    rho2 = c[A.L2] ** 2 + c[A.L3] ** 2 - 2 * c[A.L2] * c[A.L3] * math.cos(theta2)
+    j = c[A.J_S] + (c[A.J_L] - c[A.J_S]) * (rho2 - c[A.RMIN2]) / c[A.RSPAN2] + c[A.PAYLOAD] * rho2
+    dom = (r * (fb - fa) - c[A.B] * om - tau) / j
+    va, vb = la * (b2 - la * la) * kn, lb * (b2 - lb * lb) * kn
+    dva, dvb = (b2 - 3 * la * la) * kn * r * om, -(b2 - 3 * lb * lb) * kn * r * om
+
+    def psi(up, down):
+        ratio = min(max(down / up, 1e-9), 1.0)
+        if ratio <= c[A.CR]:
+            return c[A.CFA] * up * c[A.C_CHOKED]
+        g = c[A.GAMMA]
+        return c[A.CFA] * up * c[A.C_SUB] * math.sqrt(max(1 - ratio ** ((g - 1) / g), 0.0)) * ratio ** (1 / g)
+
+    def flow(opening, p):
+        up, down = (ps, p) if opening > 0 else (p, patm)
+        sign = -1.0 if down > up else 1.0
+        return opening * sign * psi(max(up, down), min(up, down))
+
+    op = min(max(c[A.GAIN] * u_cmd, -1.0), 1.0)
+    g_rt = c[A.GAMMA] * c[A.RT]
+    return [om, dom, (g_rt * flow(-op, pa) - c[A.GAMMA] * pa * dva) / va,
+            (g_rt * flow(op, pb) - c[A.GAMMA] * pb * dvb) / vb]
+
+
 def scipy_baseline(problem, vals, method, **kw):
     """Seconds per candidate of solve_ivp over each whole log, input held by index lookup."""
-    rhs = type(problem.model).rhs
     total = 0.0
     for v in vals:
         c, _ = problem.model.pack(problem.spec.to_si(v[None, :]))
+        col = [float(z) for z in c[:, 0]]
         for e in problem.experiments:
             x0 = problem._initial_states(e, c)[:, 0]
             t_end = e.time[-1] - e.time[0]
+            # the user's rhs is the model: checked against pamid's at the first state
+            dx = np.empty((4, 1))
+            type(problem.model).rhs(x0.reshape(4, 1), e.inputs[0], c, dx)
+            assert np.allclose(user_rhs(x0, e.inputs[0], col), dx[:, 0], rtol=1e-10, atol=1e-12)
 
             def f(t, x, u=e.inputs, dt=e.dt):
                 k = min(int(t / dt), u.shape[0] - 1)
-                dx = np.empty((4, 1))
-                rhs(x.reshape(4, 1), u[k], c, dx)
-                return dx[:, 0]
+                return user_rhs(x, u[k], col)
 
             t0 = time.perf_counter()
             solve_ivp(f, (0.0, t_end), x0, method=method, t_eval=np.arange(e.inputs.shape[0]) * e.dt, **kw)
@@ -129,15 +170,19 @@ def ga_generation(problem, n, rng):
     return time.perf_counter() - t0
 
 
-def paper_budget(generations, **overrides):
+def paper_budget(generations, exact=False, **overrides):
     """Seconds of `generations` generations of configs/paper.yaml (population 500), in-process,
-    with the GA only (no polish, no checkpoints); ``overrides`` per config section."""
+    with the GA only (no polish, no checkpoints); ``overrides`` per config section;
+    ``exact`` turns the config's early stop off."""
     from pamid import api
+    from pamid.io.config import load_identify_config
 
-    ov = {"ga": {"generations": generations, "checkpoint_every": 0, "polish": {"enabled": False},
-                 **overrides.pop("ga", {})}, **overrides}
+    ov = {"ga": {"generations": generations, "checkpoint_every": 0, "polish": {"enabled": False}}, **overrides}
+    cfg = load_identify_config(PAPER, ov)
+    if exact:  # an override of None means "not given", so the config is changed instead
+        cfg.ga = cfg.ga.model_copy(update={"cutoff_quantile": None})
     t0 = time.perf_counter()
-    res = api.identify(PAPER, overrides=ov)
+    res = api.identify(cfg)
     return time.perf_counter() - t0, res
 
 
@@ -203,7 +248,7 @@ def main() -> None:
                  "step_ms": problem.step * 1e3, "N": n}
     rows = []
 
-    # 1. open loop, at the shipped configs' step and at the 2 ms default
+    # 1. open loop, at the default step (5 ms) and at 2 ms
     all_threads = numba.config.NUMBA_NUM_THREADS
     problem2 = build_problem(QUICKSTART, overrides={"simulator": {"step_ms": 2.0}})
     secs, steps = open_loop(problem, vals, "numba")
@@ -259,16 +304,22 @@ def main() -> None:
     res["paper_generations_measured"] = full
     res["paper_measured_s"] = t_paper
     res["paper_fitness"] = r_paper.fitness
-    rows.append((f"paper budget 500 x {full}, configs/paper.yaml ({step_ms:g} ms), measured",
+    rows.append((f"paper budget 500 x {full}, configs/paper.yaml as shipped ({step_ms:g} ms, early stop), measured",
                  f"{t_paper:.0f} s (fitness {r_paper.fitness:.5f})"))
+    t_exact, r_exact = paper_budget(full, exact=True)
+    res["paper_exact_measured_s"] = t_exact
+    res["paper_exact_fitness"] = r_exact.fitness
+    rows.append((f"paper budget 500 x {full} without the early stop ({step_ms:g} ms), measured",
+                 f"{t_exact:.0f} s (fitness {r_exact.fitness:.5f})"))
+    # the first generations hold many invalid or unstable candidates, which cost little:
+    # an extrapolation from them is a lower bound
     gens = 5 if args.quick else 50
-    for label, key, ov in (("2 ms", "2ms", {"simulator": {"step_ms": 2.0}}),
-                           (f"{step_ms:g} ms, early stop (cutoff_quantile 0.5)", "cutoff", {"ga": {"cutoff_quantile": 0.5}})):
-        t_g, r_g = paper_budget(gens, **ov)
+    for label, key, ov in (("2 ms without the early stop", "2ms", {"simulator": {"step_ms": 2.0}}),):
+        t_g, r_g = paper_budget(gens, exact=True, **ov)
         res[f"paper_{key}_measured_s"] = t_g
         res[f"paper_{key}_generations"] = gens
         res[f"paper_{key}_extrapolated_s"] = t_g / (gens + 1) * 1001
-        rows.append((f"paper budget at {label}, extrapolated from {gens} generations ({t_g:.1f} s)",
+        rows.append((f"paper budget at {label}, extrapolated from {gens} generations ({t_g:.1f} s; a lower bound)",
                      f"{res[f'paper_{key}_extrapolated_s']:.0f} s"))
 
     # 5. closed loop, memory, cache

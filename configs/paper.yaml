@@ -16,9 +16,9 @@ experiments:
   - {name: long, log: ../data/sample_long.csv, configuration: long}
 parameters: {}            # Table 4 ranges for every parameter
 simulator:
-  step_ms: 5.0   # 2.5x faster than the 2 ms default and within 1.4e-4 rad, 61 Pa of a 0.1 ms reference near
-                 # this sample's optimum; candidates with J_S below ~1000 kg mm^2 go unstable (score 0): if your
-                 # arm may be that light, use 2 (docs/model.md section 11). identify checks the result at half the step.
+  step_ms: 5.0   # the default: within 1.4e-4 rad, 61 Pa of a 0.1 ms reference near this sample's optimum;
+                 # candidates with J_S below ~1000 kg mm^2 go unstable (score 0): if your arm may be that light,
+                 # use 2 (docs/model.md section 11). identify checks the result at half the step.
   backend: numba
 ga:
   population: 500
@@ -27,6 +27,7 @@ ga:
   pc: 0.6
   elite: 1
   tournament: 2
+  cutoff_quantile: 0.5   # children surely worse than the median stop simulating (docs/ga.md); null: all exact
 fitness:
   variant: rmse
   units: {theta1: deg, p_left: kPa, p_right: kPa}

@@ -14,11 +14,12 @@ experiments:
   - {name: short, log: ../data/sample_short.csv, configuration: short}
   - {name: long, log: ../data/sample_long.csv, configuration: long}
 simulator:
-  step_ms: 5.0   # 2.5x faster than the 2 ms default and within 1.4e-4 rad, 61 Pa of a 0.1 ms reference near
-                 # this sample's optimum; candidates with J_S below ~1000 kg mm^2 go unstable (score 0): if your
-                 # arm may be that light, use 2 (docs/model.md section 11). identify checks the result at half the step.
+  step_ms: 5.0   # the default: within 1.4e-4 rad, 61 Pa of a 0.1 ms reference near this sample's optimum;
+                 # candidates with J_S below ~1000 kg mm^2 go unstable (score 0): if your arm may be that light,
+                 # use 2 (docs/model.md section 11). identify checks the result at half the step.
   backend: numba
 ga:
+  cutoff_quantile: 0.5   # children surely worse than the median stop simulating (docs/ga.md); null: all exact
   population: 80
   generations: 200
   polish: {enabled: true, method: Powell}

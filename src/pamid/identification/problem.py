@@ -127,7 +127,7 @@ class IdentificationProblem:
 
     def __init__(self, model: Model, experiments: Sequence[Experiment], fitness: FitnessSpec,
                  lower: np.ndarray, upper: np.ndarray, fixed: Mapping[str, float] | None = None,
-                 step: float = 2e-3, backend: str = "numba"):
+                 step: float = 5e-3, backend: str = "numba"):
         self.model = model
         self.spec = model.params
         self.experiments = tuple(experiments)

@@ -29,11 +29,12 @@ __all__ = [
     "ConstantsConfig", "ParameterConfig", "ExperimentConfig", "SimulatorConfig", "PolishConfig",
     "GAConfig", "FitnessConfig", "MusclesConfig", "IdentifyConfig", "SynthConfig",
     "JointConstants", "TanksConstants", "MODELS", "load_config", "load_identify_config", "load_synth_config",
-    "read_yaml", "DEFAULT_STEP_MS",
+    "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS",
 ]
 
 #: Default internal RK4 step (ms), from the convergence study in docs/model.md.
-DEFAULT_STEP_MS = 2.0
+DEFAULT_STEP_MS = 5.0  #: identification's RK4 step (docs/model.md section 11)
+SYNTH_STEP_MS = 2.0  #: a synthetic log's truth simulation, finer than identification's
 #: smaller internal steps (ms) are refused: almost surely seconds given for milliseconds
 MIN_STEP_MS = 0.01
 
@@ -525,7 +526,7 @@ class SynthConfig(Strict):
     parameters: dict[str, float] = Field(default_factory=dict, description="values in paper units (default Table 4)")
     sample_time_ms: float = Field(10.0, gt=0)
     duration_s: float = Field(20.0, gt=0)
-    step_ms: float = Field(DEFAULT_STEP_MS, gt=0)
+    step_ms: float = Field(SYNTH_STEP_MS, gt=0)
 
     _step = field_validator("step_ms")(classmethod(lambda cls, v: check_step_ms(v)))
     initial_pressure_kPa: tuple[float, float] = Field((300.0, 300.0), description="absolute, muscles a and b")
