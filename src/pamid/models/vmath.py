@@ -12,11 +12,11 @@ about 2e-16 relative (``tests/models/test_vmath.py`` checks 4e-16 over their ran
 Domains: :func:`vlog` for finite ``x > 0`` with a normal exponent (``x >= 2.3e-308``);
 :func:`vexp` for ``-708 <= z <= 709`` (results are normal numbers); :func:`vcos` for
 ``|x| <= 1e4`` rad (absolute error below 4e-15 there). Outside, the results are finite
-garbage, not errors: callers clamp their arguments first. Compiled with the kernels'
-fast-math flags (reassociation), the two-part constants of the range reductions no longer
+garbage, not errors: callers clamp their arguments first. Compiled with
+reassociating fast-math flags, the two-part constants of the range reductions no longer
 cancel exactly: the error grows to about ``3e-14`` relative for ``exp`` at ``|z| = 700``
-and ``1e-12`` absolute for ``cos`` at ``|x| = 1e4``; where pamid uses them (``|z| < 6``,
-``|x| <= 10``) they stay within ``6e-16`` and ``4e-15``.
+and ``1e-12`` absolute for ``cos`` at ``|x| = 1e4`` (the tests allow that); where pamid
+uses them (``|z| < 6``, ``|x| <= 10``) they stay within ``6e-16`` and ``4e-15``.
 """
 
 from __future__ import annotations

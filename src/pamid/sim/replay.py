@@ -77,11 +77,14 @@ def substeps_for(dt_sample: float, step: float) -> int:
 
 _KERNELS: dict[type, object] = {}
 
-#: LLVM fast-math flags of the compiled kernels: contraction (FMA), reassociation, reciprocal
-#: and approximate-function rewrites, but never "no NaN / no inf", so that unstable
-#: candidates are still detected. They make the kernel about 1.9x faster (benchmarks/run.py);
-#: numba and numpy then agree to about 1e-12 relative instead of bit for bit.
-FASTMATH = frozenset({"contract", "arcp", "reassoc", "nsz", "afn"})
+#: LLVM fast-math flags of the compiled kernels: contraction (FMA), reciprocal and
+#: approximate-function rewrites, but never "no NaN / no inf", so that unstable candidates
+#: are still detected; numba and numpy then agree to about 1e-12 relative instead of bit for
+#: bit. Not reassociation: with it the SIMD kernels gave results differing in the last bits
+#: (up to 1e-13 relative) between a process that compiled them and one that loaded them
+#: from numba's cache, which broke "same seed, same result" and bit-identical resumes; it
+#: was 10-15 % faster (docs/performance.md).
+FASTMATH = frozenset({"contract", "arcp", "nsz", "afn"})
 
 
 def _make_kernel(rhs, output, check, n_states: int, n_outputs: int, key: str):
