@@ -174,18 +174,16 @@ def arm_rhs(x, u, c, dx):
     dx[3] = d3
 
 
-@register_jitable
-def arm_output(x, c, y):
-    """Output map: y = (theta1 [rad], p_a [Pa], p_b [Pa])."""
-    y[0] = x[0]
-    y[1] = x[2]
-    y[2] = x[3]
-
-
 @register_jitable(inline="always")
 def arm_lane_output(theta, omega, pa, pb, c, w):
-    """:func:`arm_output` as a tuple, for the lane kernel."""
+    """Output map as a tuple: y = (theta1 [rad], p_a [Pa], p_b [Pa])."""
     return theta, pa, pb
+
+
+@register_jitable
+def arm_output(x, c, y):
+    """Output map: y = (theta1 [rad], p_a [Pa], p_b [Pa]); writes ``y``."""
+    y[0], y[1], y[2] = arm_lane_output(x[0], x[1], x[2], x[3], c, None)
 
 
 @register_jitable(inline="always")

@@ -97,13 +97,21 @@ def regulator(p_cmd, p, c):
 
 
 @register_jitable
+def muscle_torque(theta, p1, p2, c):
+    """Joint torque (N m) of the two muscles at angle ``theta`` (rad) and absolute pressures
+    ``p1``, ``p2`` (Pa), plus the optional compliant stop Kstop max(theta_stop - theta, 0);
+    contractions eps_1,2 = eps0 (+ deps2) +- R (theta - theta0) / l0."""
+    e1 = c[EPS0] + c[RP] * (theta - c[TH0]) / c[L0]
+    e2 = c[EPS0] + c[DEPS2] - c[RP] * (theta - c[TH0]) / c[L0]
+    return c[RP] * (tondu_force(p1, e1, c) - tondu_force(p2, e2, c)) + c[KSTOP] * maximum(c[THSTOP] - theta, 0.0)
+
+
+@register_jitable
 def elbow_rhs(x, u, c, dx):
     """Right-hand side (SI); writes ``dx``."""
     theta = x[0]
     omega = x[1]
-    e1 = c[EPS0] + c[RP] * (theta - c[TH0]) / c[L0]
-    e2 = c[EPS0] + c[DEPS2] - c[RP] * (theta - c[TH0]) / c[L0]
-    torque = c[RP] * (tondu_force(x[2], e1, c) - tondu_force(x[3], e2, c)) + c[KSTOP] * maximum(c[THSTOP] - theta, 0.0)
+    torque = muscle_torque(theta, x[2], x[3], c)
     vs = omega / c[WS]
     coulomb = c[FC] + c[FP] * (x[2] + x[3]) + c[FS] * np.exp(-vs * vs)
     friction = c[BV] * omega + coulomb * np.tanh(omega / c[WC])
@@ -123,9 +131,7 @@ def elbow_dahl_rhs(x, u, c, dx):
     theta = x[0]
     omega = x[1]
     z = x[4]
-    e1 = c[EPS0] + c[RP] * (theta - c[TH0]) / c[L0]
-    e2 = c[EPS0] + c[DEPS2] - c[RP] * (theta - c[TH0]) / c[L0]
-    torque = c[RP] * (tondu_force(x[2], e1, c) - tondu_force(x[3], e2, c)) + c[KSTOP] * maximum(c[THSTOP] - theta, 0.0)
+    torque = muscle_torque(theta, x[2], x[3], c)
     vs = omega / c[WS]
     friction = (c[BV] * omega + (c[FC] + c[FP] * (x[2] + x[3])) * z / c[ZH]
                 + c[FS] * np.exp(-vs * vs) * np.tanh(omega / c[WC]))

@@ -165,14 +165,14 @@ def _make_kernel(rhs, output, check, n_states: int, n_outputs: int, key: str):
 LANES = 16
 
 
-def _make_lane_kernel(inputs, deriv, output, check, lane_output, lane_check, n_outputs: int, key: str):
+def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, key: str):
     """RK4 replay kernel for models of 4 states and 3 inputs written for lanes (the arm):
     ``inputs(u0, u1, u2, c, w) -> (v0, v1, v2)`` turns one sample's inputs into what
     ``deriv(x0, x1, x2, x3, v0, v1, v2, c, w) -> (dx0, dx1, dx2, dx3)`` takes, once per
     sample and lane (the arm's 1/J(theta2)), and ``deriv`` reads lane ``w`` of a constant
     block ``c`` ``(K, W)`` (:func:`~pamid.models.arm.arm_dynamics`);
     ``lane_output(x0, .., x3, c, w)`` (a tuple of the outputs) and ``lane_check(x0, .., x3,
-    c, w)`` are ``output`` and ``check`` in that form, run for all lanes after each sample.
+    c, w)`` are the model's ``output`` and ``check`` in that form.
 
     Candidates are split into ``n_queues`` contiguous queues, one block of :data:`LANES`
     lanes each (``prange`` over the queues). Each RK4 stage is one loop over the lanes with
@@ -220,8 +220,6 @@ def _make_lane_kernel(inputs, deriv, output, check, lane_output, lane_check, n_o
             cand = np.full(W, -1, dtype=np.int64)
             tt = np.zeros(W, dtype=np.int64)
             needs = np.ones(W, dtype=np.bool_)
-            xl = np.empty(4)
-            y = np.empty(Y)
             ok = np.empty(W, dtype=np.bool_)
             yv = np.empty((Y, W))
             while True:
@@ -232,7 +230,7 @@ def _make_lane_kernel(inputs, deriv, output, check, lane_output, lane_check, n_o
                         i = nxt
                         nxt += 1
                         if not valid[i]:
-                            status[i] = 1
+                            status[i] = STATUS_INVALID
                             for j in range(Y):
                                 sse[j, i] = np.inf
                             continue
@@ -240,14 +238,13 @@ def _make_lane_kernel(inputs, deriv, output, check, lane_output, lane_check, n_o
                             cc[j, w] = c[j, i]
                         for j in range(4):
                             x[j, w] = x0[j, i]
-                            xl[j] = x0[j, i]
                             k[3, j, w] = 0.0
-                        output(xl, cc[:, w], y)
+                        y0 = lane_output(x[0, w], x[1, w], x[2, w], x[3, w], cc, w)
                         for j in range(Y):
-                            e = y[j] - y_meas[0, j]
+                            e = y0[j] - y_meas[0, j]
                             acc[j, w] = e * e
                             if record:
-                                traces[0, j, i] = y[j]
+                                traces[0, j, i] = y0[j]
                         if t_len == 1:  # nothing to integrate
                             for j in range(Y):
                                 sse[j, i] = acc[j, w]
@@ -301,7 +298,7 @@ def _make_lane_kernel(inputs, deriv, output, check, lane_output, lane_check, n_o
                     t = tt[w] + 1
                     tt[w] = t
                     if not ok[w]:
-                        status[i] = 2
+                        status[i] = STATUS_UNSTABLE
                         fail[i] = t
                         for j in range(Y):
                             sse[j, i] = np.inf
@@ -325,7 +322,7 @@ def _make_lane_kernel(inputs, deriv, output, check, lane_output, lane_check, n_o
                         for j in range(Y):
                             total += cut_coef[j] * np.sqrt(cut_prev[j, i] + acc[j, w])
                         if total > cut_limit:
-                            status[i] = 3
+                            status[i] = STATUS_STOPPED
                             fail[i] = t
                             for j in range(Y):
                                 sse[j, i] = acc[j, w]
@@ -345,8 +342,8 @@ def _kernel_for(model: Model):
     kern = _KERNELS.get(cls)
     if kern is None:
         if _is_lane(model):
-            kern = _make_lane_kernel(cls.lane_inputs, cls.lane_derivatives, cls.output, cls.check,
-                                     cls.lane_output, cls.lane_check, model.n_outputs, model.kernel_key())
+            kern = _make_lane_kernel(cls.lane_inputs, cls.lane_derivatives, cls.lane_output, cls.lane_check,
+                                     model.n_outputs, model.kernel_key())
         else:
             kern = _make_kernel(cls.rhs, cls.output, cls.check, model.n_states, model.n_outputs, model.kernel_key())
         _KERNELS[cls] = kern
