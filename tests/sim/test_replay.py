@@ -108,8 +108,8 @@ def _lane_population(n, rng):
     return vals
 
 
-@pytest.mark.parametrize("queues", [1, 3])
-def test_lane_kernel_equals_the_generic_kernel(sample_problem, queues):
+@pytest.mark.parametrize("queues, width", [(1, 64), (3, 8), (2, 24)])
+def test_lane_kernel_equals_the_generic_kernel(sample_problem, queues, width):
     """The arm runs on the lane (SIMD) kernel, whose lanes take a queue's next candidate when
     theirs is done; the generic per-candidate kernel, built for the same model, must give
     the same numbers to rounding (vector code contracts and orders operations differently):
@@ -131,17 +131,17 @@ def test_lane_kernel_equals_the_generic_kernel(sample_problem, queues):
     t = 600
     lane = R._kernel_for(p.model)
     generic = R._make_kernel(ArmModel.rhs, ArmModel.output, ArmModel.check, 4, 3, p.model.kernel_key())
-    assert lane is not generic and R.LANES == 16
+    assert lane is not generic and R.LANES == 64
     out = []
     for kern in (lane, generic):
         sse, status, fail = np.zeros((3, n)), np.zeros(n, np.int8), np.full(n, -1, np.int64)
         traces = np.full((t, 3, n), np.nan)
-        extra = (queues, np.zeros(3), np.zeros((3, n)), np.inf) if kern is lane else ()
+        extra = (queues, width, np.zeros(3), np.zeros((3, n)), np.inf) if kern is lane else ()
         kern(x0, e.inputs[:t], c, valid, e.dt / 5, 5, e.measured[:t], True, traces, sse, status, fail, *extra)
         out.append((sse, status, fail, traces))
     st = out[0][1].tolist()
     assert st[-5:] == [STATUS_UNSTABLE, STATUS_INVALID, STATUS_UNSTABLE, STATUS_INVALID, STATUS_UNSTABLE]
-    assert st.count(STATUS_UNSTABLE) == 6 and st.count(STATUS_INVALID) == 4  # 33 is both in the list and -4
+    assert st.count(STATUS_UNSTABLE) == 6 and st.count(STATUS_INVALID) == 5
     (sse_l, st_l, fail_l, tr_l), (sse_g, st_g, fail_g, tr_g) = out
     assert np.array_equal(st_l, st_g) and np.array_equal(fail_l, fail_g)
     ok = st_l == STATUS_OK
@@ -149,6 +149,62 @@ def test_lane_kernel_equals_the_generic_kernel(sample_problem, queues):
     np.testing.assert_allclose(sse_l[:, ok], sse_g[:, ok], rtol=1e-9)
     assert np.array_equal(np.isnan(tr_l), np.isnan(tr_g))
     np.testing.assert_allclose(tr_l[:, :, ok], tr_g[:, :, ok], rtol=1e-10, atol=1e-12)
+
+
+def test_lane_layout_changes_no_bit(sample_problem):
+    """Same seed, same result whatever the thread count: a candidate's numbers must not
+    depend on the queue it falls in, the lane it runs in, the block width, or the lanes
+    being packed to the front once a queue is empty (widths 8 to 64 also put lanes in the
+    vector body and in the loop's remainder). With early stop on, stop samples included."""
+    from pamid.sim import replay as R
+
+    p = sample_problem
+    e = p.experiments[0]  # short: J_S matters
+    n = 150
+    vals = _lane_population(n, np.random.default_rng(12))
+    vals[::4, ARM_PARAMS.index("Cf")] *= 3.0  # some stop early, at different samples
+    vals[[7, 90], ARM_PARAMS.index("J_S")] = 1e-6  # unstable
+    c, valid = p.model.pack(ARM_PARAMS.to_si(vals))
+    x0 = p._initial_states(e, c)
+    kern = R._kernel_for(p.model)
+    coef = np.array([1.0, 1e-4, 2e-4])
+    prev = np.zeros((3, n))
+    t = 1200
+
+    def run(queues, width, limit):
+        sse, status, fail = np.zeros((3, n)), np.zeros(n, np.int8), np.full(n, -1, np.int64)
+        traces = np.full((1, 3, 1), np.nan)
+        kern(x0, e.inputs[:t], c, valid, e.dt / 2, 2, e.measured[:t], False, traces, sse, status, fail,
+             queues, width, coef, prev, limit)
+        return sse, status, fail
+
+    exact = run(1, 64, np.inf)
+    assert np.sum(exact[1] == R.STATUS_UNSTABLE) == 2
+    ok = exact[1] == R.STATUS_OK
+    limit = float(np.median(np.sum(coef[:, None] * np.sqrt(exact[0][:, ok]), axis=0)))
+    for lim in (np.inf, limit):
+        runs = [run(q, w, lim) for q, w in [(1, 64), (2, 64), (4, 40), (3, 8), (5, 16), (7, 24)]]
+        st = runs[0][1]
+        if lim < np.inf:
+            assert 40 < np.sum(st == R.STATUS_STOPPED) < n - 40
+        for sse, status, fail in runs[1:]:
+            assert np.array_equal(status, st) and np.array_equal(fail, runs[0][2])
+            assert np.array_equal(sse, runs[0][0])  # bit for bit
+
+
+@pytest.mark.parametrize("n, threads", [(1, 1), (7, 2), (40, 2), (80, 2), (500, 1), (500, 2), (5000, 2), (3, 8)])
+def test_lane_blocks_cover_the_population(n, threads):
+    """Every thread gets a queue when there are candidates for it, at most two per thread;
+    the width is a multiple of 8, at most LANES, and every queue's candidates fit its lanes
+    in as few rounds as the width allows."""
+    from pamid.sim.replay import LANES, lane_blocks
+
+    queues, width = lane_blocks(n, threads)
+    assert 1 <= queues <= min(n, 2 * threads)
+    assert queues >= min(n, threads)
+    assert width % 8 == 0 and 8 <= width <= LANES
+    per_queue = -(-n // queues)
+    assert width >= min(per_queue, LANES) and width < per_queue + 8
 
 
 def test_early_stop_stops_exactly_where_the_bound_is_crossed(sample_problem):

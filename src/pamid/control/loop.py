@@ -19,8 +19,12 @@ from numba import njit, prange
 
 from pamid.control.laws import pid_update
 from pamid.models.arm import L2, L3, arm_dynamics, arm_inertia
+from pamid.models.ops import wide_vectors
 from pamid.models.raxis import ACTIVE, PMAX2, raxis_derivatives, two_axis_check
-from pamid.sim.replay import FASTMATH, LANES
+from pamid.sim.replay import FASTMATH
+
+#: candidates per block of the closed-loop kernel (one block per prange iteration)
+LANES = 32
 
 __all__ = ["LoopInputs", "LoopResult", "run_loop", "METRICS"]
 
@@ -191,6 +195,7 @@ def _make_kernel(law, key: str):
         h = ts / substeps
         active = c[ACTIVE] > 0.0
         for b in prange((n + W - 1) // W):
+            wide_vectors()  # AVX-512 where the CPU has it (same results)
             o = b * W
             m = min(W, n - o)
             cc = np.empty((n_c, W))  # the plant's constants, the same in every lane

@@ -228,15 +228,19 @@ class IdentificationProblem:
         if self.fitness_spec.variant == "nrmse":
             coef = np.where(self._used, coef / np.where(self._used, self._std, 1.0), 0.0)
         cut = cutoff is not None and np.isfinite(cutoff) and cutoff > 0
-        live = valid.copy()
+        live = np.flatnonzero(valid)  # candidates still running
         for e, sub in zip(self.experiments, self.substeps):
-            stop = (np.where(e.used, coef, 0.0), sse, 1.0 / cutoff) if cut else None
-            r = replay(self.model, c, live, self._initial_states(e, c), e.inputs, e.dt, sub,
-                       e.measured, backend=self.backend, stop=stop)
-            ran = live  # candidates stopped or flagged before this log were not replayed
-            sse[:, ran] += np.where(e.used[:, None], r.sse[:, ran], 0.0)
-            status[ran] = np.maximum(status[ran], r.status[ran])
-            live = live & (r.status == STATUS_OK)
+            if live.size == 0:
+                break
+            # only the candidates not stopped or flagged on an earlier log, packed together
+            # so that the kernel's queues share them out evenly
+            cl = c[:, live] if live.size < n else c
+            stop = (np.where(e.used, coef, 0.0), sse[:, live], 1.0 / cutoff) if cut else None
+            r = replay(self.model, cl, np.ones(live.size, dtype=bool), self._initial_states(e, cl), e.inputs,
+                       e.dt, sub, e.measured, backend=self.backend, stop=stop)
+            sse[:, live] += np.where(e.used[:, None], r.sse, 0.0)
+            status[live] = np.maximum(status[live], r.status)
+            live = live[r.status == STATUS_OK]
         with np.errstate(invalid="ignore", divide="ignore"):
             r_si = np.sqrt(sse / np.where(self._used, self._n_total, 1.0)[:, None])  # (Y, n)
         rm = (r_si * self.fitness_spec.scales[:, None]).T  # (n, Y) report units

@@ -16,7 +16,7 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic, overload
 
-__all__ = ["where", "clip", "maximum", "minimum", "col"]
+__all__ = ["where", "clip", "maximum", "minimum", "col", "wide_vectors", "VECTOR_BITS"]
 
 
 def where(cond, a, b):
@@ -102,3 +102,37 @@ def _col_numba(c, k, w):
         def impl(c, k, w):  # pragma: no cover - compiled
             return c[k, w]
     return impl
+
+
+#: SIMD width (bits) that :func:`wide_vectors` asks LLVM for.
+VECTOR_BITS = 512
+
+
+def wide_vectors():
+    """In a compiled function: let LLVM vectorise it with :data:`VECTOR_BITS`-bit vectors
+    (a no-op in Python).
+
+    LLVM's x86 backend tunes AVX-512 CPUs to prefer 256-bit vectors ("prefer-256-bit") unless a
+    function carries the attribute ``"prefer-vector-width"``; this call adds it to the function
+    it is compiled into (for a ``prange`` body: the outlined loop). On AVX-512 hosts the lane
+    kernels then run 8 candidates per instruction instead of 4 (measured 15-20 % faster here,
+    docs/performance.md); on AVX2-only hosts the attribute changes nothing. Per lane the
+    arithmetic is the same whatever the width (no reassociation, no cross-lane reductions), so
+    the results are bit-identical (tests/sim/test_replay.py).
+    """
+    return None
+
+
+@intrinsic
+def _wide_vectors(typingctx):
+    def codegen(context, builder, signature, args):  # pragma: no cover - compiled
+        # llvmlite's FunctionAttributes accepts only enum attributes through add(); a string
+        # attribute is emitted verbatim in the function's definition
+        set.add(builder.function.attributes, f'"prefer-vector-width"="{VECTOR_BITS}"')
+        return context.get_dummy_value()
+    return types.none(), codegen
+
+
+@overload(wide_vectors, inline="always")
+def _wide_vectors_numba():
+    return lambda: _wide_vectors()  # pragma: no cover - compiled

@@ -26,6 +26,7 @@ from numba import njit, prange
 
 from pamid.errors import SimulationError
 from pamid.models.base import Model
+from pamid.models.ops import wide_vectors
 
 __all__ = ["ReplayResult", "replay", "rk4_step", "advance", "substeps_for", "STATUS_OK", "STATUS_INVALID",
            "STATUS_UNSTABLE", "STATUS_STOPPED"]
@@ -161,8 +162,19 @@ def _make_kernel(rhs, output, check, n_states: int, n_outputs: int, key: str):
     return kernel
 
 
-#: candidates per block of the lane kernel
-LANES = 16
+#: the most candidates per block of the lane kernel (64 lanes' states and constants fit the
+#: L1 cache; 16 lanes were measured 20 % slower)
+LANES = 64
+
+
+def lane_blocks(n: int, threads: int) -> tuple[int, int]:
+    """``(queues, width)`` of the lane kernel for ``n`` candidates on ``threads`` threads: a
+    few queues per thread (lanes refill from their queue, threads share the queues), each
+    one block of ``width`` lanes, a multiple of 8 up to :data:`LANES` so that small
+    populations do not run empty lanes."""
+    queues = max(1, min(n, max(threads, -(-n // LANES)), 2 * threads))
+    per_queue = -(-n // queues)
+    return queues, min(LANES, 8 * -(-per_queue // 8))
 
 
 def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, key: str):
@@ -188,12 +200,12 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
     sums returned); the sum only grows, so the candidate's final value would exceed it too.
     """
     Y = n_outputs
-    W = LANES
     KEY = key
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
     def kernel(x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail,
-               n_queues, cut_coef, cut_prev, cut_limit):
+               n_queues, width, cut_coef, cut_prev, cut_limit):
+        W = width
         n = x0.shape[1]
         t_len = u.shape[0]
         n_c = c.shape[0]
@@ -201,6 +213,7 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
             return
         cutting = cut_limit < np.inf
         for b in prange(n_queues):
+            wide_vectors()  # AVX-512 where the CPU has it (same results)
             q1 = n * (b + 1) // n_queues
             nxt = n * b // n_queues
             if nxt >= q1:
@@ -217,15 +230,18 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
             xs = np.empty((4, W))
             v = np.empty((3, W))
             acc = np.zeros((Y, W))
+            cp = np.zeros((Y, W))  # the lane's candidate's cut_prev
+            total = np.zeros(W)
             cand = np.full(W, -1, dtype=np.int64)
             tt = np.zeros(W, dtype=np.int64)
             needs = np.ones(W, dtype=np.bool_)
             ok = np.empty(W, dtype=np.bool_)
             yv = np.empty((Y, W))
+            wa = W  # lanes in use: [0, wa), shrinks once the queue is empty
             while True:
                 # 1. lanes without a candidate take the queue's next valid one
                 n_active = 0
-                for w in range(W):
+                for w in range(wa):
                     while needs[w] and nxt < q1:
                         i = nxt
                         nxt += 1
@@ -243,6 +259,7 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
                         for j in range(Y):
                             e = y0[j] - y_meas[0, j]
                             acc[j, w] = e * e
+                            cp[j, w] = cut_prev[j, i]
                             if record:
                                 traces[0, j, i] = y0[j]
                         if t_len == 1:  # nothing to integrate
@@ -258,8 +275,31 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
                         n_active += 1
                 if n_active == 0:
                     break
+                if nxt >= q1 and n_active <= wa - 8:
+                    # the queue is empty: move the running lanes to the front and narrow the
+                    # vector loops to them (a lane's numbers do not depend on its position)
+                    dst = 0
+                    for w in range(wa):
+                        if needs[w]:
+                            continue
+                        if dst != w:
+                            for j in range(n_c):
+                                cc[j, dst] = cc[j, w]
+                            for j in range(4):
+                                x[j, dst] = x[j, w]
+                                k[3, j, dst] = k[3, j, w]
+                            for j in range(Y):
+                                acc[j, dst] = acc[j, w]
+                                cp[j, dst] = cp[j, w]
+                            cand[dst] = cand[w]
+                            tt[dst] = tt[w]
+                            needs[dst] = False
+                            needs[w] = True
+                            cand[w] = -1
+                        dst += 1
+                    wa = 8 * ((n_active + 7) // 8)
                 # 2. one sample of RK4 on every lane (idle lanes compute unread numbers)
-                for w in range(W):
+                for w in range(wa):
                     t = tt[w]
                     v0, v1, v2 = inputs(u[t, 0], u[t, 1], u[t, 2], cc, w)
                     v[0, w] = v0
@@ -272,9 +312,9 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
                         f = 0.0 if st == 0 else (0.5 * h if st < 3 else h)
                         p = st - 1 if st > 0 else 3
                         for j in range(4):
-                            for w in range(W):
+                            for w in range(wa):
                                 xs[j, w] = x[j, w] + f * k[p, j, w]
-                        for w in range(W):
+                        for w in range(wa):
                             d0, d1, d2, d3 = deriv(xs[0, w], xs[1, w], xs[2, w], xs[3, w],
                                                    v[0, w], v[1, w], v[2, w], cc, w)
                             k[st, 0, w] = d0
@@ -282,16 +322,16 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
                             k[st, 2, w] = d2
                             k[st, 3, w] = d3
                     for j in range(4):
-                        for w in range(W):
+                        for w in range(wa):
                             x[j, w] += (h / 6.0) * (k[0, j, w] + 2.0 * k[1, j, w] + 2.0 * k[2, j, w] + k[3, j, w])
                 # 3. check and outputs of every lane (one vectorised loop), then each active
                 # lane: compare with the log, finish or go on
-                for w in range(W):
+                for w in range(wa):
                     ok[w] = lane_check(x[0, w], x[1, w], x[2, w], x[3, w], cc, w)
                     yt = lane_output(x[0, w], x[1, w], x[2, w], x[3, w], cc, w)
                     for j in range(Y):
                         yv[j, w] = yt[j]
-                for w in range(W):
+                for w in range(wa):
                     i = cand[w]
                     if i < 0:
                         continue
@@ -317,16 +357,23 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
                         for j in range(Y):
                             sse[j, i] = acc[j, w]
                         needs[w] = True
-                    elif cutting:
-                        total = 0.0
+                if cutting:
+                    # 4. early stop: the bound of every lane in one vectorised loop, then the
+                    # lanes over the limit
+                    for w in range(wa):
+                        tot = 0.0
                         for j in range(Y):
-                            total += cut_coef[j] * np.sqrt(cut_prev[j, i] + acc[j, w])
-                        if total > cut_limit:
-                            status[i] = STATUS_STOPPED
-                            fail[i] = t
-                            for j in range(Y):
-                                sse[j, i] = acc[j, w]
-                            needs[w] = True
+                            tot += cut_coef[j] * np.sqrt(cp[j, w] + acc[j, w])
+                        total[w] = tot
+                    for w in range(wa):
+                        i = cand[w]
+                        if i < 0 or needs[w] or not total[w] > cut_limit:
+                            continue
+                        status[i] = STATUS_STOPPED
+                        fail[i] = tt[w]
+                        for j in range(Y):
+                            sse[j, i] = acc[j, w]
+                        needs[w] = True
 
     return kernel
 
@@ -505,10 +552,9 @@ def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np
                 prev = np.ascontiguousarray(np.broadcast_to(prev, (Y, n)), dtype=float)
                 if coef.shape != (Y,):
                     raise SimulationError(f"stop coefficients must have shape ({Y},), got {coef.shape}")
-            # a few queues per thread: lanes refill from their queue, threads share the queues
-            queues = max(1, min((n + LANES - 1) // LANES, 2 * numba.get_num_threads()))
+            queues, width = lane_blocks(n, numba.get_num_threads())
             kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
-                 queues, coef, prev, float(limit))
+                 queues, width, coef, prev, float(limit))
         else:
             kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail)
     elif backend == "numpy":
