@@ -9,7 +9,7 @@ import pytest
 
 from pamid.models import kinematics
 from pamid.models.arm import (ARM_PARAMS, ArmModel, arm_check, arm_rhs, mass_flow, muscle_force,
-                              muscle_turns, muscle_volume, valve_psi)
+                              muscle_turns, muscle_volume, valve_ends, valve_psi, valve_psi_pair)
 
 P_ATM, P_S, G, R, T = 101_300.0, 707_000.0, 1.4, 287.0, 293.0
 L0, D, B_THREAD = 0.252446, 0.035406, 0.38502
@@ -93,6 +93,22 @@ def test_mass_flow_directions(packed):
     assert mass_flow(-0.5, 90e3, cc) == pytest.approx(0.5 * valve_psi(P_ATM, 90e3, cc))  # reversed: air enters
     assert mass_flow(0.5, 750e3, cc) == pytest.approx(-0.5 * valve_psi(750e3, P_S, cc))  # reversed: back to supply
     assert mass_flow(0.0, 300e3, cc) == 0.0
+
+
+def test_two_ports_at_once_equal_one_at_a_time(packed):
+    """The derivative's form of the flow (valve_ends, then valve_psi_pair with one shared
+    division) equals mass_flow / valve_psi port by port to 1e-14, in all four flow
+    directions, choked and subsonic, and at equal pressures (no flow)."""
+    _, c = packed
+    cc = c[:, 0]
+    cases = [(0.5, 300e3), (-0.5, 300e3), (-0.5, 90e3), (0.5, 750e3), (0.3, 650e3), (-0.8, 110e3),
+             (1.0, P_ATM), (-1.0, P_ATM), (0.0, 400e3), (0.7, P_S)]
+    for (oa, pa), (ob, pb) in zip(cases, cases[::-1]):
+        hi_a, lo_a, s_a = valve_ends(oa, pa, cc)
+        hi_b, lo_b, s_b = valve_ends(ob, pb, cc)
+        psi_a, psi_b = valve_psi_pair(hi_a, lo_a / hi_a, hi_b, lo_b / hi_b, cc)
+        assert s_a * psi_a == pytest.approx(mass_flow(oa, pa, cc), rel=1e-14, abs=1e-20)
+        assert s_b * psi_b == pytest.approx(mass_flow(ob, pb, cc), rel=1e-14, abs=1e-20)
 
 
 def test_rhs_signs_and_inertia(packed):

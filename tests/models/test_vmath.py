@@ -14,7 +14,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numba import njit
 
-from pamid.models.vmath import vcos, vexp, vlog
+from pamid.models.vmath import vcos, vexp, vlog, vlog2
 from pamid.sim.replay import FASTMATH
 
 
@@ -24,6 +24,12 @@ def _compiled(x, z, a, out):
         out[0, i] = vlog(x[i])
         out[1, i] = vexp(z[i])
         out[2, i] = vcos(a[i])
+
+
+@njit(fastmath=set(FASTMATH), error_model="numpy", cache=False)
+def _compiled_log2(x, y, out):
+    for i in range(x.shape[0]):
+        out[0, i], out[1, i] = vlog2(x[i], y[i])
 
 
 def _grid(n=200_001):
@@ -57,6 +63,24 @@ def test_against_libm_on_the_whole_domain(compiled):
     err_c = np.abs(co - ref_c)
     assert np.max(err_c[np.abs(a) <= 10.0]) < 4e-15  # the arm's fold angle: 0 to pi
     assert np.max(err_c) < (1e-12 if compiled else 4e-15)
+
+
+@pytest.mark.parametrize("compiled", [False, True], ids=["numpy", "numba"])
+def test_log_of_two_numbers_with_one_division(compiled):
+    """vlog2(x, y) = (ln x, ln y) to libm's accuracy but for a few ulps of the shared
+    reciprocal: within 1e-15 (relative, absolute near 1) over the whole domain, pairs drawn
+    independently, both orders."""
+    x, _, _ = _grid()
+    y = np.random.default_rng(1).permutation(x)
+    if compiled:
+        out = np.empty((2, x.size))
+        _compiled_log2(x, y, out)
+        lx, ly = out
+    else:
+        lx, ly = vlog2(x, y)
+    for got, arg in ((lx, x), (ly, y)):
+        ref = np.log(arg)
+        assert np.max(np.abs(got - ref) / np.maximum(np.abs(ref), 1.0)) < 1e-15
 
 
 def test_exact_points():

@@ -21,12 +21,12 @@ import numpy as np
 from numba.extending import register_jitable
 
 from pamid.models.ops import clip, col, maximum, minimum, where
-from pamid.models.vmath import vcos, vexp, vlog
+from pamid.models.vmath import vcos, vexp, vlog, vlog2
 from pamid.models.base import Model, Param, ParamSpec, as_population
 from pamid.models import kinematics
 
 __all__ = ["ArmModel", "ARM_PARAMS", "muscle_turns", "muscle_force", "muscle_volume", "valve_psi", "mass_flow",
-           "arm_inertia", "arm_dynamics", "arm_derivatives"]
+           "valve_ends", "valve_psi_pair", "arm_inertia", "arm_dynamics", "arm_derivatives"]
 
 #: Table 4 of the paper (MODEL.md section 5): name, unit, scale to SI, SI unit, optimum, range.
 ARM_PARAMS = ParamSpec((
@@ -105,6 +105,39 @@ def mass_flow(opening, p, c, w=None):
 
 
 @register_jitable(inline="always")
+def valve_ends(opening, p, c, w=None):
+    """``(hi, lo, s)``: the higher and lower pressure (Pa) across the valve port of a chamber
+    at ``p`` (Pa) with opening ``opening`` in [-1, 1], and the signed opening ``s`` such that
+    the mass flow into the chamber is ``s * psi(hi, lo)`` (as :func:`mass_flow`)."""
+    charging = opening > 0.0
+    up = where(charging, col(c, PS, w), p)
+    down = where(charging, p, col(c, PATM, w))
+    return maximum(up, down), minimum(up, down), where(down > up, -opening, opening)
+
+
+@register_jitable(inline="always")
+def valve_psi_pair(hi_a, ratio_a, hi_b, ratio_b, c, w=None):
+    """:func:`valve_psi` of two ports at once, from their upstream pressures ``hi`` (Pa) and
+    pressure ratios ``lo / hi``, with one division for both logarithms and one for both
+    ``r^(1/g) = r / q`` (divisions bound the SIMD kernel); within about 1e-15 relative of
+    :func:`valve_psi`."""
+    e1 = col(c, E1, w)
+    ra = clip(ratio_a, 1e-9, 1.0)
+    rb = clip(ratio_b, 1e-9, 1.0)
+    ln_a, ln_b = vlog2(ra, rb)
+    qa = vexp(e1 * ln_a)
+    qb = vexp(e1 * ln_b)
+    inv = 1.0 / (qa * qb)
+    c_sub = col(c, C_SUB, w)
+    sub_a = c_sub * np.sqrt(maximum(1.0 - qa, 0.0)) * (ra * (qb * inv))
+    sub_b = c_sub * np.sqrt(maximum(1.0 - qb, 0.0)) * (rb * (qa * inv))
+    cr = col(c, CR, w)
+    chk = col(c, C_CHOKED, w)
+    cfa = col(c, CFA, w)
+    return cfa * hi_a * where(ra <= cr, chk, sub_a), cfa * hi_b * where(rb <= cr, chk, sub_b)
+
+
+@register_jitable(inline="always")
 def arm_inertia(theta2, c, w=None):
     """Inertia of the theta1 axis (kg m^2) at fold angle ``theta2`` (rad), payload included:
     J = J_S + (J_L - J_S) (rho^2 - rho_min^2) / (rho_max^2 - rho_min^2) + m rho^2."""
@@ -122,7 +155,9 @@ def arm_dynamics(theta, omega, pa, pb, u_cmd, inv_inertia, tau_load, c, w=None):
 
     ``c`` is a column of packed constants (or population rows in numpy); with ``w``, lane
     ``w`` of a block ``(K, W)``, which is how the replay's lane kernel calls it (no views,
-    so that its loop over lanes vectorises).
+    so that its loop over lanes vectorises). The two valve ports share their divisions
+    (:func:`valve_psi_pair`; one for both pressure ratios and both 1/V): divisions, not
+    multiplies, bound the SIMD kernel (8 % faster, docs/performance.md).
     """
     r = col(c, R, w)
     b2 = col(c, BSQ, w)
@@ -138,12 +173,19 @@ def arm_dynamics(theta, omega, pa, pb, u_cmd, inv_inertia, tau_load, c, w=None):
     dva = (b2 - 3.0 * la * la) * kn * (r * omega)
     dvb = -(b2 - 3.0 * lb * lb) * kn * (r * omega)
     opening = clip(col(c, GAIN, w) * u_cmd, -1.0, 1.0)
-    mdot_a = mass_flow(-opening, pa, c, w)
-    mdot_b = mass_flow(opening, pb, c, w)
+    hi_a, lo_a, s_a = valve_ends(-opening, pa, c, w)
+    hi_b, lo_b, s_b = valve_ends(opening, pb, c, w)
+    # one division for the two pressure ratios lo / hi and the two 1 / V
+    hh = hi_a * hi_b
+    vv = va * vb
+    inv = 1.0 / (hh * vv)
+    inv_hh = vv * inv
+    inv_vv = hh * inv
+    psi_a, psi_b = valve_psi_pair(hi_a, lo_a * (hi_b * inv_hh), hi_b, lo_b * (hi_a * inv_hh), c, w)
     g_rt = col(c, GAMMA, w)
     rt = col(c, RT, w)
-    dpa = g_rt * (rt * mdot_a - pa * dva) / va
-    dpb = g_rt * (rt * mdot_b - pb * dvb) / vb
+    dpa = g_rt * (rt * s_a * psi_a - pa * dva) * (vb * inv_vv)
+    dpb = g_rt * (rt * s_b * psi_b - pb * dvb) * (va * inv_vv)
     return omega, domega, dpa, dpb
 
 

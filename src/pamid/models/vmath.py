@@ -30,7 +30,7 @@ from numba.extending import intrinsic, overload, register_jitable
 
 from pamid.models.ops import where
 
-__all__ = ["vlog", "vexp", "vcos", "float_bits", "bits_float"]
+__all__ = ["vlog", "vlog2", "vexp", "vcos", "float_bits", "bits_float"]
 
 _LN2_HI = 6.93147180369123816490e-01  # ln 2 split in two (fdlibm): hi has 32 trailing zero bits
 _LN2_LO = 1.90821492927058770002e-10
@@ -88,22 +88,20 @@ def _bits_float_numba(i):
 
 
 @register_jitable(inline="always")
-def vlog(x):
-    """Natural logarithm of ``x > 0`` (scalar or array), branch-free.
-
-    ``x = m 2^e`` with ``m`` in ``[sqrt(1/2), sqrt(2))``; ``ln m = 2 atanh(t)``,
-    ``t = (m - 1) / (m + 1)``, ``|t| <= 0.1716``, by its series to ``t^19`` (truncation
-    below 1e-17 relative).
-    """
+def _log_reduce(x):
+    """``(e, m)`` with ``x = m 2^e``, ``m`` in ``[sqrt(1/2), sqrt(2))``, ``e`` a float."""
     i = float_bits(x)
     # the biased exponent as a float without an int -> float conversion: 2^52 + n has n in
     # its low mantissa bits
     e = bits_float(((i >> 52) & 0x7FF) | _TWO52_BITS) - (_TWO52 + 1023.0)
     m = bits_float((i & _MANTISSA) | _ONE_BITS)
     big = m > _SQRT2
-    m = where(big, 0.5 * m, m)
-    e = e + where(big, 1.0, 0.0)
-    t = (m - 1.0) / (m + 1.0)
+    return e + where(big, 1.0, 0.0), where(big, 0.5 * m, m)
+
+
+@register_jitable(inline="always")
+def _log_series(e, t):
+    """``e ln 2 + 2 atanh(t)`` for ``|t| <= 0.1716`` (the series to ``t^19``)."""
     t2 = t * t
     s = 1.0 / 19.0
     s = s * t2 + 1.0 / 17.0
@@ -115,6 +113,32 @@ def vlog(x):
     s = s * t2 + 1.0 / 5.0
     s = s * t2 + 1.0 / 3.0
     return e * _LN2_HI + (e * _LN2_LO + 2.0 * t * (1.0 + t2 * s))
+
+
+@register_jitable(inline="always")
+def vlog(x):
+    """Natural logarithm of ``x > 0`` (scalar or array), branch-free.
+
+    ``x = m 2^e`` with ``m`` in ``[sqrt(1/2), sqrt(2))``; ``ln m = 2 atanh(t)``,
+    ``t = (m - 1) / (m + 1)``, ``|t| <= 0.1716``, by its series to ``t^19`` (truncation
+    below 1e-17 relative).
+    """
+    e, m = _log_reduce(x)
+    return _log_series(e, (m - 1.0) / (m + 1.0))
+
+
+@register_jitable(inline="always")
+def vlog2(x, y):
+    """``(ln x, ln y)`` for ``x, y > 0`` with one division for both (:func:`vlog`'s two
+    ``t = (m - 1) / (m + 1)`` from ``1 / ((m_x + 1)(m_y + 1))``); within about 1e-15
+    relative of :func:`vlog` (a division costs as much as a dozen multiplies in SIMD code).
+    """
+    ex, mx = _log_reduce(x)
+    ey, my = _log_reduce(y)
+    px = mx + 1.0
+    py = my + 1.0
+    inv = 1.0 / (px * py)
+    return _log_series(ex, (mx - 1.0) * (py * inv)), _log_series(ey, (my - 1.0) * (px * inv))
 
 
 @register_jitable(inline="always")

@@ -186,14 +186,18 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
     ``lane_output(x0, .., x3, c, w)`` (a tuple of the outputs) and ``lane_check(x0, .., x3,
     c, w)`` are the model's ``output`` and ``check`` in that form.
 
-    Candidates are split into ``n_queues`` contiguous queues, one block of :data:`LANES`
-    lanes each (``prange`` over the queues). Each RK4 stage is one loop over the lanes with
-    the derivative inlined and the constants read in place, which LLVM turns into SIMD code
-    (4 lanes per AVX2 instruction); the model's arithmetic is branch-free and its powers come
-    from :mod:`pamid.models.vmath`. A lane whose candidate is done (the log's end, a state
-    that fails ``check``, or an early stop) takes the next candidate of its queue, each lane
-    at its own sample index, so that finished candidates cost nothing. IEEE division
-    (``error_model="numpy"``) so that a lane that went bad cannot raise.
+    Candidates are split into ``n_queues`` contiguous queues, one block of ``width`` lanes
+    each (``prange`` over the queues; :func:`lane_blocks` picks both). Each RK4 stage is one
+    loop over the lanes with the derivative inlined and the constants read in place, which
+    LLVM turns into SIMD code (8 lanes per AVX-512 instruction, 4 with AVX2; see
+    :func:`~pamid.models.ops.wide_vectors`); the model's arithmetic is branch-free and its
+    powers come from :mod:`pamid.models.vmath`. A lane whose candidate is done (the log's
+    end, a state that fails ``check``, or an early stop) takes the next candidate of its
+    queue, each lane at its own sample index, so that finished candidates cost nothing; once
+    the queue is empty the running lanes are moved to the front and the loops narrowed to
+    them (in steps of 8). A candidate's numbers do not depend on its lane, queue or the
+    width (tested bit for bit). IEEE division (``error_model="numpy"``) so that a lane that
+    went bad cannot raise.
 
     Early stop (``cut_limit`` finite): a lane stops once
     ``sum_j cut_coef[j] * sqrt(cut_prev[j, i] + sse_j) > cut_limit`` (status 3, its partial
