@@ -30,26 +30,27 @@ experiments:             # windows from rest, through the excitation (the ROS lo
   - {name: sine, log: ../../shared/data/laas-elbow/opensimulationsinwave.csv, window: [45, 200], resample: true}
 
 parameters:
-  J: {lower: 0.002, upper: 0.05, initial: 0.0334757}
-  B: {lower: 0.0, upper: 2.0, initial: 0.214787}
-  Fc: {lower: 0.0, upper: 0.3, initial: 6.09067e-05}
-  mgl: {lower: 0.0, upper: 8.0, initial: 1.42104}
-  offset: {lower: -60.0, upper: 60.0, initial: 0.189427}
-  tau: {lower: 0.01, upper: 0.5, initial: 0.112253}
-  r0: {lower: 4.0, upper: 12.0, initial: 4.52474}
-  alpha0: {lower: 15.0, upper: 35.0, initial: 22.3913}
-  k: {lower: 1.0, upper: 2.0, initial: 1.1216}
-  eps0: {lower: 0.0, upper: 0.25, initial: 0.129115}
+  J: {lower: 0.002, upper: 0.05, initial: 0.0348256}
+  B: {lower: 0.0, upper: 2.0, initial: 0.257971}
+  Fc: {lower: 0.0, upper: 0.3, initial: 0.00883459}
+  mgl: {lower: 0.0, upper: 8.0, initial: 1.25288}
+  offset: {lower: -60.0, upper: 60.0, initial: 0.233228}
+  tau: {lower: 0.01, upper: 0.5, initial: 0.170587}
+  r0: {lower: 4.0, upper: 12.0, initial: 4.91988}
+  alpha0: {lower: 15.0, upper: 35.0, initial: 18.7287}
+  k: {lower: 1.0, upper: 2.0, initial: 1.17807}
+  eps0: {lower: 0.0, upper: 0.25, initial: 0.205339}
   l0: {fixed: 185.0}     # the authors' simulator constants
   R: {fixed: 15.0}
-  theta0: {lower: -30.0, upper: 120.0, initial: 94.7824}
-  Fp: {lower: 0.0, upper: 0.3, initial: 0.05042}    # braid friction per bar of p1 + p2
-  Fs: {lower: 0.0, upper: 1.0, initial: 0.0493415}    # static (Stribeck) friction above the Dahl level
-  ws: {lower: 0.01, upper: 1.0, initial: 0.0401792}
-  rex: {lower: 0.2, upper: 5.0, initial: 1.43593}   # exhaust lag / fill lag of the regulators
+  theta0: {lower: -30.0, upper: 120.0, initial: 89.1418}
+  Fp: {lower: 0.0, upper: 0.3, initial: 0.0450682}    # braid friction per bar of p1 + p2
+  Fs: {lower: 0.0, upper: 1.0, initial: 0.12659}    # static (Stribeck) friction above the Dahl level
+  ws: {lower: 0.01, upper: 1.0, initial: 0.0407652}
+  rex: {lower: 0.2, upper: 5.0, initial: 0.638337}   # exhaust lag / fill lag of the regulators
   dpmax: {fixed: 0.0}    # no regulator rate limit
-  deps2: {lower: -0.1, upper: 0.1, initial: 0.0258116}  # extra contraction of muscle 2
-  zh: {lower: 0.05, upper: 5.0, initial: 0.863245}   # Dahl pre-sliding angle (deg)
+  deps2: {lower: -0.1, upper: 0.1, initial: -0.00953676}  # extra contraction of muscle 2
+  zh: {lower: 0.05, upper: 5.0, initial: 0.549045}   # Dahl pre-sliding angle (deg)
+  pth: {lower: 0.0, upper: 1.5, initial: 0.338911}   # threshold pressure of the muscles (bar)
 
 simulator:
   step_ms: 2.5

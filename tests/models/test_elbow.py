@@ -122,11 +122,11 @@ def test_braid_friction_grows_with_the_pressures():
 
 
 def test_options_are_neutral_at_their_defaults():
-    """Fs = 0, rex = 1, dpmax = 0, deps2 = 0 (the defaults) give the plain model's derivatives."""
+    """Fs = 0, rex = 1, dpmax = 0, deps2 = 0, Kstop = 0, pth = 0 (the defaults) give the plain model's derivatives."""
     m = ElbowModel()
     d = ELBOW_PARAMS.defaults
-    names = ("Fs", "ws", "rex", "dpmax", "deps2", "zh")
-    assert [d[ELBOW_PARAMS.index(n)] for n in names] == [0.0, 0.1, 1.0, 0.0, 0.0, 1.0]
+    names = ("Fs", "ws", "rex", "dpmax", "deps2", "zh", "Kstop", "pth")
+    assert [d[ELBOW_PARAMS.index(n)] for n in names] == [0.0, 0.1, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0]
     c, _ = m.pack(ELBOW_PARAMS.to_si(d)[None, :])
     x = np.array([[0.1], [0.2], [3e5], [1e5]])
     dx = np.empty_like(x)
@@ -202,3 +202,27 @@ def test_joint_stop_by_hand():
     elbow_rhs(x, np.full((2, 4), 2e5 + 101_300.0), c, dx)
     assert (dx[1, 0] - dx[1, 1]) * 0.0036 == pytest.approx(5.0 * (math.radians(2.0) + 0.1), rel=1e-9)
     assert dx[1, 2] == dx[1, 3]
+
+
+def test_threshold_pressure_by_hand(packed):
+    """pth: Tondu's force from the pressure above the threshold, none below it."""
+    _, c0 = packed
+    m = ElbowModel()
+    c, valid = m.pack(ELBOW_PARAMS.to_si(ELBOW_PARAMS.from_dict({"pth": 0.4}))[None, :])  # bar
+    assert valid.all()
+    r0, a0, k = 8.5e-3, math.radians(20), 1.25
+    a, b = 3 / math.tan(a0) ** 2, 1 / math.sin(a0) ** 2
+    p, eps = 2e5, 0.15
+    expected = math.pi * r0 ** 2 * (p - 0.4e5) * (a * (1 - k * eps) ** 2 - b)
+    assert tondu_force(p, eps, c[:, 0]) == pytest.approx(expected, rel=1e-12)
+    # by hand: pi 8.5e-3^2 m^2 x 1.6e5 Pa x (22.646 x 0.66016 - 8.548) = 0.8 x the force at pth = 0
+    assert tondu_force(p, eps, c[:, 0]) == pytest.approx(0.8 * tondu_force(p, eps, c0[:, 0]), rel=1e-12)
+    assert tondu_force(0.3e5, eps, c[:, 0]) == 0.0  # below the threshold: no force, never a push
+    # the pair's torque: at theta = 0.1 rad, p1 = 2 bar, p2 = 1 bar, at rest (no friction, no Stribeck)
+    x = np.array([[0.1], [0.0], [2e5], [1e5]])
+    dx = np.empty_like(x)
+    elbow_rhs(x, np.array([2e5, 1e5]) + 101_300.0, c, dx)
+    e1, e2 = 0.15 + 0.015 * 0.1 / 0.185, 0.15 - 0.015 * 0.1 / 0.185
+    area = math.pi * r0 ** 2
+    torque = 0.015 * area * (1.6e5 * (a * (1 - k * e1) ** 2 - b) - 0.6e5 * (a * (1 - k * e2) ** 2 - b))
+    assert dx[1, 0] == pytest.approx((torque - 3.5 * math.sin(0.1)) / 0.0036, rel=1e-9)
