@@ -194,14 +194,13 @@ def test_lane_layout_changes_no_bit(sample_problem):
 
 @pytest.mark.parametrize("n, threads", [(1, 1), (7, 2), (40, 2), (80, 2), (500, 1), (500, 2), (5000, 2), (3, 8)])
 def test_lane_blocks_cover_the_population(n, threads):
-    """Every thread gets a queue when there are candidates for it, at most two per thread;
-    the width is a multiple of 8, at most LANES, and every queue's candidates fit its lanes
-    in as few rounds as the width allows."""
+    """Every thread gets a queue when there are candidates for it (one each); the width is a
+    multiple of 8, at most LANES, and every queue's candidates fit its lanes in as few
+    rounds as the width allows."""
     from pamid.sim.replay import LANES, lane_blocks
 
     queues, width = lane_blocks(n, threads)
-    assert 1 <= queues <= min(n, 2 * threads)
-    assert queues >= min(n, threads)
+    assert queues == min(n, threads)
     assert width % 8 == 0 and 8 <= width <= LANES
     per_queue = -(-n // queues)
     assert width >= min(per_queue, LANES) and width < per_queue + 8

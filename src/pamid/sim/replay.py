@@ -168,11 +168,11 @@ LANES = 64
 
 
 def lane_blocks(n: int, threads: int) -> tuple[int, int]:
-    """``(queues, width)`` of the lane kernel for ``n`` candidates on ``threads`` threads: a
-    few queues per thread (lanes refill from their queue, threads share the queues), each
-    one block of ``width`` lanes, a multiple of 8 up to :data:`LANES` so that small
-    populations do not run empty lanes."""
-    queues = max(1, min(n, max(threads, -(-n // LANES)), 2 * threads))
+    """``(queues, width)`` of the lane kernel for ``n`` candidates on ``threads`` threads: one
+    queue per thread (its lanes refill from it; two per thread were measured 10 % slower in
+    the paper's GA, each queue ending in a tail), each one block of ``width`` lanes, a
+    multiple of 8 up to :data:`LANES` so that small populations do not run empty lanes."""
+    queues = max(1, min(n, threads))
     per_queue = -(-n // queues)
     return queues, min(LANES, 8 * -(-per_queue // 8))
 
