@@ -99,6 +99,32 @@ def test_missing_or_damaged_checkpoint(tmp_path, small_config):
         load_checkpoint(out)
 
 
+def test_ctrl_c_during_a_checkpoint_write_waits_for_it(small_config, tmp_path, monkeypatch):
+    """Ctrl-C that arrives while a checkpoint is being written (here: inside numpy's zip
+    writer, where it once left a half-built ZipFile that printed a traceback) is held until
+    the checkpoint is complete and loadable, then raised; the handler is put back."""
+    from pamid.ga import checkpoint as C
+
+    out = tmp_path / "c"
+    api.identify(small_config, overrides={"ga": {"generations": 1}}, checkpoint_dir=out)
+    state, rng_state, _ = load_checkpoint(out)
+    real = np.savez
+
+    def savez_interrupted(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)  # the handler runs here, in the middle of the write
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(C.np, "savez", savez_interrupted)
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        C.save_checkpoint(tmp_path / "d", state, rng_state, "fp")
+    assert signal.getsignal(signal.SIGINT) is before
+    again, _, meta = load_checkpoint(tmp_path / "d", "fp")
+    assert meta["generation"] == state.generation
+    assert np.array_equal(again.population, state.population)
+
+
 def test_ctrl_c_writes_a_checkpoint_and_exits_130(small_config, tmp_path):
     out = tmp_path / "int"
     proc = subprocess.Popen(_pamid("identify", small_config, "--out", out, "--quiet"),

@@ -12,11 +12,14 @@ differs from the run's (another config), with a message that says so.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import json
 import os
+import signal
 import tempfile
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -45,9 +48,36 @@ def _atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
+@contextlib.contextmanager
+def _ctrl_c_held():
+    """Hold Ctrl-C (SIGINT) until the block is done, then deliver it to the handler that was
+    in place (Python's: KeyboardInterrupt). A checkpoint is then never abandoned halfway,
+    and an interrupt cannot land inside numpy's zip writer, whose half-built ZipFile printed
+    a traceback when collected. Outside the main thread, where signals cannot be handled, the
+    block just runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(frame))
+    if previous is None:  # installed outside Python: restore Python's
+        previous = signal.default_int_handler
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if caught:
+            if callable(previous):
+                previous(signal.SIGINT, caught[0])
+            elif previous == signal.SIG_DFL:
+                signal.raise_signal(signal.SIGINT)
+
+
 def save_checkpoint(folder: str | os.PathLike, state: GAState, rng: np.random.Generator | dict, fingerprint: str,
                     extra: dict[str, Any] | None = None) -> Path:
     """Write ``state`` and ``rng``'s state to ``folder`` (created); returns the folder.
+
+    Ctrl-C during the write is held until the checkpoint is complete, then raised.
 
     Parameters
     ----------
@@ -65,6 +95,12 @@ def save_checkpoint(folder: str | os.PathLike, state: GAState, rng: np.random.Ge
         JSON-serialisable data to keep alongside (e.g. the command).
     """
     out = Path(folder)
+    with _ctrl_c_held():
+        return _save(out, state, rng, fingerprint, extra)
+
+
+def _save(out: Path, state: GAState, rng: np.random.Generator | dict, fingerprint: str,
+          extra: dict[str, Any] | None) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
         buf = io.BytesIO()
