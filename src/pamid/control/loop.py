@@ -23,8 +23,10 @@ from pamid.models.ops import wide_vectors
 from pamid.models.raxis import ACTIVE, PMAX2, raxis_derivatives, two_axis_check
 from pamid.sim.replay import FASTMATH
 
-#: candidates per block of the closed-loop kernel (one block per prange iteration)
-LANES = 32
+#: candidates per block of the closed-loop kernel (one block per prange iteration): 64 with
+#: AVX-512 is 10 % faster than 32 at N = 500; a population of 40 then runs one block (one
+#: thread), 9 % slower than with 32 (tune-quick 3.67 vs 3.37 s)
+LANES = 64
 
 __all__ = ["LoopInputs", "LoopResult", "run_loop", "METRICS"]
 
@@ -122,6 +124,7 @@ def _plant_block(x_io, uu_io, cc_io, h, substeps):
     and each stage is loops over the lanes (its state, the arm's 1/J(theta2), then the
     derivatives inlined once): they vectorise.
     """
+    wide_vectors()  # AVX-512 where the CPU has it (same results): this is its own function
     S = 7
     W = LANES
     n_c = cc_io.shape[0]
@@ -239,9 +242,12 @@ def _make_kernel(law, key: str):
                     if active:
                         acc[2, w] += e2 * e2
                         acc[3, w] = max(acc[3, w], abs(e2))
-                    rho = np.sqrt(max(c[L2] * c[L2] + c[L3] * c[L3] - 2.0 * c[L2] * c[L3] * np.cos(x[4, w]), 0.0))
-                    px = rho * np.cos(x[0, w])
-                    py = rho * np.sin(x[0, w])
+                    px = 0.0
+                    py = 0.0
+                    if circ[0] > 0.0 or record:  # the end point (three libm calls): only when used
+                        rho = np.sqrt(max(c[L2] * c[L2] + c[L3] * c[L3] - 2.0 * c[L2] * c[L3] * np.cos(x[4, w]), 0.0))
+                        px = rho * np.cos(x[0, w])
+                        py = rho * np.sin(x[0, w])
                     if circ[0] > 0.0:
                         ce = abs(np.sqrt((px - circ[1]) ** 2 + (py - circ[2]) ** 2) - circ[3])
                         acc[4, w] += ce * ce
