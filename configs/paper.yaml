@@ -1,6 +1,6 @@
 # The paper's GA settings (Appl. Sci. 2021, section 4): population 500, 1000 generations,
 # mutation 0.4, crossover 0.6, one elite, on the shipped sample logs.
-#   pamid identify configs/paper.yaml                    # about 15-18 minutes on 2 cores
+#   pamid identify configs/paper.yaml                    # about 70 s on 2 cores (docs/performance.md)
 #   pamid identify configs/paper.yaml --generations 100  # a shorter look
 seed: 2021
 output_dir: ../runs/paper
