@@ -117,8 +117,10 @@ def wide_vectors():
     it is compiled into (for a ``prange`` body: the outlined loop). On AVX-512 hosts the lane
     kernels then run 8 candidates per instruction instead of 4 (measured 15-20 % faster here,
     docs/performance.md); on AVX2-only hosts the attribute changes nothing. Per lane the
-    arithmetic is the same whatever the width (no reassociation, no cross-lane reductions), so
-    the results are bit-identical (tests/sim/test_replay.py).
+    arithmetic is the same whatever the width (no reassociation, no cross-lane reductions):
+    the paper GA's first 100 generations gave the same fitness to the last bit with 256-bit
+    and 512-bit vectors, and tests/sim/test_replay.py checks that lane position and block
+    width change no bit.
     """
     return None
 
