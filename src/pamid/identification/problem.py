@@ -226,7 +226,7 @@ class IdentificationProblem:
         # sum_j coef_j sqrt(SSE_j) is the fitness's denominator, SSE in SI
         coef = w * self.fitness_spec.scales / np.sqrt(np.where(self._used, self._n_total, 1.0))
         if self.fitness_spec.variant == "nrmse":
-            coef = np.where(self._used, coef / np.where(self._used, self._std, 1.0), 0.0)
+            coef = coef / np.where(self._used, self._std, 1.0)  # unused outputs: already 0
         cut = cutoff is not None and np.isfinite(cutoff) and cutoff > 0
         live = np.flatnonzero(valid)  # candidates still running
         for e, sub in zip(self.experiments, self.substeps):

@@ -80,28 +80,17 @@ def valve_psi(p_up, p_down, c, w=None):
     ``p_up`` >= ``p_down`` > 0 (Pa). ``c`` a column of packed constants, or with lane
     ``w`` a block (see :func:`~pamid.models.ops.col`).
     """
-    e1 = col(c, E1, w)
     ratio = clip(p_down / p_up, 1e-9, 1.0)
-    ln_r = vlog(ratio)
-    q = vexp(e1 * ln_r)
-    sub = col(c, C_SUB, w) * np.sqrt(maximum(1.0 - q, 0.0)) * (ratio / q)
-    return col(c, CFA, w) * p_up * where(ratio <= col(c, CR, w), col(c, C_CHOKED, w), sub)
+    q = vexp(col(c, E1, w) * vlog(ratio))
+    return _psi(p_up, ratio, q, ratio / q, c, w)
 
 
 @register_jitable(inline="always")
-def mass_flow(opening, p, c, w=None):
-    """Mass flow into a chamber (kg/s) for valve opening ``opening`` in [-1, 1].
-
-    opening > 0 charges from the supply (up = p_s, down = p); opening < 0 vents to the
-    atmosphere (up = p, down = p_atm); reversed pressures flip the flow's sign.
-    """
-    charging = opening > 0.0
-    up = where(charging, col(c, PS, w), p)
-    down = where(charging, p, col(c, PATM, w))
-    hi = maximum(up, down)
-    lo = minimum(up, down)
-    sign = where(down > up, -1.0, 1.0)
-    return opening * sign * valve_psi(hi, lo, c, w)
+def _psi(p_up, ratio, q, r_1g, c, w):
+    """psi from the upstream pressure (Pa), the clipped ratio r, q = r^((g-1)/g) and
+    r^(1/g): choked where r <= Cr, else subsonic (shared by the one- and two-port forms)."""
+    sub = col(c, C_SUB, w) * np.sqrt(maximum(1.0 - q, 0.0)) * r_1g
+    return col(c, CFA, w) * p_up * where(ratio <= col(c, CR, w), col(c, C_CHOKED, w), sub)
 
 
 @register_jitable(inline="always")
@@ -113,6 +102,17 @@ def valve_ends(opening, p, c, w=None):
     up = where(charging, col(c, PS, w), p)
     down = where(charging, p, col(c, PATM, w))
     return maximum(up, down), minimum(up, down), where(down > up, -opening, opening)
+
+
+@register_jitable(inline="always")
+def mass_flow(opening, p, c, w=None):
+    """Mass flow into a chamber (kg/s) for valve opening ``opening`` in [-1, 1].
+
+    opening > 0 charges from the supply (up = p_s, down = p); opening < 0 vents to the
+    atmosphere (up = p, down = p_atm); reversed pressures flip the flow's sign.
+    """
+    hi, lo, s = valve_ends(opening, p, c, w)
+    return s * valve_psi(hi, lo, c, w)
 
 
 @register_jitable(inline="always")
@@ -128,13 +128,7 @@ def valve_psi_pair(hi_a, ratio_a, hi_b, ratio_b, c, w=None):
     qa = vexp(e1 * ln_a)
     qb = vexp(e1 * ln_b)
     inv = 1.0 / (qa * qb)
-    c_sub = col(c, C_SUB, w)
-    sub_a = c_sub * np.sqrt(maximum(1.0 - qa, 0.0)) * (ra * (qb * inv))
-    sub_b = c_sub * np.sqrt(maximum(1.0 - qb, 0.0)) * (rb * (qa * inv))
-    cr = col(c, CR, w)
-    chk = col(c, C_CHOKED, w)
-    cfa = col(c, CFA, w)
-    return cfa * hi_a * where(ra <= cr, chk, sub_a), cfa * hi_b * where(rb <= cr, chk, sub_b)
+    return _psi(hi_a, ra, qa, ra * (qb * inv), c, w), _psi(hi_b, rb, qb, rb * (qa * inv), c, w)
 
 
 @register_jitable(inline="always")

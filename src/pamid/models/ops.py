@@ -115,8 +115,8 @@ def wide_vectors():
     LLVM's x86 backend tunes AVX-512 CPUs to prefer 256-bit vectors ("prefer-256-bit") unless a
     function carries the attribute ``"prefer-vector-width"``; this call adds it to the function
     it is compiled into (for a ``prange`` body: the outlined loop). On AVX-512 hosts the lane
-    kernels then run 8 candidates per instruction instead of 4 (measured 15-20 % faster here,
-    docs/performance.md); on AVX2-only hosts the attribute changes nothing. Per lane the
+    kernels then run 8 candidates per instruction instead of 4 (measured 8-12 % faster here at
+    64 lanes, docs/performance.md); on AVX2-only hosts the attribute changes nothing. Per lane the
     arithmetic is the same whatever the width (no reassociation, no cross-lane reductions):
     the paper GA's first 100 generations gave the same fitness to the last bit with 256-bit
     and 512-bit vectors, and tests/sim/test_replay.py checks that lane position and block
