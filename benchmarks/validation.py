@@ -174,15 +174,18 @@ def main(argv=None) -> int:
     for r in rows:
         print(f"| {r['run']} | {'fit' if r['used_for_fit'] else 'held out'} | {r['window_s'][0]:.1f}-"
               f"{r['window_s'][1]:.1f} | {r['pamid_rmse_rad']:.4f} | {r['linear_rmse_rad']:.3f} |")
-    med = float(np.median([r["pamid_rmse_rad"] for r in held]))
+    errs = np.array([r["pamid_rmse_rad"] for r in held])
+    med = float(np.median(errs))
     worst = max(held, key=lambda r: r["pamid_rmse_rad"])
-    print(f"\nheld-out runs: {len(held)}; pamid median {med:.4f} rad, worst {worst['pamid_rmse_rad']:.4f} "
+    print(f"\nheld-out runs: {len(held)}; pamid median {med:.4f} rad, mean {errs.mean():.4f}, "
+          f"{int((errs <= 0.03).sum())} of {len(held)} at or below 0.03 rad, worst {worst['pamid_rmse_rad']:.4f} "
           f"({worst['run']}); H(s) median {np.median([r['linear_rmse_rad'] for r in held]):.3f} rad")
     tk = tanks(args.plots)
     print(f"\ncascaded tanks: estimation RMSE {tk['estimation_rmse_V']:.4f} V; cross-validation: fit on the "
           f"first half {tk['cv_fit_half_rmse_V']:.4f} V, second half {tk['cv_second_half_rmse_V']:.4f} V "
           f"({tk['cv_time_s']:.0f} s)")
-    args.out.write_text(json.dumps({"elbow": rows, "elbow_held_out_median_rad": med, "tanks": tk}, indent=1))
+    args.out.write_text(json.dumps({"elbow": rows, "elbow_held_out_median_rad": med,
+                                     "elbow_held_out_mean_rad": float(errs.mean()), "tanks": tk}, indent=1))
     print(f"wrote {args.out}")
     return 0
 

@@ -1,4 +1,4 @@
-# The LAAS-CNRS McKibben elbow (pressure-regulated antagonistic pair), fitted on three real
+# The LAAS-CNRS McKibben elbow (pressure-regulated antagonistic pair), fitted on four real
 # runs of ../shared/data/laas-elbow (not part of this repository; see its README).
 # From the repository root:
 #   pamid identify configs/laas-elbow.yaml
@@ -28,29 +28,30 @@ experiments:             # windows from rest, through the excitation (the ROS lo
   - {name: multisine1, log: ../../shared/data/laas-elbow/multisinwave1.csv, window: [20, 126], resample: true}
   - {name: steps2, log: ../../shared/data/laas-elbow/simwithinitpres2step.csv, window: [5, 248], resample: true}
   - {name: sine, log: ../../shared/data/laas-elbow/opensimulationsinwave.csv, window: [45, 200], resample: true}
+  - {name: multisine2, log: ../../shared/data/laas-elbow/multisinwave2.csv, window: [29.4, 188.3], resample: true}
 
 parameters:
-  J: {lower: 0.002, upper: 0.05, initial: 0.0348256}
-  B: {lower: 0.0, upper: 2.0, initial: 0.257971}
-  Fc: {lower: 0.0, upper: 0.3, initial: 0.00883459}
-  mgl: {lower: 0.0, upper: 8.0, initial: 1.25288}
-  offset: {lower: -60.0, upper: 60.0, initial: 0.233228}
-  tau: {lower: 0.01, upper: 0.5, initial: 0.170587}
-  r0: {lower: 4.0, upper: 12.0, initial: 4.91988}
-  alpha0: {lower: 15.0, upper: 35.0, initial: 18.7287}
-  k: {lower: 1.0, upper: 2.0, initial: 1.17807}
-  eps0: {lower: 0.0, upper: 0.25, initial: 0.205339}
+  J: {lower: 0.002, upper: 0.05, initial: 0.036101}
+  B: {lower: 0.0, upper: 2.0, initial: 0.0746283}
+  Fc: {lower: 0.0, upper: 0.3, initial: 0.00855435}
+  mgl: {lower: 0.0, upper: 8.0, initial: 1.31346}
+  offset: {lower: -60.0, upper: 60.0, initial: 1.15217}
+  tau: {lower: 0.01, upper: 0.5, initial: 0.0999795}
+  r0: {lower: 4.0, upper: 12.0, initial: 5.14462}
+  alpha0: {lower: 15.0, upper: 35.0, initial: 19.1429}
+  k: {lower: 1.0, upper: 2.0, initial: 1.28622}
+  eps0: {lower: 0.0, upper: 0.25, initial: 0.212081}
   l0: {fixed: 185.0}     # the authors' simulator constants
   R: {fixed: 15.0}
-  theta0: {lower: -30.0, upper: 120.0, initial: 89.1418}
-  Fp: {lower: 0.0, upper: 0.3, initial: 0.0450682}    # braid friction per bar of p1 + p2
-  Fs: {lower: 0.0, upper: 1.0, initial: 0.12659}    # static (Stribeck) friction above the Dahl level
-  ws: {lower: 0.01, upper: 1.0, initial: 0.0407652}
-  rex: {lower: 0.2, upper: 5.0, initial: 0.638337}   # exhaust lag / fill lag of the regulators
-  dpmax: {fixed: 0.0}    # no regulator rate limit
-  deps2: {lower: -0.1, upper: 0.1, initial: -0.00953676}  # extra contraction of muscle 2
-  zh: {lower: 0.05, upper: 5.0, initial: 0.549045}   # Dahl pre-sliding angle (deg)
-  pth: {lower: 0.0, upper: 1.5, initial: 0.338911}   # threshold pressure of the muscles (bar)
+  theta0: {lower: -30.0, upper: 120.0, initial: 101.51}
+  Fp: {lower: 0.0, upper: 0.3, initial: 0.0285636}    # braid friction per bar of p1 + p2
+  Fs: {lower: 0.0, upper: 1.0, initial: 0.0893994}    # static (Stribeck) friction above the Dahl level
+  ws: {lower: 0.01, upper: 1.0, initial: 0.411113}
+  rex: {lower: 0.2, upper: 5.0, initial: 2.06717}   # exhaust lag / fill lag of the regulators
+  dpmax: {lower: 1.0, upper: 60.0, initial: 5.23003}   # regulator rate limit (bar/s)
+  deps2: {lower: -0.1, upper: 0.1, initial: -0.0348305}  # extra contraction of muscle 2
+  zh: {lower: 0.05, upper: 10.0, initial: 7.92528}   # Dahl pre-sliding angle (deg)
+  pth: {lower: 0.0, upper: 1.5, initial: 0.63404}   # threshold pressure of the muscles (bar)
 
 simulator:
   step_ms: 2.5

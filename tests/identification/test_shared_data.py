@@ -40,8 +40,8 @@ def test_elbow_params_predict_a_run_not_used_for_fitting(run, window):
                                                  "window": window})
     res = api.simulate(cfg.model_copy(update={"experiments": [exp]}), ROOT / "configs" / "laas-elbow.params.yaml")
     assert res.metrics["logs"][run]["status"] == "ok"
-    # measured (benchmarks/validation.py): 0.068, 0.030, 0.046 rad; the target of 0.03 rad is not
-    # reached yet (docs/validation.md), the published linear model does 0.53, 0.60, 0.82 rad
+    # measured (benchmarks/validation.py): 0.059, 0.045, 0.037 rad (three of the harder held-out
+    # runs; docs/validation.md), the published linear model does 0.53, 0.60, 0.82 rad
     assert res.rmse["theta"] < 0.1
     theta = res.traces["theta_measured"].to_numpy()
     t = res.traces["time_s"].to_numpy()
@@ -49,6 +49,32 @@ def test_elbow_params_predict_a_run_not_used_for_fitting(run, window):
     idx = np.clip(np.searchsorted(d["time_s"].to_numpy(), t, side="right") - 1, 0, len(d) - 1)
     dp = (d["p1_cmd_bar"] - d["p2_cmd_bar"]).to_numpy()[idx]
     assert res.rmse["theta"] < linear_model_rmse(theta, dp, float(np.median(np.diff(t)))) / 4
+
+
+def _activity_window(d: pd.DataFrame) -> tuple[float, float]:
+    """2 s before the first non-zero command to 5 s after the last change (s), as docs/validation.md."""
+    t = d["time_s"].to_numpy()
+    cmd = d[["p1_cmd_bar", "p2_cmd_bar"]].to_numpy()
+    first = t[np.flatnonzero(np.any(cmd != 0, axis=1))[0]]
+    last = t[np.flatnonzero(np.any(np.diff(cmd, axis=0) != 0, axis=1))[-1] + 1]
+    return max(t[0], first - 2.0), min(t[-1], last + 5.0)
+
+
+def test_elbow_held_out_median_meets_the_target():
+    """Issue 7's target: simulation RMSE at most 0.03 rad on the runs not used for fitting (their
+    median; measured 0.0298 on the 18 held-out runs, docs/validation.md)."""
+    cfg = load_identify_config(ELBOW)
+    fitted = {e.log.name for e in cfg.experiments}
+    errors = []
+    for path in sorted((SHARED_DATA / "laas-elbow").glob("*.csv")):
+        if path.name in fitted:
+            continue
+        exp = cfg.experiments[0].model_copy(update={"log": path, "name": path.stem,
+                                                     "window": _activity_window(pd.read_csv(path))})
+        res = api.simulate(cfg.model_copy(update={"experiments": [exp]}), ROOT / "configs" / "laas-elbow.params.yaml")
+        errors.append(res.rmse["theta"])
+    assert len(errors) == 18
+    assert np.median(errors) <= 0.03
 
 
 def test_tanks_params_fit_the_estimation_record():
