@@ -31,27 +31,28 @@ experiments:             # windows from rest, through the excitation (the ROS lo
   - {name: multisine2, log: ../../shared/data/laas-elbow/multisinwave2.csv, window: [29.4, 188.3], resample: true}
 
 parameters:
-  J: {lower: 0.002, upper: 0.05, initial: 0.036101}
-  B: {lower: 0.0, upper: 2.0, initial: 0.0746283}
-  Fc: {lower: 0.0, upper: 0.3, initial: 0.00855435}
-  mgl: {lower: 0.0, upper: 8.0, initial: 1.31346}
-  offset: {lower: -60.0, upper: 60.0, initial: 1.15217}
-  tau: {lower: 0.01, upper: 0.5, initial: 0.0999795}
-  r0: {lower: 4.0, upper: 12.0, initial: 5.14462}
-  alpha0: {lower: 15.0, upper: 35.0, initial: 19.1429}
-  k: {lower: 1.0, upper: 2.0, initial: 1.28622}
-  eps0: {lower: 0.0, upper: 0.25, initial: 0.212081}
+  J: {lower: 0.002, upper: 0.05, initial: 0.0340888}
+  B: {lower: 0.0, upper: 2.0, initial: 0.067325}
+  Fc: {lower: 0.0, upper: 0.3, initial: 0.0492139}
+  mgl: {lower: 0.0, upper: 8.0, initial: 1.17929}
+  offset: {lower: -60.0, upper: 60.0, initial: 1.48977}
+  tau: {lower: 0.01, upper: 0.5, initial: 0.146935}
+  r0: {lower: 4.0, upper: 12.0, initial: 5.14295}
+  alpha0: {lower: 15.0, upper: 35.0, initial: 18.6158}
+  k: {lower: 1.0, upper: 2.0, initial: 1.312}
+  eps0: {lower: 0.0, upper: 0.25, initial: 0.220805}
   l0: {fixed: 185.0}     # the authors' simulator constants
   R: {fixed: 15.0}
-  theta0: {lower: -30.0, upper: 120.0, initial: 101.51}
-  Fp: {lower: 0.0, upper: 0.3, initial: 0.0285636}    # braid friction per bar of p1 + p2
-  Fs: {lower: 0.0, upper: 1.0, initial: 0.0893994}    # static (Stribeck) friction above the Dahl level
-  ws: {lower: 0.01, upper: 1.0, initial: 0.411113}
-  rex: {lower: 0.2, upper: 5.0, initial: 2.06717}   # exhaust lag / fill lag of the regulators
-  dpmax: {lower: 1.0, upper: 60.0, initial: 5.23003}   # regulator rate limit (bar/s)
-  deps2: {lower: -0.1, upper: 0.1, initial: -0.0348305}  # extra contraction of muscle 2
-  zh: {lower: 0.05, upper: 10.0, initial: 7.92528}   # Dahl pre-sliding angle (deg)
-  pth: {lower: 0.0, upper: 1.5, initial: 0.63404}   # threshold pressure of the muscles (bar)
+  theta0: {lower: -30.0, upper: 120.0, initial: 99.6681}
+  Fp: {lower: 0.0, upper: 0.3, initial: 0.0131687}    # braid friction per bar of p1 + p2
+  Fs: {lower: 0.0, upper: 1.0, initial: 0.097524}    # static (Stribeck) friction above the Dahl level
+  ws: {lower: 0.01, upper: 1.0, initial: 0.432999}
+  rex: {lower: 0.2, upper: 5.0, initial: 1.11243}   # exhaust lag / fill lag of the regulators
+  dpmax: {lower: 1.0, upper: 60.0, initial: 5.70301}   # regulator rate limit while filling (bar/s)
+  rexdp: {lower: 0.2, upper: 5.0, initial: 0.68951}   # exhaust rate limit / fill rate limit
+  deps2: {lower: -0.1, upper: 0.1, initial: -0.044114}  # extra contraction of muscle 2
+  zh: {lower: 0.05, upper: 10.0, initial: 6.4022}   # Dahl pre-sliding angle (deg)
+  pth: {lower: 0.0, upper: 1.5, initial: 0.633727}   # threshold pressure of the muscles (bar)
 
 simulator:
   step_ms: 2.5

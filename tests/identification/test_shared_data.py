@@ -40,7 +40,7 @@ def test_elbow_params_predict_a_run_not_used_for_fitting(run, window):
                                                  "window": window})
     res = api.simulate(cfg.model_copy(update={"experiments": [exp]}), ROOT / "configs" / "laas-elbow.params.yaml")
     assert res.metrics["logs"][run]["status"] == "ok"
-    # measured (benchmarks/validation.py): 0.059, 0.045, 0.037 rad (three of the harder held-out
+    # measured (benchmarks/validation.py): 0.058, 0.045, 0.030 rad (three of the harder held-out
     # runs; docs/validation.md), the published linear model does 0.53, 0.60, 0.82 rad
     assert res.rmse["theta"] < 0.1
     theta = res.traces["theta_measured"].to_numpy()
@@ -62,7 +62,7 @@ def _activity_window(d: pd.DataFrame) -> tuple[float, float]:
 
 def test_elbow_held_out_median_meets_the_target():
     """Issue 7's target: simulation RMSE at most 0.03 rad on the runs not used for fitting (their
-    median; measured 0.0298 on the 18 held-out runs, docs/validation.md)."""
+    median; measured 0.0281 on the 18 held-out runs, docs/validation.md)."""
     cfg = load_identify_config(ELBOW)
     fitted = {e.log.name for e in cfg.experiments}
     errors = []

@@ -122,11 +122,12 @@ def test_braid_friction_grows_with_the_pressures():
 
 
 def test_options_are_neutral_at_their_defaults():
-    """Fs = 0, rex = 1, dpmax = 0, deps2 = 0, Kstop = 0, pth = 0 (the defaults) give the plain model's derivatives."""
+    """Fs = 0, rex = 1, dpmax = 0, rexdp = 1, deps2 = 0, Kstop = 0, pth = 0 (the defaults) give the plain
+    model's derivatives."""
     m = ElbowModel()
     d = ELBOW_PARAMS.defaults
-    names = ("Fs", "ws", "rex", "dpmax", "deps2", "zh", "Kstop", "pth")
-    assert [d[ELBOW_PARAMS.index(n)] for n in names] == [0.0, 0.1, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0]
+    names = ("Fs", "ws", "rex", "dpmax", "rexdp", "deps2", "zh", "Kstop", "pth")
+    assert [d[ELBOW_PARAMS.index(n)] for n in names] == [0.0, 0.1, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0]
     c, _ = m.pack(ELBOW_PARAMS.to_si(d)[None, :])
     x = np.array([[0.1], [0.2], [3e5], [1e5]])
     dx = np.empty_like(x)
@@ -146,6 +147,21 @@ def test_regulator_options_by_hand():
     elbow_rhs(x, u, c, dx)
     assert dx[2:, 0] == pytest.approx([(1.5e5 - 3e5) / 0.2, (2.5e5 - 1e5) / 0.1], rel=1e-12)
     assert dx[2:, 1] == pytest.approx([-10e5, (1.2e5 - 1e5) / 0.1], rel=1e-12)  # the exhaust limited, the fill not
+
+
+def test_asymmetric_rate_limit_by_hand():
+    """rexdp scales the exhaust's rate limit only: fill p' <= dpmax, exhaust p' >= -rexdp dpmax."""
+    m = ElbowModel()
+    vals = ELBOW_PARAMS.from_dict({"dpmax": 10.0, "rexdp": 0.5})  # bar/s; the exhaust limit 5 bar/s
+    c, _ = m.pack(ELBOW_PARAMS.to_si(vals)[None, :])
+    x = np.array([[0.1], [0.0], [3e5], [1e5]])
+    dx = np.empty_like(x)
+    elbow_rhs(x, np.array([0.5e5, 4e5]) + 101_300.0, c, dx)  # muscle 1 exhausting fast, muscle 2 filling fast
+    assert dx[2:, 0] == pytest.approx([-5e5, 10e5], rel=1e-12)
+    elbow_rhs(x, np.array([2.9e5, 1.2e5]) + 101_300.0, c, dx)  # small errors: the lag, not the limits
+    assert dx[2:, 0] == pytest.approx([(2.9e5 - 3e5) / 0.1, (1.2e5 - 1e5) / 0.1], rel=1e-12)
+    _, valid = m.pack(ELBOW_PARAMS.to_si(ELBOW_PARAMS.from_dict({"rexdp": 0.0}))[None, :])
+    assert not valid[0]
 
 
 def test_stribeck_and_asymmetry_by_hand():

@@ -5,16 +5,16 @@ radius R against each other; the link moves against viscous and Coulomb friction
 gravity::
 
     p_i'  = (p_cmd_i - p_atm - p_i) / tau_i                first-order regulator lag (gauge Pa),
-            tau_i = tau filling, rex tau exhausting, |p_i'| <= dpmax where dpmax > 0
+            tau_i = tau filling, rex tau exhausting; where dpmax > 0, -rexdp dpmax <= p_i' <= dpmax
     eps_1 = eps0 + R (theta - theta0) / l0,  eps_2 = eps0 + deps2 - R (theta - theta0) / l0   contraction ratios
     F_i   = pi r0^2 max(p_i - pth, 0) [a (1 - k eps_i)^2 - b],  a = 3 / tan^2(alpha0), b = 1 / sin^2(alpha0),
             clamped at >= 0 (Tondu's law; k = 1 is Chou-Hannaford's; pth a threshold pressure)
     J theta'' = R (F_1 - F_2) - B omega - (Fc + Fp (p_1 + p_2) + Fs exp(-(omega / ws)^2)) tanh(omega / omega_c)
                 - mgl sin(theta + offset) + Kstop max(theta_stop - theta, 0)
 
-The options Fs (Stribeck static friction), rex, dpmax (regulator), deps2 (asymmetric pair),
+The options Fs (Stribeck static friction), rex, dpmax, rexdp (regulator), deps2 (asymmetric pair),
 Kstop (a compliant lower stop at theta_stop) and pth (the muscles' threshold pressure) are
-neutral at their defaults (0, 1, 0, 0, 0, 0): the model is then the plain one; their default
+neutral at their defaults (0, 1, 0, 1, 0, 0, 0): the model is then the plain one; their default
 bounds have zero width, so a config holds them there unless it gives them a range.
 :class:`ElbowDahlModel` (``constants.friction: dahl``) replaces the smooth Coulomb term
 (Fc + Fp (p_1 + p_2)) tanh(omega / omega_c) by Dahl's friction (Fc + Fp (p_1 + p_2)) z / zh,
@@ -71,13 +71,14 @@ ELBOW_PARAMS = ParamSpec((
     Param("Kstop", "N m/rad", 1.0, "N m/rad", 0.0, 0.0, 0.0, "stiffness of a lower joint stop (0: none)"),
     Param("theta_stop", "deg", math.pi / 180, "rad", 0.0, 0.0, 0.0, "angle of the lower joint stop"),
     Param("pth", "bar", 1e5, "Pa", 0.0, 0.0, 0.0, "threshold pressure of the muscles: force from p - pth (0: none)"),
+    Param("rexdp", "-", 1.0, "-", 1.0, 1.0, 1.0, "exhaust rate limit / fill rate limit of the regulator (1: one limit dpmax)"),
 ))
 
 (J, BV, FC, MGL, OFF, TAU, R0, A0, KT, EPS0, L0, RP, TH0, FP, FS, WS, REX, DPMAX, DEPS2, ZH,
- KSTOP, THSTOP, PTH) = range(23)
-AA, BB, AREA, WC, PATM = 23, 24, 25, 26, 27
-N_CONSTS = 28
-N_PARAMS = 23
+ KSTOP, THSTOP, PTH, REXDP) = range(24)
+AA, BB, AREA, WC, PATM = 24, 25, 26, 27, 28
+N_CONSTS = 29
+N_PARAMS = 24
 
 
 @register_jitable
@@ -93,11 +94,12 @@ def tondu_force(p, eps, c):
 @register_jitable
 def regulator(p_cmd, p, c):
     """Rate of the regulated gauge pressure (Pa/s): a first-order lag tau towards the command,
-    tau * rex while exhausting, limited to |p'| <= dpmax where dpmax > 0."""
+    tau * rex while exhausting, limited where dpmax > 0 to p' <= dpmax while filling and
+    p' >= -rexdp dpmax while exhausting."""
     e = p_cmd - p
     r = e / (c[TAU] * where(e >= 0.0, 1.0, c[REX]))
     lim = c[DPMAX]
-    return where(lim > 0.0, clip(r, -lim, lim), r)
+    return where(lim > 0.0, clip(r, -lim * c[REXDP], lim), r)
 
 
 @register_jitable
@@ -195,14 +197,14 @@ class ElbowModel(Model):
         return ELBOW_PARAMS
 
     def pack(self, theta_si: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Constants ``(28, N)``: the parameters plus a, b, pi r0^2, omega_c and p_atm; validity:
+        """Constants ``(29, N)``: the parameters plus a, b, pi r0^2, omega_c and p_atm; validity:
         finite, J > 0, tau > 0, l0 > 0, 0 < alpha0 < 90 deg, non-negative frictions, ws > 0,
-        rex > 0, dpmax >= 0, zh > 0, Kstop >= 0, pth >= 0."""
+        rex > 0, dpmax >= 0, zh > 0, Kstop >= 0, pth >= 0, rexdp > 0."""
         th = as_population(theta_si, len(ELBOW_PARAMS))
         valid = (np.all(np.isfinite(th), axis=1) & (th[:, J] > 0) & (th[:, TAU] > 0) & (th[:, L0] > 0)
                  & (th[:, A0] > 0) & (th[:, A0] < math.pi / 2) & (th[:, BV] >= 0) & (th[:, FC] >= 0) & (th[:, FP] >= 0) & (th[:, R0] > 0)
                  & (th[:, FS] >= 0) & (th[:, WS] > 0) & (th[:, REX] > 0) & (th[:, DPMAX] >= 0) & (th[:, ZH] > 0) & (th[:, KSTOP] >= 0)
-                 & (th[:, PTH] >= 0))
+                 & (th[:, PTH] >= 0) & (th[:, REXDP] > 0))
         safe = np.where(valid[:, None], th, ELBOW_PARAMS.to_si(ELBOW_PARAMS.defaults)[None, :])
         c = np.empty((N_CONSTS, th.shape[0]))
         c[PATM] = self.p_atm
