@@ -51,29 +51,22 @@ def test_elbow_params_predict_a_run_not_used_for_fitting(run, window):
     assert res.rmse["theta"] < linear_model_rmse(theta, dp, float(np.median(np.diff(t)))) / 4
 
 
-def _activity_window(d: pd.DataFrame) -> tuple[float, float]:
-    """2 s before the first non-zero command to 5 s after the last change (s), as docs/validation.md."""
-    t = d["time_s"].to_numpy()
-    cmd = d[["p1_cmd_bar", "p2_cmd_bar"]].to_numpy()
-    first = t[np.flatnonzero(np.any(cmd != 0, axis=1))[0]]
-    last = t[np.flatnonzero(np.any(np.diff(cmd, axis=0) != 0, axis=1))[-1] + 1]
-    return max(t[0], first - 2.0), min(t[-1], last + 5.0)
+def _validation_script():
+    """benchmarks/validation.py as a module: the held-out windows and replay of docs/validation.md."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("pamid_validation", ROOT / "benchmarks" / "validation.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def test_elbow_held_out_median_meets_the_target():
     """Issue 7's target: simulation RMSE at most 0.03 rad on the runs not used for fitting (their
     median; measured 0.0281 on the 18 held-out runs, docs/validation.md)."""
-    cfg = load_identify_config(ELBOW)
-    fitted = {e.log.name for e in cfg.experiments}
-    errors = []
-    for path in sorted((SHARED_DATA / "laas-elbow").glob("*.csv")):
-        if path.name in fitted:
-            continue
-        exp = cfg.experiments[0].model_copy(update={"log": path, "name": path.stem,
-                                                     "window": _activity_window(pd.read_csv(path))})
-        res = api.simulate(cfg.model_copy(update={"experiments": [exp]}), ROOT / "configs" / "laas-elbow.params.yaml")
-        errors.append(res.rmse["theta"])
-    assert len(errors) == 18
+    rows = _validation_script().elbow(plots=None)
+    errors = [r["pamid_rmse_rad"] for r in rows if not r["used_for_fit"]]
+    assert len(errors) == 18 and all(r["status"] == "ok" for r in rows)
     assert np.median(errors) <= 0.03
 
 
