@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pamid.models import kinematics
-from pamid.models.arm import (ARM_PARAMS, ArmModel, arm_check, arm_rhs, mass_flow, muscle_force,
+from pamid.models.arm import (ARM_PARAMS, ArmModel, arm_column_check, arm_rhs, mass_flow, muscle_force,
                               muscle_turns, muscle_volume, valve_ends, valve_psi, valve_psi_pair)
 
 P_ATM, P_S, G, R, T = 101_300.0, 707_000.0, 1.4, 287.0, 293.0
@@ -161,7 +161,7 @@ def test_check_flags_nonphysical_states(packed):
     _, c = packed
     x = np.array([[0.0, np.nan, 2.0, 0.0], [0.0, 0.0, 0.0, 0.0], [3e5, 3e5, 3e5, -1.0], [3e5, 3e5, 3e5, 3e5]])
     cc = np.repeat(c, 4, axis=1)
-    assert arm_check(x, cc).tolist() == [True, False, False, False]
+    assert arm_column_check(x, cc).tolist() == [True, False, False, False]
 
 
 def test_kinematics_round_trip_and_inertia():

@@ -109,12 +109,12 @@ def _lane_population(n, rng):
 
 
 @pytest.mark.parametrize("queues, width", [(1, 64), (3, 8), (2, 24)])
-def test_lane_kernel_equals_the_generic_kernel(sample_problem, queues, width):
-    """The arm runs on the lane (SIMD) kernel, whose lanes take a queue's next candidate when
-    theirs is done; the generic per-candidate kernel, built for the same model, must give
-    the same numbers to rounding (vector code contracts and orders operations differently):
-    more candidates than lanes per queue (refills), invalid and unstable candidates spread
-    over the queues, a queue whose candidates all fail, traces recorded."""
+def test_lane_kernel_equals_the_numpy_backend(sample_problem, queues, width):
+    """The compiled lane (SIMD) kernel, whose lanes take a queue's next candidate when theirs
+    is done, must give the numpy backend's numbers (the same lane-form kernels on population
+    rows) to rounding (vector code contracts operations differently): more candidates than
+    lanes per queue (refills), invalid and unstable candidates spread over the queues, a
+    queue whose candidates all fail, traces recorded."""
     from pamid.sim import replay as R
 
     p = sample_problem
@@ -129,15 +129,18 @@ def test_lane_kernel_equals_the_generic_kernel(sample_problem, queues, width):
     c, valid = p.model.pack(ARM_PARAMS.to_si(vals))
     x0 = p._initial_states(e, c)
     t = 600
-    lane = R._kernel_for(p.model)
-    generic = R._make_kernel(ArmModel.rhs, ArmModel.output, ArmModel.check, 4, 3, p.model.kernel_key())
-    assert lane is not generic and R.LANES == 64
+    lane = R.kernel_for(p.model)
+    assert R.LANES == 64
     out = []
-    for kern in (lane, generic):
+    for backend in ("numba", "numpy"):
         sse, status, fail = np.zeros((3, n)), np.zeros(n, np.int8), np.full(n, -1, np.int64)
         traces = np.full((t, 3, n), np.nan)
-        extra = (queues, width, np.zeros(3), np.zeros((3, n)), np.inf) if kern is lane else ()
-        kern(x0, e.inputs[:t], c, valid, e.dt / 5, 5, e.measured[:t], True, traces, sse, status, fail, *extra)
+        if backend == "numba":
+            lane(x0, e.inputs[:t], c, valid, e.dt / 5, 5, e.measured[:t], True, traces, sse, status, fail,
+                 queues, width, np.zeros(3), np.zeros((3, n)), np.inf)
+        else:
+            R._replay_numpy(p.model, x0, e.inputs[:t], c, valid, e.dt / 5, 5, e.measured[:t], True, traces, sse,
+                            status, fail)
         out.append((sse, status, fail, traces))
     st = out[0][1].tolist()
     assert st[-5:] == [STATUS_UNSTABLE, STATUS_INVALID, STATUS_UNSTABLE, STATUS_INVALID, STATUS_UNSTABLE]

@@ -18,10 +18,11 @@ import numpy as np
 from numba import njit, prange
 
 from pamid.control.laws import pid_update
-from pamid.models.arm import L2, L3, arm_dynamics, arm_inertia
+from pamid.models.arm import L2, L3
 from pamid.models.ops import wide_vectors
-from pamid.models.raxis import ACTIVE, PMAX2, raxis_derivatives, two_axis_check
-from pamid.sim.replay import FASTMATH
+from pamid.models.raxis import ACTIVE, PMAX2, TwoAxisPlant, two_axis_check
+from pamid.sim.replay import FASTMATH, STATUS_UNSTABLE
+from pamid.sim.rk4 import make_rk4
 
 #: candidates per block of the closed-loop kernel (one block per prange iteration): 64 with
 #: AVX-512 is 10 % faster than 32 at N = 500; a population of 40 then runs one block (one
@@ -114,64 +115,53 @@ class LoopResult:
         return np.where(self.status == 0, v, np.inf)
 
 
-@njit(cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
-def _plant_block(x_io, uu_io, cc_io, h, substeps):
-    """``substeps`` RK4 steps of the two-axis plant for one block of :data:`LANES` lanes:
-    states ``x_io`` (7, W) updated in place, held inputs ``uu_io`` (3, W), constants
-    ``cc_io`` (K, W). Compiled once for every control law (their kernels call it).
+def make_plant_block(plant_cls, n_states: int, n_inputs: int):
+    """The compiled plant step of one plant class for one block of :data:`LANES` lanes:
+    ``plant_block(x_io, uu_io, cc_io, h, substeps)`` advances states ``x_io`` (S, W) in place
+    by ``substeps`` RK4 steps (:func:`pamid.sim.rk4.make_rk4`, the replay's integrator) with
+    held inputs ``uu_io`` (U, W) and constants ``cc_io`` (K, W). Compiled once for every
+    control law (their kernels call it).
 
     The work arrays are local with constant shapes, so that LLVM sees they do not alias,
-    and each stage is loops over the lanes (its state, the arm's 1/J(theta2), then the
-    derivatives inlined once): they vectorise.
+    and each stage is one loop over the lanes with the plant's derivative inlined: it
+    vectorises.
     """
-    wide_vectors()  # AVX-512 where the CPU has it (same results): this is its own function
-    S = 7
+    S = int(n_states)
+    U = int(n_inputs)
     W = LANES
-    n_c = cc_io.shape[0]
-    x = np.empty((S, W))
-    uu = np.empty((3, W))
-    cc = np.empty((n_c, W))
-    for j in range(S):
-        for w in range(W):
-            x[j, w] = x_io[j, w]
-    for j in range(3):
-        for w in range(W):
-            uu[j, w] = uu_io[j, w]
-    for j in range(n_c):
-        for w in range(W):
-            cc[j, w] = cc_io[j, w]
-    k = np.zeros((4, S, W))
-    xs = np.empty((S, W))
-    inv_j = np.empty(W)
-    for _ in range(substeps):
-        for sg in range(4):
-            # stage sg evaluates at xs = x + f k[sg - 1] (f = 0 for the first stage); the
-            # derivative loop reads xs, not k, so LLVM needs no aliasing checks against
-            # its stores into k[sg]
-            f = 0.0 if sg == 0 else (0.5 * h if sg < 3 else h)
-            p = sg - 1 if sg > 0 else 0
-            for j in range(S):
-                for w in range(W):
-                    xs[j, w] = x[j, w] + f * k[p, j, w]
-            for w in range(W):
-                inv_j[w] = 1.0 / arm_inertia(xs[4, w], cc, w)
-            for w in range(W):
-                d0, d1, d2, d3 = arm_dynamics(xs[0, w], xs[1, w], xs[2, w], xs[3, w],
-                                              uu[0, w], inv_j[w], uu[2, w], cc, w)
-                e0, e1, e2 = raxis_derivatives(xs[4, w], xs[5, w], xs[6, w], uu[1, w], cc, w)
-                k[sg, 0, w] = d0
-                k[sg, 1, w] = d1
-                k[sg, 2, w] = d2
-                k[sg, 3, w] = d3
-                k[sg, 4, w] = e0
-                k[sg, 5, w] = e1
-                k[sg, 6, w] = e2
+    rk4 = make_rk4(plant_cls.derivative, S)
+    prepare = plant_cls.prepare
+
+    @njit(cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
+    def plant_block(x_io, uu_io, cc_io, h, substeps):
+        wide_vectors()  # AVX-512 where the CPU has it (same results): this is its own function
+        n_c = cc_io.shape[0]
+        x = np.empty((S, W))
+        uu = np.empty((U, W))
+        cc = np.empty((n_c, W))
         for j in range(S):
             for w in range(W):
-                x[j, w] += (h / 6.0) * (k[0, j, w] + 2.0 * k[1, j, w] + 2.0 * k[2, j, w] + k[3, j, w])
-    for j in range(S):
+                x[j, w] = x_io[j, w]
+        for j in range(U):
+            for w in range(W):
+                uu[j, w] = uu_io[j, w]
+        for j in range(n_c):
+            for w in range(W):
+                cc[j, w] = cc_io[j, w]
         for w in range(W):
-            x_io[j, w] = x[j, w]
+            prepare(uu, cc, w)
+        k = np.zeros((4, S, W))
+        xs = np.empty((S, W))
+        rk4(x, uu, cc, h, substeps, W, k, xs)
+        for j in range(S):
+            for w in range(W):
+                x_io[j, w] = x[j, w]
+
+    return plant_block
+
+
+#: the two-axis plant's block step (every control law's kernel calls it)
+_plant_block = make_plant_block(TwoAxisPlant, len(TwoAxisPlant.states), len(TwoAxisPlant.inputs))
 
 
 def _make_kernel(law, key: str):
@@ -179,7 +169,7 @@ def _make_kernel(law, key: str):
 
     Per sample, each lane's sensors and control law run as scalar code (the laws branch);
     the plant's RK4 steps then run vectorised over the block's lanes (:func:`_plant_block`,
-    as in the replay's lane kernel :func:`pamid.sim.replay._make_lane_kernel`). Spare lanes
+    with the replay's integrator :func:`pamid.sim.rk4.make_rk4`). Spare lanes
     of the last block repeat its first candidate and are never read.
     """
     KEY = key
@@ -226,7 +216,6 @@ def _make_kernel(law, key: str):
             g = np.empty(n_g)
             stl = np.empty(8)
             st2l = np.empty(4)
-            xl = np.empty(S)
             y = np.zeros(5)
             for kk in range(t_len):
                 n_alive = 0
@@ -274,7 +263,7 @@ def _make_kernel(law, key: str):
                         st[j, w] = stl[j]
                     if not np.isfinite(raw):  # the law cannot act (e.g. p(x) = 0 in its model): a failed run
                         alive[w] = False
-                        status[i] = 2
+                        status[i] = STATUS_UNSTABLE
                         continue
                     ucmd = min(max(raw, -1.0), 1.0)
                     if abs(raw) >= 1.0:
@@ -303,12 +292,9 @@ def _make_kernel(law, key: str):
                     break
                 _plant_block(x, uu, cc, h, substeps)
                 for w in range(m):
-                    if alive[w]:
-                        for j in range(S):
-                            xl[j] = x[j, w]
-                        if not two_axis_check(xl, c):
-                            alive[w] = False
-                            status[o + w] = 2
+                    if alive[w] and not two_axis_check(x, cc, w):
+                        alive[w] = False
+                        status[o + w] = STATUS_UNSTABLE
             for w in range(m):
                 i = o + w
                 for r in range(8):
@@ -339,7 +325,9 @@ def kernel_for(law):
         import pamid.models.raxis as raxis_mod
         import pamid.models.vmath as vmath_mod
 
-        src = "".join(inspect.getsource(m) for m in (laws_mod, arm_mod, raxis_mod, ops_mod, vmath_mod))
+        import pamid.sim.rk4 as rk4_mod
+
+        src = "".join(inspect.getsource(m) for m in (laws_mod, arm_mod, raxis_mod, ops_mod, vmath_mod, rk4_mod))
         src += inspect.getsource(_make_kernel)
         kern = _make_kernel(law, hashlib.sha256(src.encode()).hexdigest()[:16])
         _KERNELS[law] = kern

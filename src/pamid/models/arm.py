@@ -22,11 +22,12 @@ from numba.extending import register_jitable
 
 from pamid.models.ops import clip, col, maximum, minimum, where
 from pamid.models.vmath import vcos, vexp, vlog, vlog2
-from pamid.models.base import Model, Param, ParamSpec, as_population
+from pamid.models.base import Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models import kinematics
 
 __all__ = ["ArmModel", "ARM_PARAMS", "muscle_turns", "muscle_force", "muscle_volume", "valve_psi", "mass_flow",
-           "valve_ends", "valve_psi_pair", "arm_inertia", "arm_dynamics", "arm_derivatives"]
+           "valve_ends", "valve_psi_pair", "arm_inertia", "arm_dynamics", "arm_derivatives", "arm_state_ok",
+           "arm_prepare", "arm_derivative", "arm_output", "arm_check", "arm_rhs"]
 
 #: Table 4 of the paper (MODEL.md section 5): name, unit, scale to SI, SI unit, optimum, range.
 ARM_PARAMS = ParamSpec((
@@ -184,12 +185,6 @@ def arm_dynamics(theta, omega, pa, pb, u_cmd, inv_inertia, tau_load, c, w=None):
 
 
 @register_jitable(inline="always")
-def arm_lane_inputs(u_cmd, theta2, tau_load, c, w):
-    """The inputs as :func:`arm_dynamics` takes them, once per sample: (u_cmd, 1/J, tau)."""
-    return u_cmd, 1.0 / arm_inertia(theta2, c, w), tau_load
-
-
-@register_jitable(inline="always")
 def arm_derivatives(theta, omega, pa, pb, u_cmd, theta2, tau_load, c, w=None):
     """Time derivatives ``(dtheta, domega, dp_a, dp_b)`` of the arm (MODEL.md 2-4), SI units.
 
@@ -200,30 +195,8 @@ def arm_derivatives(theta, omega, pa, pb, u_cmd, theta2, tau_load, c, w=None):
     return arm_dynamics(theta, omega, pa, pb, u_cmd, 1.0 / arm_inertia(theta2, c, w), tau_load, c, w)
 
 
-@register_jitable
-def arm_rhs(x, u, c, dx):
-    """Right-hand side of the arm (MODEL.md sections 2-4); SI units; writes ``dx``."""
-    d0, d1, d2, d3 = arm_derivatives(x[0], x[1], x[2], x[3], u[0], u[1], u[2], c)
-    dx[0] = d0
-    dx[1] = d1
-    dx[2] = d2
-    dx[3] = d3
-
-
 @register_jitable(inline="always")
-def arm_lane_output(theta, omega, pa, pb, c, w):
-    """Output map as a tuple: y = (theta1 [rad], p_a [Pa], p_b [Pa])."""
-    return theta, pa, pb
-
-
-@register_jitable
-def arm_output(x, c, y):
-    """Output map: y = (theta1 [rad], p_a [Pa], p_b [Pa]); writes ``y``."""
-    y[0], y[1], y[2] = arm_lane_output(x[0], x[1], x[2], x[3], c, None)
-
-
-@register_jitable(inline="always")
-def arm_lane_check(theta, omega, pa, pb, c, w=None):
+def arm_state_ok(theta, omega, pa, pb, c, w=None):
     """True where the state is physical: finite, both muscle volumes > 0, 0 < p < 100 p_s
     (``c``, ``w`` as in :func:`arm_dynamics`)."""
     r = col(c, R, w)
@@ -238,10 +211,37 @@ def arm_lane_check(theta, omega, pa, pb, c, w=None):
     return finite & vols & press
 
 
-@register_jitable
-def arm_check(x, c):
-    """True where the state is physical: finite, both muscle volumes > 0, 0 < p < 100 p_s."""
-    return arm_lane_check(x[0], x[1], x[2], x[3], c)
+# ---------------------------------------------------------------- the lane-form kernels
+
+@kernel
+def arm_prepare(u, c, w):
+    """Once per sample: the held theta2 (rad) becomes 1 / J(theta2) (1/(kg m^2))."""
+    u[1, w] = 1.0 / arm_inertia(u[1, w], c, w)
+
+
+@kernel
+def arm_derivative(x, u, c, dx, w):
+    """Lane ``w`` of the arm's derivative (MODEL.md 2-4, SI); ``u`` after :func:`arm_prepare`:
+    (u_cmd, 1/J, tau_load)."""
+    d0, d1, d2, d3 = arm_dynamics(x[0, w], x[1, w], x[2, w], x[3, w], u[0, w], u[1, w], u[2, w], c, w)
+    dx[0, w] = d0
+    dx[1, w] = d1
+    dx[2, w] = d2
+    dx[3, w] = d3
+
+
+@kernel
+def arm_output(x, c, y, w):
+    """Output map: y = (theta1 [rad], p_a [Pa], p_b [Pa])."""
+    y[0, w] = x[0, w]
+    y[1, w] = x[2, w]
+    y[2, w] = x[3, w]
+
+
+@kernel
+def arm_check(x, c, w):
+    """True where lane ``w``'s state is physical (:func:`arm_state_ok`)."""
+    return arm_state_ok(x[0, w], x[1, w], x[2, w], x[3, w], c, w)
 
 
 @dataclass(frozen=True)
@@ -289,12 +289,8 @@ class ArmModel(Model):
     states = ("theta1", "omega", "p_a", "p_b")
     inputs = ("u_cmd", "theta2", "tau_load")
     outputs = ("theta1", "p_a", "p_b")
-    rhs = staticmethod(arm_rhs)
-    #: scalar forms used by the replay's lane kernel (pamid.sim.replay._make_lane_kernel)
-    lane_inputs = staticmethod(arm_lane_inputs)
-    lane_derivatives = staticmethod(arm_dynamics)
-    lane_output = staticmethod(arm_lane_output)
-    lane_check = staticmethod(arm_lane_check)
+    prepare = staticmethod(arm_prepare)
+    derivative = staticmethod(arm_derivative)
     output = staticmethod(arm_output)
     check = staticmethod(arm_check)
 
@@ -353,3 +349,7 @@ class ArmModel(Model):
         """J(theta2) (kg m^2) for SI parameter sets ``(N, 9)``, including the payload."""
         th = as_population(theta_si, len(ARM_PARAMS))
         return kinematics.inertia(theta2, th[:, 0], th[:, 1], self.payload, self.link2, self.link3)
+
+
+#: column forms of the kernels (numpy; tests and references): arm_rhs(x, u, c, dx) with u = (u_cmd, theta2, tau_load)
+arm_rhs, arm_column_output, arm_column_check = column_forms(ArmModel)

@@ -1,42 +1,50 @@
-"""The model interface shared by every simulated plant.
+"""The model protocol: what every simulated plant declares once, for every path.
 
-A model is *data plus pure functions*: it declares its states, inputs, outputs and
-parameters (with units and bounds), and provides three kernels written once for both
-backends of the simulator:
+A model is *data plus pure functions*. It declares its states, inputs, outputs and
+parameters (:class:`ParamSpec`, with units and bounds), packs its constants, and provides
+its kernels in **lane form**, written once for both backends of the simulator:
 
-``rhs(x, u, c, dx)``
-    the right-hand side of ``dx/dt = f(x, u; c)``; writes ``dx``.
-``output(x, c, y)``
-    the output map ``y = g(x; c)``; writes ``y``.
-``check(x, c) -> bool``
-    whether a state is physically meaningful (finite, positive volumes, ...); a candidate
-    whose state fails the check is flagged unstable and scored worst.
+``derivative(x, u, c, dx, w)``
+    writes lane ``w`` of ``dx`` = f(x, u; c): the time derivatives of the states (SI per s).
+``output(x, c, y, w)``
+    writes lane ``w`` of the outputs ``y`` = g(x; c).
+``check(x, c, w) -> bool``
+    whether lane ``w``'s state is physically meaningful (finite, positive volumes, ...); a
+    candidate whose state fails the check is flagged unstable and scored worst.
+``prepare(u, c, w)`` (optional)
+    turns lane ``w``'s held inputs into what ``derivative`` takes, in place, once per sample
+    (the arm: theta2 into 1 / J(theta2)); the default leaves them as they are.
 
-The kernels index only the *first* axis of ``x``, ``u``, ``c``, ``dx`` and ``y`` and use
-numpy ufuncs (``np.where``, ``np.maximum``...) instead of ``if``. Called from the numba
-kernel, each argument is one candidate's 1-D array and every ``x[i]`` is a scalar; called
-from the numpy backend, each is a 2-D array (quantity x candidates) and every ``x[i]`` is a
-row over the whole population. So one source gives both backends the same arithmetic.
-They must be decorated with :func:`numba.extending.register_jitable` so that the numba
-simulator can inline them and cache its compiled kernel.
+Blocks have the quantity on the first axis and the lane on the second: ``x`` ``(S, W)``,
+``u`` ``(U, W)``, ``c`` ``(K, W)``, ``dx`` ``(S, W)``, ``y`` ``(Y, W)``. In the compiled
+simulator ``w`` is one lane's index, every ``x[j, w]`` is a scalar, and the loop over the
+lanes with the kernel inlined is what LLVM vectorises (:mod:`pamid.sim.rk4`); in the numpy
+backend ``w`` is ``slice(None)`` and every ``x[j, w]`` is a row over the population. So one
+source gives both backends the same arithmetic. Kernels use the branch-free helpers of
+:mod:`pamid.models.ops` (``where``, ``maximum``, ``clip``, ``col``) instead of ``if``,
+``min`` or ``max``, and are decorated with :func:`kernel` (numba's ``register_jitable``,
+inlined) so that the simulator can inline them and cache its compiled code.
 
 ``c`` is the model's *packed constants*: a ``(K, N)`` array of per-candidate numbers (SI)
-made once per run by :meth:`Model.pack` from the physical parameters and the
-experiment's context, so the hot loop does no unit conversion or derived-quantity work.
+made once per run by :meth:`Model.pack` from the physical parameters and the model's fixed
+constants, so the hot loop does no unit conversion or derived-quantity work. Its rows are
+named by a :class:`Layout`.
 """
 
 from __future__ import annotations
 
 import hashlib
 import inspect
+from collections import namedtuple
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
+from numba.extending import register_jitable
 
 from pamid.errors import ModelError
 
-__all__ = ["Param", "ParamSpec", "Model"]
+__all__ = ["Param", "ParamSpec", "Model", "Layout", "extend_layout", "kernel", "no_prepare", "as_population", "column_forms"]
 
 
 @dataclass(frozen=True)
@@ -163,11 +171,47 @@ class ParamSpec:
         return out
 
 
+def kernel(fn: Callable) -> Callable:
+    """Mark a lane-form model function for the compiled simulator (numba's
+    ``register_jitable``, always inlined): the function stays callable from Python, where the
+    numpy backend runs it on population rows."""
+    return register_jitable(inline="always")(fn)
+
+
+@kernel
+def no_prepare(u, c, w):
+    """The default :attr:`Model.prepare`: the held inputs enter the derivative as they are."""
+    return None
+
+
+class Layout(tuple):
+    """Named rows of a packed-constant array, generated from one tuple of names.
+
+    ``K = Layout.of("ArmConstants", ("J_S", "J_L", ...))`` gives ``K.J_S == 0``,
+    ``K.J_L == 1``, ... and ``len(K)``; a namedtuple, so compiled kernels read ``K.J_S`` as
+    a constant. :meth:`extend` appends rows after an existing layout's (a composed plant).
+    """
+
+    @staticmethod
+    def of(name: str, names: Sequence[str]):
+        names = tuple(names)
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise ModelError(f"duplicate constant names in layout {name}: {', '.join(dup)}")
+        cls = namedtuple(name, names)
+        return cls(*range(len(names)))
+
+
+def extend_layout(base, name: str, names: Sequence[str]):
+    """A layout with ``base``'s rows first, then ``names``."""
+    return Layout.of(name, tuple(base._fields) + tuple(names))
+
+
 class Model:
     """Base class of simulated plants; see the module docstring for the kernel contract.
 
     Subclasses set the class attributes below (kernels as ``staticmethod`` of
-    ``register_jitable`` functions) and implement :attr:`params`, :meth:`pack` and
+    :func:`kernel` functions) and implement :attr:`params`, :meth:`pack` and
     :meth:`initial_state`. Subclasses are frozen dataclasses: constants (``p_atm``,
     geometry...) are their fields, never module globals.
     """
@@ -178,9 +222,10 @@ class Model:
     outputs: tuple[str, ...] = ()
     #: quantity (of :mod:`pamid.io.units`) of each input and output, checked against the log's units
     quantities: Mapping[str, str] = {}
-    rhs: Callable
+    derivative: Callable
     output: Callable
     check: Callable
+    prepare: Callable = staticmethod(no_prepare)
 
     @property
     def params(self) -> ParamSpec:  # pragma: no cover - abstract
@@ -225,16 +270,60 @@ class Model:
     def kernel_key(self) -> str:
         """A hash of the source of the kernels, so compiled caches follow code edits."""
         from pamid.models import ops, vmath
+        from pamid.sim import rk4
 
         h = hashlib.sha256()
-        modules = {inspect.getmodule(fn) for fn in (self.rhs, self.output, self.check)} | {ops, vmath}
-        for mod in sorted(modules, key=lambda m: m.__name__):
-            h.update(inspect.getsource(mod).encode())
+        fns = (type(self).derivative, type(self).output, type(self).check, type(self).prepare)
+        modules = {inspect.getmodule(fn) for fn in fns} | {ops, vmath, rk4}
+        for mod in sorted((m for m in modules if m is not None), key=lambda m: m.__name__):
+            try:
+                h.update(inspect.getsource(mod).encode())
+            except (OSError, TypeError):  # no source (a model built in a notebook cell)
+                h.update(mod.__name__.encode())
         return h.hexdigest()[:16]
 
     def default_inputs(self) -> dict[str, float]:
         """Values used for inputs a log does not provide (override per model)."""
         return {name: 0.0 for name in self.inputs}
+
+
+def _rows(a, n_rows: int, n: int | None = None) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    a = a.reshape(n_rows, -1) if a.ndim <= 1 or a.shape[0] != n_rows else a
+    return a if n is None else np.array(np.broadcast_to(a, (n_rows, n)))
+
+
+def column_forms(model_cls):
+    """Plain-Python (numpy) column forms of a model's lane kernels, for tests, references
+    and interactive use: ``rhs(x, u, c, dx)``, ``output(x, c, y)`` and ``check(x, c)``, where
+    ``x`` is ``(S,)`` or ``(S, N)``, ``u`` ``(U,)`` or ``(U, N)``, ``c`` ``(K,)`` or ``(K, N)``
+    (SI), ``dx`` and ``y`` are written in place in ``x``'s shape; ``prepare`` is applied to
+    the inputs first. Not for hot paths: the simulator calls the lane kernels directly."""
+    every = slice(None)
+
+    def rhs(x, u, c, dx):
+        xx = _rows(x, len(model_cls.states))
+        n = xx.shape[1]
+        cc = _rows(c, np.asarray(c).shape[0], n)
+        uu = _rows(u, len(model_cls.inputs), n)
+        model_cls.prepare(uu, cc, every)
+        out = np.empty_like(xx)
+        model_cls.derivative(xx, uu, cc, out, every)
+        dx[...] = out.reshape(np.shape(dx))
+
+    def output(x, c, y):
+        xx = _rows(x, len(model_cls.states))
+        cc = _rows(c, np.asarray(c).shape[0], xx.shape[1])
+        out = np.empty((len(model_cls.outputs), xx.shape[1]))
+        model_cls.output(xx, cc, out, every)
+        y[...] = out.reshape(np.shape(y))
+
+    def check(x, c):
+        xx = _rows(x, len(model_cls.states))
+        cc = _rows(c, np.asarray(c).shape[0], xx.shape[1])
+        return np.asarray(model_cls.check(xx, cc, every), dtype=bool)
+
+    return rhs, output, check
 
 
 def as_population(values: np.ndarray | Sequence[float], d: int) -> np.ndarray:

@@ -18,7 +18,7 @@ neutral at their defaults (0, 1, 0, 1, 0, 0, 0): the model is then the plain one
 bounds have zero width, so a config holds them there unless it gives them a range.
 :class:`ElbowDahlModel` (``constants.friction: dahl``) replaces the smooth Coulomb term
 (Fc + Fp (p_1 + p_2)) tanh(omega / omega_c) by Dahl's friction (Fc + Fp (p_1 + p_2)) z / zh,
-with a fifth state z' = omega - |omega| z / zh (see :func:`elbow_dahl_rhs`).
+with a fifth state z' = omega - |omega| z / zh (see :func:`elbow_dahl_derivative`).
 
 States ``(theta [rad], omega [rad/s], p1 [Pa], p2 [Pa])`` (gauge pressures), inputs
 ``(p1_cmd, p2_cmd)`` [Pa absolute, as every pressure inside pamid; the log loader adds
@@ -39,8 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba.extending import register_jitable
 
-from pamid.models.base import Model, Param, ParamSpec, as_population
-from pamid.models.ops import clip, maximum, where
+from pamid.models.base import Model, Param, ParamSpec, as_population, column_forms, kernel
+from pamid.models.ops import clip, col, maximum, where
 
 __all__ = ["ElbowModel", "ElbowDahlModel", "ELBOW_PARAMS", "tondu_force"]
 
@@ -81,90 +81,93 @@ N_CONSTS = 29
 N_PARAMS = 24
 
 
-@register_jitable
-def tondu_force(p, eps, c):
+@register_jitable(inline="always")
+def tondu_force(p, eps, c, w=None):
     """Tondu's muscle force (N) at gauge pressure ``p`` (Pa) and contraction ratio ``eps``; with
     a threshold pressure pth > 0 (Pa; the pressure the bladder itself takes before the braid
-    pulls) the force grows from p - pth and vanishes below it."""
-    g = 1.0 - c[KT] * eps
-    pe = maximum(p - c[PTH], 0.0)
-    return maximum(c[AREA] * pe * (c[AA] * g * g - c[BB]), 0.0)
+    pulls) the force grows from p - pth and vanishes below it. ``c`` a column of packed
+    constants, or with lane ``w`` a block (see :func:`~pamid.models.ops.col`)."""
+    g = 1.0 - col(c, KT, w) * eps
+    pe = maximum(p - col(c, PTH, w), 0.0)
+    return maximum(col(c, AREA, w) * pe * (col(c, AA, w) * g * g - col(c, BB, w)), 0.0)
 
 
-@register_jitable
-def regulator(p_cmd, p, c):
+@register_jitable(inline="always")
+def regulator(p_cmd, p, c, w=None):
     """Rate of the regulated gauge pressure (Pa/s): a first-order lag tau towards the command,
     tau * rex while exhausting, limited where dpmax > 0 to p' <= dpmax while filling and
     p' >= -rexdp dpmax while exhausting."""
     e = p_cmd - p
-    r = e / (c[TAU] * where(e >= 0.0, 1.0, c[REX]))
-    lim = c[DPMAX]
-    return where(lim > 0.0, clip(r, -lim * c[REXDP], lim), r)
+    r = e / (col(c, TAU, w) * where(e >= 0.0, 1.0, col(c, REX, w)))
+    lim = col(c, DPMAX, w)
+    return where(lim > 0.0, clip(r, -lim * col(c, REXDP, w), lim), r)
 
 
-@register_jitable
-def muscle_torque(theta, p1, p2, c):
+@register_jitable(inline="always")
+def muscle_torque(theta, p1, p2, c, w=None):
     """Joint torque (N m) of the two muscles at angle ``theta`` (rad) and absolute pressures
     ``p1``, ``p2`` (Pa), plus the optional compliant stop Kstop max(theta_stop - theta, 0);
     contractions eps_1,2 = eps0 (+ deps2) +- R (theta - theta0) / l0."""
-    e1 = c[EPS0] + c[RP] * (theta - c[TH0]) / c[L0]
-    e2 = c[EPS0] + c[DEPS2] - c[RP] * (theta - c[TH0]) / c[L0]
-    return c[RP] * (tondu_force(p1, e1, c) - tondu_force(p2, e2, c)) + c[KSTOP] * maximum(c[THSTOP] - theta, 0.0)
+    e1 = col(c, EPS0, w) + col(c, RP, w) * (theta - col(c, TH0, w)) / col(c, L0, w)
+    e2 = col(c, EPS0, w) + col(c, DEPS2, w) - col(c, RP, w) * (theta - col(c, TH0, w)) / col(c, L0, w)
+    return (col(c, RP, w) * (tondu_force(p1, e1, c, w) - tondu_force(p2, e2, c, w))
+            + col(c, KSTOP, w) * maximum(col(c, THSTOP, w) - theta, 0.0))
 
 
-@register_jitable
-def elbow_rhs(x, u, c, dx):
-    """Right-hand side (SI); writes ``dx``."""
-    theta = x[0]
-    omega = x[1]
-    torque = muscle_torque(theta, x[2], x[3], c)
-    vs = omega / c[WS]
-    coulomb = c[FC] + c[FP] * (x[2] + x[3]) + c[FS] * np.exp(-vs * vs)
-    friction = c[BV] * omega + coulomb * np.tanh(omega / c[WC])
-    dx[0] = omega
-    dx[1] = (torque - friction - c[MGL] * np.sin(theta + c[OFF])) / c[J]
-    dx[2] = regulator(u[0] - c[PATM], x[2], c)
-    dx[3] = regulator(u[1] - c[PATM], x[3], c)
+@kernel
+def elbow_derivative(x, u, c, dx, w):
+    """Lane ``w`` of the joint's derivative (SI)."""
+    theta = x[0, w]
+    omega = x[1, w]
+    torque = muscle_torque(theta, x[2, w], x[3, w], c, w)
+    vs = omega / c[WS, w]
+    coulomb = c[FC, w] + c[FP, w] * (x[2, w] + x[3, w]) + c[FS, w] * np.exp(-vs * vs)
+    friction = c[BV, w] * omega + coulomb * np.tanh(omega / c[WC, w])
+    dx[0, w] = omega
+    dx[1, w] = (torque - friction - c[MGL, w] * np.sin(theta + c[OFF, w])) / c[J, w]
+    dx[2, w] = regulator(u[0, w] - c[PATM, w], x[2, w], c, w)
+    dx[3, w] = regulator(u[1, w] - c[PATM, w], x[3, w], c, w)
 
 
-@register_jitable
-def elbow_dahl_rhs(x, u, c, dx):
-    """The joint with Dahl friction (SI); writes ``dx``. The friction state z (rad) follows
+@kernel
+def elbow_dahl_derivative(x, u, c, dx, w):
+    """Lane ``w`` of the joint with Dahl friction (SI). The friction state z (rad) follows
     z' = omega - |omega| z / zh, and the Coulomb torques (Fc + Fp (p1 + p2)) act as
     (Fc + Fp (p1 + p2)) z / zh: a pre-sliding stiffness (Fc + Fp (p1 + p2)) / zh at a
     reversal, the Coulomb level once the joint has slid a few zh. The Stribeck term stays
     Fs exp(-(omega / ws)^2) tanh(omega / omega_c)."""
-    theta = x[0]
-    omega = x[1]
-    z = x[4]
-    torque = muscle_torque(theta, x[2], x[3], c)
-    vs = omega / c[WS]
-    friction = (c[BV] * omega + (c[FC] + c[FP] * (x[2] + x[3])) * z / c[ZH]
-                + c[FS] * np.exp(-vs * vs) * np.tanh(omega / c[WC]))
-    dx[0] = omega
-    dx[1] = (torque - friction - c[MGL] * np.sin(theta + c[OFF])) / c[J]
-    dx[2] = regulator(u[0] - c[PATM], x[2], c)
-    dx[3] = regulator(u[1] - c[PATM], x[3], c)
-    dx[4] = omega - np.abs(omega) * z / c[ZH]
+    theta = x[0, w]
+    omega = x[1, w]
+    z = x[4, w]
+    torque = muscle_torque(theta, x[2, w], x[3, w], c, w)
+    vs = omega / c[WS, w]
+    friction = (c[BV, w] * omega + (c[FC, w] + c[FP, w] * (x[2, w] + x[3, w])) * z / c[ZH, w]
+                + c[FS, w] * np.exp(-vs * vs) * np.tanh(omega / c[WC, w]))
+    dx[0, w] = omega
+    dx[1, w] = (torque - friction - c[MGL, w] * np.sin(theta + c[OFF, w])) / c[J, w]
+    dx[2, w] = regulator(u[0, w] - c[PATM, w], x[2, w], c, w)
+    dx[3, w] = regulator(u[1, w] - c[PATM, w], x[3, w], c, w)
+    dx[4, w] = omega - np.abs(omega) * z / c[ZH, w]
 
 
-@register_jitable
-def elbow_dahl_check(x, c):
+@kernel
+def elbow_dahl_check(x, c, w):
     """Finite state within a turn either way, the friction state finite."""
-    return (np.isfinite(x[0]) & np.isfinite(x[1]) & np.isfinite(x[2]) & np.isfinite(x[3]) & np.isfinite(x[4])
-            & (np.abs(x[0]) < 2 * math.pi))
+    return (np.isfinite(x[0, w]) & np.isfinite(x[1, w]) & np.isfinite(x[2, w]) & np.isfinite(x[3, w])
+            & np.isfinite(x[4, w]) & (np.abs(x[0, w]) < 2 * math.pi))
 
 
-@register_jitable
-def elbow_output(x, c, y):
+@kernel
+def elbow_output(x, c, y, w):
     """y = theta (rad)."""
-    y[0] = x[0]
+    y[0, w] = x[0, w]
 
 
-@register_jitable
-def elbow_check(x, c):
+@kernel
+def elbow_check(x, c, w):
     """Finite state within a turn either way."""
-    return np.isfinite(x[0]) & np.isfinite(x[1]) & np.isfinite(x[2]) & np.isfinite(x[3]) & (np.abs(x[0]) < 2 * math.pi)
+    return (np.isfinite(x[0, w]) & np.isfinite(x[1, w]) & np.isfinite(x[2, w]) & np.isfinite(x[3, w])
+            & (np.abs(x[0, w]) < 2 * math.pi))
 
 
 @dataclass(frozen=True)
@@ -188,7 +191,7 @@ class ElbowModel(Model):
     inputs = ("p1_cmd", "p2_cmd")
     outputs = ("theta",)
     quantities = {"p1_cmd": "pressure", "p2_cmd": "pressure", "theta": "angle"}
-    rhs = staticmethod(elbow_rhs)
+    derivative = staticmethod(elbow_derivative)
     output = staticmethod(elbow_output)
     check = staticmethod(elbow_check)
 
@@ -229,13 +232,18 @@ class ElbowModel(Model):
 @dataclass(frozen=True)
 class ElbowDahlModel(ElbowModel):
     """The joint with Dahl friction instead of the smooth Coulomb friction
-    (``constants.friction: dahl``): a fifth state z (rad), see :func:`elbow_dahl_rhs`."""
+    (``constants.friction: dahl``): a fifth state z (rad), see :func:`elbow_dahl_derivative`."""
 
     states = ("theta", "omega", "p1", "p2", "z")
-    rhs = staticmethod(elbow_dahl_rhs)
+    derivative = staticmethod(elbow_dahl_derivative)
     check = staticmethod(elbow_dahl_check)
 
     def initial_state(self, y0, dy0, c) -> np.ndarray:
         """As :meth:`ElbowModel.initial_state`, the friction state at 0 (no pre-sliding)."""
         x4 = super().initial_state(y0, dy0, c)
         return np.vstack([x4, np.zeros((1, x4.shape[1]))])
+
+
+#: column forms of the kernels (numpy; tests and references)
+elbow_rhs, elbow_column_output, elbow_column_check = column_forms(ElbowModel)
+elbow_dahl_rhs, elbow_dahl_column_output, elbow_dahl_column_check = column_forms(ElbowDahlModel)

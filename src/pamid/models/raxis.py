@@ -30,8 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba.extending import register_jitable
 
-from pamid.models.arm import ARM_PARAMS, N_CONSTS as ARM_K, PATM, ArmModel, arm_derivatives, arm_check, muscle_turns
-from pamid.models.base import Model, ParamSpec
+from pamid.models.arm import (ARM_PARAMS, N_CONSTS as ARM_K, PATM, ArmModel, arm_dynamics, arm_inertia,
+                              arm_state_ok, muscle_turns)
+from pamid.models.base import Model, ParamSpec, column_forms, kernel
 from pamid.models.ops import clip, col, maximum
 
 __all__ = ["RAxis", "TwoAxisPlant"]
@@ -106,43 +107,38 @@ def raxis_derivatives(theta2, omega2, p2, p_cmd, c, w=None):
     return omega2 * active, domega * active, (target - p2) / col(c, TAU2, w) * active
 
 
-@register_jitable(inline="always")
-def two_axis_derivatives(x0, x1, x2, x3, x4, x5, x6, u_cmd, p2_cmd, tau_load, c, w=None):
-    """The seven state derivatives of the two-axis plant (SI); ``c``, ``w`` as in
-    :func:`raxis_derivatives`. The arm's inertia follows the state theta2 = ``x4``."""
-    d0, d1, d2, d3 = arm_derivatives(x0, x1, x2, x3, u_cmd, x4, tau_load, c, w)
-    e0, e1, e2 = raxis_derivatives(x4, x5, x6, p2_cmd, c, w)
-    return d0, d1, d2, d3, e0, e1, e2
+@kernel
+def two_axis_derivative(x, u, c, dx, w):
+    """Lane ``w`` of the two-axis plant's derivative (SI): the arm (MODEL.md) with its inertia
+    at the *state* theta2 = ``x[4]``, and the R axis; inputs (u_cmd, p2_cmd [Pa gauge],
+    tau_load [N m])."""
+    inv_j = 1.0 / arm_inertia(x[4, w], c, w)
+    d0, d1, d2, d3 = arm_dynamics(x[0, w], x[1, w], x[2, w], x[3, w], u[0, w], inv_j, u[2, w], c, w)
+    e0, e1, e2 = raxis_derivatives(x[4, w], x[5, w], x[6, w], u[1, w], c, w)
+    dx[0, w] = d0
+    dx[1, w] = d1
+    dx[2, w] = d2
+    dx[3, w] = d3
+    dx[4, w] = e0
+    dx[5, w] = e1
+    dx[6, w] = e2
 
 
-@register_jitable
-def two_axis_rhs(x, u, c, dx):
-    """Right-hand side of the two-axis plant (SI); writes ``dx``."""
-    d0, d1, d2, d3, e0, e1, e2 = two_axis_derivatives(x[0], x[1], x[2], x[3], x[4], x[5], x[6],
-                                                      u[0], u[1], u[2], c)
-    dx[0] = d0
-    dx[1] = d1
-    dx[2] = d2
-    dx[3] = d3
-    dx[4] = e0
-    dx[5] = e1
-    dx[6] = e2
-
-
-@register_jitable
-def two_axis_output(x, c, y):
+@kernel
+def two_axis_output(x, c, y, w):
     """Outputs ``(theta1, p_a, p_b, theta2, p2)``."""
-    y[0] = x[0]
-    y[1] = x[2]
-    y[2] = x[3]
-    y[3] = x[4]
-    y[4] = x[6]
+    y[0, w] = x[0, w]
+    y[1, w] = x[2, w]
+    y[2, w] = x[3, w]
+    y[3, w] = x[4, w]
+    y[4, w] = x[6, w]
 
 
-@register_jitable
-def two_axis_check(x, c):
+@kernel
+def two_axis_check(x, c, w):
     """The arm's check plus a finite, positive R-axis state."""
-    return arm_check(x, c) & np.isfinite(x[4]) & np.isfinite(x[5]) & (x[6] > 0.0)
+    return (arm_state_ok(x[0, w], x[1, w], x[2, w], x[3, w], c, w) & np.isfinite(x[4, w]) & np.isfinite(x[5, w])
+            & (x[6, w] > 0.0))
 
 
 @dataclass(frozen=True)
@@ -156,7 +152,7 @@ class TwoAxisPlant(Model):
     states = ("theta1", "omega1", "p_a", "p_b", "theta2", "omega2", "p2")
     inputs = ("u_cmd", "p2_cmd", "tau_load")
     outputs = ("theta1", "p_a", "p_b", "theta2", "p2")
-    rhs = staticmethod(two_axis_rhs)
+    derivative = staticmethod(two_axis_derivative)
     output = staticmethod(two_axis_output)
     check = staticmethod(two_axis_check)
 
@@ -193,3 +189,7 @@ class TwoAxisPlant(Model):
         x0[6] = y0.get("p2", self.raxis.pressure_for(float(np.mean(x0[4])), self.arm.p_atm)
                        if np.mean(x0[4]) > 0 else self.arm.p_atm)
         return x0
+
+
+#: column forms of the kernels (numpy; tests and references)
+two_axis_rhs, two_axis_column_output, two_axis_column_check = column_forms(TwoAxisPlant)

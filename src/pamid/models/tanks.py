@@ -21,9 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba.extending import register_jitable
 
-from pamid.models.base import Model, Param, ParamSpec, as_population
+from pamid.models.base import Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models.ops import maximum, where
 
 __all__ = ["TanksModel", "TANKS_PARAMS"]
@@ -45,29 +44,29 @@ TANKS_PARAMS = ParamSpec((
 K1, K2, K3, K4, K5, H1, H2, GAIN, OFFSET, X10, X20 = range(11)
 
 
-@register_jitable
-def tanks_rhs(x, u, c, dx):
-    """Right-hand side (V/s); writes ``dx``."""
-    s1 = np.sqrt(maximum(x[0], 0.0))
-    s2 = np.sqrt(maximum(x[1], 0.0))
-    q_in = c[K4] * u[0]
-    net1 = q_in - c[K1] * s1
-    overflow = where((x[0] >= c[H1]) & (net1 > 0.0), net1, 0.0)
-    dx[0] = net1 - overflow
-    net2 = c[K2] * s1 + c[K5] * overflow - c[K3] * s2
-    dx[1] = where((x[1] >= c[H2]) & (net2 > 0.0), 0.0, net2)
+@kernel
+def tanks_derivative(x, u, c, dx, w):
+    """Lane ``w`` of the levels' rates (V/s)."""
+    s1 = np.sqrt(maximum(x[0, w], 0.0))
+    s2 = np.sqrt(maximum(x[1, w], 0.0))
+    q_in = c[K4, w] * u[0, w]
+    net1 = q_in - c[K1, w] * s1
+    overflow = where((x[0, w] >= c[H1, w]) & (net1 > 0.0), net1, 0.0)
+    dx[0, w] = net1 - overflow
+    net2 = c[K2, w] * s1 + c[K5, w] * overflow - c[K3, w] * s2
+    dx[1, w] = where((x[1, w] >= c[H2, w]) & (net2 > 0.0), 0.0, net2)
 
 
-@register_jitable
-def tanks_output(x, c, y):
+@kernel
+def tanks_output(x, c, y, w):
     """Sensor output y = gain x2 + offset (V)."""
-    y[0] = c[GAIN] * x[1] + c[OFFSET]
+    y[0, w] = c[GAIN, w] * x[1, w] + c[OFFSET, w]
 
 
-@register_jitable
-def tanks_check(x, c):
+@kernel
+def tanks_check(x, c, w):
     """Finite levels, not far below empty."""
-    return np.isfinite(x[0]) & np.isfinite(x[1]) & (x[0] > -1.0) & (x[1] > -1.0)
+    return np.isfinite(x[0, w]) & np.isfinite(x[1, w]) & (x[0, w] > -1.0) & (x[1, w] > -1.0)
 
 
 @dataclass(frozen=True)
@@ -79,7 +78,7 @@ class TanksModel(Model):
     inputs = ("u",)
     outputs = ("y",)
     quantities = {"u": "voltage", "y": "voltage"}
-    rhs = staticmethod(tanks_rhs)
+    derivative = staticmethod(tanks_derivative)
     output = staticmethod(tanks_output)
     check = staticmethod(tanks_check)
 
@@ -99,3 +98,7 @@ class TanksModel(Model):
     def initial_state(self, y0, dy0, c) -> np.ndarray:
         """The initial levels are parameters (x1_0, x2_0): the measurement does not set them."""
         return np.ascontiguousarray(c[[X10, X20]])
+
+
+#: column forms of the kernels (numpy; tests and references)
+tanks_rhs, tanks_column_output, tanks_column_check = column_forms(TanksModel)

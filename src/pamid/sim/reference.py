@@ -11,7 +11,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from pamid.errors import SimulationError
-from pamid.models.base import Model
+from pamid.models.base import Model, column_forms
 
 __all__ = ["dop853_replay"]
 
@@ -35,7 +35,7 @@ def dop853_replay(model: Model, c: np.ndarray, x0: np.ndarray, inputs: np.ndarra
     rtol, atol : float or ndarray
         DOP853 tolerances (``atol`` per state, SI units).
     """
-    rhs, output = type(model).rhs, type(model).output
+    rhs, output, _ = column_forms(type(model))
     s, y = model.n_states, model.n_outputs
 
     def f(_t, x, u):

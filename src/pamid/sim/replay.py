@@ -1,11 +1,13 @@
 """Open-loop replay of logged inputs for a whole population of candidates.
 
-Fixed-step classical RK4 with the logged input held constant over each sample interval
-(zero-order hold), ``substeps`` internal steps per sample. Two backends give the same
-arithmetic (the model kernels are written once, see :mod:`pamid.models.base`):
+Fixed-step classical RK4 (:mod:`pamid.sim.rk4`) with the logged input held constant over
+each sample interval (zero-order hold), ``substeps`` internal steps per sample, for any
+model of the protocol of :mod:`pamid.models.base` (any number of states, inputs and
+outputs). Two backends give the same arithmetic (the model kernels are written once):
 
 ``"numba"``
-    a compiled kernel, parallel over candidates (``prange``), cached on disk.
+    a compiled lane kernel, parallel over queues of candidates (``prange``), vectorised
+    over the lanes of a block, cached on disk.
 ``"numpy"``
     the same loop with every state a row over the population; slower, no compiler.
 
@@ -27,14 +29,17 @@ from numba import njit, prange
 from pamid.errors import SimulationError
 from pamid.models.base import Model
 from pamid.models.ops import wide_vectors
+from pamid.sim.rk4 import make_rk4, rk4_numpy
+from pamid.sim.status import Status
 
-__all__ = ["ReplayResult", "replay", "rk4_step", "advance", "substeps_for", "STATUS_OK", "STATUS_INVALID",
-           "STATUS_UNSTABLE", "STATUS_STOPPED"]
+__all__ = ["ReplayResult", "replay", "advance", "substeps_for", "lane_blocks", "kernel_for", "Status",
+           "STATUS_OK", "STATUS_INVALID", "STATUS_UNSTABLE", "STATUS_STOPPED"]
 
-STATUS_OK = 0
-STATUS_INVALID = 1  #: physically invalid parameters, never simulated
-STATUS_UNSTABLE = 2  #: state went non-finite or non-physical during the run
-STATUS_STOPPED = 3  #: stopped early: its error already exceeded the caller's limit (see ``replay(stop=)``)
+#: the statuses as plain ints, for the compiled kernels
+STATUS_OK = int(Status.OK)
+STATUS_INVALID = int(Status.INVALID)
+STATUS_UNSTABLE = int(Status.UNSTABLE)
+STATUS_STOPPED = int(Status.STOPPED)
 
 Backend = Literal["numba", "numpy"]
 
@@ -51,7 +56,7 @@ class ReplayResult:
     n_samples : int
         Samples compared per output (the log's length).
     status : ndarray of int8, shape (N,)
-        ``STATUS_OK``, ``STATUS_INVALID``, ``STATUS_UNSTABLE`` or ``STATUS_STOPPED``.
+        A :class:`~pamid.sim.status.Status` per candidate.
     fail_sample : ndarray of int64, shape (N,)
         Index of the sample at which an unstable candidate was flagged or a candidate
         stopped early, -1 otherwise.
@@ -88,80 +93,6 @@ _KERNELS: dict[type, object] = {}
 FASTMATH = frozenset({"contract", "arcp", "nsz", "afn"})
 
 
-def _make_kernel(rhs, output, check, n_states: int, n_outputs: int, key: str):
-    """Compile-once RK4 replay kernel for one model class.
-
-    The closure captures only plain functions (pickled by reference) and numbers, so numba
-    can cache it on disk; ``key`` (a hash of the model's source) makes edits invalidate it.
-    """
-    S = n_states
-    Y = n_outputs
-    KEY = key
-
-    @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH))
-    def kernel(x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail):
-        n = x0.shape[1]
-        t_len = u.shape[0]
-        if len(KEY) == 0:  # pragma: no cover - the key only keys the cache
-            return
-        for i in prange(n):
-            if not valid[i]:
-                status[i] = 1
-                for j in range(Y):
-                    sse[j, i] = np.inf
-                continue
-            ci = c[:, i].copy()
-            x = x0[:, i].copy()
-            xt = np.empty(S)
-            k1 = np.empty(S)
-            k2 = np.empty(S)
-            k3 = np.empty(S)
-            k4 = np.empty(S)
-            y = np.empty(Y)
-            acc = np.zeros(Y)
-            output(x, ci, y)
-            for j in range(Y):
-                e = y[j] - y_meas[0, j]
-                acc[j] += e * e
-                if record:
-                    traces[0, j, i] = y[j]
-            ok = True
-            for k in range(t_len - 1):
-                uk = u[k]
-                for _ in range(substeps):
-                    rhs(x, uk, ci, k1)
-                    for j in range(S):
-                        xt[j] = x[j] + 0.5 * h * k1[j]
-                    rhs(xt, uk, ci, k2)
-                    for j in range(S):
-                        xt[j] = x[j] + 0.5 * h * k2[j]
-                    rhs(xt, uk, ci, k3)
-                    for j in range(S):
-                        xt[j] = x[j] + h * k3[j]
-                    rhs(xt, uk, ci, k4)
-                    for j in range(S):
-                        x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-                if not check(x, ci):
-                    ok = False
-                    status[i] = 2
-                    fail[i] = k + 1
-                    if record:
-                        for kk in range(k + 1, t_len):
-                            for j in range(Y):
-                                traces[kk, j, i] = np.nan
-                    break
-                output(x, ci, y)
-                for j in range(Y):
-                    e = y[j] - y_meas[k + 1, j]
-                    acc[j] += e * e
-                    if record:
-                        traces[k + 1, j, i] = y[j]
-            for j in range(Y):
-                sse[j, i] = acc[j] if ok else np.inf
-
-    return kernel
-
-
 #: the most candidates per block of the lane kernel (64 lanes' states and constants fit the
 #: L1 cache; 16 lanes were measured 20 % slower)
 LANES = 64
@@ -177,34 +108,37 @@ def lane_blocks(n: int, threads: int) -> tuple[int, int]:
     return queues, min(LANES, 8 * -(-per_queue // 8))
 
 
-def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, key: str):
-    """RK4 replay kernel for models of 4 states and 3 inputs written for lanes (the arm):
-    ``inputs(u0, u1, u2, c, w) -> (v0, v1, v2)`` turns one sample's inputs into what
-    ``deriv(x0, x1, x2, x3, v0, v1, v2, c, w) -> (dx0, dx1, dx2, dx3)`` takes, once per
-    sample and lane (the arm's 1/J(theta2)), and ``deriv`` reads lane ``w`` of a constant
-    block ``c`` ``(K, W)`` (:func:`~pamid.models.arm.arm_dynamics`);
-    ``lane_output(x0, .., x3, c, w)`` (a tuple of the outputs) and ``lane_check(x0, .., x3,
-    c, w)`` are the model's ``output`` and ``check`` in that form.
+def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_inputs: int, n_outputs: int,
+                      key: str):
+    """The RK4 replay kernel of one model class, from its lane-form kernels.
 
     Candidates are split into ``n_queues`` contiguous queues, one block of ``width`` lanes
-    each (``prange`` over the queues; :func:`lane_blocks` picks both). Each RK4 stage is one
-    loop over the lanes with the derivative inlined and the constants read in place, which
+    each (``prange`` over the queues; :func:`lane_blocks` picks both). Each sample, every
+    lane takes its held inputs (the model's ``prepare`` once per sample), then the block
+    advances by :func:`~pamid.sim.rk4.make_rk4`'s RK4 steps, whose stage loops over the lanes
     LLVM turns into SIMD code (8 lanes per AVX-512 instruction, 4 with AVX2; see
-    :func:`~pamid.models.ops.wide_vectors`); the model's arithmetic is branch-free and its
-    powers come from :mod:`pamid.models.vmath`. A lane whose candidate is done (the log's
-    end, a state that fails ``check``, or an early stop) takes the next candidate of its
-    queue, each lane at its own sample index, so that finished candidates cost nothing; once
-    the queue is empty the running lanes are moved to the front and the loops narrowed to
-    them (in steps of 8). A candidate's numbers do not depend on its lane, queue or the
-    width (tested bit for bit). IEEE division (``error_model="numpy"``) so that a lane that
-    went bad cannot raise.
+    :func:`~pamid.models.ops.wide_vectors`), then every lane's ``check`` and ``output`` run in
+    one loop. A lane whose candidate is done (the log's end, a state that fails ``check``,
+    or an early stop) takes the next candidate of its queue, each lane at its own sample
+    index, so that finished candidates cost nothing; once the queue is empty the running
+    lanes are moved to the front and the loops narrowed to them (in steps of 8). A
+    candidate's numbers do not depend on its lane, queue or the width (tested bit for bit).
+    IEEE division (``error_model="numpy"``) so that a lane that went bad cannot raise.
 
     Early stop (``cut_limit`` finite): a lane stops once
-    ``sum_j cut_coef[j] * sqrt(cut_prev[j, i] + sse_j) > cut_limit`` (status 3, its partial
-    sums returned); the sum only grows, so the candidate's final value would exceed it too.
+    ``sum_j cut_coef[j] * sqrt(cut_prev[j, i] + sse_j) > cut_limit`` (status STOPPED, its
+    partial sums returned); the sum only grows, so the candidate's final value would exceed
+    it too.
+
+    The closure captures only module-level functions (pickled by reference), the inlined
+    RK4 step and numbers, so numba can cache it on disk; ``key`` (a hash of the model's
+    source) makes edits invalidate it.
     """
+    S = n_states
+    U = n_inputs
     Y = n_outputs
     KEY = key
+    rk4 = make_rk4(derivative, S)
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
     def kernel(x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail,
@@ -224,15 +158,15 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
                 continue
             # every lane starts on the queue's first candidate's numbers (finite, unread)
             cc = np.empty((n_c, W))
-            x = np.empty((4, W))
+            x = np.empty((S, W))
             for w in range(W):
                 for j in range(n_c):
                     cc[j, w] = c[j, nxt]
-                for j in range(4):
+                for j in range(S):
                     x[j, w] = x0[j, nxt]
-            k = np.zeros((4, 4, W))
-            xs = np.empty((4, W))
-            v = np.empty((3, W))
+            k = np.zeros((4, S, W))
+            xs = np.empty((S, W))
+            v = np.empty((U, W))
             acc = np.zeros((Y, W))
             cp = np.zeros((Y, W))  # the lane's candidate's cut_prev
             total = np.zeros(W)
@@ -256,16 +190,16 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
                             continue
                         for j in range(n_c):
                             cc[j, w] = c[j, i]
-                        for j in range(4):
+                        for j in range(S):
                             x[j, w] = x0[j, i]
                             k[3, j, w] = 0.0
-                        y0 = lane_output(x[0, w], x[1, w], x[2, w], x[3, w], cc, w)
+                        output(x, cc, yv, w)
                         for j in range(Y):
-                            e = y0[j] - y_meas[0, j]
+                            e = yv[j, w] - y_meas[0, j]
                             acc[j, w] = e * e
                             cp[j, w] = cut_prev[j, i]
                             if record:
-                                traces[0, j, i] = y0[j]
+                                traces[0, j, i] = yv[j, w]
                         if t_len == 1:  # nothing to integrate
                             for j in range(Y):
                                 sse[j, i] = acc[j, w]
@@ -289,7 +223,7 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
                         if dst != w:
                             for j in range(n_c):
                                 cc[j, dst] = cc[j, w]
-                            for j in range(4):
+                            for j in range(S):
                                 x[j, dst] = x[j, w]
                                 k[3, j, dst] = k[3, j, w]
                             for j in range(Y):
@@ -305,36 +239,16 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
                 # 2. one sample of RK4 on every lane (idle lanes compute unread numbers)
                 for w in range(wa):
                     t = tt[w]
-                    v0, v1, v2 = inputs(u[t, 0], u[t, 1], u[t, 2], cc, w)
-                    v[0, w] = v0
-                    v[1, w] = v1
-                    v[2, w] = v2
-                for _ in range(substeps):
-                    for st in range(4):
-                        # stage st at xs = x + f k[st - 1] (f = 0 first); the derivative loop
-                        # reads xs, not k, so LLVM needs no aliasing checks to vectorise it
-                        f = 0.0 if st == 0 else (0.5 * h if st < 3 else h)
-                        p = st - 1 if st > 0 else 3
-                        for j in range(4):
-                            for w in range(wa):
-                                xs[j, w] = x[j, w] + f * k[p, j, w]
-                        for w in range(wa):
-                            d0, d1, d2, d3 = deriv(xs[0, w], xs[1, w], xs[2, w], xs[3, w],
-                                                   v[0, w], v[1, w], v[2, w], cc, w)
-                            k[st, 0, w] = d0
-                            k[st, 1, w] = d1
-                            k[st, 2, w] = d2
-                            k[st, 3, w] = d3
-                    for j in range(4):
-                        for w in range(wa):
-                            x[j, w] += (h / 6.0) * (k[0, j, w] + 2.0 * k[1, j, w] + 2.0 * k[2, j, w] + k[3, j, w])
+                    for j in range(U):
+                        v[j, w] = u[t, j]
+                for w in range(wa):
+                    prepare(v, cc, w)
+                rk4(x, v, cc, h, substeps, wa, k, xs)
                 # 3. check and outputs of every lane (one vectorised loop), then each active
                 # lane: compare with the log, finish or go on
                 for w in range(wa):
-                    ok[w] = lane_check(x[0, w], x[1, w], x[2, w], x[3, w], cc, w)
-                    yt = lane_output(x[0, w], x[1, w], x[2, w], x[3, w], cc, w)
-                    for j in range(Y):
-                        yv[j, w] = yt[j]
+                    ok[w] = check(x, cc, w)
+                    output(x, cc, yv, w)
                 for w in range(wa):
                     i = cand[w]
                     if i < 0:
@@ -382,32 +296,29 @@ def _make_lane_kernel(inputs, deriv, lane_output, lane_check, n_outputs: int, ke
     return kernel
 
 
-def _is_lane(model: Model) -> bool:
-    """Whether ``model`` runs on the lane kernel (it provides the lane forms)."""
-    cls = type(model)
-    return getattr(cls, "lane_derivatives", None) is not None and model.n_states == 4 and model.n_inputs == 3
-
-
-def _kernel_for(model: Model):
+def kernel_for(model: Model):
+    """The compiled replay kernel of ``model``'s class (built once per process, cached on disk)."""
     cls = type(model)
     kern = _KERNELS.get(cls)
     if kern is None:
-        if _is_lane(model):
-            kern = _make_lane_kernel(cls.lane_inputs, cls.lane_derivatives, cls.lane_output, cls.lane_check,
-                                     model.n_outputs, model.kernel_key())
-        else:
-            kern = _make_kernel(cls.rhs, cls.output, cls.check, model.n_states, model.n_outputs, model.kernel_key())
+        kern = _make_lane_kernel(cls.derivative, cls.output, cls.check, cls.prepare, model.n_states,
+                                 model.n_inputs, model.n_outputs, model.kernel_key())
         _KERNELS[cls] = kern
     return kern
+
+
+#: the former private name, kept for scripts that inspect the kernel's cache statistics
+_kernel_for = kernel_for
 
 
 # --------------------------------------------------------------------------- numpy
 
 def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail):
-    rhs, output, check = type(model).rhs, type(model).output, type(model).check
+    cls = type(model)
+    every = slice(None)
     n = x0.shape[1]
     t_len = u.shape[0]
-    S, Y = model.n_states, model.n_outputs
+    Y = model.n_outputs
     status[~valid] = STATUS_INVALID
     alive = valid.copy()
     x = x0.copy()
@@ -420,19 +331,18 @@ def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, s
     cc[:, ~valid] = c[:, [park]]
     x[:, ~valid] = x0[:, [park]]
     safe_x = x.copy()
-    k1, k2, k3, k4 = (np.empty((S, n)) for _ in range(4))
     y = np.empty((Y, n))
     acc = np.zeros((Y, n))
-    output(x, cc, y)
+    cls.output(x, cc, y, every)
     acc += (y - y_meas[0][:, None]) ** 2
     if record:
         traces[0] = y
     with np.errstate(all="ignore"):
         for k in range(t_len - 1):
-            uk = u[k]
-            for _ in range(substeps):
-                x = rk4_step(rhs, x, uk, cc, h, k1, k2, k3, k4)
-            good = np.asarray(check(x, cc), dtype=bool)
+            uk = np.repeat(u[k][:, None], n, axis=1)
+            cls.prepare(uk, cc, every)
+            x = rk4_numpy(cls.derivative, x, uk, cc, h, substeps)
+            good = np.asarray(cls.check(x, cc, every), dtype=bool)
             newly = alive & ~good
             if newly.any():
                 status[newly] = STATUS_UNSTABLE
@@ -441,7 +351,7 @@ def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, s
             dead = ~alive
             if dead.any():
                 x[:, dead] = safe_x[:, dead]
-            output(x, cc, y)
+            cls.output(x, cc, y, every)
             acc += (y - y_meas[k + 1][:, None]) ** 2
             if record:
                 traces[k + 1] = y
@@ -452,31 +362,18 @@ def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, s
         traces[:, :, ~valid] = np.nan
 
 
-def rk4_step(rhs, x, u, c, h, k1=None, k2=None, k3=None, k4=None):
-    """One classical RK4 step of ``dx/dt = rhs(x, u; c)`` on population arrays (numpy).
-
-    ``x`` is ``(S, N)``, ``u`` ``(U,)`` or ``(U, N)``, ``c`` ``(K, N)``, ``h`` the step (s).
-    The optional ``k1..k4`` are work arrays of ``x``'s shape. Returns the new state.
-    """
-    k1, k2, k3, k4 = (np.empty_like(x) if k is None else k for k in (k1, k2, k3, k4))
-    rhs(x, u, c, k1)
-    rhs(x + 0.5 * h * k1, u, c, k2)
-    rhs(x + 0.5 * h * k2, u, c, k3)
-    rhs(x + h * k3, u, c, k4)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
 def advance(model: Model, x: np.ndarray, u: np.ndarray, c: np.ndarray, dt: float, substeps: int) -> np.ndarray:
     """Integrate a population ``x`` ``(S, N)`` over one sample ``dt`` (s) with input ``u`` held.
 
-    The numpy RK4 used by closed-loop generators such as :mod:`pamid.synth`; returns the
-    new state ``(S, N)``.
+    ``u`` is ``(U,)`` (the same for every candidate) or ``(U, N)``. The numpy RK4 used by
+    closed-loop generators such as :mod:`pamid.synthesis`; returns the new state ``(S, N)``.
     """
-    rhs = type(model).rhs
-    h = dt / substeps
+    cls = type(model)
+    n = x.shape[1]
+    uu = np.array(np.broadcast_to(np.asarray(u, dtype=float).reshape(model.n_inputs, -1), (model.n_inputs, n)))
     with np.errstate(all="ignore"):
-        for _ in range(substeps):
-            x = rk4_step(rhs, x, u, c, h)
+        cls.prepare(uu, c, slice(None))
+        x = rk4_numpy(cls.derivative, x, uu, c, dt / substeps, substeps)
     return x
 
 
@@ -514,9 +411,9 @@ def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np
         Early stop of hopeless candidates: ``coef`` ``(Y,)``, ``prev`` ``(Y, N)`` (or
         broadcastable), ``limit`` a number. A candidate stops at the first sample where
         ``sum_j coef[j] * sqrt(prev[j, i] + sse_j) > limit`` (``sse_j`` its sum so far, SI);
-        it gets ``STATUS_STOPPED``, ``fail_sample`` that sample, and ``sse`` its partial sums
-        (a lower bound of the full ones). Only the numba lane kernel (the arm) stops early;
-        elsewhere every candidate runs to the end, which gives the same fitness ranking.
+        it gets ``Status.STOPPED``, ``fail_sample`` that sample, and ``sse`` its partial sums
+        (a lower bound of the full ones). Only the numba backend stops early; the numpy
+        backend runs every candidate to the end.
 
     Returns
     -------
@@ -546,21 +443,18 @@ def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np
     fail = np.full(n, -1, dtype=np.int64)
     traces = np.full((t_len, Y, n) if record else (1, Y, 1), np.nan)
     if backend == "numba":
-        kern = _kernel_for(model)
-        if _is_lane(model):
-            if stop is None:
-                coef, prev, limit = np.zeros(Y), np.zeros((Y, n)), np.inf
-            else:
-                coef, prev, limit = stop
-                coef = np.ascontiguousarray(coef, dtype=float)
-                prev = np.ascontiguousarray(np.broadcast_to(prev, (Y, n)), dtype=float)
-                if coef.shape != (Y,):
-                    raise SimulationError(f"stop coefficients must have shape ({Y},), got {coef.shape}")
-            queues, width = lane_blocks(n, numba.get_num_threads())
-            kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
-                 queues, width, coef, prev, float(limit))
+        kern = kernel_for(model)
+        if stop is None:
+            coef, prev, limit = np.zeros(Y), np.zeros((Y, n)), np.inf
         else:
-            kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail)
+            coef, prev, limit = stop
+            coef = np.ascontiguousarray(coef, dtype=float)
+            prev = np.ascontiguousarray(np.broadcast_to(prev, (Y, n)), dtype=float)
+            if coef.shape != (Y,):
+                raise SimulationError(f"stop coefficients must have shape ({Y},), got {coef.shape}")
+        queues, width = lane_blocks(n, numba.get_num_threads())
+        kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
+             queues, width, coef, prev, float(limit))
     elif backend == "numpy":
         _replay_numpy(model, x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail)
     else:

@@ -143,7 +143,7 @@ def generate(model: Model, theta_si: np.ndarray, *, theta2: float, duration: flo
         cmd[k] = u
         if k + 1 < n:
             x = advance(model, x, np.array([u, theta2, 0.0]), c, dt, substeps)
-            if not bool(np.asarray(type(model).check(x, c))[0]):
+            if not bool(type(model).check(x, c, 0)):
                 ok = False
                 break
     pa_meas = add_noise(pa, pressure_noise, rng)
