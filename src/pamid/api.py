@@ -24,9 +24,10 @@ from pamid.ga import GeneticAlgorithm, polish
 from pamid.identification.problem import Experiment, FitnessSpec, IdentificationProblem
 from pamid.io import units as U
 from pamid.io.config import IdentifyConfig, SynthConfig, load_identify_config, load_synth_config, read_yaml
-from pamid.io.logs import LogData, load_log
+from pamid.io.logs import load_log
 from pamid.models.arm import ARM_PARAMS, ArmModel
 from pamid.models.base import Model, ParamSpec
+from pamid.sim.status import Status
 
 __all__ = ["IdentificationResult", "SimulationResult", "ControlResult", "TuningResult", "build_problem", "identify", "simulate", "control", "tune_controller", "load_gains",
            "synth", "load_params", "Progress"]
@@ -67,11 +68,13 @@ class SimulationResult:
     units : dict
         Unit of each signal.
     model : str
-        The config's model (``pam-arm``, ``pam-joint``, ``cascaded-tanks``).
+        The config's model (``pam-arm``, ``pam-joint``, ``cascaded-tanks``, a user's model).
     spec : ParamSpec
         The model's parameters (names, units, defaults, default bounds).
     signals : tuple of str
         The reported output signals, in report order.
+    reference_label : str
+        What the model's default parameter values are called in reports.
     """
 
     params: dict[str, float]
@@ -83,6 +86,7 @@ class SimulationResult:
     model: str = "pam-arm"
     spec: ParamSpec = ARM_PARAMS
     signals: tuple[str, ...] = SIGNALS
+    reference_label: str = "default"
 
 
 @dataclass(kw_only=True)
@@ -152,93 +156,10 @@ def _as_config(config: IdentifyConfig | str | Path, overrides: Mapping | None = 
     return load_identify_config(config, dict(overrides) if overrides else None)
 
 
-def _initial_slope(theta: np.ndarray, dt: float) -> float:
-    """Smoothed derivative (rad/s) of the angle at the first sample (Savitzky-Golay, 0.2 s)."""
-    from scipy.signal import savgol_filter
-
-    n = min(len(theta), max(5, int(round(0.2 / dt)) | 1))
-    if n % 2 == 0:
-        n -= 1
-    if n < 5:
-        return 0.0
-    return float(savgol_filter(theta[:n], n, 2, deriv=1, delta=dt, mode="interp")[0])
-
-
-def _arm_experiment(cfg: IdentifyConfig, e, log: LogData) -> Experiment:
-    t_len = log.n_samples
-    inputs = np.zeros((t_len, 3))
-    inputs[:, 0] = log["command"]
-    inputs[:, 1] = log["theta2"] if "theta2" in log.signals else e.theta2_rad
-    left, right = cfg.muscles.left, cfg.muscles.right
-    press = {left: log["p_left"], right: log["p_right"]}
-    measured = np.column_stack([log["theta1"], press["a"], press["b"]])
-    dy0 = {}
-    if cfg.simulator.initial_velocity == "derivative":
-        dy0["theta1"] = _initial_slope(log["theta1"], log.dt)
-    return Experiment(name=log.name, time=log.time, dt=log.dt, inputs=inputs, measured=measured,
-                      used=np.ones(3, dtype=bool), dy0=dy0)
-
-
-def _check_quantities(model: Model, fmt, where) -> None:
-    """Each mapped model signal must be the quantity the model expects (an angle, a pressure...);
-    checked on the column mapping, before the log is read (a clearer message than the loader's)."""
-    for sig, sc in fmt.signals.items():
-        want = model.quantities.get(sig)
-        if want is not None and sc.quantity != want:
-            raise ConfigError(f"signal {sig!r} of model {model.name} is a {want}, but its unit {sc.unit!r} is a "
-                              f"{sc.quantity}", where=f"{where}, format.signals.{sig}",
-                              hint=f"give a {want} unit ({', '.join(U.accepted_units(want))})")
-
-
-def _generic_experiment(cfg: IdentifyConfig, model: Model, e, outputs_optional: bool) -> Experiment:
-    """A log of a model other than the arm: inputs and outputs by the model's signal names."""
-    fmt = e.format or cfg.log_format
-    p_atm = getattr(model, "p_atm", 101_300.0)
-    _check_quantities(model, fmt, e.log)
-    log = load_log(e.log, fmt, name=e.name, window=e.window, resample=e.resample, p_atm=p_atm,
-                   required=model.inputs + (() if outputs_optional else model.outputs),
-                   optional=model.outputs if outputs_optional else ())
-    inputs = np.column_stack([log[n] for n in model.inputs])
-    delay = getattr(cfg.constants, "dead_time_ms", 0.0) * 1e-3
-    k = int(round(delay / log.dt))
-    if k > 0:  # dead time: the command reaches the plant k samples later (the first value held before)
-        inputs = np.concatenate([np.repeat(inputs[:1], min(k, len(inputs)), axis=0), inputs[:-k]])[:len(inputs)]
-    measured = np.zeros((log.n_samples, model.n_outputs))
-    used = np.zeros(model.n_outputs, dtype=bool)
-    dy0 = {}
-    for j, name in enumerate(model.outputs):
-        if name in log.signals:
-            measured[:, j] = log[name]
-            used[j] = True
-            if cfg.simulator.initial_velocity == "derivative":
-                dy0[name] = _initial_slope(log[name], log.dt)
-    return Experiment(name=log.name, time=log.time, dt=log.dt, inputs=np.ascontiguousarray(inputs),
-                      measured=measured, used=used, dy0=dy0)
-
-
-def _check_below_supply(log: LogData, fmt, model: ArmModel, margin: float = 20e3) -> None:
-    """A muscle pressure above the supply is impossible: most likely absolute values declared
-    ``gauge`` (p_atm added twice). The other mix-up is caught by the loader (below p_atm)."""
-    from pamid.errors import LogError
-
-    for sig in ("p_left", "p_right"):
-        p = log[sig]
-        k = int(np.argmax(p))
-        if p[k] > model.p_supply + margin:
-            sc = fmt.signals[sig]
-            raise LogError(f"pressure {p[k] / 1e3:.1f} kPa absolute is above the supply pressure "
-                           f"{model.p_supply / 1e3:g} kPa",
-                           where=f"{log.path}, column {sc.column!r}, time {log.time[k]:g} s",
-                           hint=f"likely absolute values declared as gauge: check signals.{sig}.reference "
-                                "(or constants.p_supply_kPa)")
-
-
 def report_signals(cfg: IdentifyConfig) -> tuple[str, ...]:
     """Report names of the model outputs, in the model's output order (the arm's theta1, p_a,
     p_b under the muscle mapping; other models: their output names)."""
-    if cfg.model != "pam-arm":
-        return tuple(cfg.kind.outputs)
-    return ("theta1", "p_left", "p_right") if cfg.muscles.left == "a" else ("theta1", "p_right", "p_left")
+    return cfg.descriptor.report_names(cfg)
 
 
 def build_problem(config: IdentifyConfig | str | Path, *, overrides: Mapping | None = None,
@@ -250,18 +171,18 @@ def build_problem(config: IdentifyConfig | str | Path, *, overrides: Mapping | N
     measured outputs (to simulate them; the arm always needs its pressures for the initial
     state).
     """
+    from pamid.identification.experiments import build_experiments
+    from pamid.models.registry import check_model
+
     cfg = _as_config(config, overrides)
+    desc = cfg.descriptor
     model = cfg.build_model()
-    experiments = []
-    for e in cfg.experiments:
-        if cfg.model == "pam-arm":
-            fmt = e.format or cfg.log_format
-            log = load_log(e.log, fmt, name=e.name, window=e.window, resample=e.resample,
-                           p_atm=model.p_atm, required=("command", "theta1", "p_left", "p_right"))
-            _check_below_supply(log, fmt, model)
-            experiments.append(_arm_experiment(cfg, e, log))
-        else:
-            experiments.append(_generic_experiment(cfg, model, e, outputs_optional))
+    experiments = build_experiments(cfg, model, desc, outputs_optional)
+    if desc.source != "built-in":  # a user's model: its kernels at the first sample, in numpy form
+        e = experiments[0]
+        first = {name: float(e.inputs[0, j]) for j, name in enumerate(model.inputs)}
+        first.update({name: float(e.measured[0, j]) for j, name in enumerate(model.outputs) if e.used[j]})
+        check_model(desc, first)
     names = report_signals(cfg)
     fit = cfg.fitness_resolved()
     units = tuple(fit.units[s] for s in names)
@@ -309,7 +230,7 @@ def _replay_report(problem: IdentificationProblem, values: np.ndarray) -> tuple[
         frames.append(pd.DataFrame(cols))
         logs[s["name"]] = {"rmse": {signals[j]: s["rmse"].get(signals[j], nan) for j in order},
                            "fit_percent": {signals[j]: s["fit_percent"].get(signals[j], nan) for j in order},
-                           "status": ["ok", "invalid", "unstable"][s["status"]]}
+                           "status": Status(s["status"]).label}
     measured_any = any(bool(np.any(s["used"])) for s in sims)
     fitness = float(ev.fitness[0]) if measured_any else nan
     pooled = {signals[j]: (float(ev.rmse[0, j]) if measured_any else nan) for j in order}
@@ -462,7 +383,8 @@ def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None =
     history = pd.DataFrame(res.history)
     return IdentificationResult(
         params=problem.spec.as_dict(values), fitness=fitness, rmse=pooled, metrics=metrics, traces=traces,
-        units=_units(problem), model=cfg.model, spec=problem.spec, signals=_signals(problem),
+        units=_units(problem), model=cfg.model_name, spec=problem.spec,
+        reference_label=cfg.descriptor.reference_label, signals=_signals(problem),
         history=history, success=bool(res.success) and fitness > 0,
         message=res.message, generations=int(res.generations), evaluations=evaluations, elapsed_s=elapsed,
         bounds={p.name: (float(problem.lower[i]), float(problem.upper[i])) for i, p in enumerate(problem.spec)},
@@ -566,15 +488,16 @@ def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | 
     if params is None:
         given: Mapping[str, float] = {}
     elif isinstance(params, (str, Path)):
-        given = load_params(params, problem.spec, cfg.model)
+        given = load_params(params, problem.spec, cfg.model_name)
     else:
         given = params
     values = problem.spec.from_dict(dict(given))
-    if cfg.model == "pam-joint" and cfg.constants.force_law == "chou-hannaford":
-        values[problem.spec.index("k")] = 1.0
+    for name, v in cfg.forced().items():
+        values[problem.spec.index(name)] = v
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     return SimulationResult(params=problem.spec.as_dict(values), fitness=fitness, rmse=pooled,
-                            metrics=metrics, traces=traces, units=_units(problem), model=cfg.model,
+                            metrics=metrics, traces=traces, units=_units(problem), model=cfg.model_name,
+                            reference_label=cfg.descriptor.reference_label,
                             spec=problem.spec, signals=_signals(problem))
 
 

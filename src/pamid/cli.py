@@ -132,7 +132,7 @@ def _print_summary(result, title: str) -> None:
     t.add_column("parameter")
     t.add_column("value", justify="right")
     t.add_column("unit")
-    t.add_column("paper" if result.model == "pam-arm" else "default", justify="right")
+    t.add_column(result.reference_label.split(" (")[0], justify="right")
     for p in result.spec:
         t.add_row(p.name, f"{result.params[p.name]:.6g}", p.unit, f"{p.default:g}")
     out.print(t)

@@ -27,15 +27,19 @@ Cr), so the reference stops at each crossing (an event) and restarts, which keep
 at its tolerance (its error control assumes a smooth right-hand side). The fixed-step
 RK4 of the loop cannot do that: a step across the jump makes an O(h) error, a floor of
 about 1e-8 rad and 3e-3 Pa seen from 16 substeps on. The convergence check therefore
-uses 2 and 4 substeps (5 and 2.5 ms), where the 4th-order error dominates by 10-100x.
+uses 2 and 4 substeps (5 and 2.5 ms), where the 4th-order error is 15x the floor or more.
 
-Measured (substeps: max |loop - DOP853| over the 201 samples):
+Measured (substeps: max |loop - DOP853| over the 201 samples; b crosses Cr at sample 66,
+a at 189):
 2: theta1 6.1e-6 rad, p_a 0.65 Pa, p_b 0.72 Pa, theta2 1.4e-7 rad, p2 1.2 Pa;
 4: theta1 3.9e-7 rad, p_a 0.044 Pa, p_b 0.044 Pa, theta2 6.7e-9 rad, p2 0.058 Pa;
-10 (the 1 ms default): theta1 1.8e-8 rad, p_a 6.7e-3 Pa, p_b 7.7e-3 Pa, theta2 1.7e-10 rad,
-p2 1.4e-3 Pa. The tolerances are 2.5-4x these. Halving the step from 5 ms divides the error by 15-16
-for the arm's states and by 21 for theta2 and p2 (pre-asymptotic: the R axis has a
-fast mode, B2/J2 = 125 /s, h lambda = 0.3 at 2.5 ms; the ratio falls to 18 at 4 -> 8).
+10 (the 1 ms default): theta1 1.1e-8 rad, p_a 4.6e-3 Pa, p_b 2.2e-3 Pa, theta2 1.5e-10 rad,
+p2 1.3e-3 Pa.
+The tolerances are about 3x these at 2 and 4 substeps, 4-9x at 10, where the pressures'
+error is mostly the erratic O(h) jump error. Halving the step from 5 ms divides the error
+by 15-16 for the arm's states and by 21 for theta2 and p2 (pre-asymptotic: the R axis
+has a fast mode, B2/J2 = 125 /s, h lambda = 0.3 at 2.5 ms; the ratio falls to 18 at
+4 -> 8 substeps and 17 at 8 -> 16).
 The DOP853 reference itself moves by under 3e-9 rad and 2e-3 Pa from rtol 1e-10 to 1e-12.
 
 The law is defined at module level: ``kernel_for`` compiles one kernel per law object
@@ -73,11 +77,11 @@ ATOL = (1e-12, 1e-10, 1e-4, 1e-4, 1e-12, 1e-10, 1e-4)  # rad, rad/s, Pa, Pa, rad
 #: trace rows of the loop (theta1, theta2, u_cmd, p_a, p_b, p2, x, y) and state rows compared
 ROWS = {"theta1": (0, 0), "p_a": (3, 2), "p_b": (4, 3), "theta2": (1, 4), "p2": (5, 6)}
 
-#: tolerances per substeps (SI), 2.5-4x the measured errors of the module docstring
+#: tolerances per substeps (SI), 3-9x the measured errors of the module docstring
 TOL = {
     2: {"theta1": 2e-5, "p_a": 2.0, "p_b": 2.0, "theta2": 5e-7, "p2": 4.0},
     4: {"theta1": 1.2e-6, "p_a": 0.15, "p_b": 0.15, "theta2": 2.5e-8, "p2": 0.2},
-    10: {"theta1": 6e-8, "p_a": 0.025, "p_b": 0.025, "theta2": 6e-10, "p2": 5e-3},
+    10: {"theta1": 5e-8, "p_a": 0.02, "p_b": 0.02, "theta2": 6e-10, "p2": 5e-3},
 }
 
 
@@ -283,16 +287,18 @@ def test_restated_rhs_equals_pamids():
     for x, u in cases:
         two_axis_rhs(np.array(x).reshape(7, 1), np.array(u), c_plant, dx)
         mine = model.rhs(x, u)
-        np.testing.assert_allclose(dx[:, 0], mine, rtol=1e-12, atol=1e-12 * np.max(np.abs(mine)), err_msg=str((x, u)))
+        np.testing.assert_allclose(dx[:, 0], mine, rtol=1e-12, atol=1e-9, err_msg=str((x, u)))  # SI
 
 
 def test_the_scenario_exercises_what_it_claims(reference):
     states, p2_cmd, crossings, margin = reference
     assert {port for _, port in crossings} == {"a", "b"}  # both ports go subsonic (each while it charges)
     assert math.degrees(np.ptp(states[:, 4])) > 25.0  # theta2 moves
-    assert math.degrees(np.ptp(states[:, 0])) > 10.0  # theta1 swings both ways
+    assert states[:, 0].min() < -math.radians(3.0) and states[:, 0].max() > math.radians(3.0)  # theta1: -6 to 9 deg
     assert p2_cmd.max() > TwoAxisPlant().raxis.p_max_gauge and p2_cmd.min() < 0.0  # the regulator clips
-    assert margin > 1e-4  # bar: no anti-windup decision within reach of the two loops' difference
+    # bar (0.05 measured): the loops' theta2 differ by < 2e-7 rad, < 1e-4 bar through the PID,
+    # so no anti-windup decision can come out differently in the two
+    assert margin > 1e-3
     assert np.all(np.abs(schedule()) < 1.0)
 
 

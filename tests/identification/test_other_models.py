@@ -137,7 +137,9 @@ def test_joint_log_units_are_checked(tmp_path):
     ({"format": {"signals": {}}, "experiments": [{"log": "x.csv", "configuration": "long"}]},
      r"experiments\[0\]\.configuration: applies to model pam-arm only, not pam-joint"),
     ({"format": {"signals": {}}, "muscles": {"left": "b"}}, r"muscles: applies to model pam-arm only"),
-    ({"model": ["cascaded-tanks"]}, r"model: Input should be 'pam-arm', 'pam-joint' or 'cascaded-tanks'"),
+    ({"model": ["cascaded-tanks"]}, r"model: model must be a model name \(pam-arm, pam-joint, cascaded-tanks\) or "
+                                        r"\{python: path/to/file.py:ClassName\}"),
+        ({"model": "pam-jiont"}, r"unknown model 'pam-jiont'; did you mean 'pam-joint'\?"),
 ])
 def test_joint_config_errors(tmp_path, extra, message):
     (tmp_path / "c.yaml").write_text(yaml.safe_dump({"model": "pam-joint", "experiments": [{"log": "x.csv"}], **extra}))

@@ -329,6 +329,10 @@ def kernel_for(law):
 
         src = "".join(inspect.getsource(m) for m in (laws_mod, arm_mod, raxis_mod, ops_mod, vmath_mod, rk4_mod))
         src += inspect.getsource(_make_kernel)
+        try:  # a law defined outside pamid.control.laws: its own source keys the cache too
+            src += inspect.getsource(law)
+        except (OSError, TypeError):
+            src += getattr(law, "__qualname__", repr(law))
         kern = _make_kernel(law, hashlib.sha256(src.encode()).hexdigest()[:16])
         _KERNELS[law] = kern
     return kern

@@ -16,19 +16,21 @@ from dataclasses import dataclass
 from typing import Any, Literal, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
-from pamid.errors import ConfigError
+from pamid.errors import ConfigError, PamidError
 from pamid.io.logs import LogFormat
-from pamid.models.arm import ARM_PARAMS, ArmModel
+from pamid.models import registry
+from pamid.models.arm import ARM_PARAMS, ArmConstants
 from pamid.models.base import Model, ParamSpec
-from pamid.models.elbow import ELBOW_PARAMS, ElbowDahlModel, ElbowModel
-from pamid.models.tanks import TANKS_PARAMS, TanksModel
+from pamid.models.elbow import JointConstants
+from pamid.models.registry import ModelDescriptor
+from pamid.models.tanks import TanksConstants
 
 __all__ = [
     "ConstantsConfig", "ParameterConfig", "ExperimentConfig", "SimulatorConfig", "PolishConfig",
     "GAConfig", "FitnessConfig", "MusclesConfig", "IdentifyConfig", "SynthConfig",
-    "JointConstants", "TanksConstants", "MODELS", "load_config", "load_identify_config", "load_synth_config",
+    "JointConstants", "TanksConstants", "PythonModel", "descriptor_of", "load_config", "load_identify_config", "load_synth_config",
     "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS",
 ]
 
@@ -53,119 +55,81 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
 
-class ConstantsConfig(Strict):
-    """Fixed constants of the arm (MODEL.md section 5 and the assumed geometry), user units."""
-
-    p_atm_kPa: float = Field(101.3, gt=0, description="atmospheric pressure (kPa)")
-    p_supply_kPa: float = Field(707.0, gt=0, description="supply pressure, absolute (kPa)")
-    gamma: float = Field(1.4, gt=1, description="ratio of specific heats (-)")
-    R_J_per_kgK: float = Field(287.0, gt=0, description="specific gas constant (J/(kg K))")
-    T_K: float = Field(293.0, gt=0, description="air temperature (K)")
-    pulley_radius_mm: float = Field(100.0, gt=0, description="pulley radius r (mm), assumed")
-    valve_area_mm2: float = Field(10.0, gt=0, description="valve full orifice area A_v (mm^2), assumed")
-    link2_mm: float = Field(300.0, gt=0, description="link 2 length (mm), assumed")
-    link3_mm: float = Field(300.0, gt=0, description="link 3 length (mm), assumed")
-    theta1_limit_deg: float = Field(15.0, gt=0, description="mechanical theta1 range (deg)")
-    payload_kg: float = Field(0.0, ge=0, description="point mass at the end effector (kg)")
-
-    @model_validator(mode="after")
-    def _supply_above_atm(self) -> "ConstantsConfig":
-        if self.p_supply_kPa <= self.p_atm_kPa:
-            raise ValueError(f"p_supply_kPa ({self.p_supply_kPa}) must exceed p_atm_kPa ({self.p_atm_kPa}); "
-                             "the supply pressure is absolute")
-        return self
-
-    def model(self) -> ArmModel:
-        """The arm model with these constants (converted to SI)."""
-        return ArmModel(
-            p_atm=self.p_atm_kPa * 1e3, p_supply=self.p_supply_kPa * 1e3, gamma=self.gamma,
-            gas_constant=self.R_J_per_kgK, temperature=self.T_K,
-            pulley_radius=self.pulley_radius_mm * 1e-3, valve_area=self.valve_area_mm2 * 1e-6,
-            link2=self.link2_mm * 1e-3, link3=self.link3_mm * 1e-3,
-            theta1_limit=math.radians(self.theta1_limit_deg), payload=self.payload_kg,
-        )
+#: the arm's constants schema (it lives with the arm, :mod:`pamid.models.arm`)
+ConstantsConfig = ArmConstants
 
 
-class JointConstants(Strict):
-    """Fixed constants of the pressure-regulated joint (``model: pam-joint``), user units."""
+class PythonModel(Strict):
+    """A model in the user's own Python file: ``model: {python: path/to/file.py:ClassName}``."""
 
-    p_atm_kPa: float = Field(101.3, gt=0, description="atmospheric pressure (kPa), subtracted from absolute commands")
-    force_law: Literal["tondu", "chou-hannaford"] = Field(
-        "tondu", description="muscle force law: Tondu's, or Chou-Hannaford's (MODEL.md; Tondu's with k = 1)")
-    dead_time_ms: float = Field(0.0, ge=0, description="regulator dead time (ms), applied to the commands, "
-                                                      "rounded to whole samples")
-    coulomb_velocity_rad_s: float = Field(0.1, gt=0, description="velocity scale of the smooth Coulomb "
-                                                                "friction Fc tanh(omega / this) (rad/s)")
-    friction: Literal["coulomb", "dahl"] = Field(
-        "coulomb", description="Coulomb friction (Fc + Fp (p1 + p2)) as tanh(omega / omega_c), or as Dahl's "
-                               "friction with pre-sliding angle zh (a fifth state)")
-
-    def model(self) -> ElbowModel:
-        """The joint model with these constants (SI)."""
-        cls = ElbowDahlModel if self.friction == "dahl" else ElbowModel
-        return cls(omega_c=self.coulomb_velocity_rad_s, p_atm=self.p_atm_kPa * 1e3)
+    python: str = Field(description="'path/to/file.py:ClassName', the path relative to the config's folder")
 
 
-class TanksConstants(Strict):
-    """The cascaded tanks (``model: cascaded-tanks``) have no fixed constants: every number is a parameter."""
-
-    def model(self) -> TanksModel:
-        """The tanks model."""
-        return TanksModel()
+ModelRef = Union[str, PythonModel]
 
 
-@dataclass(frozen=True)
-class ModelKind:
-    """What the config layer knows of one model: its constants schema, parameters and signals.
-
-    ``signals`` are the report names of the model outputs in the model's output order (the arm's
-    depend on the muscle mapping and are set in the API); ``units`` the default report unit of
-    each output; ``report_units`` the units accepted for it.
-    """
-
-    name: str
-    constants: type
-    params: ParamSpec
-    inputs: tuple[str, ...]
-    outputs: tuple[str, ...]
-    units: dict
-    report_units: dict
+def _base_of(info) -> Path | None:
+    ctx = getattr(info, "context", None) or {}
+    base = ctx.get("base")
+    return Path(base) if base is not None else None
 
 
-_PRESSURE_UNITS = ("kPa", "Pa", "bar", "MPa")
-
-#: the models a config can name
-MODELS: dict[str, ModelKind] = {
-    "pam-arm": ModelKind("pam-arm", ConstantsConfig, ARM_PARAMS, ("command", "theta1", "p_left", "p_right"),
-                         ("theta1", "p_left", "p_right"), {"theta1": "deg", "p_left": "kPa", "p_right": "kPa"},
-                         {"theta1": ("deg", "rad"), "p_left": _PRESSURE_UNITS, "p_right": _PRESSURE_UNITS}),
-    "pam-joint": ModelKind("pam-joint", JointConstants, ELBOW_PARAMS, ElbowModel.inputs, ElbowModel.outputs,
-                           {"theta": "rad"}, {"theta": ("rad", "deg")}),
-    "cascaded-tanks": ModelKind("cascaded-tanks", TanksConstants, TANKS_PARAMS, TanksModel.inputs,
-                                TanksModel.outputs, {"y": "V"}, {"y": ("V",)}),
-}
+def descriptor_of(model: ModelRef, base: Path | None = None) -> ModelDescriptor:
+    """The registry's descriptor of a config's ``model:`` value (ModelError if unknown)."""
+    return registry.resolve(model, base)
 
 
-def _constants_for(data: Any) -> Any:
+def _model_ref(name: Any) -> Any:
+    """A config's raw ``model:`` value as a name or a :class:`PythonModel`, or None if malformed."""
+    if isinstance(name, dict) and set(name) == {"python"} and isinstance(name["python"], str):
+        return PythonModel(python=name["python"])
+    if isinstance(name, (str, PythonModel)):
+        return name
+    return None
+
+
+def _constants_for(data: Any, info=None) -> Any:
     """Validate ``constants`` with the schema of the config's ``model`` (a before-validator)."""
     if not isinstance(data, dict):
         return data
-    name = data.get("model", "pam-arm")
-    kind = MODELS.get(name) if isinstance(name, str) else None
-    if kind is None:
-        return data  # the model field reports the unknown name
+    ref = _model_ref(data.get("model", "pam-arm"))
+    if ref is None or (isinstance(ref, str) and ref not in registry.names()):
+        return data  # the model field reports the problem
+    try:
+        desc = descriptor_of(ref, _base_of(info))
+    except PamidError as exc:
+        raise ValueError(f"model: {exc.what}" + (f" ({exc.where})" if exc.where else "")
+                         + (f"; {exc.hint}" if exc.hint else "")) from None
     given = data.get("constants")
-    if isinstance(given, kind.constants):
+    if desc.constants is None:
+        if given:
+            raise ValueError(f"constants: model {desc.name} has no constants; remove the section")
+        return {**data, "constants": None}
+    if isinstance(given, desc.constants):
         return data
     if given is not None and not isinstance(given, dict):
         raise ValueError(f"constants must be a mapping, got {given!r}")
     try:
-        obj = kind.constants.model_validate(given or {})
+        obj = desc.constants.model_validate(given or {})
     except ValidationError as exc:
         where, msg = _validation_message(exc)
-        known = ", ".join(kind.constants.model_fields) or "none"
-        raise ValueError(f"constants.{where}: {msg} (constants of model {kind.name}: {known})") from None
+        known = ", ".join(desc.constants.model_fields) or "none"
+        raise ValueError(f"constants.{where}: {msg} (constants of model {desc.name}: {known})") from None
     return {**data, "constants": obj}
+
+
+def _check_model_name(v: Any) -> Any:
+    if _model_ref(v) is None:
+        raise ValueError(f"model must be a model name ({', '.join(registry.names())}) or "
+                         f"{{python: path/to/file.py:ClassName}}, got {v!r}")
+    if isinstance(v, str) and v not in registry.names():
+        import difflib
+
+        known = registry.names()
+        close = difflib.get_close_matches(v, list(known), n=1)
+        raise ValueError(f"unknown model {v!r}; " + (f"did you mean {close[0]!r}? " if close else "")
+                         + f"known models: {', '.join(known)}, or {{python: file.py:ClassName}} for your own")
+    return v
 
 
 class ParameterConfig(Strict):
@@ -307,20 +271,21 @@ class FitnessConfig(Strict):
                 raise ValueError(f"weight of {k} must be a finite number >= 0, got {w}")
         return v
 
-    def resolved(self, kind: ModelKind) -> "FitnessConfig":
+    def resolved(self, desc: ModelDescriptor) -> "FitnessConfig":
         """Units and weights completed with the model's defaults; ValueError for unknown signals/units."""
-        units = dict(kind.units)
-        weights = {k: 1.0 for k in kind.outputs}
+        outputs = tuple(desc.report_units)
+        units = desc.units()
+        weights = {k: 1.0 for k in outputs}
         for key, given, out in (("units", self.units, units), ("weights", self.weights, weights)):
             for k, v in given.items():
-                if k not in kind.outputs:
-                    close = difflib.get_close_matches(k, kind.outputs, n=1)
+                if k not in outputs:
+                    close = difflib.get_close_matches(k, outputs, n=1)
                     hint = f"did you mean {close[0]!r}? " if close else ""
-                    raise ValueError(f"fitness.{key}: unknown signal {k!r} of model {kind.name}; {hint}"
-                                     f"expected one of {', '.join(kind.outputs)}")
-                if key == "units" and v not in kind.report_units[k]:
+                    raise ValueError(f"fitness.{key}: unknown signal {k!r} of model {desc.name}; {hint}"
+                                     f"expected one of {', '.join(outputs)}")
+                if key == "units" and v not in desc.report_units[k]:
                     raise ValueError(f"fitness.units: unit {v!r} for {k}; expected one of "
-                                     f"{', '.join(kind.report_units[k])}")
+                                     f"{', '.join(desc.report_units[k])}")
                 out[k] = v
         if not any(w > 0 for w in weights.values()):
             raise ValueError("fitness.weights: at least one weight must be positive")
@@ -338,15 +303,8 @@ class MusclesConfig(Strict):
 
 
 def _default_format() -> LogFormat:
-    return LogFormat.model_validate({
-        "time": {"column": "time_s", "unit": "s"},
-        "signals": {
-            "command": {"column": "command", "unit": "1", "hold": "zoh"},
-            "theta1": {"column": "theta1_deg", "unit": "deg"},
-            "p_left": {"column": "p_left_kPa", "unit": "kPa", "reference": "absolute"},
-            "p_right": {"column": "p_right_kPa", "unit": "kPa", "reference": "absolute"},
-        },
-    })
+    """The arm's built-in column mapping."""
+    return LogFormat.model_validate(registry.get("pam-arm").default_format)
 
 
 def _check_param_names(v: dict, spec: ParamSpec = ARM_PARAMS, model: str = "pam-arm") -> dict:
@@ -364,10 +322,10 @@ class IdentifyConfig(Strict):
 
     seed: int = Field(0, ge=0, description="seed of the numpy Generator (>= 0): same seed, same result")
     output_dir: Path = Field(Path("runs/identify"), description="where results go (relative to the config)")
-    model: Literal["pam-arm", "pam-joint", "cascaded-tanks"] = Field(
-        "pam-arm", description="the plant: the paper's arm, a pressure-regulated PAM joint, or the cascaded tanks")
-    constants: Union[ConstantsConfig, JointConstants, TanksConstants] = Field(
-        default_factory=ConstantsConfig, description="fixed constants of the model (schema depends on model)")
+    model: ModelRef = Field(
+        "pam-arm", description="the plant: a registered model's name (pam-arm, pam-joint, cascaded-tanks, or one "
+                               "an installed package provides) or {python: path/to/file.py:ClassName}")
+    constants: Any = Field(None, description="fixed constants of the model (schema depends on model)")
     format: LogFormat | None = Field(None, description="default column mapping of the logs "
                                                        "(the arm has a default; other models need one)")
     experiments: list[ExperimentConfig] = Field(min_length=1)
@@ -378,51 +336,77 @@ class IdentifyConfig(Strict):
     muscles: MusclesConfig = MusclesConfig()
     source: Path | None = Field(None, exclude=True, description="the file the config came from (set by the loader)")
 
-    _constants = model_validator(mode="before")(classmethod(lambda cls, data: _constants_for(data)))
+    _desc: ModelDescriptor | None = PrivateAttr(None)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _constants(cls, data, info):
+        return _constants_for(data, info)
+
+    _model_name = field_validator("model", mode="before")(classmethod(lambda cls, v: _check_model_name(v)))
 
     @property
-    def kind(self) -> ModelKind:
-        """The config layer's description of the chosen model."""
-        return MODELS[self.model]
+    def descriptor(self) -> ModelDescriptor:
+        """The registry's description of the chosen model."""
+        if self._desc is None:
+            self._desc = descriptor_of(self.model, self.source.parent if self.source is not None else None)
+        return self._desc
+
+    @property
+    def model_name(self) -> str:
+        """The chosen model's name."""
+        return self.descriptor.name
 
     @property
     def spec(self) -> ParamSpec:
         """The model's parameters (names, user units, default bounds)."""
-        return self.kind.params
+        return self.descriptor.params
 
     @property
     def log_format(self) -> LogFormat:
-        """The default column mapping (the arm's built-in one when none is given)."""
-        return self.format if self.format is not None else _default_format()
+        """The default column mapping (the model's built-in one when none is given)."""
+        if self.format is not None:
+            return self.format
+        if self.descriptor.default_format is None:
+            raise ConfigError(f"model {self.model_name} has no default column mapping", where="format",
+                              hint="give a format: section (docs/config.md)")
+        return LogFormat.model_validate(self.descriptor.default_format)
 
     def build_model(self) -> Model:
         """The model object with the config's constants (SI)."""
-        return self.constants.model()
+        return self.descriptor.default_model() if self.constants is None else self.constants.model()
 
     def fitness_resolved(self) -> FitnessConfig:
         """The fitness settings completed with the model's default units and weights."""
-        return self.fitness.resolved(self.kind)
+        return self.fitness.resolved(self.descriptor)
+
+    def forced(self) -> dict[str, float]:
+        """Parameter values that the model's options fix (user units)."""
+        return dict(self.descriptor.forced(self)) if self.descriptor.forced is not None else {}
 
     @model_validator(mode="after")
-    def _bounds(self) -> "IdentifyConfig":
-        spec = self.spec
-        _check_param_names(self.parameters, spec, self.model)
-        self.fitness.resolved(self.kind)  # raises for unknown signals or units
-        if self.format is None and self.model != "pam-arm" and any(e.format is None for e in self.experiments):
-            ins = ", ".join(self.kind.inputs)
-            raise ValueError(f"format: model {self.model} needs a column mapping of its signals: the inputs {ins} "
-                             f"and the measured outputs ({', '.join(self.kind.outputs)}); see docs/config.md")
-        if self.model != "pam-arm":
-            arm_only = [f"experiments[{i}].configuration" for i, e in enumerate(self.experiments)
-                        if "configuration" in e.model_fields_set]
-            arm_only += ["muscles"] if "muscles" in self.model_fields_set else []
-            if arm_only:
-                raise ValueError(f"{arm_only[0]}: applies to model pam-arm only, not {self.model}; remove it")
-        if self.model == "pam-joint" and self.constants.force_law == "chou-hannaford":
-            k = self.parameters.get("k")
-            if k is not None and (k.fixed not in (None, 1.0) or k.lower is not None or k.upper is not None):
-                raise ValueError("parameters.k: force_law chou-hannaford fixes k at 1; remove the k settings "
-                                 "or use force_law: tondu")
+    def _bounds(self, info) -> "IdentifyConfig":
+        desc = descriptor_of(self.model, _base_of(info) or (self.source.parent if self.source else None))
+        self._desc = desc
+        if self.constants is None and desc.constants is not None:
+            self.__dict__["constants"] = desc.constants()  # not an assignment: no re-validation
+        spec = desc.params
+        _check_param_names(self.parameters, spec, desc.name)
+        self.fitness.resolved(desc)  # raises for unknown signals or units
+        if self.format is None and desc.default_format is None and any(e.format is None for e in self.experiments):
+            ins = ", ".join(desc.inputs)
+            raise ValueError(f"format: model {desc.name} needs a column mapping of its signals: the inputs {ins} "
+                             f"and the measured outputs ({', '.join(desc.outputs)}); see docs/config.md")
+        own = [f"experiments[{i}].{key}" for i, e in enumerate(self.experiments) for key in ("configuration",)
+               if key in e.model_fields_set and key not in desc.experiment_keys]
+        own += [key for key in ("muscles",) if key in self.model_fields_set and key not in desc.config_keys]
+        if own:
+            owners = [d.name for d in registry.builtin().values()
+                      if own[0].rsplit(".", 1)[-1] in d.experiment_keys + d.config_keys]
+            raise ValueError(f"{own[0]}: applies to model {' / '.join(owners) or 'none'} only, not {desc.name}; "
+                             "remove it")
+        if desc.check_config is not None:
+            desc.check_config(self)
         for name, pc in self.parameters.items():
             p = spec[name]
             lo = p.lower if pc.lower is None else pc.lower
@@ -447,10 +431,10 @@ class IdentifyConfig(Strict):
         upper = spec.upper.copy()
         fixed: dict[str, float] = {}
         initial: dict[str, float] = {}
-        if self.model == "pam-joint" and self.constants.force_law == "chou-hannaford":
-            i = spec.index("k")
-            lower[i], upper[i] = min(lower[i], 1.0), max(upper[i], 1.0)
-            fixed["k"] = 1.0
+        for name, v in self.forced().items():
+            i = spec.index(name)
+            lower[i], upper[i] = min(lower[i], v), max(upper[i], v)
+            fixed[name] = v
         for name, pc in self.parameters.items():
             i = spec.index(name)
             if pc.lower is not None:
@@ -646,7 +630,7 @@ def _suggest_key(exc: ValidationError, schema: type[BaseModel]) -> str | None:
 
 def _validate(schema: type[BaseModel], data: dict, path: Path):
     try:
-        cfg = schema.model_validate(data)
+        cfg = schema.model_validate(data, context={"base": Path(path).resolve().parent})
     except ValidationError as exc:
         where, msg = _validation_message(exc)
         raise ConfigError(msg, where=f"{path}: {where}" if where else str(path),
@@ -671,6 +655,9 @@ def load_identify_config(path: str | Path, overrides: dict | None = None) -> Ide
     for e in cfg.experiments:
         e.log = _resolve(base, e.log)
     cfg.output_dir = _resolve(base, cfg.output_dir)
+    if isinstance(cfg.model, PythonModel):  # absolute, so that a copy of the config finds it from anywhere
+        path, _, attr = cfg.model.python.rpartition(":")
+        cfg.model = PythonModel(python=f"{_resolve(base, Path(path))}:{attr}")
     cfg.source = p.resolve()
     return cfg
 

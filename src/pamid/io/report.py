@@ -59,7 +59,7 @@ def _metrics_table(result) -> str:
 
 
 def _params_table(result) -> str:
-    ref = "paper (Table 4)" if result.model == "pam-arm" else "default"
+    ref = result.reference_label
     bounds = getattr(result, "bounds", {}) or {}
     fixed = getattr(result, "fixed", {}) or {}
     if bounds:  # an identification: the searched range

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba.extending import register_jitable
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from pamid.models.ops import clip, col, maximum, minimum, where
 from pamid.models.vmath import vcos, vexp, vlog, vlog2
@@ -353,3 +354,105 @@ class ArmModel(Model):
 
 #: column forms of the kernels (numpy; tests and references): arm_rhs(x, u, c, dx) with u = (u_cmd, theta2, tau_load)
 arm_rhs, arm_column_output, arm_column_check = column_forms(ArmModel)
+
+
+# ---------------------------------------------------------------- what the config layer knows of the arm
+
+class ArmConstants(BaseModel):
+    """Fixed constants of the arm (docs/model.md section 5 and the assumed geometry), user units."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+    p_atm_kPa: float = Field(101.3, gt=0, description="atmospheric pressure (kPa)")
+    p_supply_kPa: float = Field(707.0, gt=0, description="supply pressure, absolute (kPa)")
+    gamma: float = Field(1.4, gt=1, description="ratio of specific heats (-)")
+    R_J_per_kgK: float = Field(287.0, gt=0, description="specific gas constant (J/(kg K))")
+    T_K: float = Field(293.0, gt=0, description="air temperature (K)")
+    pulley_radius_mm: float = Field(100.0, gt=0, description="pulley radius r (mm), assumed")
+    valve_area_mm2: float = Field(10.0, gt=0, description="valve full orifice area A_v (mm^2), assumed")
+    link2_mm: float = Field(300.0, gt=0, description="link 2 length (mm), assumed")
+    link3_mm: float = Field(300.0, gt=0, description="link 3 length (mm), assumed")
+    theta1_limit_deg: float = Field(15.0, gt=0, description="mechanical theta1 range (deg)")
+    payload_kg: float = Field(0.0, ge=0, description="point mass at the end effector (kg)")
+
+    @model_validator(mode="after")
+    def _supply_above_atm(self) -> "ArmConstants":
+        if self.p_supply_kPa <= self.p_atm_kPa:
+            raise ValueError(f"p_supply_kPa ({self.p_supply_kPa}) must exceed p_atm_kPa ({self.p_atm_kPa}); "
+                             "the supply pressure is absolute")
+        return self
+
+    def model(self) -> ArmModel:
+        """The arm model with these constants (converted to SI)."""
+        return ArmModel(
+            p_atm=self.p_atm_kPa * 1e3, p_supply=self.p_supply_kPa * 1e3, gamma=self.gamma,
+            gas_constant=self.R_J_per_kgK, temperature=self.T_K,
+            pulley_radius=self.pulley_radius_mm * 1e-3, valve_area=self.valve_area_mm2 * 1e-6,
+            link2=self.link2_mm * 1e-3, link3=self.link3_mm * 1e-3,
+            theta1_limit=math.radians(self.theta1_limit_deg), payload=self.payload_kg,
+        )
+
+
+_PRESSURE_UNITS = ("kPa", "Pa", "bar", "MPa")
+
+#: the arm's log signals: the valve command, the angle and the two muscle pressures
+ARM_LOG_SIGNALS = ("command", "theta1", "p_left", "p_right")
+
+
+def _arm_signals(cfg) -> tuple[str, ...]:
+    """Report names of the outputs theta1, p_a, p_b under the config's muscle mapping."""
+    return ("theta1", "p_left", "p_right") if cfg.muscles.left == "a" else ("theta1", "p_right", "p_left")
+
+
+def _arm_log_signals(cfg, model, outputs_optional):
+    return ARM_LOG_SIGNALS, ()
+
+
+def _arm_experiment(cfg, exp, log, model, margin: float = 20e3):
+    """Inputs (command, theta2 from the log or the experiment's configuration, no load) and
+    measured (theta1, p_a, p_b) of one log; a pressure above the supply is refused (most
+    likely absolute values declared gauge)."""
+    from pamid.errors import LogError
+
+    fmt = exp.format or cfg.log_format
+    for sig in ("p_left", "p_right"):
+        p = log[sig]
+        k = int(np.argmax(p))
+        if p[k] > model.p_supply + margin:
+            sc = fmt.signals[sig]
+            raise LogError(f"pressure {p[k] / 1e3:.1f} kPa absolute is above the supply pressure "
+                           f"{model.p_supply / 1e3:g} kPa",
+                           where=f"{log.path}, column {sc.column!r}, time {log.time[k]:g} s",
+                           hint=f"likely absolute values declared as gauge: check signals.{sig}.reference "
+                                "(or constants.p_supply_kPa)")
+    t_len = log.n_samples
+    inputs = np.zeros((t_len, 3))
+    inputs[:, 0] = log["command"]
+    inputs[:, 1] = log["theta2"] if "theta2" in log.signals else exp.theta2_rad
+    left, right = cfg.muscles.left, cfg.muscles.right
+    press = {left: log["p_left"], right: log["p_right"]}
+    measured = np.column_stack([log["theta1"], press["a"], press["b"]])
+    return inputs, measured, np.ones(3, dtype=bool)
+
+
+def _descriptor():
+    from pamid.models.registry import ModelDescriptor
+
+    return ModelDescriptor(
+        name="pam-arm", model_class=ArmModel, constants=ArmConstants,
+        summary="the paper's PAM arm: two antagonistic muscles on one proportional flow valve",
+        report_units={"theta1": ("deg", "rad"), "p_left": _PRESSURE_UNITS, "p_right": _PRESSURE_UNITS},
+        default_format={
+            "time": {"column": "time_s", "unit": "s"},
+            "signals": {
+                "command": {"column": "command", "unit": "1", "hold": "zoh"},
+                "theta1": {"column": "theta1_deg", "unit": "deg"},
+                "p_left": {"column": "p_left_kPa", "unit": "kPa", "reference": "absolute"},
+                "p_right": {"column": "p_right_kPa", "unit": "kPa", "reference": "absolute"},
+            },
+        },
+        reference_label="paper (Table 4)", signals=_arm_signals, log_signals=_arm_log_signals,
+        experiment=_arm_experiment, config_keys=("muscles",), experiment_keys=("configuration",))
+
+
+DESCRIPTOR = _descriptor()

@@ -36,8 +36,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from typing import Literal
+
 import numpy as np
 from numba.extending import register_jitable
+from pydantic import BaseModel, ConfigDict, Field
 
 from pamid.models.base import Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models.ops import clip, col, maximum, where
@@ -247,3 +250,64 @@ class ElbowDahlModel(ElbowModel):
 #: column forms of the kernels (numpy; tests and references)
 elbow_rhs, elbow_column_output, elbow_column_check = column_forms(ElbowModel)
 elbow_dahl_rhs, elbow_dahl_column_output, elbow_dahl_column_check = column_forms(ElbowDahlModel)
+
+
+# ---------------------------------------------------------------- what the config layer knows of the joint
+
+class JointConstants(BaseModel):
+    """Fixed constants of the pressure-regulated joint (``model: pam-joint``), user units."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+    p_atm_kPa: float = Field(101.3, gt=0, description="atmospheric pressure (kPa), subtracted from absolute commands")
+    force_law: Literal["tondu", "chou-hannaford"] = Field(
+        "tondu", description="muscle force law: Tondu's, or Chou-Hannaford's (Tondu's with k = 1)")
+    dead_time_ms: float = Field(0.0, ge=0, description="regulator dead time (ms), applied to the commands, "
+                                                      "rounded to whole samples")
+    coulomb_velocity_rad_s: float = Field(0.1, gt=0, description="velocity scale of the smooth Coulomb "
+                                                                "friction Fc tanh(omega / this) (rad/s)")
+    friction: Literal["coulomb", "dahl"] = Field(
+        "coulomb", description="Coulomb friction (Fc + Fp (p1 + p2)) as tanh(omega / omega_c), or as Dahl's "
+                               "friction with pre-sliding angle zh (a fifth state)")
+
+    def model(self) -> ElbowModel:
+        """The joint model with these constants (SI)."""
+        cls = ElbowDahlModel if self.friction == "dahl" else ElbowModel
+        return cls(omega_c=self.coulomb_velocity_rad_s, p_atm=self.p_atm_kPa * 1e3)
+
+
+def _joint_experiment(cfg, exp, log, model):
+    """Inputs and outputs by name; the regulator dead time delays the commands by whole samples
+    (the first command held before)."""
+    from pamid.models.registry import by_name
+
+    inputs, measured, used = by_name(cfg, exp, log, model)
+    k = int(round(cfg.constants.dead_time_ms * 1e-3 / log.dt))
+    if k > 0:
+        inputs = np.concatenate([np.repeat(inputs[:1], min(k, len(inputs)), axis=0), inputs[:-k]])[:len(inputs)]
+    return np.ascontiguousarray(inputs), measured, used
+
+
+def _joint_check(cfg) -> None:
+    if cfg.constants.force_law == "chou-hannaford":
+        k = cfg.parameters.get("k")
+        if k is not None and (k.fixed not in (None, 1.0) or k.lower is not None or k.upper is not None):
+            raise ValueError("parameters.k: force_law chou-hannaford fixes k at 1; remove the k settings "
+                             "or use force_law: tondu")
+
+
+def _joint_forced(cfg) -> dict[str, float]:
+    return {"k": 1.0} if cfg.constants.force_law == "chou-hannaford" else {}
+
+
+def _descriptor():
+    from pamid.models.registry import ModelDescriptor
+
+    return ModelDescriptor(
+        name="pam-joint", model_class=ElbowModel, constants=JointConstants,
+        summary="a pressure-regulated antagonistic PAM joint (the LAAS-CNRS elbow)",
+        report_units={"theta": ("rad", "deg")}, experiment=_joint_experiment, check_config=_joint_check,
+        forced=_joint_forced)
+
+
+DESCRIPTOR = _descriptor()

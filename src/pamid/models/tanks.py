@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict
 
 from pamid.models.base import Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models.ops import maximum, where
@@ -102,3 +103,24 @@ class TanksModel(Model):
 
 #: column forms of the kernels (numpy; tests and references)
 tanks_rhs, tanks_column_output, tanks_column_check = column_forms(TanksModel)
+
+
+class TanksConstants(BaseModel):
+    """The cascaded tanks (``model: cascaded-tanks``) have no fixed constants: every number is a parameter."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    def model(self) -> TanksModel:
+        """The tanks model."""
+        return TanksModel()
+
+
+def _descriptor():
+    from pamid.models.registry import ModelDescriptor
+
+    return ModelDescriptor(name="cascaded-tanks", model_class=TanksModel, constants=TanksConstants,
+                           summary="the cascaded tanks benchmark (Schoukens et al. 2016)",
+                           report_units={"y": ("V",)})
+
+
+DESCRIPTOR = _descriptor()
