@@ -505,70 +505,40 @@ def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | 
 
 def synth(config: SynthConfig | str | Path, *, overrides: Mapping | None = None,
           out_dir: str | Path | None = None, force: bool = False) -> list[Path]:
-    """Write synthetic logs made from a parameter set and an excitation; returns their paths."""
-    from pamid.io.writers import write_parquet, write_text
+    """Write synthetic logs made from a parameter set and an excitation; returns their paths.
+
+    The model's own generator (the arm: ``excitation:``) or, with ``inputs:``, open-loop
+    waveforms on the model's inputs (:mod:`pamid.synthesis.openloop`). Every output file is
+    checked before anything is simulated.
+    """
+    from pamid.errors import OutputError
+    from pamid.io.logs import log_frame, write_log
     from pamid.sim.replay import substeps_for
-    from pamid.synthesis.generate import PID, Signal, generate
+    from pamid.synthesis.openloop import open_loop_logs
 
     cfg = config if isinstance(config, SynthConfig) else load_synth_config(config, dict(overrides) if overrides else None)
-    model = cfg.constants.model()
-    values = ARM_PARAMS.from_dict(cfg.parameters)
-    theta_si = ARM_PARAMS.to_si(values)
+    desc = cfg.descriptor
+    model = cfg.build_model()
+    spec = model.params
+    given = (load_params(cfg.parameters, spec, desc.name) if isinstance(cfg.parameters, Path)
+             else dict(cfg.parameters))
+    theta_si = spec.to_si(spec.from_dict(given))
     rng = np.random.default_rng(cfg.seed)
     dt = cfg.sample_time_ms * 1e-3
     sub = substeps_for(dt, cfg.step_ms * 1e-3)
-    ex = cfg.excitation
-    ref = ex.reference
-    closed = ex.kind == "pid"
-    amp = math.radians(ref.amplitude) if closed else ref.amplitude
-    off = math.radians(ref.offset) if closed else ref.offset
-    wave = Signal(kind=ref.kind if closed else ex.kind, amplitude=amp, frequencies=tuple(ref.frequencies_hz),
-                  f0=ref.f0_hz, f1=ref.f1_hz, hold_s=tuple(ref.hold_s), offset=off)
-    pid = PID(ex.pid.kp, ex.pid.ki, ex.pid.kd, ex.pid.tau_d_s) if closed else None
     out = Path(out_dir) if out_dir is not None else cfg.output_dir
     if out.exists() and not out.is_dir():
-        from pamid.errors import OutputError
-
         raise OutputError("output path exists and is not a directory", where=str(out),
                           hint="give --out a folder for the logs")
-    fmt = cfg.format
-    paths = []
-    for spec in cfg.logs:
-        run = generate(model, theta_si, theta2=spec.theta2_rad, duration=cfg.duration_s, dt=dt, substeps=sub,
-                       excitation=wave, pid=pid, p0=(cfg.initial_pressure_kPa[0] * 1e3, cfg.initial_pressure_kPa[1] * 1e3),
-                       counts_per_rev=cfg.sensors.encoder_counts_per_rev,
-                       pressure_noise=cfg.sensors.pressure_noise_kPa * 1e3, rng=rng)
-        if not run.ok:
-            raise PamidError("the synthetic run went unstable", where=f"logs.{spec.name}",
-                             hint="lower the excitation amplitude or the PID gains")
-        press = {"a": run.p_a, "b": run.p_b}
-        si = {"command": run.command, "theta1": run.theta1,
-              "p_left": press[cfg.muscles.left], "p_right": press[cfg.muscles.right]}
-        cols = {fmt.time.column: U.from_si(run.time, fmt.time.unit)}
-        for name, values_si in si.items():
-            sc = fmt.signals.get(name)
-            if sc is None:
-                raise ConfigError(f"signal {name!r} is not mapped", where="format.signals",
-                                  hint="map command, theta1, p_left and p_right")
-            if sc.quantity == "pressure":
-                raw = U.from_si(values_si, sc.unit, reference=sc.reference, p_atm=model.p_atm)
-            elif sc.normalised or sc.quantity in ("dimensionless", "voltage"):
-                raw = sc.neutral + sc.span * values_si
-            else:
-                raw = U.from_si(values_si, sc.unit)
-            cols[sc.column] = raw
-        df = pd.DataFrame(cols)
-        path = spec.path if spec.path.is_absolute() else out / spec.path
-        path.parent.mkdir(parents=True, exist_ok=True)
+    targets = [lg.path if lg.path.is_absolute() else out / lg.path for lg in cfg.logs]
+    for path in targets:
         if path.exists() and not force:
-            from pamid.errors import OutputError
-
             raise OutputError("file exists", where=str(path), hint="pass --force to overwrite")
-        if path.suffix.lower() in (".parquet", ".pq"):
-            write_parquet(path, df)
-        else:
-            write_text(path, df.to_csv(index=False, float_format="%.6f"))
-        paths.append(path)
+    make = open_loop_logs if cfg.inputs is not None else desc.synth
+    p_atm = getattr(model, "p_atm", 101_300.0)
+    paths = []
+    for (lg, time_s, signals), path in zip(make(cfg, model, theta_si, rng, dt, sub), targets):
+        paths.append(write_log(path, log_frame(cfg.format, time_s, signals, p_atm), force=force))
     return paths
 
 

@@ -501,13 +501,35 @@ class SynthLogConfig(Strict):
         return ExperimentConfig(log=self.path, configuration=self.configuration).theta2_rad
 
 
+class InputWaveConfig(Strict):
+    """The waveform of one model input in a synth config (values in the unit of the input's
+    column in ``format``)."""
+
+    kind: Literal["multisine", "sine", "chirp", "steps"] = "steps"
+    amplitude: float = Field(1.0, ge=0, description="peak deviation from the offset (the column's unit)")
+    offset: float = Field(0.0, description="centre value (the column's unit)")
+    frequencies_hz: list[float] = Field(default_factory=lambda: [0.05, 0.11, 0.19, 0.31, 0.5, 0.8])
+    f0_hz: float = Field(0.05, gt=0)
+    f1_hz: float = Field(1.0, gt=0)
+    hold_s: tuple[float, float] = Field((0.5, 2.0), description="range of the hold time of each step (s)")
+    minimum: float | None = Field(None, description="clip the waveform below this (the column's unit)")
+    maximum: float | None = Field(None, description="clip the waveform above this (the column's unit)")
+
+
 class SynthConfig(Strict):
-    """A ``pamid synth`` run: parameter set, excitation, sensors, output files."""
+    """A ``pamid synth`` run: parameter set, excitation, sensors, output files.
+
+    The arm is driven by ``excitation:`` (an open-loop valve command or a PID on the measured
+    angle) with ``sensors:``; any model can instead be driven open loop by ``inputs:`` (one
+    waveform per model input) with ``noise:`` on its outputs.
+    """
 
     seed: int = Field(0, ge=0)
-    model: Literal["pam-arm"] = "pam-arm"
-    constants: ConstantsConfig = ConstantsConfig()
-    parameters: dict[str, float] = Field(default_factory=dict, description="values in paper units (default Table 4)")
+    model: ModelRef = "pam-arm"
+    constants: Any = None
+    parameters: dict[str, float] | Path = Field(
+        default_factory=dict, description="values in the model's units (default: its defaults), or a parameter "
+                                          "file (a params.yaml), relative to the config's folder")
     sample_time_ms: float = Field(10.0, gt=0)
     duration_s: float = Field(20.0, gt=0)
     step_ms: float = Field(SYNTH_STEP_MS, gt=0)
@@ -516,13 +538,70 @@ class SynthConfig(Strict):
     initial_pressure_kPa: tuple[float, float] = Field((300.0, 300.0), description="absolute, muscles a and b")
     excitation: ExcitationConfig = ExcitationConfig()
     sensors: SensorsConfig = SensorsConfig()
-    format: LogFormat = Field(default_factory=_default_format)
+    inputs: dict[str, InputWaveConfig] | None = Field(None, description="open-loop waveform of each model input")
+    initial: dict[str, float] = Field(default_factory=dict, description="initial value of outputs (column units)")
+    noise: dict[str, float] = Field(default_factory=dict, description="sensor noise std of each output (column units)")
+    format: LogFormat | None = None
     muscles: MusclesConfig = MusclesConfig()
     logs: list[SynthLogConfig] = Field(min_length=1)
     output_dir: Path = Path(".")
     source: Path | None = Field(None, exclude=True)
 
-    _params = field_validator("parameters")(classmethod(lambda cls, v: _check_param_names(v)))
+    _desc: ModelDescriptor | None = PrivateAttr(None)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _constants(cls, data, info):
+        return _constants_for(data, info)
+
+    _model_name = field_validator("model", mode="before")(classmethod(lambda cls, v: _check_model_name(v)))
+
+    @property
+    def descriptor(self) -> ModelDescriptor:
+        """The registry's description of the chosen model."""
+        if self._desc is None:
+            self._desc = descriptor_of(self.model, self.source.parent if self.source is not None else None)
+        return self._desc
+
+    def build_model(self) -> Model:
+        """The model object with the config's constants (SI)."""
+        return self.descriptor.default_model() if self.constants is None else self.constants.model()
+
+    @model_validator(mode="after")
+    def _for_model(self, info) -> "SynthConfig":
+        desc = descriptor_of(self.model, _base_of(info) or (self.source.parent if self.source else None))
+        self._desc = desc
+        if self.constants is None and desc.constants is not None:
+            self.__dict__["constants"] = desc.constants()
+        if isinstance(self.parameters, dict):
+            _check_param_names(self.parameters, desc.params, desc.name)
+        if self.format is None:
+            if desc.default_format is None:
+                raise ValueError(f"format: model {desc.name} needs a column mapping of its inputs "
+                                 f"({', '.join(desc.inputs)}) and outputs ({', '.join(desc.outputs)})")
+            self.__dict__["format"] = LogFormat.model_validate(desc.default_format)
+        if self.inputs is None:
+            if desc.synth is None:
+                raise ValueError(f"inputs: model {desc.name} is driven open loop: give a waveform for each of its "
+                                 f"inputs ({', '.join(desc.inputs)})")
+        else:
+            unknown = [k for k in self.inputs if k not in desc.inputs]
+            if unknown:
+                raise ValueError(f"inputs.{unknown[0]}: not an input of model {desc.name} "
+                                 f"(its inputs: {', '.join(desc.inputs)})")
+            for key, given in (("initial", self.initial), ("noise", self.noise)):
+                bad = [k for k in given if k not in desc.outputs]
+                if bad:
+                    raise ValueError(f"{key}.{bad[0]}: not an output of model {desc.name} "
+                                     f"(its outputs: {', '.join(desc.outputs)})")
+            bad = [k for k, v in self.noise.items() if not (math.isfinite(v) and v >= 0)]
+            if bad:
+                raise ValueError(f"noise.{bad[0]}: must be a finite number >= 0")
+        paths = [str(lg.path) for lg in self.logs]
+        dup = sorted({x for x in paths if paths.count(x) > 1})
+        if dup:
+            raise ValueError(f"logs: two logs write the same file {dup[0]!r}; give each its own path")
+        return self
 
 
 # --------------------------------------------------------------------------- loading
@@ -669,6 +748,11 @@ def load_synth_config(path: str | Path, overrides: dict | None = None) -> SynthC
     cfg = _validate(SynthConfig, data, p)
     base = p.resolve().parent
     cfg.output_dir = _resolve(base, cfg.output_dir)
+    if isinstance(cfg.parameters, Path):
+        cfg.parameters = _resolve(base, cfg.parameters)
+    if isinstance(cfg.model, PythonModel):
+        path, _, attr = cfg.model.python.rpartition(":")
+        cfg.model = PythonModel(python=f"{_resolve(base, Path(path))}:{attr}")
     cfg.source = p.resolve()
     return cfg
 

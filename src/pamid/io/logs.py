@@ -42,6 +42,10 @@ __all__ = [
     "COMMAND_LIMIT",
     "read_table",
     "load_log",
+    "signal_from_si",
+    "signal_to_si",
+    "log_frame",
+    "write_log",
 ]
 
 TEXT_SUFFIXES = (".csv", ".txt")
@@ -735,3 +739,63 @@ def load_log(
         signals=signals,
         units=units_out,
     )
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def signal_from_si(values: np.ndarray, spec: SignalColumn, p_atm: float = 101_300.0) -> np.ndarray:
+    """SI values of one signal in its column's unit: the inverse of what :func:`load_log` does
+    (pressures to their reference, normalised commands to ``neutral + span * value``)."""
+    values = np.asarray(values, dtype=float)
+    if spec.quantity == "pressure":
+        return U.from_si(values, spec.unit, reference=spec.reference, p_atm=p_atm)
+    if spec.normalised or spec.quantity in _NORMALISABLE:
+        return spec.neutral + spec.span * values
+    return U.from_si(values, spec.unit)
+
+
+def signal_to_si(raw: np.ndarray, spec: SignalColumn, p_atm: float = 101_300.0) -> np.ndarray:
+    """A column's values (its unit) in SI, as :func:`load_log` converts them (no checks)."""
+    raw = np.asarray(raw, dtype=float)
+    if spec.quantity == "pressure":
+        return U.to_si(raw, spec.unit, reference=spec.reference, p_atm=p_atm)
+    if spec.normalised or spec.quantity in _NORMALISABLE:
+        return U.to_si((raw - spec.neutral) / spec.span, spec.unit)
+    return U.to_si(raw, spec.unit)
+
+
+def log_frame(fmt: LogFormat | Mapping[str, Any], time: np.ndarray, signals: Mapping[str, np.ndarray],
+              p_atm: float = 101_300.0) -> pd.DataFrame:
+    """A table that :func:`load_log` reads back as ``signals`` (SI, by signal name) at ``time`` (s):
+    one column per signal, named and in the unit its ``fmt`` entry gives.
+
+    Raises
+    ------
+    LogError
+        A signal that ``fmt`` does not map.
+    """
+    fmt = fmt if isinstance(fmt, LogFormat) else LogFormat.model_validate(fmt)
+    cols = {fmt.time.column: U.from_si(np.asarray(time, dtype=float), fmt.time.unit)}
+    for name, values in signals.items():
+        sc = fmt.signals.get(name)
+        if sc is None:
+            raise LogError(f"signal {name!r} is not mapped", where="format.signals",
+                           hint=f"map {', '.join(signals)}")
+        cols[sc.column] = signal_from_si(values, sc, p_atm)
+    return pd.DataFrame(cols)
+
+
+def write_log(path: str | Path, df: pd.DataFrame, force: bool = False) -> Path:
+    """Write a :func:`log_frame` table as CSV (6 decimals) or Parquet by the file's suffix,
+    atomically; an existing file is refused unless ``force``."""
+    from pamid.errors import OutputError
+    from pamid.io.writers import write_parquet, write_text
+
+    path = Path(path)
+    if path.exists() and not force:
+        raise OutputError("file exists", where=str(path), hint="pass --force to overwrite")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix.lower() in PARQUET_SUFFIXES:
+        return write_parquet(path, df)
+    return write_text(path, df.to_csv(index=False, float_format="%.6f"))

@@ -435,6 +435,13 @@ def _arm_experiment(cfg, exp, log, model, margin: float = 20e3):
     return inputs, measured, np.ones(3, dtype=bool)
 
 
+def _arm_synth(cfg, model, theta_si, rng, dt, substeps):
+    """The arm's synthetic logs (:func:`pamid.synthesis.arm.arm_logs`)."""
+    from pamid.synthesis.arm import arm_logs
+
+    return arm_logs(cfg, model, theta_si, rng, dt, substeps)
+
+
 def _descriptor():
     from pamid.models.registry import ModelDescriptor
 
@@ -452,7 +459,7 @@ def _descriptor():
             },
         },
         reference_label="paper (Table 4)", signals=_arm_signals, log_signals=_arm_log_signals,
-        experiment=_arm_experiment, config_keys=("muscles",), experiment_keys=("configuration",))
+        experiment=_arm_experiment, synth=_arm_synth, config_keys=("muscles",), experiment_keys=("configuration",))
 
 
 DESCRIPTOR = _descriptor()

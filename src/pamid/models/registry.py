@@ -94,6 +94,10 @@ class ModelDescriptor:
     forced : callable, optional
         ``forced(cfg) -> {parameter: value}``: parameter values the config's options fix
         (user units).
+    synth : callable, optional
+        ``synth(cfg, model, theta_si, rng, dt, substeps)``: the model's own way of making
+        synthetic logs when a synth config gives no ``inputs:`` (the arm's closed-loop PID),
+        yielding ``(log spec, time, {signal: SI values})``; None: open-loop ``inputs:`` only.
     config_keys, experiment_keys : tuple of str
         Keys of the identify config (and of each experiment) that apply to this model only.
     source : str
@@ -112,6 +116,7 @@ class ModelDescriptor:
     experiment: Callable | None = None
     check_config: Callable | None = None
     forced: Callable | None = None
+    synth: Callable | None = None
     config_keys: tuple[str, ...] = ()
     experiment_keys: tuple[str, ...] = ()
     source: str = "built-in"
