@@ -20,7 +20,8 @@ import numpy as np
 import pandas as pd
 
 from pamid.errors import ConfigError, PamidError
-from pamid.ga import GeneticAlgorithm, polish
+from pamid.ga.checkpoint import fingerprint
+from pamid.ga.runner import Progress, inverse_loss, run_search
 from pamid.identification.problem import Experiment, FitnessSpec, IdentificationProblem
 from pamid.io import units as U
 from pamid.io.config import IdentifyConfig, SynthConfig, load_identify_config, load_synth_config, read_yaml
@@ -33,20 +34,6 @@ __all__ = ["IdentificationResult", "SimulationResult", "ControlResult", "TuningR
            "synth", "load_params", "Progress"]
 
 SIGNALS = ("theta1", "p_left", "p_right")
-
-
-@dataclass
-class Progress:
-    """What a progress callback receives after every generation."""
-
-    generation: int
-    generations: int
-    best_fitness: float
-    rmse: dict[str, float]
-    evaluations: int
-    elapsed_s: float
-    eta_s: float | None
-    phase: str = "ga"  #: "ga", or "polish" (then ``generation`` counts the polish's evaluations)
 
 
 @dataclass
@@ -246,64 +233,6 @@ def _signals(problem: IdentificationProblem) -> tuple[str, ...]:
     return tuple(problem.fitness_spec.signals[j] for j in _report_order(problem))
 
 
-# ---------------------------------------------------------------- GA runs with checkpoints
-
-#: settings that may change between a run and its resumption (termination and output only)
-_RESUMABLE = {"output_dir", "source"}
-_GA_RESUMABLE = {"generations", "stall_generations", "stall_tol", "target_fitness", "max_time_s", "checkpoint_every"}
-
-
-def fingerprint(cfg, files: list[Path] = ()) -> str:
-    """SHA-256 of what a run's result depends on: the config (less its termination and output
-    settings, which a resumed run may change) and the bytes of its input files."""
-    import hashlib
-    import json
-
-    data = cfg.model_dump(mode="json", exclude=_RESUMABLE)
-    for k in _GA_RESUMABLE:
-        data.get("ga", {}).pop(k, None)
-    h = hashlib.sha256(json.dumps(data, sort_keys=True).encode())
-    for f in files:
-        try:
-            h.update(Path(f).read_bytes())
-        except OSError:
-            pass
-    return h.hexdigest()
-
-
-def _run_ga(ga: GeneticAlgorithm, callback, cfg, fp: str, checkpoint_dir: Path | None, resume: Path | None):
-    """``ga.run`` with periodic checkpoints, a checkpoint on Ctrl-C, and resumption."""
-    from pamid.errors import Interrupted
-    from pamid.ga import load_checkpoint, save_checkpoint
-
-    every = cfg.ga.checkpoint_every
-    # the last completed state and the generator's state at that moment: Ctrl-C arrives in
-    # the middle of a generation, after the generator has moved on
-    last = {"state": None, "rng": None}
-
-    def cb(state) -> bool:
-        last["state"], last["rng"] = state, ga.rng.bit_generator.state
-        if checkpoint_dir is not None and every and state.generation % every == 0:
-            save_checkpoint(checkpoint_dir, state, last["rng"], fp)
-        return callback(state)
-
-    start = None
-    if resume is not None:
-        start, rng_state, _ = load_checkpoint(resume, fp)
-        ga.rng.bit_generator.state = rng_state
-        last["state"], last["rng"] = start, rng_state
-    try:
-        return ga.run(cb, state=start)
-    except KeyboardInterrupt:
-        state = last["state"]
-        if checkpoint_dir is not None and state is not None:
-            save_checkpoint(checkpoint_dir, state, last["rng"], fp)
-            raise Interrupted(f"interrupted after generation {state.generation}; checkpoint saved",
-                              where=str(checkpoint_dir.parent),
-                              hint=f"continue with --resume {checkpoint_dir.parent}") from None
-        raise
-
-
 # ---------------------------------------------------------------- identify
 
 def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None = None,
@@ -331,52 +260,23 @@ def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None =
     cfg = _as_config(config, overrides)
     _set_threads(cfg)
     problem = build_problem(cfg)
-    rng = np.random.default_rng(cfg.seed)
     g = cfg.ga
-    opts = g.options()
     _, _, fixed, initial = cfg.bounds()
     seeds = None
     if initial:
         seeds = problem.encode(problem.spec.from_dict(initial, base=(problem.lower + problem.upper) / 2))
-    ga = GeneticAlgorithm(problem.evaluate, problem.dim, opts, rng, fixed=problem.ga_fixed(), initial=seeds)
 
-    cache: dict[bytes, dict[str, float]] = {}
-    t_start = time.perf_counter()
+    def describe(best_x: np.ndarray) -> dict[str, float]:
+        ev = problem.evaluate_params(problem.decode(best_x[None, :]))
+        return dict(zip(problem.fitness_spec.signals, map(float, ev.rmse[0])))
 
-    def callback(state) -> bool:
-        if progress is None:
-            return False
-        key = state.best_x.tobytes()
-        if key not in cache:
-            ev = problem.evaluate_params(problem.decode(state.best_x[None, :]))
-            cache.clear()
-            cache[key] = dict(zip(problem.fitness_spec.signals, map(float, ev.rmse[0])))
-        elapsed = time.perf_counter() - t_start
-        gen = state.generation
-        eta = elapsed / gen * (g.generations - gen) if gen > 0 else None
-        return bool(progress(Progress(gen, g.generations, float(state.best_fitness), cache[key],
-                                      int(state.evaluations), elapsed, eta)))
-
-    fp = fingerprint(cfg, [e.log for e in cfg.experiments])
-    res = _run_ga(ga, callback, cfg, fp, Path(checkpoint_dir) if checkpoint_dir else None,
-                  Path(resume) if resume else None)
-    best_x = res.x
-    evaluations = res.evaluations
-    polish_info = None
-    if g.polish.enabled:
-        def polish_progress(nfev: int, best: float) -> None:
-            if progress is not None:
-                progress(Progress(nfev, g.polish.maxiter or 0, best, {}, evaluations + nfev,
-                                  time.perf_counter() - t_start, None, phase="polish"))
-
-        pr = polish(problem.evaluate, best_x, fixed=problem.ga_fixed(), method=g.polish.method,
-                    maxiter=g.polish.maxiter, loss=lambda f: 1.0 / f if f > 0 else math.inf,
-                    progress=polish_progress)
-        polish_info = {"fitness_before": float(res.fitness), "fitness_after": float(pr.fitness),
-                       "nfev": int(pr.nfev), "method": g.polish.method}
-        best_x = pr.x
-        evaluations += int(pr.nfev)
-    elapsed = time.perf_counter() - t_start
+    run = run_search(problem.evaluate, problem.dim, g.options(), cfg.seed, fixed=problem.ga_fixed(), initial=seeds,
+                     progress=progress, describe=describe, checkpoint_every=g.checkpoint_every,
+                     fingerprint=fingerprint(cfg, [e.log for e in cfg.experiments]), checkpoint_dir=checkpoint_dir,
+                     resume=resume, polish_method=g.polish.method if g.polish.enabled else None,
+                     polish_maxiter=g.polish.maxiter, polish_loss=inverse_loss, polish_progress=True)
+    res, best_x, evaluations, polish_info = run.ga, run.x, run.evaluations, run.polish
+    elapsed = run.elapsed_s
     values = problem.decode(best_x[None, :])[0]
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     step_check = half_step_check(problem, values, fitness)
@@ -642,34 +542,19 @@ def tune_controller(config, *, overrides: Mapping | None = None,
     cfg = _as_control_config(config, overrides)
     problem = _tuning_problem(cfg)
     g = cfg.ga
-    opts = g.options()
     from pamid.control.gains import default_values
 
     spec = problem.spec
     start = dict(zip(spec.gains, default_values(spec, cfg.controller.error_unit)[0]))
     start.update(cfg.controller.gains)
     seeds = problem.encode([start[n] for n in spec.gains]) if cfg.controller.gains else None
-    ga = GeneticAlgorithm(problem.evaluate, problem.dim, opts, np.random.default_rng(cfg.seed),
-                          fixed=problem.ga_fixed(), initial=seeds)
     t0 = time.perf_counter()
-
-    def callback(state) -> bool:
-        if progress is None:
-            return False
-        elapsed = time.perf_counter() - t0
-        gen = state.generation
-        eta = elapsed / gen * (g.generations - gen) if gen > 0 else None
-        return bool(progress(Progress(gen, g.generations, float(-state.best_fitness), {},
-                                      int(state.evaluations), elapsed, eta)))
-
     files = [s.reference.file for s in cfg.scenarios if s.reference.file is not None]
-    res = _run_ga(ga, callback, cfg, fingerprint(cfg, files), Path(checkpoint_dir) if checkpoint_dir else None,
-                  Path(resume) if resume else None)
-    best_x, evaluations = res.x, int(res.evaluations)
-    if g.polish.enabled:
-        pr = polish(problem.evaluate, best_x, fixed=problem.ga_fixed(), method=g.polish.method,
-                    maxiter=g.polish.maxiter)
-        best_x, evaluations = pr.x, evaluations + int(pr.nfev)
+    run = run_search(problem.evaluate, problem.dim, g.options(), cfg.seed, fixed=problem.ga_fixed(), initial=seeds,
+                     progress=progress, display=lambda f: -f, checkpoint_every=g.checkpoint_every,
+                     fingerprint=fingerprint(cfg, files), checkpoint_dir=checkpoint_dir, resume=resume,
+                     polish_method=g.polish.method if g.polish.enabled else None, polish_maxiter=g.polish.maxiter)
+    res, best_x, evaluations = run.ga, run.x, run.evaluations
     values = problem.decode(best_x[None, :])[0]
     cost, scen, traces = problem.report(values)
     history = pd.DataFrame(res.history)

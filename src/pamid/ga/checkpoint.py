@@ -28,7 +28,7 @@ import numpy as np
 from pamid.errors import CheckpointError
 from pamid.ga.engine import HISTORY_KEYS, GAState
 
-__all__ = ["save_checkpoint", "load_checkpoint", "CHECKPOINT_FORMAT"]
+__all__ = ["save_checkpoint", "load_checkpoint", "fingerprint", "CHECKPOINT_FORMAT", "RESUMABLE", "GA_RESUMABLE"]
 
 CHECKPOINT_FORMAT = 1
 _JSON = "checkpoint.json"
@@ -167,3 +167,26 @@ def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None) -
                         best_fitness=float(meta["best_fitness"]), evaluations=int(meta["evaluations"]),
                         stall=int(meta["stall"]), elapsed_s=float(meta["elapsed_s"]), history=hist)
     return state, meta["rng"]["state"], meta
+
+
+#: settings that may change between a run and its resumption (termination and output only)
+RESUMABLE = frozenset({"output_dir", "source"})
+#: GA settings that may change between a run and its resumption
+GA_RESUMABLE = frozenset({"generations", "stall_generations", "stall_tol", "target_fitness", "max_time_s",
+                          "checkpoint_every"})
+
+
+def fingerprint(cfg, files=()) -> str:
+    """SHA-256 of what a run's result depends on: a pydantic config (less its termination and
+    output settings, :data:`RESUMABLE` and the ``ga`` section's :data:`GA_RESUMABLE`, which a
+    resumed run may change) and the bytes of its input files."""
+    data = cfg.model_dump(mode="json", exclude=set(RESUMABLE))
+    for k in GA_RESUMABLE:
+        data.get("ga", {}).pop(k, None)
+    h = hashlib.sha256(json.dumps(data, sort_keys=True).encode())
+    for f in files:
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            pass
+    return h.hexdigest()

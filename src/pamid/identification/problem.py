@@ -20,9 +20,10 @@ from typing import Literal, Mapping, Sequence
 import numpy as np
 
 from pamid.errors import ConfigError
+from pamid.ga.box import BoxProblem
 from pamid.identification.metrics import fit_percent, rmse
 from pamid.models.base import Model, as_population
-from pamid.sim.replay import STATUS_OK, STATUS_STOPPED, replay, substeps_for
+from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_STOPPED, replay, substeps_for
 
 __all__ = ["Experiment", "FitnessSpec", "IdentificationProblem", "Evaluation"]
 
@@ -104,8 +105,9 @@ class Evaluation:
     status: np.ndarray
 
 
-class IdentificationProblem:
-    """Identify a model's parameters from logs.
+class IdentificationProblem(BoxProblem):
+    """Identify a model's parameters from logs (a :class:`~pamid.ga.box.BoxProblem` over the
+    model's parameters: bounds, fixed values and the genome mapping).
 
     Parameters
     ----------
@@ -130,25 +132,11 @@ class IdentificationProblem:
                  step: float = 5e-3, backend: str = "numba"):
         self.model = model
         self.spec = model.params
+        super().__init__(self.spec.names, lower, upper, fixed, where="parameters")
         self.experiments = tuple(experiments)
         self.fitness_spec = fitness
-        self.lower = np.asarray(lower, dtype=float)
-        self.upper = np.asarray(upper, dtype=float)
-        self.fixed = dict(fixed or {})
         self.step = float(step)
         self.backend = backend
-        d = len(self.spec)
-        if self.lower.shape != (d,) or self.upper.shape != (d,):
-            raise ConfigError(f"bounds must have {d} entries", where="parameters")
-        for i, p in enumerate(self.spec):
-            if not self.lower[i] <= self.upper[i]:
-                raise ConfigError(f"lower bound {self.lower[i]} is above upper bound {self.upper[i]}",
-                                  where=f"parameters.{p.name}", hint="did you swap lower and upper?")
-        for name, v in self.fixed.items():
-            i = self.spec.index(name)
-            if not self.lower[i] <= v <= self.upper[i]:
-                raise ConfigError(f"fixed value {v} lies outside the range [{self.lower[i]}, {self.upper[i]}]",
-                                  where=f"parameters.{name}.fixed", hint="widen the bounds or change the value")
         if not self.experiments:
             raise ConfigError("no experiments to fit", where="experiments", hint="list at least one log")
         self.substeps = [substeps_for(e.dt, self.step) for e in self.experiments]
@@ -165,37 +153,6 @@ class IdentificationProblem:
         if fitness.variant == "nrmse" and np.any(self._used & ~(self._std > 0)):
             raise ConfigError("the nrmse fitness needs signals that vary", where="fitness.variant",
                               hint="use variant: rmse for constant signals")
-
-    # ---------------------------------------------------------------- genome mapping
-    @property
-    def dim(self) -> int:
-        """Number of genes (all parameters; fixed ones are held by the GA)."""
-        return len(self.spec)
-
-    def ga_fixed(self) -> dict[int, float]:
-        """Fixed genes as ``{index: position in [0, 1]}`` for the GA, including zero-width ranges."""
-        out = {}
-        for i, p in enumerate(self.spec):
-            width = self.upper[i] - self.lower[i]
-            if p.name in self.fixed:
-                out[i] = 0.0 if width == 0 else float((self.fixed[p.name] - self.lower[i]) / width)
-            elif width == 0:
-                out[i] = 0.0
-        return out
-
-    def decode(self, genomes: np.ndarray) -> np.ndarray:
-        """Unit-cube genomes ``(n, d)`` to parameter values (user units) ``(n, d)``."""
-        g = as_population(genomes, self.dim)
-        vals = self.lower + g * (self.upper - self.lower)
-        for name, v in self.fixed.items():
-            vals[:, self.spec.index(name)] = v
-        return vals
-
-    def encode(self, values: np.ndarray) -> np.ndarray:
-        """Parameter values (user units) ``(n, d)`` to unit-cube genomes, clipped to [0, 1]."""
-        v = as_population(values, self.dim)
-        width = np.where(self.upper > self.lower, self.upper - self.lower, 1.0)
-        return np.clip((v - self.lower) / width, 0.0, 1.0)
 
     # ---------------------------------------------------------------- evaluation
     def _initial_states(self, e: Experiment, c: np.ndarray) -> np.ndarray:
@@ -221,7 +178,7 @@ class IdentificationProblem:
         c, valid = self.model.pack(self.spec.to_si(vals))
         y = self.model.n_outputs
         sse = np.zeros((y, n))
-        status = np.where(valid, STATUS_OK, 1).astype(np.int8)
+        status = np.where(valid, STATUS_OK, STATUS_INVALID).astype(np.int8)
         w = np.where(self._used, self.fitness_spec.weights, 0.0)
         # sum_j coef_j sqrt(SSE_j) is the fitness's denominator, SSE in SI
         coef = w * self.fitness_spec.scales / np.sqrt(np.where(self._used, self._n_total, 1.0))

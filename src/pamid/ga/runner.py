@@ -1,0 +1,184 @@
+"""One search run, shared by every GA job (identification, controller tuning): the seeded
+initial population, progress after every generation, periodic checkpoints and Ctrl-C,
+resumption, and the local polish of the best.
+
+The runner knows the GA and the objective's sign, nothing of models or controllers; the
+jobs give it their objective (maximised), their genome mapping's fixed genes and initial
+genomes, and a function that describes a genome for the progress display.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from pamid.ga.engine import GAOptions, GAResult, GeneticAlgorithm
+from pamid.ga.polish import polish
+
+__all__ = ["Progress", "SearchResult", "run_search", "run_with_checkpoints", "inverse_loss"]
+
+
+@dataclass
+class Progress:
+    """What a progress callback receives after every generation."""
+
+    generation: int
+    generations: int
+    best_fitness: float
+    rmse: dict[str, float]
+    evaluations: int
+    elapsed_s: float
+    eta_s: float | None
+    phase: str = "ga"  #: "ga", or "polish" (then ``generation`` counts the polish's evaluations)
+
+
+@dataclass
+class SearchResult:
+    """The outcome of :func:`run_search`.
+
+    Attributes
+    ----------
+    x : ndarray, shape (d,)
+        The best genome (after the polish, when it ran).
+    ga : GAResult
+        The GA's own result (history, message, counters).
+    evaluations : int
+        Objective evaluations, the polish's included.
+    polish : dict or None
+        ``{"fitness_before", "fitness_after", "nfev", "method"}`` when the polish ran.
+    elapsed_s : float
+        Wall-clock time of the search (s).
+    """
+
+    x: np.ndarray
+    ga: GAResult
+    evaluations: int
+    polish: dict | None
+    elapsed_s: float
+
+
+def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, checkpoint_dir: Path | None,
+                         resume: Path | None) -> GAResult:
+    """``ga.run`` with a checkpoint every ``every`` generations (0: never), a checkpoint on
+    Ctrl-C (then :class:`~pamid.errors.Interrupted`), and resumption from ``resume``."""
+    from pamid.errors import Interrupted
+    from pamid.ga.checkpoint import load_checkpoint, save_checkpoint
+
+    # the last completed state and the generator's state at that moment: Ctrl-C arrives in
+    # the middle of a generation, after the generator has moved on
+    last = {"state": None, "rng": None}
+
+    def cb(state) -> bool:
+        last["state"], last["rng"] = state, ga.rng.bit_generator.state
+        if checkpoint_dir is not None and every and state.generation % every == 0:
+            save_checkpoint(checkpoint_dir, state, last["rng"], fp)
+        return callback(state)
+
+    start = None
+    if resume is not None:
+        start, rng_state, _ = load_checkpoint(resume, fp)
+        ga.rng.bit_generator.state = rng_state
+        last["state"], last["rng"] = start, rng_state
+    try:
+        return ga.run(cb, state=start)
+    except KeyboardInterrupt:
+        state = last["state"]
+        if checkpoint_dir is not None and state is not None:
+            save_checkpoint(checkpoint_dir, state, last["rng"], fp)
+            raise Interrupted(f"interrupted after generation {state.generation}; checkpoint saved",
+                              where=str(checkpoint_dir.parent),
+                              hint=f"continue with --resume {checkpoint_dir.parent}") from None
+        raise
+
+
+def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: GAOptions, seed: int, *,
+               fixed: Mapping[int, float], initial: np.ndarray | None = None,
+               progress: Callable[[Progress], Any] | None = None,
+               describe: Callable[[np.ndarray], dict[str, float]] | None = None,
+               display: Callable[[float], float] = float,
+               checkpoint_every: int = 0, fingerprint: str = "", checkpoint_dir: str | Path | None = None,
+               resume: str | Path | None = None, polish_method: str | None = None,
+               polish_maxiter: int | None = None, polish_loss: Callable[[float], float] | None = None,
+               polish_progress: bool = False) -> SearchResult:
+    """Run the GA on ``evaluate`` (maximised over ``[0, 1]^dim``), then polish its best.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(genomes (n, d)) -> (n,)`` fitness (higher is better).
+    dim : int
+        Genes.
+    options : GAOptions
+        The GA's settings.
+    seed : int
+        Seed of the one ``numpy.random.Generator`` of the run.
+    fixed : mapping of int to float
+        Genes held at a position in ``[0, 1]``.
+    initial : ndarray, shape (k, d), optional
+        Genomes seeded into the first population.
+    progress : callable, optional
+        Called with a :class:`Progress` after every generation (and every polish
+        evaluation with ``polish_progress``); a truthy return stops the GA.
+    describe : callable, optional
+        ``describe(best genome) -> {signal: error}`` for the progress display (called once
+        per new best).
+    display : callable
+        Maps the GA's fitness to the number shown as ``best_fitness`` (tuning shows its cost).
+    checkpoint_every, fingerprint, checkpoint_dir, resume
+        Checkpoints every K generations (0: never) into ``checkpoint_dir`` under the run's
+        ``fingerprint``; ``resume`` continues a checkpoint bit for bit.
+    polish_method, polish_maxiter, polish_loss
+        The local polish (:func:`pamid.ga.polish`); None method: no polish.
+    polish_progress : bool
+        Report the polish's evaluations to ``progress`` (phase ``"polish"``).
+    """
+    rng = np.random.default_rng(seed)
+    ga = GeneticAlgorithm(evaluate, dim, options, rng, fixed=dict(fixed), initial=initial)
+    cache: dict[bytes, dict[str, float]] = {}
+    t_start = time.perf_counter()
+
+    def callback(state) -> bool:
+        if progress is None:
+            return False
+        rmse: dict[str, float] = {}
+        if describe is not None:
+            key = state.best_x.tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = describe(state.best_x)
+            rmse = cache[key]
+        elapsed = time.perf_counter() - t_start
+        gen = state.generation
+        eta = elapsed / gen * (options.generations - gen) if gen > 0 else None
+        return bool(progress(Progress(gen, options.generations, display(float(state.best_fitness)), rmse,
+                                      int(state.evaluations), elapsed, eta)))
+
+    res = run_with_checkpoints(ga, callback, checkpoint_every, fingerprint,
+                               Path(checkpoint_dir) if checkpoint_dir else None, Path(resume) if resume else None)
+    best_x = res.x
+    evaluations = int(res.evaluations)
+    info = None
+    if polish_method is not None:
+        def on_polish(nfev: int, best: float) -> None:
+            if progress is not None:
+                progress(Progress(nfev, polish_maxiter or 0, display(best), {}, evaluations + nfev,
+                                  time.perf_counter() - t_start, None, phase="polish"))
+
+        pr = polish(evaluate, best_x, fixed=dict(fixed), method=polish_method, maxiter=polish_maxiter,
+                    loss=polish_loss, progress=on_polish if polish_progress else None)
+        info = {"fitness_before": float(res.fitness), "fitness_after": float(pr.fitness),
+                "nfev": int(pr.nfev), "method": polish_method}
+        best_x = pr.x
+        evaluations += int(pr.nfev)
+    return SearchResult(x=best_x, ga=res, evaluations=evaluations, polish=info,
+                        elapsed_s=time.perf_counter() - t_start)
+
+
+def inverse_loss(f: float) -> float:
+    """The polish's loss for a fitness ``1 / error``: the error (``inf`` where f <= 0)."""
+    return 1.0 / f if f > 0 else math.inf
