@@ -14,8 +14,8 @@ format:
     p: {column: p_kPa, unit: kPa, reference: gauge}                      # muscle pressure sensor
 
 experiments:
-  - {name: steps1, log: logs/steps1.csv}
-  - {name: steps2, log: logs/steps2.csv}
+  - {name: steps, log: logs/steps.csv}
+  - {name: multisine, log: logs/multisine.csv}
 
 parameters:
   # only n^2 m, c/m, Fc/m, b and tau shape the logs: the mass is weighed and held

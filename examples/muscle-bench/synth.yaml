@@ -1,6 +1,6 @@
 # Synthetic logs of the muscle bench: pamid synth synth.yaml (run in this folder) writes
-# logs/steps1.csv and logs/steps2.csv, two open-loop runs of random steps of the
-# regulator command with noisy sensors.
+# logs/steps.csv and logs/multisine.csv, two open-loop runs of the regulator command (random
+# steps, then a multisine) with noisy sensors.
 seed: 7
 model: {python: model.py:MuscleBench}
 constants: {L0_mm: 200.0, p_atm_kPa: 101.3}
@@ -29,5 +29,9 @@ format:
 
 output_dir: logs
 logs:
-  - {name: steps1, path: steps1.csv}
-  - {name: steps2, path: steps2.csv}
+  - {name: steps, path: steps.csv}          # the top-level inputs: random steps
+  - name: multisine
+    path: multisine.csv
+    inputs:                                 # this log's own waveform
+      p_cmd: {kind: multisine, offset: 280, amplitude: 170, frequencies_hz: [0.1, 0.23, 0.41, 0.7, 1.1],
+              minimum: 20}

@@ -434,7 +434,7 @@ def synth(config: SynthConfig | str | Path, *, overrides: Mapping | None = None,
     for path in targets:
         if path.exists() and not force:
             raise OutputError("file exists", where=str(path), hint="pass --force to overwrite")
-    make = open_loop_logs if cfg.inputs is not None else desc.synth
+    make = open_loop_logs if cfg.open_loop else desc.synth
     p_atm = getattr(model, "p_atm", 101_300.0)
     paths = []
     for (lg, time_s, signals), path in zip(make(cfg, model, theta_si, rng, dt, sub), targets):

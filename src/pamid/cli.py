@@ -62,10 +62,10 @@ def _friendly_errors():
     try:
         yield
     except Interrupted as exc:
-        err.print(f"[bold yellow]interrupted:[/] {exc.one_line()}", highlight=False, soft_wrap=True)
+        err.print(f"[bold yellow]interrupted:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
         raise typer.Exit(130)
     except PamidError as exc:
-        err.print(f"[bold red]error:[/] {exc.one_line()}", highlight=False, soft_wrap=True)
+        err.print(f"[bold red]error:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
         raise typer.Exit(1)
     except KeyboardInterrupt:
         err.print("[bold red]interrupted[/]")
@@ -73,7 +73,7 @@ def _friendly_errors():
     except typer.Exit:
         raise
     except Exception as exc:  # a bug, not a user mistake: still one line
-        err.print(f"[bold red]internal error:[/] {type(exc).__name__}: {exc} (please report this with your config)",
+        err.print(f"[bold red]internal error:[/] {escape(f'{type(exc).__name__}: {exc}')} (please report this with your config)",
                   highlight=False, soft_wrap=True)
         raise typer.Exit(1)
 

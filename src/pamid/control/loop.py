@@ -21,7 +21,7 @@ from pamid.control.laws import pid_update
 from pamid.models.arm import L2, L3
 from pamid.models.ops import wide_vectors
 from pamid.models.raxis import ACTIVE, PMAX2, TwoAxisPlant, two_axis_check
-from pamid.sim.replay import FASTMATH, STATUS_UNSTABLE
+from pamid.sim.replay import FASTMATH, STATUS_OK, STATUS_UNSTABLE
 from pamid.sim.rk4 import make_rk4
 
 #: candidates per block of the closed-loop kernel (one block per prange iteration): 64 with
@@ -98,8 +98,8 @@ class LoopResult:
         theta2 (rad) and the contour (m), control effort sum(u^2), saturated samples.
     n_samples : int
     status : ndarray of int8, shape (N,)
-        0 ok, 2 unstable (the plant state left the physical region, or the control law
-        returned a non-finite command).
+        :class:`~pamid.sim.status.Status`: OK, or UNSTABLE (the plant state left the
+        physical region, or the control law returned a non-finite command).
     traces : ndarray, shape (T, 8, N) or None
         theta1, theta2, u_cmd, p_a, p_b, p2, x, y at each sample (SI).
     """
@@ -112,7 +112,7 @@ class LoopResult:
     def rmse(self, row: str) -> np.ndarray:
         """RMSE (SI) of ``"sse1"``, ``"sse2"`` or ``"sse_contour"``; inf where unstable."""
         v = np.sqrt(self.metrics[METRICS.index(row)] / self.n_samples)
-        return np.where(self.status == 0, v, np.inf)
+        return np.where(self.status == STATUS_OK, v, np.inf)
 
 
 def make_plant_block(plant_cls, n_states: int, n_inputs: int):
@@ -299,7 +299,7 @@ def _make_kernel(law, key: str):
                 i = o + w
                 for r in range(8):
                     metrics[r, i] = acc[r, w]
-                if status[i] != 0:
+                if status[i] != STATUS_OK:
                     for r in (0, 1, 2, 3, 4, 5):
                         metrics[r, i] = np.inf
 

@@ -18,6 +18,7 @@ from pamid.control.loop import METRICS, LoopInputs, run_loop
 from pamid.errors import ConfigError
 from pamid.models.arm import ARM_PARAMS, ArmModel
 from pamid.models.raxis import RAxis, TwoAxisPlant
+from pamid.sim.status import Status
 
 __all__ = ["Scenario", "build_scenarios", "TuningProblem"]
 
@@ -186,7 +187,7 @@ class TuningProblem:
         for s in self.scenarios:
             r = run_loop(self.spec.law, internal, s.inputs, record=True)
             m = r.metrics[:, 0]
-            ok = r.status[0] == 0
+            ok = r.status[0] == Status.OK
             rm1 = float(np.degrees(r.rmse("sse1")[0]))
             total += s.weight * rm1 if s.weight > 0 else 0.0
             entry = {"theta1": {"rmse_deg": rm1, "max_deg": float(np.degrees(m[1])) if ok else math.inf},

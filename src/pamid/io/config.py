@@ -484,23 +484,6 @@ class SensorsConfig(Strict):
     pressure_noise_kPa: float = Field(0.5, ge=0)
 
 
-class SynthLogConfig(Strict):
-    """One synthetic log to write."""
-
-    name: str
-    path: Path
-    configuration: Configuration = "short"
-
-    @field_validator("configuration", mode="before")
-    @classmethod
-    def _configuration(cls, v):
-        return _parse_configuration(v)
-
-    @property
-    def theta2_rad(self) -> float:
-        return ExperimentConfig(log=self.path, configuration=self.configuration).theta2_rad
-
-
 class InputWaveConfig(Strict):
     """The waveform of one model input in a synth config (values in the unit of the input's
     column in ``format``)."""
@@ -514,6 +497,25 @@ class InputWaveConfig(Strict):
     hold_s: tuple[float, float] = Field((0.5, 2.0), description="range of the hold time of each step (s)")
     minimum: float | None = Field(None, description="clip the waveform below this (the column's unit)")
     maximum: float | None = Field(None, description="clip the waveform above this (the column's unit)")
+
+
+class SynthLogConfig(Strict):
+    """One synthetic log to write."""
+
+    name: str
+    path: Path
+    configuration: Configuration = "short"
+    inputs: dict[str, InputWaveConfig] | None = Field(
+        None, description="this log's own waveforms (open loop), over the top-level inputs")
+
+    @field_validator("configuration", mode="before")
+    @classmethod
+    def _configuration(cls, v):
+        return _parse_configuration(v)
+
+    @property
+    def theta2_rad(self) -> float:
+        return ExperimentConfig(log=self.path, configuration=self.configuration).theta2_rad
 
 
 class SynthConfig(Strict):
@@ -567,6 +569,16 @@ class SynthConfig(Strict):
         """The model object with the config's constants (SI)."""
         return self.descriptor.default_model() if self.constants is None else self.constants.model()
 
+    @property
+    def open_loop(self) -> bool:
+        """Whether the logs are driven by ``inputs:`` waveforms (any model) rather than the
+        model's own generator (the arm's ``excitation:``)."""
+        return self.inputs is not None or any(lg.inputs for lg in self.logs)
+
+    def waves(self, log: "SynthLogConfig") -> dict[str, InputWaveConfig]:
+        """The waveform of each input for one log: its own, else the top-level ones."""
+        return {**(self.inputs or {}), **(log.inputs or {})}
+
     @model_validator(mode="after")
     def _for_model(self, info) -> "SynthConfig":
         desc = descriptor_of(self.model, _base_of(info) or (self.source.parent if self.source else None))
@@ -580,15 +592,21 @@ class SynthConfig(Strict):
                 raise ValueError(f"format: model {desc.name} needs a column mapping of its inputs "
                                  f"({', '.join(desc.inputs)}) and outputs ({', '.join(desc.outputs)})")
             self.__dict__["format"] = LogFormat.model_validate(desc.default_format)
-        if self.inputs is None:
+        if not self.open_loop:
             if desc.synth is None:
                 raise ValueError(f"inputs: model {desc.name} is driven open loop: give a waveform for each of its "
                                  f"inputs ({', '.join(desc.inputs)})")
         else:
-            unknown = [k for k in self.inputs if k not in desc.inputs]
-            if unknown:
-                raise ValueError(f"inputs.{unknown[0]}: not an input of model {desc.name} "
-                                 f"(its inputs: {', '.join(desc.inputs)})")
+            for i, lg in enumerate(self.logs):
+                waves = self.waves(lg)
+                unknown = [k for k in waves if k not in desc.inputs]
+                if unknown:
+                    raise ValueError(f"inputs.{unknown[0]}: not an input of model {desc.name} "
+                                     f"(its inputs: {', '.join(desc.inputs)})")
+                missing = [k for k in desc.inputs if k not in waves]
+                if missing:
+                    raise ValueError(f"logs[{i}]: no waveform for input {missing[0]!r} of model {desc.name}; give "
+                                     f"inputs: {{{', '.join(desc.inputs)}}} (top level or per log)")
             for key, given in (("initial", self.initial), ("noise", self.noise)):
                 bad = [k for k in given if k not in desc.outputs]
                 if bad:

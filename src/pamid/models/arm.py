@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from pamid.models.ops import clip, col, maximum, minimum, where
 from pamid.models.vmath import vcos, vexp, vlog, vlog2
-from pamid.models.base import Model, Param, ParamSpec, as_population, column_forms, kernel
+from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models import kinematics
 
 __all__ = ["ArmModel", "ARM_PARAMS", "muscle_turns", "muscle_force", "muscle_volume", "valve_psi", "mass_flow",
@@ -43,11 +43,16 @@ ARM_PARAMS = ParamSpec((
     Param("Gain", "-", 1.0, "-", 0.988137, 0.8, 1.2, "valve command gain"),
 ))
 
-# Rows of the packed constants c (K, N).
-J_S, J_L, B, L0, BB, KN, CFA, CR, GAIN = 0, 1, 2, 3, 4, 5, 6, 7, 8
-PATM, PS, GAMMA, RT, R, C_CHOKED, C_SUB, E1 = 9, 10, 11, 12, 13, 14, 15, 16
-L2, L3, RMIN2, RSPAN2, PAYLOAD, BSQ = 17, 18, 19, 20, 21, 22
-N_CONSTS = 23
+#: rows of the packed constants c (K, N): the parameters (SI), the fixed constants and derived
+#: quantities (KN = 1/(4 pi n^2), CFA = Cf A_v, C_CHOKED / C_SUB the flow function's factors,
+#: E1 = (gamma - 1)/gamma, RMIN2 / RSPAN2 of J(theta2), BSQ = b^2)
+ARM_CONSTANTS = Layout.of("ArmRows", (
+    "J_S", "J_L", "B", "L0", "BB", "KN", "CFA", "CR", "GAIN",
+    "PATM", "PS", "GAMMA", "RT", "R", "C_CHOKED", "C_SUB", "E1",
+    "L2", "L3", "RMIN2", "RSPAN2", "PAYLOAD", "BSQ"))
+(J_S, J_L, B, L0, BB, KN, CFA, CR, GAIN, PATM, PS, GAMMA, RT, R, C_CHOKED, C_SUB, E1,
+ L2, L3, RMIN2, RSPAN2, PAYLOAD, BSQ) = ARM_CONSTANTS
+N_CONSTS = len(ARM_CONSTANTS)
 
 
 def muscle_turns(L0, D, b):

@@ -187,7 +187,7 @@ def no_prepare(u, c, w):
 class Layout(tuple):
     """Named rows of a packed-constant array, generated from one tuple of names.
 
-    ``K = Layout.of("ArmConstants", ("J_S", "J_L", ...))`` gives ``K.J_S == 0``,
+    ``K = Layout.of("ArmRows", ("J_S", "J_L", ...))`` gives ``K.J_S == 0``,
     ``K.J_L == 1``, ... and ``len(K)``; a namedtuple, so compiled kernels read ``K.J_S`` as
     a constant. :meth:`extend` appends rows after an existing layout's (a composed plant).
     """

@@ -42,7 +42,7 @@ import numpy as np
 from numba.extending import register_jitable
 from pydantic import BaseModel, ConfigDict, Field
 
-from pamid.models.base import Model, Param, ParamSpec, as_population, column_forms, kernel
+from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models.ops import clip, col, maximum, where
 
 __all__ = ["ElbowModel", "ElbowDahlModel", "ELBOW_PARAMS", "tondu_force"]
@@ -77,11 +77,15 @@ ELBOW_PARAMS = ParamSpec((
     Param("rexdp", "-", 1.0, "-", 1.0, 1.0, 1.0, "exhaust rate limit / fill rate limit of the regulator (1: one limit dpmax)"),
 ))
 
+#: rows of the packed constants: the 24 parameters (SI, in ELBOW_PARAMS' order), then
+#: a = 3 / tan^2(alpha0), b = 1 / sin^2(alpha0), pi r0^2, omega_c and p_atm
+ELBOW_CONSTANTS = Layout.of("ElbowRows", (
+    "J", "BV", "FC", "MGL", "OFF", "TAU", "R0", "A0", "KT", "EPS0", "L0", "RP", "TH0", "FP", "FS", "WS", "REX",
+    "DPMAX", "DEPS2", "ZH", "KSTOP", "THSTOP", "PTH", "REXDP", "AA", "BB", "AREA", "WC", "PATM"))
 (J, BV, FC, MGL, OFF, TAU, R0, A0, KT, EPS0, L0, RP, TH0, FP, FS, WS, REX, DPMAX, DEPS2, ZH,
- KSTOP, THSTOP, PTH, REXDP) = range(24)
-AA, BB, AREA, WC, PATM = 24, 25, 26, 27, 28
-N_CONSTS = 29
-N_PARAMS = 24
+ KSTOP, THSTOP, PTH, REXDP, AA, BB, AREA, WC, PATM) = ELBOW_CONSTANTS
+N_CONSTS = len(ELBOW_CONSTANTS)
+N_PARAMS = len(ELBOW_PARAMS)
 
 
 @register_jitable(inline="always")

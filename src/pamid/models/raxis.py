@@ -30,16 +30,18 @@ from dataclasses import dataclass
 import numpy as np
 from numba.extending import register_jitable
 
-from pamid.models.arm import (ARM_PARAMS, N_CONSTS as ARM_K, PATM, ArmModel, arm_dynamics, arm_inertia,
+from pamid.models.arm import (ARM_CONSTANTS, ARM_PARAMS, N_CONSTS as ARM_K, PATM, ArmModel, arm_dynamics, arm_inertia,
                               arm_state_ok, muscle_turns)
-from pamid.models.base import Model, ParamSpec, column_forms, kernel
+from pamid.models.base import Model, ParamSpec, column_forms, extend_layout, kernel
 from pamid.models.ops import clip, col, maximum
 
 __all__ = ["RAxis", "TwoAxisPlant"]
 
-# rows after the arm's constants
-TAU2, R2, L02, B2SQ, KN2, K2, PRE2, J2, BV2, PMAX2, ACTIVE = range(ARM_K, ARM_K + 11)
-N_CONSTS = ARM_K + 11
+#: rows of the two-axis plant's packed constants: the arm's, then the R axis's
+TWO_AXIS_CONSTANTS = extend_layout(ARM_CONSTANTS, "TwoAxisRows", (
+    "TAU2", "R2", "L02", "B2SQ", "KN2", "K2", "PRE2", "J2", "BV2", "PMAX2", "ACTIVE"))
+TAU2, R2, L02, B2SQ, KN2, K2, PRE2, J2, BV2, PMAX2, ACTIVE = TWO_AXIS_CONSTANTS[ARM_K:]
+N_CONSTS = len(TWO_AXIS_CONSTANTS)
 
 
 @dataclass(frozen=True)

@@ -332,12 +332,15 @@ def _user_line(exc: BaseException, path: Path) -> str:
 
 # ---------------------------------------------------------------- checking a model
 
-def _where(desc: ModelDescriptor, fn) -> str:
+def _where(desc: ModelDescriptor, fn, exc: BaseException | None = None) -> str:
+    """``FILE:LINE: function`` of a model function: the line that raised ``exc`` when it is in
+    the function's file, else the function's first line."""
     code = getattr(fn, "__code__", None)
     name = getattr(fn, "__name__", "?")
     if code is None:
         return f"{desc.source}: {name}"
-    return f"{code.co_filename}:{code.co_firstlineno}: {name}"
+    line = _user_line(exc, Path(code.co_filename).resolve()).lstrip(":") if exc is not None else ""
+    return f"{code.co_filename}:{line or code.co_firstlineno}: {name}"
 
 
 def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) -> None:
@@ -374,7 +377,7 @@ def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) ->
         c, valid = model.pack(theta)
     except Exception as exc:
         raise ModelError(f"pack() failed at the default parameters: {type(exc).__name__}: {exc}",
-                         where=_where(desc, type(model).pack)) from None
+                         where=_where(desc, type(model).pack, exc)) from None
     c = np.asarray(c, dtype=float)
     if c.ndim != 2 or c.shape[1] != 1 or np.shape(valid) != (1,):
         raise ModelError(f"pack() must return constants (K, N) and validity (N,); for N = 1 it gave "
@@ -385,7 +388,7 @@ def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) ->
         x0 = np.asarray(model.initial_state(y0, {}, c), dtype=float)
     except Exception as exc:
         raise ModelError(f"initial_state() failed: {type(exc).__name__}: {exc}",
-                         where=_where(desc, type(model).initial_state)) from None
+                         where=_where(desc, type(model).initial_state, exc)) from None
     if x0.shape != (S, 1):
         raise ModelError(f"initial_state() must return ({S}, N) for the {S} states {', '.join(model.states)}; "
                          f"for N = 1 it gave {x0.shape}", where=_where(desc, type(model).initial_state))
@@ -404,7 +407,7 @@ def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) ->
                              where=_where(desc, fn)) from None
         except Exception as exc:
             raise ModelError(f"{type(exc).__name__}: {exc} (called in numpy form, w = slice(None))",
-                             where=_where(desc, fn), hint="use numpy functions and pamid.models.ops helpers "
+                             where=_where(desc, fn, exc), hint="use numpy functions and pamid.models.ops helpers "
                              "(where, maximum, clip) instead of if / min / max") from None
     if not at_log:
         return

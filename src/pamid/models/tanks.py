@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from pamid.models.base import Model, Param, ParamSpec, as_population, column_forms, kernel
+from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models.ops import maximum, where
 
 __all__ = ["TanksModel", "TANKS_PARAMS"]
@@ -42,7 +42,9 @@ TANKS_PARAMS = ParamSpec((
     Param("x2_0", "V", 1.0, "V", 5.0, 0.0, 15.0, "initial lower level"),
 ))
 
-K1, K2, K3, K4, K5, H1, H2, GAIN, OFFSET, X10, X20 = range(11)
+#: rows of the packed constants: the parameters themselves, in TANKS_PARAMS' order
+TANKS_CONSTANTS = Layout.of("TanksRows", ("K1", "K2", "K3", "K4", "K5", "H1", "H2", "GAIN", "OFFSET", "X10", "X20"))
+K1, K2, K3, K4, K5, H1, H2, GAIN, OFFSET, X10, X20 = TANKS_CONSTANTS
 
 
 @kernel

@@ -15,7 +15,7 @@ import numpy as np
 
 from pamid.errors import ConfigError
 from pamid.models.base import Model
-from pamid.sim.replay import STATUS_OK, advance
+from pamid.sim.replay import advance
 from pamid.synthesis.excitation import chirp, multisine, random_steps
 from pamid.synthesis.sensors import add_noise, quantise_angle
 
@@ -150,4 +150,4 @@ def generate(model: Model, theta_si: np.ndarray, *, theta2: float, duration: flo
     pb_meas = add_noise(pb, pressure_noise, rng)
     return SynthRun(time=t, command=cmd, reference=wave if pid is not None else None,
                     theta1_true=th_true, theta1=th_meas, p_a=pa_meas, p_b=pb_meas,
-                    ok=ok and STATUS_OK == 0)
+                    ok=ok)

@@ -1,7 +1,7 @@
 """Synthetic logs of any model: open-loop waveforms on its inputs, noisy sensors on its outputs.
 
 Each input of the model gets a waveform of :class:`~pamid.synthesis.generate.Signal`
-(``inputs:`` of a synth config, amplitudes and offsets in the unit of the input's column in
+(``inputs:`` of a synth config or of one of its logs, amplitudes and offsets in the unit of the input's column in
 ``format``); the model is replayed with them by the identification's own simulator (RK4,
 ``step_ms``) and each output gets Gaussian noise of the standard deviation ``noise:`` gives
 (in its column's unit). Randomness, in this order per log: the inputs' waveforms in the
@@ -26,10 +26,6 @@ def open_loop_logs(cfg, model, theta_si: np.ndarray, rng: np.random.Generator, d
     applied and the outputs as measured (noise added)."""
     fmt = cfg.format
     p_atm = getattr(model, "p_atm", 101_300.0)
-    missing = [n for n in model.inputs if n not in (cfg.inputs or {})]
-    if missing:
-        raise ConfigError(f"no waveform for input {missing[0]!r} of model {model.name}", where="inputs",
-                          hint=f"give inputs: {{{', '.join(model.inputs)}}} with a kind, amplitude and offset each")
     for name in tuple(model.inputs) + tuple(model.outputs):
         if name not in fmt.signals:
             raise ConfigError(f"signal {name!r} of model {model.name} is not mapped", where="format.signals",
@@ -42,8 +38,12 @@ def open_loop_logs(cfg, model, theta_si: np.ndarray, rng: np.random.Generator, d
                          hint="check the values against the model's validity rules")
     for spec in cfg.logs:
         u = np.empty((n, model.n_inputs))
+        waves = cfg.waves(spec)
         for j, name in enumerate(model.inputs):
-            w = cfg.inputs[name]
+            if name not in waves:
+                raise ConfigError(f"no waveform for input {name!r} of model {model.name}", where=f"logs.{spec.name}",
+                                  hint=f"give inputs: {{{', '.join(model.inputs)}}} (top level or per log)")
+            w = waves[name]
             sig = Signal(kind=w.kind, amplitude=w.amplitude, frequencies=tuple(w.frequencies_hz), f0=w.f0_hz,
                          f1=w.f1_hz, hold_s=tuple(w.hold_s), offset=w.offset)
             raw = sig.sample(t, rng)
