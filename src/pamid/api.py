@@ -134,7 +134,7 @@ class IdentificationResult(SimulationResult, GARecord):
 def _as_config(config: IdentifyConfig | str | Path, overrides: Mapping | None = None) -> IdentifyConfig:
     if isinstance(config, IdentifyConfig):
         if overrides:
-            data = config.model_dump(exclude={"source"})
+            data = config.model_dump(exclude={"source"}, exclude_unset=True)
             from pamid.io.config import _merge  # local: a private helper of the config module
             cfg = IdentifyConfig.model_validate(_merge(data, dict(overrides)))
             cfg.source = config.source

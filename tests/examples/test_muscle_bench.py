@@ -96,3 +96,17 @@ def test_synth_identify_recovers_truth(bench):
     assert res.exit_code == 0, res.output
     at_truth = json.loads((bench / "runs" / "truth" / "metrics.json").read_text())["fitness"]
     assert math.isfinite(at_truth) and 0.9 < at_truth <= found["fitness"] * (1 + 1e-9)
+
+
+def test_config_naming_a_model_file_loads_from_any_working_directory(tmp_path, monkeypatch):
+    """The model file is found against the config's folder, also when the config is loaded
+    from elsewhere, validated again (an assignment) or merged with overrides."""
+    from pamid.api import _as_config
+    from pamid.io.config import load_identify_config
+
+    monkeypatch.chdir(tmp_path)
+    cfg = load_identify_config(EXAMPLE / "identify.yaml")
+    assert cfg.model_name == "muscle-bench" and cfg.model.python == f"{EXAMPLE / 'model.py'}:MuscleBench"
+    cfg.output_dir = tmp_path / "elsewhere"  # re-validates the whole config
+    over = _as_config(cfg, {"ga": {"generations": 3}})
+    assert over.ga.generations == 3 and over.build_model().name == "muscle-bench"

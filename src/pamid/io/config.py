@@ -725,7 +725,19 @@ def _suggest_key(exc: ValidationError, schema: type[BaseModel]) -> str | None:
     return (f"did you mean {close[0]!r}? " if close else "") + f"allowed: {', '.join(k for k in known if k != 'source')}"
 
 
+def _absolute_model(data: dict, base: Path) -> dict:
+    """``model: {python: FILE:Class}`` with FILE made absolute against the config's folder, before
+    validation, so that the config validates the same wherever it is used from (a copy, an
+    assignment that re-validates it, another working directory)."""
+    ref = data.get("model")
+    if isinstance(ref, dict) and isinstance(ref.get("python"), str) and ":" in ref["python"]:
+        path, _, attr = ref["python"].rpartition(":")
+        return {**data, "model": {**ref, "python": f"{_resolve(base, Path(path).expanduser())}:{attr}"}}
+    return data
+
+
 def _validate(schema: type[BaseModel], data: dict, path: Path):
+    data = _absolute_model(data, Path(path).resolve().parent)
     try:
         cfg = schema.model_validate(data, context={"base": Path(path).resolve().parent})
     except ValidationError as exc:
@@ -752,9 +764,6 @@ def load_identify_config(path: str | Path, overrides: dict | None = None) -> Ide
     for e in cfg.experiments:
         e.log = _resolve(base, e.log)
     cfg.output_dir = _resolve(base, cfg.output_dir)
-    if isinstance(cfg.model, PythonModel):  # absolute, so that a copy of the config finds it from anywhere
-        path, _, attr = cfg.model.python.rpartition(":")
-        cfg.model = PythonModel(python=f"{_resolve(base, Path(path))}:{attr}")
     cfg.source = p.resolve()
     return cfg
 
@@ -768,9 +777,6 @@ def load_synth_config(path: str | Path, overrides: dict | None = None) -> SynthC
     cfg.output_dir = _resolve(base, cfg.output_dir)
     if isinstance(cfg.parameters, Path):
         cfg.parameters = _resolve(base, cfg.parameters)
-    if isinstance(cfg.model, PythonModel):
-        path, _, attr = cfg.model.python.rpartition(":")
-        cfg.model = PythonModel(python=f"{_resolve(base, Path(path))}:{attr}")
     cfg.source = p.resolve()
     return cfg
 
