@@ -181,9 +181,9 @@ def identify(
         path = write_identification(result, target, force=True)
         if not quiet:
             _print_summary(result, f"identified in {result.elapsed_s:.1f} s ({result.message})")
-        out.print(f"fitness {result.fitness:.6g}; results in {path}", highlight=False)
+        out.print(f"fitness {result.fitness:.6g}; results in {escape(str(path))}", highlight=False)
         if not result.success:
-            err.print(f"[yellow]warning:[/] the search did not succeed: {result.message}", soft_wrap=True)
+            err.print(f"[yellow]warning:[/] the search did not succeed: {escape(result.message)}", soft_wrap=True)
         sc = result.step_check
         if sc and sc["relative_change"] > 0.01:
             err.print(f"[yellow]warning:[/] the fitness changes by {100 * sc['relative_change']:.3g} % with half the "
@@ -226,10 +226,10 @@ def simulate(
         path = write_simulation(result, target, force=True, config=cfg)
         _print_summary(result, "simulation")
         fit = "n/a (no measured outputs in the log)" if result.fitness != result.fitness else f"{result.fitness:.6g}"
-        out.print(f"fitness {fit}; results in {path}", highlight=False)
+        out.print(f"fitness {fit}; results in {escape(str(path))}", highlight=False)
         bad = {n: m["status"] for n, m in result.metrics["logs"].items() if m["status"] != "ok"}
         if bad:
-            err.print("[yellow]warning:[/] " + ", ".join(f"log {n}: the parameter set is {st}" for n, st in bad.items())
+            err.print("[yellow]warning:[/] " + escape(", ".join(f"log {n}: the parameter set is {st}" for n, st in bad.items()))
                       + " (it scores the worst fitness; check the parameter values)", highlight=False, soft_wrap=True)
 
 
@@ -248,7 +248,7 @@ def synth(
         cfg = load_synth_config(config, {"seed": seed})
         paths = api.synth(cfg, out_dir=out_dir, force=force)
         for p in paths:
-            out.print(f"wrote {p}", highlight=False)
+            out.print(f"wrote {escape(str(p))}", highlight=False)
 
 
 def _print_control(result) -> None:
