@@ -110,3 +110,28 @@ def test_config_naming_a_model_file_loads_from_any_working_directory(tmp_path, m
     cfg.output_dir = tmp_path / "elsewhere"  # re-validates the whole config
     over = _as_config(cfg, {"ga": {"generations": 3}})
     assert over.ga.generations == 3 and over.build_model().name == "muscle-bench"
+
+
+def test_a_kernel_numba_cannot_compile_is_one_line_naming_the_file_and_function(tmp_path):
+    """A plain Python helper called from a kernel (no @kernel) runs in numpy form but not in
+    numba: the compile error becomes one line with the file, the line and the function."""
+    from pamid.sim.replay import replay
+
+    src = (EXAMPLE / "model.py").read_text()
+    assert "    stop = c[KSTOP, w] * maximum(-pos, 0.0)\n" in src
+    src = src.replace("    stop = c[KSTOP, w] * maximum(-pos, 0.0)\n",
+                      "    stop = c[KSTOP, w] * maximum(-pos, 0.0) + undecorated(pos)\n", 1)
+    src += "\n\ndef undecorated(z):\n    return 0.0 * z\n"
+    path = tmp_path / "uncompilable.py"
+    path.write_text(src)
+    desc = load_python_model(f"{path}:MuscleBench")  # the numpy-form check passes
+    model = desc.default_model()
+    c, valid = model.pack(model.params.to_si(model.params.defaults)[None, :])
+    x0 = model.initial_state({"p_cmd": 300_000.0}, {}, c)
+    with pytest.raises(ModelError) as info:
+        replay(model, c, valid, x0, np.full((20, 1), 300_000.0), 0.01, 2)
+    msg = str(info.value)
+    assert "\n" not in msg and f"{path}:" in msg and ": bench_derivative" in msg
+    assert "Untyped global name 'undecorated'" in msg
+    line = int(msg.split(f"{path}:")[1].split(":")[0])
+    assert "undecorated(pos)" in path.read_text().splitlines()[line - 1]

@@ -420,3 +420,47 @@ def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) ->
     if missing:
         raise ModelError(f"output left {', '.join(missing)} unwritten or NaN", where=_where(desc, cls.output),
                          hint="write every y[j, w]")
+
+
+# ---------------------------------------------------------------- compile errors
+
+def compile_error(exc: BaseException, model) -> ModelError:
+    """A one-line :class:`ModelError` for a numba error raised while compiling ``model``'s
+    kernels: the innermost reason and the model file, line and function it points at (the
+    deepest frame outside numba and pamid), e.g. a plain Python function called from a
+    kernel without ``@kernel``."""
+    import re
+
+    text = str(exc)
+    lines = text.splitlines()
+    frame = re.compile(r'File "(.+?)", line (\d+):')
+    skip = (str(Path(np.__file__).parents[1]), str(Path(__file__).parents[1]))
+    where, reason = None, None
+    for i, line in enumerate(lines):
+        m = frame.search(line)
+        if m is None:
+            continue
+        path = Path(m.group(1))
+        full = str(path.resolve()) if not path.is_absolute() else str(path)
+        if "site-packages" in full or full.startswith(skip):
+            continue
+        func = ""
+        for nxt in lines[i + 1:i + 4]:
+            d = re.search(r"def (\w+)\(", nxt)
+            if d:
+                func = d.group(1)
+                break
+        where = f"{full}:{m.group(2)}" + (f": {func}" if func else "")
+        for prev in reversed(lines[:i]):
+            p = prev.strip()
+            if p and not p.startswith(("During", "Rejected", ">>>", "raised from", "^", "File")):
+                reason = p
+                break
+    if reason is None:
+        first = next((ln.strip() for ln in lines if ln.strip()), type(exc).__name__)
+        reason = first
+    name = getattr(model, "name", type(model).__name__)
+    return ModelError(f"numba cannot compile the kernels of model {name}: {reason}",
+                      where=where or getattr(type(model), "__module__", ""),
+                      hint="a function called from a kernel needs @kernel (pamid.models.base.kernel); use numpy "
+                           "functions and pamid.models.ops helpers only")

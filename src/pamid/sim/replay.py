@@ -453,8 +453,13 @@ def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np
             if coef.shape != (Y,):
                 raise SimulationError(f"stop coefficients must have shape ({Y},), got {coef.shape}")
         queues, width = lane_blocks(n, numba.get_num_threads())
-        kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
-             queues, width, coef, prev, float(limit))
+        try:
+            kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
+                 queues, width, coef, prev, float(limit))
+        except numba.core.errors.NumbaError as exc:  # the model's kernels do not compile
+            from pamid.models.registry import compile_error
+
+            raise compile_error(exc, model) from None
     elif backend == "numpy":
         _replay_numpy(model, x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail)
     else:
