@@ -195,7 +195,7 @@ def closed_loop(n, rng):
     prob = _tuning_problem(load_control_config(TUNE))
     gains = np.column_stack([[17.6953, 384.302, 776.93]] * n) * (1 + 0.05 * rng.standard_normal((3, n)))
     internal = to_internal(prob.spec, gains.T)
-    steps = sum(n * (s.inputs.ref1.shape[0] - 1) * s.inputs.substeps for s in prob.scenarios)
+    steps = sum(n * (s.inputs.ref.shape[0] - 1) * s.inputs.substeps for s in prob.scenarios)
 
     def run():
         for s in prob.scenarios:

@@ -555,12 +555,18 @@ class ControlResult:
     gains : dict
         Gain values (user units).
     cost : float
-        Weighted sum over scenarios of the theta1 RMSE (deg); lower is better.
+        Weighted sum over scenarios of the tracked angle's RMSE (deg); lower is better.
     metrics : dict
-        ``{"fitness": cost, "scenarios": {NAME: {"theta1": {"rmse_deg", "max_deg"}, "theta2": ...,
-        "contour": {"rmse_mm", "max_mm"}, "saturation_fraction", "control_effort", "stable"}}}``.
+        ``{"fitness": cost, "scenarios": {NAME: {TRACKED: {"rmse_deg", "max_deg"}, "saturation_fraction",
+        "control_effort", "stable", ...}}}``; the arm adds ``theta2`` and ``contour``
+        (``{"rmse_mm", "max_mm"}``) where they apply.
     traces : DataFrame
-        Per scenario and sample: references, angles (deg), command, pressures (kPa), x, y (mm).
+        Per scenario and sample: the plant adapter's columns (the arm: references, angles (deg),
+        command, pressures (kPa), x, y (mm); the joint: angles, command and pressures (bar)).
+    tracked : str
+        Report name of the tracked angle (``theta1``, ``theta``).
+    adapter : ClosedLoopAdapter
+        The plant's closed-loop adapter (for reports and plots).
     """
 
     controller: str
@@ -568,6 +574,8 @@ class ControlResult:
     cost: float
     metrics: dict
     traces: pd.DataFrame
+    tracked: str = "theta1"
+    adapter: Any = field(default=None, repr=False)
 
 
 @dataclass
@@ -587,7 +595,7 @@ def _tuning_problem(cfg):
     from pamid.control.gains import default_values, spec_for
     from pamid.control.problem import TuningProblem, build_scenarios
 
-    spec = spec_for(cfg.controller.type)
+    spec = spec_for(cfg.controller.type, cfg.adapter.controllers)
     _, lower, upper = default_values(spec, cfg.controller.error_unit)
     for name, (lo, hi) in cfg.controller.bounds.items():
         i = spec.gains.index(name)
@@ -629,13 +637,15 @@ def control(config, gains: Mapping[str, float] | str | Path | None = None, *, ov
     vec = np.array([values[g] for g in spec.gains])
     cost, scen, traces = problem.report(vec)
     return ControlResult(controller=spec.name, gains=values, cost=cost,
-                         metrics={"fitness": cost, "scenarios": scen}, traces=traces)
+                         metrics={"fitness": cost, "scenarios": scen}, traces=traces, tracked=cfg.adapter.tracked,
+                         adapter=cfg.adapter)
 
 
 def tune_controller(config, *, overrides: Mapping | None = None,
                     progress: Callable[[Progress], Any] | None = None, checkpoint_dir: str | Path | None = None,
                     resume: str | Path | None = None) -> TuningResult:
-    """Tune the config's controller with the GA over its scenarios (cost: weighted theta1 RMSE, deg).
+    """Tune the config's controller with the GA over its scenarios (cost: the weighted RMSE of the
+    tracked angle, deg).
 
     ``progress``, ``checkpoint_dir`` and ``resume`` work as in :func:`identify`.
     """
@@ -675,7 +685,8 @@ def tune_controller(config, *, overrides: Mapping | None = None,
     history = pd.DataFrame(res.history)
     history[["best", "mean"]] = -history[["best", "mean"]]  # in cost terms: weighted RMSE (deg), lower is better
     return TuningResult(controller=spec.name, gains=dict(zip(spec.gains, map(float, values))), cost=cost,
-                        metrics={"fitness": cost, "scenarios": scen}, traces=traces,
+                        metrics={"fitness": cost, "scenarios": scen}, traces=traces, tracked=cfg.adapter.tracked,
+                        adapter=cfg.adapter,
                         history=history, success=bool(res.success) and math.isfinite(cost),
                         message=res.message, generations=int(res.generations), evaluations=evaluations,
                         elapsed_s=time.perf_counter() - t0,

@@ -252,26 +252,24 @@ def synth(
 
 
 def _print_control(result) -> None:
+    from pamid.io.report import control_columns
+
     t = Table(title=f"{result.controller}: " + ", ".join(f"{k} {v:.5g}" for k, v in result.gains.items()),
               show_edge=False)
-    for col in ("scenario", "theta1 RMSE [deg]", "theta1 max [deg]", "theta2 RMSE [deg]", "contour RMSE [mm]",
-                "contour max [mm]", "saturated [%]"):
+    header, rows = control_columns(result)
+    for col in header:
         t.add_column(escape(col), justify="left" if col == "scenario" else "right")
-    for name, m in result.metrics["scenarios"].items():
-        t2 = m.get("theta2", {})
-        ct = m.get("contour", {})
-        t.add_row(name, _fmt(m["theta1"]["rmse_deg"]), _fmt(m["theta1"]["max_deg"]),
-                  _fmt(t2["rmse_deg"]) if t2 else "-", _fmt(ct["rmse_mm"]) if ct else "-",
-                  _fmt(ct["max_mm"]) if ct else "-", f"{100 * m['saturation_fraction']:.1f}")
+    for row in rows:
+        t.add_row(*row)
     out.print(t)
 
 
 def _warn_unstable(result) -> None:
     bad = [n for n, m in result.metrics["scenarios"].items() if not m.get("stable", True)]
     if bad:
+        hint = getattr(result.adapter, "stability_hint", "") or "check the reference's amplitude and unit, and the gains"
         err.print(f"[yellow]warning:[/] unstable closed loop in scenario(s) {', '.join(bad)}: the plant left its "
-                  "physical range (check the reference's amplitude and unit, the gains, and that theta1 stays "
-                  "within about +-15 deg)", highlight=False, soft_wrap=True)
+                  f"physical range ({hint})", highlight=False, soft_wrap=True)
 
 
 @app.command()
@@ -283,11 +281,12 @@ def control(
     out_dir: Optional[Path] = OutOpt,
     force: bool = ForceOpt,
 ) -> None:
-    """Run one controller in closed loop on the config's scenarios.
+    """Run one controller in closed loop on the config's scenarios (the arm, or the config's model).
 
-    Prints per scenario the theta1 RMSE and max error (deg), theta2's for two-axis runs, and
-    the contour error (mm) for circles; writes gains.yaml, metrics.json, traces.parquet,
-    control_<scenario>.png and summary.md.
+    Prints per scenario the tracked angle's RMSE and max error (deg), the saturated samples,
+    and what the plant adds (the arm: theta2 for two-axis runs, the contour error (mm) for
+    circles); writes gains.yaml, metrics.json, traces.parquet, control_<scenario>.png and
+    summary.md.
     """
     with _friendly_errors():
         from pamid import api
@@ -301,7 +300,7 @@ def control(
         result = api.control(cfg, gains)
         path = write_control(result, target, force=True)
         _print_control(result)
-        out.print(f"fitness (weighted theta1 RMSE) {result.cost:.6g} deg; results in {path}", highlight=False)
+        out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {path}", highlight=False)
         _warn_unstable(result)
 
 
@@ -318,7 +317,8 @@ def tune_controller(
 ) -> None:
     """Tune the config's controller gains with the GA in closed-loop simulation.
 
-    The fitness is the weighted sum of the scenarios' theta1 RMSEs (deg, lower is better).
+    The fitness is the weighted sum of the scenarios' RMSEs of the tracked angle (deg, lower
+    is better).
     Writes gains.yaml, metrics.json, history.parquet, traces.parquet, plots and summary.md.
     """
     with _friendly_errors():
@@ -333,7 +333,7 @@ def tune_controller(
         path = write_control(result, target, force=True, title="pamid tune-controller")
         if not quiet:
             _print_control(result)
-        out.print(f"fitness (weighted theta1 RMSE) {result.cost:.6g} deg; results in {path}", highlight=False)
+        out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {path}", highlight=False)
         _warn_unstable(result)
 
 

@@ -96,6 +96,7 @@ def test_smc2_and_tsmc_by_hand(ch):
 
 
 def test_pid_by_hand(ch):
+    ch = np.concatenate([ch, [-1.0, 1.0, 0.0]])  # the loop appends the command range and the hold
     kp, ki, kd, tf, ts = 0.2, 1.5, 0.01, 0.02, 0.01
     st = np.zeros(8)
     g = np.array([kp, ki, kd, tf, 180 / math.pi])  # error in deg

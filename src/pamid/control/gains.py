@@ -1,5 +1,9 @@
 """Gain sets of each controller type: names, units, paper defaults, tuning bounds.
 
+:data:`CONTROLLERS` are the arm's (the valve command in [-1, 1]); another plant's
+controllers come with its closed-loop adapter (:mod:`pamid.control.adapter`), the same
+:class:`ControllerSpec` with its own defaults and bounds.
+
 The loop kernels take gains in internal units; :func:`to_internal` converts a population
 of user gains ``(N, G)`` (e.g. standard-form PID) to the law's ``(G', N)`` array.
 """
@@ -51,13 +55,15 @@ CONTROLLERS = {
 }
 
 
-def spec_for(kind: str) -> ControllerSpec:
-    """The :class:`ControllerSpec` of ``kind``; ConfigError listing the known ones."""
+def spec_for(kind: str, controllers=None) -> ControllerSpec:
+    """The :class:`ControllerSpec` of ``kind`` among ``controllers`` (a plant adapter's; default:
+    the arm's :data:`CONTROLLERS`); ConfigError listing the known ones."""
+    controllers = CONTROLLERS if controllers is None else controllers
     try:
-        return CONTROLLERS[kind]
+        return controllers[kind]
     except KeyError:
         raise ConfigError(f"unknown controller type {kind!r}", where="controller.type",
-                          hint=f"use one of {', '.join(CONTROLLERS)}") from None
+                          hint=f"use one of {', '.join(controllers)}") from None
 
 
 def default_values(spec: ControllerSpec, error_unit: str = "rad"):

@@ -6,13 +6,15 @@ Each law is ``law(y, ref, state, gains, ch, ts) -> u_cmd`` with
 - ``ref``: the reference jet ``(theta_d, theta_d', theta_d'', theta_d''')`` (rad, s),
 - ``state``: the controller's memory, updated in place,
 - ``gains``: the controller's parameters (see each law),
-- ``ch``: the controller's *own* arm constants (an :meth:`ArmModel.pack` column), which may
-  differ from the plant's (robustness runs),
+- ``ch``: the controller's *own* constants (for the arm an :meth:`ArmModel.pack` column),
+  which may differ from the plant's (robustness runs), followed by three numbers the loop
+  appends: the ends of the command range and the holding command (:func:`command_limits`),
 - ``ts``: the sample time (s).
 
-The result is the valve command before clipping to [-1, 1] (the loop clips and counts
-saturation). The sliding-mode laws follow MODEL.md section 7: the valve drives pressure
-rates, so the input appears in the jerk, ``theta1''' = f(x) + p(x) u``.
+The result is the command before clipping to the plant's command range (the loop clips and
+counts saturation): for the arm the valve command in [-1, 1]. The arm's sliding-mode laws
+follow MODEL.md section 7: the valve drives pressure rates, so the input appears in the
+jerk, ``theta1''' = f(x) + p(x) u``.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from pamid.models.arm import (B, BSQ, GAIN, GAMMA, KN, L0, PATM, PS, R, RT, arm_
                               muscle_volume, valve_psi)
 from pamid.models.ops import where
 
-__all__ = ["jerk_model", "hosmc", "smc2", "tsmc", "pid", "sat"]
+__all__ = ["jerk_model", "hosmc", "smc2", "tsmc", "pid", "sat", "command_limits"]
 
 
 @register_jitable
@@ -155,11 +157,26 @@ def pid_update(error, state, kp, ki, kd, tf, lo, hi, ts):
 
 
 @register_jitable
+def command_limits(ch):
+    """``(lo, hi, hold)``: the command range and the holding command, the last three rows of
+    the controller's constants ``ch`` (appended by the loop; the arm: -1, 1, 0)."""
+    n = ch.shape[0]
+    return ch[n - 3], ch[n - 2], ch[n - 1]
+
+
+@register_jitable
 def pid(y, ref, state, gains, ch, ts):
-    """PID on the angle error r - theta1, output in valve units.
+    """PID on the angle error r - y[0] (the measured tracked angle), output in the plant's
+    command units (the arm: valve units; the joint: bar of differential pressure).
 
     gains = (kp, ki, kd, tf [s], error_scale): the error is multiplied by error_scale first
-    (1 for rad, 180/pi for deg), so kp is in valve units per error unit.
+    (1 for rad, 180/pi for deg), so kp is in command units per error unit. The anti-windup
+    holds the integral at the plant's command range, and the integral starts from the
+    holding command (hold / ki, when ki > 0: a bumpless start; the arm's hold is 0).
     """
+    lo, hi, hold = command_limits(ch)
     error = (ref[0] - y[0]) * gains[4]
-    return pid_update(error, state, gains[0], gains[1], gains[2], gains[3], -1.0, 1.0, ts)
+    start = (state[3] <= 0.0) & (gains[1] > 0.0)
+    state[0] = where(start, hold / where(gains[1] > 0.0, gains[1], 1.0), state[0])
+    return pid_update(error, state, gains[0], gains[1], gains[2], gains[3], lo, hi, ts)
+

@@ -1,26 +1,40 @@
-"""The closed-loop simulator: a population of controller gain sets on the two-axis plant.
+"""The closed-loop simulator: a population of controller gain sets on any controllable plant.
 
-The theta1 controller runs at the sample time ``ts`` with zero-order hold; the plant is
-integrated with ``substeps`` RK4 steps per sample. The theta2 axis, when active, is driven
-by a PID on its own error with a pressure output. Sensors: encoder quantisation of both
-angles, additive pressure noise (a fixed sequence, the same for every candidate), and the
-angular velocity either exact or by backward difference of the measured angle.
+The controller runs at the sample time ``ts`` with zero-order hold; the plant is integrated
+with ``substeps`` RK4 steps per sample (:func:`pamid.sim.rk4.make_rk4`, the replay's
+integrator). What is plant-specific (which state is tracked, the sensors the law sees, how
+its command becomes the plant's inputs, extra metrics and recorded rows) comes from the
+plant's :class:`~pamid.control.adapter.ClosedLoopAdapter`, whose lane kernels are compiled
+into the loop kernel: one kernel per (control law, adapter, plant model class).
 
-One compiled call simulates every candidate (``prange``); metrics are accumulated online
-so that a tuning run keeps no traces. Angles in rad, pressures in Pa, inside.
+One compiled call simulates every candidate (``prange`` over blocks of :data:`LANES`);
+metrics are accumulated online so that a tuning run keeps no traces. SI units inside.
+
+Each sample k, for each live candidate: the tracked error from the true state (metrics
+rows 0 and 1) and the adapter's ``measure``; the adapter's ``sense`` makes ``y``; the law
+computes the command from ``y`` and the reference jet; a non-finite command stops the
+candidate (unstable); the command is clipped to the scenario's command range (a sample at
+or beyond either end counts as saturated) and its square added to the effort; the adapter's
+``actuate`` turns it into the plant's inputs, held over the sample; with ``record`` the
+adapter's ``trace`` writes its rows. Then the plant block advances and the model's
+``check`` stops candidates whose state left the physical region.
+
+The law receives the controller's constants ``ch``: the scenario's ``c_ctrl`` followed by
+three numbers the loop appends, the command range's ends and the holding command
+(:func:`pamid.control.laws.command_limits`).
 """
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
+from numba.extending import register_jitable
 
-from pamid.control.laws import pid_update
-from pamid.models.arm import L2, L3
 from pamid.models.ops import wide_vectors
-from pamid.models.raxis import ACTIVE, PMAX2, TwoAxisPlant, two_axis_check
 from pamid.sim.replay import FASTMATH, STATUS_UNSTABLE
 from pamid.sim.rk4 import make_rk4
 
@@ -29,62 +43,73 @@ from pamid.sim.rk4 import make_rk4
 #: thread), 9 % slower than with 32 (tune-quick 3.67 vs 3.37 s)
 LANES = 64
 
-__all__ = ["LoopInputs", "LoopResult", "run_loop", "METRICS"]
-
-#: rows of the metric accumulator
-METRICS = ("sse1", "max1", "sse2", "max2", "sse_contour", "max_contour", "effort", "saturated")
+__all__ = ["PlantInputs", "LoopInputs", "LoopResult", "run_loop", "kernel_for", "make_plant_block", "METRICS"]
 
 _KERNELS: dict = {}
+_PLANT_BLOCKS: dict = {}
+
+
+def __getattr__(name):
+    """``LoopInputs`` and ``METRICS``: the two-axis arm's scenario inputs and metric rows
+    (:mod:`pamid.models.raxis`), kept under their former names."""
+    if name == "LoopInputs":
+        from pamid.models.raxis import TwoAxisInputs
+
+        return TwoAxisInputs
+    if name == "METRICS":
+        from pamid.models.raxis import arm_closed_loop
+
+        return arm_closed_loop().metrics
+    raise AttributeError(name)
 
 
 @dataclass
-class LoopInputs:
-    """Everything but the gains of one closed-loop scenario (SI units).
+class PlantInputs:
+    """Everything but the gains of one closed-loop scenario, for any plant (SI units).
 
     Attributes
     ----------
-    ref1, ref2 : ndarray, shape (T, 4)
-        Reference jets of theta1 and theta2 (rad, rad/s, ...); ref2 is used only when the
-        R axis is active.
-    x0 : ndarray, shape (7,)
+    adapter : ClosedLoopAdapter
+        The plant's closed-loop adapter.
+    model_class : type
+        The plant model class integrated (its derivative, prepare and check).
+    ref : ndarray, shape (T, 4)
+        Reference jet of the tracked state (rad, rad/s, rad/s^2, rad/s^3).
+    x0 : ndarray, shape (S,)
         Initial plant state.
     c_plant : ndarray, shape (K,)
-        Plant constants (``TwoAxisPlant.pack``), payload and mismatch included.
-    c_ctrl : ndarray, shape (23,)
-        The theta1 controller's own arm constants.
-    g2 : ndarray, shape (6,)
-        theta2 PID: kp, ki, kd (bar per error unit...), tf (s), error scale (180/pi for deg),
-        and the initial pressure command (bar gauge) its integral starts from (bumpless start).
+        The plant's packed constants.
+    c_ctrl : ndarray, shape (K',)
+        The controller's own constants (a law that uses a model reads them).
     ts : float
         Controller sample time (s).
     substeps : int
         RK4 steps per sample.
-    quantum1, quantum2 : float
-        Encoder quanta (rad); 0 for exact angles.
-    pressure_noise : ndarray, shape (T, 2)
-        Noise added to the measured p_a, p_b (Pa).
-    velocity : int
-        0: exact omega; 1: backward difference of the measured angle.
-    tau_load : ndarray, shape (T,)
-        External torque on theta1 (N m).
-    circle : ndarray, shape (5,)
-        (active, x_c, y_c, radius, unused) for the contour error (m); link lengths from c_plant.
+    signals : ndarray, shape (T, n)
+        Per-sample signals of the adapter (noise sequences, loads, other references).
+    params : ndarray, shape (m,)
+        The adapter's scenario parameters (sensor settings, actuator constants).
+    command_range : tuple of float
+        The law's command is clipped to ``[lo, hi]``; reaching either end is saturation.
+    hold : float
+        The command that holds the initial state (laws with an integral start from it).
     """
 
-    ref1: np.ndarray
-    ref2: np.ndarray
+    adapter: object
+    model_class: type
+    ref: np.ndarray
     x0: np.ndarray
     c_plant: np.ndarray
     c_ctrl: np.ndarray
-    g2: np.ndarray
     ts: float
     substeps: int
-    quantum1: float = 0.0
-    quantum2: float = 0.0
-    pressure_noise: np.ndarray | None = None
-    velocity: int = 0
-    tau_load: np.ndarray | None = None
-    circle: np.ndarray | None = None
+    signals: np.ndarray
+    params: np.ndarray
+    command_range: tuple[float, float] = (-1.0, 1.0)
+    hold: float = 0.0
+
+    def plant_inputs(self) -> "PlantInputs":
+        return self
 
 
 @dataclass
@@ -93,47 +118,82 @@ class LoopResult:
 
     Attributes
     ----------
-    metrics : ndarray, shape (8, N)
-        Rows of :data:`METRICS`: sums of squared errors and maxima of |e| for theta1,
-        theta2 (rad) and the contour (m), control effort sum(u^2), saturated samples.
+    metrics : ndarray, shape (M, N)
+        Rows named by ``names`` (the adapter's :attr:`~ClosedLoopAdapter.metrics`): the
+        tracked error's sum of squares and maximum |e| (rad), the adapter's extra rows, the
+        control effort sum(u^2) and the number of saturated samples.
     n_samples : int
     status : ndarray of int8, shape (N,)
         0 ok, 2 unstable (the plant state left the physical region, or the control law
         returned a non-finite command).
-    traces : ndarray, shape (T, 8, N) or None
-        theta1, theta2, u_cmd, p_a, p_b, p2, x, y at each sample (SI).
+    traces : ndarray, shape (T, R, N) or None
+        The adapter's ``trace_rows`` at each sample (SI).
+    names : tuple of str
+        Names of the metric rows.
     """
 
     metrics: np.ndarray
     n_samples: int
     status: np.ndarray
     traces: np.ndarray | None
+    names: tuple[str, ...] = ("sse1", "max1", "sse2", "max2", "sse_contour", "max_contour", "effort", "saturated")
 
-    def rmse(self, row: str) -> np.ndarray:
-        """RMSE (SI) of ``"sse1"``, ``"sse2"`` or ``"sse_contour"``; inf where unstable."""
-        v = np.sqrt(self.metrics[METRICS.index(row)] / self.n_samples)
+    def row(self, name: str) -> np.ndarray:
+        """The metric row ``name``."""
+        return self.metrics[self.names.index(name)]
+
+    def rmse(self, row: str | None = None) -> np.ndarray:
+        """RMSE (SI) of a sum-of-squares row (default: the tracked error's); inf where unstable."""
+        v = np.sqrt((self.metrics[0] if row is None else self.row(row)) / self.n_samples)
         return np.where(self.status == 0, v, np.inf)
 
+    @property
+    def saturation_fraction(self) -> np.ndarray:
+        return self.metrics[-1] / self.n_samples
 
-def make_plant_block(plant_cls, n_states: int, n_inputs: int):
-    """The compiled plant step of one plant class for one block of :data:`LANES` lanes:
+    @property
+    def effort(self) -> np.ndarray:
+        """Mean of the clipped command squared."""
+        return self.metrics[-2] / self.n_samples
+
+
+def _source_key(modules, extra: str = "") -> str:
+    h = hashlib.sha256()
+    for mod in sorted({m for m in modules if m is not None}, key=lambda m: m.__name__):
+        try:
+            h.update(inspect.getsource(mod).encode())
+        except (OSError, TypeError):  # no source (a model built in a notebook cell)
+            h.update(mod.__name__.encode())
+    h.update(extra.encode())
+    return h.hexdigest()[:16]
+
+
+def _model_modules(model_cls):
+    from pamid.models import ops, vmath
+    from pamid.sim import rk4
+
+    fns = (model_cls.derivative, model_cls.check, model_cls.prepare, model_cls.output)
+    return {inspect.getmodule(f) for f in fns} | {inspect.getmodule(model_cls), ops, vmath, rk4}
+
+
+def make_plant_block(plant_cls, n_states: int | None = None, n_inputs: int | None = None):
+    """The plant step of one plant class for one block of :data:`LANES` lanes:
     ``plant_block(x_io, uu_io, cc_io, h, substeps)`` advances states ``x_io`` (S, W) in place
     by ``substeps`` RK4 steps (:func:`pamid.sim.rk4.make_rk4`, the replay's integrator) with
-    held inputs ``uu_io`` (U, W) and constants ``cc_io`` (K, W). Compiled once for every
-    control law (their kernels call it).
+    held inputs ``uu_io`` (U, W) and constants ``cc_io`` (K, W). A numba function compiled into
+    each loop kernel that calls it (as its own function, with the kernels' fast-math flags).
 
     The work arrays are local with constant shapes, so that LLVM sees they do not alias,
     and each stage is one loop over the lanes with the plant's derivative inlined: it
     vectorises.
     """
-    S = int(n_states)
-    U = int(n_inputs)
+    S = int(len(plant_cls.states) if n_states is None else n_states)
+    U = int(len(plant_cls.inputs) if n_inputs is None else n_inputs)
     W = LANES
     rk4 = make_rk4(plant_cls.derivative, S)
     prepare = plant_cls.prepare
 
-    @njit(cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
-    def plant_block(x_io, uu_io, cc_io, h, substeps):
+    def plant_block(x_io, uu_io, cc_io, h, substeps):  # pragma: no cover - compiled
         wide_vectors()  # AVX-512 where the CPU has it (same results): this is its own function
         n_c = cc_io.shape[0]
         x = np.empty((S, W))
@@ -157,36 +217,51 @@ def make_plant_block(plant_cls, n_states: int, n_inputs: int):
             for w in range(W):
                 x_io[j, w] = x[j, w]
 
-    return plant_block
+    return register_jitable(fastmath=set(FASTMATH), error_model="numpy", nogil=True)(plant_block)
 
 
-#: the two-axis plant's block step (every control law's kernel calls it)
-_plant_block = make_plant_block(TwoAxisPlant, len(TwoAxisPlant.states), len(TwoAxisPlant.inputs))
+def _plant_block_for(plant_cls):
+    blk = _PLANT_BLOCKS.get(plant_cls)
+    if blk is None:
+        blk = make_plant_block(plant_cls)
+        _PLANT_BLOCKS[plant_cls] = blk
+    return blk
 
 
-def _make_kernel(law, key: str):
-    """The closed-loop kernel of one law, candidates in blocks of :data:`LANES`.
+def _make_kernel(law, adapter, plant_cls, key: str):
+    """The closed-loop kernel of one law on one plant, candidates in blocks of :data:`LANES`.
 
     Per sample, each lane's sensors and control law run as scalar code (the laws branch);
-    the plant's RK4 steps then run vectorised over the block's lanes (:func:`_plant_block`,
-    with the replay's integrator :func:`pamid.sim.rk4.make_rk4`). Spare lanes
-    of the last block repeat its first candidate and are never read.
+    the plant's RK4 steps then run vectorised over the block's lanes (:func:`make_plant_block`).
+    Spare lanes of the last block repeat its first candidate and are never read.
     """
     KEY = key
-    S = 7
+    S = len(plant_cls.states)
+    U = len(plant_cls.inputs)
     W = LANES
+    Y = int(adapter.n_sensors)
+    NM = len(adapter.metrics)
+    EFF = NM - 2
+    SAT = NM - 1
+    NERR = NM - 2
+    NMEM = max(int(adapter.n_memory), 1)
+    NSCR = max(int(adapter.n_scratch), 1)
+    TR = int(adapter.tracked_state)
+    plant_block = _plant_block_for(plant_cls)
+    check = plant_cls.check
+    start, measure, sense, actuate, trace = adapter.kernels()
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
-    def kernel(gains, ref1, ref2, x0, c, ch, g2, ts, substeps, q1, q2, noise, velocity, tau, circ,
-               record, metrics, status, traces):
+    def kernel(gains, ref, x0, c, ch, ts, substeps, sig, prm, record, metrics, status, traces):
         n = gains.shape[1]
         n_g = gains.shape[0]
-        t_len = ref1.shape[0]
+        t_len = ref.shape[0]
         n_c = c.shape[0]
         if len(KEY) == 0:  # pragma: no cover - keys the cache only
             return
         h = ts / substeps
-        active = c[ACTIVE] > 0.0
+        lo = ch[ch.shape[0] - 3]
+        hi = ch[ch.shape[0] - 2]
         for b in prange((n + W - 1) // W):
             wide_vectors()  # AVX-512 where the CPU has it (same results)
             o = b * W
@@ -198,25 +273,23 @@ def _make_kernel(law, key: str):
                     cc[j, w] = c[j]
                 for j in range(S):
                     x[j, w] = x0[j]
-            uu = np.zeros((3, W))
+            uu = np.zeros((U, W))
             gs = np.empty((n_g, W))
             for w in range(W):
                 for j in range(n_g):
                     gs[j, w] = gains[j, o + w if w < m else o]
             st = np.zeros((8, W))
-            st2 = np.zeros((4, W))
-            if g2[1] > 0.0:  # bumpless start: the integral holds the initial pressure command
-                for w in range(W):
-                    st2[0, w] = g2[5] / g2[1]
-            acc = np.zeros((8, W))
-            prev1 = np.zeros(W)
+            mem = np.zeros((NMEM, W))
+            for w in range(W):
+                start(mem, prm, w)
+            acc = np.zeros((NM, W))
             alive = np.zeros(W, dtype=np.bool_)
             for w in range(m):
                 alive[w] = True
             g = np.empty(n_g)
             stl = np.empty(8)
-            st2l = np.empty(4)
-            y = np.zeros(5)
+            scr = np.empty(NSCR)
+            y = np.zeros(Y)
             for kk in range(t_len):
                 n_alive = 0
                 for w in range(m):
@@ -224,146 +297,101 @@ def _make_kernel(law, key: str):
                         continue
                     i = o + w
                     # true-state metrics at the sample instant
-                    e1 = x[0, w] - ref1[kk, 0]
-                    e2 = x[4, w] - ref2[kk, 0]
+                    e1 = x[TR, w] - ref[kk, 0]
                     acc[0, w] += e1 * e1
                     acc[1, w] = max(acc[1, w], abs(e1))
-                    if active:
-                        acc[2, w] += e2 * e2
-                        acc[3, w] = max(acc[3, w], abs(e2))
-                    px = 0.0
-                    py = 0.0
-                    if circ[0] > 0.0 or record:  # the end point (three libm calls): only when used
-                        rho = np.sqrt(max(c[L2] * c[L2] + c[L3] * c[L3] - 2.0 * c[L2] * c[L3] * np.cos(x[4, w]), 0.0))
-                        px = rho * np.cos(x[0, w])
-                        py = rho * np.sin(x[0, w])
-                    if circ[0] > 0.0:
-                        ce = abs(np.sqrt((px - circ[1]) ** 2 + (py - circ[2]) ** 2) - circ[3])
-                        acc[4, w] += ce * ce
-                        acc[5, w] = max(acc[5, w], ce)
-                    # sensors
-                    m1 = x[0, w] if q1 <= 0.0 else np.round(x[0, w] / q1) * q1
-                    m2 = x[4, w] if q2 <= 0.0 else np.round(x[4, w] / q2) * q2
-                    if velocity == 1:
-                        w1 = (m1 - prev1[w]) / ts if kk > 0 else x[1, w]
-                    else:
-                        w1 = x[1, w]
-                    prev1[w] = m1
-                    y[0] = m1
-                    y[1] = w1
-                    y[2] = x[2, w] + noise[kk, 0]
-                    y[3] = x[3, w] + noise[kk, 1]
-                    y[4] = m2
+                    measure(x, c, w, kk, sig, prm, acc)
+                    sense(x, c, w, kk, sig, prm, mem, y, ts)
                     for j in range(n_g):
                         g[j] = gs[j, w]
                     for j in range(8):
                         stl[j] = st[j, w]
-                    raw = law(y, ref1[kk], stl, g, ch, ts)
+                    raw = law(y, ref[kk], stl, g, ch, ts)
                     for j in range(8):
                         st[j, w] = stl[j]
                     if not np.isfinite(raw):  # the law cannot act (e.g. p(x) = 0 in its model): a failed run
                         alive[w] = False
                         status[i] = STATUS_UNSTABLE
                         continue
-                    ucmd = min(max(raw, -1.0), 1.0)
-                    if abs(raw) >= 1.0:
-                        acc[7, w] += 1.0
-                    acc[6, w] += ucmd * ucmd
-                    uu[0, w] = ucmd
-                    if active:
-                        err2 = (ref2[kk, 0] - m2) * g2[4]
-                        for j in range(4):
-                            st2l[j] = st2[j, w]
-                        uu[1, w] = _pid2(err2, st2l, g2, ts, c[PMAX2] / 1e5) * 1e5  # bar -> Pa (gauge)
-                        for j in range(4):
-                            st2[j, w] = st2l[j]
-                    uu[2, w] = tau[kk]
+                    ucmd = min(max(raw, lo), hi)
+                    if raw <= lo or raw >= hi:
+                        acc[SAT, w] += 1.0
+                    acc[EFF, w] += ucmd * ucmd
+                    actuate(ucmd, y, x, c, w, kk, sig, prm, mem, scr, uu, ts)
                     if record:
-                        traces[kk, 0, i] = x[0, w]
-                        traces[kk, 1, i] = x[4, w]
-                        traces[kk, 2, i] = ucmd
-                        traces[kk, 3, i] = x[2, w]
-                        traces[kk, 4, i] = x[3, w]
-                        traces[kk, 5, i] = x[6, w]
-                        traces[kk, 6, i] = px
-                        traces[kk, 7, i] = py
+                        trace(ucmd, x, c, w, kk, sig, prm, uu, traces, i)
                     n_alive += 1
                 if kk + 1 == t_len or n_alive == 0:
                     break
-                _plant_block(x, uu, cc, h, substeps)
+                plant_block(x, uu, cc, h, substeps)
                 for w in range(m):
-                    if alive[w] and not two_axis_check(x, cc, w):
+                    if alive[w] and not check(x, cc, w):
                         alive[w] = False
                         status[o + w] = STATUS_UNSTABLE
             for w in range(m):
                 i = o + w
-                for r in range(8):
+                for r in range(NM):
                     metrics[r, i] = acc[r, w]
                 if status[i] != 0:
-                    for r in (0, 1, 2, 3, 4, 5):
+                    for r in range(NERR):
                         metrics[r, i] = np.inf
 
     return kernel
 
 
-@njit(cache=True, nogil=True)
-def _pid2(error, state, g2, ts, p_max_bar):
-    """theta2 PID in bar (gauge) per error unit; anti-windup at the regulator's range."""
-    return pid_update(error, state, g2[0], g2[1], g2[2], g2[3], 0.0, p_max_bar, ts)
-
-
-def kernel_for(law):
-    """The compiled closed-loop kernel of one control law (cached on disk)."""
-    kern = _KERNELS.get(law)
+def kernel_for(law, adapter, plant_cls):
+    """The compiled closed-loop kernel of one control law on one plant (cached on disk,
+    keyed by the sources of the law, the adapter, the plant model and this module)."""
+    key = (law, adapter, plant_cls)
+    kern = _KERNELS.get(key)
     if kern is None:
-        import hashlib
-        import inspect
-
         import pamid.control.laws as laws_mod
-        import pamid.models.arm as arm_mod
-        import pamid.models.ops as ops_mod
-        import pamid.models.raxis as raxis_mod
-        import pamid.models.vmath as vmath_mod
 
-        import pamid.sim.rk4 as rk4_mod
-
-        src = "".join(inspect.getsource(m) for m in (laws_mod, arm_mod, raxis_mod, ops_mod, vmath_mod, rk4_mod))
-        src += inspect.getsource(_make_kernel)
+        modules = _model_modules(plant_cls) | {laws_mod, inspect.getmodule(law)}
+        modules |= {inspect.getmodule(f) for f in adapter.kernels()}
+        extra = inspect.getsource(_make_kernel) + inspect.getsource(make_plant_block)
         try:  # a law defined outside pamid.control.laws: its own source keys the cache too
-            src += inspect.getsource(law)
+            extra += inspect.getsource(law)
         except (OSError, TypeError):
-            src += getattr(law, "__qualname__", repr(law))
-        kern = _make_kernel(law, hashlib.sha256(src.encode()).hexdigest()[:16])
-        _KERNELS[law] = kern
+            extra += getattr(law, "__qualname__", repr(law))
+        kern = _make_kernel(law, adapter, plant_cls, _source_key(modules, extra))
+        _KERNELS[key] = kern
     return kern
 
 
-def run_loop(law, gains: np.ndarray, inp: LoopInputs, record: bool = False) -> LoopResult:
+def run_loop(law, gains: np.ndarray, inp, record: bool = False) -> LoopResult:
     """Simulate every gain set ``gains`` ``(G, N)`` on one scenario.
 
     Parameters
     ----------
     law : callable
-        A control law of :mod:`pamid.control.laws`.
+        A control law (:mod:`pamid.control.laws`).
     gains : ndarray, shape (G, N)
         One column per candidate, in the law's gain order and internal units.
-    inp : LoopInputs
-        The scenario.
+    inp : PlantInputs
+        The scenario (or an object with a ``plant_inputs()`` method, such as the two-axis
+        arm's :class:`~pamid.models.raxis.TwoAxisInputs`).
     record : bool
-        Keep traces (T x 8 x N).
+        Keep traces (T x R x N).
     """
+    if not isinstance(inp, PlantInputs):
+        inp = inp.plant_inputs()
+    ad = inp.adapter
     gains = np.ascontiguousarray(np.atleast_2d(gains), dtype=float)
     n = gains.shape[1]
-    t_len = inp.ref1.shape[0]
-    noise = np.zeros((t_len, 2)) if inp.pressure_noise is None else np.ascontiguousarray(inp.pressure_noise, float)
-    tau = np.zeros(t_len) if inp.tau_load is None else np.ascontiguousarray(inp.tau_load, float)
-    circ = np.zeros(5) if inp.circle is None else np.ascontiguousarray(inp.circle, float)
-    metrics = np.zeros((len(METRICS), n))
+    t_len = inp.ref.shape[0]
+    n_rows = len(ad.trace_rows)
+    metrics = np.zeros((len(ad.metrics), n))
     status = np.zeros(n, dtype=np.int8)
-    traces = np.full((t_len, 8, n) if record else (1, 8, 1), np.nan)
-    kernel_for(law)(gains, np.ascontiguousarray(inp.ref1, float), np.ascontiguousarray(inp.ref2, float),
-                    np.ascontiguousarray(inp.x0, float), np.ascontiguousarray(inp.c_plant, float),
-                    np.ascontiguousarray(inp.c_ctrl, float), np.ascontiguousarray(inp.g2, float), float(inp.ts),
-                    int(inp.substeps), float(inp.quantum1), float(inp.quantum2), noise, int(inp.velocity), tau, circ,
-                    bool(record), metrics, status, traces)
-    return LoopResult(metrics=metrics, n_samples=t_len, status=status, traces=traces if record else None)
+    traces = np.full((t_len, n_rows, n) if record else (1, n_rows, 1), np.nan)
+    lo, hi = (float(v) for v in inp.command_range)
+    ch = np.ascontiguousarray(np.concatenate([np.asarray(inp.c_ctrl, float).reshape(-1), [lo, hi, float(inp.hold)]]))
+    sig = np.ascontiguousarray(np.atleast_2d(inp.signals), float)
+    if sig.shape[0] != t_len:
+        sig = np.ascontiguousarray(np.zeros((t_len, max(sig.shape[1], 1))))
+    kernel_for(law, ad, inp.model_class)(
+        gains, np.ascontiguousarray(inp.ref, float), np.ascontiguousarray(inp.x0, float),
+        np.ascontiguousarray(inp.c_plant, float), ch, float(inp.ts), int(inp.substeps), sig,
+        np.ascontiguousarray(np.atleast_1d(inp.params), float), bool(record), metrics, status, traces)
+    return LoopResult(metrics=metrics, n_samples=t_len, status=status, traces=traces if record else None,
+                      names=ad.metrics)

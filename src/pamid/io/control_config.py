@@ -3,47 +3,68 @@
 Units are in the key names or stated per key: angles of references in ``unit`` (rad or
 deg), times in s or ms, pressures in kPa, lengths in mm. Unknown keys are errors, like the
 identify config (:mod:`pamid.io.config`, whose loader and messages this reuses).
+
+The plant is a registered model (``model:``, default ``pam-arm``) that has a closed-loop
+adapter (:class:`~pamid.control.adapter.ClosedLoopAdapter`, named by its descriptor): its
+``constants:`` are validated with the model's constants schema (the identify config's), its
+``plant:`` section with the adapter's schema, and the controller types are the adapter's.
+Keys that apply to one plant only (the arm's ``theta2_controller``...) are refused for others.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, PrivateAttr, ValidationError, field_validator, model_validator
 
-from pamid.control.gains import CONTROLLERS
-from pamid.io.config import (ConstantsConfig, check_step_ms, GAConfig, Strict, _check_param_names, _merge, _resolve, _validate,
+from pamid.errors import PamidError
+from pamid.io.config import (ModelRef, check_step_ms, GAConfig, Strict, _base_of, _check_model_name, _check_param_names,
+                             _constants_for, _merge, _model_ref, _resolve, _validate, _validation_message, descriptor_of,
                              read_yaml)
+from pamid.models import registry
 
-__all__ = ["ControlConfig", "load_control_config", "ScenarioConfig", "ReferenceConfig"]
+__all__ = ["ControlConfig", "load_control_config", "ScenarioConfig", "ReferenceConfig", "PlantConfig"]
 
 
 class ControllerConfig(Strict):
-    """The theta1 controller: its type, gains and tuning bounds."""
+    """The controller of the tracked angle: its type, gains and tuning bounds (the names are
+    checked against the plant's controllers by :class:`ControlConfig`)."""
 
-    type: Literal["hosmc", "smc2", "tsmc", "pid", "pid-standard"] = "hosmc"
+    type: str | None = Field(None, description="a controller type of the plant (default: the plant's first)")
     gains: dict[str, float] = Field(default_factory=dict, description="gain values (default: the type's defaults)")
     bounds: dict[str, tuple[float, float]] = Field(default_factory=dict, description="tuning range per gain")
     fixed: dict[str, float] = Field(default_factory=dict, description="gains held during tuning")
     error_unit: Literal["rad", "deg"] = Field("rad", description="unit of the PID's error")
     model_parameters: dict[str, float] = Field(
-        default_factory=dict, description="the controller's own parameter estimate (paper units); default: the plant's nominal")
+        default_factory=dict, description="the controller's own parameter estimate (the model's units); default: the "
+                                          "plant's nominal")
 
-    _mp = field_validator("model_parameters")(classmethod(lambda cls, v: _check_param_names(v)))
+    def check_for(self, controllers, default: str, desc) -> None:
+        """Resolve the type (the plant's default when none is given) and check the gain and
+        parameter names; raises ValueError naming the key."""
+        if self.type is None:
+            self.__dict__["type"] = default
+        if self.type not in controllers:
+            import difflib
 
-    @model_validator(mode="after")
-    def _names(self) -> "ControllerConfig":
-        spec = CONTROLLERS[self.type]
+            close = difflib.get_close_matches(self.type, list(controllers), n=1)
+            raise ValueError(f"controller.type: unknown controller type {self.type!r} for model {desc.name}; "
+                             + (f"did you mean {close[0]!r}? " if close else "") + f"use one of {', '.join(controllers)}")
+        spec = controllers[self.type]
         for key in ("gains", "bounds", "fixed"):
             for name in getattr(self, key):
                 if name not in spec.gains:
-                    raise ValueError(f"{key}: unknown gain {name!r} for {self.type}; its gains are {', '.join(spec.gains)}")
+                    raise ValueError(f"controller.{key}: unknown gain {name!r} for {self.type}; its gains are "
+                                     f"{', '.join(spec.gains)}")
         for name, (lo, hi) in self.bounds.items():
             if lo > hi:
-                raise ValueError(f"bounds.{name}: lower {lo} is above upper {hi} (did you swap them?)")
-        return self
+                raise ValueError(f"controller.bounds.{name}: lower {lo} is above upper {hi} (did you swap them?)")
+        try:
+            _check_param_names(self.model_parameters, desc.params, desc.name)
+        except ValueError as exc:
+            raise ValueError(f"controller.model_{exc}") from None
 
 
 class Theta2PIDConfig(Strict):
@@ -69,7 +90,8 @@ class RAxisConfig(Strict):
 
 
 class PlantConfig(Strict):
-    """The simulated arm: parameters (paper units), mismatch against the controller's model."""
+    """The simulated arm (``model: pam-arm``): parameters (paper units), mismatch against the
+    controller's model, the assumed theta2 axis."""
 
     parameters: dict[str, float] = Field(default_factory=dict, description="default: Table 4")
     mismatch_percent: dict[str, float] = Field(default_factory=dict, description="plant = nominal * (1 + pct/100)")
@@ -115,7 +137,7 @@ class ReferenceConfig(Strict):
 
 
 class ScenarioConfig(Strict):
-    """One closed-loop run."""
+    """One closed-loop run (``theta2_deg``, ``payload_kg`` and ``tau_load_Nm``: the arm only)."""
 
     name: str
     reference: ReferenceConfig = ReferenceConfig()
@@ -134,7 +156,7 @@ class SimulationConfig(Strict):
 
     _step = field_validator("step_ms")(classmethod(lambda cls, v: check_step_ms(v)))
     duration_s: float = Field(20.0, gt=0)
-    initial_pressure_kPa: tuple[float, float] = Field((300.0, 300.0), description="absolute, muscles a and b")
+    initial_pressure_kPa: tuple[float, float] = Field((300.0, 300.0), description="absolute, muscles a and b (the arm)")
     start_on_reference: bool = Field(True, description="start at the reference's angle and velocity")
 
 
@@ -151,8 +173,10 @@ class ControlConfig(Strict):
 
     seed: int = Field(0, ge=0)
     output_dir: Path = Path("runs/control")
-    constants: ConstantsConfig = ConstantsConfig()
-    plant: PlantConfig = PlantConfig()
+    model: ModelRef = Field("pam-arm", description="the plant: a registered model with a closed-loop adapter "
+                                                   "(pam-arm, pam-joint)")
+    constants: Any = Field(None, description="fixed constants of the model (its identify config's schema)")
+    plant: Any = Field(None, description="the simulated plant (schema of the model's closed-loop adapter)")
     controller: ControllerConfig = ControllerConfig()
     theta2_controller: Theta2PIDConfig = Theta2PIDConfig()
     simulation: SimulationConfig = SimulationConfig()
@@ -161,13 +185,104 @@ class ControlConfig(Strict):
     ga: GAConfig = GAConfig()
     source: Path | None = Field(None, exclude=True)
 
+    _desc: Any = PrivateAttr(None)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _sections(cls, data, info):
+        """``constants`` with the model's schema, ``plant`` with its adapter's."""
+        data = _constants_for(data, info)
+        if not isinstance(data, dict):
+            return data
+        ref = _model_ref(data.get("model", "pam-arm"))
+        if ref is None or (isinstance(ref, str) and ref not in registry.names()):
+            return data  # the model field reports the problem
+        desc = descriptor_of(ref, _base_of(info))
+        adapter = _adapter_of(desc)
+        given = data.get("plant")
+        if isinstance(given, adapter.plant_schema):
+            return data
+        if given is not None and not isinstance(given, dict):
+            raise ValueError(f"plant must be a mapping, got {given!r}")
+        try:
+            obj = adapter.plant_schema.model_validate(given or {}, context=getattr(info, "context", None))
+        except ValidationError as exc:
+            where, msg = _validation_message(exc)
+            if msg.startswith("unknown key"):
+                msg += f" (keys of the {desc.name} plant: {', '.join(adapter.plant_schema.model_fields)})"
+            raise ValueError(f"plant.{where}: {msg}" if where else f"plant: {msg}") from None
+        return {**data, "plant": obj}
+
+    _model_name = field_validator("model", mode="before")(classmethod(lambda cls, v: _check_model_name(v)))
+
+    @property
+    def descriptor(self):
+        """The registry's description of the plant model."""
+        if self._desc is None:
+            self._desc = descriptor_of(self.model, self.source.parent if self.source is not None else None)
+        return self._desc
+
+    @property
+    def adapter(self):
+        """The plant's :class:`~pamid.control.adapter.ClosedLoopAdapter`."""
+        return _adapter_of(self.descriptor)
+
+    @property
+    def model_name(self) -> str:
+        return self.descriptor.name
+
+    def build_model(self):
+        """The plant model with the config's constants (SI)."""
+        return self.descriptor.default_model() if self.constants is None else self.constants.model()
+
+    def forced(self) -> dict[str, float]:
+        """Parameter values that the model's options fix (user units)."""
+        return dict(self.descriptor.forced(self)) if self.descriptor.forced is not None else {}
+
     @model_validator(mode="after")
-    def _unique(self) -> "ControlConfig":
+    def _for_plant(self, info) -> "ControlConfig":
+        desc = descriptor_of(self.model, _base_of(info) or (self.source.parent if self.source else None))
+        self._desc = desc
+        adapter = _adapter_of(desc)
+        if self.constants is None and desc.constants is not None:
+            self.__dict__["constants"] = desc.constants()  # not an assignment: no re-validation
+        if self.plant is None:
+            self.__dict__["plant"] = adapter.plant_schema()
+        self.controller.check_for(adapter.controllers, adapter.default_controller, desc)
+        owners: dict[str, list[str]] = {}  # plant-only keys and the plants they belong to
+        for d in registry.builtin().values():
+            if d.closed_loop is not None:
+                for k in _adapter_of(d).config_keys:
+                    owners.setdefault(k, []).append(d.name)
+        for key in sorted(set(owners) - set(adapter.config_keys)):
+            section, _, sub = key.partition(".")
+            where = None
+            if not sub:
+                where = key if section in self.model_fields_set else None
+            elif section == "scenarios":
+                hit = [i for i, sc in enumerate(self.scenarios) if sub in sc.model_fields_set]
+                where = f"scenarios[{hit[0]}].{sub}" if hit else None
+            elif sub in getattr(self, section).model_fields_set:
+                where = key
+            if where:
+                raise ValueError(f"{where}: applies to model {' / '.join(owners[key])} only, not {desc.name}; remove it")
         names = [s.name for s in self.scenarios]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ValueError(f"scenario names must be unique, {dup[0]!r} appears twice")
         return self
+
+
+def _adapter_of(desc):
+    """The closed-loop adapter of a model descriptor; ValueError when it has none."""
+    if desc.closed_loop is None:
+        controllable = [d.name for d in registry.builtin().values() if d.closed_loop is not None]
+        raise ValueError(f"model: {desc.name} cannot be controlled: it has no closed-loop adapter (models with one: "
+                         f"{', '.join(controllable)}; see docs/controllers.md)")
+    try:
+        return desc.closed_loop()
+    except PamidError as exc:
+        raise ValueError(f"model: the closed-loop adapter of {desc.name} does not load: {exc.what}") from None
 
 
 def load_control_config(path: str | Path, overrides: dict | None = None) -> ControlConfig:
@@ -179,5 +294,9 @@ def load_control_config(path: str | Path, overrides: dict | None = None) -> Cont
     for s in cfg.scenarios:
         if s.reference.file is not None:
             s.reference.file = _resolve(base, s.reference.file)
+    for name in type(cfg.plant).model_fields:  # files named in the plant section (a parameter file)
+        value = getattr(cfg.plant, name)
+        if isinstance(value, Path):
+            cfg.plant.__dict__[name] = _resolve(base, value)
     cfg.source = p.resolve()
     return cfg

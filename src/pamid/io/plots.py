@@ -185,37 +185,46 @@ def plot_convergence(
     return save_figure(fig, path)
 
 
-def plot_control(df: pd.DataFrame, path: str | os.PathLike[str], title: str | None = None) -> Path:
-    """Closed-loop traces of one scenario: theta1 vs its reference, the error, the valve
-    command, theta2 when it moves, and the end-effector path against a desired circle.
+def plot_control(df: pd.DataFrame, path: str | os.PathLike[str], title: str | None = None, *, tracked: str = "theta1",
+                 command: str = "u_cmd", command_label: str = "u_cmd [-]",
+                 panels: Sequence[tuple[str, Sequence[tuple[str, str]]]] = ()) -> Path:
+    """Closed-loop traces of one scenario: the tracked angle vs its reference, the error, the
+    command, the plant's extra panels (the arm: theta2 when it moves; the joint: the pressures),
+    and the end-effector path against a desired circle when the frame has one.
 
-    ``df`` holds the columns written by ``pamid control`` (``time_s``, ``theta1_ref_deg``,
-    ``theta1_deg``, ``u_cmd``, ``theta2_ref_deg``, ``theta2_deg``, optionally ``x_ref_mm``,
-    ``y_ref_mm``, ``x_mm``, ``y_mm``). Returns ``path``.
+    ``df`` holds the columns written by ``pamid control``: ``time_s``, ``{tracked}_ref_deg``,
+    ``{tracked}_deg``, ``command``, each panel's columns, and for a path ``x_ref_mm``,
+    ``y_ref_mm``, ``x_mm``, ``y_mm``. ``panels`` is ``[(ylabel, [(column, label), ...]), ...]``
+    (the first line of a panel black, the others coloured and dashed). Returns ``path``.
     """
     t = np.asarray(df["time_s"], dtype=float)
-    moving2 = np.ptp(np.asarray(df["theta2_ref_deg"], dtype=float)) > 0
     circle = "x_ref_mm" in df.columns
-    rows = 3 + int(moving2)
+    panels = list(panels)
+    rows = 3 + len(panels)
     fig = _new_figure(12 if circle else 9, 2.2 * rows)
     fig.set_layout_engine("constrained")
     gs = fig.add_gridspec(rows, 2 if circle else 1, width_ratios=[2, 1] if circle else None)
     axes = [fig.add_subplot(gs[i, 0]) for i in range(rows)]
-    e = np.asarray(df["theta1_deg"]) - np.asarray(df["theta1_ref_deg"])
-    axes[0].plot(t, df["theta1_ref_deg"], color="black", lw=1.0, label="reference")
-    axes[0].plot(t, df["theta1_deg"], color="tab:red", lw=1.0, ls="--", label="theta1")
-    axes[0].set_ylabel("theta1 [deg]")
+    ref, ang = f"{tracked}_ref_deg", f"{tracked}_deg"
+    e = np.asarray(df[ang]) - np.asarray(df[ref])
+    axes[0].plot(t, df[ref], color="black", lw=1.0, label="reference")
+    axes[0].plot(t, df[ang], color="tab:red", lw=1.0, ls="--", label=tracked)
+    axes[0].set_ylabel(f"{tracked} [deg]")
     axes[0].legend(loc="upper right", fontsize=8, frameon=False)
     axes[1].plot(t, e, color="tab:blue", lw=0.8)
     axes[1].set_ylabel("error [deg]")
-    axes[1].set_title(f"theta1 RMSE {np.sqrt(np.nanmean(e ** 2)):.4g} deg, max {np.nanmax(np.abs(e)):.4g} deg",
+    axes[1].set_title(f"{tracked} RMSE {np.sqrt(np.nanmean(e ** 2)):.4g} deg, max {np.nanmax(np.abs(e)):.4g} deg",
                       fontsize=9, loc="left")
-    axes[2].plot(t, df["u_cmd"], color="tab:green", lw=0.8)
-    axes[2].set_ylabel("u_cmd [-]")
-    if moving2:
-        axes[3].plot(t, df["theta2_ref_deg"], color="black", lw=1.0, label="reference")
-        axes[3].plot(t, df["theta2_deg"], color="tab:red", lw=1.0, ls="--", label="theta2")
-        axes[3].set_ylabel("theta2 [deg]")
+    axes[2].plot(t, df[command], color="tab:green", lw=0.8)
+    axes[2].set_ylabel(command_label)
+    colours = ("tab:red", "tab:blue", "tab:orange", "tab:purple", "tab:green")
+    for ax, (ylabel, lines) in zip(axes[3:], panels):
+        for j, (column, label) in enumerate(lines):
+            style = dict(color="black", lw=1.0) if j == 0 else dict(color=colours[(j - 1) % len(colours)], lw=1.0, ls="--")
+            ax.plot(t, df[column], label=label, **style)
+        ax.set_ylabel(ylabel)
+        if len(lines) > 1:
+            ax.legend(loc="upper right", fontsize=8, frameon=False)
     axes[-1].set_xlabel("time [s]")
     for ax in axes:
         ax.grid(alpha=0.3)

@@ -171,17 +171,28 @@ def write_identification(result, out_dir, force: bool = False) -> Path:
     return out
 
 
-def _control_table(result) -> str:
-    lines = ["| scenario | theta1 RMSE [deg] | theta1 max [deg] | theta2 RMSE [deg] | contour RMSE [mm] | "
-             "contour max [mm] | saturated [%] |", "|---|---|---|---|---|---|---|"]
-    def fmt(v):
-        return "" if v is None else f"{v:.4g}"
+def control_columns(result) -> tuple[list[str], list[list[str]]]:
+    """The per-scenario table of a control result: header and rows of text (the tracked
+    angle's RMSE and max, the plant adapter's columns, the saturated percentage)."""
+    tracked = getattr(result, "tracked", "theta1")
+    extra = getattr(getattr(result, "adapter", None), "summary_columns", ())
+    header = ["scenario", f"{tracked} RMSE [deg]", f"{tracked} max [deg]", *(h for h, _, _ in extra), "saturated [%]"]
 
+    def fmt(v):
+        return "-" if v is None else f"{v:.4g}"
+
+    rows = []
     for name, m in result.metrics["scenarios"].items():
-        t2 = m.get("theta2", {}).get("rmse_deg")
-        ct = m.get("contour", {})
-        lines.append(f"| {name} | {fmt(m['theta1']['rmse_deg'])} | {fmt(m['theta1']['max_deg'])} | {fmt(t2)} | "
-                     f"{fmt(ct.get('rmse_mm'))} | {fmt(ct.get('max_mm'))} | {100 * m['saturation_fraction']:.1f} |")
+        cells = [fmt(m.get(key, {}).get(sub)) for _, key, sub in extra]
+        rows.append([name, fmt(m[tracked]["rmse_deg"]), fmt(m[tracked]["max_deg"]), *cells,
+                     f"{100 * m['saturation_fraction']:.1f}"])
+    return header, rows
+
+
+def _control_table(result) -> str:
+    header, rows = control_columns(result)
+    lines = ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+    lines += ["| " + " | ".join("" if c == "-" else c for c in row) + " |" for row in rows]
     return "\n".join(lines)
 
 
@@ -195,17 +206,22 @@ def write_control(result, out_dir, force: bool = False, title: str = "pamid cont
                                     "gains": {k: float(v) for k, v in result.gains.items()}})
     write_json(out / "metrics.json", result.metrics)
     write_parquet(out / "traces.parquet", result.traces)
+    ad = getattr(result, "adapter", None)
+    tracked = getattr(result, "tracked", "theta1")
     for name, df in result.traces.groupby("scenario", sort=False):
-        plot_control(df, out / f"control_{name}.png", title=f"{result.controller}: {name}")
+        panels = ad.plot_panels(df) if ad is not None and ad.plot_panels is not None else []
+        plot_control(df, out / f"control_{name}.png", title=f"{result.controller}: {name}", tracked=tracked,
+                     command=getattr(ad, "command", "u_cmd"), command_label=getattr(ad, "command_label", "u_cmd [-]"),
+                     panels=panels)
     text = [f"# {title}", "", f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}", "",
             f"Controller **{result.controller}**, gains: "
             + ", ".join(f"{k} = {v:.6g}" for k, v in result.gains.items()) + ".", "",
-            f"Fitness (weighted sum of theta1 RMSEs, lower is better): **{result.cost:.6g} deg**", ""]
+            f"Fitness (weighted sum of {tracked} RMSEs, lower is better): **{result.cost:.6g} deg**", ""]
     history = getattr(result, "history", None)
     if history is not None and len(history):
         hist = pd.DataFrame(history)
         write_parquet(out / "history.parquet", hist)
-        plot_convergence(hist, out / "convergence.png", title="GA convergence (weighted theta1 RMSE, deg)")
+        plot_convergence(hist, out / "convergence.png", title=f"GA convergence (weighted {tracked} RMSE, deg)")
         text += [f"GA: {result.generations} generations, {result.evaluations} evaluations, "
                  f"{result.elapsed_s:.1f} s; stopped: {result.message}.", "", "![convergence](convergence.png)", ""]
     text += ["## Scenarios", "", _control_table(result), ""]

@@ -459,7 +459,15 @@ def _descriptor():
             },
         },
         reference_label="paper (Table 4)", signals=_arm_signals, log_signals=_arm_log_signals,
-        experiment=_arm_experiment, synth=_arm_synth, config_keys=("muscles",), experiment_keys=("configuration",))
+        experiment=_arm_experiment, synth=_arm_synth, config_keys=("muscles",), experiment_keys=("configuration",),
+        closed_loop=_arm_closed_loop)
+
+
+def _arm_closed_loop():
+    """The arm in closed loop: the two-axis plant of :mod:`pamid.models.raxis` (its adapter)."""
+    from pamid.models.raxis import arm_closed_loop
+
+    return arm_closed_loop()
 
 
 DESCRIPTOR = _descriptor()

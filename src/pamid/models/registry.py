@@ -100,6 +100,13 @@ class ModelDescriptor:
         yielding ``(log spec, time, {signal: SI values})``; None: open-loop ``inputs:`` only.
     config_keys, experiment_keys : tuple of str
         Keys of the identify config (and of each experiment) that apply to this model only.
+    closed_loop : callable, optional
+        ``closed_loop() -> ClosedLoopAdapter``: what makes the model controllable by
+        ``pamid control`` and ``pamid tune-controller`` (:mod:`pamid.control.adapter`): the
+        plant integrated in closed loop, how the law's command becomes its inputs, the
+        tracked state, the sensors, the controllers, the ``plant:`` schema of a control
+        config. A function, so that the control code is imported only when used. None: the
+        model cannot be controlled.
     source : str
         Where the model comes from (``"built-in"``, a file path, an entry point).
     """
@@ -119,6 +126,7 @@ class ModelDescriptor:
     synth: Callable | None = None
     config_keys: tuple[str, ...] = ()
     experiment_keys: tuple[str, ...] = ()
+    closed_loop: Callable | None = None
     source: str = "built-in"
 
     @property
