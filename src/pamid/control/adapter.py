@@ -89,7 +89,8 @@ class ClosedLoopAdapter:
         report units) from a :class:`~pamid.control.loop.LoopResult` recorded for one candidate.
     summary_columns : tuple
         ``(header, key, subkey)`` per extra column of the printed and written tables
-        (``("theta2 RMSE [deg]", "theta2", "rmse_deg")``); a scenario without the key shows "-".
+        (``("theta2 RMSE [deg]", "theta2", "rmse_deg")``; subkey None: the number under key); a
+        scenario without the key shows "-".
     plot_panels : callable, optional
         ``plot_panels(frame) -> [(ylabel, [(column, label), ...]), ...]``: extra panels of a
         scenario's plot below the angle, the error and the command.
@@ -120,7 +121,7 @@ class ClosedLoopAdapter:
     command_unit: str = "-"
     command_label: str = "u_cmd [-]"
     config_keys: tuple[str, ...] = ()
-    summary_columns: tuple[tuple[str, str, str], ...] = ()
+    summary_columns: tuple[tuple[str, str, str | None], ...] = ()
     plot_panels: Callable | None = None
     stability_hint: str = ""
 

@@ -14,7 +14,8 @@ Each law is ``law(y, ref, state, gains, ch, ts) -> u_cmd`` with
 The result is the command before clipping to the plant's command range (the loop clips and
 counts saturation): for the arm the valve command in [-1, 1]. The arm's sliding-mode laws
 follow MODEL.md section 7: the valve drives pressure rates, so the input appears in the
-jerk, ``theta1''' = f(x) + p(x) u``.
+jerk, ``theta1''' = f(x) + p(x) u``. :func:`joint_smc` is the pressure-regulated joint's
+(:mod:`pamid.models.elbow`), whose command is a differential pressure (bar).
 """
 
 from __future__ import annotations
@@ -24,9 +25,12 @@ from numba.extending import register_jitable
 
 from pamid.models.arm import (B, BSQ, GAIN, GAMMA, KN, L0, PATM, PS, R, RT, arm_inertia, muscle_force,
                               muscle_volume, valve_psi)
+from pamid.models.elbow import (BV as EL_BV, CTRL_DAHL as EL_DAHL, CTRL_P0 as EL_P0, FC as EL_FC, FP as EL_FP, FS as EL_FS,
+                                J as EL_J, MGL as EL_MGL, OFF as EL_OFF, WC as EL_WC, WS as EL_WS, ZH as EL_ZH,
+                                differential_for_torque)
 from pamid.models.ops import where
 
-__all__ = ["jerk_model", "hosmc", "smc2", "tsmc", "pid", "sat", "command_limits"]
+__all__ = ["jerk_model", "hosmc", "smc2", "tsmc", "pid", "sat", "command_limits", "joint_smc", "joint_friction"]
 
 
 @register_jitable
@@ -180,3 +184,59 @@ def pid(y, ref, state, gains, ch, ts):
     state[0] = where(start, hold / where(gains[1] > 0.0, gains[1], 1.0), state[0])
     return pid_update(error, state, gains[0], gains[1], gains[2], gains[3], lo, hi, ts)
 
+
+@register_jitable
+def _dahl_step(z, v, ts, zh):
+    """Dahl's friction state z (rad) after ``ts`` at the rate ``v`` held: z' = v - |v| z / zh,
+    solved exactly (z tends to zh sign(v) with the time constant zh / |v|)."""
+    target = zh * np.sign(v)
+    return target + (z - target) * np.exp(-np.abs(v) * ts / zh)
+
+
+@register_jitable
+def joint_friction(v, z, ch):
+    """The controller's model of the joint's friction (N m) at the rate ``v`` (rad/s), besides the
+    viscous B omega: (Fc + 2 Fp p0) z / zh with Dahl's friction (``ch``'s Dahl row 1), else
+    (Fc + 2 Fp p0) tanh(v / omega_c), plus Fs exp(-(v / ws)^2) tanh(v / omega_c) (Stribeck)."""
+    smooth = np.tanh(v / ch[EL_WC])
+    level = ch[EL_FC] + 2.0 * ch[EL_FP] * ch[EL_P0]
+    vs = v / ch[EL_WS]
+    return level * where(ch[EL_DAHL] > 0.0, z / ch[EL_ZH], smooth) + ch[EL_FS] * np.exp(-vs * vs) * smooth
+
+
+@register_jitable
+def joint_smc(y, ref, state, gains, ch, ts):
+    """Sliding mode for the pressure-regulated joint (:mod:`pamid.models.elbow`), command in bar
+    of differential pressure p1 - p2 around the mean pressure p0 (docs/controllers.md section 8).
+
+    gains = (lambda [1/s], G [rad/s^2], phi [rad/s], lead [s]); ``ch``: the controller's own
+    joint constants (an :meth:`ElbowModel.pack` column), then p0 (Pa gauge) and the Dahl flag,
+    then the loop's command limits. With e = theta - theta_d and the measured omega:
+
+    - surface s = e' + lambda e (rad/s);
+    - desired acceleration a = theta_d'' - lambda e' - G sw(s), sw the boundary-layer switch
+      of width phi (:func:`sat`), so that ds/dt = -G sw(s) on the model;
+    - the model's torque T = J a + B omega + F + mgl sin(theta + offset), the friction F of the
+      reference's motion (:func:`joint_friction`; Dahl's state z runs on theta_d', state[2]);
+    - d (bar): the differential pressure that gives T at theta (:func:`differential_for_torque`);
+    - a lead on the reference's own differential pressure d_r (the same with a = theta_d'',
+      omega = theta_d', theta = theta_d), against the regulators' lag: u = d + lead
+      (d_r - d_r,prev) / Ts (no rate on the first sample). It leads the feedforward only: on the
+      feedback it would differentiate the sensors' noise. state = (d_r,prev, started, z).
+    """
+    first = state[1] <= 0.0
+    state[2] = where(ch[EL_DAHL] > 0.0, _dahl_step(state[2], ref[1], ts, ch[EL_ZH]), 0.0)
+    friction = joint_friction(ref[1], state[2], ch)
+    lam = gains[0]
+    e = y[0] - ref[0]
+    e1 = y[1] - ref[1]
+    s = e1 + lam * e
+    acc = ref[2] - lam * e1 - gains[1] * sat(s, gains[2])
+    torque = ch[EL_J] * acc + ch[EL_BV] * y[1] + friction + ch[EL_MGL] * np.sin(y[0] + ch[EL_OFF])
+    d = differential_for_torque(y[0], torque, ch[EL_P0], ch) / 1e5
+    t_ref = ch[EL_J] * ref[2] + ch[EL_BV] * ref[1] + friction + ch[EL_MGL] * np.sin(ref[0] + ch[EL_OFF])
+    d_ref = differential_for_torque(ref[0], t_ref, ch[EL_P0], ch) / 1e5
+    rate = where(first, 0.0, (d_ref - state[0]) / ts)
+    state[0] = d_ref
+    state[1] = 1.0
+    return d + gains[3] * rate

@@ -183,7 +183,7 @@ def control_columns(result) -> tuple[list[str], list[list[str]]]:
 
     rows = []
     for name, m in result.metrics["scenarios"].items():
-        cells = [fmt(m.get(key, {}).get(sub)) for _, key, sub in extra]
+        cells = [fmt(m.get(key) if sub is None else m.get(key, {}).get(sub)) for _, key, sub in extra]
         rows.append([name, fmt(m[tracked]["rmse_deg"]), fmt(m[tracked]["max_deg"]), *cells,
                      f"{100 * m['saturation_fraction']:.1f}"])
     return header, rows
