@@ -18,6 +18,7 @@ from pamid.control import references as refs
 from pamid.control.gains import ControllerSpec, to_internal
 from pamid.control.loop import run_loop
 from pamid.errors import ConfigError
+from pamid.ga.box import BoxProblem
 from pamid.sim.status import Status
 
 __all__ = ["Scenario", "build_scenarios", "TuningProblem", "timing", "reference_jet", "scenario_time"]
@@ -73,8 +74,9 @@ def build_scenarios(cfg) -> list[Scenario]:
     return list(cfg.adapter.scenarios(cfg))
 
 
-class TuningProblem:
-    """Tune one controller's gains over scenarios.
+class TuningProblem(BoxProblem):
+    """Tune one controller's gains over scenarios (a :class:`~pamid.ga.box.BoxProblem` over
+    the gains: bounds, fixed values and the genome mapping).
 
     Parameters
     ----------
@@ -90,38 +92,10 @@ class TuningProblem:
     """
 
     def __init__(self, spec: ControllerSpec, scenarios, lower, upper, fixed=None, error_unit="rad"):
+        super().__init__(spec.gains, lower, upper, fixed, where="controller")
         self.spec = spec
         self.scenarios = list(scenarios)
-        self.lower = np.asarray(lower, dtype=float)
-        self.upper = np.asarray(upper, dtype=float)
-        self.fixed = dict(fixed or {})
         self.error_unit = error_unit
-
-    @property
-    def dim(self) -> int:
-        return len(self.spec.gains)
-
-    def ga_fixed(self) -> dict[int, float]:
-        out = {}
-        for i, name in enumerate(self.spec.gains):
-            width = self.upper[i] - self.lower[i]
-            if name in self.fixed:
-                out[i] = 0.0 if width == 0 else float((self.fixed[name] - self.lower[i]) / width)
-            elif width == 0:
-                out[i] = 0.0
-        return out
-
-    def decode(self, genomes) -> np.ndarray:
-        g = np.atleast_2d(np.asarray(genomes, dtype=float))
-        vals = self.lower + g * (self.upper - self.lower)
-        for name, v in self.fixed.items():
-            vals[:, self.spec.gains.index(name)] = v
-        return vals
-
-    def encode(self, values) -> np.ndarray:
-        v = np.atleast_2d(np.asarray(values, dtype=float))
-        width = np.where(self.upper > self.lower, self.upper - self.lower, 1.0)
-        return np.clip((v - self.lower) / width, 0.0, 1.0)
 
     @property
     def adapter(self):
