@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit, prange
 from numba.extending import register_jitable
 
+from pamid.errors import SimulationError
 from pamid.models.ops import wide_vectors
 from pamid.sim.replay import FASTMATH, STATUS_UNSTABLE
 from pamid.sim.rk4 import make_rk4
@@ -386,9 +387,9 @@ def run_loop(law, gains: np.ndarray, inp, record: bool = False) -> LoopResult:
     traces = np.full((t_len, n_rows, n) if record else (1, n_rows, 1), np.nan)
     lo, hi = (float(v) for v in inp.command_range)
     ch = np.ascontiguousarray(np.concatenate([np.asarray(inp.c_ctrl, float).reshape(-1), [lo, hi, float(inp.hold)]]))
-    sig = np.ascontiguousarray(np.atleast_2d(inp.signals), float)
-    if sig.shape[0] != t_len:
-        sig = np.ascontiguousarray(np.zeros((t_len, max(sig.shape[1], 1))))
+    sig = np.ascontiguousarray(inp.signals, float)
+    if sig.ndim != 2 or sig.shape[0] != t_len:
+        raise SimulationError(f"the scenario's signals must have shape ({t_len}, n), one row per sample; got {sig.shape}")
     kernel_for(law, ad, inp.model_class)(
         gains, np.ascontiguousarray(inp.ref, float), np.ascontiguousarray(inp.x0, float),
         np.ascontiguousarray(inp.c_plant, float), ch, float(inp.ts), int(inp.substeps), sig,
