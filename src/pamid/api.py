@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import pandas as pd
 
-from pamid.errors import ConfigError, PamidError
+from pamid.errors import ConfigError, PamidError, shown
 from pamid.ga.checkpoint import fingerprint
 from pamid.ga.runner import Progress, inverse_loss, run_search
 from pamid.identification.problem import Experiment, FitnessSpec, IdentificationProblem
@@ -322,14 +322,14 @@ def _read_named_values(path: str | Path, key: str, known, what: str) -> dict[str
         name = str(name)
         if known is not None and name not in known:
             close = difflib.get_close_matches(name, list(known), n=1)
-            raise ConfigError(f"unknown {what} {name!r}", where=f"{path}: {key}",
+            raise ConfigError(f"unknown {what} {shown(name)}", where=f"{path}: {key}",
                               hint=(f"did you mean {close[0]!r}? " if close else "") + f"known: {', '.join(known)}")
         if isinstance(v, dict):
             v = v.get("value")
         try:
             out[name] = float(v)
         except (TypeError, ValueError):
-            raise ConfigError(f"value of {name} must be a number, got {v!r}", where=f"{path}: {key}") from None
+            raise ConfigError(f"value of {name} must be a number, got {shown(v)}", where=f"{path}: {key}") from None
         if not math.isfinite(out[name]):
             raise ConfigError(f"value of {name} must be finite, got {v!r}", where=f"{path}: {key}")
     return out

@@ -9,7 +9,10 @@ exceptions: they are recorded as data (a status flag and the worst fitness).
 
 from __future__ import annotations
 
+import reprlib
+
 __all__ = [
+    "shown",
     "PamidError",
     "ConfigError",
     "LogError",
@@ -20,6 +23,33 @@ __all__ = [
     "OutputError",
     "Interrupted",
 ]
+
+
+#: the longest a user's value is quoted in a message (characters)
+SHOWN_CHARS = 80
+#: the longest the what or the hint of a message may be (characters); the rest is cut
+PART_CHARS = 2000
+
+_repr = reprlib.Repr()
+_repr.maxlevel = 3
+_repr.maxlist = _repr.maxtuple = _repr.maxset = _repr.maxfrozenset = _repr.maxdeque = _repr.maxarray = 4
+_repr.maxdict = 4
+_repr.maxstring = _repr.maxother = SHOWN_CHARS
+_repr.maxlong = 40
+
+
+def shown(value: object, limit: int = SHOWN_CHARS) -> str:
+    """``repr(value)`` for a message, at most ``limit`` characters: only the first items of a
+    long or deeply nested collection are looked at, so a huge value costs nothing to show."""
+    try:
+        text = _repr.repr(value)
+    except Exception:  # a user object whose repr fails
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _cut(text: str) -> str:
+    return text if len(text) <= PART_CHARS else text[: PART_CHARS - 3] + "..."
 
 
 class PamidError(Exception):
@@ -43,11 +73,11 @@ class PamidError(Exception):
 
     def one_line(self) -> str:
         """The message as one line: ``where: what (hint)``."""
-        text = " ".join(str(self.what).split())
+        text = _cut(" ".join(str(self.what)[: 2 * PART_CHARS].split()))
         if self.where:
-            text = f"{self.where}: {text}"
+            text = f"{_cut(str(self.where))}: {text}"
         if self.hint:
-            hint = " ".join(str(self.hint).split())
+            hint = _cut(" ".join(str(self.hint)[: 2 * PART_CHARS].split()))
             text = f"{text} ({hint})"
         return text
 

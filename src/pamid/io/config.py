@@ -18,7 +18,7 @@ from typing import Any, Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
-from pamid.errors import ConfigError, PamidError
+from pamid.errors import ConfigError, PamidError, shown
 from pamid.io.logs import LogFormat
 from pamid.models import registry
 from pamid.models.arm import ARM_PARAMS, ArmConstants
@@ -108,7 +108,7 @@ def _constants_for(data: Any, info=None) -> Any:
     if isinstance(given, desc.constants):
         return data
     if given is not None and not isinstance(given, dict):
-        raise ValueError(f"constants must be a mapping, got {given!r}")
+        raise ValueError(f"constants must be a mapping, got {shown(given)}")
     try:
         obj = desc.constants.model_validate(given or {})
     except ValidationError as exc:
@@ -121,13 +121,13 @@ def _constants_for(data: Any, info=None) -> Any:
 def _check_model_name(v: Any) -> Any:
     if _model_ref(v) is None:
         raise ValueError(f"model must be a model name ({', '.join(registry.names())}) or "
-                         f"{{python: path/to/file.py:ClassName}}, got {v!r}")
+                         f"{{python: path/to/file.py:ClassName}}, got {shown(v)}")
     if isinstance(v, str) and v not in registry.names():
         import difflib
 
         known = registry.names()
         close = difflib.get_close_matches(v, list(known), n=1)
-        raise ValueError(f"unknown model {v!r}; " + (f"did you mean {close[0]!r}? " if close else "")
+        raise ValueError(f"unknown model {shown(v)}; " + (f"did you mean {close[0]!r}? " if close else "")
                          + f"known models: {', '.join(known)}, or {{python: file.py:ClassName}} for your own")
     return v
 
@@ -187,10 +187,15 @@ class ExperimentConfig(Strict):
 def _parse_configuration(v):
     if isinstance(v, str) and v.strip().lower() in ("short", "long"):
         return v.strip().lower()
-    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and 0 <= v <= 180:
-        return float(v)
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        try:
+            angle = float(v)
+        except OverflowError:  # an integer beyond a float's range
+            angle = math.inf
+        if math.isfinite(angle) and 0 <= angle <= 180:
+            return angle
     raise ValueError(f"configuration must be 'short' (theta2 = 0), 'long' (theta2 = 180 deg) or a theta2 "
-                     f"angle in deg between 0 and 180, got {v!r}")
+                     f"angle in deg between 0 and 180, got {shown(v)}")
 
 
 class SimulatorConfig(Strict):
@@ -624,24 +629,122 @@ class SynthConfig(Strict):
 
 # --------------------------------------------------------------------------- loading
 
+#: the largest config file read (bytes)
+MAX_CONFIG_BYTES = 10_000_000
+#: the most values (scalars, lists and mappings) a config may hold, its aliases expanded
+MAX_CONFIG_VALUES = 1_000_000
+#: the deepest a config's lists and mappings may nest
+MAX_CONFIG_DEPTH = 100
+
+
+class _Refused(yaml.YAMLError):
+    """A YAML document that is well-formed but refused (too big, too deep)."""
+
+    def __init__(self, problem: str, mark, hint: str):
+        super().__init__(problem)
+        self.problem, self.problem_mark, self.hint = problem, mark, hint
+
+
+def _children(node) -> list:
+    if isinstance(node, yaml.SequenceNode):
+        return node.value
+    if isinstance(node, yaml.MappingNode):
+        return [x for pair in node.value for x in pair]
+    return []
+
+
+class BoundedLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses, before building anything, a document that nests
+    deeper than :data:`MAX_CONFIG_DEPTH`, holds more than :data:`MAX_CONFIG_VALUES` values
+    once its aliases are expanded (an alias ``*a`` repeats all of what ``&a`` marks, so a
+    few lines can stand for billions of values), or refers to itself through an alias."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+        self._aliased = False
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        self._aliased = self._aliased or self.check_event(yaml.AliasEvent)
+        try:
+            if self._depth > MAX_CONFIG_DEPTH:
+                raise _Refused(f"the YAML nests more than {MAX_CONFIG_DEPTH} levels deep", self.peek_event().start_mark,
+                               "a config nests a few levels; check for unbalanced brackets")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def get_single_node(self):
+        node = super().get_single_node()
+        if node is not None:
+            _check_expanded(node, self._aliased)
+        return node
+
+
+def _check_expanded(root, aliased: bool) -> None:
+    """Refuse a node graph that expands to more than :data:`MAX_CONFIG_VALUES` values or holds
+    a cycle; linear in the number of distinct nodes (each is sized once). ``aliased``: whether
+    the document uses aliases (for the message)."""
+    sizes: dict[int, int] = {}
+    open_: set[int] = set()
+    stack = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if done:
+            open_.discard(key)
+            size = 1 + sum(sizes[id(c)] for c in _children(node))
+            if size > MAX_CONFIG_VALUES and aliased:
+                raise _Refused(f"the YAML expands to more than {MAX_CONFIG_VALUES:,} values through its aliases "
+                               "(*name repeats everything that &name marks)", node.start_mark,
+                               f"a config holds at most {MAX_CONFIG_VALUES:,} values with its aliases expanded; "
+                               "remove the nested aliases")
+            if size > MAX_CONFIG_VALUES:
+                raise _Refused(f"the YAML holds more than {MAX_CONFIG_VALUES:,} values", node.start_mark,
+                               "is this the config? long series belong in a log or CSV file")
+            sizes[key] = size
+            continue
+        if key in sizes:
+            continue
+        if key in open_:
+            raise _Refused("an alias refers to a list or mapping that contains it (an endless value)",
+                           node.start_mark, "remove the alias")
+        open_.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in _children(node))
+
+
 def read_yaml(path: str | Path) -> Any:
-    """Read a YAML file with ``yaml.safe_load``; one-line ConfigError on any problem."""
+    """Read one YAML document with :class:`BoundedLoader` (a ``yaml.SafeLoader``); one-line
+    ConfigError on any problem, before anything large is built."""
     p = Path(path)
     if not p.exists():
         raise ConfigError("config file not found", where=str(p), hint="check the path")
     if p.is_dir():
         raise ConfigError("is a directory, not a config file", where=str(p))
     try:
+        size = p.stat().st_size
+        if size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"the file is {size:,} bytes; a config is at most {MAX_CONFIG_BYTES:,} bytes",
+                              where=str(p), hint="is this the config? long series belong in a log or CSV file")
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read the file: {exc}", where=str(p)) from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=BoundedLoader)
+    except _Refused as exc:
+        mark = exc.problem_mark
+        raise ConfigError(exc.problem, where=f"{p}:{mark.line + 1}:{mark.column + 1}" if mark else str(p),
+                          hint=exc.hint) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         loc = f"{p}:{mark.line + 1}:{mark.column + 1}" if mark else str(p)
         problem = getattr(exc, "problem", None) or str(exc)
         raise ConfigError(f"invalid YAML: {problem}", where=loc, hint="check indentation and colons") from None
+    except RecursionError:  # a construct nested beyond the depth check (not expected)
+        raise ConfigError("the YAML nests too deeply", where=str(p),
+                          hint=f"a config nests at most {MAX_CONFIG_DEPTH} levels") from None
     if data is None:
         raise ConfigError("the config is empty", where=str(p), hint="see configs/quickstart.yaml for an example")
     if not isinstance(data, dict):
@@ -673,12 +776,12 @@ def _validation_message(exc: ValidationError) -> tuple[str, str]:
     if first["type"] == "extra_forbidden":
         msg = "unknown key"
         key = str(first["loc"][-1])
-        msg = f"unknown key {key!r}"
+        msg = f"unknown key {shown(key)}"
     elif first["type"] == "missing":
         msg = "required key is missing"
     else:
         if "input" in first and first["type"] not in ("value_error",) and not isinstance(first["input"], dict):
-            msg = f"{msg} (got {first['input']!r})"
+            msg = f"{msg} (got {shown(first['input'])})"
     more = len({_loc(e['loc']) for e in errs}) - 1
     if more > 0:
         msg += f" [and {more} more problem{'s' if more > 1 else ''}]"

@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
-from pamid.errors import LogError
+from pamid.errors import LogError, shown
 from pamid.io import units as U
 
 __all__ = [
@@ -172,18 +172,18 @@ def _signal_problem(spec: SignalColumn) -> tuple[str, str] | None:
     if q == "pressure":
         if spec.reference is None:
             return (
-                f"pressure unit {spec.unit!r} needs a reference",
+                f"pressure unit {shown(spec.unit)} needs a reference",
                 "add reference: gauge if the sensor reads relative to the atmosphere "
                 "(p_atm is added), or reference: absolute",
             )
     elif spec.reference is not None:
         return (
-            f"reference {spec.reference!r} is given for unit {spec.unit!r}, which is not a pressure",
+            f"reference {shown(spec.reference)} is given for unit {shown(spec.unit)}, which is not a pressure",
             "'reference' applies to pressure units only; remove it",
         )
     if q not in _NORMALISABLE and (spec.neutral != 0.0 or spec.span != 1.0):
         return (
-            f"neutral/span are given for unit {spec.unit!r} ({q}); they apply to "
+            f"neutral/span are given for unit {shown(spec.unit)} ({q}); they apply to "
             "dimensionless and voltage signals (commands) only",
             "remove neutral and span, or give the command in V or '1'",
         )
@@ -459,7 +459,7 @@ def _numeric(df: pd.DataFrame, column: str, role: str, where: str, rows: _Rows,
         if re.fullmatch(r"\s*[-+]?\d+,\d*\s*", value):
             extra = "; the file seems to use decimal commas: write decimal points"
         raise LogError(
-            f"non-numeric value {value!r} in column {column!r} ({role})"
+            f"non-numeric value {shown(value)} in column {column!r} ({role})"
             + (f" ({int(bad.sum())} such values)" if bad.sum() > 1 else ""),
             where=f"{where}, column {column!r}, {rows(i)}",
             hint=hint_fix + extra,
@@ -511,7 +511,7 @@ def _window_slice(t: np.ndarray, window: Any, where: str, dt: float) -> tuple[in
     try:
         start, end = (float(x) for x in window)
     except (TypeError, ValueError):
-        raise LogError(f"window must be two numbers [start, end] in seconds, got {window!r}",
+        raise LogError(f"window must be two numbers [start, end] in seconds, got {shown(window)}",
                        where=where, hint=rng) from None
     if not (math.isfinite(start) and math.isfinite(end)) or end <= start:
         raise LogError(f"window [{_fmt_num(start)}, {_fmt_num(end)}] s is empty or not finite",

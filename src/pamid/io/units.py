@@ -25,7 +25,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pamid.errors import LogError
+from pamid.errors import LogError, shown
 
 __all__ = [
     "QUANTITIES",
@@ -93,13 +93,13 @@ def canonical_unit(unit: str) -> str:
     """
     if not isinstance(unit, str):
         raise LogError(
-            f"unit must be a string, got {unit!r} ({type(unit).__name__})",
+            f"unit must be a string, got {shown(unit)} ({type(unit).__name__})",
             hint=f"use one of {_all_units_text()}; write the dimensionless unit as the string '1'",
         )
     name = ALIASES.get(unit, unit)
     if name not in _QUANTITY_OF:
         raise LogError(
-            f"unknown unit {unit!r}",
+            f"unknown unit {shown(unit)}",
             hint=f"units are case-sensitive; use one of {_all_units_text()}",
         )
     return name
@@ -122,7 +122,7 @@ def accepted_units(quantity: str | None = None) -> list[str]:
         return list(_QUANTITY_OF)
     if quantity not in QUANTITIES:
         raise LogError(
-            f"unknown quantity {quantity!r}",
+            f"unknown quantity {shown(quantity)}",
             hint=f"use one of {', '.join(repr(q) for q in QUANTITIES)}",
         )
     return list(QUANTITIES[quantity])
@@ -139,7 +139,7 @@ def _check_quantity(name: str, unit: str, quantity: str | None) -> str:
     units = accepted_units(quantity)
     if name not in units:
         raise LogError(
-            f"unit {unit!r} is not a unit of {quantity}",
+            f"unit {shown(unit)} is not a unit of {quantity}",
             hint=f"accepted units of {quantity}: {', '.join(repr(u) for u in units)}",
         )
     return quantity
@@ -157,23 +157,23 @@ def _offset(quantity: str, unit: str, reference: str | None, p_atm: float | None
     if reference is None or reference == "absolute":
         if reference is not None and quantity != "pressure":
             raise LogError(
-                f"reference {reference!r} given for unit {unit!r}, which is not a pressure",
+                f"reference {shown(reference)} given for unit {shown(unit)}, which is not a pressure",
                 hint="'reference' applies to pressure units only; remove it",
             )
         return 0.0
     if reference != "gauge":
         raise LogError(
-            f"unknown pressure reference {reference!r}",
+            f"unknown pressure reference {shown(reference)}",
             hint=f"use one of {', '.join(repr(r) for r in _REFERENCES)}",
         )
     if quantity != "pressure":
         raise LogError(
-            f"reference 'gauge' given for unit {unit!r}, which is not a pressure",
+            f"reference 'gauge' given for unit {shown(unit)}, which is not a pressure",
             hint="'reference' applies to pressure units only; remove it",
         )
     if p_atm is None or not np.isfinite(p_atm) or p_atm <= 0:
         raise LogError(
-            f"gauge pressure needs a positive atmospheric pressure p_atm in Pa, got {p_atm!r}",
+            f"gauge pressure needs a positive atmospheric pressure p_atm in Pa, got {shown(p_atm)}",
             hint="pass p_atm, e.g. 101300.0",
         )
     return float(p_atm)
