@@ -6,6 +6,7 @@ Each command parses its options, calls one library function and prints. Any
 
 from __future__ import annotations
 
+import math
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -16,7 +17,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from pamid.errors import Interrupted, PamidError
+from pamid.errors import ConfigError, Interrupted, PamidError, shown
 
 app = typer.Typer(
     name="pamid",
@@ -33,12 +34,35 @@ err = Console(stderr=True)
 ConfigArg = typer.Argument(..., help="YAML experiment config (see docs/config.md).", show_default=False)
 OutOpt = typer.Option(None, "--out", "-o", help="Output directory (default: the config's output_dir).")
 ForceOpt = typer.Option(False, "--force", "-f", help="Write into an existing, non-empty output directory.")
-SeedOpt = typer.Option(None, "--seed", help="Override the config's seed (same seed, same result).")
-PopulationOpt = typer.Option(None, "--population", help="Override ga.population.")
-GenerationsOpt = typer.Option(None, "--generations", help="Override ga.generations.")
+# whole numbers are read as text and converted in the command, so that a bad value is one error line
+SeedOpt = typer.Option(None, "--seed", metavar="INTEGER", show_default=False,
+                       help="Override the config's seed (same seed, same result).")
+PopulationOpt = typer.Option(None, "--population", metavar="INTEGER", show_default=False,
+                             help="Override ga.population.")
+GenerationsOpt = typer.Option(None, "--generations", metavar="INTEGER", show_default=False,
+                              help="Override ga.generations.")
 ResumeOpt = typer.Option(None, "--resume", help="Continue an interrupted run from the checkpoint in its output "
                                                 "directory DIR (same config); results go to DIR.")
 QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress display; print only the result line.")
+
+
+def _whole(value: Optional[str], option: str) -> Optional[int]:
+    """An option's whole number: digits, or a whole number in scientific notation (1e6); else
+    one error line. The config's validation then checks its range."""
+    if value is None:
+        return None
+    text = value.strip()
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        number = float(text)
+    except ValueError:
+        number = math.nan
+    if math.isfinite(number) and number.is_integer():
+        return int(number)
+    raise ConfigError(f"{shown(value)} is not a whole number", where=option, hint=f"e.g. {option} 500")
 
 
 def _version(value: bool) -> None:
@@ -153,9 +177,9 @@ def _print_summary(result, title: str) -> None:
 def identify(
     config: Path = ConfigArg,
     out_dir: Optional[Path] = OutOpt,
-    seed: Optional[int] = SeedOpt,
-    population: Optional[int] = PopulationOpt,
-    generations: Optional[int] = GenerationsOpt,
+    seed: Optional[str] = SeedOpt,
+    population: Optional[str] = PopulationOpt,
+    generations: Optional[str] = GenerationsOpt,
     quiet: bool = QuietOpt,
     force: bool = ForceOpt,
     resume: Optional[Path] = ResumeOpt,
@@ -170,7 +194,8 @@ def identify(
         from pamid.io.config import load_identify_config
         from pamid.io.report import write_identification
 
-        overrides = {"seed": seed, "ga": {"population": population, "generations": generations}}
+        overrides = {"seed": _whole(seed, "--seed"), "ga": {"population": _whole(population, "--population"),
+                                                            "generations": _whole(generations, "--generations")}}
         cfg = load_identify_config(config, overrides)
         target, ckpt = _run_dirs(out_dir, cfg.output_dir, resume, force)
         def describe(p):
@@ -237,7 +262,7 @@ def simulate(
 def synth(
     config: Path = ConfigArg,
     out_dir: Optional[Path] = OutOpt,
-    seed: Optional[int] = SeedOpt,
+    seed: Optional[str] = SeedOpt,
     force: bool = typer.Option(False, "--force", "-f", help="Overwrite existing log files."),
 ) -> None:
     """Make synthetic logs from a parameter set and an excitation (see configs/synth-sample.yaml)."""
@@ -245,7 +270,7 @@ def synth(
         from pamid import api
         from pamid.io.config import load_synth_config
 
-        cfg = load_synth_config(config, {"seed": seed})
+        cfg = load_synth_config(config, {"seed": _whole(seed, "--seed")})
         paths = api.synth(cfg, out_dir=out_dir, force=force)
         for p in paths:
             out.print(f"wrote {escape(str(p))}", highlight=False)
@@ -309,9 +334,9 @@ def control(
 def tune_controller(
     config: Path = ConfigArg,
     out_dir: Optional[Path] = OutOpt,
-    seed: Optional[int] = SeedOpt,
-    population: Optional[int] = PopulationOpt,
-    generations: Optional[int] = GenerationsOpt,
+    seed: Optional[str] = SeedOpt,
+    population: Optional[str] = PopulationOpt,
+    generations: Optional[str] = GenerationsOpt,
     quiet: bool = QuietOpt,
     force: bool = ForceOpt,
     resume: Optional[Path] = ResumeOpt,
@@ -326,7 +351,8 @@ def tune_controller(
         from pamid.io.control_config import load_control_config
         from pamid.io.report import write_control
 
-        cfg = load_control_config(config, {"seed": seed, "ga": {"population": population, "generations": generations}})
+        cfg = load_control_config(config, {"seed": _whole(seed, "--seed"), "ga": {
+            "population": _whole(population, "--population"), "generations": _whole(generations, "--generations")}})
         target, ckpt = _run_dirs(out_dir, cfg.output_dir, resume, force)
         with _ga_progress(cfg.ga.generations, quiet, lambda p: f"best {p.best_fitness:.5g} deg") as progress:
             result = api.tune_controller(cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None)

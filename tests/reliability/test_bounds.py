@@ -1,26 +1,35 @@
 """Tiny inputs that would take gigabytes: each is refused in one line before anything large
-is built (YAML alias bombs, deep nesting, huge values quoted in messages)."""
+is built (YAML alias bombs, deep nesting, huge values quoted in messages, a time gap in a
+resampled log, a population or a synthetic log too large)."""
 
 from __future__ import annotations
 
+import re
 import string
 import time
 import tracemalloc
 
+import numpy as np
+import pandas as pd
 import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pamid.errors import ConfigError, LogError
-from pamid.io.config import load_identify_config
+from pamid.io.config import load_identify_config, load_synth_config
+from pamid.io.control_config import load_control_config
+from pamid.io.logs import load_log
 
 from .hostile import HOSTILE, invoke, one_error_line, small_config, write
 
 #: what loading a refused input may allocate at its peak (bytes, tracemalloc)
 PEAK = 50e6
-#: the promised bound (docs/reliability.md): values of a config with its aliases expanded
+#: the promised bounds (docs/reliability.md): values of a config with its aliases expanded,
+#: the GA population, the resampled length as a multiple of the rows
 MAX_CONFIG_VALUES = 1_000_000
+MAX_POPULATION = 10_000_000
+MAX_RESAMPLE_FACTOR = 100
 
 
 def peak_of(fn):
@@ -172,3 +181,109 @@ def test_messages_quote_at_most_80_characters_of_a_value(root, tmp_path_factory,
     assert isinstance(exc, ConfigError | LogError), exc
     assert "\n" not in msg and len(msg) < 1500, msg[:300]
     assert repr(value)[:200] not in msg
+
+
+def gap_log(root, d, row: int, jump: float, rows: int = 1000):
+    df = pd.read_csv(root / "data" / "sample_short.csv").iloc[:rows].copy()
+    df.loc[row:, "time_s"] += jump
+    p = d / "gap.csv"
+    df.to_csv(p, index=False)
+    return p
+
+
+def test_time_jump_with_resample_is_refused_before_allocating(root, tmp_path):
+    """A 1e6 s jump at row 100 with resample: true allocated 4.1 GB and died."""
+    cfg = small_config(root, tmp_path)
+    cfg["experiments"][0]["log"] = str(gap_log(root, tmp_path, 100, 1e6, rows=2000))
+    cfg["experiments"][0]["resample"] = True
+    p = write(tmp_path, cfg)
+    fmt = load_identify_config(p).log_format
+    exc, peak, seconds = peak_of(lambda: load_log(tmp_path / "gap.csv", fmt, resample=True))
+    assert isinstance(exc, LogError) and peak < PEAK and seconds < 5
+    assert ("column 'time_s', row 102: resampling at the median interval 0.01 s would make 100,001,999 samples "
+            "from 2,000 rows") in str(exc)
+    assert "at most 100 times its rows and at most 50,000,000 samples" in str(exc)
+    line = one_error_line(*(lambda r: (r.output, r.exit_code))(invoke("identify", p, "--quiet", "--force")))
+    assert "100,001,999 samples" in line
+
+
+@given(row=st.integers(1, 198), jump=st.floats(10.0, 1e12), jitter=st.booleans())
+@HOSTILE
+def test_resampled_length_is_bounded(root, tmp_path_factory, row, jump, jitter):
+    d = tmp_path_factory.mktemp("gap")
+    fmt = load_identify_config(write(d, small_config(root, d))).log_format
+    p = gap_log(root, d, row, jump, rows=200)
+    if jitter:  # a little jitter on top: still non-uniform
+        df = pd.read_csv(p)
+        df["time_s"] += np.random.default_rng(row).uniform(0, 2e-4, len(df))
+        df.to_csv(p, index=False)
+    exc, peak, _ = peak_of(lambda: load_log(p, fmt, resample=True))
+    n = (jump + 1.99) / 0.01 + 1  # about the grid at the median interval
+    limit = MAX_RESAMPLE_FACTOR * 200
+    if n > 1.01 * limit:
+        assert isinstance(exc, LogError) and "would make" in str(exc), exc
+        assert peak < PEAK
+    elif n < 0.99 * limit:
+        assert exc is None, exc
+
+
+def test_a_jittered_log_still_resamples(root, tmp_path):
+    """The bound leaves ordinary resampling alone: same grid, same values as before."""
+    cfg = small_config(root, tmp_path)
+    fmt = load_identify_config(write(tmp_path, cfg)).log_format
+    df = pd.read_csv(root / "data" / "sample_short.csv").iloc[:500].copy()
+    df["time_s"] += np.random.default_rng(0).uniform(0, 5e-4, len(df))
+    df.to_csv(tmp_path / "j.csv", index=False)
+    log = load_log(tmp_path / "j.csv", fmt, resample=True)
+    t = df["time_s"].to_numpy()
+    dt = float(np.median(np.diff(t)))
+    assert log.dt == dt and log.n_samples == int(np.floor((t[-1] - t[0]) / dt + 1e-6)) + 1
+    assert np.array_equal(log.time, t[0] + dt * np.arange(log.n_samples))
+
+
+@pytest.mark.parametrize("value", ["1e20", "1e12", "100000000000000000000", str(MAX_POPULATION + 1)])
+def test_population_beyond_the_limit_is_one_line(root, tmp_path, value):
+    """--population 1e20 and 1e12 were an "internal error"."""
+    p = write(tmp_path, small_config(root, tmp_path))
+    for cmd in ("identify", "tune-controller"):
+        cfg = p if cmd == "identify" else root / "configs" / "tune-quick.yaml"
+        line = one_error_line(*(lambda r: (r.output, r.exit_code))(
+            invoke(cmd, cfg, "--quiet", "--population", value, "--out", tmp_path / cmd)))
+        assert "ga.population: population" in line and "is above the limit of 10,000,000" in line
+    text = p.read_text().replace("population: 4", "population: 1.0e+12")
+    with pytest.raises(ConfigError, match="above the limit of 10,000,000"):
+        load_identify_config(write(tmp_path, text, "f.yaml"))
+
+
+@pytest.mark.parametrize("value", ["abc", "2.5", "nan", "inf", "1e400", ""])
+def test_an_option_that_is_not_a_whole_number_is_one_line(root, tmp_path, value):
+    p = write(tmp_path, small_config(root, tmp_path))
+    for option in ("--population", "--generations", "--seed"):
+        line = one_error_line(*(lambda r: (r.output, r.exit_code))(invoke("identify", p, "--quiet", option, value)))
+        assert line.startswith(f"error: {option}: ") and "is not a whole number" in line
+
+
+@pytest.mark.parametrize("duration, sample", [(1e12, 10), (20, 1e-9), (6e5, 10)])
+def test_synthetic_log_beyond_the_limit_is_one_line(root, tmp_path, duration, sample):
+    """synth duration_s: 1e12 was an "internal error"."""
+    text = (root / "configs" / "synth-sample.yaml").read_text()
+    text = text.replace("duration_s: 20", f"duration_s: {duration!r}").replace("sample_time_ms: 10",
+                                                                               f"sample_time_ms: {sample!r}")
+    p = write(tmp_path, text.replace("output_dir: ../data", f"output_dir: {tmp_path}"), "s.yaml")
+    with pytest.raises(ConfigError, match="a simulated log holds at most 50,000,000"):
+        load_synth_config(p)
+    one_error_line(*(lambda r: (r.output, r.exit_code))(invoke("synth", p)))
+
+
+@pytest.mark.parametrize("where", ["simulation", "scenario"])
+def test_closed_loop_beyond_the_limit_is_one_line(root, tmp_path, where):
+    cfg = yaml.safe_load((root / "configs" / "tune-quick.yaml").read_text())
+    if where == "simulation":
+        cfg.setdefault("simulation", {})["duration_s"] = 1e12
+    else:
+        cfg["scenarios"][0]["duration_s"] = 1e12
+    p = write(tmp_path, cfg, "t.yaml")
+    key = "simulation.duration_s" if where == "simulation" else "scenarios[0].duration_s"
+    with pytest.raises(ConfigError, match=re.escape(f"t.yaml: {key}: 1e+12 s at sample_time_ms")):
+        load_control_config(p)
+    one_error_line(*(lambda r: (r.output, r.exit_code))(invoke("control", p, "--out", tmp_path / "o")))

@@ -31,7 +31,7 @@ __all__ = [
     "ConstantsConfig", "ParameterConfig", "ExperimentConfig", "SimulatorConfig", "PolishConfig",
     "GAConfig", "FitnessConfig", "MusclesConfig", "IdentifyConfig", "SynthConfig",
     "JointConstants", "TanksConstants", "PythonModel", "descriptor_of", "load_config", "load_identify_config", "load_synth_config",
-    "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS",
+    "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS", "MAX_POPULATION", "MAX_SAMPLES", "check_samples",
 ]
 
 #: Default internal RK4 step (ms), from the convergence study in docs/model.md.
@@ -47,6 +47,22 @@ def check_step_ms(v: float) -> float:
         raise ValueError(f"step_ms is in milliseconds: {v:g} ms is below {MIN_STEP_MS:g} ms and would take "
                          f"{1 / v:g} RK4 steps per ms (did you give seconds? 2 ms is step_ms: 2)")
     return v
+
+
+#: the largest GA population (individuals per generation)
+MAX_POPULATION = 10_000_000
+#: the most samples of one simulated log or scenario (duration / sample time)
+MAX_SAMPLES = 50_000_000
+
+
+def check_samples(duration_s: float, sample_time_ms: float, where: str = "duration_s") -> None:
+    """Refuse a duration that makes more than :data:`MAX_SAMPLES` samples at the sample time
+    (ValueError, before anything is simulated or allocated)."""
+    n = duration_s / (sample_time_ms * 1e-3) + 1
+    if not math.isfinite(n) or n > MAX_SAMPLES:
+        raise ValueError(f"{where}: {duration_s:g} s at sample_time_ms {sample_time_ms:g} makes {n:.3g} samples; "
+                         f"a simulated log holds at most {MAX_SAMPLES:,} (is the duration in seconds and the "
+                         "sample time in milliseconds?)")
 
 
 class Strict(BaseModel):
@@ -221,7 +237,7 @@ class PolishConfig(Strict):
 class GAConfig(Strict):
     """Genetic algorithm settings (defaults: the paper's)."""
 
-    population: int = Field(500, ge=2, description="individuals per generation")
+    population: int = Field(500, ge=2, description=f"individuals per generation (at most {MAX_POPULATION:,})")
     generations: int = Field(1000, ge=1, description="maximum generations")
     pc: float = Field(0.6, ge=0, le=1, description="crossover probability")
     pm: float = Field(0.4, ge=0, le=1, description="mutation probability per child")
@@ -246,6 +262,14 @@ class GAConfig(Strict):
                          elite=self.elite, tournament=self.tournament, stall_generations=self.stall_generations,
                          stall_tol=self.stall_tol, target_fitness=self.target_fitness, max_time_s=self.max_time_s,
                          cutoff_quantile=self.cutoff_quantile)
+
+    @field_validator("population")
+    @classmethod
+    def _population_bound(cls, v: int) -> int:
+        if v > MAX_POPULATION:
+            raise ValueError(f"population {v:,} is above the limit of {MAX_POPULATION:,}: every generation simulates "
+                             "each individual and holds population x parameters numbers (the paper uses 500)")
+        return v
 
     @model_validator(mode="after")
     def _sizes(self) -> "GAConfig":
@@ -586,6 +610,7 @@ class SynthConfig(Strict):
 
     @model_validator(mode="after")
     def _for_model(self, info) -> "SynthConfig":
+        check_samples(self.duration_s, self.sample_time_ms)
         desc = descriptor_of(self.model, _base_of(info) or (self.source.parent if self.source else None))
         self._desc = desc
         if self.constants is None and desc.constants is not None:

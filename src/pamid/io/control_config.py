@@ -14,8 +14,8 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from pamid.control.gains import CONTROLLERS
-from pamid.io.config import (ConstantsConfig, check_step_ms, GAConfig, Strict, _check_param_names, _merge, _resolve, _validate,
-                             read_yaml)
+from pamid.io.config import (ConstantsConfig, GAConfig, Strict, _check_param_names, _merge, _resolve, _validate,
+                             check_samples, check_step_ms, read_yaml)
 
 __all__ = ["ControlConfig", "load_control_config", "ScenarioConfig", "ReferenceConfig"]
 
@@ -163,6 +163,10 @@ class ControlConfig(Strict):
 
     @model_validator(mode="after")
     def _unique(self) -> "ControlConfig":
+        check_samples(self.simulation.duration_s, self.simulation.sample_time_ms, "simulation.duration_s")
+        for i, sc in enumerate(self.scenarios):
+            if sc.duration_s is not None:
+                check_samples(sc.duration_s, self.simulation.sample_time_ms, f"scenarios[{i}].duration_s")
         names = [s.name for s in self.scenarios]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:

@@ -40,6 +40,8 @@ __all__ = [
     "PARQUET_SUFFIXES",
     "PRESSURE_TOLERANCE_PA",
     "COMMAND_LIMIT",
+    "MAX_RESAMPLED",
+    "MAX_RESAMPLE_FACTOR",
     "read_table",
     "load_log",
     "signal_from_si",
@@ -55,6 +57,10 @@ PARQUET_SUFFIXES = (".parquet", ".pq")
 PRESSURE_TOLERANCE_PA = 5_000.0
 #: a normalised command must lie in [-COMMAND_LIMIT, COMMAND_LIMIT].
 COMMAND_LIMIT = 1.05
+#: a resampled log holds at most this many samples ...
+MAX_RESAMPLED = 50_000_000
+#: ... and at most this many times the rows it was resampled from
+MAX_RESAMPLE_FACTOR = 100
 
 _NORMALISABLE = ("dimensionless", "voltage")
 
@@ -534,6 +540,25 @@ def _window_slice(t: np.ndarray, window: Any, where: str, dt: float) -> tuple[in
     return i0, i1
 
 
+def _resampled_length(ratio: float, t: np.ndarray, d: np.ndarray, dt: float, where: str, rows: _Rows,
+                      i0: int) -> int:
+    """The length of the uniform grid (``ratio``: the time span over the sample time), refused
+    before it is allocated when it exceeds :data:`MAX_RESAMPLED` or :data:`MAX_RESAMPLE_FACTOR`
+    times the rows (a gap in the time)."""
+    limit = min(MAX_RESAMPLED, MAX_RESAMPLE_FACTOR * len(t))
+    n = int(math.floor(ratio + 1e-6)) + 1 if math.isfinite(ratio) else math.inf
+    if n <= limit:
+        return n
+    j = int(np.argmax(d))
+    raise LogError(
+        f"resampling at the median interval {_fmt_num(dt)} s would make {n:,} samples from {len(t):,} rows "
+        f"(the largest interval, {_fmt_num(d[j])} s, is before this row); a resampled log holds at most "
+        f"{MAX_RESAMPLE_FACTOR} times its rows and at most {MAX_RESAMPLED:,} samples",
+        where=f"{where}, {rows(i0 + j + 1)}",
+        hint="the time jumps: split the log at the gap, choose a window without it, or fix the time column",
+    )
+
+
 def _resample(t: np.ndarray, values: np.ndarray, grid: np.ndarray, hold: str, dt: float) -> np.ndarray:
     if hold == "zoh":
         idx = np.searchsorted(t, grid + 1e-9 * dt, side="right") - 1
@@ -677,6 +702,10 @@ def load_log(
             f"{_fmt_num(dt)} s, or fix the logger",
         )
 
+    if not uniform:  # the size of the uniform grid, refused before anything is allocated
+        n_grid = _resampled_length(float(tw[-1] - tw[0]) / dt, tw, dw, dt, where=f"{where}, column {tcol!r}",
+                                   rows=rows, i0=i0)
+
     # ---- signals: parse, check, convert
     signals: dict[str, np.ndarray] = {}
     units_out: dict[str, str] = {}
@@ -725,8 +754,7 @@ def load_log(
     # ---- resample onto a uniform grid
     time = tw.copy()
     if not uniform:
-        n = int(math.floor((tw[-1] - tw[0]) / dt + 1e-6)) + 1
-        grid = tw[0] + dt * np.arange(n)
+        grid = tw[0] + dt * np.arange(n_grid)
         for sig, spec in fmt.signals.items():
             signals[sig] = _resample(tw, signals[sig], grid, spec.hold, dt)
         time = grid
