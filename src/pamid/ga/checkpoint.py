@@ -17,18 +17,22 @@ import hashlib
 import io
 import json
 import os
+import re
 import signal
 import tempfile
 import threading
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pamid.errors import CheckpointError
+from pamid.errors import CheckpointError, shown
+from pamid.io.files import special_kind
 from pamid.ga.engine import HISTORY_KEYS, GAState
 
-__all__ = ["save_checkpoint", "load_checkpoint", "fingerprint", "CHECKPOINT_FORMAT", "RESUMABLE", "GA_RESUMABLE"]
+__all__ = ["save_checkpoint", "load_checkpoint", "fingerprint", "CHECKPOINT_FORMAT", "NPZ_NAME", "RESUMABLE",
+           "GA_RESUMABLE"]
 
 CHECKPOINT_FORMAT = 1
 _JSON = "checkpoint.json"
@@ -133,39 +137,121 @@ def _save(out: Path, state: GAState, rng: np.random.Generator | dict, fingerprin
     return out
 
 
+#: the name of a checkpoint's npz (a plain file name in the checkpoint folder)
+NPZ_NAME = re.compile(r"checkpoint-\d{6,}-[0-9a-f]{12}\.npz")
+#: the scalars of checkpoint.json and their types
+_SCALARS = {"fingerprint": str, "npz_sha256": str, "generation": int, "best_fitness": float, "evaluations": int,
+            "stall": int, "elapsed_s": float}
+
+
+def _damaged(what: str, where: Path) -> CheckpointError:
+    return CheckpointError(f"damaged checkpoint: {what}", where=str(where),
+                           hint="start afresh with --force, or restore the checkpoint folder from a backup")
+
+
+def _check_meta(meta: Any, jpath: Path) -> None:
+    """Refuse a checkpoint.json that is not what :func:`save_checkpoint` writes."""
+    if not isinstance(meta, dict):
+        raise _damaged(f"checkpoint.json holds a {type(meta).__name__}, not a mapping", jpath)
+    if meta.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"checkpoint format {shown(meta.get('format'))} is not {CHECKPOINT_FORMAT}",
+                              where=str(jpath), hint="it was written by another version of pamid")
+    npz = meta.get("npz")
+    if not isinstance(npz, str) or not NPZ_NAME.fullmatch(npz):
+        raise _damaged(f"'npz' is {shown(npz)}, not the name of a checkpoint-GGGGGG-HASH.npz file in the checkpoint "
+                       "folder (a checkpoint reads only its own files)", jpath)
+    for key, kind in _SCALARS.items():
+        v = meta.get(key)
+        ok = isinstance(v, kind) and not isinstance(v, bool) or kind is float and isinstance(v, int) and not isinstance(v, bool)
+        if not ok:
+            raise _damaged(f"{key!r} is {shown(v)}, not {'a number' if kind is float else 'an integer' if kind is int else 'a string'}"
+                           if key in meta else f"no {key!r}", jpath)
+        if kind is int and v < 0:
+            raise _damaged(f"{key!r} is {v}, below 0", jpath)
+    rng = meta.get("rng")
+    state = rng.get("state") if isinstance(rng, dict) else None
+    if not isinstance(state, dict):
+        raise _damaged("no generator state ('rng': {'state': ...})", jpath)
+    try:  # the state of the generator the runs use (numpy.random.default_rng: PCG64)
+        np.random.PCG64().state = state
+    except (TypeError, ValueError, KeyError, OverflowError) as exc:
+        raise _damaged(f"the generator state is not a PCG64 state ({' '.join(str(exc).split()) or type(exc).__name__})",
+                       jpath) from None
+
+
+def _arrays(blob: bytes, src: Path, name: str) -> dict[str, np.ndarray]:
+    """The npz's arrays, checked: every one present, numeric, and of consistent shapes."""
+    wanted = ["population", "fitness", "best_x"] + [f"history_{k}" for k in HISTORY_KEYS]
+    where = src / name
+    try:
+        with np.load(io.BytesIO(blob), allow_pickle=False) as z:
+            missing = [k for k in wanted if k not in z.files]
+            if missing:
+                raise _damaged(f"the npz has no array {missing[0]!r}", where)
+            arrays = {k: z[k] for k in wanted}
+    except CheckpointError:
+        raise
+    except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        # an object array (refused: nothing is unpickled), or a file that is no npz
+        raise _damaged(f"the npz cannot be read: {' '.join(str(exc).split()) or type(exc).__name__}", where) from None
+    for k, a in arrays.items():
+        if a.dtype.kind not in "fiu" or a.dtype.kind == "b":
+            raise _damaged(f"array {k!r} holds {a.dtype}, not numbers", where)
+    pop, fit, best = arrays["population"], arrays["fitness"], arrays["best_x"]
+    if pop.ndim != 2 or fit.shape != (pop.shape[0],) or best.shape != (pop.shape[1],):
+        raise _damaged(f"arrays of inconsistent shapes: population {pop.shape}, fitness {fit.shape}, "
+                       f"best_x {best.shape}", where)
+    if not (np.isfinite(pop).all() and (pop >= 0).all() and (pop <= 1).all()):
+        raise _damaged("the population holds genomes outside [0, 1] or non-finite values", where)
+    lengths = {arrays[f"history_{k}"].shape for k in HISTORY_KEYS}
+    if len(lengths) != 1 or len(next(iter(lengths))) != 1:
+        raise _damaged(f"history arrays of shapes {sorted(lengths)}, not one common length", where)
+    return arrays
+
+
 def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None) -> tuple[GAState, dict, dict]:
     """Read a checkpoint; returns ``(state, rng_state, meta)``.
 
     ``rng_state`` is the ``bit_generator.state`` dict to restore. With ``fingerprint``
-    given, a checkpoint of other settings is refused (CheckpointError).
+    given, a checkpoint of other settings is refused (CheckpointError). A checkpoint reads
+    only its own files: its json must name an npz in the same folder, by the pattern
+    :data:`NPZ_NAME`; anything damaged (a json that is not what :func:`save_checkpoint`
+    writes, a missing or non-numeric array) is a CheckpointError.
     """
     src = Path(folder)
     jpath = src / _JSON
     if not jpath.exists():
         raise CheckpointError("no checkpoint found", where=str(src),
                               hint="pass the output directory of an interrupted run to --resume")
+    if special_kind(jpath):
+        raise _damaged(f"checkpoint.json is a {special_kind(jpath)}, not a regular file", jpath)
     try:
         meta = json.loads(jpath.read_text())
-        blob = (src / str(meta.get("npz", ""))).read_bytes()
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:
+        raise CheckpointError(f"unreadable checkpoint: {' '.join(str(exc).split()) or type(exc).__name__}",
+                              where=str(jpath)) from None
+    _check_meta(meta, jpath)
+    npz = src / meta["npz"]
+    if special_kind(npz):
+        raise _damaged(f"{meta['npz']} is a {special_kind(npz)}, not a regular file", npz)
+    try:
+        blob = npz.read_bytes()
+    except OSError as exc:
         raise CheckpointError(f"unreadable checkpoint: {exc}", where=str(jpath)) from None
-    if meta.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"checkpoint format {meta.get('format')!r} is not {CHECKPOINT_FORMAT}",
-                              where=str(jpath), hint="it was written by another version of pamid")
     if hashlib.sha256(blob).hexdigest() != meta.get("npz_sha256"):
         raise CheckpointError(f"{meta.get('npz')} does not match checkpoint.json (damaged file)",
                               where=str(src))
     if fingerprint is not None and meta.get("fingerprint") != fingerprint:
         raise CheckpointError("the checkpoint belongs to a different config", where=str(src),
                               hint="resume with the config that started the run, or start afresh with --force")
-    with np.load(io.BytesIO(blob), allow_pickle=False) as z:
-        hist = {k: z[f"history_{k}"].tolist() for k in HISTORY_KEYS}
-        for k in ("generation", "evaluations"):
-            hist[k] = [int(v) for v in hist[k]]
-        state = GAState(generation=int(meta["generation"]), population=z["population"].copy(),
-                        fitness=z["fitness"].copy(), best_x=z["best_x"].copy(),
-                        best_fitness=float(meta["best_fitness"]), evaluations=int(meta["evaluations"]),
-                        stall=int(meta["stall"]), elapsed_s=float(meta["elapsed_s"]), history=hist)
+    z = _arrays(blob, src, meta["npz"])
+    hist = {k: z[f"history_{k}"].astype(float).tolist() for k in HISTORY_KEYS}
+    for k in ("generation", "evaluations"):
+        hist[k] = [int(v) for v in hist[k]]
+    state = GAState(generation=int(meta["generation"]), population=z["population"].copy(),
+                    fitness=z["fitness"].copy(), best_x=z["best_x"].copy(),
+                    best_fitness=float(meta["best_fitness"]), evaluations=int(meta["evaluations"]),
+                    stall=int(meta["stall"]), elapsed_s=float(meta["elapsed_s"]), history=hist)
     return state, meta["rng"]["state"], meta
 
 

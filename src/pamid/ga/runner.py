@@ -66,7 +66,7 @@ def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, ch
                          resume: Path | None) -> GAResult:
     """``ga.run`` with a checkpoint every ``every`` generations (0: never), a checkpoint on
     Ctrl-C (then :class:`~pamid.errors.Interrupted`), and resumption from ``resume``."""
-    from pamid.errors import Interrupted
+    from pamid.errors import CheckpointError, Interrupted
     from pamid.ga.checkpoint import load_checkpoint, save_checkpoint
 
     # the last completed state and the generator's state at that moment: Ctrl-C arrives in
@@ -82,7 +82,17 @@ def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, ch
     start = None
     if resume is not None:
         start, rng_state, _ = load_checkpoint(resume, fp)
-        ga.rng.bit_generator.state = rng_state
+        n, d = ga.options.population, ga.dim
+        if start.population.shape != (n, d):
+            raise CheckpointError(f"damaged checkpoint: its population has shape {start.population.shape}, the run's "
+                                  f"is ({n}, {d})", where=str(resume),
+                                  hint="start afresh with --force, or restore the checkpoint folder from a backup")
+        try:
+            ga.rng.bit_generator.state = rng_state
+        except (TypeError, ValueError, KeyError) as exc:
+            raise CheckpointError(f"damaged checkpoint: its generator state does not fit the run's "
+                                  f"{type(ga.rng.bit_generator).__name__} ({' '.join(str(exc).split())})",
+                                  where=str(resume), hint="start afresh with --force") from None
         last["state"], last["rng"] = start, rng_state
     try:
         return ga.run(cb, state=start)
