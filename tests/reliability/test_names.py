@@ -1,17 +1,94 @@
-"""A checkpoint reads only its own files."""
+"""Names are names, not paths; a checkpoint reads only its own files."""
 
 from __future__ import annotations
 
 import json
 import pathlib
+import re
 
 import pytest
+import yaml
+from hypothesis import given
+from hypothesis import strategies as st
 
 from pamid import api
-from pamid.errors import CheckpointError
+from pamid.errors import CheckpointError, ConfigError
 from pamid.ga import load_checkpoint
+from pamid.io.config import load_identify_config, load_synth_config
+from pamid.io.control_config import load_control_config
 
-from .hostile import small_config, write
+from .hostile import HOSTILE, invoke, one_error_line, small_config, write
+
+PLAIN = st.text(st.characters(blacklist_categories=("Cc", "Cs"), blacklist_characters="/\\"), min_size=1, max_size=20)
+
+
+@st.composite
+def not_a_name(draw):
+    """A name with a path separator or a control character somewhere, or '.' / '..'."""
+    kind = draw(st.sampled_from(["separator", "control", "dots"]))
+    if kind == "dots":
+        return draw(st.sampled_from([".", "..", " .. "]))
+    bad = draw(st.sampled_from(["/", "\\"]) if kind == "separator" else
+               st.characters(whitelist_categories=("Cc",)))
+    text = draw(PLAIN | st.just(""))
+    at = draw(st.integers(0, len(text)))
+    return text[:at] + bad + text[at:]
+
+
+@given(name=not_a_name(), where=st.sampled_from(["experiment", "synth", "scenario"]))
+@HOSTILE
+def test_a_name_that_is_a_path_is_refused(root, tmp_path_factory, name, where):
+    d = tmp_path_factory.mktemp("names")
+    if where == "experiment":
+        cfg = small_config(root, d)
+        cfg["experiments"][0]["name"] = name
+        load, key = load_identify_config, "experiments[0].name"
+    elif where == "synth":
+        cfg = yaml.safe_load((root / "configs" / "synth-sample.yaml").read_text())
+        cfg["logs"][0]["name"] = name
+        load, key = load_synth_config, "logs[0].name"
+    else:
+        cfg = yaml.safe_load((root / "configs" / "tune-quick.yaml").read_text())
+        cfg["scenarios"][0]["name"] = name
+        load, key = load_control_config, "scenarios[0].name"
+    with pytest.raises(ConfigError, match=re.escape(f"c.yaml: {key}: name ") + ".* is not a plain name") as exc:
+        load(write(d, cfg))
+    assert "\n" not in str(exc.value)
+
+
+@given(name=PLAIN.filter(lambda s: s.strip() not in (".", "..")))
+@HOSTILE
+def test_a_plain_name_is_kept(root, tmp_path_factory, name):
+    d = tmp_path_factory.mktemp("plain")
+    cfg = small_config(root, d)
+    cfg["experiments"][0]["name"] = name
+    assert load_identify_config(write(d, cfg)).experiments[0].name == name
+
+
+def test_no_file_is_written_outside_the_output_folder(root, tmp_path):
+    """name: "x/../../../../elsewhere/PWNED" wrote a PNG outside --out; "sub/dir" made folders."""
+    work = tmp_path / "a" / "b" / "c" / "d"
+    work.mkdir(parents=True)
+    for name in ["x/../../../../elsewhere/PWNED", "sub/dir", "..\\..\\up"]:
+        cfg = small_config(root, work)
+        cfg["experiments"][0]["name"] = name
+        p = write(work, cfg)
+        line = one_error_line(*(lambda r: (r.output, r.exit_code))(
+            invoke("identify", p, "--quiet", "--out", work / "out")))
+        assert "experiments[0].name: name" in line and "is not a plain name" in line
+    written = {q.relative_to(tmp_path).as_posix() for q in tmp_path.rglob("*")}
+    assert not any("PWNED" in w or "elsewhere" in w or w.endswith("sub") for w in written), written
+    assert not (work / "out").exists() or not any((work / "out").iterdir())
+
+
+def test_odd_but_plain_names_stay_inside(root, tmp_path):
+    """A name with brackets, spaces and letters of other scripts is used as it is, inside --out."""
+    cfg = small_config(root, tmp_path)
+    cfg["experiments"][0]["name"] = "[bold]Arm ü 1"
+    res = invoke("identify", write(tmp_path, cfg), "--quiet", "--out", tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "out" / "fit_[bold]Arm ü 1.png").is_file()
+    assert {q.parent for q in (tmp_path / "out").rglob("*.png")} == {tmp_path / "out"}
 
 
 @pytest.fixture(scope="module")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import unicodedata
 from pathlib import Path
 from dataclasses import dataclass
 from typing import Any, Literal, Union
@@ -31,7 +32,7 @@ __all__ = [
     "ConstantsConfig", "ParameterConfig", "ExperimentConfig", "SimulatorConfig", "PolishConfig",
     "GAConfig", "FitnessConfig", "MusclesConfig", "IdentifyConfig", "SynthConfig",
     "JointConstants", "TanksConstants", "PythonModel", "descriptor_of", "load_config", "load_identify_config", "load_synth_config",
-    "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS", "MAX_POPULATION", "MAX_SAMPLES", "check_samples",
+    "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS", "MAX_POPULATION", "MAX_SAMPLES", "check_name", "check_samples",
 ]
 
 #: Default internal RK4 step (ms), from the convergence study in docs/model.md.
@@ -63,6 +64,19 @@ def check_samples(duration_s: float, sample_time_ms: float, where: str = "durati
         raise ValueError(f"{where}: {duration_s:g} s at sample_time_ms {sample_time_ms:g} makes {n:.3g} samples; "
                          f"a simulated log holds at most {MAX_SAMPLES:,} (is the duration in seconds and the "
                          "sample time in milliseconds?)")
+
+
+def check_name(v: Any) -> Any:
+    """Refuse a name that is not a plain name: it goes into file names (``fit_NAME.png``), so it
+    must not hold a path separator or a control character, nor be ``.`` or ``..``."""
+    if not isinstance(v, str):
+        return v
+    bad = next((c for c in v if c in "/\\" or unicodedata.category(c) == "Cc"), None)
+    if bad is not None or v.strip() in (".", ".."):
+        what = f"it contains {bad!r}" if bad is not None else "it is a path component"
+        raise ValueError(f"name {shown(v)} is not a plain name ({what}): names go into file names; give one "
+                         "without '/', '\\', control characters, and not '.' or '..'")
+    return v
 
 
 class Strict(BaseModel):
@@ -170,8 +184,11 @@ Configuration = Union[Literal["short", "long"], float]
 class ExperimentConfig(Strict):
     """One log to fit."""
 
-    name: str | None = Field(None, description="name in reports (default: the file stem)")
+    name: str | None = Field(None, description="name in reports and file names (default: the file stem); "
+                                               "no '/', '\\' or control characters")
     log: Path = Field(description="CSV or Parquet file, relative to the config's folder")
+
+    _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
     configuration: Configuration = Field(
         "short", description="'short' (theta2 = 0), 'long' (theta2 = 180 deg) or theta2 in deg")
     window: tuple[float, float] | None = Field(None, description="[start, end] time window (s)")
@@ -532,6 +549,8 @@ class SynthLogConfig(Strict):
     """One synthetic log to write."""
 
     name: str
+
+    _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
     path: Path
     configuration: Configuration = "short"
     inputs: dict[str, InputWaveConfig] | None = Field(

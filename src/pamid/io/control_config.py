@@ -15,7 +15,7 @@ from pydantic import Field, field_validator, model_validator
 
 from pamid.control.gains import CONTROLLERS
 from pamid.io.config import (ConstantsConfig, GAConfig, Strict, _check_param_names, _merge, _resolve, _validate,
-                             check_samples, check_step_ms, read_yaml)
+                             check_name, check_samples, check_step_ms, read_yaml)
 
 __all__ = ["ControlConfig", "load_control_config", "ScenarioConfig", "ReferenceConfig"]
 
@@ -117,8 +117,11 @@ class ReferenceConfig(Strict):
 class ScenarioConfig(Strict):
     """One closed-loop run."""
 
-    name: str
+    name: str = Field(description="name in reports and file names (control_NAME.png); no '/', '\\' or control "
+                                  "characters")
     reference: ReferenceConfig = ReferenceConfig()
+
+    _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
     theta2_deg: float = Field(0.0, ge=0, le=180, description="fixed theta2 for single-axis runs (deg)")
     payload_kg: float = Field(0.0, ge=0, description="point mass at the end effector (plant only)")
     tau_load_Nm: float = Field(0.0, description="constant external torque on theta1")
