@@ -341,7 +341,7 @@ def load_params(path: str | Path, spec: ParamSpec = ARM_PARAMS, model: str | Non
 
     A ``params.yaml`` names its model; when ``model`` is given it must match.
     """
-    if not Path(path).is_file():
+    if not Path(path).exists():
         raise ConfigError("parameter file not found", where=str(path), hint="check the --params path")
     if model is not None:
         data = read_yaml(path)

@@ -14,12 +14,14 @@ import math
 import unicodedata
 from pathlib import Path
 from dataclasses import dataclass
-from typing import Any, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr, ValidationError, field_validator,
+                      model_validator)
 
 from pamid.errors import ConfigError, PamidError, shown
+from pamid.io.files import special_kind as _special_kind
 from pamid.io.logs import LogFormat
 from pamid.models import registry
 from pamid.models.arm import ARM_PARAMS, ArmConstants
@@ -32,7 +34,7 @@ __all__ = [
     "ConstantsConfig", "ParameterConfig", "ExperimentConfig", "SimulatorConfig", "PolishConfig",
     "GAConfig", "FitnessConfig", "MusclesConfig", "IdentifyConfig", "SynthConfig",
     "JointConstants", "TanksConstants", "PythonModel", "descriptor_of", "load_config", "load_identify_config", "load_synth_config",
-    "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS", "MAX_POPULATION", "MAX_SAMPLES", "check_name", "check_samples",
+    "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS", "MAX_POPULATION", "MAX_SAMPLES", "Int", "check_name", "check_samples",
 ]
 
 #: Default internal RK4 step (ms), from the convergence study in docs/model.md.
@@ -64,6 +66,17 @@ def check_samples(duration_s: float, sample_time_ms: float, where: str = "durati
         raise ValueError(f"{where}: {duration_s:g} s at sample_time_ms {sample_time_ms:g} makes {n:.3g} samples; "
                          f"a simulated log holds at most {MAX_SAMPLES:,} (is the duration in seconds and the "
                          "sample time in milliseconds?)")
+
+
+def _whole_number(v: Any) -> Any:
+    """Refuse true/false where a whole number belongs (pydantic would read true as 1)."""
+    if isinstance(v, bool):
+        raise ValueError(f"must be a whole number, got {str(v).lower()} (a yes/no value)")
+    return v
+
+
+#: a whole number that is not a bool (``seed: true`` is an error, not seed 1)
+Int = Annotated[int, BeforeValidator(_whole_number)]
 
 
 def check_name(v: Any) -> Any:
@@ -238,7 +251,7 @@ class SimulatorConfig(Strict):
 
     _step = field_validator("step_ms")(classmethod(lambda cls, v: check_step_ms(v)))
     backend: Literal["numba", "numpy"] = Field("numba", description="compiled (numba) or pure numpy")
-    threads: int | None = Field(None, ge=1, description="numba threads (default: all cores)")
+    threads: Int | None = Field(None, ge=1, description="numba threads (default: all cores)")
     initial_velocity: Literal["derivative", "zero"] = Field(
         "zero", description="initial omega: 0 (log starts at rest) or the smoothed derivative of the logged angle")
 
@@ -248,26 +261,26 @@ class PolishConfig(Strict):
 
     enabled: bool = False
     method: Literal["Powell", "Nelder-Mead", "L-BFGS-B"] = "Powell"
-    maxiter: int | None = Field(None, ge=1)
+    maxiter: Int | None = Field(None, ge=1)
 
 
 class GAConfig(Strict):
     """Genetic algorithm settings (defaults: the paper's)."""
 
-    population: int = Field(500, ge=2, description=f"individuals per generation (at most {MAX_POPULATION:,})")
-    generations: int = Field(1000, ge=1, description="maximum generations")
+    population: Int = Field(500, ge=2, description=f"individuals per generation (at most {MAX_POPULATION:,})")
+    generations: Int = Field(1000, ge=1, description="maximum generations")
     pc: float = Field(0.6, ge=0, le=1, description="crossover probability")
     pm: float = Field(0.4, ge=0, le=1, description="mutation probability per child")
-    elite: int = Field(1, ge=0, description="elites copied unchanged")
-    tournament: int = Field(2, ge=1, description="tournament size")
-    stall_generations: int | None = Field(None, ge=1, description="stop after this many generations without improvement")
+    elite: Int = Field(1, ge=0, description="elites copied unchanged")
+    tournament: Int = Field(2, ge=1, description="tournament size")
+    stall_generations: Int | None = Field(None, ge=1, description="stop after this many generations without improvement")
     stall_tol: float = Field(0.0, ge=0, description="improvement that resets the stall counter")
     target_fitness: float | None = Field(None, description="stop when the best fitness reaches this")
     max_time_s: float | None = Field(None, gt=0, description="wall-clock budget (s)")
     cutoff_quantile: float | None = Field(None, gt=0, lt=1, description=(
         "early stop: children whose fitness is certainly below this quantile of the population's "
         "stop simulating and keep an upper bound (identify only; null: every child exact)"))
-    checkpoint_every: int = Field(10, ge=0, description="write a checkpoint every K generations (0: never; "
+    checkpoint_every: Int = Field(10, ge=0, description="write a checkpoint every K generations (0: never; "
                                                        "Ctrl-C always writes one)")
     polish: PolishConfig = PolishConfig()
 
@@ -366,7 +379,7 @@ def _check_param_names(v: dict, spec: ParamSpec = ARM_PARAMS, model: str = "pam-
 class IdentifyConfig(Strict):
     """A complete ``pamid identify`` experiment (see docs/config.md)."""
 
-    seed: int = Field(0, ge=0, description="seed of the numpy Generator (>= 0): same seed, same result")
+    seed: Int = Field(0, ge=0, description="seed of the numpy Generator (>= 0): same seed, same result")
     output_dir: Path = Field(Path("runs/identify"), description="where results go (relative to the config)")
     model: ModelRef = Field(
         "pam-arm", description="the plant: a registered model's name (pam-arm, pam-joint, cascaded-tanks, or one "
@@ -526,7 +539,7 @@ class ExcitationConfig(Strict):
 class SensorsConfig(Strict):
     """Sensor models of synthetic logs."""
 
-    encoder_counts_per_rev: int | None = Field(8000, ge=1)
+    encoder_counts_per_rev: Int | None = Field(8000, ge=1)
     pressure_noise_kPa: float = Field(0.5, ge=0)
 
 
@@ -574,7 +587,7 @@ class SynthConfig(Strict):
     waveform per model input) with ``noise:`` on its outputs.
     """
 
-    seed: int = Field(0, ge=0)
+    seed: Int = Field(0, ge=0)
     model: ModelRef = "pam-arm"
     constants: Any = None
     parameters: dict[str, float] | Path = Field(
@@ -682,7 +695,7 @@ MAX_CONFIG_DEPTH = 100
 
 
 class _Refused(yaml.YAMLError):
-    """A YAML document that is well-formed but refused (too big, too deep)."""
+    """A YAML document that is well-formed but refused (too big, too deep, a duplicated key)."""
 
     def __init__(self, problem: str, mark, hint: str):
         super().__init__(problem)
@@ -701,7 +714,8 @@ class BoundedLoader(yaml.SafeLoader):
     """``yaml.SafeLoader`` that refuses, before building anything, a document that nests
     deeper than :data:`MAX_CONFIG_DEPTH`, holds more than :data:`MAX_CONFIG_VALUES` values
     once its aliases are expanded (an alias ``*a`` repeats all of what ``&a`` marks, so a
-    few lines can stand for billions of values), or refers to itself through an alias."""
+    few lines can stand for billions of values), refers to itself through an alias, or
+    repeats a key in one mapping."""
 
     def __init__(self, stream):
         super().__init__(stream)
@@ -718,6 +732,23 @@ class BoundedLoader(yaml.SafeLoader):
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
+
+    def compose_mapping_node(self, anchor):
+        node = super().compose_mapping_node(anchor)
+        seen: dict = {}
+        for key, _ in node.value:
+            if not isinstance(key, yaml.ScalarNode) or key.tag == "tag:yaml.org,2002:merge":
+                continue
+            try:
+                k = self.construct_object(key)
+                hash(k)
+            except (yaml.YAMLError, TypeError):
+                k = (key.tag, key.value)
+            if k in seen:
+                raise _Refused(f"duplicate key {shown(k)} (first at line {seen[k].start_mark.line + 1})",
+                               key.start_mark, "a key may appear once in a mapping; remove one of them")
+            seen[k] = key
+        return node
 
     def get_single_node(self):
         node = super().get_single_node()
@@ -759,14 +790,24 @@ def _check_expanded(root, aliased: bool) -> None:
         stack.extend((c, False) for c in _children(node))
 
 
+def _regular_file(p: Path) -> None:
+    """Refuse what is not a regular file (a directory, a FIFO, a device, a socket) before reading:
+    reading a FIFO waits for a writer forever."""
+    kind = _special_kind(p)
+    if kind == "directory":
+        raise ConfigError("is a directory, not a config file", where=str(p))
+    if kind:
+        raise ConfigError(f"is a {kind}, not a regular file", where=str(p),
+                          hint="give the path of a YAML file; save piped text to a file first")
+
+
 def read_yaml(path: str | Path) -> Any:
     """Read one YAML document with :class:`BoundedLoader` (a ``yaml.SafeLoader``); one-line
     ConfigError on any problem, before anything large is built."""
     p = Path(path)
     if not p.exists():
         raise ConfigError("config file not found", where=str(p), hint="check the path")
-    if p.is_dir():
-        raise ConfigError("is a directory, not a config file", where=str(p))
+    _regular_file(p)
     try:
         size = p.stat().st_size
         if size > MAX_CONFIG_BYTES:
@@ -823,6 +864,10 @@ def _validation_message(exc: ValidationError) -> tuple[str, str]:
         msg = f"unknown key {shown(key)}"
     elif first["type"] == "missing":
         msg = "required key is missing"
+    elif first["type"] in ("model_type", "model_attributes_type", "dict_type") and where:
+        given = first.get("input")
+        msg = ("is empty: give its keys, or remove the line for the defaults" if given is None else
+               f"must be a mapping of keys (key: value lines indented below it), got {shown(given)}")
     else:
         if "input" in first and first["type"] not in ("value_error",) and not isinstance(first["input"], dict):
             msg = f"{msg} (got {shown(first['input'])})"
@@ -879,7 +924,7 @@ def _absolute_model(data: dict, base: Path) -> dict:
     ref = data.get("model")
     if isinstance(ref, dict) and isinstance(ref.get("python"), str) and ":" in ref["python"]:
         path, _, attr = ref["python"].rpartition(":")
-        return {**data, "model": {**ref, "python": f"{_resolve(base, Path(path).expanduser())}:{attr}"}}
+        return {**data, "model": {**ref, "python": f"{_resolve(base, Path(path))}:{attr}"}}
     return data
 
 
@@ -894,7 +939,20 @@ def _validate(schema: type[BaseModel], data: dict, path: Path):
     return cfg
 
 
+def _expand(p: Path) -> Path:
+    """``p`` with a leading ``~`` or ``~user`` made the home folder, as a shell does."""
+    if not str(p).startswith("~"):
+        return p
+    try:
+        return p.expanduser()
+    except RuntimeError:
+        raise ConfigError(f"cannot expand {shown(str(p))}: no such user or no home folder", where=str(p),
+                          hint="give the path without ~") from None
+
+
 def _resolve(base: Path, p: Path) -> Path:
+    """A config's path: ``~`` expanded, then relative paths against the config's folder."""
+    p = _expand(p)
     return p if p.is_absolute() else (base / p).resolve()
 
 
@@ -922,6 +980,8 @@ def load_synth_config(path: str | Path, overrides: dict | None = None) -> SynthC
     cfg = _validate(SynthConfig, data, p)
     base = p.resolve().parent
     cfg.output_dir = _resolve(base, cfg.output_dir)
+    for lg in cfg.logs:
+        lg.path = _expand(lg.path)  # relative paths are relative to the output folder
     if isinstance(cfg.parameters, Path):
         cfg.parameters = _resolve(base, cfg.parameters)
     cfg.source = p.resolve()
@@ -940,7 +1000,9 @@ def _merge(base: dict, over: dict) -> dict:
         if v is None:
             continue
         if isinstance(v, dict):
-            out[k] = _merge(out[k] if isinstance(out.get(k), dict) else {}, v)
+            if k in out and not isinstance(out[k], dict):
+                continue  # the file's value is not a mapping (`ga: 5`, an empty `ga:`): validation refuses it
+            out[k] = _merge(out.get(k, {}), v)
             if not out[k] and k not in base:
                 del out[k]
         else:

@@ -14,7 +14,7 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from pamid.control.gains import CONTROLLERS
-from pamid.io.config import (ConstantsConfig, GAConfig, Strict, _check_param_names, _merge, _resolve, _validate,
+from pamid.io.config import (ConstantsConfig, GAConfig, Int, Strict, _check_param_names, _merge, _resolve, _validate,
                              check_name, check_samples, check_step_ms, read_yaml)
 
 __all__ = ["ControlConfig", "load_control_config", "ScenarioConfig", "ReferenceConfig"]
@@ -144,7 +144,7 @@ class SimulationConfig(Strict):
 class ControlSensorsConfig(Strict):
     """Sensor models of the closed loop."""
 
-    encoder_counts_per_rev: int | None = Field(None, ge=1)
+    encoder_counts_per_rev: Int | None = Field(None, ge=1)
     pressure_noise_kPa: float = Field(0.0, ge=0)
     velocity: Literal["exact", "difference"] = "exact"
 
@@ -152,7 +152,7 @@ class ControlSensorsConfig(Strict):
 class ControlConfig(Strict):
     """A ``pamid control`` / ``pamid tune-controller`` config."""
 
-    seed: int = Field(0, ge=0)
+    seed: Int = Field(0, ge=0)
     output_dir: Path = Path("runs/control")
     constants: ConstantsConfig = ConstantsConfig()
     plant: PlantConfig = PlantConfig()

@@ -30,6 +30,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, mo
 
 from pamid.errors import LogError, shown
 from pamid.io import units as U
+from pamid.io.files import special_kind
 
 __all__ = [
     "TimeColumn",
@@ -365,7 +366,7 @@ def _read_text(path: Path) -> pd.DataFrame:
     except (OSError, ValueError) as exc:
         raise LogError(f"cannot read the file: {' '.join(str(exc).split())}", where=where,
                        hint="give a table with one header row and one sample per row") from None
-    df.columns = [str(c).strip() for c in df.columns]
+    df.columns = _header_names(path, sep, [str(c).strip() for c in df.columns])
     # blank lines at the end of the file are not samples
     if len(df):
         filled = df.notna().any(axis=1).to_numpy()
@@ -373,6 +374,22 @@ def _read_text(path: Path) -> pd.DataFrame:
         if last < len(df):
             df = df.iloc[:last]
     return df
+
+
+def _header_names(path: Path, sep: str, names: list[str]) -> list[str]:
+    """The column names as the header row spells them. pandas renames a repeated name
+    (``theta1_deg`` twice becomes ``theta1_deg``, ``theta1_deg.1``); the repeated names are
+    put back, so that a mapped column that appears twice is an error, not the first of two."""
+    try:
+        raw = pd.read_csv(path, sep=sep, encoding="utf-8-sig", skip_blank_lines=False, skipinitialspace=True,
+                          index_col=False, header=None, nrows=1, dtype=str, keep_default_na=False)
+    except (ValueError, OSError, pd.errors.ParserError):
+        return names
+    header = [str(c).strip() for c in raw.iloc[0]] if len(raw) else []
+    if len(header) != len(names):
+        return names
+    repeated = {c for c in header if c and header.count(c) > 1}
+    return [h if h in repeated else n for h, n in zip(header, names)]
 
 
 def _read_parquet(path: Path) -> pd.DataFrame:
@@ -410,9 +427,13 @@ def read_table(path: str | Path) -> pd.DataFrame:
     if not path.exists():
         raise LogError("log file not found", where=where,
                        hint="check the path; relative log paths resolve against the config file's folder")
-    if path.is_dir():
+    kind = special_kind(path)
+    if kind == "directory":
         raise LogError("is a directory, not a log file", where=where,
                        hint="give the path of a .csv/.txt or .parquet file")
+    if kind:
+        raise LogError(f"is a {kind}, not a regular file", where=where,
+                       hint="give the path of a .csv/.txt or .parquet file; save piped data to a file first")
     suffix = path.suffix.lower()
     if suffix in TEXT_SUFFIXES:
         return _read_text(path)
