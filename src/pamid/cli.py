@@ -158,7 +158,7 @@ def _print_summary(result, title: str) -> None:
     t.add_column("unit")
     t.add_column(result.reference_label.split(" (")[0], justify="right")
     for p in result.spec:
-        t.add_row(p.name, f"{result.params[p.name]:.6g}", p.unit, f"{p.default:g}")
+        t.add_row(escape(p.name), f"{result.params[p.name]:.6g}", escape(p.unit), f"{p.default:g}")
     out.print(t)
     signals = result.signals
     m = Table(show_edge=False)
@@ -168,7 +168,7 @@ def _print_summary(result, title: str) -> None:
     for s in signals:
         m.add_column(escape(f"fit {s} [%]"), justify="right")
     for name, lm in result.metrics["logs"].items():
-        m.add_row(name, *(_fmt(lm["rmse"][s]) for s in signals),
+        m.add_row(escape(name), *(_fmt(lm["rmse"][s]) for s in signals),
                   *(f"{lm['fit_percent'][s]:.2f}" for s in signals))
     out.print(m)
 
@@ -285,7 +285,7 @@ def _print_control(result) -> None:
     for name, m in result.metrics["scenarios"].items():
         t2 = m.get("theta2", {})
         ct = m.get("contour", {})
-        t.add_row(name, _fmt(m["theta1"]["rmse_deg"]), _fmt(m["theta1"]["max_deg"]),
+        t.add_row(escape(name), _fmt(m["theta1"]["rmse_deg"]), _fmt(m["theta1"]["max_deg"]),
                   _fmt(t2["rmse_deg"]) if t2 else "-", _fmt(ct["rmse_mm"]) if ct else "-",
                   _fmt(ct["max_mm"]) if ct else "-", f"{100 * m['saturation_fraction']:.1f}")
     out.print(t)
@@ -294,7 +294,7 @@ def _print_control(result) -> None:
 def _warn_unstable(result) -> None:
     bad = [n for n, m in result.metrics["scenarios"].items() if not m.get("stable", True)]
     if bad:
-        err.print(f"[yellow]warning:[/] unstable closed loop in scenario(s) {', '.join(bad)}: the plant left its "
+        err.print(f"[yellow]warning:[/] unstable closed loop in scenario(s) {escape(', '.join(bad))}: the plant left its "
                   "physical range (check the reference's amplitude and unit, the gains, and that theta1 stays "
                   "within about +-15 deg)", highlight=False, soft_wrap=True)
 
@@ -326,7 +326,7 @@ def control(
         result = api.control(cfg, gains)
         path = write_control(result, target, force=True)
         _print_control(result)
-        out.print(f"fitness (weighted theta1 RMSE) {result.cost:.6g} deg; results in {path}", highlight=False)
+        out.print(f"fitness (weighted theta1 RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
         _warn_unstable(result)
 
 
@@ -359,7 +359,7 @@ def tune_controller(
         path = write_control(result, target, force=True, title="pamid tune-controller")
         if not quiet:
             _print_control(result)
-        out.print(f"fitness (weighted theta1 RMSE) {result.cost:.6g} deg; results in {path}", highlight=False)
+        out.print(f"fitness (weighted theta1 RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
         _warn_unstable(result)
 
 
@@ -384,7 +384,7 @@ def reproduce(
         m = json.loads((path / "metrics.json").read_text())
         for claim, ok in trends(m):
             out.print(f"{'reproduced' if ok else 'NOT reproduced':>15}  {claim}", highlight=False)
-        out.print(f"report in {path / 'report.md'} ({m['elapsed_s']:.0f} s)", highlight=False)
+        out.print(f"report in {escape(str(path / 'report.md'))} ({m['elapsed_s']:.0f} s)", highlight=False)
 
 
 def main() -> None:  # pragma: no cover - console script entry

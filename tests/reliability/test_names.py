@@ -124,3 +124,12 @@ def test_a_checkpoint_reads_only_its_own_files(checkpoint, tmp_path, monkeypatch
     with pytest.raises(CheckpointError, match="a checkpoint reads only its own files"):
         load_checkpoint(folder)
     assert opened == []
+
+
+def test_names_are_printed_as_they_are(root, tmp_path):
+    """A name that looks like terminal markup is printed as it is, in the tables too."""
+    cfg = small_config(root, tmp_path)
+    cfg["experiments"][0]["name"] = "[red]x"
+    res = invoke("identify", write(tmp_path, cfg), "--out", tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    assert "[red]x" in res.output
