@@ -222,3 +222,18 @@ def test_a_fifo_is_refused_not_waited_on(root, tmp_path):
     assert "is a named pipe (FIFO)" in one_error_line(res.stderr, res.returncode)
     assert "character device, not a regular file" in one_error_line(*(lambda r: (r.output, r.exit_code))(
         invoke("identify", "/dev/null")))
+    ctl = yaml.safe_load((root / "configs" / "tune-quick.yaml").read_text())
+    ctl["scenarios"] = [{"name": "csv", "reference": {"kind": "csv", "file": str(fifo)}}]
+    res = _pamid("control", write(tmp_path, ctl, "ctl.yaml"), "--out", tmp_path / "ctl")
+    line = one_error_line(res.stderr, res.returncode)
+    assert "scenarios[0].reference (csv):" in line and "pipe.csv is a named pipe (FIFO), not a regular file" in line
+
+
+def test_a_reference_file_that_is_not_csv_is_one_line(root, tmp_path):
+    bad = tmp_path / "ref.csv"
+    bad.write_bytes(b'a,b\n1,2,3,4\n"unclosed\n')
+    ctl = yaml.safe_load((root / "configs" / "tune-quick.yaml").read_text())
+    ctl["scenarios"] = [{"name": "csv", "reference": {"kind": "csv", "file": str(bad)}}]
+    line = one_error_line(*(lambda r: (r.output, r.exit_code))(
+        invoke("control", write(tmp_path, ctl, "ctl.yaml"), "--out", tmp_path / "ctl")))
+    assert "ref.csv cannot be read as CSV" in line

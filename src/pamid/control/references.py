@@ -93,10 +93,20 @@ def load_csv(path: str | Path, time_column: str, value_column: str, unit: str = 
     """Read a reference from a CSV: time (s) and angle (``unit``: rad or deg)."""
     import pandas as pd
 
+    from pamid.io.files import special_kind
+
     p = Path(path)
     if not p.exists():
         raise ConfigError("reference file not found", where=str(p))
-    df = pd.read_csv(p)
+    kind = special_kind(p)
+    if kind:
+        raise ConfigError(f"reference file {p} is a {kind}, not a regular file", where=str(p),
+                          hint="give the path of a CSV file; save piped data to a file first")
+    try:
+        df = pd.read_csv(p)
+    except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+        raise ConfigError(f"reference file {p} cannot be read as CSV: {' '.join(str(exc).split())}", where=str(p),
+                          hint="give a CSV table with a header row") from None
     for col in (time_column, value_column):
         if col not in df.columns:
             raise ConfigError(f"column {col!r} not found; columns: {', '.join(map(str, df.columns))}", where=str(p))
