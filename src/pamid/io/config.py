@@ -11,14 +11,17 @@ from __future__ import annotations
 
 import difflib
 import math
+import unicodedata
 from pathlib import Path
 from dataclasses import dataclass
-from typing import Any, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr, ValidationError, field_validator,
+                      model_validator)
 
-from pamid.errors import ConfigError, PamidError
+from pamid.errors import ConfigError, PamidError, shown
+from pamid.io.files import special_kind as _special_kind
 from pamid.io.logs import LogFormat
 from pamid.models import registry
 from pamid.models.arm import ARM_PARAMS, ArmConstants
@@ -31,7 +34,7 @@ __all__ = [
     "ConstantsConfig", "ParameterConfig", "ExperimentConfig", "SimulatorConfig", "PolishConfig",
     "GAConfig", "FitnessConfig", "MusclesConfig", "IdentifyConfig", "SynthConfig",
     "JointConstants", "TanksConstants", "PythonModel", "descriptor_of", "load_config", "load_identify_config", "load_synth_config",
-    "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS",
+    "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS", "MAX_POPULATION", "MAX_SAMPLES", "Int", "check_name", "check_samples",
 ]
 
 #: Default internal RK4 step (ms), from the convergence study in docs/model.md.
@@ -46,6 +49,46 @@ def check_step_ms(v: float) -> float:
     if v < MIN_STEP_MS:
         raise ValueError(f"step_ms is in milliseconds: {v:g} ms is below {MIN_STEP_MS:g} ms and would take "
                          f"{1 / v:g} RK4 steps per ms (did you give seconds? 2 ms is step_ms: 2)")
+    return v
+
+
+#: the largest GA population (individuals per generation)
+MAX_POPULATION = 10_000_000
+#: the most samples of one simulated log or scenario (duration / sample time)
+MAX_SAMPLES = 50_000_000
+
+
+def check_samples(duration_s: float, sample_time_ms: float, where: str = "duration_s") -> None:
+    """Refuse a duration that makes more than :data:`MAX_SAMPLES` samples at the sample time
+    (ValueError, before anything is simulated or allocated)."""
+    n = duration_s / (sample_time_ms * 1e-3) + 1
+    if not math.isfinite(n) or n > MAX_SAMPLES:
+        raise ValueError(f"{where}: {duration_s:g} s at sample_time_ms {sample_time_ms:g} makes {n:.3g} samples; "
+                         f"a simulated log holds at most {MAX_SAMPLES:,} (is the duration in seconds and the "
+                         "sample time in milliseconds?)")
+
+
+def _whole_number(v: Any) -> Any:
+    """Refuse true/false where a whole number belongs (pydantic would read true as 1)."""
+    if isinstance(v, bool):
+        raise ValueError(f"must be a whole number, got {str(v).lower()} (a yes/no value)")
+    return v
+
+
+#: a whole number that is not a bool (``seed: true`` is an error, not seed 1)
+Int = Annotated[int, BeforeValidator(_whole_number)]
+
+
+def check_name(v: Any) -> Any:
+    """Refuse a name that is not a plain name: it goes into file names (``fit_NAME.png``), so it
+    must not hold a path separator or a control character, nor be ``.`` or ``..``."""
+    if not isinstance(v, str):
+        return v
+    bad = next((c for c in v if c in "/\\" or unicodedata.category(c) == "Cc"), None)
+    if bad is not None or v.strip() in (".", ".."):
+        what = f"it contains {bad!r}" if bad is not None else "it is a path component"
+        raise ValueError(f"name {shown(v)} is not a plain name ({what}): names go into file names; give one "
+                         "without '/', '\\', control characters, and not '.' or '..'")
     return v
 
 
@@ -108,7 +151,7 @@ def _constants_for(data: Any, info=None) -> Any:
     if isinstance(given, desc.constants):
         return data
     if given is not None and not isinstance(given, dict):
-        raise ValueError(f"constants must be a mapping, got {given!r}")
+        raise ValueError(f"constants must be a mapping, got {shown(given)}")
     try:
         obj = desc.constants.model_validate(given or {})
     except ValidationError as exc:
@@ -121,13 +164,13 @@ def _constants_for(data: Any, info=None) -> Any:
 def _check_model_name(v: Any) -> Any:
     if _model_ref(v) is None:
         raise ValueError(f"model must be a model name ({', '.join(registry.names())}) or "
-                         f"{{python: path/to/file.py:ClassName}}, got {v!r}")
+                         f"{{python: path/to/file.py:ClassName}}, got {shown(v)}")
     if isinstance(v, str) and v not in registry.names():
         import difflib
 
         known = registry.names()
         close = difflib.get_close_matches(v, list(known), n=1)
-        raise ValueError(f"unknown model {v!r}; " + (f"did you mean {close[0]!r}? " if close else "")
+        raise ValueError(f"unknown model {shown(v)}; " + (f"did you mean {close[0]!r}? " if close else "")
                          + f"known models: {', '.join(known)}, or {{python: file.py:ClassName}} for your own")
     return v
 
@@ -154,8 +197,11 @@ Configuration = Union[Literal["short", "long"], float]
 class ExperimentConfig(Strict):
     """One log to fit."""
 
-    name: str | None = Field(None, description="name in reports (default: the file stem)")
+    name: str | None = Field(None, description="name in reports and file names (default: the file stem); "
+                                               "no '/', '\\' or control characters")
     log: Path = Field(description="CSV or Parquet file, relative to the config's folder")
+
+    _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
     configuration: Configuration = Field(
         "short", description="'short' (theta2 = 0), 'long' (theta2 = 180 deg) or theta2 in deg")
     window: tuple[float, float] | None = Field(None, description="[start, end] time window (s)")
@@ -187,10 +233,15 @@ class ExperimentConfig(Strict):
 def _parse_configuration(v):
     if isinstance(v, str) and v.strip().lower() in ("short", "long"):
         return v.strip().lower()
-    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and 0 <= v <= 180:
-        return float(v)
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        try:
+            angle = float(v)
+        except OverflowError:  # an integer beyond a float's range
+            angle = math.inf
+        if math.isfinite(angle) and 0 <= angle <= 180:
+            return angle
     raise ValueError(f"configuration must be 'short' (theta2 = 0), 'long' (theta2 = 180 deg) or a theta2 "
-                     f"angle in deg between 0 and 180, got {v!r}")
+                     f"angle in deg between 0 and 180, got {shown(v)}")
 
 
 class SimulatorConfig(Strict):
@@ -200,7 +251,7 @@ class SimulatorConfig(Strict):
 
     _step = field_validator("step_ms")(classmethod(lambda cls, v: check_step_ms(v)))
     backend: Literal["numba", "numpy"] = Field("numba", description="compiled (numba) or pure numpy")
-    threads: int | None = Field(None, ge=1, description="numba threads (default: all cores)")
+    threads: Int | None = Field(None, ge=1, description="numba threads (default: all cores)")
     initial_velocity: Literal["derivative", "zero"] = Field(
         "zero", description="initial omega: 0 (log starts at rest) or the smoothed derivative of the logged angle")
 
@@ -210,26 +261,26 @@ class PolishConfig(Strict):
 
     enabled: bool = False
     method: Literal["Powell", "Nelder-Mead", "L-BFGS-B"] = "Powell"
-    maxiter: int | None = Field(None, ge=1)
+    maxiter: Int | None = Field(None, ge=1)
 
 
 class GAConfig(Strict):
     """Genetic algorithm settings (defaults: the paper's)."""
 
-    population: int = Field(500, ge=2, description="individuals per generation")
-    generations: int = Field(1000, ge=1, description="maximum generations")
+    population: Int = Field(500, ge=2, description=f"individuals per generation (at most {MAX_POPULATION:,})")
+    generations: Int = Field(1000, ge=1, description="maximum generations")
     pc: float = Field(0.6, ge=0, le=1, description="crossover probability")
     pm: float = Field(0.4, ge=0, le=1, description="mutation probability per child")
-    elite: int = Field(1, ge=0, description="elites copied unchanged")
-    tournament: int = Field(2, ge=1, description="tournament size")
-    stall_generations: int | None = Field(None, ge=1, description="stop after this many generations without improvement")
+    elite: Int = Field(1, ge=0, description="elites copied unchanged")
+    tournament: Int = Field(2, ge=1, description="tournament size")
+    stall_generations: Int | None = Field(None, ge=1, description="stop after this many generations without improvement")
     stall_tol: float = Field(0.0, ge=0, description="improvement that resets the stall counter")
     target_fitness: float | None = Field(None, description="stop when the best fitness reaches this")
     max_time_s: float | None = Field(None, gt=0, description="wall-clock budget (s)")
     cutoff_quantile: float | None = Field(None, gt=0, lt=1, description=(
         "early stop: children whose fitness is certainly below this quantile of the population's "
         "stop simulating and keep an upper bound (identify only; null: every child exact)"))
-    checkpoint_every: int = Field(10, ge=0, description="write a checkpoint every K generations (0: never; "
+    checkpoint_every: Int = Field(10, ge=0, description="write a checkpoint every K generations (0: never; "
                                                        "Ctrl-C always writes one)")
     polish: PolishConfig = PolishConfig()
 
@@ -241,6 +292,14 @@ class GAConfig(Strict):
                          elite=self.elite, tournament=self.tournament, stall_generations=self.stall_generations,
                          stall_tol=self.stall_tol, target_fitness=self.target_fitness, max_time_s=self.max_time_s,
                          cutoff_quantile=self.cutoff_quantile)
+
+    @field_validator("population")
+    @classmethod
+    def _population_bound(cls, v: int) -> int:
+        if v > MAX_POPULATION:
+            raise ValueError(f"population {v:,} is above the limit of {MAX_POPULATION:,}: every generation simulates "
+                             "each individual and holds population x parameters numbers (the paper uses 500)")
+        return v
 
     @model_validator(mode="after")
     def _sizes(self) -> "GAConfig":
@@ -320,7 +379,7 @@ def _check_param_names(v: dict, spec: ParamSpec = ARM_PARAMS, model: str = "pam-
 class IdentifyConfig(Strict):
     """A complete ``pamid identify`` experiment (see docs/config.md)."""
 
-    seed: int = Field(0, ge=0, description="seed of the numpy Generator (>= 0): same seed, same result")
+    seed: Int = Field(0, ge=0, description="seed of the numpy Generator (>= 0): same seed, same result")
     output_dir: Path = Field(Path("runs/identify"), description="where results go (relative to the config)")
     model: ModelRef = Field(
         "pam-arm", description="the plant: a registered model's name (pam-arm, pam-joint, cascaded-tanks, or one "
@@ -480,7 +539,7 @@ class ExcitationConfig(Strict):
 class SensorsConfig(Strict):
     """Sensor models of synthetic logs."""
 
-    encoder_counts_per_rev: int | None = Field(8000, ge=1)
+    encoder_counts_per_rev: Int | None = Field(8000, ge=1)
     pressure_noise_kPa: float = Field(0.5, ge=0)
 
 
@@ -503,6 +562,8 @@ class SynthLogConfig(Strict):
     """One synthetic log to write."""
 
     name: str
+
+    _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
     path: Path
     configuration: Configuration = "short"
     inputs: dict[str, InputWaveConfig] | None = Field(
@@ -526,7 +587,7 @@ class SynthConfig(Strict):
     waveform per model input) with ``noise:`` on its outputs.
     """
 
-    seed: int = Field(0, ge=0)
+    seed: Int = Field(0, ge=0)
     model: ModelRef = "pam-arm"
     constants: Any = None
     parameters: dict[str, float] | Path = Field(
@@ -581,6 +642,7 @@ class SynthConfig(Strict):
 
     @model_validator(mode="after")
     def _for_model(self, info) -> "SynthConfig":
+        check_samples(self.duration_s, self.sample_time_ms)
         desc = descriptor_of(self.model, _base_of(info) or (self.source.parent if self.source else None))
         self._desc = desc
         if self.constants is None and desc.constants is not None:
@@ -624,24 +686,150 @@ class SynthConfig(Strict):
 
 # --------------------------------------------------------------------------- loading
 
+#: the largest config file read (bytes)
+MAX_CONFIG_BYTES = 10_000_000
+#: the most values (scalars, lists and mappings) a config may hold, its aliases expanded
+MAX_CONFIG_VALUES = 1_000_000
+#: the deepest a config's lists and mappings may nest
+MAX_CONFIG_DEPTH = 100
+
+
+class _Refused(yaml.YAMLError):
+    """A YAML document that is well-formed but refused (too big, too deep, a duplicated key)."""
+
+    def __init__(self, problem: str, mark, hint: str):
+        super().__init__(problem)
+        self.problem, self.problem_mark, self.hint = problem, mark, hint
+
+
+def _children(node) -> list:
+    if isinstance(node, yaml.SequenceNode):
+        return node.value
+    if isinstance(node, yaml.MappingNode):
+        return [x for pair in node.value for x in pair]
+    return []
+
+
+class BoundedLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses, before building anything, a document that nests
+    deeper than :data:`MAX_CONFIG_DEPTH`, holds more than :data:`MAX_CONFIG_VALUES` values
+    once its aliases are expanded (an alias ``*a`` repeats all of what ``&a`` marks, so a
+    few lines can stand for billions of values), refers to itself through an alias, or
+    repeats a key in one mapping."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+        self._aliased = False
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        self._aliased = self._aliased or self.check_event(yaml.AliasEvent)
+        try:
+            if self._depth > MAX_CONFIG_DEPTH:
+                raise _Refused(f"the YAML nests more than {MAX_CONFIG_DEPTH} levels deep", self.peek_event().start_mark,
+                               "a config nests a few levels; check for unbalanced brackets")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def compose_mapping_node(self, anchor):
+        node = super().compose_mapping_node(anchor)
+        seen: dict = {}
+        for key, _ in node.value:
+            if not isinstance(key, yaml.ScalarNode) or key.tag == "tag:yaml.org,2002:merge":
+                continue
+            try:
+                k = self.construct_object(key)
+                hash(k)
+            except (yaml.YAMLError, TypeError):
+                k = (key.tag, key.value)
+            if k in seen:
+                raise _Refused(f"duplicate key {shown(k)} (first at line {seen[k].start_mark.line + 1})",
+                               key.start_mark, "a key may appear once in a mapping; remove one of them")
+            seen[k] = key
+        return node
+
+    def get_single_node(self):
+        node = super().get_single_node()
+        if node is not None:
+            _check_expanded(node, self._aliased)
+        return node
+
+
+def _check_expanded(root, aliased: bool) -> None:
+    """Refuse a node graph that expands to more than :data:`MAX_CONFIG_VALUES` values or holds
+    a cycle; linear in the number of distinct nodes (each is sized once). ``aliased``: whether
+    the document uses aliases (for the message)."""
+    sizes: dict[int, int] = {}
+    open_: set[int] = set()
+    stack = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if done:
+            open_.discard(key)
+            size = 1 + sum(sizes[id(c)] for c in _children(node))
+            if size > MAX_CONFIG_VALUES and aliased:
+                raise _Refused(f"the YAML expands to more than {MAX_CONFIG_VALUES:,} values through its aliases "
+                               "(*name repeats everything that &name marks)", node.start_mark,
+                               f"a config holds at most {MAX_CONFIG_VALUES:,} values with its aliases expanded; "
+                               "remove the nested aliases")
+            if size > MAX_CONFIG_VALUES:
+                raise _Refused(f"the YAML holds more than {MAX_CONFIG_VALUES:,} values", node.start_mark,
+                               "is this the config? long series belong in a log or CSV file")
+            sizes[key] = size
+            continue
+        if key in sizes:
+            continue
+        if key in open_:
+            raise _Refused("an alias refers to a list or mapping that contains it (an endless value)",
+                           node.start_mark, "remove the alias")
+        open_.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in _children(node))
+
+
+def _regular_file(p: Path) -> None:
+    """Refuse what is not a regular file (a directory, a FIFO, a device, a socket) before reading:
+    reading a FIFO waits for a writer forever."""
+    kind = _special_kind(p)
+    if kind == "directory":
+        raise ConfigError("is a directory, not a config file", where=str(p))
+    if kind:
+        raise ConfigError(f"is a {kind}, not a regular file", where=str(p),
+                          hint="give the path of a YAML file; save piped text to a file first")
+
+
 def read_yaml(path: str | Path) -> Any:
-    """Read a YAML file with ``yaml.safe_load``; one-line ConfigError on any problem."""
+    """Read one YAML document with :class:`BoundedLoader` (a ``yaml.SafeLoader``); one-line
+    ConfigError on any problem, before anything large is built."""
     p = Path(path)
     if not p.exists():
         raise ConfigError("config file not found", where=str(p), hint="check the path")
-    if p.is_dir():
-        raise ConfigError("is a directory, not a config file", where=str(p))
+    _regular_file(p)
     try:
+        size = p.stat().st_size
+        if size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"the file is {size:,} bytes; a config is at most {MAX_CONFIG_BYTES:,} bytes",
+                              where=str(p), hint="is this the config? long series belong in a log or CSV file")
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read the file: {exc}", where=str(p)) from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=BoundedLoader)
+    except _Refused as exc:
+        mark = exc.problem_mark
+        raise ConfigError(exc.problem, where=f"{p}:{mark.line + 1}:{mark.column + 1}" if mark else str(p),
+                          hint=exc.hint) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         loc = f"{p}:{mark.line + 1}:{mark.column + 1}" if mark else str(p)
         problem = getattr(exc, "problem", None) or str(exc)
         raise ConfigError(f"invalid YAML: {problem}", where=loc, hint="check indentation and colons") from None
+    except RecursionError:  # a construct nested beyond the depth check (not expected)
+        raise ConfigError("the YAML nests too deeply", where=str(p),
+                          hint=f"a config nests at most {MAX_CONFIG_DEPTH} levels") from None
     if data is None:
         raise ConfigError("the config is empty", where=str(p), hint="see configs/quickstart.yaml for an example")
     if not isinstance(data, dict):
@@ -673,12 +861,16 @@ def _validation_message(exc: ValidationError) -> tuple[str, str]:
     if first["type"] == "extra_forbidden":
         msg = "unknown key"
         key = str(first["loc"][-1])
-        msg = f"unknown key {key!r}"
+        msg = f"unknown key {shown(key)}"
     elif first["type"] == "missing":
         msg = "required key is missing"
+    elif first["type"] in ("model_type", "model_attributes_type", "dict_type") and where:
+        given = first.get("input")
+        msg = ("is empty: give its keys, or remove the line for the defaults" if given is None else
+               f"must be a mapping of keys (key: value lines indented below it), got {shown(given)}")
     else:
         if "input" in first and first["type"] not in ("value_error",) and not isinstance(first["input"], dict):
-            msg = f"{msg} (got {first['input']!r})"
+            msg = f"{msg} (got {shown(first['input'])})"
     more = len({_loc(e['loc']) for e in errs}) - 1
     if more > 0:
         msg += f" [and {more} more problem{'s' if more > 1 else ''}]"
@@ -732,7 +924,7 @@ def _absolute_model(data: dict, base: Path) -> dict:
     ref = data.get("model")
     if isinstance(ref, dict) and isinstance(ref.get("python"), str) and ":" in ref["python"]:
         path, _, attr = ref["python"].rpartition(":")
-        return {**data, "model": {**ref, "python": f"{_resolve(base, Path(path).expanduser())}:{attr}"}}
+        return {**data, "model": {**ref, "python": f"{_resolve(base, Path(path))}:{attr}"}}
     return data
 
 
@@ -747,7 +939,20 @@ def _validate(schema: type[BaseModel], data: dict, path: Path):
     return cfg
 
 
+def _expand(p: Path) -> Path:
+    """``p`` with a leading ``~`` or ``~user`` made the home folder, as a shell does."""
+    if not str(p).startswith("~"):
+        return p
+    try:
+        return p.expanduser()
+    except RuntimeError:
+        raise ConfigError(f"cannot expand {shown(str(p))}: no such user or no home folder", where=str(p),
+                          hint="give the path without ~") from None
+
+
 def _resolve(base: Path, p: Path) -> Path:
+    """A config's path: ``~`` expanded, then relative paths against the config's folder."""
+    p = _expand(p)
     return p if p.is_absolute() else (base / p).resolve()
 
 
@@ -775,6 +980,8 @@ def load_synth_config(path: str | Path, overrides: dict | None = None) -> SynthC
     cfg = _validate(SynthConfig, data, p)
     base = p.resolve().parent
     cfg.output_dir = _resolve(base, cfg.output_dir)
+    for lg in cfg.logs:
+        lg.path = _expand(lg.path)  # relative paths are relative to the output folder
     if isinstance(cfg.parameters, Path):
         cfg.parameters = _resolve(base, cfg.parameters)
     cfg.source = p.resolve()
@@ -793,7 +1000,9 @@ def _merge(base: dict, over: dict) -> dict:
         if v is None:
             continue
         if isinstance(v, dict):
-            out[k] = _merge(out[k] if isinstance(out.get(k), dict) else {}, v)
+            if k in out and not isinstance(out[k], dict):
+                continue  # the file's value is not a mapping (`ga: 5`, an empty `ga:`): validation refuses it
+            out[k] = _merge(out.get(k, {}), v)
             if not out[k] and k not in base:
                 del out[k]
         else:

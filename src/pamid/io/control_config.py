@@ -20,7 +20,7 @@ from typing import Any, Literal
 from pydantic import Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from pamid.errors import PamidError
-from pamid.io.config import (ModelRef, check_step_ms, GAConfig, Strict, _base_of, _check_model_name, _check_param_names,
+from pamid.io.config import (Int, ModelRef, check_name, check_samples, check_step_ms, GAConfig, Strict, _base_of, _check_model_name, _check_param_names,
                              _constants_for, _merge, _model_ref, _resolve, _validate, _validation_message, descriptor_of,
                              read_yaml)
 from pamid.models import registry
@@ -139,8 +139,11 @@ class ReferenceConfig(Strict):
 class ScenarioConfig(Strict):
     """One closed-loop run (``theta2_deg``, ``payload_kg`` and ``tau_load_Nm``: the arm only)."""
 
-    name: str
+    name: str = Field(description="name in reports and file names (control_NAME.png); no '/', '\\' or control "
+                                  "characters")
     reference: ReferenceConfig = ReferenceConfig()
+
+    _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
     theta2_deg: float = Field(0.0, ge=0, le=180, description="fixed theta2 for single-axis runs (deg)")
     payload_kg: float = Field(0.0, ge=0, description="point mass at the end effector (plant only)")
     tau_load_Nm: float = Field(0.0, description="constant external torque on theta1")
@@ -163,7 +166,7 @@ class SimulationConfig(Strict):
 class ControlSensorsConfig(Strict):
     """Sensor models of the closed loop."""
 
-    encoder_counts_per_rev: int | None = Field(None, ge=1)
+    encoder_counts_per_rev: Int | None = Field(None, ge=1)
     pressure_noise_kPa: float = Field(0.0, ge=0)
     velocity: Literal["exact", "difference"] = "exact"
 
@@ -171,7 +174,7 @@ class ControlSensorsConfig(Strict):
 class ControlConfig(Strict):
     """A ``pamid control`` / ``pamid tune-controller`` config."""
 
-    seed: int = Field(0, ge=0)
+    seed: Int = Field(0, ge=0)
     output_dir: Path = Path("runs/control")
     model: ModelRef = Field("pam-arm", description="the plant: a registered model with a closed-loop adapter "
                                                    "(pam-arm, pam-joint)")
@@ -266,6 +269,10 @@ class ControlConfig(Strict):
                 where = key
             if where:
                 raise ValueError(f"{where}: applies to model {' / '.join(owners[key])} only, not {desc.name}; remove it")
+        check_samples(self.simulation.duration_s, self.simulation.sample_time_ms, "simulation.duration_s")
+        for i, sc in enumerate(self.scenarios):
+            if sc.duration_s is not None:
+                check_samples(sc.duration_s, self.simulation.sample_time_ms, f"scenarios[{i}].duration_s")
         names = [s.name for s in self.scenarios]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:

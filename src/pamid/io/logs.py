@@ -28,8 +28,9 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
-from pamid.errors import LogError
+from pamid.errors import LogError, shown
 from pamid.io import units as U
+from pamid.io.files import special_kind
 
 __all__ = [
     "TimeColumn",
@@ -40,6 +41,8 @@ __all__ = [
     "PARQUET_SUFFIXES",
     "PRESSURE_TOLERANCE_PA",
     "COMMAND_LIMIT",
+    "MAX_RESAMPLED",
+    "MAX_RESAMPLE_FACTOR",
     "read_table",
     "load_log",
     "signal_from_si",
@@ -55,6 +58,10 @@ PARQUET_SUFFIXES = (".parquet", ".pq")
 PRESSURE_TOLERANCE_PA = 5_000.0
 #: a normalised command must lie in [-COMMAND_LIMIT, COMMAND_LIMIT].
 COMMAND_LIMIT = 1.05
+#: a resampled log holds at most this many samples ...
+MAX_RESAMPLED = 50_000_000
+#: ... and at most this many times the rows it was resampled from
+MAX_RESAMPLE_FACTOR = 100
 
 _NORMALISABLE = ("dimensionless", "voltage")
 
@@ -172,18 +179,18 @@ def _signal_problem(spec: SignalColumn) -> tuple[str, str] | None:
     if q == "pressure":
         if spec.reference is None:
             return (
-                f"pressure unit {spec.unit!r} needs a reference",
+                f"pressure unit {shown(spec.unit)} needs a reference",
                 "add reference: gauge if the sensor reads relative to the atmosphere "
                 "(p_atm is added), or reference: absolute",
             )
     elif spec.reference is not None:
         return (
-            f"reference {spec.reference!r} is given for unit {spec.unit!r}, which is not a pressure",
+            f"reference {shown(spec.reference)} is given for unit {shown(spec.unit)}, which is not a pressure",
             "'reference' applies to pressure units only; remove it",
         )
     if q not in _NORMALISABLE and (spec.neutral != 0.0 or spec.span != 1.0):
         return (
-            f"neutral/span are given for unit {spec.unit!r} ({q}); they apply to "
+            f"neutral/span are given for unit {shown(spec.unit)} ({q}); they apply to "
             "dimensionless and voltage signals (commands) only",
             "remove neutral and span, or give the command in V or '1'",
         )
@@ -359,7 +366,7 @@ def _read_text(path: Path) -> pd.DataFrame:
     except (OSError, ValueError) as exc:
         raise LogError(f"cannot read the file: {' '.join(str(exc).split())}", where=where,
                        hint="give a table with one header row and one sample per row") from None
-    df.columns = [str(c).strip() for c in df.columns]
+    df.columns = _header_names(path, sep, [str(c).strip() for c in df.columns])
     # blank lines at the end of the file are not samples
     if len(df):
         filled = df.notna().any(axis=1).to_numpy()
@@ -367,6 +374,22 @@ def _read_text(path: Path) -> pd.DataFrame:
         if last < len(df):
             df = df.iloc[:last]
     return df
+
+
+def _header_names(path: Path, sep: str, names: list[str]) -> list[str]:
+    """The column names as the header row spells them. pandas renames a repeated name
+    (``theta1_deg`` twice becomes ``theta1_deg``, ``theta1_deg.1``); the repeated names are
+    put back, so that a mapped column that appears twice is an error, not the first of two."""
+    try:
+        raw = pd.read_csv(path, sep=sep, encoding="utf-8-sig", skip_blank_lines=False, skipinitialspace=True,
+                          index_col=False, header=None, nrows=1, dtype=str, keep_default_na=False)
+    except (ValueError, OSError, pd.errors.ParserError):
+        return names
+    header = [str(c).strip() for c in raw.iloc[0]] if len(raw) else []
+    if len(header) != len(names):
+        return names
+    repeated = {c for c in header if c and header.count(c) > 1}
+    return [h if h in repeated else n for h, n in zip(header, names)]
 
 
 def _read_parquet(path: Path) -> pd.DataFrame:
@@ -404,9 +427,13 @@ def read_table(path: str | Path) -> pd.DataFrame:
     if not path.exists():
         raise LogError("log file not found", where=where,
                        hint="check the path; relative log paths resolve against the config file's folder")
-    if path.is_dir():
+    kind = special_kind(path)
+    if kind == "directory":
         raise LogError("is a directory, not a log file", where=where,
                        hint="give the path of a .csv/.txt or .parquet file")
+    if kind:
+        raise LogError(f"is a {kind}, not a regular file", where=where,
+                       hint="give the path of a .csv/.txt or .parquet file; save piped data to a file first")
     suffix = path.suffix.lower()
     if suffix in TEXT_SUFFIXES:
         return _read_text(path)
@@ -459,7 +486,7 @@ def _numeric(df: pd.DataFrame, column: str, role: str, where: str, rows: _Rows,
         if re.fullmatch(r"\s*[-+]?\d+,\d*\s*", value):
             extra = "; the file seems to use decimal commas: write decimal points"
         raise LogError(
-            f"non-numeric value {value!r} in column {column!r} ({role})"
+            f"non-numeric value {shown(value)} in column {column!r} ({role})"
             + (f" ({int(bad.sum())} such values)" if bad.sum() > 1 else ""),
             where=f"{where}, column {column!r}, {rows(i)}",
             hint=hint_fix + extra,
@@ -511,7 +538,7 @@ def _window_slice(t: np.ndarray, window: Any, where: str, dt: float) -> tuple[in
     try:
         start, end = (float(x) for x in window)
     except (TypeError, ValueError):
-        raise LogError(f"window must be two numbers [start, end] in seconds, got {window!r}",
+        raise LogError(f"window must be two numbers [start, end] in seconds, got {shown(window)}",
                        where=where, hint=rng) from None
     if not (math.isfinite(start) and math.isfinite(end)) or end <= start:
         raise LogError(f"window [{_fmt_num(start)}, {_fmt_num(end)}] s is empty or not finite",
@@ -532,6 +559,25 @@ def _window_slice(t: np.ndarray, window: Any, where: str, dt: float) -> tuple[in
             where=where, hint=f"{rng}; choose a longer window",
         )
     return i0, i1
+
+
+def _resampled_length(ratio: float, t: np.ndarray, d: np.ndarray, dt: float, where: str, rows: _Rows,
+                      i0: int) -> int:
+    """The length of the uniform grid (``ratio``: the time span over the sample time), refused
+    before it is allocated when it exceeds :data:`MAX_RESAMPLED` or :data:`MAX_RESAMPLE_FACTOR`
+    times the rows (a gap in the time)."""
+    limit = min(MAX_RESAMPLED, MAX_RESAMPLE_FACTOR * len(t))
+    n = int(math.floor(ratio + 1e-6)) + 1 if math.isfinite(ratio) else math.inf
+    if n <= limit:
+        return n
+    j = int(np.argmax(d))
+    raise LogError(
+        f"resampling at the median interval {_fmt_num(dt)} s would make {n:,} samples from {len(t):,} rows "
+        f"(the largest interval, {_fmt_num(d[j])} s, is before this row); a resampled log holds at most "
+        f"{MAX_RESAMPLE_FACTOR} times its rows and at most {MAX_RESAMPLED:,} samples",
+        where=f"{where}, {rows(i0 + j + 1)}",
+        hint="the time jumps: split the log at the gap, choose a window without it, or fix the time column",
+    )
 
 
 def _resample(t: np.ndarray, values: np.ndarray, grid: np.ndarray, hold: str, dt: float) -> np.ndarray:
@@ -677,6 +723,10 @@ def load_log(
             f"{_fmt_num(dt)} s, or fix the logger",
         )
 
+    if not uniform:  # the size of the uniform grid, refused before anything is allocated
+        n_grid = _resampled_length(float(tw[-1] - tw[0]) / dt, tw, dw, dt, where=f"{where}, column {tcol!r}",
+                                   rows=rows, i0=i0)
+
     # ---- signals: parse, check, convert
     signals: dict[str, np.ndarray] = {}
     units_out: dict[str, str] = {}
@@ -725,8 +775,7 @@ def load_log(
     # ---- resample onto a uniform grid
     time = tw.copy()
     if not uniform:
-        n = int(math.floor((tw[-1] - tw[0]) / dt + 1e-6)) + 1
-        grid = tw[0] + dt * np.arange(n)
+        grid = tw[0] + dt * np.arange(n_grid)
         for sig, spec in fmt.signals.items():
             signals[sig] = _resample(tw, signals[sig], grid, spec.hold, dt)
         time = grid
