@@ -376,7 +376,34 @@ def _check_param_names(v: dict, spec: ParamSpec = ARM_PARAMS, model: str = "pam-
     return v
 
 
-class IdentifyConfig(Strict):
+class ModelSection(Strict):
+    """What every config that names a model shares: its ``model`` and ``constants`` fields
+    (declared by each config), the constants validated with the model's schema, and the
+    model's :class:`~pamid.models.registry.ModelDescriptor`."""
+
+    _desc: ModelDescriptor | None = PrivateAttr(None)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _constants(cls, data, info):
+        return _constants_for(data, info)
+
+    _model_name = field_validator("model", mode="before", check_fields=False)(
+        classmethod(lambda cls, v: _check_model_name(v)))
+
+    @property
+    def descriptor(self) -> ModelDescriptor:
+        """The registry's description of the chosen model."""
+        if self._desc is None:
+            self._desc = descriptor_of(self.model, self.source.parent if self.source is not None else None)
+        return self._desc
+
+    def build_model(self) -> Model:
+        """The model object with the config's constants (SI)."""
+        return self.descriptor.default_model() if self.constants is None else self.constants.model()
+
+
+class IdentifyConfig(ModelSection):
     """A complete ``pamid identify`` experiment (see docs/config.md)."""
 
     seed: Int = Field(0, ge=0, description="seed of the numpy Generator (>= 0): same seed, same result")
@@ -395,21 +422,6 @@ class IdentifyConfig(Strict):
     muscles: MusclesConfig = MusclesConfig()
     source: Path | None = Field(None, exclude=True, description="the file the config came from (set by the loader)")
 
-    _desc: ModelDescriptor | None = PrivateAttr(None)
-
-    @model_validator(mode="before")
-    @classmethod
-    def _constants(cls, data, info):
-        return _constants_for(data, info)
-
-    _model_name = field_validator("model", mode="before")(classmethod(lambda cls, v: _check_model_name(v)))
-
-    @property
-    def descriptor(self) -> ModelDescriptor:
-        """The registry's description of the chosen model."""
-        if self._desc is None:
-            self._desc = descriptor_of(self.model, self.source.parent if self.source is not None else None)
-        return self._desc
 
     @property
     def model_name(self) -> str:
@@ -431,9 +443,6 @@ class IdentifyConfig(Strict):
                               hint="give a format: section (docs/config.md)")
         return LogFormat.model_validate(self.descriptor.default_format)
 
-    def build_model(self) -> Model:
-        """The model object with the config's constants (SI)."""
-        return self.descriptor.default_model() if self.constants is None else self.constants.model()
 
     def fitness_resolved(self) -> FitnessConfig:
         """The fitness settings completed with the model's default units and weights."""
@@ -579,7 +588,7 @@ class SynthLogConfig(Strict):
         return ExperimentConfig(log=self.path, configuration=self.configuration).theta2_rad
 
 
-class SynthConfig(Strict):
+class SynthConfig(ModelSection):
     """A ``pamid synth`` run: parameter set, excitation, sensors, output files.
 
     The arm is driven by ``excitation:`` (an open-loop valve command or a PID on the measured
@@ -610,25 +619,7 @@ class SynthConfig(Strict):
     output_dir: Path = Path(".")
     source: Path | None = Field(None, exclude=True)
 
-    _desc: ModelDescriptor | None = PrivateAttr(None)
 
-    @model_validator(mode="before")
-    @classmethod
-    def _constants(cls, data, info):
-        return _constants_for(data, info)
-
-    _model_name = field_validator("model", mode="before")(classmethod(lambda cls, v: _check_model_name(v)))
-
-    @property
-    def descriptor(self) -> ModelDescriptor:
-        """The registry's description of the chosen model."""
-        if self._desc is None:
-            self._desc = descriptor_of(self.model, self.source.parent if self.source is not None else None)
-        return self._desc
-
-    def build_model(self) -> Model:
-        """The model object with the config's constants (SI)."""
-        return self.descriptor.default_model() if self.constants is None else self.constants.model()
 
     @property
     def open_loop(self) -> bool:
