@@ -3,8 +3,8 @@
     python benchmarks/run.py [--out benchmarks/results.json] [--quick]
 
 Measures, on the shipped sample logs (data/, both logs, 2000 samples each), at the default
-step (5 ms, as in configs/quickstart.yaml and configs/paper.yaml) and at 2 ms (the default
-until session 3, for arms lighter than the sample's):
+step (5 ms, as in configs/quickstart.yaml and configs/paper.yaml) and at 2 ms (the advice for
+arms lighter than the sample's):
 
 1. open-loop population throughput (candidates x RK4 steps / s) for N = 500, numba on all
    threads, numba on one thread, numpy;

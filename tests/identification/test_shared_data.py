@@ -62,7 +62,7 @@ def _validation_script():
 
 
 def test_elbow_held_out_median_meets_the_target():
-    """Issue 7's target: simulation RMSE at most 0.03 rad on the runs not used for fitting (their
+    """The elbow's target: simulation RMSE at most 0.03 rad on the runs not used for fitting (their
     median; measured 0.0281 on the 18 held-out runs, docs/validation.md)."""
     rows = _validation_script().elbow(plots=None)
     errors = [r["pamid_rmse_rad"] for r in rows if not r["used_for_fit"]]
