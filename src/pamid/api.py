@@ -233,6 +233,37 @@ def _signals(problem: IdentificationProblem) -> tuple[str, ...]:
     return tuple(problem.fitness_spec.signals[j] for j in _report_order(problem))
 
 
+# ---------------------------------------------------------------- the search
+
+def _negate(f: float) -> float:
+    return -f
+
+
+def _search(problem, cfg, *, polish_loss=None, **kw):
+    """:func:`~pamid.ga.runner.run_search` on ``problem`` with the config's GA, islands and
+    compute sections: in this process, or on the Dask cluster of ``cfg.compute`` (the
+    problem sent to every worker once; same result)."""
+    from pamid.compute import open_cluster
+
+    g = cfg.ga
+    islands = g.islands.options() if g.islands is not None else None
+    method = g.polish.method if g.polish.enabled else None
+    fixed = problem.ga_fixed()
+    with open_cluster(cfg.compute) as cluster:
+        executor = polisher = None
+        if cluster is not None:
+            objective = cluster.scatter(problem)
+            if islands is not None:
+                executor = cluster.island_executor(objective, g.options(), problem.dim, fixed)
+            else:
+                executor = cluster.chunk_evaluator(objective, takes_cutoff=g.cutoff_quantile is not None)
+            if method is not None:
+                polisher = cluster.polisher(objective, fixed, method, g.polish.maxiter, polish_loss)
+        return run_search(problem.evaluate, problem.dim, g.options(), cfg.seed, fixed=fixed,
+                          checkpoint_every=g.checkpoint_every, polish_method=method, polish_maxiter=g.polish.maxiter,
+                          polish_loss=polish_loss, islands=islands, executor=executor, polisher=polisher, **kw)
+
+
 # ---------------------------------------------------------------- identify
 
 def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None = None,
@@ -270,11 +301,9 @@ def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None =
         ev = problem.evaluate_params(problem.decode(best_x[None, :]))
         return dict(zip(problem.fitness_spec.signals, map(float, ev.rmse[0])))
 
-    run = run_search(problem.evaluate, problem.dim, g.options(), cfg.seed, fixed=problem.ga_fixed(), initial=seeds,
-                     progress=progress, describe=describe, checkpoint_every=g.checkpoint_every,
-                     fingerprint=fingerprint(cfg, [e.log for e in cfg.experiments]), checkpoint_dir=checkpoint_dir,
-                     resume=resume, polish_method=g.polish.method if g.polish.enabled else None,
-                     polish_maxiter=g.polish.maxiter, polish_loss=inverse_loss, polish_progress=True)
+    run = _search(problem, cfg, initial=seeds, progress=progress, describe=describe,
+                  fingerprint=fingerprint(cfg, [e.log for e in cfg.experiments]), checkpoint_dir=checkpoint_dir,
+                  resume=resume, polish_loss=inverse_loss, polish_progress=True)
     res, best_x, evaluations, polish_info = run.ga, run.x, run.evaluations, run.polish
     elapsed = run.elapsed_s
     values = problem.decode(best_x[None, :])[0]
@@ -560,10 +589,8 @@ def tune_controller(config, *, overrides: Mapping | None = None,
     seeds = problem.encode([start[n] for n in spec.gains]) if cfg.controller.gains else None
     t0 = time.perf_counter()
     files = [s.reference.file for s in cfg.scenarios if s.reference.file is not None]
-    run = run_search(problem.evaluate, problem.dim, g.options(), cfg.seed, fixed=problem.ga_fixed(), initial=seeds,
-                     progress=progress, display=lambda f: -f, checkpoint_every=g.checkpoint_every,
-                     fingerprint=fingerprint(cfg, files), checkpoint_dir=checkpoint_dir, resume=resume,
-                     polish_method=g.polish.method if g.polish.enabled else None, polish_maxiter=g.polish.maxiter)
+    run = _search(problem, cfg, initial=seeds, progress=progress, display=_negate,
+                  fingerprint=fingerprint(cfg, files), checkpoint_dir=checkpoint_dir, resume=resume)
     res, best_x, evaluations = run.ga, run.x, run.evaluations
     values = problem.decode(best_x[None, :])[0]
     cost, scen, traces = problem.report(values)

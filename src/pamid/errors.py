@@ -19,6 +19,7 @@ __all__ = [
     "ModelError",
     "SimulationError",
     "OptimizerError",
+    "ComputeError",
     "CheckpointError",
     "OutputError",
     "Interrupted",
@@ -100,6 +101,10 @@ class SimulationError(PamidError, RuntimeError):
 
 class OptimizerError(PamidError, ValueError):
     """The genetic algorithm or the polish was configured or driven wrongly."""
+
+
+class ComputeError(PamidError, RuntimeError):
+    """The Dask cluster cannot be reached, started, or lost every worker."""
 
 
 class CheckpointError(PamidError):

@@ -137,7 +137,7 @@ def test_lane_kernel_equals_the_numpy_backend(sample_problem, queues, width):
         traces = np.full((t, 3, n), np.nan)
         if backend == "numba":
             lane(x0, e.inputs[:t], c, valid, e.dt / 5, 5, e.measured[:t], True, traces, sse, status, fail,
-                 queues, width, np.zeros(3), np.zeros((3, n)), np.inf)
+                 queues, width, False, np.zeros(3), np.zeros((3, n)), np.full(n, np.inf))
         else:
             R._replay_numpy(p.model, x0, e.inputs[:t], c, valid, e.dt / 5, 5, e.measured[:t], True, traces, sse,
                             status, fail)
@@ -177,19 +177,24 @@ def test_lane_layout_changes_no_bit(sample_problem):
     def run(queues, width, limit):
         sse, status, fail = np.zeros((3, n)), np.zeros(n, np.int8), np.full(n, -1, np.int64)
         traces = np.full((1, 3, 1), np.nan)
+        lim = np.broadcast_to(np.asarray(limit, dtype=float), (n,)).copy()
         kern(x0, e.inputs[:t], c, valid, e.dt / 2, 2, e.measured[:t], False, traces, sse, status, fail,
-             queues, width, coef, prev, limit)
+             queues, width, bool(np.any(lim < np.inf)), coef, prev, lim)
         return sse, status, fail
 
     exact = run(1, 64, np.inf)
     assert np.sum(exact[1] == R.STATUS_UNSTABLE) == 2
     ok = exact[1] == R.STATUS_OK
     limit = float(np.median(np.sum(coef[:, None] * np.sqrt(exact[0][:, ok]), axis=0)))
-    for lim in (np.inf, limit):
+    # one limit for all, and one per candidate (half of them never stop)
+    per = np.where(np.arange(n) % 2 == 0, limit, np.inf)
+    for lim in (np.inf, limit, per):
         runs = [run(q, w, lim) for q, w in [(1, 64), (2, 64), (4, 40), (3, 8), (5, 16), (7, 24)]]
         st = runs[0][1]
-        if lim < np.inf:
-            assert 40 < np.sum(st == R.STATUS_STOPPED) < n - 40
+        if np.any(np.asarray(lim) < np.inf):
+            assert 20 < np.sum(st == R.STATUS_STOPPED) < n - 40
+        if np.ndim(lim):  # candidates without a limit run to the end
+            assert not np.any(st[1::2] == R.STATUS_STOPPED)
         for sse, status, fail in runs[1:]:
             assert np.array_equal(status, st) and np.array_equal(fail, runs[0][2])
             assert np.array_equal(sse, runs[0][0])  # bit for bit
@@ -238,3 +243,35 @@ def test_early_stop_stops_exactly_where_the_bound_is_crossed(sample_problem):
     np.testing.assert_allclose(r.sse[:, stops], cum[first[stops], :, np.flatnonzero(stops)].T, rtol=1e-9)
     np.testing.assert_allclose(r.sse[:, ~stops], full.sse[:, ~stops], rtol=1e-12)
     assert np.all(r.status[~stops] == STATUS_OK)
+
+
+def test_the_numpy_backend_stops_early_at_the_same_sample(sample_problem):
+    """Both backends stop the same candidates at the same sample with the same partial sums
+    (to rounding), with one limit for all and with one per candidate."""
+    from pamid.sim import replay as R
+
+    p = sample_problem
+    e = p.experiments[0]
+    n = 60
+    vals = _lane_population(n, np.random.default_rng(5))
+    vals[::3, ARM_PARAMS.index("Cf")] *= 3.0
+    c, valid = p.model.pack(ARM_PARAMS.to_si(vals))
+    x0 = p._initial_states(e, c)
+    coef = np.array([1.0, 1e-4, 2e-4])
+    t = 800
+    full = R.replay(p.model, c, valid, x0, e.inputs[:t], e.dt, 2, e.measured[:t])
+    ok = full.status == R.STATUS_OK
+    limit = float(np.median(np.sum(coef[:, None] * np.sqrt(full.sse[:, ok]), axis=0)))
+    for lim in (limit, np.where(np.arange(n) % 2 == 0, limit, np.inf)):
+        a = R.replay(p.model, c, valid, x0, e.inputs[:t], e.dt, 2, e.measured[:t], stop=(coef, 0.0, lim))
+        b = R.replay(p.model, c, valid, x0, e.inputs[:t], e.dt, 2, e.measured[:t], stop=(coef, 0.0, lim),
+                     backend="numpy", record=True)
+        assert np.sum(a.status == R.STATUS_STOPPED) > 5
+        assert np.array_equal(a.status, b.status) and np.array_equal(a.fail_sample, b.fail_sample)
+        fin = np.isfinite(a.sse)
+        assert np.array_equal(fin, np.isfinite(b.sse))
+        np.testing.assert_allclose(b.sse[fin], a.sse[fin], rtol=1e-9)
+        stopped = np.flatnonzero(b.status == R.STATUS_STOPPED)
+        i = stopped[0]
+        # the stopped candidate's trace ends at the sample it stopped at
+        assert np.isfinite(b.traces[b.fail_sample[i], 0, i]) and np.isnan(b.traces[b.fail_sample[i] + 1, 0, i])

@@ -32,6 +32,7 @@ from pamid.io.files import special_kind
 from pamid.ga.engine import HISTORY_KEYS, GAState
 
 __all__ = ["save_checkpoint", "load_checkpoint", "fingerprint", "CHECKPOINT_FORMAT", "NPZ_NAME", "RESUMABLE",
+           "save_island_checkpoint", "load_island_checkpoint", "checkpoint_kind",
            "GA_RESUMABLE"]
 
 CHECKPOINT_FORMAT = 1
@@ -156,6 +157,10 @@ def _check_meta(meta: Any, jpath: Path) -> None:
     if meta.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"checkpoint format {shown(meta.get('format'))} is not {CHECKPOINT_FORMAT}",
                               where=str(jpath), hint="it was written by another version of pamid")
+    if meta.get("kind") == "islands":
+        raise CheckpointError("the checkpoint is of an island run, not of a run with one population",
+                              where=str(jpath.parent), hint="resume with the config that started the run "
+                                                            "(its ga.islands section), or start afresh with --force")
     npz = meta.get("npz")
     if not isinstance(npz, str) or not NPZ_NAME.fullmatch(npz):
         raise _damaged(f"'npz' is {shown(npz)}, not the name of a checkpoint-GGGGGG-HASH.npz file in the checkpoint "
@@ -256,7 +261,7 @@ def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None) -
 
 
 #: settings that may change between a run and its resumption (termination and output only)
-RESUMABLE = frozenset({"output_dir", "source"})
+RESUMABLE = frozenset({"output_dir", "source", "compute"})
 #: GA settings that may change between a run and its resumption
 GA_RESUMABLE = frozenset({"generations", "stall_generations", "stall_tol", "target_fitness", "max_time_s",
                           "checkpoint_every"})
@@ -276,3 +281,164 @@ def fingerprint(cfg, files=()) -> str:
         except OSError:
             pass
     return h.hexdigest()
+
+
+# --------------------------------------------------------------------------- islands
+_ISLAND_SCALARS = {"generation": int, "evaluations": int, "restarts": int, "stall": int, "elapsed_s": float}
+_ISLAND_STATE = ("generation", "best_fitness", "evaluations", "stall", "elapsed_s")
+
+
+def save_island_checkpoint(folder: str | os.PathLike, state, fingerprint: str,
+                           extra: dict[str, Any] | None = None) -> Path:
+    """Write an island run's :class:`~pamid.ga.islands.IslandState` to ``folder``: the same
+    two files and the same atomic scheme as :func:`save_checkpoint` (the npz holds every
+    island's arrays and the run's history, the json the generators' states)."""
+    out = Path(folder)
+    arrays = {"archive_x": state.archive_x, "archive_f": state.archive_f}
+    arrays.update({f"history_{k}": np.asarray(state.history[k], dtype=float) for k in HISTORY_KEYS})
+    islands = []
+    for i, s in enumerate(state.islands):
+        arrays[f"island{i}_population"] = s.population
+        arrays[f"island{i}_fitness"] = s.fitness
+        arrays[f"island{i}_best_x"] = s.best_x
+        for k in HISTORY_KEYS:
+            arrays[f"island{i}_history_{k}"] = np.asarray(s.history[k], dtype=float)
+        islands.append({k: getattr(s, k) for k in _ISLAND_STATE})
+    meta = {"islands": islands, "rngs": list(state.rngs), "master": state.master, "started": list(state.started),
+            **{k: getattr(state, k) for k in _ISLAND_SCALARS}}
+    with _ctrl_c_held():
+        return _save_blob(out, arrays, meta, fingerprint, state.generation, extra)
+
+
+def _save_blob(out: Path, arrays: dict, meta: dict, fingerprint: str, generation: int, extra) -> Path:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        blob = buf.getvalue()
+        digest = hashlib.sha256(blob).hexdigest()
+        npz_name = f"checkpoint-{int(generation):06d}-{digest[:12]}.npz"
+        _atomic_write(out / npz_name, blob)
+        full = {"format": CHECKPOINT_FORMAT, "kind": "islands", "fingerprint": fingerprint, "npz": npz_name,
+                "npz_sha256": digest, **meta, "extra": extra or {}}
+        _atomic_write(out / _JSON, json.dumps(full, indent=1, allow_nan=True).encode())
+        for old in out.glob("checkpoint-*.npz"):
+            if old.name != npz_name:
+                old.unlink(missing_ok=True)
+    except OSError as exc:
+        raise CheckpointError(f"cannot write the checkpoint: {exc.strerror or exc}", where=str(out)) from None
+    return out
+
+
+def _read_meta(src: Path) -> tuple[dict, bytes]:
+    jpath = src / _JSON
+    if not jpath.exists():
+        raise CheckpointError("no checkpoint found", where=str(src),
+                              hint="pass the output directory of an interrupted run to --resume")
+    if special_kind(jpath):
+        raise _damaged(f"checkpoint.json is a {special_kind(jpath)}, not a regular file", jpath)
+    try:
+        meta = json.loads(jpath.read_text())
+    except (OSError, ValueError, RecursionError) as exc:
+        raise CheckpointError(f"unreadable checkpoint: {' '.join(str(exc).split()) or type(exc).__name__}",
+                              where=str(jpath)) from None
+    if not isinstance(meta, dict):
+        raise _damaged(f"checkpoint.json holds a {type(meta).__name__}, not a mapping", jpath)
+    if meta.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"checkpoint format {shown(meta.get('format'))} is not {CHECKPOINT_FORMAT}",
+                              where=str(jpath), hint="it was written by another version of pamid")
+    npz = meta.get("npz")
+    if not isinstance(npz, str) or not NPZ_NAME.fullmatch(npz):
+        raise _damaged(f"'npz' is {shown(npz)}, not the name of a checkpoint-GGGGGG-HASH.npz file in the checkpoint "
+                       "folder (a checkpoint reads only its own files)", jpath)
+    path = src / npz
+    if special_kind(path):
+        raise _damaged(f"{npz} is a {special_kind(path)}, not a regular file", path)
+    try:
+        blob = path.read_bytes()
+    except OSError as exc:
+        raise CheckpointError(f"unreadable checkpoint: {exc}", where=str(jpath)) from None
+    if hashlib.sha256(blob).hexdigest() != meta.get("npz_sha256"):
+        raise CheckpointError(f"{npz} does not match checkpoint.json (damaged file)", where=str(src))
+    return meta, blob
+
+
+def checkpoint_kind(folder: str | os.PathLike) -> str | None:
+    """``"islands"`` for an island run's checkpoint, ``"ga"`` for one population's, None
+    when there is no readable checkpoint.json."""
+    try:
+        meta = json.loads((Path(folder) / _JSON).read_text())
+    except (OSError, ValueError, RecursionError):
+        return None
+    return meta.get("kind", "ga") if isinstance(meta, dict) else None
+
+
+def load_island_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None):
+    """Read an island run's checkpoint; returns ``(IslandState, meta)``. Refuses a
+    checkpoint of other settings (with ``fingerprint``) or a damaged one (CheckpointError)."""
+    from pamid.ga.islands import IslandState
+
+    src = Path(folder)
+    meta, blob = _read_meta(src)
+    jpath = src / _JSON
+    if meta.get("kind") != "islands":
+        raise CheckpointError("the checkpoint is of a run with one population, not of an island run",
+                              where=str(src), hint="resume with the config that started the run, or start afresh "
+                                                   "with --force")
+    if fingerprint is not None and meta.get("fingerprint") != fingerprint:
+        raise CheckpointError("the checkpoint belongs to a different config", where=str(src),
+                              hint="resume with the config that started the run, or start afresh with --force")
+    for key, kind in _ISLAND_SCALARS.items():
+        v = meta.get(key)
+        if not (isinstance(v, kind) or kind is float and isinstance(v, int)) or isinstance(v, bool):
+            raise _damaged(f"{key!r} is {shown(v)}", jpath)
+    isl, rngs, started = meta.get("islands"), meta.get("rngs"), meta.get("started")
+    if not (isinstance(isl, list) and isinstance(rngs, list) and isinstance(started, list)
+            and len(isl) == len(rngs) == len(started) >= 1):
+        raise _damaged("'islands', 'rngs' and 'started' must be lists of one length", jpath)
+    for r in rngs + [meta.get("master")]:
+        try:
+            np.random.PCG64().state = r
+        except (TypeError, ValueError, KeyError, OverflowError) as exc:
+            raise _damaged(f"a generator state is not a PCG64 state ({' '.join(str(exc).split())})", jpath) from None
+    try:
+        with np.load(io.BytesIO(blob), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        raise _damaged(f"the npz cannot be read: {' '.join(str(exc).split()) or type(exc).__name__}", src) from None
+
+    def arr(name):
+        if name not in arrays:
+            raise _damaged(f"the npz has no array {name!r}", src)
+        a = arrays[name]
+        if a.dtype.kind not in "fiu":
+            raise _damaged(f"array {name!r} holds {a.dtype}, not numbers", src)
+        return a
+
+    def hist(prefix):
+        h = {k: arr(f"{prefix}history_{k}").astype(float).tolist() for k in HISTORY_KEYS}
+        for k in ("generation", "evaluations"):
+            h[k] = [int(v) for v in h[k]]
+        return h
+
+    islands = []
+    for i, m in enumerate(isl):
+        if not isinstance(m, dict):
+            raise _damaged(f"island {i} is {shown(m)}", jpath)
+        pop, fit, bx = arr(f"island{i}_population"), arr(f"island{i}_fitness"), arr(f"island{i}_best_x")
+        if pop.ndim != 2 or fit.shape != (pop.shape[0],) or bx.shape != (pop.shape[1],) or \
+                not (np.isfinite(pop).all() and (pop >= 0).all() and (pop <= 1).all()):
+            raise _damaged(f"island {i}'s arrays are inconsistent or outside [0, 1]", src)
+        try:
+            islands.append(GAState(generation=int(m["generation"]), population=pop.copy(), fitness=fit.copy(),
+                                   best_x=bx.copy(), best_fitness=float(m["best_fitness"]),
+                                   evaluations=int(m["evaluations"]), stall=int(m["stall"]),
+                                   elapsed_s=float(m["elapsed_s"]), history=hist(f"island{i}_")))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise _damaged(f"island {i} lacks {exc}", jpath) from None
+    state = IslandState(generation=int(meta["generation"]), islands=islands, rngs=rngs, master=meta["master"],
+                        started=[int(v) for v in started], archive_x=arr("archive_x").astype(float).copy(),
+                        archive_f=arr("archive_f").astype(float).copy(), evaluations=int(meta["evaluations"]),
+                        restarts=int(meta["restarts"]), stall=int(meta["stall"]),
+                        elapsed_s=float(meta["elapsed_s"]), history=hist(""))
+    return state, meta

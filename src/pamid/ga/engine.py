@@ -29,7 +29,7 @@ import numpy as np
 from pamid.errors import OptimizerError
 from pamid.ga.operators import polynomial_mutation, sbx_crossover, tournament_select
 
-__all__ = ["GAOptions", "GAState", "GAResult", "GeneticAlgorithm", "HISTORY_KEYS"]
+__all__ = ["GAOptions", "GAState", "GAResult", "GeneticAlgorithm", "HISTORY_KEYS", "Proposal"]
 
 #: Keys of :attr:`GAState.history`, one list entry per generation (0 = initial).
 HISTORY_KEYS = ("generation", "best", "mean", "std", "evaluations", "elapsed_s")
@@ -283,6 +283,31 @@ class GAResult:
     message: str
     history: dict[str, list]
     state: GAState
+
+
+@dataclass
+class Proposal:
+    """The children of one generation before they are evaluated (:meth:`GeneticAlgorithm.propose`).
+
+    Attributes
+    ----------
+    genomes : numpy.ndarray
+        The children that differ from their parent, shape ``(m, d)``: the ones to evaluate.
+    cutoff : float or None
+        The early-stop fitness for them (``options.cutoff_quantile``), or ``None``.
+    children, src, new, elite_idx : numpy.ndarray
+        All children, their parents' indices, which are new, and the elites' indices.
+    t0 : float
+        The engine's clock when the generation began (s).
+    """
+
+    genomes: np.ndarray
+    cutoff: float | None
+    children: np.ndarray
+    src: np.ndarray
+    new: np.ndarray
+    elite_idx: np.ndarray
+    t0: float
 
 
 # --------------------------------------------------------------------------- engine
@@ -543,6 +568,11 @@ class GeneticAlgorithm:
         are evaluated together in one call to ``evaluate`` (no call if there are
         none).
 
+        ``step`` is :meth:`propose`, one call of ``evaluate`` on the proposal's new
+        genomes, then :meth:`accept`; a driver that runs several populations side by
+        side (:mod:`pamid.ga.islands`) calls the two halves itself to evaluate the
+        children of all of them in one batch.
+
         Parameters
         ----------
         state : GAState
@@ -553,8 +583,30 @@ class GeneticAlgorithm:
         GAState
             A new state, one generation later.
         """
-        self._check_state(state)
         t0 = self._clock()
+        prop = self._propose(state, t0)
+        fit = self._call_evaluate(prop.genomes, prop.cutoff) if prop.genomes.shape[0] else np.empty(0)
+        return self._accept(state, prop, fit)
+
+    def propose(self, state: GAState) -> "Proposal":
+        """The first half of :meth:`step`: the next generation's children, drawn from the
+        generator, and which of them need evaluating.
+
+        Parameters
+        ----------
+        state : GAState
+            The current state.
+
+        Returns
+        -------
+        Proposal
+            ``genomes`` (the children to evaluate, ``(m, d)``) and ``cutoff`` (the fitness
+            below which they may stop early, or ``None``), with what :meth:`accept` needs.
+        """
+        return self._propose(state, self._clock())
+
+    def _propose(self, state: GAState, t0: float) -> "Proposal":
+        self._check_state(state)
         opt = self._options
         pop = np.asarray(state.population, dtype=float)
         fit = np.asarray(state.fitness, dtype=float)
@@ -581,16 +633,52 @@ class GeneticAlgorithm:
         )
         children[:, self._fixed_idx] = self._fixed_val
 
-        child_fit = fit[src].copy()
         new = np.any(children != pop[src], axis=1)
+        cutoff = None
+        if np.any(new) and opt.cutoff_quantile is not None:
+            finite = fit[np.isfinite(fit)]
+            if finite.size:
+                cutoff = float(np.quantile(finite, opt.cutoff_quantile))
+        return Proposal(genomes=children[new], cutoff=cutoff, children=children, src=src, new=new,
+                        elite_idx=elite_idx, t0=t0)
+
+    def accept(self, state: GAState, proposal: "Proposal", fitness: np.ndarray) -> GAState:
+        """The second half of :meth:`step`: the next state from a :meth:`propose` of
+        ``state`` and the fitness of the proposal's genomes.
+
+        Parameters
+        ----------
+        state : GAState
+            The state the proposal was made from.
+        proposal : Proposal
+            What :meth:`propose` returned.
+        fitness : numpy.ndarray
+            Fitness of ``proposal.genomes``, shape ``(m,)``; non-finite values count as
+            ``-inf``.
+
+        Returns
+        -------
+        GAState
+            A new state, one generation later; its clock time counts from the proposal.
+        """
+        got = np.asarray(fitness, dtype=float)
+        n_new = int(np.count_nonzero(proposal.new))
+        if got.shape != (n_new,):
+            raise OptimizerError(f"accept needs {n_new} fitness values, got shape {got.shape}",
+                                 where="ga.accept")
+        return self._accept(state, proposal, got)
+
+    def _accept(self, state: GAState, proposal: "Proposal", fitness: np.ndarray) -> GAState:
+        opt = self._options
+        pop = np.asarray(state.population, dtype=float)
+        fit = np.asarray(state.fitness, dtype=float)
+        fit = np.where(np.isfinite(fit), fit, -np.inf)
+        children, src, new, elite_idx = proposal.children, proposal.src, proposal.new, proposal.elite_idx
+        child_fit = fit[src].copy()
         n_new = int(np.count_nonzero(new))
         if n_new:
-            cutoff = None
-            if opt.cutoff_quantile is not None:
-                finite = fit[np.isfinite(fit)]
-                if finite.size:
-                    cutoff = float(np.quantile(finite, opt.cutoff_quantile))
-            child_fit[new] = self._call_evaluate(children[new], cutoff)
+            got = np.asarray(fitness, dtype=float)
+            child_fit[new] = np.where(np.isfinite(got), got, -np.inf)
 
         new_pop = np.concatenate([pop[elite_idx], children], axis=0)
         new_fit = np.concatenate([fit[elite_idx], child_fit])
@@ -607,7 +695,7 @@ class GeneticAlgorithm:
 
         evaluations = int(state.evaluations) + n_new
         generation = int(state.generation) + 1
-        elapsed = float(state.elapsed_s) + float(self._clock() - t0)
+        elapsed = float(state.elapsed_s) + float(self._clock() - proposal.t0)
         mean, std = self._stats(new_fit)
         row = {
             "generation": generation,

@@ -18,9 +18,11 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from pamid.ga.engine import GAOptions, GAResult, GeneticAlgorithm
+from pamid.ga.islands import IslandOptions, IslandSearch
 from pamid.ga.polish import polish
 
-__all__ = ["Progress", "SearchResult", "run_search", "run_with_checkpoints", "inverse_loss"]
+__all__ = ["Progress", "SearchResult", "run_search", "run_with_checkpoints", "run_islands_with_checkpoints",
+           "inverse_loss"]
 
 
 @dataclass
@@ -106,6 +108,45 @@ def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, ch
         raise
 
 
+def run_islands_with_checkpoints(search: IslandSearch, callback, every: int, fp: str, checkpoint_dir: Path | None,
+                                 resume: Path | None, per_generation: bool = True) -> GAResult:
+    """:meth:`IslandSearch.run` with checkpoints every ``every`` generations (at the first
+    step that reaches a multiple), on Ctrl-C (then :class:`~pamid.errors.Interrupted`), and
+    resumption from ``resume``, as :func:`run_with_checkpoints` does for one population."""
+    from pamid.errors import CheckpointError, Interrupted
+    from pamid.ga.checkpoint import load_island_checkpoint, save_island_checkpoint
+
+    last = {"state": None, "saved": -1}
+
+    def cb(state) -> bool:
+        last["state"] = state
+        if checkpoint_dir is not None and every and state.generation // every > last["saved"] // every:
+            save_island_checkpoint(checkpoint_dir, state, fp)
+            last["saved"] = state.generation
+        return callback(state)
+
+    start = None
+    if resume is not None:
+        start, _ = load_island_checkpoint(resume, fp)
+        n, d, k = search.options.population, search.dim, search.islands.count
+        shapes = {s.population.shape for s in start.islands}
+        if len(start.islands) != k or shapes != {(n, d)}:
+            raise CheckpointError(f"damaged checkpoint: it holds {len(start.islands)} islands of shapes "
+                                  f"{sorted(shapes)}, the run has {k} of ({n}, {d})", where=str(resume),
+                                  hint="start afresh with --force, or restore the checkpoint folder from a backup")
+        last["state"], last["saved"] = start, start.generation
+    try:
+        return search.run(cb, state=start, per_generation=per_generation)
+    except KeyboardInterrupt:
+        state = last["state"]
+        if checkpoint_dir is not None and state is not None:
+            save_island_checkpoint(checkpoint_dir, state, fp)
+            raise Interrupted(f"interrupted after generation {state.generation}; checkpoint saved",
+                              where=str(checkpoint_dir.parent),
+                              hint=f"continue with --resume {checkpoint_dir.parent}") from None
+        raise
+
+
 def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: GAOptions, seed: int, *,
                fixed: Mapping[int, float], initial: np.ndarray | None = None,
                progress: Callable[[Progress], Any] | None = None,
@@ -114,7 +155,8 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
                checkpoint_every: int = 0, fingerprint: str = "", checkpoint_dir: str | Path | None = None,
                resume: str | Path | None = None, polish_method: str | None = None,
                polish_maxiter: int | None = None, polish_loss: Callable[[float], float] | None = None,
-               polish_progress: bool = False) -> SearchResult:
+               polish_progress: bool = False, islands: IslandOptions | None = None,
+               executor: Callable | None = None, polisher: Callable | None = None) -> SearchResult:
     """Run the GA on ``evaluate`` (maximised over ``[0, 1]^dim``), then polish its best.
 
     Parameters
@@ -146,9 +188,20 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
         The local polish (:func:`pamid.ga.polish`); None method: no polish.
     polish_progress : bool
         Report the polish's evaluations to ``progress`` (phase ``"polish"``).
+    islands : IslandOptions, optional
+        Run the island model (:mod:`pamid.ga.islands`, ``options.population`` per island)
+        instead of one population; the polish then starts from every member of its archive
+        of distinct bests and keeps the best outcome.
+    executor : callable, optional
+        Where the islands run (:class:`~pamid.ga.islands.IslandSearch`'s ``executor``); with
+        one population it replaces ``evaluate`` for the GA's batches (a Dask evaluator).
+    polisher : callable, optional
+        ``polisher(starts (k, d)) -> list of PolishResult``: runs the polishes (on Dask
+        workers); default: one after the other here.
     """
     rng = np.random.default_rng(seed)
-    ga = GeneticAlgorithm(evaluate, dim, options, rng, fixed=dict(fixed), initial=initial)
+    ga_evaluate = executor if (islands is None and executor is not None) else evaluate
+    ga = GeneticAlgorithm(ga_evaluate, dim, options, rng, fixed=dict(fixed), initial=initial)
     cache: dict[bytes, dict[str, float]] = {}
     t_start = time.perf_counter()
 
@@ -168,8 +221,16 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
         return bool(progress(Progress(gen, options.generations, display(float(state.best_fitness)), rmse,
                                       int(state.evaluations), elapsed, eta)))
 
-    res = run_with_checkpoints(ga, callback, checkpoint_every, fingerprint,
-                               Path(checkpoint_dir) if checkpoint_dir else None, Path(resume) if resume else None)
+    ckdir, rs = Path(checkpoint_dir) if checkpoint_dir else None, Path(resume) if resume else None
+    starts = None
+    if islands is None:
+        res = run_with_checkpoints(ga, callback, checkpoint_every, fingerprint, ckdir, rs)
+    else:
+        search = IslandSearch(evaluate, dim, options, islands, seed, fixed=dict(fixed), initial=initial,
+                              executor=executor)
+        res = run_islands_with_checkpoints(search, callback, checkpoint_every, fingerprint, ckdir, rs,
+                                           per_generation=executor is None)
+        starts = search.last.archive_x if search.last.archive_f.size else None
     best_x = res.x
     evaluations = int(res.evaluations)
     info = None
@@ -179,12 +240,22 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
                 progress(Progress(nfev, polish_maxiter or 0, display(best), {}, evaluations + nfev,
                                   time.perf_counter() - t_start, None, phase="polish"))
 
-        pr = polish(evaluate, best_x, fixed=dict(fixed), method=polish_method, maxiter=polish_maxiter,
-                    loss=polish_loss, progress=on_polish if polish_progress else None)
+        if starts is None or len(starts) <= 1:
+            prs = [polish(evaluate, best_x, fixed=dict(fixed), method=polish_method, maxiter=polish_maxiter,
+                          loss=polish_loss, progress=on_polish if polish_progress else None)]
+        elif polisher is not None:
+            prs = polisher(starts)
+        else:
+            prs = [polish(evaluate, x0, fixed=dict(fixed), method=polish_method, maxiter=polish_maxiter,
+                          loss=polish_loss) for x0 in starts]
+        ib = int(np.argmax([p.fitness for p in prs]))  # the first of equals
+        pr = prs[ib]
         info = {"fitness_before": float(res.fitness), "fitness_after": float(pr.fitness),
-                "nfev": int(pr.nfev), "method": polish_method}
+                "nfev": int(sum(p.nfev for p in prs)), "method": polish_method}
+        if islands is not None:
+            info["starts"] = len(prs)
         best_x = pr.x
-        evaluations += int(pr.nfev)
+        evaluations += info["nfev"]
     return SearchResult(x=best_x, ga=res, evaluations=evaluations, polish=info,
                         elapsed_s=time.perf_counter() - t_start)
 

@@ -166,8 +166,8 @@ class IdentificationProblem(BoxProblem):
     def evaluate_params(self, values: np.ndarray, cutoff: float | None = None) -> Evaluation:
         """Fitness and pooled RMSEs for parameter sets ``(n, d)`` in user units.
 
-        ``cutoff`` (a fitness, optional): candidates whose fitness is certainly below it
-        may stop early (:func:`~pamid.sim.replay.replay`'s ``stop``). The fitness is
+        ``cutoff`` (a fitness, or one per candidate ``(n,)``, optional): candidates whose
+        fitness is certainly below their cutoff may stop early (:func:`~pamid.sim.replay.replay`'s ``stop``). The fitness is
         ``1 / sum_j w_j RMSE_j`` and every RMSE only grows along a log, so once the partial
         sum exceeds ``1 / cutoff`` the candidate cannot reach the cutoff; it gets status 3
         and the fitness of its partial errors (an upper bound of its true fitness, below
@@ -184,7 +184,12 @@ class IdentificationProblem(BoxProblem):
         coef = w * self.fitness_spec.scales / np.sqrt(np.where(self._used, self._n_total, 1.0))
         if self.fitness_spec.variant == "nrmse":
             coef = coef / np.where(self._used, self._std, 1.0)  # unused outputs: already 0
-        cut = cutoff is not None and np.isfinite(cutoff) and cutoff > 0
+        limit = None  # the bound on the fitness's denominator, one per candidate
+        if cutoff is not None:
+            cf = np.broadcast_to(np.asarray(cutoff, dtype=float), (n,))
+            with np.errstate(divide="ignore"):
+                limit = np.where(np.isfinite(cf) & (cf > 0), 1.0 / np.where(cf > 0, cf, 1.0), np.inf)
+        cut = limit is not None and bool(np.any(limit < np.inf))
         live = np.flatnonzero(valid)  # candidates still running
         for e, sub in zip(self.experiments, self.substeps):
             if live.size == 0:
@@ -192,7 +197,7 @@ class IdentificationProblem(BoxProblem):
             # only the candidates not stopped or flagged on an earlier log, packed together
             # so that the kernel's queues share them out evenly
             cl = c[:, live] if live.size < n else c
-            stop = (np.where(e.used, coef, 0.0), sse[:, live], 1.0 / cutoff) if cut else None
+            stop = (np.where(e.used, coef, 0.0), sse[:, live], limit[live]) if cut else None
             r = replay(self.model, cl, np.ones(live.size, dtype=bool), self._initial_states(e, cl), e.inputs,
                        e.dt, sub, e.measured, backend=self.backend, stop=stop)
             sse[:, live] += np.where(e.used[:, None], r.sse, 0.0)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 import unicodedata
 from pathlib import Path
 from dataclasses import dataclass
@@ -264,6 +265,46 @@ class PolishConfig(Strict):
     maxiter: Int | None = Field(None, ge=1)
 
 
+class IslandsConfig(Strict):
+    """The island model (docs/ga.md): several populations of ``ga.population`` each, evolving
+    apart, the best migrating every ``migration_every`` generations, stagnant ones restarted."""
+
+    count: Int = Field(4, ge=1, le=1024, description="islands (each of ga.population individuals)")
+    migration_every: Int = Field(10, ge=1, description="generations between migrations (and restarts, stop checks)")
+    migrants: Int = Field(2, ge=0, description="best individuals each island sends per migration")
+    topology: Literal["ring", "random"] = Field("ring", description="to the next island, or to a random other one")
+    restart_after: Int | None = Field(60, ge=1, description="restart an island whose best did not improve for this "
+                                                            "many generations (null: never)")
+    archive: Int = Field(3, ge=1, le=100, description="distinct bests kept; the polish starts from each")
+
+    def options(self):
+        """These settings as :class:`~pamid.ga.islands.IslandOptions`."""
+        from pamid.ga.islands import IslandOptions
+
+        return IslandOptions(count=self.count, migration_every=self.migration_every, migrants=self.migrants,
+                             topology=self.topology, restart_after=self.restart_after, archive=self.archive)
+
+
+class ComputeConfig(Strict):
+    """Where the search runs (docs/config.md): a Dask cluster, or in this process when the
+    section is absent. The result does not depend on it."""
+
+    scheduler: str | None = Field(None, description="address of a running Dask scheduler, tcp://HOST:8786")
+    workers: Int | None = Field(None, ge=1, le=256, description="start a local Dask cluster of this many worker "
+                                                                "processes (and close it at the end)")
+    threads_per_worker: Int = Field(1, ge=1, le=256, description="numba threads of each worker's task")
+    connect_timeout_s: float = Field(20.0, gt=0, le=3600, description="how long to wait for the scheduler")
+
+    @model_validator(mode="after")
+    def _one(self) -> "ComputeConfig":
+        if (self.scheduler is None) == (self.workers is None):
+            raise ValueError("give either scheduler: tcp://HOST:PORT (a running cluster) or workers: N "
+                             "(a local cluster), not both and not neither")
+        if self.scheduler is not None and not re.fullmatch(r"(tcp|tls|inproc|ucx)://[^\s]+", self.scheduler):
+            raise ValueError(f"scheduler must be an address like tcp://HOST:8786, got {self.scheduler!r}")
+        return self
+
+
 class GAConfig(Strict):
     """Genetic algorithm settings (defaults: the paper's)."""
 
@@ -283,6 +324,7 @@ class GAConfig(Strict):
     checkpoint_every: Int = Field(10, ge=0, description="write a checkpoint every K generations (0: never; "
                                                        "Ctrl-C always writes one)")
     polish: PolishConfig = PolishConfig()
+    islands: IslandsConfig | None = Field(None, description="the island model (null: one population, the paper's GA)")
 
     def options(self):
         """These settings as the engine's :class:`~pamid.ga.GAOptions`."""
@@ -418,6 +460,7 @@ class IdentifyConfig(ModelSection):
     parameters: dict[str, ParameterConfig] = Field(default_factory=dict)
     simulator: SimulatorConfig = SimulatorConfig()
     ga: GAConfig = GAConfig()
+    compute: ComputeConfig | None = Field(None, description="a Dask cluster to run on (null: this process)")
     fitness: FitnessConfig = FitnessConfig()
     muscles: MusclesConfig = MusclesConfig()
     source: Path | None = Field(None, exclude=True, description="the file the config came from (set by the loader)")

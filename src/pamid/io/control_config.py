@@ -20,7 +20,7 @@ from typing import Any, Literal
 from pydantic import Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from pamid.errors import PamidError
-from pamid.io.config import (Int, ModelRef, check_name, check_samples, check_step_ms, GAConfig, Strict, _base_of, _check_model_name, _check_param_names,
+from pamid.io.config import (ComputeConfig, Int, ModelRef, check_name, check_samples, check_step_ms, GAConfig, Strict, _base_of, _check_model_name, _check_param_names,
                              _constants_for, _merge, _model_ref, _resolve, _validate, _validation_message, descriptor_of,
                              read_yaml)
 from pamid.models import registry
@@ -186,6 +186,7 @@ class ControlConfig(Strict):
     sensors: ControlSensorsConfig = ControlSensorsConfig()
     scenarios: list[ScenarioConfig] = Field(min_length=1)
     ga: GAConfig = GAConfig()
+    compute: ComputeConfig | None = Field(None, description="a Dask cluster to run on (null: this process)")
     source: Path | None = Field(None, exclude=True)
 
     _desc: Any = PrivateAttr(None)

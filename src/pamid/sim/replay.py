@@ -125,10 +125,10 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
     candidate's numbers do not depend on its lane, queue or the width (tested bit for bit).
     IEEE division (``error_model="numpy"``) so that a lane that went bad cannot raise.
 
-    Early stop (``cut_limit`` finite): a lane stops once
-    ``sum_j cut_coef[j] * sqrt(cut_prev[j, i] + sse_j) > cut_limit`` (status STOPPED, its
-    partial sums returned); the sum only grows, so the candidate's final value would exceed
-    it too.
+    Early stop (``cutting``, with ``cut_limit`` ``(N,)`` one limit per candidate, ``inf`` for
+    none): a lane stops once ``sum_j cut_coef[j] * sqrt(cut_prev[j, i] + sse_j) > cut_limit[i]``
+    (status STOPPED, its partial sums returned); the sum only grows, so the candidate's final
+    value would exceed it too.
 
     The closure captures only module-level functions (pickled by reference), the inlined
     RK4 step and numbers, so numba can cache it on disk; ``key`` (a hash of the model's
@@ -142,14 +142,13 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
     def kernel(x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail,
-               n_queues, width, cut_coef, cut_prev, cut_limit):
+               n_queues, width, cutting, cut_coef, cut_prev, cut_limit):
         W = width
         n = x0.shape[1]
         t_len = u.shape[0]
         n_c = c.shape[0]
         if len(KEY) == 0:  # pragma: no cover - the key only keys the cache
             return
-        cutting = cut_limit < np.inf
         for b in prange(n_queues):
             wide_vectors()  # AVX-512 where the CPU has it (same results)
             q1 = n * (b + 1) // n_queues
@@ -285,7 +284,7 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
                         total[w] = tot
                     for w in range(wa):
                         i = cand[w]
-                        if i < 0 or needs[w] or not total[w] > cut_limit:
+                        if i < 0 or needs[w] or not total[w] > cut_limit[i]:
                             continue
                         status[i] = STATUS_STOPPED
                         fail[i] = tt[w]
@@ -313,7 +312,7 @@ _kernel_for = kernel_for
 
 # --------------------------------------------------------------------------- numpy
 
-def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail):
+def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail, stop=None):
     cls = type(model)
     every = slice(None)
     n = x0.shape[1]
@@ -337,6 +336,8 @@ def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, s
     acc += (y - y_meas[0][:, None]) ** 2
     if record:
         traces[0] = y
+    stopped = np.zeros(n, dtype=bool)
+    frozen = np.zeros((Y, n))  # the partial sums of stopped candidates
     with np.errstate(all="ignore"):
         for k in range(t_len - 1):
             uk = np.repeat(u[k][:, None], n, axis=1)
@@ -355,10 +356,28 @@ def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, s
             acc += (y - y_meas[k + 1][:, None]) ** 2
             if record:
                 traces[k + 1] = y
-    sse[:] = np.where(alive[None, :], acc, np.inf)
+            if stop is not None and k + 1 < t_len - 1:
+                # the numba kernel's early stop, the same bound summed in the same order
+                coef, prev, limit = stop
+                total = np.zeros(n)
+                for j in range(Y):
+                    total += coef[j] * np.sqrt(prev[j] + acc[j])
+                newly = alive & (total > limit)
+                if newly.any():
+                    status[newly] = STATUS_STOPPED
+                    fail[newly] = k + 1
+                    frozen[:, newly] = acc[:, newly]
+                    stopped |= newly
+                    alive &= ~newly
+                    x[:, newly] = safe_x[:, newly]
+    sse[:] = np.where(alive[None, :], acc, np.where(stopped[None, :], frozen, np.inf))
     if record:
-        traces[:, :, ~alive] = np.where(
-            np.arange(t_len)[:, None, None] >= fail[~alive][None, None, :], np.nan, traces[:, :, ~alive])
+        bad = ~alive & ~stopped  # unstable: nothing from the failing sample on
+        traces[:, :, bad] = np.where(
+            np.arange(t_len)[:, None, None] >= fail[bad][None, None, :], np.nan, traces[:, :, bad])
+        # stopped: the sample at which it stopped is the last one recorded
+        traces[:, :, stopped] = np.where(
+            np.arange(t_len)[:, None, None] > fail[stopped][None, None, :], np.nan, traces[:, :, stopped])
         traces[:, :, ~valid] = np.nan
 
 
@@ -409,11 +428,11 @@ def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np
         Which implementation runs the loop.
     stop : (coef, prev, limit), optional
         Early stop of hopeless candidates: ``coef`` ``(Y,)``, ``prev`` ``(Y, N)`` (or
-        broadcastable), ``limit`` a number. A candidate stops at the first sample where
-        ``sum_j coef[j] * sqrt(prev[j, i] + sse_j) > limit`` (``sse_j`` its sum so far, SI);
+        broadcastable), ``limit`` a number or one per candidate ``(N,)`` (``inf``: never
+        stop). A candidate stops at the first integrated sample where
+        ``sum_j coef[j] * sqrt(prev[j, i] + sse_j) > limit[i]`` (``sse_j`` its sum so far, SI);
         it gets ``Status.STOPPED``, ``fail_sample`` that sample, and ``sse`` its partial sums
-        (a lower bound of the full ones). Only the numba backend stops early; the numpy
-        backend runs every candidate to the end.
+        (a lower bound of the full ones). Both backends stop at the same sample.
 
     Returns
     -------
@@ -442,26 +461,30 @@ def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np
     status = np.zeros(n, dtype=np.int8)
     fail = np.full(n, -1, dtype=np.int64)
     traces = np.full((t_len, Y, n) if record else (1, Y, 1), np.nan)
+    if stop is None:
+        coef, prev, limit = np.zeros(Y), np.zeros((Y, n)), np.full(n, np.inf)
+    else:
+        coef, prev, limit = stop
+        coef = np.ascontiguousarray(coef, dtype=float)
+        prev = np.ascontiguousarray(np.broadcast_to(prev, (Y, n)), dtype=float)
+        limit = np.ascontiguousarray(np.broadcast_to(np.asarray(limit, dtype=float), (n,)))
+        if coef.shape != (Y,):
+            raise SimulationError(f"stop coefficients must have shape ({Y},), got {coef.shape}")
+        limit = np.where(np.isnan(limit), np.inf, limit)
+    cutting = bool(np.any(limit < np.inf))
     if backend == "numba":
         kern = kernel_for(model)
-        if stop is None:
-            coef, prev, limit = np.zeros(Y), np.zeros((Y, n)), np.inf
-        else:
-            coef, prev, limit = stop
-            coef = np.ascontiguousarray(coef, dtype=float)
-            prev = np.ascontiguousarray(np.broadcast_to(prev, (Y, n)), dtype=float)
-            if coef.shape != (Y,):
-                raise SimulationError(f"stop coefficients must have shape ({Y},), got {coef.shape}")
         queues, width = lane_blocks(n, numba.get_num_threads())
         try:
             kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
-                 queues, width, coef, prev, float(limit))
+                 queues, width, cutting, coef, prev, limit)
         except numba.core.errors.NumbaError as exc:  # the model's kernels do not compile
             from pamid.models.registry import compile_error
 
             raise compile_error(exc, model) from None
     elif backend == "numpy":
-        _replay_numpy(model, x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail)
+        _replay_numpy(model, x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
+                      (coef, prev, limit) if cutting else None)
     else:
         raise SimulationError(f"unknown backend {backend!r}", where="simulator.backend",
                               hint="use 'numba' or 'numpy'")

@@ -1,0 +1,121 @@
+"""The island model: determinism whatever the grouping of islands into batches, migration,
+restarts and the archive of distinct bests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pamid.errors import OptimizerError
+from pamid.ga import GAOptions
+from pamid.ga.islands import ARCHIVE_DISTANCE, IslandOptions, IslandSearch, advance
+
+
+def rastrigin(x, cutoff=None):
+    """Maximised: minus Rastrigin on [-5.12, 5.12]^d (global optimum 0 at the centre)."""
+    z = (np.asarray(x) - 0.5) * 10.24
+    return -(10 * z.shape[1] + np.sum(z * z - 10 * np.cos(2 * np.pi * z), axis=1))
+
+
+def one_by_one(search):
+    """An executor that runs every island as its own group (as on Dask workers)."""
+    def run(groups, generations):
+        return [[p for isl in g for p in advance(search.evaluate, search.options, search.dim, search.fixed,
+                                                  [isl], generations)] for g in groups]
+    return run
+
+
+def test_result_does_not_depend_on_grouping_or_step_size():
+    opt = GAOptions(population=16, generations=37)
+    isl = IslandOptions(count=3, migration_every=5, migrants=2, restart_after=10, archive=2)
+    a = IslandSearch(rastrigin, 4, opt, isl, seed=7).run()
+    b_search = IslandSearch(rastrigin, 4, opt, isl, seed=7)
+    b_search.executor = one_by_one(b_search)
+    b = b_search.run(per_generation=False)
+    assert np.array_equal(a.x, b.x) and a.fitness == b.fitness
+    assert a.evaluations == b.evaluations and a.generations == b.generations == 37
+    for k in ("generation", "best", "mean", "std", "evaluations"):
+        assert a.history[k] == b.history[k], k
+    assert len(a.history["best"]) == 38
+
+
+def test_cutoff_is_per_island_and_reaches_evaluate_as_an_array():
+    seen = []
+
+    def f(x, cutoff=None):
+        seen.append(None if cutoff is None else np.asarray(cutoff).copy())
+        return rastrigin(x)
+
+    opt = GAOptions(population=10, generations=3, cutoff_quantile=0.5)
+    IslandSearch(f, 3, opt, IslandOptions(count=2, migration_every=2), seed=1).run()
+    arrays = [c for c in seen if c is not None]
+    assert arrays and all(c.ndim == 1 for c in arrays)
+    # two islands, two different cutoffs in one batch
+    assert any(np.unique(c).size == 2 for c in arrays)
+
+
+def test_ring_migration_moves_the_best_into_the_next_island():
+    opt = GAOptions(population=8, generations=1)
+    isl = IslandOptions(count=2, migration_every=1, migrants=1, restart_after=None)
+    search = IslandSearch(rastrigin, 2, opt, isl, seed=3)
+    s0 = search.init()
+    s1 = search.step(s0, 1)
+    # before migration (re-run the advance by hand), each island's best; after it, island 1
+    # holds island 0's best and vice versa
+    raw = advance(rastrigin, opt, 2, {}, list(zip(s0.islands, s0.rngs)), 1)
+    for i, j in ((0, 1), (1, 0)):
+        best_i = raw[i][0].population[np.argmax(raw[i][0].fitness)]
+        assert any(np.array_equal(best_i, row) for row in s1.islands[j].population)
+
+
+def test_stagnant_islands_restart_but_not_the_holder_of_the_best():
+    def flat(x):
+        return np.zeros(x.shape[0])  # nothing ever improves
+
+    opt = GAOptions(population=6, generations=40)
+    isl = IslandOptions(count=3, migration_every=5, migrants=1, restart_after=10)
+    search = IslandSearch(flat, 2, opt, isl, seed=0)
+    res = search.run()
+    st = search.last
+    assert st.restarts >= 2
+    assert st.started[0] == 0  # island 0 holds the (tied) best: never restarted
+    assert max(st.started) > 0
+    # every restart evaluated a whole new population
+    assert res.evaluations >= 3 * 6 + st.restarts * 6
+
+
+def test_archive_keeps_distinct_members_best_first():
+    opt = GAOptions(population=12, generations=30)
+    isl = IslandOptions(count=4, migration_every=5, migrants=1, archive=3)
+    search = IslandSearch(rastrigin, 3, opt, isl, seed=5)
+    res = search.run()
+    st = search.last
+    assert 1 <= st.archive_f.size <= 3
+    assert np.all(np.diff(st.archive_f) <= 0)
+    assert res.fitness == st.archive_f[0]
+    for i in range(st.archive_f.size):
+        for j in range(i):
+            assert np.abs(st.archive_x[i] - st.archive_x[j]).max() > ARCHIVE_DISTANCE
+
+
+def test_the_simulator_gives_the_same_island_run_whatever_the_grouping(sample_problem):
+    """The arm's identification objective, with the early stop on: the islands evaluated in
+    one batch or one by one (as Dask workers do) give the same run bit for bit."""
+    opt = GAOptions(population=12, generations=6, cutoff_quantile=0.5)
+    isl = IslandOptions(count=3, migration_every=3, migrants=1, restart_after=3)
+    p = sample_problem
+    a = IslandSearch(p.evaluate, p.dim, opt, isl, seed=11, fixed=p.ga_fixed()).run()
+    s = IslandSearch(p.evaluate, p.dim, opt, isl, seed=11, fixed=p.ga_fixed())
+    s.executor = one_by_one(s)
+    b = s.run(per_generation=False)
+    assert np.array_equal(a.x, b.x) and a.fitness == b.fitness
+    assert a.history["best"] == b.history["best"] and a.history["mean"] == b.history["mean"]
+
+
+def test_invalid_island_options_are_one_line_errors():
+    with pytest.raises(OptimizerError, match="count"):
+        IslandOptions(count=0)
+    with pytest.raises(OptimizerError, match="topology"):
+        IslandOptions(topology="star")
+    with pytest.raises(OptimizerError, match="migrants"):
+        IslandSearch(rastrigin, 2, GAOptions(population=4), IslandOptions(migrants=4), seed=0)
