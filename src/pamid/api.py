@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from pamid.errors import ConfigError, PamidError, shown
-from pamid.ga.checkpoint import fingerprint
+from pamid.ga.checkpoint import fingerprint, fingerprint_settings
 from pamid.ga.runner import Progress, inverse_loss, run_search
 from pamid.identification.problem import Experiment, FitnessSpec, IdentificationProblem
 from pamid.io import units as U
@@ -273,7 +273,7 @@ def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None =
     run = run_search(problem.evaluate, problem.dim, g.options(), cfg.seed, fixed=problem.ga_fixed(), initial=seeds,
                      progress=progress, describe=describe, checkpoint_every=g.checkpoint_every,
                      fingerprint=fingerprint(cfg, [e.log for e in cfg.experiments]), checkpoint_dir=checkpoint_dir,
-                     resume=resume, polish_method=g.polish.method if g.polish.enabled else None,
+                     resume=resume, settings=fingerprint_settings(cfg), polish_method=g.polish.method if g.polish.enabled else None,
                      polish_maxiter=g.polish.maxiter, polish_loss=inverse_loss, polish_progress=True)
     res, best_x, evaluations, polish_info = run.ga, run.x, run.evaluations, run.polish
     elapsed = run.elapsed_s
@@ -563,6 +563,7 @@ def tune_controller(config, *, overrides: Mapping | None = None,
     run = run_search(problem.evaluate, problem.dim, g.options(), cfg.seed, fixed=problem.ga_fixed(), initial=seeds,
                      progress=progress, display=lambda f: -f, checkpoint_every=g.checkpoint_every,
                      fingerprint=fingerprint(cfg, files), checkpoint_dir=checkpoint_dir, resume=resume,
+                     settings=fingerprint_settings(cfg),
                      polish_method=g.polish.method if g.polish.enabled else None, polish_maxiter=g.polish.maxiter)
     res, best_x, evaluations = run.ga, run.x, run.evaluations
     values = problem.decode(best_x[None, :])[0]

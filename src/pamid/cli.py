@@ -6,18 +6,36 @@ Each command parses its options, calls one library function and prints. Any
 
 from __future__ import annotations
 
-import math
+import os
+import signal
 import sys
-from contextlib import contextmanager
-from pathlib import Path
-from typing import Optional
 
-import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
-from pamid.errors import ConfigError, Interrupted, PamidError, shown
+def _early_interrupt(signum, frame):  # noqa: ARG001 - a signal handler's signature
+    """Ctrl-C while the program starts (before a command runs): one line, exit code 130."""
+    try:
+        os.write(2, b"interrupted\n")
+    finally:
+        os._exit(130)
+
+
+if __name__ == "__main__" or os.path.basename(sys.argv[0] if sys.argv else "") == "pamid":
+    # run as the program (not imported by a library user): quiet from the first instant
+    signal.signal(signal.SIGINT, _early_interrupt)
+
+import math  # noqa: E402
+import warnings  # noqa: E402
+from contextlib import contextmanager  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Optional  # noqa: E402
+
+import typer  # noqa: E402
+from rich.console import Console  # noqa: E402
+from rich.markup import escape  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from pamid.errors import ConfigError, Interrupted, OptimizerError, OutputError, PamidError, shown  # noqa: E402
+from pamid.interrupts import exit_code, signal_name, signal_number, stop_signals  # noqa: E402
 
 app = typer.Typer(
     name="pamid",
@@ -83,23 +101,38 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
 
 @contextmanager
 def _friendly_errors():
+    """Run a command: a PamidError is one line and exit code 1; Ctrl-C, SIGTERM and SIGHUP
+    are one line and exit code 128 + the signal (130, 143, 129); numpy's floating-point
+    warnings (an overflow in an invalid candidate) are not printed (results are unchanged:
+    a warning changes no number)."""
+    import threading
+
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler) if main else None
     try:
-        yield
+        with warnings.catch_warnings(), stop_signals():
+            warnings.filterwarnings("ignore", message=r".*encountered in", category=RuntimeWarning)
+            yield
     except Interrupted as exc:
         err.print(f"[bold yellow]interrupted:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
-        raise typer.Exit(130)
+        raise typer.Exit(exit_code(exc.signum))
     except PamidError as exc:
         err.print(f"[bold red]error:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
         raise typer.Exit(1)
-    except KeyboardInterrupt:
-        err.print("[bold red]interrupted[/]")
-        raise typer.Exit(130)
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP outside the GA (no checkpoint to save)
+        signum = signal_number(exc)
+        err.print(f"[bold red]interrupted[/] ({escape(signal_name(signum))}); no result files were written",
+                  highlight=False, soft_wrap=True)
+        raise typer.Exit(exit_code(signum))
     except typer.Exit:
         raise
     except Exception as exc:  # a bug, not a user mistake: still one line
         err.print(f"[bold red]internal error:[/] {escape(f'{type(exc).__name__}: {exc}')} (please report this with your config)",
                   highlight=False, soft_wrap=True)
         raise typer.Exit(1)
+    finally:
+        if main and previous is not None:
+            signal.signal(signal.SIGINT, previous)
 
 
 @contextmanager
@@ -130,21 +163,82 @@ def _ga_progress(total: int, quiet: bool, describe):
         yield progress
 
 
-def _run_dirs(out_dir, default, resume, force):
-    """Output and checkpoint folders of a GA command; refuses an existing output early."""
-    from pamid.io.writers import prepare_output_dir
+def _folder_state(target: Path) -> tuple[str, int | None]:
+    """What an output folder holds: ``("interrupted", generation)`` (a checkpoint that no
+    result set was written after), ``("finished", generation)`` (a result set), or
+    ``("other", None)``."""
+    import json
+
+    from pamid.io.writers import read_set
+
+    ckpt = target / "checkpoint" / "checkpoint.json"
+    meta = None
+    if ckpt.is_file():
+        try:
+            meta = json.loads(ckpt.read_text())
+        except (OSError, ValueError, RecursionError):
+            meta = {}
+        meta = meta if isinstance(meta, dict) else {}
+    gen = meta.get("generation") if meta else None
+    gen = gen if isinstance(gen, int) and not isinstance(gen, bool) else None
+    record = read_set(target)
+    results = record is not None or any((target / n).exists() for n in ("params.yaml", "gains.yaml"))
+    if meta is not None and (not results or record is None or record.get("checkpoint") != meta.get("npz")):
+        return "interrupted", gen
+    if results:
+        return "finished", gen
+    return "other", None
+
+
+@contextmanager
+def _run_folder(out_dir, default, resume, force, command: str):
+    """Output and checkpoint folders of a GA command, locked for the command's duration;
+    refuses early (before the long run) a folder that holds a run or another process."""
+    from pamid.errors import CheckpointError
+    from pamid.io.writers import lock_folder, prepare_output_dir
 
     if resume is not None:
         if out_dir is not None and Path(out_dir).resolve() != Path(resume).resolve():
             raise PamidError("--out and --resume name different folders", where="--resume",
                              hint="a resumed run writes into the folder it resumes")
-        return Path(resume), Path(resume) / "checkpoint"
+        target = Path(resume)
+        if not target.is_dir():
+            raise CheckpointError("no checkpoint found: the folder does not exist", where=str(target),
+                                  hint="pass the output directory of an interrupted run to --resume")
+        with lock_folder(target, command):
+            yield target, target / "checkpoint"
+        return
     target = Path(out_dir) if out_dir is not None else Path(default)
-    if not force and (target / "checkpoint" / "checkpoint.json").exists():
-        raise PamidError("the output directory holds an interrupted run", where=str(target),
-                         hint=f"continue it with --resume {target}, or pass --force to start afresh")
-    prepare_output_dir(target, force)  # refuse early, before the long run
-    return target, target / "checkpoint"
+    with lock_folder(target, command):
+        state, gen = _folder_state(target)
+        at = f" (checkpoint at generation {gen})" if gen is not None else ""
+        if not force and state == "interrupted":
+            raise PamidError(f"the output directory holds an interrupted run{at}", where=str(target),
+                             hint=f"continue it with --resume {target}, or pass --force to start afresh")
+        if not force and state == "finished":
+            raise PamidError("the output directory holds the results of a finished run", where=str(target),
+                             hint="choose another --out, pass --force to replace them, or continue the run with "
+                                  f"--resume {target} and a larger --generations")
+        prepare_output_dir(target, force)  # refuse early, before the long run
+        yield target, target / "checkpoint"
+
+
+@contextmanager
+def _locked(target: Path, command: str):
+    """The output folder of a command that is not a GA run, locked for the command's duration."""
+    from pamid.io.writers import lock_folder
+
+    with lock_folder(target, command):
+        yield target
+
+
+def _no_valid_candidate(result, where: str, what: str) -> OptimizerError:
+    return OptimizerError(
+        f"no candidate was valid: all {result.evaluations:,} evaluations in {result.generations} generations "
+        f"scored the worst fitness ({what}); nothing was identified and no result files were written",
+        where=where,
+        hint="every parameter set was invalid or its simulation left the physical range: check the bounds, the "
+             "logs' values and units, and the fitness weights")
 
 
 def _fmt(v: float) -> str:
@@ -197,13 +291,15 @@ def identify(
         overrides = {"seed": _whole(seed, "--seed"), "ga": {"population": _whole(population, "--population"),
                                                             "generations": _whole(generations, "--generations")}}
         cfg = load_identify_config(config, overrides)
-        target, ckpt = _run_dirs(out_dir, cfg.output_dir, resume, force)
-        def describe(p):
-            return f"best {p.best_fitness:.5g}, RMSE " + ", ".join(f"{k} {v:.4g}" for k, v in p.rmse.items())
+        with _run_folder(out_dir, cfg.output_dir, resume, force, "pamid identify") as (target, ckpt):
+            def describe(p):
+                return f"best {p.best_fitness:.5g}, RMSE " + ", ".join(f"{k} {v:.4g}" for k, v in p.rmse.items())
 
-        with _ga_progress(cfg.ga.generations, quiet, describe) as progress:
-            result = api.identify(cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None)
-        path = write_identification(result, target, force=True)
+            with _ga_progress(cfg.ga.generations, quiet, describe) as progress:
+                result = api.identify(cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None)
+            if not (result.fitness > 0 and math.isfinite(result.fitness)):
+                raise _no_valid_candidate(result, str(config), "0")
+            path = write_identification(result, target, force=True)
         if not quiet:
             _print_summary(result, f"identified in {result.elapsed_s:.1f} s ({result.message})")
         out.print(f"fitness {result.fitness:.6g}; results in {escape(str(path))}", highlight=False)
@@ -246,9 +342,10 @@ def simulate(
         target = out_dir if out_dir is not None else cfg.output_dir.with_name(cfg.output_dir.name + "-simulate")
         if log is not None and not log.exists():
             raise PamidError("log file not found", where=str(log), hint="check the --log path")
-        prepare_output_dir(target, force)
-        result = api.simulate(cfg, params, log=log)
-        path = write_simulation(result, target, force=True, config=cfg)
+        with _locked(target, "pamid simulate"):
+            prepare_output_dir(target, force)
+            result = api.simulate(cfg, params, log=log)
+            path = write_simulation(result, target, force=True, config=cfg)
         _print_summary(result, "simulation")
         fit = "n/a (no measured outputs in the log)" if result.fitness != result.fitness else f"{result.fitness:.6g}"
         out.print(f"fitness {fit}; results in {escape(str(path))}", highlight=False)
@@ -271,7 +368,12 @@ def synth(
         from pamid.io.config import load_synth_config
 
         cfg = load_synth_config(config, {"seed": _whole(seed, "--seed")})
-        paths = api.synth(cfg, out_dir=out_dir, force=force)
+        folder = Path(out_dir) if out_dir is not None else cfg.output_dir
+        if folder.exists() and not folder.is_dir():
+            raise OutputError("output path exists and is not a directory", where=str(folder),
+                              hint="give --out a folder for the logs")
+        with _locked(folder, "pamid synth"):
+            paths = api.synth(cfg, out_dir=out_dir, force=force)
         for p in paths:
             out.print(f"wrote {escape(str(p))}", highlight=False)
 
@@ -321,9 +423,10 @@ def control(
 
         cfg = load_control_config(config)
         target = out_dir if out_dir is not None else cfg.output_dir
-        prepare_output_dir(target, force)
-        result = api.control(cfg, gains)
-        path = write_control(result, target, force=True)
+        with _locked(target, "pamid control"):
+            prepare_output_dir(target, force)
+            result = api.control(cfg, gains)
+            path = write_control(result, target, force=True)
         _print_control(result)
         out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
         _warn_unstable(result)
@@ -353,10 +456,13 @@ def tune_controller(
 
         cfg = load_control_config(config, {"seed": _whole(seed, "--seed"), "ga": {
             "population": _whole(population, "--population"), "generations": _whole(generations, "--generations")}})
-        target, ckpt = _run_dirs(out_dir, cfg.output_dir, resume, force)
-        with _ga_progress(cfg.ga.generations, quiet, lambda p: f"best {p.best_fitness:.5g} deg") as progress:
-            result = api.tune_controller(cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None)
-        path = write_control(result, target, force=True, title="pamid tune-controller")
+        with _run_folder(out_dir, cfg.output_dir, resume, force, "pamid tune-controller") as (target, ckpt):
+            with _ga_progress(cfg.ga.generations, quiet, lambda p: f"best {p.best_fitness:.5g} deg") as progress:
+                result = api.tune_controller(cfg, progress=progress, checkpoint_dir=ckpt,
+                                             resume=ckpt if resume else None)
+            if not math.isfinite(result.cost):
+                raise _no_valid_candidate(result, str(config), "an unstable or invalid closed loop")
+            path = write_control(result, target, force=True, title="pamid tune-controller")
         if not quiet:
             _print_control(result)
         out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)

@@ -111,4 +111,17 @@ class OutputError(PamidError, OSError):
 
 
 class Interrupted(PamidError):
-    """A long run was interrupted (Ctrl-C); its last checkpoint says where to resume."""
+    """A long run was interrupted (Ctrl-C, SIGTERM or SIGHUP); its last checkpoint says where
+    to resume.
+
+    Parameters
+    ----------
+    what, where, hint : str
+        As for :class:`PamidError`.
+    signum : int, optional
+        The signal that stopped the run (default SIGINT, 2); the CLI exits with 128 + signum.
+    """
+
+    def __init__(self, what: str, where: str | None = None, hint: str | None = None, signum: int = 2):
+        self.signum = int(signum)
+        super().__init__(what, where, hint)

@@ -78,7 +78,7 @@ def test_checkpoint_of_another_config_is_refused(small_config, tmp_path):
     other["ga"]["pm"] = 0.3
     p = tmp_path / "other.yaml"
     p.write_text(yaml.safe_dump(other))
-    with pytest.raises(CheckpointError, match="the checkpoint belongs to a different config"):
+    with pytest.raises(CheckpointError, match="the checkpoint belongs to a different run"):
         api.identify(p, resume=out / "checkpoint")
     # termination settings may change on resume: extending the run is allowed
     longer = api.identify(small_config, overrides={"ga": {"generations": 4}}, resume=out / "checkpoint")

@@ -12,15 +12,12 @@ differs from the run's (another config), with a message that says so.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import io
 import json
 import os
 import re
-import signal
 import tempfile
-import threading
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -28,11 +25,12 @@ from typing import Any
 import numpy as np
 
 from pamid.errors import CheckpointError, shown
+from pamid.interrupts import held
 from pamid.io.files import special_kind
 from pamid.ga.engine import HISTORY_KEYS, GAState
 
 __all__ = ["save_checkpoint", "load_checkpoint", "fingerprint", "CHECKPOINT_FORMAT", "NPZ_NAME", "RESUMABLE",
-           "GA_RESUMABLE"]
+           "GA_RESUMABLE", "fingerprint_settings"]
 
 CHECKPOINT_FORMAT = 1
 _JSON = "checkpoint.json"
@@ -52,36 +50,13 @@ def _atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
-@contextlib.contextmanager
-def _ctrl_c_held():
-    """Hold Ctrl-C (SIGINT) until the block is done, then deliver it to the handler that was
-    in place (Python's: KeyboardInterrupt). A checkpoint is then never abandoned halfway,
-    and an interrupt cannot land inside numpy's zip writer, whose half-built ZipFile printed
-    a traceback when collected. Outside the main thread, where signals cannot be handled, the
-    block just runs."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(frame))
-    if previous is None:  # installed outside Python: restore Python's
-        previous = signal.default_int_handler
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if caught:
-            if callable(previous):
-                previous(signal.SIGINT, caught[0])
-            elif previous == signal.SIG_DFL:
-                signal.raise_signal(signal.SIGINT)
-
-
 def save_checkpoint(folder: str | os.PathLike, state: GAState, rng: np.random.Generator | dict, fingerprint: str,
                     extra: dict[str, Any] | None = None) -> Path:
     """Write ``state`` and ``rng``'s state to ``folder`` (created); returns the folder.
 
-    Ctrl-C during the write is held until the checkpoint is complete, then raised.
+    Ctrl-C, SIGTERM and SIGHUP during the write are held until the checkpoint is complete,
+    then raised (:func:`pamid.interrupts.held`): a checkpoint is never abandoned halfway, and
+    an interrupt cannot land inside numpy's zip writer.
 
     Parameters
     ----------
@@ -99,7 +74,7 @@ def save_checkpoint(folder: str | os.PathLike, state: GAState, rng: np.random.Ge
         JSON-serialisable data to keep alongside (e.g. the command).
     """
     out = Path(folder)
-    with _ctrl_c_held():
+    with held():
         return _save(out, state, rng, fingerprint, extra)
 
 
@@ -209,11 +184,14 @@ def _arrays(blob: bytes, src: Path, name: str) -> dict[str, np.ndarray]:
     return arrays
 
 
-def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None) -> tuple[GAState, dict, dict]:
+def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None,
+                    settings: dict | None = None) -> tuple[GAState, dict, dict]:
     """Read a checkpoint; returns ``(state, rng_state, meta)``.
 
     ``rng_state`` is the ``bit_generator.state`` dict to restore. With ``fingerprint``
-    given, a checkpoint of other settings is refused (CheckpointError). A checkpoint reads
+    given, a checkpoint of other settings is refused (CheckpointError); with the run's
+    ``settings`` (:func:`fingerprint_settings`) too, the message names the settings that
+    differ from those the checkpoint keeps. A checkpoint reads
     only its own files: its json must name an npz in the same folder, by the pattern
     :data:`NPZ_NAME`; anything damaged (a json that is not what :func:`save_checkpoint`
     writes, a missing or non-numeric array) is a CheckpointError.
@@ -242,8 +220,11 @@ def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None) -
         raise CheckpointError(f"{meta.get('npz')} does not match checkpoint.json (damaged file)",
                               where=str(src))
     if fingerprint is not None and meta.get("fingerprint") != fingerprint:
-        raise CheckpointError("the checkpoint belongs to a different config", where=str(src),
-                              hint="resume with the config that started the run, or start afresh with --force")
+        raise CheckpointError(f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
+                              where=str(src),
+                              hint="the config file, its input files and the command-line overrides (--population, "
+                                   "--seed, ...) make a run's identity; resume with those that started the run, "
+                                   "or start afresh with --force")
     z = _arrays(blob, src, meta["npz"])
     hist = {k: z[f"history_{k}"].astype(float).tolist() for k in HISTORY_KEYS}
     for k in ("generation", "evaluations"):
@@ -262,13 +243,54 @@ GA_RESUMABLE = frozenset({"generations", "stall_generations", "stall_tol", "targ
                           "checkpoint_every"})
 
 
+def _settings_data(cfg) -> dict:
+    data = cfg.model_dump(mode="json", exclude=set(RESUMABLE))
+    for k in GA_RESUMABLE:
+        data.get("ga", {}).pop(k, None)
+    return data
+
+
+def fingerprint_settings(cfg) -> dict[str, Any]:
+    """The settings :func:`fingerprint` hashes, flattened to ``{"ga.population": 500, ...}``
+    (kept in a checkpoint, to name what differs when a resume is refused)."""
+    flat: dict[str, Any] = {}
+
+    def walk(prefix: str, value: Any) -> None:
+        if isinstance(value, dict) and value:
+            for k, v in value.items():
+                walk(f"{prefix}.{k}" if prefix else str(k), v)
+        else:
+            flat[prefix] = value
+
+    walk("", _settings_data(cfg))
+    return flat
+
+
+#: the command-line options that override a setting
+_OPTIONS = {"seed": "--seed", "ga.population": "--population", "ga.generations": "--generations"}
+
+
+def _differences(meta: dict, settings: dict | None) -> str:
+    """What differs between the checkpoint's kept settings and the run's, in words."""
+    kept = meta.get("extra", {}).get("settings") if isinstance(meta.get("extra"), dict) else None
+    if not isinstance(kept, dict) or settings is None:
+        return "its settings differ from this run's"
+    diff = [k for k in sorted(set(kept) | set(settings)) if kept.get(k) != settings.get(k)]
+    if not diff:
+        return "the settings are the same, an input file (a log or a reference file) changed"
+    parts = []
+    for k in diff[:3]:
+        opt = f" ({_OPTIONS[k]})" if k in _OPTIONS else ""
+        parts.append(f"{k}{opt} is {shown(settings.get(k), 40)} here, {shown(kept.get(k), 40)} in the checkpoint")
+    more = f" and {len(diff) - 3} more" if len(diff) > 3 else ""
+    return "; ".join(parts) + more
+
+
 def fingerprint(cfg, files=()) -> str:
     """SHA-256 of what a run's result depends on: a pydantic config (less its termination and
     output settings, :data:`RESUMABLE` and the ``ga`` section's :data:`GA_RESUMABLE`, which a
     resumed run may change) and the bytes of its input files."""
-    data = cfg.model_dump(mode="json", exclude=set(RESUMABLE))
-    for k in GA_RESUMABLE:
-        data.get("ga", {}).pop(k, None)
+    data = _settings_data(cfg)
     h = hashlib.sha256(json.dumps(data, sort_keys=True).encode())
     for f in files:
         try:

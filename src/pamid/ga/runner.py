@@ -63,11 +63,20 @@ class SearchResult:
 
 
 def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, checkpoint_dir: Path | None,
-                         resume: Path | None) -> GAResult:
+                         resume: Path | None, settings: Mapping[str, Any] | None = None) -> GAResult:
     """``ga.run`` with a checkpoint every ``every`` generations (0: never), a checkpoint on
-    Ctrl-C (then :class:`~pamid.errors.Interrupted`), and resumption from ``resume``."""
+    Ctrl-C, SIGTERM or SIGHUP (then :class:`~pamid.errors.Interrupted` with the signal), and
+    resumption from ``resume``.
+
+    ``settings`` (the fingerprinted settings, :func:`pamid.ga.checkpoint.fingerprint_settings`)
+    is kept in the checkpoint, so that resuming with other settings names the ones that differ.
+    A checkpoint beyond ``ga.generations`` is refused with a message that says so.
+    """
     from pamid.errors import CheckpointError, Interrupted
     from pamid.ga.checkpoint import load_checkpoint, save_checkpoint
+    from pamid.interrupts import signal_name, signal_number
+
+    extra = {"settings": dict(settings)} if settings else None
 
     # the last completed state and the generator's state at that moment: Ctrl-C arrives in
     # the middle of a generation, after the generator has moved on
@@ -76,12 +85,18 @@ def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, ch
     def cb(state) -> bool:
         last["state"], last["rng"] = state, ga.rng.bit_generator.state
         if checkpoint_dir is not None and every and state.generation % every == 0:
-            save_checkpoint(checkpoint_dir, state, last["rng"], fp)
+            save_checkpoint(checkpoint_dir, state, last["rng"], fp, extra=extra)
         return callback(state)
 
     start = None
     if resume is not None:
-        start, rng_state, _ = load_checkpoint(resume, fp)
+        start, rng_state, _ = load_checkpoint(resume, fp, settings=settings)
+        if start.generation > ga.options.generations:
+            raise CheckpointError(f"the checkpoint is at generation {start.generation}, beyond the run's maximum of "
+                                  f"{ga.options.generations} generations (ga.generations or --generations)",
+                                  where=str(resume.parent),
+                                  hint=f"to continue it, give --generations above {start.generation}; its results "
+                                       "so far are in the run folder")
         n, d = ga.options.population, ga.dim
         if start.population.shape != (n, d):
             raise CheckpointError(f"damaged checkpoint: its population has shape {start.population.shape}, the run's "
@@ -96,13 +111,14 @@ def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, ch
         last["state"], last["rng"] = start, rng_state
     try:
         return ga.run(cb, state=start)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (pamid.interrupts.Stopped)
         state = last["state"]
+        signum = signal_number(exc)
         if checkpoint_dir is not None and state is not None:
-            save_checkpoint(checkpoint_dir, state, last["rng"], fp)
-            raise Interrupted(f"interrupted after generation {state.generation}; checkpoint saved",
+            save_checkpoint(checkpoint_dir, state, last["rng"], fp, extra=extra)
+            raise Interrupted(f"{signal_name(signum)}: stopped after generation {state.generation}; checkpoint saved",
                               where=str(checkpoint_dir.parent),
-                              hint=f"continue with --resume {checkpoint_dir.parent}") from None
+                              hint=f"continue with --resume {checkpoint_dir.parent}", signum=signum) from None
         raise
 
 
@@ -112,7 +128,8 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
                describe: Callable[[np.ndarray], dict[str, float]] | None = None,
                display: Callable[[float], float] = float,
                checkpoint_every: int = 0, fingerprint: str = "", checkpoint_dir: str | Path | None = None,
-               resume: str | Path | None = None, polish_method: str | None = None,
+               resume: str | Path | None = None, settings: Mapping[str, Any] | None = None,
+               polish_method: str | None = None,
                polish_maxiter: int | None = None, polish_loss: Callable[[float], float] | None = None,
                polish_progress: bool = False) -> SearchResult:
     """Run the GA on ``evaluate`` (maximised over ``[0, 1]^dim``), then polish its best.
@@ -142,6 +159,9 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
     checkpoint_every, fingerprint, checkpoint_dir, resume
         Checkpoints every K generations (0: never) into ``checkpoint_dir`` under the run's
         ``fingerprint``; ``resume`` continues a checkpoint bit for bit.
+    settings : mapping, optional
+        The fingerprinted settings, kept in the checkpoint to name what differs on a refused
+        resume (:func:`pamid.ga.checkpoint.fingerprint_settings`).
     polish_method, polish_maxiter, polish_loss
         The local polish (:func:`pamid.ga.polish`); None method: no polish.
     polish_progress : bool
@@ -169,7 +189,8 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
                                       int(state.evaluations), elapsed, eta)))
 
     res = run_with_checkpoints(ga, callback, checkpoint_every, fingerprint,
-                               Path(checkpoint_dir) if checkpoint_dir else None, Path(resume) if resume else None)
+                               Path(checkpoint_dir) if checkpoint_dir else None, Path(resume) if resume else None,
+                               settings=settings)
     best_x = res.x
     evaluations = int(res.evaluations)
     info = None

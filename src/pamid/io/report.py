@@ -1,7 +1,9 @@
 """Write the results of identify and simulate: YAML, JSON, Parquet, PNG and Markdown.
 
-Every file is written atomically (temporary file, then rename). Units: parameters in the
-paper's units, errors in the fitness units of the config, time in seconds.
+A command's files are one set (:func:`pamid.io.writers.publish_set`): written into a fresh
+sibling folder and put in place with one atomic exchange, so that the output folder holds
+the old set or the new one, never a mix. Units: parameters in the paper's units, errors in
+the fitness units of the config, time in seconds.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import pandas as pd
 
 from pamid import __version__
 from pamid.io.plots import plot_convergence, plot_traces
-from pamid.io.writers import prepare_output_dir, write_json, write_parquet, write_text, write_yaml
+from pamid.io.writers import prepare_output_dir, publish_set, write_json, write_parquet, write_text, write_yaml
 
 __all__ = ["write_simulation", "write_identification", "write_control", "params_document"]
 
@@ -119,9 +121,13 @@ def simulated_tables(result, config=None) -> dict[str, pd.DataFrame]:
 
 def write_simulation(result, out_dir, force: bool = False, title: str = "pamid simulate", config=None) -> Path:
     """Write ``params.yaml``, ``metrics.json``, ``traces.parquet``, ``simulated.csv`` (one log) or
-    ``simulated_<log>.csv`` (several), fit PNGs and ``summary.md``."""
-    out = prepare_output_dir(out_dir, force)
+    ``simulated_<log>.csv`` (several), fit PNGs and ``summary.md``, as one set."""
     tables = simulated_tables(result, config)
+    return publish_set(prepare_output_dir(out_dir, force), lambda out: _simulation_files(result, out, tables, title),
+                       command="simulate")
+
+
+def _simulation_files(result, out: Path, tables: dict, title: str) -> None:
     for name, table in tables.items():
         fname = "simulated.csv" if len(tables) == 1 else f"simulated_{name}.csv"
         write_text(out / fname, table.to_csv(index=False, float_format="%.9g"))
@@ -134,7 +140,6 @@ def write_simulation(result, out_dir, force: bool = False, title: str = "pamid s
             "## Fit per log", "", _metrics_table(result), ""]
     text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
     write_text(out / "summary.md", "\n".join(text) + "\n")
-    return out
 
 
 def _step_line(sc: dict) -> list[str]:
@@ -143,8 +148,13 @@ def _step_line(sc: dict) -> list[str]:
 
 
 def write_identification(result, out_dir, force: bool = False) -> Path:
-    """Everything of :func:`write_simulation` plus ``history.parquet`` and ``convergence.png``."""
-    out = prepare_output_dir(out_dir, force)
+    """Everything of :func:`write_simulation` plus ``history.parquet`` and ``convergence.png``,
+    as one set."""
+    return publish_set(prepare_output_dir(out_dir, force), lambda out: _identification_files(result, out),
+                       command="identify")
+
+
+def _identification_files(result, out: Path) -> None:
     write_yaml(out / "params.yaml", params_document(result))
     write_json(out / "metrics.json", _metrics_document(result))
     hist = pd.DataFrame(result.history)
@@ -168,7 +178,6 @@ def write_identification(result, out_dir, force: bool = False) -> Path:
     ]
     text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
     write_text(out / "summary.md", "\n".join(text) + "\n")
-    return out
 
 
 def control_columns(result) -> tuple[list[str], list[list[str]]]:
@@ -198,10 +207,15 @@ def _control_table(result) -> str:
 
 def write_control(result, out_dir, force: bool = False, title: str = "pamid control") -> Path:
     """Write ``gains.yaml``, ``metrics.json``, ``traces.parquet``, one PNG per scenario and
-    ``summary.md`` (plus ``history.parquet`` and ``convergence.png`` for a tuning result)."""
+    ``summary.md`` (plus ``history.parquet`` and ``convergence.png`` for a tuning result), as
+    one set."""
+    return publish_set(prepare_output_dir(out_dir, force), lambda out: _control_files(result, out, title),
+                       command=title.removeprefix("pamid "))
+
+
+def _control_files(result, out: Path, title: str) -> None:
     from pamid.io.plots import plot_control
 
-    out = prepare_output_dir(out_dir, force)
     write_yaml(out / "gains.yaml", {"controller": result.controller, "fitness": float(result.cost),
                                     "gains": {k: float(v) for k, v in result.gains.items()}})
     write_json(out / "metrics.json", result.metrics)
@@ -227,4 +241,3 @@ def write_control(result, out_dir, force: bool = False, title: str = "pamid cont
     text += ["## Scenarios", "", _control_table(result), ""]
     text += [f"![{n}](control_{n}.png)" for n in result.metrics["scenarios"]]
     write_text(out / "summary.md", "\n".join(text) + "\n")
-    return out
