@@ -10,6 +10,35 @@ Units: parameters in the paper's units (kg mm^2, mm, ...), errors in the config'
 units (deg, kPa by default), SI inside.
 """
 
+import os as _os
+import signal as _signal
+import sys as _sys
+
+
+def _launched_as_program() -> bool:
+    """True when this process is the ``pamid`` command (the console script or
+    ``python -m pamid``), not a library user's program."""
+    argv = list(getattr(_sys, "orig_argv", None) or _sys.argv)
+    for i, a in enumerate(argv[:4]):
+        if a == "-m" and i + 1 < len(argv) and argv[i + 1] in ("pamid", "pamid.cli"):
+            return True
+        if i and _os.path.basename(a) == "pamid":
+            return True
+    return False
+
+
+def _early_interrupt(signum, frame):  # noqa: ARG001 - a signal handler's signature
+    """Ctrl-C while the command starts (imports, before a command runs): one line, exit 130."""
+    try:
+        _os.write(2, b"interrupted\n")
+    finally:
+        _os._exit(130)
+
+
+if _launched_as_program() and _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler:
+    # the first line of pamid that runs: from here a Ctrl-C prints no traceback
+    _signal.signal(_signal.SIGINT, _early_interrupt)
+
 __version__ = "0.1.0"
 
 from pamid.errors import PamidError  # noqa: E402

@@ -177,8 +177,31 @@ def build_problem(config: IdentifyConfig | str | Path, *, overrides: Mapping | N
     weights = np.array([fit.weights[s] for s in names])
     spec = FitnessSpec(signals=names, units=units, scales=scales, weights=weights, variant=fit.variant)
     lower, upper, fixed, _ = cfg.bounds()
-    return IdentificationProblem(model, experiments, spec, lower, upper, fixed,
-                                 step=cfg.simulator.step_ms * 1e-3, backend=cfg.simulator.backend)
+    problem = IdentificationProblem(model, experiments, spec, lower, upper, fixed,
+                                    step=cfg.simulator.step_ms * 1e-3, backend=cfg.simulator.backend)
+    _warn_implausible_sampling(problem, cfg)
+    return problem
+
+
+#: a sample interval of at least this many seconds and this many RK4 steps looks like milliseconds read as seconds
+SLOW_SAMPLE_S, SLOW_SAMPLE_STEPS = 1.0, 100
+
+
+def _warn_implausible_sampling(problem: IdentificationProblem, cfg: IdentifyConfig) -> None:
+    """A :class:`~pamid.errors.PamidWarning` for each log whose median sample interval is at least
+    :data:`SLOW_SAMPLE_S` seconds and :data:`SLOW_SAMPLE_STEPS` RK4 steps: most likely a time
+    column in milliseconds declared as seconds (the run is then that many times slower and the
+    model is driven far too slowly)."""
+    import warnings
+
+    from pamid.errors import PamidWarning
+
+    for e, sub, exp in zip(problem.experiments, problem.substeps, cfg.experiments):
+        if e.dt >= SLOW_SAMPLE_S and sub >= SLOW_SAMPLE_STEPS:
+            warnings.warn(PamidWarning(
+                f"{exp.log}: the log's median sample interval is {e.dt:g} s ({sub:,} RK4 steps of "
+                f"simulator.step_ms {cfg.simulator.step_ms:g}), implausibly slow for the model: is the time column in "
+                "milliseconds declared as seconds? (then set its format.time.unit to ms)"), stacklevel=2)
 
 
 def _set_threads(cfg: IdentifyConfig) -> None:

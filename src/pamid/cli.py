@@ -6,36 +6,21 @@ Each command parses its options, calls one library function and prints. Any
 
 from __future__ import annotations
 
-import os
+import math
 import signal
 import sys
+import warnings
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Optional
 
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
 
-def _early_interrupt(signum, frame):  # noqa: ARG001 - a signal handler's signature
-    """Ctrl-C while the program starts (before a command runs): one line, exit code 130."""
-    try:
-        os.write(2, b"interrupted\n")
-    finally:
-        os._exit(130)
-
-
-if __name__ == "__main__" or os.path.basename(sys.argv[0] if sys.argv else "") == "pamid":
-    # run as the program (not imported by a library user): quiet from the first instant
-    signal.signal(signal.SIGINT, _early_interrupt)
-
-import math  # noqa: E402
-import warnings  # noqa: E402
-from contextlib import contextmanager  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Optional  # noqa: E402
-
-import typer  # noqa: E402
-from rich.console import Console  # noqa: E402
-from rich.markup import escape  # noqa: E402
-from rich.table import Table  # noqa: E402
-
-from pamid.errors import ConfigError, Interrupted, OptimizerError, OutputError, PamidError, shown  # noqa: E402
-from pamid.interrupts import exit_code, signal_name, signal_number, stop_signals  # noqa: E402
+from pamid.errors import ConfigError, Interrupted, OptimizerError, OutputError, PamidError, PamidWarning, shown
+from pamid.interrupts import exit_code, signal_name, signal_number, stop_signals
 
 app = typer.Typer(
     name="pamid",
@@ -112,6 +97,15 @@ def _friendly_errors():
     try:
         with warnings.catch_warnings(), stop_signals():
             warnings.filterwarnings("ignore", message=r".*encountered in", category=RuntimeWarning)
+            shown_before = warnings.showwarning
+
+            def show(message, category, filename, lineno, file=None, line=None):
+                if issubclass(category, PamidWarning):
+                    err.print(f"[yellow]warning:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
+                else:
+                    shown_before(message, category, filename, lineno, file, line)
+
+            warnings.showwarning = show
             yield
     except Interrupted as exc:
         err.print(f"[bold yellow]interrupted:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)

@@ -22,6 +22,7 @@ __all__ = [
     "CheckpointError",
     "OutputError",
     "Interrupted",
+    "PamidWarning",
 ]
 
 
@@ -125,3 +126,8 @@ class Interrupted(PamidError):
     def __init__(self, what: str, where: str | None = None, hint: str | None = None, signum: int = 2):
         self.signum = int(signum)
         super().__init__(what, where, hint)
+
+
+class PamidWarning(UserWarning):
+    """Something looks wrong but the run can go on (e.g. a time column that looks like
+    milliseconds declared as seconds); the CLI prints it as one ``warning:`` line."""
