@@ -31,8 +31,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-out = Console()
-err = Console(stderr=True)
+out = Console(emoji=False)  # user text is shown as typed: no markup, no :emoji: codes
+err = Console(stderr=True, emoji=False)
 
 ConfigArg = typer.Argument(..., help="YAML experiment config (see docs/config.md).", show_default=False)
 OutOpt = typer.Option(None, "--out", "-o", help="Output directory (default: the config's output_dir).")

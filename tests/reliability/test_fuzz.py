@@ -180,3 +180,86 @@ def test_fuzz_yaml_text(tmp_path_factory, text):
         if res.exit_code == 2:  # typer usage error: no config file was named (cannot happen here)
             pytest.fail(res.output)
         check(res)
+
+
+MARKUP = st.one_of(st.sampled_from(["[/]", "[bold]", "[red]x", "[/bold]", "[link=file:///etc/passwd]x[/link]", "[",
+                                    "]", "[[/]]", "[bold red on white]", "[/red]tail", ":warning:", "[b]x[/b]"]),
+                   st.text(alphabet="[]/ab=# ", min_size=1, max_size=12).filter(lambda s: "[" in s))
+#: hostile config cases run (printed at the end of the test, for the record)
+HOSTILE_CASES = 200
+
+
+def _yaml(c) -> str:
+    return yaml.safe_dump(c, sort_keys=False, allow_unicode=True)
+
+
+@st.composite
+def hostile_config(draw, cfg):
+    """(kind, YAML text, text the message must show verbatim or None): every case is invalid."""
+    c = copy.deepcopy(cfg)
+    kind = draw(st.sampled_from(["markup_key", "markup_value", "markup_name", "alias_bomb", "nested", "path_name",
+                                 "duplicate_key"]))
+    if kind == "markup_key":
+        key = draw(MARKUP)
+        where = draw(st.sampled_from([None, "ga", "simulator", "fitness"]))
+        (c if where is None else c[where])[key] = draw(st.one_of(st.integers(), MARKUP))
+        return kind, _yaml(c), key[:40]
+    if kind == "markup_value":
+        value = draw(MARKUP)
+        c["ga"][draw(st.sampled_from(["population", "generations", "pm"]))] = value
+        return kind, _yaml(c), value[:40]
+    if kind == "markup_name":
+        name = draw(MARKUP) + draw(st.sampled_from(["/", "/../x", "\x01"]))
+        c["experiments"][0]["name"] = name
+        return kind, _yaml(c), None
+    if kind == "path_name":
+        c["experiments"][0]["name"] = draw(st.sampled_from(["..", ".", "a/b", "x/../../../../elsewhere/PWNED", "/abs",
+                                                           "sub\\dir", "nul\x00x", "tab\tx"]))
+        return kind, _yaml(c), None
+    if kind == "alias_bomb":
+        width, depth = draw(st.integers(2, 12)), draw(st.integers(2, 12))
+        while width ** depth <= 1_000_000:
+            depth += 1
+        lines = [f"a0: &a0 [{', '.join(['x'] * width)}]"]
+        lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * width)}]" for i in range(1, depth)]
+        return kind, "\n".join(lines) + f"\n{_yaml(c)}", None
+    if kind == "nested":
+        depth = draw(st.integers(2, 400))
+        flow = draw(st.booleans())
+        value = "[" * depth + "1" + "]" * depth if flow else "{a: " * depth + "1" + "}" * depth
+        key = draw(st.sampled_from(["population", "generations"]))
+        c["ga"].pop(key, None)
+        text = _yaml(c).replace("ga:\n", f"ga:\n  {key}: {value}\n", 1)
+        return kind, text, None
+    # duplicate_key: a key twice in one mapping (top level or ga)
+    key = draw(st.sampled_from(["seed", "population", "generations"]))
+    if key == "seed":
+        c.pop("seed", None)
+        return kind, f"seed: 1\nseed: 2\n{_yaml(c)}", "duplicate key 'seed'"
+    c["ga"].pop(key, None)
+    text = _yaml(c).replace("ga:\n", f"ga:\n  {key}: 3\n  {key}: 4\n", 1)
+    return kind, text, f"duplicate key {key!r}"
+
+
+def test_fuzz_hostile_configs(base):
+    """Rich-markup strings (keys, values, names), alias bombs, nested structures, path-like
+    names and duplicate keys: each one error line (exit 1, no traceback), and what the user
+    typed shown as typed (never read as markup)."""
+    cfg, _, d = base
+    counts: dict[str, int] = {}
+
+    @settings(FUZZ, max_examples=HOSTILE_CASES)
+    @given(hostile_config(cfg))
+    def inner(case):
+        kind, text, verbatim = case
+        counts[kind] = counts.get(kind, 0) + 1
+        res = run(text, d, "hostile.yaml")
+        check(res)
+        lines = [ln for ln in res.output.strip().splitlines() if ln.strip()]
+        assert len(lines) == 1 and len(lines[0]) < 3000, res.output[:500]
+        if verbatim is not None:  # as typed (a message folds runs of white space into one)
+            shown = " ".join(verbatim.split())
+            assert shown in res.output or repr(shown)[1:-1] in res.output, (verbatim, res.output)
+
+    inner()
+    print(f"hostile configs: {sum(counts.values())} cases, {dict(sorted(counts.items()))}")
