@@ -195,6 +195,7 @@ def test_a_second_process_is_refused_while_the_first_holds_the_folder(tmp_path, 
         assert (folder / LOCK_NAME).exists()
 
 
+@pytest.mark.slow
 def test_two_runs_at_once_one_is_refused(tmp_path, root):
     """Two ``pamid identify CFG --out X`` at once: one finishes, the other is refused in one
     line (before its search), and the folder holds the first one's whole set."""
@@ -225,6 +226,7 @@ def _wait_for_checkpoint(proc, ckpt: Path, at_least: int = 1) -> None:
     raise AssertionError(f"no checkpoint before the run ended: {proc.communicate()}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
 def test_sigterm_and_sighup_save_a_checkpoint_like_ctrl_c(tmp_path, root, signum, code):
     """SIGTERM / SIGHUP during the search: a checkpoint of the last completed generation, one
@@ -252,6 +254,7 @@ def test_sigterm_and_sighup_save_a_checkpoint_like_ctrl_c(tmp_path, root, signum
     assert _whole_set(out)
 
 
+@pytest.mark.slow
 def test_ctrl_c_at_start_prints_no_traceback(tmp_path):
     """Ctrl-C 0 to 300 ms after the program starts (while it imports, parses, loads): at most
     one line, exit code 130 (or the command's own one-line outcome), never a traceback from
