@@ -23,6 +23,7 @@ __all__ = [
     "CheckpointError",
     "OutputError",
     "Interrupted",
+    "PamidWarning",
 ]
 
 
@@ -116,4 +117,22 @@ class OutputError(PamidError, OSError):
 
 
 class Interrupted(PamidError):
-    """A long run was interrupted (Ctrl-C); its last checkpoint says where to resume."""
+    """A long run was interrupted (Ctrl-C, SIGTERM or SIGHUP); its last checkpoint says where
+    to resume.
+
+    Parameters
+    ----------
+    what, where, hint : str
+        As for :class:`PamidError`.
+    signum : int, optional
+        The signal that stopped the run (default SIGINT, 2); the CLI exits with 128 + signum.
+    """
+
+    def __init__(self, what: str, where: str | None = None, hint: str | None = None, signum: int = 2):
+        self.signum = int(signum)
+        super().__init__(what, where, hint)
+
+
+class PamidWarning(UserWarning):
+    """Something looks wrong but the run can go on (e.g. a time column that looks like
+    milliseconds declared as seconds); the CLI prints it as one ``warning:`` line."""
