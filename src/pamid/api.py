@@ -30,7 +30,7 @@ from pamid.models.arm import ARM_PARAMS, ArmModel
 from pamid.models.base import Model, ParamSpec
 from pamid.sim.status import Status
 
-__all__ = ["IdentificationResult", "SimulationResult", "ControlResult", "TuningResult", "build_problem", "identify", "simulate", "control", "tune_controller", "load_gains",
+__all__ = ["assess", "validate", "IdentificationResult", "SimulationResult", "ControlResult", "TuningResult", "build_problem", "identify", "simulate", "control", "tune_controller", "load_gains",
            "synth", "load_params", "Progress"]
 
 SIGNALS = ("theta1", "p_left", "p_right")
@@ -74,6 +74,7 @@ class SimulationResult:
     spec: ParamSpec = ARM_PARAMS
     signals: tuple[str, ...] = SIGNALS
     reference_label: str = "default"
+    excursions: list | None = None
 
 
 @dataclass(kw_only=True)
@@ -127,6 +128,11 @@ class IdentificationResult(SimulationResult, GARecord):
     fixed: dict = field(default_factory=dict)
     polish: dict | None = None
     step_check: dict | None = None
+    uncertainty: Any = None
+    uncertainty_note: str = ""
+    residual_tests: dict | None = None
+    validation: dict | None = None
+    envelope: dict | None = None
 
 
 # ---------------------------------------------------------------- building blocks
@@ -280,6 +286,7 @@ def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None =
     values = problem.decode(best_x[None, :])[0]
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     step_check = half_step_check(problem, values, fitness)
+    trust = _trust(cfg, problem, values, elapsed, fitness)
     history = pd.DataFrame(res.history)
     return IdentificationResult(
         params=problem.spec.as_dict(values), fitness=fitness, rmse=pooled, metrics=metrics, traces=traces,
@@ -288,7 +295,92 @@ def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None =
         history=history, success=bool(res.success) and fitness > 0,
         message=res.message, generations=int(res.generations), evaluations=evaluations, elapsed_s=elapsed,
         bounds={p.name: (float(problem.lower[i]), float(problem.upper[i])) for i, p in enumerate(problem.spec)},
-        fixed=dict(fixed), polish=polish_info, step_check=step_check, seed=cfg.seed)
+        fixed=dict(fixed), polish=polish_info, step_check=step_check, seed=cfg.seed, **trust)
+
+
+def _trust(cfg: IdentifyConfig, problem: IdentificationProblem, values: np.ndarray, search_s: float,
+           fitness: float) -> dict:
+    """What identify adds after the search: the uncertainty (covariance always when enabled, the
+    profiles when ``uncertainty.profiles`` allows: ``auto`` runs them when the whole assessment is
+    predicted to cost at most ``uncertainty.budget`` of the search's time), the residual tests,
+    the validation logs' scores and the training envelope."""
+    from pamid.identification.diagnostics import residual_tests, training_envelope
+    from pamid.identification.uncertainty import assess, profile_candidates
+
+    out: dict = {"envelope": training_envelope(problem), "validation": None, "uncertainty": None,
+                 "uncertainty_note": ""}
+    ok = fitness > 0 and math.isfinite(fitness)
+    out["residual_tests"] = residual_tests(problem, values) if ok else None
+    uc = cfg.uncertainty
+    if ok and uc.enabled:
+        a = assess(problem, values, profiles=False)
+        per = a.elapsed_s / max(a.evaluations, 1)
+        predicted = a.elapsed_s + per * profile_candidates(problem, uc.grid)
+        run_profiles = uc.profiles == "on" or (uc.profiles == "auto" and predicted <= uc.budget * search_s)
+        if run_profiles:
+            a = assess(problem, values, profiles=True, grid=uc.grid)
+        else:
+            out["uncertainty_note"] = (f"profiles not computed (predicted {predicted:.3g} s, over "
+                                       f"{100 * uc.budget:g} % of the search's {search_s:.3g} s): run pamid assess")
+        a.search_s = search_s
+        out["uncertainty"] = a
+    if cfg.validation:
+        out["validation"] = validate(cfg, values)
+    return out
+
+
+def validate(config: IdentifyConfig | str | Path, values) -> dict:
+    """Score a parameter set (user units, ``(d,)`` or a mapping) on the config's ``validation:``
+    logs: ``{"fitness", "rmse", "logs": {NAME: {...}}, "residual_tests", "traces"}`` (fitness
+    units; never fitted)."""
+    from pamid.identification.diagnostics import residual_tests
+
+    cfg = _as_config(config)
+    if not cfg.validation:
+        raise ConfigError("the config has no validation logs", where="validation",
+                          hint="list held-out logs under validation: (same schema as experiments:)")
+    vcfg = cfg.model_copy(update={"experiments": list(cfg.validation)})
+    problem = build_problem(vcfg)
+    if isinstance(values, Mapping):
+        values = problem.spec.from_dict(dict(values))
+    values = np.asarray(values, dtype=float)
+    fitness, pooled, metrics, traces = _replay_report(problem, values)
+    ok = fitness > 0 and math.isfinite(fitness)
+    return {"fitness": fitness, "rmse": pooled, "logs": metrics["logs"],
+            "residual_tests": residual_tests(problem, values) if ok else None, "traces": traces}
+
+
+def assess(config: IdentifyConfig | str | Path, params: Mapping[str, float] | str | Path, *,
+           overrides: Mapping | None = None, profiles: bool = True, grid: int | None = None):
+    """The uncertainty of a parameter set on the config's training logs (see
+    :func:`pamid.identification.uncertainty.assess`), with the residual tests and, when the
+    config has them, the validation scores.
+
+    Returns
+    -------
+    (Assessment, dict)
+        The assessment (user units) and ``{"residual_tests", "validation", "fitness"}``.
+    """
+    from pamid.identification.diagnostics import residual_tests
+    from pamid.identification.uncertainty import assess as _assess
+
+    cfg = _as_config(config, overrides)
+    _set_threads(cfg)
+    problem = build_problem(cfg)
+    given = load_params(params, problem.spec, cfg.model_name) if isinstance(params, (str, Path)) else dict(params)
+    values = problem.spec.from_dict(given)
+    for name, v in cfg.forced().items():
+        values[problem.spec.index(name)] = v
+    lo, hi = problem.lower, problem.upper
+    out = [n for i, n in enumerate(problem.names) if not lo[i] <= values[i] <= hi[i]]
+    if out:
+        raise ConfigError(f"parameter {out[0]} lies outside the config's search range", where=str(params),
+                          hint="assess a parameter set identified with this config")
+    a = _assess(problem, values, profiles=profiles, grid=grid or cfg.uncertainty.grid)
+    fitness = float(problem.evaluate_params(values[None, :]).fitness[0])
+    extra = {"fitness": fitness, "residual_tests": residual_tests(problem, values) if fitness > 0 else None,
+             "validation": validate(cfg, values) if cfg.validation else None}
+    return a, extra
 
 
 def half_step_check(problem: IdentificationProblem, values: np.ndarray, fitness: float) -> dict | None:
@@ -353,7 +445,7 @@ def load_params(path: str | Path, spec: ParamSpec = ARM_PARAMS, model: str | Non
 
 
 def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | str | Path | None = None,
-             *, overrides: Mapping | None = None, log: str | Path | None = None) -> SimulationResult:
+             *, overrides: Mapping | None = None, log: str | Path | list | tuple | None = None) -> SimulationResult:
     """Replay the config's logs with one parameter set through the fitness's code path.
 
     Parameters
@@ -365,17 +457,23 @@ def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | 
         the model's defaults (the arm: the paper's Table 4); names not given take the default.
     overrides : mapping, optional
         Nested values merged over the config.
-    log : path, optional
-        Replay this log instead of the config's experiments, read with the config's column
+    log : path or list of paths, optional
+        Replay these logs instead of the config's experiments, read with the config's column
         mapping (and the first experiment's ``format`` and ``resample``). For models other
         than the arm the measured outputs may be absent: the result then holds only the
         simulated outputs (NaN measured values, NaN fitness).
+
+    When ``params`` is a ``params.yaml`` with an ``envelope``, ``result.excursions`` lists where
+    the logs leave it (:func:`pamid.identification.diagnostics.envelope_excursions`); empty inside.
     """
     cfg = _as_config(config, overrides)
     if log is not None:
         first = cfg.experiments[0]
-        exp = first.model_copy(update={"log": Path(log), "name": Path(log).stem, "window": None})
-        cfg = cfg.model_copy(update={"experiments": [exp]})
+        logs = [Path(x) for x in log] if isinstance(log, (list, tuple)) else [Path(log)]
+        stems = [p.stem for p in logs]
+        names = [st if stems.count(st) == 1 else f"{st}-{i + 1}" for i, st in enumerate(stems)]
+        exps = [first.model_copy(update={"log": p, "name": n, "window": None}) for p, n in zip(logs, names)]
+        cfg = cfg.model_copy(update={"experiments": exps})
     _set_threads(cfg)
     try:
         problem = build_problem(cfg, outputs_optional=log is not None)
@@ -395,10 +493,16 @@ def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | 
     for name, v in cfg.forced().items():
         values[problem.spec.index(name)] = v
     fitness, pooled, metrics, traces = _replay_report(problem, values)
+    excursions = None
+    if isinstance(params, (str, Path)):
+        from pamid.identification.diagnostics import envelope_excursions
+
+        env = read_yaml(params).get("envelope")
+        excursions = envelope_excursions(problem, env) if isinstance(env, dict) else None
     return SimulationResult(params=problem.spec.as_dict(values), fitness=fitness, rmse=pooled,
                             metrics=metrics, traces=traces, units=_units(problem), model=cfg.model_name,
                             reference_label=cfg.descriptor.reference_label,
-                            spec=problem.spec, signals=_signals(problem))
+                            spec=problem.spec, signals=_signals(problem), excursions=excursions)
 
 
 # ---------------------------------------------------------------- synth

@@ -223,10 +223,11 @@ def simulate(
     params: Optional[Path] = typer.Option(None, "--params", "-p",
                                           help="Parameter file (params.yaml from identify, or name: value); "
                                                "default: the model's defaults (the arm: Table 4)."),
-    log: Optional[Path] = typer.Option(None, "--log", "-l",
-                                       help="Replay this log (read with the config's column mapping) instead of "
-                                            "the config's experiments; for pam-joint and cascaded-tanks it may hold "
-                                            "only the inputs (the arm needs its pressures)."),
+    log: Optional[list[Path]] = typer.Option(None, "--log", "-l",
+                                             help="Replay this log (read with the config's column mapping) instead "
+                                                  "of the config's experiments; repeat for several logs; for pam-joint "
+                                                  "and cascaded-tanks it may hold only the inputs (the arm needs its "
+                                                  "pressures)."),
     out_dir: Optional[Path] = typer.Option(None, "--out", "-o",
                                            help="Output directory (default: the config's output_dir + '-simulate')."),
     force: bool = ForceOpt,
@@ -244,18 +245,71 @@ def simulate(
 
         cfg = load_identify_config(config)
         target = out_dir if out_dir is not None else cfg.output_dir.with_name(cfg.output_dir.name + "-simulate")
-        if log is not None and not log.exists():
-            raise PamidError("log file not found", where=str(log), hint="check the --log path")
+        for one in log or []:
+            if not one.exists():
+                raise PamidError("log file not found", where=str(one), hint="check the --log path")
         prepare_output_dir(target, force)
-        result = api.simulate(cfg, params, log=log)
+        result = api.simulate(cfg, params, log=log or None)
         path = write_simulation(result, target, force=True, config=cfg)
         _print_summary(result, "simulation")
         fit = "n/a (no measured outputs in the log)" if result.fitness != result.fitness else f"{result.fitness:.6g}"
         out.print(f"fitness {fit}; results in {escape(str(path))}", highlight=False)
+        _warn_envelope(result.excursions)
         bad = {n: m["status"] for n, m in result.metrics["logs"].items() if m["status"] != "ok"}
         if bad:
             err.print("[yellow]warning:[/] " + escape(", ".join(f"log {n}: the parameter set is {st}" for n, st in bad.items()))
                       + " (it scores the worst fitness; check the parameter values)", highlight=False, soft_wrap=True)
+
+
+def _warn_envelope(excursions) -> None:
+    """One line when a log or scenario leaves the training data's envelope; nothing inside."""
+    if excursions:
+        from pamid.identification.diagnostics import excursion_text
+
+        err.print("[yellow]warning:[/] outside the training envelope (extrapolation): "
+                  + escape("; ".join(excursion_text(x) for x in excursions)), highlight=False, soft_wrap=True)
+
+
+@app.command()
+def assess(
+    config: Path = ConfigArg,
+    params: Path = typer.Option(..., "--params", "-p", help="Parameter file (params.yaml from identify)."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", "-o",
+                                           help="Output directory (default: the config's output_dir + '-assess')."),
+    no_profiles: bool = typer.Option(False, "--no-profiles", help="Only the covariance (no profile likelihoods)."),
+    force: bool = ForceOpt,
+) -> None:
+    """How well the config's logs determine a parameter set: standard deviations, 95 % intervals
+    (covariance and profile likelihood), correlations, undetermined directions, residual tests.
+
+    Writes uncertainty.json, metrics.json (residual tests, validation), correlation.png,
+    profiles.png and summary.md.
+    """
+    with _friendly_errors():
+        from pamid import api
+        from pamid.io.config import load_identify_config
+        from pamid.io.report import write_assessment
+        from pamid.io.writers import prepare_output_dir
+
+        cfg = load_identify_config(config)
+        target = out_dir if out_dir is not None else cfg.output_dir.with_name(cfg.output_dir.name + "-assess")
+        prepare_output_dir(target, force)
+        a, extra = api.assess(cfg, params, profiles=not no_profiles)
+        path = write_assessment(a, extra, target, cfg, force=True)
+        t = Table(title=f"assessment ({a.evaluations} candidates, {a.elapsed_s:.1f} s)", show_edge=False)
+        for col in ("parameter", "value", "std", "95 % interval", "profile 95 %", "determined"):
+            t.add_column(col, justify="left" if col == "parameter" else "right")
+        doc = a.document()["parameters"]
+        for i, n in enumerate(a.names):
+            d = doc[n]
+            pci = "-" if d["profile_ci95"] is None else f"[{d['profile_ci95'][0]:.5g}, {d['profile_ci95'][1]:.5g}]"
+            t.add_row(escape(n), f"{d['value']:.6g}", "inf" if d["std"] is None else f"{d['std']:.3g}",
+                      f"[{d['ci95'][0]:.5g}, {d['ci95'][1]:.5g}]", pci,
+                      ("weakly" if a.weak[i] else "yes") if d["determined"] else "no")
+        out.print(t)
+        for note in a.notes():
+            out.print(f"- {escape(note)}", highlight=False)
+        out.print(f"results in {escape(str(path))}", highlight=False)
 
 
 @app.command()

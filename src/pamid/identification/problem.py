@@ -214,6 +214,31 @@ class IdentificationProblem(BoxProblem):
         ``cutoff`` as in :meth:`evaluate_params`."""
         return self.evaluate_params(self.decode(genomes), cutoff).fitness
 
+    def residuals(self, values: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+        """Simulated minus measured outputs of every log for a population ``(n, d)`` (user units).
+
+        Returns
+        -------
+        residuals : list of ndarray, shape (T, Y, n)
+            Per log, in the report units of the fitness (deg, kPa ...); columns a log does not
+            measure hold 0; NaN after a candidate failed.
+        status : ndarray of int8, shape (n,)
+            Worst status over the logs (0 ok).
+        """
+        vals = as_population(values, self.dim)
+        c, valid = self.model.pack(self.spec.to_si(vals))
+        sc = self.fitness_spec.scales
+        status = np.where(valid, STATUS_OK, STATUS_INVALID).astype(np.int8)
+        out = []
+        for e, sub in zip(self.experiments, self.substeps):
+            r = replay(self.model, c, valid, self._initial_states(e, c), e.inputs, e.dt, sub, e.measured,
+                       record=True, backend=self.backend)
+            res = (r.traces - e.measured[:, :, None]) * sc[None, :, None]
+            res[:, ~e.used, :] = 0.0
+            out.append(res)
+            status = np.maximum(status, r.status)
+        return out, status
+
     # ---------------------------------------------------------------- reporting
     def simulate(self, values: np.ndarray) -> list[dict]:
         """Replay every log with one parameter set ``(d,)`` (user units), keeping traces.

@@ -403,6 +403,16 @@ class ModelSection(Strict):
         return self.descriptor.default_model() if self.constants is None else self.constants.model()
 
 
+class UncertaintyConfig(Strict):
+    """The parameter uncertainty identify computes after the search (docs/uncertainty.md)."""
+
+    enabled: bool = Field(True, description="covariance, intervals and undetermined directions after the search")
+    profiles: Literal["auto", "on", "off"] = Field(
+        "auto", description="profile likelihoods: 'auto' when they cost at most budget x the search's time")
+    budget: float = Field(0.2, ge=0, description="largest cost of the assessment, as a fraction of the search's time")
+    grid: Int = Field(6, ge=2, le=40, description="profile points per parameter")
+
+
 class IdentifyConfig(ModelSection):
     """A complete ``pamid identify`` experiment (see docs/config.md)."""
 
@@ -415,8 +425,11 @@ class IdentifyConfig(ModelSection):
     format: LogFormat | None = Field(None, description="default column mapping of the logs "
                                                        "(the arm has a default; other models need one)")
     experiments: list[ExperimentConfig] = Field(min_length=1)
+    validation: list[ExperimentConfig] = Field(
+        default_factory=list, description="logs never fitted, scored beside the training logs")
     parameters: dict[str, ParameterConfig] = Field(default_factory=dict)
     simulator: SimulatorConfig = SimulatorConfig()
+    uncertainty: UncertaintyConfig = UncertaintyConfig()
     ga: GAConfig = GAConfig()
     fitness: FitnessConfig = FitnessConfig()
     muscles: MusclesConfig = MusclesConfig()
@@ -957,7 +970,7 @@ def load_identify_config(path: str | Path, overrides: dict | None = None) -> Ide
     data = _merge(read_yaml(p), overrides or {})
     cfg = _validate(IdentifyConfig, data, p)
     base = p.resolve().parent
-    for e in cfg.experiments:
+    for e in (*cfg.experiments, *cfg.validation):
         e.log = _resolve(base, e.log)
     cfg.output_dir = _resolve(base, cfg.output_dir)
     cfg.source = p.resolve()

@@ -21,7 +21,7 @@ from matplotlib.ticker import MaxNLocator
 
 from pamid.io.writers import save_figure
 
-__all__ = ["plot_traces", "plot_convergence", "rmse"]
+__all__ = ["plot_traces", "plot_convergence", "plot_correlation", "plot_profiles", "rmse"]
 
 _MEASURED = dict(color="black", lw=1.0, label="measured")
 _SIMULATED = dict(color="tab:red", lw=1.0, ls="--", label="simulated")
@@ -96,8 +96,15 @@ def plot_traces(
 
     t = np.asarray(df["time_s"], dtype=float)
     n = len(signals)
-    fig = _new_figure(9.0, 1.0 + 2.3 * n)
-    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    fig = _new_figure(9.0, 1.0 + 3.1 * n)
+    grid = fig.subplots(2 * n, 1, sharex=True, squeeze=False, gridspec_kw={"height_ratios": [3, 1] * n})[:, 0]
+    axes = grid[0::2]
+    for ax, s in zip(grid[1::2], signals):  # the residual panel under each signal
+        r = np.asarray(df[f"{s}_simulated"], dtype=float) - np.asarray(df[f"{s}_measured"], dtype=float)
+        ax.plot(t, r, color="tab:blue", lw=0.6)
+        ax.axhline(0.0, color="black", lw=0.5)
+        ax.set_ylabel("residual", fontsize="small")
+        ax.grid(True, alpha=0.3)
     for i, (ax, s) in enumerate(zip(axes, signals)):
         unit = _unit_of(units, i, s)
         m = np.asarray(df[f"{s}_measured"], dtype=float)
@@ -110,9 +117,56 @@ def plot_traces(
         ax.set_ylabel(f"{s} [{unit}]" if unit else s)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small", frameon=False)
-    axes[-1].set_xlabel("time [s]")
+    grid[-1].set_xlabel("time [s]")
     if title:
         fig.suptitle(title)
+    return save_figure(fig, path)
+
+
+def plot_correlation(matrix, names: Sequence[str], path: str | os.PathLike[str], title: str | None = None) -> Path:
+    """The correlation matrix of the parameter estimate as a colour map (-1 blue to +1 red)."""
+    c = np.asarray(matrix, dtype=float)
+    n = len(names)
+    fig = _new_figure(1.5 + 0.55 * n, 1.0 + 0.5 * n)
+    ax = fig.subplots()
+    im = ax.imshow(c, cmap="RdBu_r", vmin=-1, vmax=1)
+    ax.set_xticks(range(n), names, rotation=60, fontsize="small")
+    ax.set_yticks(range(n), names, fontsize="small")
+    for i in range(n):
+        for j in range(n):
+            if np.isfinite(c[i, j]):
+                ax.text(j, i, f"{c[i, j]:.2f}", ha="center", va="center", fontsize=6)
+    fig.colorbar(im, ax=ax, shrink=0.8)
+    ax.set_title(title or "correlation of the estimate", fontsize="medium")
+    return save_figure(fig, path)
+
+
+def plot_profiles(assessment, path: str | os.PathLike[str]) -> Path:
+    """The profile of each free parameter (rise above the minimum, chi-square units) with the
+    95 % threshold and the value."""
+    from pamid.identification.uncertainty import CHI2_95
+
+    names = list(assessment.profiles)
+    cols = min(3, max(1, len(names)))
+    rows = (len(names) + cols - 1) // cols
+    fig = _new_figure(3.3 * cols, 2.5 * rows)
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
+    for ax, name in zip(axes, names):
+        pr = assessment.profiles[name]
+        x = np.asarray(pr["values"], dtype=float)
+        y = np.asarray([np.nan if v is None else v for v in pr["delta"]], dtype=float)
+        ax.plot(x, y, "o-", color="tab:blue", ms=3, lw=1)
+        ax.axhline(CHI2_95, color="tab:red", lw=0.8, ls="--")
+        i = assessment.names.index(name)
+        ax.axvline(assessment.values[i], color="black", lw=0.6)
+        finite = y[np.isfinite(y)]
+        if finite.size:
+            ax.set_ylim(0, max(2 * CHI2_95, min(float(finite.max()), 10 * CHI2_95)) * 1.05)
+        ax.set_title(f"{name} [{assessment.units[i]}]", fontsize="small", loc="left")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[len(names):]:
+        ax.set_visible(False)
+    fig.suptitle("profile likelihoods (rise above the minimum; dashed: 95 %)", fontsize="medium")
     return save_figure(fig, path)
 
 

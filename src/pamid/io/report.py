@@ -15,17 +15,21 @@ from pamid import __version__
 from pamid.io.plots import plot_convergence, plot_traces
 from pamid.io.writers import prepare_output_dir, write_json, write_parquet, write_text, write_yaml
 
-__all__ = ["write_simulation", "write_identification", "write_control", "params_document"]
+__all__ = ["write_assessment", "write_simulation", "write_identification", "write_control", "params_document"]
 
 
 def params_document(result) -> dict:
-    """The ``params.yaml`` content: the model, parameters (user units), their units, the fitness."""
-    return {
+    """The ``params.yaml`` content: the model, parameters (user units), their units, the fitness,
+    and for an identification the envelope of its training data (report units)."""
+    doc = {
         "model": result.model,
         "fitness": float(result.fitness),
         "parameters": {k: float(v) for k, v in result.params.items()},
         "units": {p.name: p.unit for p in result.spec},
     }
+    if getattr(result, "envelope", None):
+        doc["envelope"] = result.envelope
+    return doc
 
 
 def _metrics_document(result) -> dict:
@@ -33,7 +37,72 @@ def _metrics_document(result) -> dict:
            "logs": result.metrics["logs"]}
     if getattr(result, "step_check", None):
         doc["step_check"] = result.step_check
+    if getattr(result, "residual_tests", None) is not None:
+        doc["residual_tests"] = result.residual_tests
+    val = getattr(result, "validation", None)
+    if val:
+        doc["validation"] = {k: v for k, v in val.items() if k != "traces"}
+    if getattr(result, "excursions", None) is not None:
+        doc["envelope_excursions"] = result.excursions
     return doc
+
+
+def _residual_pass(tests, name) -> str:
+    if not tests or name not in tests:
+        return "-"
+    return "pass" if tests[name]["pass"] else "fail"
+
+
+def _split_table(result) -> str:
+    """The train / validation table: per log its split, RMSEs, fit and residual tests."""
+    S = result.signals  # noqa: N806
+    u = result.units
+    lines = ["| split | log | " + " | ".join(f"RMSE {s} [{u[s]}]" for s in S) + " | "
+             + " | ".join(f"fit {s} [%]" for s in S) + " | residual tests |", "|---" * (3 + 2 * len(S)) + "|"]
+    parts = [("train", result.metrics["logs"], getattr(result, "residual_tests", None))]
+    if getattr(result, "validation", None):
+        parts.append(("validation", result.validation["logs"], result.validation.get("residual_tests")))
+    for split, logs, tests in parts:
+        for name, m in logs.items():
+            lines.append(f"| {split} | {name} | " + " | ".join(f"{m['rmse'][s]:.4g}" for s in S) + " | "
+                         + " | ".join(f"{m['fit_percent'][s]:.2f}" for s in S) + f" | {_residual_pass(tests, name)} |")
+    return "\n".join(lines)
+
+
+def _uncertainty_section(result, out: Path) -> list[str]:
+    """Write ``uncertainty.json`` and its plots; the summary's lines."""
+    from pamid.io.plots import plot_correlation, plot_profiles
+
+    a = getattr(result, "uncertainty", None)
+    if a is None:
+        return []
+    write_json(out / "uncertainty.json", a.document())
+    plot_correlation(a.correlation, list(a.names), out / "correlation.png")
+    lines = ["## Uncertainty", "",
+             f"Noise level from the residuals: " + ", ".join(f"{k} {v:.3g} {result.units.get(k, '')}".rstrip()
+                                                             for k, v in a.sigma.items())
+             + f". Assessment: {a.evaluations} candidates, {a.elapsed_s:.2f} s"
+             + (f" ({100 * a.elapsed_s / a.search_s:.1f} % of the search)." if a.search_s else "."), "",
+             "| parameter | unit | value | std | 95 % interval | profile 95 % interval | determined | at bound |",
+             "|---|---|---|---|---|---|---|---|"]
+    doc = a.document()["parameters"]
+    for i, n in enumerate(a.names):
+        d = doc[n]
+        std = "inf" if d["std"] is None else f"{d['std']:.3g}"
+        pci = "-" if d["profile_ci95"] is None else f"[{d['profile_ci95'][0]:.5g}, {d['profile_ci95'][1]:.5g}]"
+        det = ("weakly" if a.weak[i] else "yes") if d["determined"] else "no"
+        lines.append(f"| {n} | {a.units[i]} | {d['value']:.6g} | {std} | [{d['ci95'][0]:.5g}, {d['ci95'][1]:.5g}] | "
+                     f"{pci} | {det} | {'yes' if d['at_bound'] else ''} |")
+    lines.append("")
+    notes = a.notes()
+    if getattr(result, "uncertainty_note", ""):
+        notes.append(result.uncertainty_note)
+    lines += [f"- {t}" for t in notes] + ([""] if notes else [])
+    lines += ["![correlation](correlation.png)", ""]
+    if a.profiles:
+        plot_profiles(a, out / "profiles.png")
+        lines += ["![profiles](profiles.png)", ""]
+    return lines
 
 
 def _plots(result, out: Path) -> list[Path]:
@@ -152,6 +221,12 @@ def write_identification(result, out_dir, force: bool = False) -> Path:
     write_parquet(out / "traces.parquet", result.traces)
     _plots(result, out)
     plot_convergence(hist, out / "convergence.png", title="GA convergence")
+    trust = _uncertainty_section(result, out)
+    val = getattr(result, "validation", None)
+    if val:
+        for name, df in val["traces"].groupby("log", sort=False):
+            plot_traces(df, list(result.signals), result.units, out / f"fit_{name}.png",
+                        title=f"{name} (validation, not fitted): measured vs simulated")
     pol = ""
     if result.polish:
         pol = (f"Polish ({result.polish['method']}): fitness {result.polish['fitness_before']:.6g} -> "
@@ -164,9 +239,13 @@ def write_identification(result, out_dir, force: bool = False) -> Path:
         *(_step_line(result.step_check) if getattr(result, "step_check", None) else []),
         "## Parameters", "", _params_table(result), "",
         "## Fit per log", "", _metrics_table(result), "",
+        "## Train / validation", "", _split_table(result), "",
+        *trust,
         "![convergence](convergence.png)", "",
     ]
     text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
+    if val:
+        text += [f"![{n}](fit_{n}.png)" for n in val["logs"]]
     write_text(out / "summary.md", "\n".join(text) + "\n")
     return out
 
@@ -226,5 +305,30 @@ def write_control(result, out_dir, force: bool = False, title: str = "pamid cont
                  f"{result.elapsed_s:.1f} s; stopped: {result.message}.", "", "![convergence](convergence.png)", ""]
     text += ["## Scenarios", "", _control_table(result), ""]
     text += [f"![{n}](control_{n}.png)" for n in result.metrics["scenarios"]]
+    write_text(out / "summary.md", "\n".join(text) + "\n")
+    return out
+
+
+def write_assessment(assessment, extra: dict, out_dir, config=None, force: bool = False) -> Path:
+    """Write what ``pamid assess`` finds: ``uncertainty.json``, ``metrics.json`` (fitness, residual
+    tests, validation scores), ``correlation.png``, ``profiles.png`` and ``summary.md``."""
+    from types import SimpleNamespace
+
+    out = prepare_output_dir(out_dir, force)
+    units = {}
+    if config is not None:
+        fit = config.fitness_resolved()
+        units = dict(fit.units)
+    shim = SimpleNamespace(uncertainty=assessment, units=units, uncertainty_note="")
+    lines = _uncertainty_section(shim, out)
+    doc = {"fitness": extra.get("fitness"), "residual_tests": extra.get("residual_tests")}
+    if extra.get("validation"):
+        doc["validation"] = {k: v for k, v in extra["validation"].items() if k != "traces"}
+    write_json(out / "metrics.json", doc)
+    tests = extra.get("residual_tests") or {}
+    text = ["# pamid assess", "", f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}", "",
+            f"Fitness (eq. 20): **{_fitness_text(float(extra.get('fitness', float('nan'))))}**", "", *lines,
+            "## Residual tests", "", "| log | residual tests |", "|---|---|"]
+    text += [f"| {n} | {'pass' if t['pass'] else 'fail'} |" for n, t in tests.items()]
     write_text(out / "summary.md", "\n".join(text) + "\n")
     return out

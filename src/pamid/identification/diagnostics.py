@@ -1,0 +1,146 @@
+"""After a fit: residual tests per log and the validity envelope of the training data.
+
+Residual tests (the standard output-error checks): the autocorrelation of each signal's
+residuals at lags 1..``lags`` (whiteness) and their cross-correlation with each input at
+lags 0..``lags`` (input leading; independence), each against the 99 % band ``2.576 /
+sqrt(T)`` of a white sequence. A test passes when no lag leaves the band.
+
+The envelope: the range of every model input and measured output over the training logs,
+in report units (angles in deg, pressures in kPa, other inputs as the model takes them).
+A log or scenario outside it is extrapolation; :func:`envelope_excursions` names the signal
+and by how much.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pamid.identification.problem import IdentificationProblem
+from pamid.identification.uncertainty import autocorrelation
+from pamid.io import units as U
+
+__all__ = ["residual_tests", "training_envelope", "envelope_excursions", "BAND_99"]
+
+#: the 99 % two-sided quantile of the standard normal (the correlation band is BAND_99 / sqrt(T))
+BAND_99 = 2.5758293035489
+
+
+def _crosscorrelation(r: np.ndarray, u: np.ndarray, lags: int) -> np.ndarray:
+    """``corr(r_t, u_{t-k})`` for ``k = 0..lags`` (biased estimator); zeros for a constant input."""
+    r = r - r.mean()
+    u = u - u.mean()
+    n = r.size
+    den = math.sqrt(float(np.dot(r, r)) * float(np.dot(u, u)))
+    if den == 0:
+        return np.zeros(lags + 1)
+    return np.array([float(np.dot(r[k:], u[:n - k])) for k in range(lags + 1)]) / den
+
+
+def residual_tests(problem: IdentificationProblem, values, lags: int = 25) -> dict:
+    """Whiteness and independence tests of the residuals of one parameter set (user units).
+
+    Returns
+    -------
+    dict
+        ``{LOG: {"pass": bool, "band": b, "signals": {SIGNAL: {"autocorrelation": [rho_1..],
+        "whiteness_pass": bool, "cross_correlation": {INPUT: [...]}, "independence_pass": bool}}}}``.
+    """
+    res, _ = problem.residuals(np.asarray(values, dtype=float)[None, :])
+    out = {}
+    for e, r in zip(problem.experiments, res):
+        T = r.shape[0]
+        L = max(1, min(lags, T // 4))
+        band = BAND_99 / math.sqrt(T)
+        sig = {}
+        for j, s in enumerate(problem.fitness_spec.signals):
+            if not e.used[j]:
+                continue
+            rj = r[:, j, 0]
+            if not np.all(np.isfinite(rj)):
+                sig[s] = {"autocorrelation": None, "whiteness_pass": False, "cross_correlation": {},
+                          "independence_pass": False}
+                continue
+            rho = autocorrelation(rj, L)[1:]
+            cross = {}
+            for k, name in enumerate(problem.model.inputs):
+                u = e.inputs[:, k]
+                if np.ptp(u) > 0:
+                    cross[name] = _crosscorrelation(rj, u, L).tolist()
+            sig[s] = {"autocorrelation": rho.tolist(), "whiteness_pass": bool(np.all(np.abs(rho) <= band)),
+                      "cross_correlation": cross,
+                      "independence_pass": bool(all(np.all(np.abs(c) <= band) for c in cross.values()))}
+        ok = all(v["whiteness_pass"] and v["independence_pass"] for v in sig.values())
+        out[e.name] = {"pass": bool(ok), "band": band, "signals": sig}
+    return out
+
+
+def _input_units(problem: IdentificationProblem) -> dict[str, tuple[str, float]]:
+    """Report unit and factor from SI of each model input (angles in deg, pressures in kPa)."""
+    out = {}
+    for name in problem.model.inputs:
+        q = problem.model.quantities.get(name)
+        unit = {"angle": "deg", "pressure": "kPa"}.get(q, "")
+        out[name] = (unit or "SI", 1.0 / U.factor(unit) if unit else 1.0)
+    return out
+
+
+def training_envelope(problem: IdentificationProblem) -> dict:
+    """Ranges of the inputs and measured outputs over the problem's logs, in report units:
+    ``{"inputs": {NAME: [lo, hi]}, "outputs": {SIGNAL: [lo, hi]}, "units": {NAME: unit}}``."""
+    units = _input_units(problem)
+    env: dict = {"inputs": {}, "outputs": {}, "units": {}}
+    for k, name in enumerate(problem.model.inputs):
+        unit, f = units[name]
+        u = np.concatenate([e.inputs[:, k] for e in problem.experiments]) * f
+        env["inputs"][name] = [float(u.min()), float(u.max())]
+        env["units"][name] = unit
+    for j, s in enumerate(problem.fitness_spec.signals):
+        ys = [e.measured[:, j] for e in problem.experiments if e.used[j]]
+        if ys:
+            y = np.concatenate(ys) * problem.fitness_spec.scales[j]
+            env["outputs"][s] = [float(y.min()), float(y.max())]
+            env["units"][s] = problem.fitness_spec.units[j]
+    return env
+
+
+def _leaves(name, lo, hi, rng, unit, where, rel_tol=1e-9):
+    a, b = rng
+    tol = rel_tol * max(abs(a), abs(b), 1.0)
+    out = []
+    if lo < a - tol:
+        out.append({"log": where, "signal": name, "side": "below", "by": float(a - lo), "value": float(lo),
+                    "range": [a, b], "unit": unit})
+    if hi > b + tol:
+        out.append({"log": where, "signal": name, "side": "above", "by": float(hi - b), "value": float(hi),
+                    "range": [a, b], "unit": unit})
+    return out
+
+
+def envelope_excursions(problem: IdentificationProblem, envelope: dict) -> list[dict]:
+    """Where the problem's logs leave ``envelope`` (a :func:`training_envelope`): per signal and
+    side, ``{"log", "signal", "side", "by", "value", "range", "unit"}`` (report units)."""
+    units = _input_units(problem)
+    out = []
+    for e in problem.experiments:
+        for k, name in enumerate(problem.model.inputs):
+            rng = envelope.get("inputs", {}).get(name)
+            if rng is None:
+                continue
+            u = e.inputs[:, k] * units[name][1]
+            out += _leaves(name, float(u.min()), float(u.max()), rng, units[name][0], e.name)
+        for j, s in enumerate(problem.fitness_spec.signals):
+            rng = envelope.get("outputs", {}).get(s)
+            if rng is None or not e.used[j]:
+                continue
+            y = e.measured[:, j] * problem.fitness_spec.scales[j]
+            out += _leaves(s, float(y.min()), float(y.max()), rng, problem.fitness_spec.units[j], e.name)
+    return out
+
+
+def excursion_text(x: dict) -> str:
+    """One phrase: ``log L: u_cmd reaches 0.93, 0.33 above the training range [-0.5, 0.6]``."""
+    unit = f" {x['unit']}" if x["unit"] and x["unit"] != "SI" else ""
+    return (f"log {x['log']}: {x['signal']} reaches {x['value']:.4g}{unit}, {x['by']:.3g}{unit} {x['side']} the "
+            f"training range [{x['range'][0]:.4g}, {x['range'][1]:.4g}]")
