@@ -3,7 +3,10 @@
 Residual tests (the standard output-error checks): the autocorrelation of each signal's
 residuals at lags 1..``lags`` (whiteness) and their cross-correlation with each input at
 lags 0..``lags`` (input leading; independence), each against the 99 % band ``2.576 /
-sqrt(T)`` of a white sequence. A test passes when no lag leaves the band.
+sqrt(T)`` of a white sequence. A test passes at the 99 % level of its portmanteau statistic
+(Ljung-Box ``T (T + 2) sum_k rho_k^2 / (T - k)`` against chi-square with ``lags`` degrees
+of freedom for whiteness; ``T sum_k r_k^2`` against chi-square with ``lags + 1`` for each
+input), so that single lags touching the band by chance do not fail a white sequence.
 
 The envelope: the range of every model input and measured output over the training logs,
 in report units (angles in deg, pressures in kPa, other inputs as the model takes them).
@@ -47,6 +50,8 @@ def residual_tests(problem: IdentificationProblem, values, lags: int = 25) -> di
         ``{LOG: {"pass": bool, "band": b, "signals": {SIGNAL: {"autocorrelation": [rho_1..],
         "whiteness_pass": bool, "cross_correlation": {INPUT: [...]}, "independence_pass": bool}}}}``.
     """
+    from scipy.stats import chi2
+
     res, _ = problem.residuals(np.asarray(values, dtype=float)[None, :])
     out = {}
     for e, r in zip(problem.experiments, res):
@@ -63,14 +68,17 @@ def residual_tests(problem: IdentificationProblem, values, lags: int = 25) -> di
                           "independence_pass": False}
                 continue
             rho = autocorrelation(rj, L)[1:]
-            cross = {}
+            q_white = float(T * (T + 2) * np.sum(rho ** 2 / (T - np.arange(1, L + 1))))
+            cross, q_cross = {}, {}
             for k, name in enumerate(problem.model.inputs):
                 u = e.inputs[:, k]
                 if np.ptp(u) > 0:
-                    cross[name] = _crosscorrelation(rj, u, L).tolist()
-            sig[s] = {"autocorrelation": rho.tolist(), "whiteness_pass": bool(np.all(np.abs(rho) <= band)),
+                    c = _crosscorrelation(rj, u, L)
+                    cross[name] = c.tolist()
+                    q_cross[name] = float(T * np.sum(c ** 2))
+            sig[s] = {"autocorrelation": rho.tolist(), "whiteness_pass": bool(q_white <= chi2.ppf(0.99, L)),
                       "cross_correlation": cross,
-                      "independence_pass": bool(all(np.all(np.abs(c) <= band) for c in cross.values()))}
+                      "independence_pass": bool(all(v <= chi2.ppf(0.99, L + 1) for v in q_cross.values()))}
         ok = all(v["whiteness_pass"] and v["independence_pass"] for v in sig.values())
         out[e.name] = {"pass": bool(ok), "band": band, "signals": sig}
     return out
