@@ -44,6 +44,12 @@ PopulationOpt = typer.Option(None, "--population", metavar="INTEGER", show_defau
                              help="Override ga.population.")
 GenerationsOpt = typer.Option(None, "--generations", metavar="INTEGER", show_default=False,
                               help="Override ga.generations.")
+SchedulerOpt = typer.Option(None, "--scheduler", metavar="ADDRESS", show_default=False,
+                            help="Run the search on the Dask cluster of this scheduler (tcp://HOST:8786); "
+                                 "replaces the config's compute section. Same result as in this process.")
+WorkersOpt = typer.Option(None, "--workers", metavar="INTEGER", show_default=False,
+                          help="Run the search on a local Dask cluster of this many worker processes; replaces "
+                               "the config's compute section. Same result as in this process.")
 ResumeOpt = typer.Option(None, "--resume", help="Continue an interrupted run from the checkpoint in its output "
                                                 "directory DIR (same config); results go to DIR.")
 QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress display; print only the result line.")
@@ -261,6 +267,26 @@ def _print_summary(result, title: str) -> None:
     out.print(m)
 
 
+def _with_compute(cfg, scheduler: str | None, workers: str | None):
+    """The config with its ``compute`` section replaced by ``--scheduler`` / ``--workers``."""
+    if scheduler is None and workers is None:
+        return cfg
+    from pydantic import ValidationError
+
+    from pamid.io.config import ComputeConfig
+
+    if scheduler is not None and workers is not None:
+        raise PamidError("give --scheduler or --workers, not both", where="--scheduler",
+                         hint="--scheduler uses a running cluster, --workers starts a local one")
+    n = _whole(workers, "--workers")
+    try:
+        compute = ComputeConfig(scheduler=scheduler, workers=n)
+    except ValidationError as exc:
+        raise PamidError(exc.errors()[0]["msg"].removeprefix("Value error, "),
+                         where="--scheduler" if scheduler is not None else "--workers") from None
+    return cfg.model_copy(update={"compute": compute})
+
+
 @app.command()
 def identify(
     config: Path = ConfigArg,
@@ -271,6 +297,8 @@ def identify(
     quiet: bool = QuietOpt,
     force: bool = ForceOpt,
     resume: Optional[Path] = ResumeOpt,
+    scheduler: Optional[str] = SchedulerOpt,
+    workers: Optional[str] = WorkersOpt,
 ) -> None:
     """Identify the model's parameters (the arm's, or the config's model) from its logs with the GA.
 
@@ -284,7 +312,7 @@ def identify(
 
         overrides = {"seed": _whole(seed, "--seed"), "ga": {"population": _whole(population, "--population"),
                                                             "generations": _whole(generations, "--generations")}}
-        cfg = load_identify_config(config, overrides)
+        cfg = _with_compute(load_identify_config(config, overrides), scheduler, workers)
         with _run_folder(out_dir, cfg.output_dir, resume, force, "pamid identify") as (target, ckpt):
             def describe(p):
                 return f"best {p.best_fitness:.5g}, RMSE " + ", ".join(f"{k} {v:.4g}" for k, v in p.rmse.items())
@@ -491,6 +519,8 @@ def tune_controller(
     quiet: bool = QuietOpt,
     force: bool = ForceOpt,
     resume: Optional[Path] = ResumeOpt,
+    scheduler: Optional[str] = SchedulerOpt,
+    workers: Optional[str] = WorkersOpt,
 ) -> None:
     """Tune the config's controller gains with the GA in closed-loop simulation.
 
@@ -505,6 +535,7 @@ def tune_controller(
 
         cfg = load_control_config(config, {"seed": _whole(seed, "--seed"), "ga": {
             "population": _whole(population, "--population"), "generations": _whole(generations, "--generations")}})
+        cfg = _with_compute(cfg, scheduler, workers)
         with _run_folder(out_dir, cfg.output_dir, resume, force, "pamid tune-controller") as (target, ckpt):
             with _ga_progress(cfg.ga.generations, quiet, lambda p: f"best {p.best_fitness:.5g} deg") as progress:
                 result = api.tune_controller(cfg, progress=progress, checkpoint_dir=ckpt,
