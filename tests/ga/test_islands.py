@@ -119,3 +119,19 @@ def test_invalid_island_options_are_one_line_errors():
         IslandOptions(topology="star")
     with pytest.raises(OptimizerError, match="migrants"):
         IslandSearch(rastrigin, 2, GAOptions(population=4), IslandOptions(migrants=4), seed=0)
+
+
+def test_tune_controller_runs_islands_and_checkpoints_them(tmp_path, root):
+    """tune-controller with ga.islands: a run resumed from its island checkpoint equals the
+    uninterrupted run (the checkpoint at generation 2, the run to 4)."""
+    from pamid import api
+
+    over = {"ga": {"population": 6, "generations": 4, "checkpoint_every": 2,
+                   "islands": {"count": 2, "migration_every": 2, "migrants": 1, "restart_after": 2}}}
+    whole = api.tune_controller(root / "configs" / "tune-quick.yaml", overrides=over)
+    ck = tmp_path / "ck"
+    api.tune_controller(root / "configs" / "tune-quick.yaml", overrides={"ga": {**over["ga"], "generations": 2}},
+                        checkpoint_dir=ck)
+    resumed = api.tune_controller(root / "configs" / "tune-quick.yaml", overrides=over, resume=ck)
+    assert resumed.gains == whole.gains and resumed.cost == whole.cost
+    assert resumed.history["best"].tolist() == whole.history["best"].tolist()
