@@ -112,8 +112,7 @@ def run_one(name: str, problem, budget: int, seed: int, population: int, ga) -> 
     if name in ("islands", "single"):
         def evaluate(g):  # the GA works on the full genome; count only free genes
             return obj.fitness(g[:, obj.free])
-        per_gen = population * (0.6 if ga.pc < 0.9 else 0.95)  # evaluations per generation, roughly
-        gens = max(1, int(budget / per_gen))
+        gens = 10 * budget // population + 1  # the callback stops at the budget (within one generation)
         opts = GAOptions(population=population if name == "single" else population // 4, generations=gens,
                          pc=ga.pc, pm=ga.pm, elite=ga.elite, tournament=ga.tournament)
         isl = IslandOptions(count=4, migration_every=10, migrants=2, restart_after=60) if name == "islands" else None

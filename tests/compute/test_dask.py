@@ -103,6 +103,13 @@ def test_a_cluster_gives_the_result_of_this_process(cluster, config):
     _same(api.identify(config), api.identify(config, overrides={"compute": {"scheduler": cluster["address"]}}))
 
 
+def _generation(ck: Path) -> int:
+    try:
+        return json.loads(ck.read_text())["generation"]
+    except (OSError, ValueError, KeyError):
+        return -1
+
+
 def _cli(*args):
     return [sys.executable, "-m", "pamid", *map(str, args)]
 
@@ -110,7 +117,7 @@ def _cli(*args):
 def test_a_worker_killed_mid_run_and_a_client_killed_and_resumed_give_the_same_result(cluster, config, tmp_path):
     # long enough that kills land mid-run
     cfg = yaml.safe_load(config.read_text())
-    cfg["ga"]["generations"] = 40
+    cfg["ga"]["generations"] = 16
     config.write_text(yaml.safe_dump(cfg))
     reference = api.identify(config)
     out = tmp_path / "out"
@@ -120,13 +127,14 @@ def test_a_worker_killed_mid_run_and_a_client_killed_and_resumed_give_the_same_r
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     ck = out / "checkpoint" / "checkpoint.json"
     try:
-        _wait_for(lambda: ck.exists() or p.poll() is not None, 240, "the first checkpoint")
+        _wait_for(lambda: _generation(ck) >= 2 or p.poll() is not None, 240, "a checkpoint after generation 0")
+        assert p.poll() is None, "the run ended before it could be killed"
     finally:
         os.killpg(p.pid, signal.SIGKILL)
         p.wait(timeout=30)
     assert ck.exists()
     gen = json.loads(ck.read_text())["generation"]
-    assert 0 < gen < 40
+    assert 0 < gen < 16
     r = subprocess.run(_cli("identify", config, "--quiet", "--scheduler", cluster["address"], "--resume", out),
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
@@ -138,7 +146,8 @@ def test_a_worker_killed_mid_run_and_a_client_killed_and_resumed_give_the_same_r
     p = subprocess.Popen(_cli("identify", config, "--quiet", "--scheduler", cluster["address"]),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
-        _wait_for(lambda: ck.exists() or p.poll() is not None, 240, "the first checkpoint")
+        _wait_for(lambda: _generation(ck) >= 2 or p.poll() is not None, 240, "a checkpoint after generation 0")
+        assert p.poll() is None, "the run ended before the worker could be killed"
         victim = cluster["workers"][0]
         os.killpg(victim.pid, signal.SIGKILL)
         victim.wait(timeout=30)
