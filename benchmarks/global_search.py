@@ -12,9 +12,12 @@ Optimisers:
 - ``single``: pamid's GA, one population of the same total size;
 - ``de``: ``scipy.optimize.differential_evolution`` (vectorised, deferred updating, no polish);
 - ``pymoo-ga``: pymoo's GA (pymoo's defaults);
-- ``cma-ipop``: CMA-ES with IPOP restarts (``cma.fmin2``, ``restarts=9``, ``incpopsize=2``).
+- ``cma-ipop``: CMA-ES with IPOP restarts (``cma.fmin2``, ``restarts=9``, ``incpopsize=2``);
+- ``islands-cma`` / ``single-cma``: pamid's islands / one population for two thirds of the
+  budget, then its CMA-ES polish (``ga.polish.method: CMA-ES``) from the archive's distinct
+  bests (islands) or the best (one population) for the rest.
 
-No polish for anyone: the comparison is of the global phase.
+No other polish: the comparison is of the global phase.
 
     python benchmarks/global_search.py --problems arm,tanks --seeds 5 --evaluations 20000
     python benchmarks/global_search.py --problems elbow --seeds 3 --evaluations 40000
@@ -51,7 +54,7 @@ PROBLEMS = {
     "tanks": (ROOT / "configs" / "cascaded-tanks.yaml", 1 / 0.25, True),
     "elbow": (ROOT / "configs" / "laas-elbow-scratch.yaml", 50.0, True),
 }
-OPTIMISERS = ("islands", "single", "de", "pymoo-ga", "cma-ipop")
+OPTIMISERS = ("islands", "single", "de", "pymoo-ga", "cma-ipop", "islands-cma", "single-cma")
 
 
 def cpu_name() -> str:
@@ -109,17 +112,24 @@ class Counted:
 def run_one(name: str, problem, budget: int, seed: int, population: int, ga) -> Counted:
     obj = Counted(problem, budget)
     d = obj.free.size
-    if name in ("islands", "single"):
+    if name in ("islands", "single", "islands-cma", "single-cma"):
         def evaluate(g):  # the GA works on the full genome; count only free genes
             return obj.fitness(g[:, obj.free])
         gens = 10 * budget // population + 1  # the callback stops at the budget (within one generation)
-        opts = GAOptions(population=population if name == "single" else population // 4, generations=gens,
+        islands = name.startswith("islands")
+        hybrid = name.endswith("-cma")
+        opts = GAOptions(population=population // 4 if islands else population, generations=gens,
                          pc=ga.pc, pm=ga.pm, elite=ga.elite, tournament=ga.tournament)
-        isl = IslandOptions(count=4, migration_every=10, migrants=2, restart_after=60) if name == "islands" else None
+        isl = IslandOptions(count=4, migration_every=10, migrants=2, restart_after=60, archive=3) if islands else None
+        ga_budget = 2 * budget // 3 if hybrid else budget
+        starts = 3 if islands else 1
+        lam = 4 + int(3 * math.log(d))
 
         def stop(p):
-            return obj.n >= budget
-        run_search(evaluate, problem.dim, opts, seed, fixed=obj.fixed, islands=isl, progress=stop)
+            return p.phase == "ga" and obj.n >= ga_budget
+        run_search(evaluate, problem.dim, opts, seed, fixed=obj.fixed, islands=isl, progress=stop,
+                   polish_method="CMA-ES" if hybrid else None,
+                   polish_maxiter=max(1, (budget - ga_budget) // (starts * lam)), polish_loss=lambda f: 1 / f if f > 0 else math.inf)
     elif name == "de":
         from scipy.optimize import differential_evolution
 

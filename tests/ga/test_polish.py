@@ -133,3 +133,34 @@ def test_polish_validation_messages(kwargs, message):
 def test_polish_reports_a_bad_evaluate_shape():
     with pytest.raises(OptimizerError, match=r"polish.evaluate: evaluate must return 1 value"):
         polish(lambda x: np.zeros(3), np.array([0.5, 0.5]))
+
+
+def test_cma_polish_evaluates_whole_generations_and_depends_only_on_its_seed():
+    batches = []
+
+    def fn(x):
+        batches.append(x.shape[0])
+        return smooth(x)
+
+    x0 = np.array([0.5, 0.5, 0.5, 0.5])
+    res = polish(fn, x0, method="CMA-ES", seed=3)
+    assert res.fitness > -1e-8 and np.allclose(res.x, TARGET, atol=1e-4)
+    assert res.nfev == sum(batches) and max(batches) > 1  # populations, not single genomes
+    np.random.seed(99)  # the global numpy state plays no part
+    again = polish(smooth, x0, method="CMA-ES", seed=3)
+    other = polish(smooth, x0, method="CMA-ES", seed=4, maxiter=3)
+    assert np.array_equal(again.x, res.x) and again.nfev == res.nfev
+    assert not np.array_equal(other.x, res.x)
+
+
+def test_cma_polish_keeps_fixed_genes_and_bounds():
+    seen = []
+
+    def fn(x):
+        seen.append(x.copy())
+        return -np.sum((x - np.array([-1.0, 0.3, 0.6])) ** 2, axis=1)
+
+    res = polish(fn, np.array([0.5, 0.5, 0.5]), fixed={2: 0.25}, method="CMA-ES", seed=0)
+    allx = np.concatenate(seen)
+    assert np.all((allx >= 0) & (allx <= 1)) and np.all(allx[:, 2] == 0.25)
+    assert res.x[0] == pytest.approx(0.0, abs=1e-3) and res.x[1] == pytest.approx(0.3, abs=1e-3)

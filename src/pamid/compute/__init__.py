@@ -43,13 +43,13 @@ def _evaluate_task(objective, genomes, cutoff, threads):
     return objective.evaluate(genomes, cutoff=cutoff)
 
 
-def _polish_task(objective, x0, fixed, method, maxiter, loss, threads):
+def _polish_task(objective, x0, fixed, method, maxiter, loss, threads, seed):
     import numba
 
     from pamid.ga.polish import polish
 
     numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
-    return polish(objective.evaluate, x0, fixed=dict(fixed), method=method, maxiter=maxiter, loss=loss)
+    return polish(objective.evaluate, x0, fixed=dict(fixed), method=method, maxiter=maxiter, loss=loss, seed=seed)
 
 
 def _by_value(obj: Any) -> None:
@@ -180,10 +180,10 @@ class Cluster:
         return lambda genomes: evaluate(genomes)
 
     def polisher(self, objective, fixed, method, maxiter, loss) -> Callable:
-        """``polisher(starts) -> [PolishResult]``: one task per start."""
-        def run(starts: np.ndarray) -> list:
+        """``polisher(starts, seeds) -> [PolishResult]``: one task per start."""
+        def run(starts: np.ndarray, seeds: Sequence[int]) -> list:
             futures = [self.client.submit(_polish_task, objective, np.asarray(x0), dict(fixed), method, maxiter,
-                                          loss, self.threads, pure=False) for x0 in starts]
+                                          loss, self.threads, int(sd), pure=False) for x0, sd in zip(starts, seeds)]
             return self._gather(futures)
         return run
 

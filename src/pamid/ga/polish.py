@@ -21,8 +21,12 @@ from pamid.errors import OptimizerError
 
 __all__ = ["PolishResult", "polish", "POLISH_METHODS"]
 
-#: scipy.optimize.minimize methods that honour box bounds.
-POLISH_METHODS = ("Powell", "Nelder-Mead", "L-BFGS-B", "TNC", "SLSQP", "trust-constr", "COBYLA")
+#: scipy.optimize.minimize methods that honour box bounds, and CMA-ES (the ``cma`` package),
+#: which evaluates a whole population per call.
+POLISH_METHODS = ("Powell", "Nelder-Mead", "L-BFGS-B", "TNC", "SLSQP", "trust-constr", "COBYLA", "CMA-ES")
+#: CMA-ES's step size in unit-cube coordinates and its default iteration limit
+CMA_SIGMA0 = 0.1
+CMA_MAXITER = 200
 
 
 @dataclass
@@ -67,6 +71,7 @@ def polish(
     maxiter: int | None = None,
     loss: Callable[[float], float] | None = None,
     progress: Callable[[int, float], Any] | None = None,
+    seed: int = 0,
 ) -> PolishResult:
     """Locally optimise a genome in the unit cube, varying only the free genes.
 
@@ -94,6 +99,17 @@ def polish(
     progress : callable, optional
         Called as ``progress(evaluations, best_fitness)`` after every evaluation (a
         progress display; its return value is ignored).
+    seed : int
+        Seed of the ``numpy.random.Generator`` that draws CMA-ES's samples (the scipy
+        methods are deterministic).
+
+    Notes
+    -----
+    ``"CMA-ES"`` runs a local CMA-ES (:class:`cma.CMAEvolutionStrategy`, step size
+    :data:`CMA_SIGMA0`, its default population ``4 + 3 ln d``) from ``x0`` inside the cube,
+    evaluating each of its generations in one call of ``evaluate`` (so a vectorised
+    simulator fills its lanes); ``maxiter`` counts its generations (default
+    :data:`CMA_MAXITER`).
 
     Returns
     -------
@@ -203,6 +219,9 @@ def polish(
         value = float(loss(f))
         return value if math.isfinite(value) else math.inf
 
+    if method == "CMA-ES":
+        return _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev)
+
     # TNC has no iteration limit, only one on function evaluations.
     limit_key = "maxfun" if method == "TNC" else "maxiter"
     options = {} if maxiter is None else {limit_key: int(maxiter)}
@@ -228,3 +247,39 @@ def polish(
         success=bool(res.success),
         message=message,
     )
+
+
+def _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev) -> PolishResult:
+    """The CMA-ES polish: a local CMA-ES from ``x`` over the free genes, whole generations
+    per call of ``evaluate``."""
+    import cma
+
+    rng = np.random.default_rng(seed)
+    opts = {"bounds": [0.0, 1.0], "verbose": -9, "seed": int(rng.integers(1, 2**31 - 1)),
+            "randn": lambda *shape: rng.standard_normal(shape), "maxiter": int(maxiter or CMA_MAXITER),
+            "tolfun": 1e-12, "tolx": 1e-9, "verb_log": 0, "verb_disp": 0}
+    es = cma.CMAEvolutionStrategy(x[free_idx].tolist(), CMA_SIGMA0, opts)
+    with np.errstate(all="ignore"):
+        while not es.stop():
+            zs = es.ask()
+            genomes = np.repeat(x[None, :], len(zs), axis=0)
+            genomes[:, free_idx] = np.clip(np.asarray(zs), 0.0, 1.0)
+            out = np.asarray(evaluate(genomes.copy()), dtype=float).reshape(-1)
+            if out.shape != (len(zs),):
+                raise OptimizerError(f"evaluate must return {len(zs)} values, got shape {out.shape}",
+                                     where="polish.evaluate")
+            nfev += len(zs)
+            fit = np.where(np.isfinite(out), out, -np.inf)
+            ib = int(np.argmax(fit))
+            if fit[ib] > best["fitness"]:
+                best["fitness"], best["x"] = float(fit[ib]), genomes[ib].copy()
+            if progress is not None:
+                progress(nfev, best["fitness"])
+            losses = [float(loss(f)) if math.isfinite(f) else math.inf for f in fit]
+            es.tell(zs, [v if math.isfinite(v) else 1e300 for v in losses])
+    improved = best["fitness"] > f0
+    stop = ", ".join(f"{k}" for k in es.stop()) or "done"
+    message = f"CMA-ES stopped ({stop})" + (f"; fitness improved from {f0:.6g} to {best['fitness']:.6g}"
+                                           if improved else "; no better point than x0 was found")
+    return PolishResult(x=np.clip(best["x"], 0.0, 1.0), fitness=float(best["fitness"]), nfev=nfev, success=True,
+                        message=message)

@@ -226,8 +226,8 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
         Where the islands run (:class:`~pamid.ga.islands.IslandSearch`'s ``executor``); with
         one population it replaces ``evaluate`` for the GA's batches (a Dask evaluator).
     polisher : callable, optional
-        ``polisher(starts (k, d)) -> list of PolishResult``: runs the polishes (on Dask
-        workers); default: one after the other here.
+        ``polisher(starts (k, d), seeds) -> list of PolishResult``: runs the polishes (on
+        Dask workers); default: one after the other here.
     """
     rng = np.random.default_rng(seed)
     ga_evaluate = executor if (islands is None and executor is not None) else evaluate
@@ -272,12 +272,13 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
 
         if starts is None or len(starts) <= 1:
             prs = [polish(evaluate, best_x, fixed=dict(fixed), method=polish_method, maxiter=polish_maxiter,
-                          loss=polish_loss, progress=on_polish if polish_progress else None)]
+                          loss=polish_loss, progress=on_polish if polish_progress else None,
+                          seed=polish_seed(seed, 0))]
         elif polisher is not None:
-            prs = polisher(starts)
+            prs = polisher(starts, [polish_seed(seed, k) for k in range(len(starts))])
         else:
             prs = [polish(evaluate, x0, fixed=dict(fixed), method=polish_method, maxiter=polish_maxiter,
-                          loss=polish_loss) for x0 in starts]
+                          loss=polish_loss, seed=polish_seed(seed, k)) for k, x0 in enumerate(starts)]
         ib = int(np.argmax([p.fitness for p in prs]))  # the first of equals
         pr = prs[ib]
         info = {"fitness_before": float(res.fitness), "fitness_after": float(pr.fitness),
@@ -288,6 +289,12 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
         evaluations += info["nfev"]
     return SearchResult(x=best_x, ga=res, evaluations=evaluations, polish=info,
                         elapsed_s=time.perf_counter() - t_start)
+
+
+def polish_seed(seed: int, start: int) -> int:
+    """The seed of the polish from archive member ``start`` (CMA-ES draws its samples from
+    it), derived from the run's seed."""
+    return int(np.random.SeedSequence([int(seed), 7919, int(start)]).generate_state(1)[0])
 
 
 def inverse_loss(f: float) -> float:

@@ -261,7 +261,7 @@ class PolishConfig(Strict):
     """Optional local optimisation of the GA's best (scipy.optimize)."""
 
     enabled: bool = False
-    method: Literal["Powell", "Nelder-Mead", "L-BFGS-B"] = "Powell"
+    method: Literal["Powell", "Nelder-Mead", "L-BFGS-B", "CMA-ES"] = "Powell"
     maxiter: Int | None = Field(None, ge=1)
 
 
