@@ -125,21 +125,9 @@ def _damaged(what: str, where: Path) -> CheckpointError:
                            hint="start afresh with --force, or restore the checkpoint folder from a backup")
 
 
-def _check_meta(meta: Any, jpath: Path) -> None:
-    """Refuse a checkpoint.json that is not what :func:`save_checkpoint` writes."""
-    if not isinstance(meta, dict):
-        raise _damaged(f"checkpoint.json holds a {type(meta).__name__}, not a mapping", jpath)
-    if meta.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"checkpoint format {shown(meta.get('format'))} is not {CHECKPOINT_FORMAT}",
-                              where=str(jpath), hint="it was written by another version of pamid")
-    if meta.get("kind") == "islands":
-        raise CheckpointError("the checkpoint is of an island run, not of a run with one population",
-                              where=str(jpath.parent), hint="resume with the config that started the run "
-                                                            "(its ga.islands section), or start afresh with --force")
-    npz = meta.get("npz")
-    if not isinstance(npz, str) or not NPZ_NAME.fullmatch(npz):
-        raise _damaged(f"'npz' is {shown(npz)}, not the name of a checkpoint-GGGGGG-HASH.npz file in the checkpoint "
-                       "folder (a checkpoint reads only its own files)", jpath)
+def _check_meta(meta: dict, jpath: Path) -> None:
+    """Refuse a one-population checkpoint.json whose scalars or generator state are not what
+    :func:`save_checkpoint` writes (the common checks are :func:`_read_meta`'s)."""
     for key, kind in _SCALARS.items():
         v = meta.get(key)
         ok = isinstance(v, kind) and not isinstance(v, bool) or kind is float and isinstance(v, int) and not isinstance(v, bool)
@@ -202,28 +190,8 @@ def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None,
     writes, a missing or non-numeric array) is a CheckpointError.
     """
     src = Path(folder)
-    jpath = src / _JSON
-    if not jpath.exists():
-        raise CheckpointError("no checkpoint found", where=str(src),
-                              hint="pass the output directory of an interrupted run to --resume")
-    if special_kind(jpath):
-        raise _damaged(f"checkpoint.json is a {special_kind(jpath)}, not a regular file", jpath)
-    try:
-        meta = json.loads(jpath.read_text())
-    except (OSError, ValueError, RecursionError) as exc:
-        raise CheckpointError(f"unreadable checkpoint: {' '.join(str(exc).split()) or type(exc).__name__}",
-                              where=str(jpath)) from None
-    _check_meta(meta, jpath)
-    npz = src / meta["npz"]
-    if special_kind(npz):
-        raise _damaged(f"{meta['npz']} is a {special_kind(npz)}, not a regular file", npz)
-    try:
-        blob = npz.read_bytes()
-    except OSError as exc:
-        raise CheckpointError(f"unreadable checkpoint: {exc}", where=str(jpath)) from None
-    if hashlib.sha256(blob).hexdigest() != meta.get("npz_sha256"):
-        raise CheckpointError(f"{meta.get('npz')} does not match checkpoint.json (damaged file)",
-                              where=str(src))
+    meta, blob = _read_meta(src, "ga")
+    _check_meta(meta, src / _JSON)
     if fingerprint is not None and meta.get("fingerprint") != fingerprint:
         raise CheckpointError(f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
                               where=str(src),
@@ -352,7 +320,10 @@ def _save_blob(out: Path, arrays: dict, meta: dict, fingerprint: str, generation
     return out
 
 
-def _read_meta(src: Path) -> tuple[dict, bytes]:
+def _read_meta(src: Path, kind: str) -> tuple[dict, bytes]:
+    """checkpoint.json and the bytes of the npz it names, checked: a mapping of this
+    format and ``kind`` (``"ga"`` or ``"islands"``), naming an npz of the folder whose
+    SHA-256 matches. A checkpoint reads only its own files."""
     jpath = src / _JSON
     if not jpath.exists():
         raise CheckpointError("no checkpoint found", where=str(src),
@@ -369,6 +340,12 @@ def _read_meta(src: Path) -> tuple[dict, bytes]:
     if meta.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"checkpoint format {shown(meta.get('format'))} is not {CHECKPOINT_FORMAT}",
                               where=str(jpath), hint="it was written by another version of pamid")
+    found = meta.get("kind", "ga")
+    if found != kind:
+        what = {"ga": "a run with one population", "islands": "an island run"}
+        raise CheckpointError(f"the checkpoint is of {what.get(found, shown(found))}, not of {what[kind]}",
+                              where=str(src), hint="resume with the config that started the run (its ga.islands "
+                                                   "section), or start afresh with --force")
     npz = meta.get("npz")
     if not isinstance(npz, str) or not NPZ_NAME.fullmatch(npz):
         raise _damaged(f"'npz' is {shown(npz)}, not the name of a checkpoint-GGGGGG-HASH.npz file in the checkpoint "
@@ -401,12 +378,8 @@ def load_island_checkpoint(folder: str | os.PathLike, fingerprint: str | None = 
     from pamid.ga.islands import IslandState
 
     src = Path(folder)
-    meta, blob = _read_meta(src)
+    meta, blob = _read_meta(src, "islands")
     jpath = src / _JSON
-    if meta.get("kind") != "islands":
-        raise CheckpointError("the checkpoint is of a run with one population, not of an island run",
-                              where=str(src), hint="resume with the config that started the run, or start afresh "
-                                                   "with --force")
     if fingerprint is not None and meta.get("fingerprint") != fingerprint:
         raise CheckpointError(f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
                               where=str(src),
