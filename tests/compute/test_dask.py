@@ -78,7 +78,7 @@ def config(tmp_path, root):
         e["log"] = str(root / "data" / e["log"].split("/")[-1])
         e["window"] = [0.0, 2.0]
     cfg["ga"] = {"population": 12, "generations": 12, "cutoff_quantile": 0.5, "checkpoint_every": 2,
-                 "islands": ISLANDS, "polish": {"enabled": True, "maxiter": 40}}
+                 "islands": ISLANDS, "polish": {"enabled": True, "maxiter": 8}}
     cfg["seed"] = 4
     cfg["output_dir"] = str(tmp_path / "out")
     p = tmp_path / "run.yaml"
@@ -167,3 +167,10 @@ def test_an_unreachable_scheduler_is_one_line(config):
     assert r.returncode == 1
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "Dask scheduler" in lines[0] and "Traceback" not in r.stderr
+
+
+def test_a_local_cluster_started_by_pamid_gives_the_same_result(config):
+    cfg = yaml.safe_load(config.read_text())
+    cfg["ga"]["generations"] = 4
+    config.write_text(yaml.safe_dump(cfg))
+    _same(api.identify(config), api.identify(config, overrides={"compute": {"workers": 2}}))
