@@ -11,8 +11,9 @@ units (deg, kPa by default), SI inside.
 """
 
 import os as _os
-import signal as _signal
 import sys as _sys
+
+import _signal  # the C module: `signal` imports enum, long enough for a Ctrl-C to land in it
 
 
 def _launched_as_program() -> bool:
