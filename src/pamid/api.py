@@ -279,18 +279,20 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
     method = g.polish.method if g.polish.enabled else None
     fixed = problem.ga_fixed()
     with open_cluster(cfg.compute) as cluster:
-        executor = polisher = None
+        executor = polisher = batch = None
         if cluster is not None:
             objective = cluster.scatter(problem)
             if islands is not None:
                 executor = cluster.island_executor(objective, g.options(), problem.dim, fixed)
+                batch = cluster.chunk_evaluator(objective, takes_cutoff=g.cutoff_quantile is not None)
             else:
                 executor = cluster.chunk_evaluator(objective, takes_cutoff=g.cutoff_quantile is not None)
             if method is not None:
                 polisher = cluster.polisher(objective, fixed, method, g.polish.maxiter, polish_loss)
         return run_search(problem.evaluate, problem.dim, g.options(), cfg.seed, fixed=fixed,
                           checkpoint_every=g.checkpoint_every, polish_method=method, polish_maxiter=g.polish.maxiter,
-                          polish_loss=polish_loss, islands=islands, executor=executor, polisher=polisher, **kw)
+                          polish_loss=polish_loss, islands=islands, executor=executor, polisher=polisher,
+                          batch_evaluate=batch, **kw)
 
 
 # ---------------------------------------------------------------- identify

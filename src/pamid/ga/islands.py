@@ -251,11 +251,15 @@ class IslandSearch:
         on each group of ``(state, rng)`` pairs and returns them in order. The default runs
         all islands as one group in this process; :mod:`pamid.compute` gives one that runs
         them on Dask workers. The result does not depend on it.
+    batch_evaluate : callable, optional
+        Evaluates the initial and restarted populations (default ``evaluate``; on a
+        cluster, one that spreads the batch over the workers). Same values as ``evaluate``.
     """
 
     def __init__(self, evaluate: Callable, dim: int, options: GAOptions, islands: IslandOptions, seed: int, *,
                  fixed: Mapping[int, float] | None = None, initial: np.ndarray | None = None,
-                 executor: Callable | None = None, clock: Callable[[], float] = time.perf_counter) -> None:
+                 executor: Callable | None = None, batch_evaluate: Callable | None = None,
+                 clock: Callable[[], float] = time.perf_counter) -> None:
         if not isinstance(islands, IslandOptions):
             raise OptimizerError(f"islands must be IslandOptions, got {type(islands).__name__}", where="ga.islands")
         if islands.migrants >= options.population:
@@ -269,6 +273,7 @@ class IslandSearch:
         self.initial = initial
         self.clock = clock
         self.executor = executor or self._local
+        self.batch_evaluate = batch_evaluate or evaluate
         seqs = np.random.SeedSequence(int(seed)).spawn(islands.count + 1)
         self._seqs = seqs
         # validates dim, fixed and initial once (the engine's own checks)
@@ -282,7 +287,7 @@ class IslandSearch:
 
     def _fresh(self, i: int, rng: np.random.Generator, generation: int, seeds: bool) -> GAState:
         """Island ``i``'s new population at ``generation`` (evaluated), from ``rng``."""
-        ga = GeneticAlgorithm(self.evaluate, self.dim, self.options, rng, fixed=self.fixed,
+        ga = GeneticAlgorithm(self.batch_evaluate, self.dim, self.options, rng, fixed=self.fixed,
                               initial=self.initial if seeds else None, clock=self.clock)
         s = ga.init()
         s.generation = int(generation)

@@ -183,7 +183,8 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
                polish_method: str | None = None,
                polish_maxiter: int | None = None, polish_loss: Callable[[float], float] | None = None,
                polish_progress: bool = False, islands: IslandOptions | None = None,
-               executor: Callable | None = None, polisher: Callable | None = None) -> SearchResult:
+               executor: Callable | None = None, polisher: Callable | None = None,
+               batch_evaluate: Callable | None = None) -> SearchResult:
     """Run the GA on ``evaluate`` (maximised over ``[0, 1]^dim``), then polish its best.
 
     Parameters
@@ -228,6 +229,9 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
     polisher : callable, optional
         ``polisher(starts (k, d), seeds) -> list of PolishResult``: runs the polishes (on
         Dask workers); default: one after the other here.
+    batch_evaluate : callable, optional
+        With islands: evaluates their initial and restarted populations (on a cluster, one
+        that spreads a batch over the workers); default ``evaluate``.
     """
     rng = np.random.default_rng(seed)
     ga_evaluate = executor if (islands is None and executor is not None) else evaluate
@@ -257,7 +261,7 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
         res = run_with_checkpoints(ga, callback, checkpoint_every, fingerprint, ckdir, rs, settings=settings)
     else:
         search = IslandSearch(evaluate, dim, options, islands, seed, fixed=dict(fixed), initial=initial,
-                              executor=executor)
+                              executor=executor, batch_evaluate=batch_evaluate)
         res = run_islands_with_checkpoints(search, callback, checkpoint_every, fingerprint, ckdir, rs,
                                            per_generation=executor is None, settings=settings)
         starts = search.last.archive_x if search.last.archive_f.size else None
