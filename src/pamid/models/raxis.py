@@ -32,13 +32,14 @@ from numba import njit
 from numba.extending import register_jitable
 
 from pamid.control.laws import pid_update
-from pamid.models.arm import (ARM_CONSTANTS, ARM_PARAMS, L2, L3, N_CONSTS as ARM_K, PATM, ArmModel, arm_dynamics,
-                              arm_inertia, arm_state_ok, muscle_turns)
+from pamid.models.arm import (ARM_CONSTANTS, ARM_PARAMS, J_L, J_S, L2, L3, N_CONSTS as ARM_K, PATM, PAYLOAD, RSPAN2,
+                              ArmModel, arm_dynamics, arm_inertia, arm_state_ok, muscle_turns)
 from pamid.models.base import Model, ParamSpec, column_forms, extend_layout, kernel
 from pamid.models.ops import clip, col, maximum
+from pamid.models.vmath import vcos
 from pamid.sim.status import Status
 
-__all__ = ["RAxis", "TwoAxisPlant", "TwoAxisInputs", "arm_closed_loop", "arm_scenarios", "arm_report"]
+__all__ = ["RAxis", "TwoAxisPlant", "arm_inertia_slope", "TwoAxisInputs", "arm_closed_loop", "arm_scenarios", "arm_report"]
 
 #: rows of the two-axis plant's packed constants: the arm's, then the R axis's
 TWO_AXIS_CONSTANTS = extend_layout(ARM_CONSTANTS, "TwoAxisRows", (
@@ -112,20 +113,39 @@ def raxis_derivatives(theta2, omega2, p2, p_cmd, c, w=None):
     return omega2 * active, domega * active, (target - p2) / col(c, TAU2, w) * active
 
 
+@register_jitable(inline="always")
+def arm_inertia_slope(theta2, c, w=None):
+    """dJ/dtheta2 (kg m^2/rad) of :func:`~pamid.models.arm.arm_inertia`, payload included:
+    ((J_L - J_S) / (rho_max^2 - rho_min^2) + m) * 2 L2 L3 sin(theta2)."""
+    l2 = col(c, L2, w)
+    l3 = col(c, L3, w)
+    js = col(c, J_S, w)
+    sin2 = vcos(theta2 - 0.5 * math.pi)
+    return ((col(c, J_L, w) - js) / col(c, RSPAN2, w) + col(c, PAYLOAD, w)) * (2.0 * l2 * l3 * sin2)
+
+
 @kernel
 def two_axis_derivative(x, u, c, dx, w):
     """Lane ``w`` of the two-axis plant's derivative (SI): the arm (MODEL.md) with its inertia
     at the *state* theta2 = ``x[4]``, and the R axis; inputs (u_cmd, p2_cmd [Pa gauge],
-    tau_load [N m])."""
+    tau_load [N m]).
+
+    The two axes are one Lagrangian system, T = 1/2 J(theta2) omega1^2 + 1/2 J2 omega2^2:
+    d/dt(J omega1) = tau1 gives ``J omega1' = tau1 - J'(theta2) omega2 omega1``, and theta2
+    feels the centrifugal reaction, ``J2 omega2' = tau2 + 1/2 J'(theta2) omega1^2``. With the
+    R axis frozen (``active = 0``, omega2 = 0) both terms are exactly zero.
+    """
     inv_j = 1.0 / arm_inertia(x[4, w], c, w)
     d0, d1, d2, d3 = arm_dynamics(x[0, w], x[1, w], x[2, w], x[3, w], u[0, w], inv_j, u[2, w], c, w)
     e0, e1, e2 = raxis_derivatives(x[4, w], x[5, w], x[6, w], u[1, w], c, w)
+    dj = arm_inertia_slope(x[4, w], c, w)
+    omega1 = x[1, w]
     dx[0, w] = d0
-    dx[1, w] = d1
+    dx[1, w] = d1 - dj * x[5, w] * omega1 * inv_j
     dx[2, w] = d2
     dx[3, w] = d3
     dx[4, w] = e0
-    dx[5, w] = e1
+    dx[5, w] = e1 + 0.5 * dj * omega1 * omega1 / col(c, J2, w) * col(c, ACTIVE, w)
     dx[6, w] = e2
 
 
