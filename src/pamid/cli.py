@@ -372,7 +372,8 @@ def reproduce(
     """Run the paper's experiments in simulation and write a report beside its tables.
 
     Writes report.md, report.html (self-contained), metrics.json (every number) and PNG
-    figures; prints each trend and whether pamid reproduces it.
+    figures; prints each trend of the paper and whether it holds on the nominal and the
+    realistic plant.
     """
     with _friendly_errors():
         from pamid.reproduce import reproduce as run
@@ -382,8 +383,8 @@ def reproduce(
         import json
 
         m = json.loads((path / "metrics.json").read_text())
-        for claim, ok in trends(m):
-            out.print(f"{'reproduced' if ok else 'NOT reproduced':>15}  {claim}", highlight=False)
+        for claim, _paper, nominal, _w1, realistic, _w2 in trends(m):
+            out.print(f"nominal: {nominal:>13}, realistic: {realistic:>13}  {claim}", highlight=False)
         out.print(f"report in {escape(str(path / 'report.md'))} ({m['elapsed_s']:.0f} s)", highlight=False)
 
 

@@ -89,13 +89,26 @@ class RAxisConfig(Strict):
     damping_Nms_per_rad: float = Field(2.5, ge=0)
 
 
+class HardwareConfig(Strict):
+    """The arm's hardware imperfections (:mod:`pamid.models.arm_hardware`; the defaults' sources
+    are in docs/controllers.md). Off by default: the nominal plant."""
+
+    enabled: bool = Field(False, description="simulate the imperfections below")
+    valve_tau_ms: float = Field(1.6, gt=0, description="valve spool lag (ms): a 100 Hz corner")
+    response_time_ms: float = Field(8.0, ge=0, description="controller response time (ms), the paper's 8 ms")
+    arm_friction_Nm: float = Field(0.002, ge=0, description="Coulomb torque of the theta1 bearings (N m)")
+    braid_friction: float = Field(0.03, ge=0, lt=1, description="braid friction, fraction of each muscle's force")
+    friction_velocity_deg_s: float = Field(0.5, gt=0, description="smoothing velocity of the Coulomb friction")
+
+
 class PlantConfig(Strict):
     """The simulated arm (``model: pam-arm``): parameters (paper units), mismatch against the
-    controller's model, the assumed theta2 axis."""
+    controller's model, the assumed theta2 axis, the hardware imperfections."""
 
     parameters: dict[str, float] = Field(default_factory=dict, description="default: Table 4")
     mismatch_percent: dict[str, float] = Field(default_factory=dict, description="plant = nominal * (1 + pct/100)")
     raxis: RAxisConfig = RAxisConfig()
+    hardware: HardwareConfig = HardwareConfig()
 
     _p = field_validator("parameters", "mismatch_percent")(classmethod(lambda cls, v: _check_param_names(v)))
 

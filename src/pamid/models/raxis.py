@@ -351,6 +351,9 @@ class TwoAxisInputs:
         External torque on theta1 (N m).
     circle : ndarray, shape (5,)
         (active, x_c, y_c, radius, unused) for the contour error (m); link lengths from c_plant.
+    hardware : bool
+        The plant is :class:`~pamid.models.arm_hardware.HardwarePlant` (``c_plant`` and ``x0``
+        are its own).
     """
 
     ref1: np.ndarray
@@ -367,6 +370,7 @@ class TwoAxisInputs:
     velocity: int = 0
     tau_load: np.ndarray | None = None
     circle: np.ndarray | None = None
+    hardware: bool = False
 
     def plant_inputs(self):
         """The generic closed-loop inputs (:class:`~pamid.control.loop.PlantInputs`)."""
@@ -380,7 +384,12 @@ class TwoAxisInputs:
         sig = np.ascontiguousarray(np.column_stack([np.asarray(self.ref2, float)[:, 0], noise[:, 0], noise[:, 1], tau]))
         g2 = np.asarray(self.g2, float)
         prm = np.array([*g2[:6], self.quantum1, self.quantum2, float(self.velocity), *circ[:4]])
-        return PlantInputs(adapter=arm_closed_loop(), model_class=TwoAxisPlant, ref=ref1, x0=np.asarray(self.x0, float),
+        adapter, model_class = arm_closed_loop(), TwoAxisPlant
+        if self.hardware:
+            from pamid.models.arm_hardware import HardwarePlant, hardware_closed_loop
+
+            adapter, model_class = hardware_closed_loop(), HardwarePlant
+        return PlantInputs(adapter=adapter, model_class=model_class, ref=ref1, x0=np.asarray(self.x0, float),
                            c_plant=np.asarray(self.c_plant, float), c_ctrl=np.asarray(self.c_ctrl, float), ts=self.ts,
                            substeps=self.substeps, signals=sig, params=prm, command_range=(-1.0, 1.0), hold=0.0)
 
@@ -405,6 +414,7 @@ def arm_scenarios(cfg) -> list:
 
     arm: ArmModel = cfg.constants.model()
     ra = cfg.plant.raxis
+    hw = cfg.plant.hardware
     raxis = RAxis(tau=ra.tau_s, p_max_gauge=ra.p_max_bar * 1e5, lever=ra.lever_mm * 1e-3,
                   stiffness=ra.stiffness_Nm_per_rad, preload=ra.preload_Nm, inertia=ra.inertia_kgm2,
                   damping=ra.damping_Nms_per_rad)
@@ -433,7 +443,18 @@ def arm_scenarios(cfg) -> list:
         if ref2 is None:
             ref2 = refs.step(t, [], [], initial=math.radians(sc.theta2_deg))
         plant = TwoAxisPlant(arm=replace(arm, payload=arm.payload + sc.payload_kg), raxis=raxis)
-        c_plant, ok = plant.pack(ARM_PARAMS.to_si(plant_vals)[None, :], active=two_axis)
+        if hw.enabled:
+            from pamid.models.arm_hardware import Hardware, HardwarePlant
+
+            plant = HardwarePlant(arm=plant.arm, raxis=raxis, hardware=Hardware(
+                valve_tau=hw.valve_tau_ms * 1e-3, delay=hw.response_time_ms * 1e-3, arm_friction=hw.arm_friction_Nm,
+                braid_friction=hw.braid_friction, friction_velocity=math.radians(hw.friction_velocity_deg_s)))
+            if hw.response_time_ms * 1e-3 >= ts:
+                raise ConfigError(f"the controller's response time {hw.response_time_ms:g} ms must be shorter than "
+                                  f"the sample time {ts * 1e3:g} ms", where="plant.hardware.response_time_ms")
+            c_plant, ok = plant.pack(ARM_PARAMS.to_si(plant_vals)[None, :], active=two_axis, step=ts / substeps)
+        else:
+            c_plant, ok = plant.pack(ARM_PARAMS.to_si(plant_vals)[None, :], active=two_axis)
         if not ok[0]:
             raise ConfigError("the plant parameters are physically invalid", where="plant")
         on = sim.start_on_reference
@@ -443,6 +464,8 @@ def arm_scenarios(cfg) -> list:
         x0 = np.array([ref1[0, 0] if on else 0.0, ref1[1, 0] if on else 0.0,
                        sim.initial_pressure_kPa[0] * 1e3, sim.initial_pressure_kPa[1] * 1e3,
                        th2_0, ref2[1, 0] if (on and two_axis) else 0.0, p2_0])
+        if hw.enabled:
+            x0 = np.concatenate([x0, [0.0, 0.0]])  # the valve at neutral, the clock at the sample
         rng = np.random.default_rng([cfg.seed, index])
         noise = rng.normal(0.0, cfg.sensors.pressure_noise_kPa * 1e3, size=(t.size, 2)) \
             if cfg.sensors.pressure_noise_kPa > 0 else None
@@ -457,7 +480,7 @@ def arm_scenarios(cfg) -> list:
                             quantum1=q, quantum2=q if two_axis else 0.0, pressure_noise=noise,
                             velocity=1 if cfg.sensors.velocity == "difference" else 0,
                             tau_load=np.full(t.size, sc.tau_load_Nm),
-                            circle=np.array([1.0, *circ, 0.0]) if circ else None)
+                            circle=np.array([1.0, *circ, 0.0]) if circ else None, hardware=hw.enabled)
         info = {"two_axis": two_axis, "circle": circ, "xy_ref": xy, "ref2": np.ascontiguousarray(ref2.T)}
         out.append(Scenario(sc.name, t, inp.plant_inputs(), sc.weight, info))
     return out

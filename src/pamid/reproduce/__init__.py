@@ -1,4 +1,5 @@
-"""``pamid reproduce``: the paper's experiments in simulation, side by side with its tables.
+"""``pamid reproduce``: the paper's experiments in simulation, side by side with its tables (every
+value of ``paper_tables.yaml``, on the nominal and the realistic plant).
 
 >>> from pamid.reproduce import reproduce
 >>> path = reproduce(quick=True, out_dir="reproduce")        # doctest: +SKIP

@@ -1,109 +1,191 @@
 """The ``pamid reproduce`` report: Markdown with PNG figures, a self-contained HTML page, and
-``metrics.json`` (every number). Angles in deg, contour errors in mm."""
+``metrics.json`` (every number). Every row of ``paper_tables.yaml`` is shown beside pamid's
+value on the nominal and the realistic plant, with the ratio pamid / paper. Angles in deg,
+contour errors in mm."""
 
 from __future__ import annotations
 
 import base64
 import datetime as _dt
 import html
+import math
+import platform
 from pathlib import Path
 
 from pamid import __version__
 from pamid.io.writers import prepare_output_dir, write_json, write_text
+from pamid.reproduce.experiments import PLANTS, paper_rows
 
-__all__ = ["write_report", "report_tables"]
+__all__ = ["write_report", "report_tables", "CITATION"]
 
-NA = "n/a here"
+CITATION = ("C.-J. Lin, T.-Y. Sie, W.-L. Chu, H.-T. Yau and C.-H. Ding, \"Tracking Control of Pneumatic Artificial "
+            "Muscle-Activated Robot Arm Based on Sliding-Mode Control\", Actuators 2021, 10(3), 66, "
+            "doi:10.3390/act10030066")
+
+NOT_RUN = "-"
+
+TABLE_TITLES = {
+    4: "Table 4: model parameters identified by the GA",
+    5: "Table 5: HOSMC gains by the GA and their simulated RMSE (+-0.22 rad sine)",
+    6: "Table 6: sampling time (HOSMC lambda 12.5, G 150, phi 0; +-10 deg sine, theta2 = 0)",
+    7: "Table 7: settings of the fixed-inertia experiments",
+    8: "Table 8: +-10 deg sine at J_S (theta2 = 0) and J_L (theta2 = 180 deg)",
+    9: "Table 9: theta1 controllers of the circle and the theta2 PID",
+    10: "Table 10: 100 mm circle at zero load (theta2 PID / theta1 controller)",
+    11: "Table 11: 100 mm circle with 0.91 kg",
+    12: "Table 12: theta1 +-10 deg sine at theta2 = 180 deg with 0.91 kg",
+    "abstract": "Abstract: the largest contour error of theta-axis control (zero or low load)",
+}
+
+TABLE_NOTES = {
+    4: "pamid identifies from the shipped synthetic logs (made with the Table 4 parameters at both configurations), "
+       "so its truth is the paper's optimum; identification has no closed loop, hence no realistic column.",
+    5: "The gains: pamid's own GA tuning (nominal plant, the same ranges). The RMSEs: Table 5's gains on pamid's plants.",
+    7: "Applied as given. The PID gains cannot be read consistently (see 'The PID of Table 7'); the settings rows show "
+       "the literal values, and pamid's PID rows use a GA-tuned parallel PID.",
+    9: "Applied as given; theta2's PID is in bar (gauge) of the regulator per deg of error.",
+    10: "Contour error: the distance of the end point from the desired circle. theta1 PID: pamid's GA-tuned PID.",
+    11: "The paper's Table 11 repeats Table 10's numbers; they are compared as printed.",
+    12: "At Table 7's J_L with the payload; theta1 PID: pamid's GA-tuned PID.",
+    "abstract": "pamid: the larger of its HOSMC circle's maxima at zero load and with 0.91 kg.",
+}
+
+#: one sentence per trend and plant: why it holds or not (keyed by the trend's index and the outcome)
+WHY = {
+    0: {("nominal", True): "the long arm's larger inertia slows the pressure-driven acceleration that the HOSMC must "
+                           "command, and sampling errors grow with it.",
+        ("nominal", False): "on the exact model the HOSMC's equivalent control cancels J(theta2), so the long arm is "
+                            "not harder; the paper's larger long-arm RMSE needs model error the nominal plant lacks.",
+        ("realistic", True): "friction and the delayed, lagged valve are disturbances whose effect on theta1 grows "
+                             "relative to the muscles' authority as the inertia grows.",
+        ("realistic", False): "the imperfections disturb both configurations alike and the friction torque, divided by "
+                              "the smaller J_S, disturbs the short arm more."},
+    1: {("nominal", True): "the zero-order hold over a longer sample lets the pure-switching HOSMC (phi = 0) drift "
+                           "further between corrections.",
+        ("nominal", False): "the nominal plant's model cancellation leaves too little error for the sample time to "
+                            "matter.",
+        ("realistic", True): "the hold, the 8 ms delay and the encoder's difference velocity all act over a sample, "
+                             "so a longer sample amplifies each.",
+        ("realistic", False): "the imperfections dominate the error at both sample times."},
+    2: {("nominal", True): "the HOSMC inverts the exact model, a PID only reacts to the error.",
+        ("nominal", False): "the tuned PID reached the HOSMC's error on these scenarios.",
+        ("realistic", True): "the HOSMC's model feedforward and switching term reject the friction that a PID only "
+                             "meets through its error.",
+        ("realistic", False): "the HOSMC's model-based terms amplify the encoder's quantised difference velocity and "
+                              "the delay more than the PID's feedback does."},
+    3: {("nominal", True): "the PID, tuned for both axes at once, loses more on the heavier long arm.",
+        ("nominal", False): "the tuned PID's error barely depends on the inertia, which the valve's authority dwarfs.",
+        ("realistic", True): "the long arm's inertia slows the PID's recovery from friction more than the HOSMC's.",
+        ("realistic", False): "the friction torque divided by the smaller J_S disturbs the short arm more, for both "
+                              "controllers."},
+    4: {("nominal", True): "the HOSMC inverts the model, the PID lags the circle's theta1 reference.",
+        ("nominal", False): "the PID's theta1 error matched the HOSMC's on the circle.",
+        ("realistic", True): "as in Table 8: the HOSMC's model terms reject the friction.",
+        ("realistic", False): "as in Table 8: the quantised velocity and the delay hurt the HOSMC more."},
+    5: {("nominal", True): "with theta2 common to both, the smaller theta1 error gives the smaller contour error.",
+        ("nominal", False): "the contour error is dominated by theta2's PID, common to both, so theta1's controller "
+                            "barely changes it (the paper's own contour RMSE is smaller with PID).",
+        ("realistic", True): "the smaller theta1 error outweighs theta2's common share of the contour error.",
+        ("realistic", False): "the contour error is dominated by theta2's PID, common to both (the paper's own contour "
+                              "RMSE is smaller with PID)."},
+    6: {("nominal", True): "the payload only adds inertia, which the HOSMC's switching term absorbs.",
+        ("nominal", False): "the controller's model has no payload, and the mismatch shows.",
+        ("realistic", True): "the payload's inertia is small beside the friction and delay that set the error.",
+        ("realistic", False): "the unmodelled payload inertia changes the error by more than a fifth."},
+    7: {("nominal", True): "the tuned PID, tuned without the payload, loses most where the inertia is largest.",
+        ("nominal", False): "the GA-tuned PID is far better than the paper's PID and stays within a factor 5.",
+        ("realistic", True): "the PID meets the friction and the unmodelled payload only through its error.",
+        ("realistic", False): "the GA-tuned PID is far better than the paper's PID and stays within a factor 5."},
+}
 
 
 def _f(v, digits=4) -> str:
     if v is None:
-        return NA
+        return NOT_RUN
     if isinstance(v, str):
         return v
+    if isinstance(v, float) and not math.isfinite(v):
+        return "unstable"
     return f"{v:.{digits}g}"
 
 
+def _ratio(v, paper) -> str:
+    if v is None or not paper:
+        return NOT_RUN
+    if not math.isfinite(v):
+        return "unstable"
+    return f"{v / paper:.3g}"
+
+
 def _yes(flag: bool) -> str:
-    return "reproduced" if flag else "NOT reproduced"
+    return "holds" if flag else "does not hold"
 
 
 def report_tables(m: dict) -> list[tuple[str, str, list[str], list[list[str]]]]:
-    """``(title, note, header, rows)`` of every table of the report."""
+    """``(title, note, header, rows)`` of every table of the report: one per paper table
+    (every row of ``paper_tables.yaml``), then pamid's own extra runs."""
+    values = m["values"]
+    header = ["row", "quantity", "unit", "paper", "paper source", "pamid nominal", "nominal / paper",
+              "pamid realistic", "realistic / paper"]
     tables = []
-    t4 = m["table4"]
-    rows = [[r["name"], r["unit"], _f(r["true"], 6), _f(r["identified"], 6), _f(r["paper"], 6)] for r in t4["parameters"]]
-    for name, fr in t4["fit_rmse"].items():
-        rows.append([f"fit RMSE theta1, {name}", "deg", _f(fr["truth"]["theta1"]), _f(fr["identified"]["theta1"]), NA])
-    tables.append(("Table 4: identification (simulation, synthetic logs)",
-                   "The shipped logs (data/) were made with the Table 4 parameters, so the truth is the paper's optimum. "
-                   f"pamid: {t4['evaluations']} evaluations, {t4['elapsed_s']:.0f} s, fitness {t4['fitness']:.5g} "
-                   f"(truth {t4['truth_fitness']:.5g}).",
-                   ["parameter", "unit", "true (= paper optimum)", "pamid identified", "paper (Table 4)"], rows))
-    t5 = m["table5"]
+    order = []
+    for r in paper_rows():
+        if r["table"] not in order:
+            order.append(r["table"])
+    for t in order:
+        rows = []
+        for r in paper_rows():
+            if r["table"] != t:
+                continue
+            got = values.get(r["id"], {})
+            rows.append([r["row"], r["quantity"], r["unit"], _f(float(r["value"]), 6), r["source"],
+                         _f(got.get("nominal")), _ratio(got.get("nominal"), float(r["value"])),
+                         _f(got.get("realistic")), _ratio(got.get("realistic"), float(r["value"]))])
+        tables.append((TABLE_TITLES[t], TABLE_NOTES.get(t, ""), header, rows))
+    t8 = m["table8"]
     rows = []
-    for n in ("short", "long"):
-        rows.append([n, _f(t5["paper_rmse_deg"][n]), _f(t5["paper_gains_pamid"][n]["rmse_deg"]),
-                     _f(t5["tuned"][n]["rmse_deg"])])
-    gains = ", ".join(f"{k} {v:.4g}" for k, v in t5["tuned_gains"].items())
-    tables.append(("Table 5: HOSMC on the +-0.22 rad sine (simulation in the paper too)",
-                   f"GA-tuned gains ({t5['evaluations']} evaluations): {gains}; paper gains lambda 17.6953, G 384.302, "
-                   "phi 776.93. On the exact model the HOSMC's equivalent control cancels the inertia J(theta2), so "
-                   "the long configuration is not harder here; the paper's 6x larger long-arm RMSE is not explained by "
-                   "MODEL.md's model alone (model error on the real arm, which a simulation of the nominal plant lacks).",
-                   ["configuration", "paper RMSE [deg]", "pamid, paper gains [deg]", "pamid, GA-tuned gains [deg]"], rows))
-    t6 = m["table6"]["results"]
-    rows = [[k, NA, NA, _f(v["max_deg"]), _f(v["rmse_deg"])] for k, v in t6.items()]
-    tables.append(("Table 6: sampling time (HOSMC lambda 12.5, G 150, phi 0; +-10 deg sine, short)",
-                   "The paper's values are measurements on the real arm and are not available in this workspace; "
-                   "its trend (RMSE larger at 20 ms) is.",
-                   ["Ts", "paper max [deg]", "paper RMSE [deg]", "pamid max [deg]", "pamid RMSE [deg]"], rows))
-    t8 = m["table8_9"]["controllers"]
-    sat = t8.get("pid-paper", {}).get("saturation_fraction", {})
-    sat_text = ", ".join(f"{100 * v:.0f} % of the time ({k})" for k, v in sat.items())
+    labels = {"hosmc": "HOSMC, Table 7 gains", "pid": "PID, pamid's GA-tuned (the Table 8 PID rows)",
+              "pid-literal": "PID, Table 7 read literally (standard form, valve fraction per deg)",
+              "hosmc-tuned": "HOSMC, GA-tuned", "smc2-tuned": "2-SMC, GA-tuned", "tsmc-tuned": "TSMC, GA-tuned"}
+    for plant in PLANTS:
+        for k, label in labels.items():
+            s = t8["runs"][plant][k]
+            rows.append([plant, label, _f(s["short"]["max_deg"]), _f(s["short"]["rmse_deg"]),
+                         _f(s["long"]["max_deg"]), _f(s["long"]["rmse_deg"]),
+                         f"{100 * max(s['short']['saturation_fraction'], s['long']['saturation_fraction']):.0f} %"])
+    gains = "; ".join(f"{k}: " + ", ".join(f"{n} {g:.4g}" for n, g in d["gains"].items()) for k, d in t8["tuned"].items())
+    tables.append(("pamid's own column: the Table 8 scenarios with GA-tuned controllers",
+                   f"Each tuned on the nominal plant with the same GA budget ({m['budget']['tune_population']} x "
+                   f"{m['budget']['tune_generations']}): {gains}. The PID gains are per deg of error, valve fraction "
+                   "of the command.",
+                   ["plant", "controller", "short max [deg]", "short RMSE [deg]", "long max [deg]", "long RMSE [deg]",
+                    "saturated (worst)"], rows))
+    c = m["tables10_12"]["circle"]
     rows = []
-    labels = {"hosmc-table5": "HOSMC, Table 5 gains (for Table 7's)", "hosmc": "HOSMC, GA-tuned", "pid": "PID, GA-tuned",
-              "pid-paper": "PID, paper gains P 3, I 0.12, D 0.04 (valve command per deg)",
-              "smc2": "2-SMC, GA-tuned (Table 9 gains n/a)", "tsmc": "TSMC, GA-tuned (Table 9 gains n/a)"}
-    for k in ("hosmc-table5", "hosmc", "pid-paper", "pid", "smc2", "tsmc"):
-        if k not in t8:
-            continue
-        s = t8[k]["scenarios"]
-        rows.append([labels[k], _f(s["short"]["max_deg"]), _f(s["short"]["rmse_deg"]), _f(s["long"]["max_deg"]),
-                     _f(s["long"]["rmse_deg"]), NA])
-    tables.append(("Tables 8 and 9: controllers on the +-10 deg sine, short and long",
-                   "Every tuned controller had the same GA budget (a fair comparison the paper did not make). The paper "
-                   "gives its PID gains for the theta2 regulator (bar per deg); read for theta1 in pamid's units (valve "
-                   "command per deg) they saturate the valve " + sat_text + ". The Table 7/9 gains and the paper's "
-                   "measured values are not available here.",
-                   ["controller", "short max [deg]", "short RMSE [deg]", "long max [deg]", "long RMSE [deg]", "paper"], rows))
-    c = m["tables10_12"]
-    rows = []
-    for ctrl, scen in c["circle"].items():
-        for n, v in scen.items():
-            rows.append([f"theta1 {ctrl}, theta2 PID", "0.91 kg" if "payload" in n else "0",
-                         _f(v["theta1"]["max_deg"]), _f(v["theta1"]["rmse_deg"]), _f(v["contour"]["max_mm"]),
-                         _f(v["contour"]["rmse_mm"]),
-                         _f(m["paper"]["circle_max_contour_mm"], 6) if ctrl == "HOSMC" and "payload" not in n else NA])
-    tables.append(("Tables 10 and 11: 100 mm circle (simulation with encoder quantisation and pressure noise)",
-                   "The paper's Table 11 repeats Table 10's numbers. Its abstract gives the largest contour error with "
-                   "theta-axis control at zero or low load, 11.3035 mm (measured; placed in the HOSMC zero-load row, "
-                   "our reading); the other values are not available here.",
-                   ["controllers", "load", "theta1 max [deg]", "theta1 RMSE [deg]", "contour max [mm]",
-                    "contour RMSE [mm]", "paper contour max [mm]"], rows))
-    rows = [[k, _f(v["max_deg"]), _f(v["rmse_deg"]), NA] for k, v in c["rotation"].items()]
-    tables.append(("Table 12: theta1 rotation (+-10 deg sine) at theta2 = 180 deg with 0.91 kg",
-                   "PID with the gains GA-tuned for Table 8.", ["theta1 controller", "max [deg]", "RMSE [deg]", "paper"], rows))
+    for plant in PLANTS:
+        for k, label in (("smc2", "2-SMC, Table 9 gains"), ("tsmc", "TSMC, Table 9 gains"),
+                         ("hosmc", "HOSMC, Table 9 gains"), ("pid", "PID, GA-tuned")):
+            for n in ("zero-load", "payload"):
+                e = c[plant][k][n]
+                th2 = e.get("theta2") or {}
+                rows.append([plant, label, n, _f(e["theta1"]["max_deg"]), _f(e["theta1"]["rmse_deg"]),
+                             _f(th2.get("rmse_deg")), _f(e["contour"]["max_mm"]), _f(e["contour"]["rmse_mm"])])
+    tables.append(("The circle with every theta1 controller of Table 9",
+                   "The paper reports circle results for HOSMC and PID only; 2-SMC and TSMC are run with Table 9's "
+                   "gains in pamid's definitions of the two laws (docs/controllers.md).",
+                   ["plant", "theta1 controller", "load", "theta1 max [deg]", "theta1 RMSE [deg]", "theta2 RMSE [deg]",
+                    "contour max [mm]", "contour RMSE [mm]"], rows))
     return tables
 
 
-def trends(m: dict) -> list[tuple[str, bool]]:
-    """Every judged trend: ``(claim, reproduced)``."""
-    out = [(m["table4"]["trend"]["claim"], m["table4"]["trend"]["reproduced"]),
-           (m["table5"]["trend"]["claim"], m["table5"]["trend"]["reproduced"]),
-           (m["table6"]["trend"]["claim"], m["table6"]["trend"]["reproduced"]),
-           (m["table8_9"]["trend"]["claim"], m["table8_9"]["trend"]["reproduced"])]
-    out += [(t["claim"], t["reproduced"]) for t in m["tables10_12"]["trends"]]
+def trends(m: dict) -> list[list[str]]:
+    """Every judged trend: ``[claim, paper's numbers, nominal, why, realistic, why]``."""
+    out = []
+    for i, t in enumerate(m["trends"]):
+        why = WHY.get(i, {})
+        out.append([t["claim"], "show it" if t["paper"] else "do not show it",
+                    _yes(t["nominal"]), why.get(("nominal", t["nominal"]), ""),
+                    _yes(t["realistic"]), why.get(("realistic", t["realistic"]), "")])
     return out
 
 
@@ -114,30 +196,35 @@ def _figures(m: dict, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from pamid.reproduce.experiments import paper_value
+
     paths = []
-    t8 = m["table8_9"]["controllers"]
-    keys = [k for k in ("hosmc-table5", "hosmc", "pid", "smc2", "tsmc") if k in t8]
-    fig, ax = plt.subplots(figsize=(7.5, 3.4), constrained_layout=True)
-    x = np.arange(len(keys))
-    for i, n in enumerate(("short", "long")):
-        ax.bar(x + (i - 0.5) * 0.38, [max(t8[k]["scenarios"][n]["rmse_deg"], 1e-7) for k in keys], 0.38, label=n)
+    ids = ["t6.20ms.rmse", "t6.10ms.rmse", "t8.hosmc.short.rmse", "t8.hosmc.long.rmse", "t8.pid.short.rmse",
+           "t8.pid.long.rmse", "t10.hosmc.theta1.rmse", "t10.pid.theta1.rmse", "t12.hosmc.rmse", "t12.pid.rmse"]
+    labels = ["T6 20 ms", "T6 10 ms", "T8 HOSMC S", "T8 HOSMC L", "T8 PID S", "T8 PID L", "T10 HOSMC", "T10 PID",
+              "T12 HOSMC", "T12 PID"]
+    fig, ax = plt.subplots(figsize=(9, 3.6), constrained_layout=True)
+    x = np.arange(len(ids))
+    series = [("paper", [paper_value(i) for i in ids])]
+    series += [(p, [m["values"][i][p] for i in ids]) for p in PLANTS]
+    for j, (name, vals) in enumerate(series):
+        ax.bar(x + (j - 1) * 0.27, [max(v if v is not None and math.isfinite(v) else 1e-7, 1e-7) for v in vals],
+               0.27, label=name)
     ax.set_yscale("log")
-    ax.set_xticks(x, ["HOSMC T5", "HOSMC", "PID", "2-SMC", "TSMC"][: len(keys)])
+    ax.set_xticks(x, labels, rotation=30, ha="right", fontsize="small")
     ax.set_ylabel("theta1 RMSE [deg]")
-    ax.set_title("Table 8/9 scenarios: +-10 deg sine", loc="left", fontsize="medium")
-    ax.legend(frameon=False)
+    ax.legend(frameon=False, fontsize="small")
     paths.append(out / "controllers.png")
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
-    c = m["tables10_12"]["circle"]
+    ids = ["t10.hosmc.contour.max", "t10.hosmc.contour.rmse", "t10.pid.contour.max", "t10.pid.contour.rmse"]
     fig, ax = plt.subplots(figsize=(7.5, 3.2), constrained_layout=True)
-    scen = list(next(iter(c.values())))
-    x = np.arange(len(scen))
-    for i, k in enumerate(c):
-        ax.bar(x + (i - 0.5) * 0.38, [c[k][s]["contour"]["max_mm"] for s in scen], 0.38, label=f"theta1 {k}")
-    ax.axhline(m["paper"]["circle_max_contour_mm"], color="k", ls="--", lw=0.8, label="paper max (measured)")
-    ax.set_xticks(x, scen)
-    ax.set_ylabel("contour max error [mm]")
+    x = np.arange(len(ids))
+    series = [("paper", [paper_value(i) for i in ids])] + [(p, [m["values"][i][p] for i in ids]) for p in PLANTS]
+    for j, (name, vals) in enumerate(series):
+        ax.bar(x + (j - 1) * 0.27, [v if v is not None and math.isfinite(v) else 0.0 for v in vals], 0.27, label=name)
+    ax.set_xticks(x, ["HOSMC max", "HOSMC RMSE", "PID max", "PID RMSE"])
+    ax.set_ylabel("contour error, zero load [mm]")
     ax.legend(frameon=False, fontsize="small")
     paths.append(out / "circle.png")
     fig.savefig(paths[-1], dpi=110)
@@ -145,34 +232,57 @@ def _figures(m: dict, out: Path) -> list[Path]:
     return paths
 
 
+def _intro(m: dict) -> list[str]:
+    hw = m["realistic"]
+    sens = hw["sensors"]
+    return [
+        f"The experiments of {CITATION}, run in simulation with the paper's gains and settings; each paper value "
+        "(measured on the arm, identified from its data, or simulated by the paper: the 'paper source' column) "
+        "is shown beside pamid's, with the ratio pamid / paper.",
+        "Two plants: **nominal** is the model of MODEL.md (two axes, Lagrangian coupling, exact sensors); "
+        "**realistic** adds the imperfections of the paper's section 3.1.2 at their documented defaults "
+        "(docs/controllers.md, 'The realistic plant'): valve spool lag 1.6 ms (100 Hz), the 8 ms controller response "
+        "time, a Coulomb friction of the joint (0.002 N m) and of the braid (3 % of each muscle's force), and the "
+        f"sensors: {sens['encoder_counts_per_rev']}-count encoder (Table 1), velocity by its difference, "
+        f"{sens['pressure_noise_kPa']} kPa pressure noise (one step of a 12-bit 0-5 V input reading the 1-5 V, "
+        "0-10 bar sensor). The gains are the paper's, or tuned on the nominal plant; none is tuned on the realistic one.",
+        "The PID of Table 7: kp 200, Ti 0.03, Td 10,000 cannot be read consistently. In the standard form "
+        "u = kp (e + 1/Ti int e + Td de/dt) the derivative time is 10,000 (s or min) against an integral time of "
+        "0.03, and no reading of the command (valve fraction, % or mV of the 0-10 V valve input) and of the error "
+        "(deg or rad) tracks the +-10 deg sine: each saturates the valve or drifts by tens of degrees. pamid's PID "
+        "rows use a parallel PID, u = kp e + ki int e + kd de/dt with e in deg and u the valve command as a fraction "
+        "of full opening ([-1, 1], 5 V +- 5 V), GA-tuned on the Table 8 scenarios; the literal reading is in pamid's "
+        "own column.",
+    ]
+
+
 def write_report(m: dict, out_dir: str | Path, force: bool = False) -> Path:
     """Write ``report.md``, ``report.html``, ``metrics.json`` and the figures into ``out_dir``."""
     out = prepare_output_dir(out_dir, force)
     write_json(out / "metrics.json", m)
     figs = _figures(m, out)
-    stamp = f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}, " + \
-            ("--quick budget" if m["quick"] else "full budget") + f", {m['elapsed_s']:.0f} s"
-    provenance = ("The paper's values are measurements on the real arm, except Table 5's RMSEs (simulations). "
-                  f"'{NA}' marks paper values not available in this workspace: MODEL.md holds Table 4 and Table 5's "
-                  "gains, the project's issue texts Table 5's RMSEs, the Table 6 gains and trend; the paper's "
-                  "abstract the 11.3035 mm circle figure and that HOSMC is more robust than PID; its other "
-                  "tables could not be retrieved.")
-    md = ["# pamid reproduce: the paper's experiments in simulation", "", stamp, "", provenance, "",
-          "## Trends", "", "| claim | pamid |", "|---|---|"]
-    md += [f"| {c} | {_yes(ok)} |" for c, ok in trends(m)]
+    stamp = (f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}, "
+             + ("--quick budget" if m["quick"] else "full budget") + f", {m['elapsed_s']:.0f} s on "
+             f"{platform.processor() or platform.machine()}")
+    intro = _intro(m)
+    th = ["claim", "the paper's numbers", "nominal", "why", "realistic", "why"]
+    md = ["# pamid reproduce: the paper's experiments in simulation", "", stamp, ""]
+    md += [p + "\n" for p in intro]
+    md += ["## Trends", "", "| " + " | ".join(th) + " |", "|---" * len(th) + "|"]
+    md += ["| " + " | ".join(r) + " |" for r in trends(m)]
     for title, note, header, rows in report_tables(m):
         md += ["", f"## {title}", "", note, "", "| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
         md += ["| " + " | ".join(r) + " |" for r in rows]
     md += ["", "![controllers](controllers.png)", "", "![circle](circle.png)", ""]
     write_text(out / "report.md", "\n".join(md) + "\n")
     h = ["<!doctype html><html><head><meta charset='utf-8'><title>pamid reproduce</title>",
-         "<style>body{font-family:sans-serif;max-width:60em;margin:2em auto}table{border-collapse:collapse}"
+         "<style>body{font-family:sans-serif;max-width:70em;margin:2em auto}table{border-collapse:collapse}"
          "td,th{border:1px solid #bbb;padding:.25em .6em;text-align:right}td:first-child{text-align:left}"
-         ".no{color:#b00}.yes{color:#070}</style></head><body>",
-         "<h1>pamid reproduce: the paper's experiments in simulation</h1>", f"<p>{html.escape(stamp)}</p>",
-         f"<p>{html.escape(provenance)}</p>",
-         "<h2>Trends</h2><table><tr><th>claim</th><th>pamid</th></tr>"]
-    h += [f"<tr><td>{html.escape(c)}</td><td class='{'yes' if ok else 'no'}'>{_yes(ok)}</td></tr>" for c, ok in trends(m)]
+         "</style></head><body>",
+         "<h1>pamid reproduce: the paper's experiments in simulation</h1>", f"<p>{html.escape(stamp)}</p>"]
+    h += [f"<p>{html.escape(p).replace('**', '')}</p>" for p in intro]
+    h.append("<h2>Trends</h2><table><tr>" + "".join(f"<th>{html.escape(x)}</th>" for x in th) + "</tr>")
+    h += ["<tr>" + "".join(f"<td>{html.escape(x)}</td>" for x in r) + "</tr>" for r in trends(m)]
     h.append("</table>")
     for title, note, header, rows in report_tables(m):
         h += [f"<h2>{html.escape(title)}</h2><p>{html.escape(note)}</p><table><tr>"
