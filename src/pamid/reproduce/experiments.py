@@ -63,6 +63,19 @@ REALISTIC = {
 }
 PLANTS = ("nominal", "realistic")
 
+_NO_HW = {"enabled": True, "response_time_ms": 0.0, "arm_friction_Nm": 0.0, "braid_friction": 0.0}
+#: the realistic plant's imperfections one at a time (the valve lag is the base of the others:
+#: an instantaneous valve is not a hardware plant)
+ALONE = {
+    "valve lag (1.6 ms)": {"hardware": _NO_HW},
+    "+ response time (8 ms)": {"hardware": {**_NO_HW, "response_time_ms": 8.0}},
+    "+ joint friction (0.002 N m)": {"hardware": {**_NO_HW, "arm_friction_Nm": 0.002}},
+    "+ braid friction (3 %)": {"hardware": {**_NO_HW, "braid_friction": 0.03}},
+    "sensors (encoder, difference velocity, noise)": {"sensors": REALISTIC["sensors"]},
+    "all but the braid friction": {"hardware": {"enabled": True, "braid_friction": 0.0},
+                                   "sensors": REALISTIC["sensors"]},
+}
+
 
 @lru_cache(maxsize=1)
 def paper_rows() -> tuple[dict, ...]:
@@ -111,6 +124,9 @@ def _control_cfg(controller: dict, scenarios: list[dict], plant: str = "nominal"
     if plant == "realistic":
         data["plant"].update(REALISTIC["plant"])
         data["sensors"] = dict(REALISTIC["sensors"])
+    elif isinstance(plant, dict):  # one imperfection alone (:data:`ALONE`)
+        data["plant"]["hardware"] = dict(plant.get("hardware", {"enabled": False}))
+        data["sensors"] = dict(plant.get("sensors", {}))
     if ga:
         data["ga"] = ga
     return ControlConfig.model_validate(data)
@@ -237,6 +253,10 @@ def table8(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
             for n in ("short", "long"):
                 v.put(f"t8.{kind}.{n}.max", plant, runs[kind][n]["theta1"]["max_deg"])
                 v.put(f"t8.{kind}.{n}.rmse", plant, runs[kind][n]["theta1"]["rmse_deg"])
+    out["alone"] = {}
+    for name, plant in ALONE.items():
+        s = _run({"type": "hosmc", "gains": PAPER["table7_hosmc"]}, scen, plant, **kw)
+        out["alone"][name] = {n: _angle(m) for n, m in s.items()}
     log(f"Table 8: HOSMC RMSE short nominal {v.data['t8.hosmc.short.rmse']['nominal']:.3g} deg, "
         f"realistic {v.data['t8.hosmc.short.rmse']['realistic']:.3g} deg")
     return out

@@ -58,43 +58,54 @@ WHY = {
                             "not harder; the paper's larger long-arm RMSE needs model error the nominal plant lacks.",
         ("realistic", True): "friction and the delayed, lagged valve are disturbances whose effect on theta1 grows "
                              "relative to the muscles' authority as the inertia grows.",
-        ("realistic", False): "the imperfections disturb both configurations alike and the friction torque, divided by "
-                              "the smaller J_S, disturbs the short arm more."},
+        ("realistic", False): "the braid friction, a torque independent of the inertia, decelerates the short arm "
+                              "(J_S) 17 times more than the long one (J_L), so here the short arm is the harder one."},
     1: {("nominal", True): "the zero-order hold over a longer sample lets the pure-switching HOSMC (phi = 0) drift "
                            "further between corrections.",
         ("nominal", False): "the nominal plant's model cancellation leaves too little error for the sample time to "
                             "matter.",
         ("realistic", True): "the hold, the 8 ms delay and the encoder's difference velocity all act over a sample, "
                              "so a longer sample amplifies each.",
-        ("realistic", False): "the imperfections dominate the error at both sample times."},
+        ("realistic", False): "the braid friction makes the short arm lose the sine at both sample times (RMSE of "
+                              "degrees), which hides the sampling effect."},
     2: {("nominal", True): "the HOSMC inverts the exact model, a PID only reacts to the error.",
         ("nominal", False): "the tuned PID reached the HOSMC's error on these scenarios.",
         ("realistic", True): "the HOSMC's model feedforward and switching term reject the friction that a PID only "
                              "meets through its error.",
-        ("realistic", False): "the HOSMC's model-based terms amplify the encoder's quantised difference velocity and "
-                              "the delay more than the PID's feedback does."},
-    3: {("nominal", True): "the PID, tuned for both axes at once, loses more on the heavier long arm.",
+        ("realistic", False): "on the short arm the unmodelled braid friction corrupts the HOSMC's model-based "
+                              "acceleration (e'' from the pressures) and its error reaches the PID's; on the long arm "
+                              "the HOSMC still wins."},
+    3: {("nominal", True): "the HOSMC's error is near zero on both axes while the tuned PID's is slightly larger on "
+                           "the heavier long arm.",
         ("nominal", False): "the tuned PID's error barely depends on the inertia, which the valve's authority dwarfs.",
-        ("realistic", True): "the long arm's inertia slows the PID's recovery from friction more than the HOSMC's.",
+        ("realistic", True): "the HOSMC loses its advantage on the short arm to the braid friction but keeps it on the "
+                             "long arm.",
         ("realistic", False): "the friction torque divided by the smaller J_S disturbs the short arm more, for both "
                               "controllers."},
     4: {("nominal", True): "the HOSMC inverts the model, the PID lags the circle's theta1 reference.",
         ("nominal", False): "the PID's theta1 error matched the HOSMC's on the circle.",
-        ("realistic", True): "as in Table 8: the HOSMC's model terms reject the friction.",
+        ("realistic", True): "on the circle theta2 keeps the arm between a quarter and two thirds of J_L, where the "
+                             "friction's effect is small and the HOSMC keeps its model advantage.",
         ("realistic", False): "as in Table 8: the quantised velocity and the delay hurt the HOSMC more."},
-    5: {("nominal", True): "with theta2 common to both, the smaller theta1 error gives the smaller contour error.",
+    5: {("nominal", True): "theta2's error is common to both, and the PID's theta1 error of degrees moves the end "
+                           "point off the circle wherever the circle is not tangent to theta1's arc.",
         ("nominal", False): "the contour error is dominated by theta2's PID, common to both, so theta1's controller "
                             "barely changes it (the paper's own contour RMSE is smaller with PID).",
-        ("realistic", True): "the smaller theta1 error outweighs theta2's common share of the contour error.",
+        ("realistic", True): "as on the nominal plant: the PID's theta1 error of degrees outweighs theta2's common "
+                             "share (the paper measured the opposite order of contour RMSEs).",
         ("realistic", False): "the contour error is dominated by theta2's PID, common to both (the paper's own contour "
                               "RMSE is smaller with PID)."},
     6: {("nominal", True): "the payload only adds inertia, which the HOSMC's switching term absorbs.",
-        ("nominal", False): "the controller's model has no payload, and the mismatch shows.",
-        ("realistic", True): "the payload's inertia is small beside the friction and delay that set the error.",
+        ("nominal", False): "the HOSMC's circle errors are of order 1e-4 deg, so the unmodelled payload's small "
+                            "absolute effect is a large fraction of them.",
+        ("realistic", True): "the friction-driven error hardly changes with the payload's extra inertia (0.91 kg at "
+                             "the end point).",
         ("realistic", False): "the unmodelled payload inertia changes the error by more than a fifth."},
-    7: {("nominal", True): "the tuned PID, tuned without the payload, loses most where the inertia is largest.",
+    7: {("nominal", True): "the PID, tuned without the payload, cannot match the HOSMC's model inversion at the "
+                           "largest inertia.",
         ("nominal", False): "the GA-tuned PID is far better than the paper's PID and stays within a factor 5.",
-        ("realistic", True): "the PID meets the friction and the unmodelled payload only through its error.",
+        ("realistic", True): "at J_L plus the payload the friction barely disturbs the HOSMC, while the PID's lag "
+                             "stays.",
         ("realistic", False): "the GA-tuned PID is far better than the paper's PID and stays within a factor 5."},
 }
 
@@ -160,6 +171,23 @@ def report_tables(m: dict) -> list[tuple[str, str, list[str], list[list[str]]]]:
                    "of the command.",
                    ["plant", "controller", "short max [deg]", "short RMSE [deg]", "long max [deg]", "long RMSE [deg]",
                     "saturated (worst)"], rows))
+    alone = t8.get("alone", {})
+    if alone:
+        base = t8["runs"]
+
+        def sat(runs):
+            return f"{100 * max(runs['short']['saturation_fraction'], runs['long']['saturation_fraction']):.0f} %"
+
+        rows = [["nominal", _f(base["nominal"]["hosmc"]["short"]["rmse_deg"]),
+                 _f(base["nominal"]["hosmc"]["long"]["rmse_deg"]), sat(base["nominal"]["hosmc"])]]
+        rows += [[name, _f(r["short"]["rmse_deg"]), _f(r["long"]["rmse_deg"]), sat(r)] for name, r in alone.items()]
+        rows.append(["realistic (all)", _f(base["realistic"]["hosmc"]["short"]["rmse_deg"]),
+                     _f(base["realistic"]["hosmc"]["long"]["rmse_deg"]), sat(base["realistic"]["hosmc"])])
+        tables.append(("The realistic plant's imperfections one at a time (Table 8, HOSMC with Table 7's gains)",
+                       "Paper: 0.11126 deg (short), 0.090299 deg (long). A friction torque does not depend on the "
+                       "inertia, so it decelerates the short arm J_L/J_S = 7.7 times more than the long one, and the "
+                       "HOSMC's model (its e'' from the measured pressures) does not know it.",
+                       ["plant", "short RMSE [deg]", "long RMSE [deg]", "saturated (worst)"], rows))
     c = m["tables10_12"]["circle"]
     rows = []
     for plant in PLANTS:
