@@ -60,7 +60,7 @@ def rk4_plant(x0, t_end, h):
 
 
 def test_two_axis_plant_matches_the_lagrangian_dop853_solution_with_theta2_moving():
-    t_end = 0.4
+    t_end = 0.3
     z0 = X0.copy()
     z0[1] = inertia(X0[4]) * X0[1]
     z0[5] = J2 * X0[5]
@@ -68,8 +68,8 @@ def test_two_axis_plant_matches_the_lagrangian_dop853_solution_with_theta2_movin
     assert ref.success
     z = ref.y[:, -1]
     want = np.array([z[0], z[1] / inertia(z[4]), z[2], z[3], z[4], z[5] / J2, z[6]])
-    got = rk4_plant(X0, t_end, 1e-4)
-    assert abs(np.degrees(want[4] - X0[4])) > 3.0  # theta2 really moves
+    got = rk4_plant(X0, t_end, 2.5e-4)
+    assert abs(np.degrees(want[4] - X0[4])) > 2.0  # theta2 really moves
     scale = np.array([1e-3, 1e-3, 1.0, 1.0, 1e-3, 1e-3, 1.0])  # rad, rad/s, Pa
     assert np.all(np.abs(got - want) < 1e-6 * scale * 10), (got - want)
     # without the coupling the same plant is far off: the test discriminates

@@ -18,8 +18,11 @@ All values are configuration.
 
 The two-axis plant stacks the arm (MODEL.md) and this axis: states
 ``(theta1, omega1, p_a, p_b, theta2, omega2, p2)``, inputs ``(u_cmd, p2_cmd, tau_load)``;
-the arm's inertia follows the *state* theta2 (MODEL.md section 2). With ``active = 0`` in
-the constants the R axis is frozen at its initial state (single-axis runs).
+the arm's inertia follows the *state* theta2 (MODEL.md section 2), and the two axes are
+one Lagrangian system (T = 1/2 J(theta2) omega1^2 + 1/2 J2 omega2^2): theta1 feels
+-J'(theta2) omega2 omega1, theta2 the centrifugal 1/2 J'(theta2) omega1^2
+(:func:`two_axis_derivative`). With ``active = 0`` in the constants the R axis is frozen at
+its initial state (single-axis runs), and both coupling terms are zero.
 """
 
 from __future__ import annotations

@@ -107,7 +107,7 @@ class Budget:
     sine_duration_s: float
 
 
-QUICK = Budget(80, 200, True, 40, 25, 10.0)
+QUICK = Budget(40, 100, True, 24, 15, 10.0)
 FULL = Budget(500, 200, True, 100, 50, 20.0)
 
 
@@ -309,13 +309,19 @@ def circles(b: Budget, pid_gains: dict, v: _Values, log: Callable[[str], None]) 
     return out
 
 
+#: a "smaller" that a trend claims must be clear: by more than this factor
+CLEAR = 1.1
+
+
 def _lt(a, b) -> bool:
-    return a is not None and b is not None and math.isfinite(a) and a < b
+    """``a`` clearly below ``b`` (``CLEAR * a < b``), both finite."""
+    return a is not None and b is not None and math.isfinite(a) and math.isfinite(b) and CLEAR * a < b
 
 
 def judge_trends(values: dict) -> list[dict]:
     """Each trend of the paper, judged on both plants: ``{claim, paper, nominal, realistic}``
-    (``paper``: whether the paper's own numbers show it; the plants' entries are booleans)."""
+    (``paper``: whether the paper's own numbers show it; the plants' entries are booleans). A
+    claimed "smaller" or "larger" holds when it is clear, by more than :data:`CLEAR`."""
     def val(row_id, plant):
         return values.get(row_id, {}).get(plant) if plant != "paper" else paper_value(row_id)
 
@@ -323,21 +329,21 @@ def judge_trends(values: dict) -> list[dict]:
         return {p: bool(test(lambda r, p=p: val(r, p))) for p in ("paper",) + PLANTS}
 
     def within(x):
-        return lambda g: _lt(abs(g(f"t11.hosmc.{x}.rmse") / g(f"t10.hosmc.{x}.rmse") - 1.0), 0.2)
+        return lambda g: abs(g(f"t11.hosmc.{x}.rmse") / g(f"t10.hosmc.{x}.rmse") - 1.0) < 0.2
 
     trends = [
-        ("Table 5: the HOSMC's RMSE is larger at theta2 = 180 deg (long) than at 0 (short)",
+        ("Table 5: the HOSMC's RMSE is clearly larger at theta2 = 180 deg (long) than at 0 (short)",
          lambda g: _lt(g("t5.short.rmse"), g("t5.long.rmse"))),
-        ("Table 6: sampling at 20 ms gives larger errors (max and RMSE) than at 10 ms",
+        ("Table 6: sampling at 20 ms gives clearly larger errors (max and RMSE) than at 10 ms",
          lambda g: _lt(g("t6.10ms.rmse"), g("t6.20ms.rmse")) and _lt(g("t6.10ms.max"), g("t6.20ms.max"))),
-        ("Table 8: HOSMC tracks better than PID on both axes (RMSE, short and long)",
+        ("Table 8: HOSMC tracks clearly better than PID on both axes (RMSE, short and long)",
          lambda g: _lt(g("t8.hosmc.short.rmse"), g("t8.pid.short.rmse"))
          and _lt(g("t8.hosmc.long.rmse"), g("t8.pid.long.rmse"))),
-        ("Table 8: the HOSMC's advantage over PID is larger on the long axis (RMSE difference)",
+        ("Table 8: the HOSMC's advantage over PID is clearly larger on the long axis (RMSE difference)",
          lambda g: _lt(g("t8.pid.short.rmse") - g("t8.hosmc.short.rmse"), g("t8.pid.long.rmse") - g("t8.hosmc.long.rmse"))),
-        ("Table 10: on the circle, theta1 HOSMC gives a smaller theta1 error than theta1 PID",
+        ("Table 10: on the circle, theta1 HOSMC gives a clearly smaller theta1 RMSE than theta1 PID",
          lambda g: _lt(g("t10.hosmc.theta1.rmse"), g("t10.pid.theta1.rmse"))),
-        ("Table 10: on the circle, theta1 HOSMC gives a smaller contour RMSE than theta1 PID",
+        ("Table 10: on the circle, theta1 HOSMC gives a clearly smaller contour RMSE than theta1 PID",
          lambda g: _lt(g("t10.hosmc.contour.rmse"), g("t10.pid.contour.rmse"))),
         ("Table 11: the 0.91 kg payload changes the HOSMC's circle errors by less than 20 % (robustness)",
          lambda g: within("theta1")(g) and within("contour")(g)),

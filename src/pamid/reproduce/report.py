@@ -9,6 +9,7 @@ import base64
 import datetime as _dt
 import html
 import math
+import os
 import platform
 from pathlib import Path
 
@@ -291,7 +292,7 @@ def write_report(m: dict, out_dir: str | Path, force: bool = False) -> Path:
     figs = _figures(m, out)
     stamp = (f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}, "
              + ("--quick budget" if m["quick"] else "full budget") + f", {m['elapsed_s']:.0f} s on "
-             f"{platform.processor() or platform.machine()}")
+             f"{platform.machine()}, {os.cpu_count()} cores; 'clearly' in a trend: by more than 10 %")
     intro = _intro(m)
     th = ["claim", "the paper's numbers", "nominal", "why", "realistic", "why"]
     md = ["# pamid reproduce: the paper's experiments in simulation", "", stamp, ""]
