@@ -29,17 +29,18 @@ RK4 of the loop cannot do that: a step across the jump makes an O(h) error, a fl
 about 1e-8 rad and 3e-3 Pa seen from 16 substeps on. The convergence check therefore
 uses 2 and 4 substeps (5 and 2.5 ms), where the 4th-order error is 15x the floor or more.
 
-Measured (substeps: max |loop - DOP853| over the 201 samples; b crosses Cr at sample 66,
-a at 189):
-2: theta1 6.1e-6 rad, p_a 0.65 Pa, p_b 0.72 Pa, theta2 1.4e-7 rad, p2 1.2 Pa;
-4: theta1 3.9e-7 rad, p_a 0.044 Pa, p_b 0.044 Pa, theta2 6.7e-9 rad, p2 0.058 Pa;
-10 (the 1 ms default): theta1 1.1e-8 rad, p_a 4.6e-3 Pa, p_b 2.2e-3 Pa, theta2 1.5e-10 rad,
-p2 1.3e-3 Pa.
-The tolerances are about 3x these at 2 and 4 substeps, 4-9x at 10, where the pressures'
-error is mostly the erratic O(h) jump error. Halving the step from 5 ms divides the error
-by 15-16 for the arm's states and by 21 for theta2 and p2 (pre-asymptotic: the R axis
-has a fast mode, B2/J2 = 125 /s, h lambda = 0.3 at 2.5 ms; the ratio falls to 18 at
-4 -> 8 substeps and 17 at 8 -> 16).
+The plant includes the Lagrangian coupling of the two axes (J' omega2 omega1 on theta1, the
+centrifugal 1/2 J' omega1^2 on theta2), restated here from the inertia formula.
+Measured (substeps: max |loop - DOP853| over the 201 samples):
+2: theta1 4.9e-6 rad, p_a 0.54 Pa, p_b 0.55 Pa, theta2 1.2e-7 rad, p2 1.1 Pa;
+4: theta1 3.1e-7 rad, p_a 0.053 Pa, p_b 0.034 Pa, theta2 5.4e-9 rad, p2 0.053 Pa;
+10 (the 1 ms default): theta1 2.4e-8 rad, p_a 2.4e-3 Pa, p_b 1.3e-2 Pa, theta2 8.5e-10 rad,
+p2 7.3e-3 Pa.
+The tolerances are about 3-4x these at 2 and 4 substeps, 3-8x at 10, where the errors are
+mostly the erratic O(h) jump error, which the coupling carries between the axes. Halving the
+step from 5 ms divides the error by 16 for theta1 and p_b, 10 for p_a (its jump error is
+already a part of it at 2.5 ms) and by 21-23 for theta2 and p2 (pre-asymptotic: the R axis
+has a fast mode, B2/J2 = 125 /s, h lambda = 0.3 at 2.5 ms).
 The DOP853 reference itself moves by under 3e-9 rad and 2e-3 Pa from rtol 1e-10 to 1e-12.
 
 The law is defined at module level: ``kernel_for`` compiles one kernel per law object
@@ -81,7 +82,7 @@ ROWS = {"theta1": (0, 0), "p_a": (3, 2), "p_b": (4, 3), "theta2": (1, 4), "p2": 
 TOL = {
     2: {"theta1": 2e-5, "p_a": 2.0, "p_b": 2.0, "theta2": 5e-7, "p2": 4.0},
     4: {"theta1": 1.2e-6, "p_a": 0.15, "p_b": 0.15, "theta2": 2.5e-8, "p2": 0.2},
-    10: {"theta1": 5e-8, "p_a": 0.02, "p_b": 0.02, "theta2": 6e-10, "p2": 5e-3},
+    10: {"theta1": 1e-7, "p_a": 0.02, "p_b": 0.04, "theta2": 3e-9, "p2": 0.02},
 }
 
 
@@ -155,8 +156,11 @@ class RestatedPlant:
         target = patm + min(max(p2_cmd, 0.0), ra.p_max_gauge)
         length = ra.L0 - ra.lever * th2
         force = max((p2 - patm) * (3.0 * length * length - ra.b ** 2) * self.kn2, 0.0)
-        dom2 = (ra.lever * force - ra.stiffness * th2 - ra.preload - ra.damping * om2) / ra.inertia
-        return np.array([om, (r * (fb - fa) - p["B"] * om - tau) / inertia, dpa, dpb, om2, dom2,
+        # the Lagrangian coupling of T = 1/2 J(theta2) om^2 + 1/2 J2 om2^2: d/dt(J om) = tau1 and
+        # J2 om2' = tau2 + 1/2 J'(theta2) om^2, with J' the derivative of the inertia above
+        dj = ((p["J_L"] - p["J_S"]) / (rmax2 - rmin2) + a.payload) * 2.0 * a.link2 * a.link3 * math.sin(th2)
+        dom2 = (ra.lever * force - ra.stiffness * th2 - ra.preload - ra.damping * om2 + 0.5 * dj * om * om) / ra.inertia
+        return np.array([om, (r * (fb - fa) - p["B"] * om - tau - dj * om2 * om) / inertia, dpa, dpb, om2, dom2,
                          (target - p2) / ra.tau])
 
     def choke_events(self, u_cmd):
@@ -314,8 +318,10 @@ def test_loop_matches_dop853(reference, loop_traces, substeps):
 
 def test_error_falls_as_h4(reference, loop_traces):
     """RK4 is 4th order: from 5 to 2.5 ms the error falls about 16x (8x would be 3rd order,
-    32x 5th); theta2 and p2 measure 21x, not yet asymptotic (module docstring)."""
+    32x 5th); theta2 and p2 measure 21-23x, not yet asymptotic, p_a 10x with its choke jump's
+    O(h) error already a part (module docstring)."""
     coarse = errors(loop_traces[2], reference[0])
     fine = errors(loop_traces[4], reference[0])
     ratios = {k: coarse[k] / fine[k] for k in coarse}
-    assert all(11.0 < r < 24.0 for r in ratios.values()), ratios
+    assert all(9.0 < r < 26.0 for r in ratios.values()), ratios
+    assert 14.0 < ratios["theta1"] < 18.0, ratios  # the tracked state: clean 4th order
