@@ -21,7 +21,7 @@ The PID gains of Table 7 (kp 200, Ti 0.03, Td 10,000) cannot be read consistentl
 standard form u = kp (e + 1/Ti int e + Td de/dt) the derivative time of 10,000 s (or min) is
 ten orders of magnitude beyond the 0.03 s integral time, and no reading of the command
 (valve fraction, % or mV of the 0-10 V valve signal) and the error (deg or rad) tracks the
-+-10 deg sine: every one saturates the valve or drifts by tens of degrees (measured; the
++-10 deg sine: their RMSEs are 4.8 to 33 deg, most with the valve saturated (measured; the
 report shows the literal reading in valve fraction per deg). pamid's PID rows therefore use
 a parallel PID on the error in deg, GA-tuned on the Table 8 scenarios with the budget of the
 other tuned controllers.

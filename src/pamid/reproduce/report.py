@@ -278,7 +278,8 @@ def _intro(m: dict) -> list[str]:
         "The PID of Table 7: kp 200, Ti 0.03, Td 10,000 cannot be read consistently. In the standard form "
         "u = kp (e + 1/Ti int e + Td de/dt) the derivative time is 10,000 (s or min) against an integral time of "
         "0.03, and no reading of the command (valve fraction, % or mV of the 0-10 V valve input) and of the error "
-        "(deg or rad) tracks the +-10 deg sine: each saturates the valve or drifts by tens of degrees. pamid's PID "
+        "(deg or rad) tracks the +-10 deg sine: their RMSEs are 4.8 to 33 deg, most with the valve saturated. "
+        "pamid's PID "
         "rows use a parallel PID, u = kp e + ki int e + kd de/dt with e in deg and u the valve command as a fraction "
         "of full opening ([-1, 1], 5 V +- 5 V), GA-tuned on the Table 8 scenarios; the literal reading is in pamid's "
         "own column.",
