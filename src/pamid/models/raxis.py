@@ -18,8 +18,11 @@ All values are configuration.
 
 The two-axis plant stacks the arm (MODEL.md) and this axis: states
 ``(theta1, omega1, p_a, p_b, theta2, omega2, p2)``, inputs ``(u_cmd, p2_cmd, tau_load)``;
-the arm's inertia follows the *state* theta2 (MODEL.md section 2). With ``active = 0`` in
-the constants the R axis is frozen at its initial state (single-axis runs).
+the arm's inertia follows the *state* theta2 (MODEL.md section 2), and the two axes are
+one Lagrangian system (T = 1/2 J(theta2) omega1^2 + 1/2 J2 omega2^2): theta1 feels
+-J'(theta2) omega2 omega1, theta2 the centrifugal 1/2 J'(theta2) omega1^2
+(:func:`two_axis_derivative`). With ``active = 0`` in the constants the R axis is frozen at
+its initial state (single-axis runs), and both coupling terms are zero.
 """
 
 from __future__ import annotations
@@ -32,13 +35,14 @@ from numba import njit
 from numba.extending import register_jitable
 
 from pamid.control.laws import pid_update
-from pamid.models.arm import (ARM_CONSTANTS, ARM_PARAMS, L2, L3, N_CONSTS as ARM_K, PATM, ArmModel, arm_dynamics,
-                              arm_inertia, arm_state_ok, muscle_turns)
+from pamid.models.arm import (ARM_CONSTANTS, ARM_PARAMS, J_L, J_S, L2, L3, N_CONSTS as ARM_K, PATM, PAYLOAD, RSPAN2,
+                              ArmModel, arm_dynamics, arm_inertia, arm_state_ok, muscle_turns)
 from pamid.models.base import Model, ParamSpec, column_forms, extend_layout, kernel
 from pamid.models.ops import clip, col, maximum
+from pamid.models.vmath import vcos
 from pamid.sim.status import Status
 
-__all__ = ["RAxis", "TwoAxisPlant", "TwoAxisInputs", "arm_closed_loop", "arm_scenarios", "arm_report"]
+__all__ = ["RAxis", "TwoAxisPlant", "arm_inertia_slope", "TwoAxisInputs", "arm_closed_loop", "arm_scenarios", "arm_report"]
 
 #: rows of the two-axis plant's packed constants: the arm's, then the R axis's
 TWO_AXIS_CONSTANTS = extend_layout(ARM_CONSTANTS, "TwoAxisRows", (
@@ -112,20 +116,39 @@ def raxis_derivatives(theta2, omega2, p2, p_cmd, c, w=None):
     return omega2 * active, domega * active, (target - p2) / col(c, TAU2, w) * active
 
 
+@register_jitable(inline="always")
+def arm_inertia_slope(theta2, c, w=None):
+    """dJ/dtheta2 (kg m^2/rad) of :func:`~pamid.models.arm.arm_inertia`, payload included:
+    ((J_L - J_S) / (rho_max^2 - rho_min^2) + m) * 2 L2 L3 sin(theta2)."""
+    l2 = col(c, L2, w)
+    l3 = col(c, L3, w)
+    js = col(c, J_S, w)
+    sin2 = vcos(theta2 - 0.5 * math.pi)
+    return ((col(c, J_L, w) - js) / col(c, RSPAN2, w) + col(c, PAYLOAD, w)) * (2.0 * l2 * l3 * sin2)
+
+
 @kernel
 def two_axis_derivative(x, u, c, dx, w):
     """Lane ``w`` of the two-axis plant's derivative (SI): the arm (MODEL.md) with its inertia
     at the *state* theta2 = ``x[4]``, and the R axis; inputs (u_cmd, p2_cmd [Pa gauge],
-    tau_load [N m])."""
+    tau_load [N m]).
+
+    The two axes are one Lagrangian system, T = 1/2 J(theta2) omega1^2 + 1/2 J2 omega2^2:
+    d/dt(J omega1) = tau1 gives ``J omega1' = tau1 - J'(theta2) omega2 omega1``, and theta2
+    feels the centrifugal reaction, ``J2 omega2' = tau2 + 1/2 J'(theta2) omega1^2``. With the
+    R axis frozen (``active = 0``, omega2 = 0) both terms are exactly zero.
+    """
     inv_j = 1.0 / arm_inertia(x[4, w], c, w)
     d0, d1, d2, d3 = arm_dynamics(x[0, w], x[1, w], x[2, w], x[3, w], u[0, w], inv_j, u[2, w], c, w)
     e0, e1, e2 = raxis_derivatives(x[4, w], x[5, w], x[6, w], u[1, w], c, w)
+    dj = arm_inertia_slope(x[4, w], c, w)
+    omega1 = x[1, w]
     dx[0, w] = d0
-    dx[1, w] = d1
+    dx[1, w] = d1 - dj * x[5, w] * omega1 * inv_j
     dx[2, w] = d2
     dx[3, w] = d3
     dx[4, w] = e0
-    dx[5, w] = e1
+    dx[5, w] = e1 + 0.5 * dj * omega1 * omega1 / col(c, J2, w) * col(c, ACTIVE, w)
     dx[6, w] = e2
 
 
@@ -331,6 +354,9 @@ class TwoAxisInputs:
         External torque on theta1 (N m).
     circle : ndarray, shape (5,)
         (active, x_c, y_c, radius, unused) for the contour error (m); link lengths from c_plant.
+    hardware : bool
+        The plant is :class:`~pamid.models.arm_hardware.HardwarePlant` (``c_plant`` and ``x0``
+        are its own).
     """
 
     ref1: np.ndarray
@@ -347,6 +373,7 @@ class TwoAxisInputs:
     velocity: int = 0
     tau_load: np.ndarray | None = None
     circle: np.ndarray | None = None
+    hardware: bool = False
 
     def plant_inputs(self):
         """The generic closed-loop inputs (:class:`~pamid.control.loop.PlantInputs`)."""
@@ -360,7 +387,12 @@ class TwoAxisInputs:
         sig = np.ascontiguousarray(np.column_stack([np.asarray(self.ref2, float)[:, 0], noise[:, 0], noise[:, 1], tau]))
         g2 = np.asarray(self.g2, float)
         prm = np.array([*g2[:6], self.quantum1, self.quantum2, float(self.velocity), *circ[:4]])
-        return PlantInputs(adapter=arm_closed_loop(), model_class=TwoAxisPlant, ref=ref1, x0=np.asarray(self.x0, float),
+        adapter, model_class = arm_closed_loop(), TwoAxisPlant
+        if self.hardware:
+            from pamid.models.arm_hardware import HardwarePlant, hardware_closed_loop
+
+            adapter, model_class = hardware_closed_loop(), HardwarePlant
+        return PlantInputs(adapter=adapter, model_class=model_class, ref=ref1, x0=np.asarray(self.x0, float),
                            c_plant=np.asarray(self.c_plant, float), c_ctrl=np.asarray(self.c_ctrl, float), ts=self.ts,
                            substeps=self.substeps, signals=sig, params=prm, command_range=(-1.0, 1.0), hold=0.0)
 
@@ -385,6 +417,7 @@ def arm_scenarios(cfg) -> list:
 
     arm: ArmModel = cfg.constants.model()
     ra = cfg.plant.raxis
+    hw = cfg.plant.hardware
     raxis = RAxis(tau=ra.tau_s, p_max_gauge=ra.p_max_bar * 1e5, lever=ra.lever_mm * 1e-3,
                   stiffness=ra.stiffness_Nm_per_rad, preload=ra.preload_Nm, inertia=ra.inertia_kgm2,
                   damping=ra.damping_Nms_per_rad)
@@ -413,7 +446,18 @@ def arm_scenarios(cfg) -> list:
         if ref2 is None:
             ref2 = refs.step(t, [], [], initial=math.radians(sc.theta2_deg))
         plant = TwoAxisPlant(arm=replace(arm, payload=arm.payload + sc.payload_kg), raxis=raxis)
-        c_plant, ok = plant.pack(ARM_PARAMS.to_si(plant_vals)[None, :], active=two_axis)
+        if hw.enabled:
+            from pamid.models.arm_hardware import Hardware, HardwarePlant
+
+            plant = HardwarePlant(arm=plant.arm, raxis=raxis, hardware=Hardware(
+                valve_tau=hw.valve_tau_ms * 1e-3, delay=hw.response_time_ms * 1e-3, arm_friction=hw.arm_friction_Nm,
+                braid_friction=hw.braid_friction, friction_velocity=math.radians(hw.friction_velocity_deg_s)))
+            if hw.response_time_ms * 1e-3 >= ts:
+                raise ConfigError(f"the controller's response time {hw.response_time_ms:g} ms must be shorter than "
+                                  f"the sample time {ts * 1e3:g} ms", where="plant.hardware.response_time_ms")
+            c_plant, ok = plant.pack(ARM_PARAMS.to_si(plant_vals)[None, :], active=two_axis, step=ts / substeps)
+        else:
+            c_plant, ok = plant.pack(ARM_PARAMS.to_si(plant_vals)[None, :], active=two_axis)
         if not ok[0]:
             raise ConfigError("the plant parameters are physically invalid", where="plant")
         on = sim.start_on_reference
@@ -423,6 +467,8 @@ def arm_scenarios(cfg) -> list:
         x0 = np.array([ref1[0, 0] if on else 0.0, ref1[1, 0] if on else 0.0,
                        sim.initial_pressure_kPa[0] * 1e3, sim.initial_pressure_kPa[1] * 1e3,
                        th2_0, ref2[1, 0] if (on and two_axis) else 0.0, p2_0])
+        if hw.enabled:
+            x0 = np.concatenate([x0, [0.0, 0.0]])  # the valve at neutral, the clock at the sample
         rng = np.random.default_rng([cfg.seed, index])
         noise = rng.normal(0.0, cfg.sensors.pressure_noise_kPa * 1e3, size=(t.size, 2)) \
             if cfg.sensors.pressure_noise_kPa > 0 else None
@@ -437,7 +483,7 @@ def arm_scenarios(cfg) -> list:
                             quantum1=q, quantum2=q if two_axis else 0.0, pressure_noise=noise,
                             velocity=1 if cfg.sensors.velocity == "difference" else 0,
                             tau_load=np.full(t.size, sc.tau_load_Nm),
-                            circle=np.array([1.0, *circ, 0.0]) if circ else None)
+                            circle=np.array([1.0, *circ, 0.0]) if circ else None, hardware=hw.enabled)
         info = {"two_axis": two_axis, "circle": circ, "xy_ref": xy, "ref2": np.ascontiguousarray(ref2.T)}
         out.append(Scenario(sc.name, t, inp.plant_inputs(), sc.weight, info))
     return out
