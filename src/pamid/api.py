@@ -322,7 +322,6 @@ def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None =
     cfg = _as_config(config, overrides)
     _set_threads(cfg)
     problem = build_problem(cfg)
-    g = cfg.ga
     _, _, fixed, initial = cfg.bounds()
     seeds = None
     if initial:
@@ -709,7 +708,6 @@ def tune_controller(config, *, overrides: Mapping | None = None,
     """
     cfg = _as_control_config(config, overrides)
     problem = _tuning_problem(cfg)
-    g = cfg.ga
     from pamid.control.gains import default_values
 
     spec = problem.spec

@@ -267,6 +267,14 @@ def _print_summary(result, title: str) -> None:
     out.print(m)
 
 
+def _read_first(config: Path) -> None:
+    """Read the config's YAML with the bounded reader alone (it imports only yaml), so that a
+    hostile or broken file is one line before the simulator and pandas are loaded."""
+    from pamid.io.yamlfile import read_yaml
+
+    read_yaml(config)
+
+
 def _with_compute(cfg, scheduler: str | None, workers: str | None):
     """The config with its ``compute`` section replaced by ``--scheduler`` / ``--workers``."""
     if scheduler is None and workers is None:
@@ -306,6 +314,7 @@ def identify(
     convergence.png and summary.md to the output directory.
     """
     with _friendly_errors():
+        _read_first(config)
         from pamid import api
         from pamid.io.config import load_identify_config
         from pamid.io.report import write_identification
@@ -356,6 +365,7 @@ def simulate(
     outputs in the log's columns and units), fit_<log>.png and summary.md.
     """
     with _friendly_errors():
+        _read_first(config)
         from pamid import api
         from pamid.io.config import load_identify_config
         from pamid.io.report import write_simulation
@@ -405,6 +415,7 @@ def assess(
     profiles.png and summary.md.
     """
     with _friendly_errors():
+        _read_first(config)
         from pamid import api
         from pamid.io.config import load_identify_config
         from pamid.io.report import write_assessment
@@ -441,6 +452,7 @@ def synth(
 ) -> None:
     """Make synthetic logs from a parameter set and an excitation (see configs/synth-sample.yaml)."""
     with _friendly_errors():
+        _read_first(config)
         from pamid import api
         from pamid.io.config import load_synth_config
 
@@ -493,6 +505,7 @@ def control(
     summary.md.
     """
     with _friendly_errors():
+        _read_first(config)
         from pamid import api
         from pamid.io.control_config import load_control_config
         from pamid.io.report import write_control
@@ -529,6 +542,7 @@ def tune_controller(
     Writes gains.yaml, metrics.json, history.parquet, traces.parquet, plots and summary.md.
     """
     with _friendly_errors():
+        _read_first(config)
         from pamid import api
         from pamid.io.control_config import load_control_config
         from pamid.io.report import write_control

@@ -287,3 +287,24 @@ def test_closed_loop_beyond_the_limit_is_one_line(root, tmp_path, where):
     with pytest.raises(ConfigError, match=re.escape(f"t.yaml: {key}: 1e+12 s at sample_time_ms")):
         load_control_config(p)
     one_error_line(*(lambda r: (r.output, r.exit_code))(invoke("control", p, "--out", tmp_path / "o")))
+
+
+def test_an_alias_bomb_is_one_line_before_the_process_reaches_200_mb(tmp_path):
+    """The whole `pamid identify` process, not only the loader: the bounded reader runs
+    before the simulator and pandas are imported, so the refusal costs tens of MB."""
+    import subprocess
+    import sys
+
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 9)]
+    lines += ["ga: {population: *a8}", "experiments: [{log: x.csv}]"]
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text("\n".join(lines) + "\n")
+    probe = ("import resource, subprocess, sys; "
+             "r = subprocess.run([sys.executable, '-m', 'pamid', 'identify', sys.argv[1]], capture_output=True, "
+             "text=True); print(r.returncode); print(r.stderr.strip()); "
+             "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    out = subprocess.run([sys.executable, "-c", probe, str(bomb)], capture_output=True, text=True, timeout=120)
+    code, err, peak_kb = out.stdout.strip().splitlines()
+    assert code == "1" and "aliases" in err and "\n" not in err
+    assert int(peak_kb) < 200 * 1024, f"peak {int(peak_kb) / 1024:.0f} MB"

@@ -409,7 +409,7 @@ class IslandSearch:
 
     def _boundary(self, st: IslandState) -> None:
         """Migration, then restarts, in place."""
-        opt, isl = self.options, self.islands
+        isl = self.islands
         k = isl.count
         if k > 1 and isl.migrants:
             master = _generator(st.master)
