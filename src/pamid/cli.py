@@ -549,6 +549,38 @@ def tune_controller(
         _warn_unstable(result)
 
 
+def _print_examples() -> None:
+    from pamid.examples import EXAMPLES, names
+
+    for n in names():
+        e = EXAMPLES[n]
+        out.print(f"{n:<12} pamid {e.command}: {e.summary}", highlight=False, soft_wrap=True)
+
+
+@app.command()
+def example(
+    name: Optional[str] = typer.Argument(None, metavar="NAME", show_default=False,
+                                         help="The example (see --list)."),
+    folder: Optional[Path] = typer.Argument(None, metavar="[DIR]", show_default=False,
+                                            help="A new or empty folder to write (default: NAME)."),
+    list_: bool = typer.Option(False, "--list", help="List the examples and exit."),
+) -> None:
+    """Write a shipped example into a folder, ready to run: its config, the logs it reads and a
+    README.md (e.g. `pamid example quickstart q && pamid identify q/quickstart.yaml`)."""
+    with _friendly_errors():
+        if list_ or name is None:
+            _print_examples()
+            return
+        from pamid import examples
+
+        target = folder if folder is not None else Path(name)
+        written = examples.write(name, target)
+        for p in written:
+            out.print(f"wrote {escape(str(p))}", highlight=False)
+        e = examples.EXAMPLES[name]
+        out.print(f"run it: pamid {e.command} {escape(str(written[0]))}", highlight=False)
+
+
 @app.command()
 def reproduce(
     quick: bool = typer.Option(False, "--quick", help="Small GA budgets (a few minutes; the CI smoke test)."),

@@ -1,0 +1,28 @@
+# Quick start: identify the arm from the shipped synthetic sample (data/, made by pamid's
+# own simulator with the paper's Table 4 parameters).
+#   pamid identify quickstart.yaml      (from this folder)
+seed: 1
+output_dir: runs/quickstart
+format:
+  time: {column: time_s, unit: s}
+  signals:
+    command: {column: valve_V, unit: V, neutral: 5, span: 5, hold: zoh}
+    theta1: {column: theta1_deg, unit: deg}
+    p_left: {column: p_left_kPa, unit: kPa, reference: gauge}
+    p_right: {column: p_right_kPa, unit: kPa, reference: gauge}
+experiments:
+  - {name: short, log: data/sample_short.csv, configuration: short}
+  - {name: long, log: data/sample_long.csv, configuration: long}
+simulator:
+  step_ms: 5.0   # the default: within 1.4e-4 rad, 61 Pa of a 0.1 ms reference near this sample's optimum;
+                 # candidates with J_S below ~1000 kg mm^2 go unstable (score 0): if your arm may be that light,
+                 # use 2 (docs/model.md section 11). identify checks the result at half the step.
+  backend: numba
+ga:
+  cutoff_quantile: 0.5   # children surely worse than the median stop simulating (docs/ga.md); null: all exact
+  population: 80
+  generations: 200
+  polish: {enabled: true, method: Powell}
+fitness:
+  variant: rmse
+  units: {theta1: deg, p_left: kPa, p_right: kPa}
