@@ -22,6 +22,27 @@ from rich.table import Table
 from pamid.errors import ConfigError, Interrupted, OptimizerError, OutputError, PamidError, PamidWarning, shown
 from pamid.interrupts import exit_code, signal_name, signal_number, stop_signals
 
+def _flags_without_type() -> None:
+    """``--help`` lists flags (``--quiet``, ``--force``, ``--help``) without a ``<bool>`` type: a
+    flag takes no value. (typer 0.2x prints the type of every option; older versions print
+    nothing for flags, and this leaves them as they are.)"""
+    from typer.core import TyperOption
+
+    shown_type = getattr(TyperOption, "display_type_rich", None)
+    if shown_type is None or getattr(shown_type, "_pamid", False):
+        return
+
+    def display_type_rich(self, ctx):
+        if getattr(self, "is_flag", False) and not getattr(self, "count", False):
+            return None
+        return shown_type(self, ctx)
+
+    display_type_rich._pamid = True  # type: ignore[attr-defined]
+    TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]
+
+
+_flags_without_type()
+
 app = typer.Typer(
     name="pamid",
     help="Identify the physics of a PAM-actuated robot arm from logged traces, and tune its "
@@ -141,6 +162,9 @@ def _ga_progress(total: int, quiet: bool, describe):
     if quiet:
         yield None
         return
+    if not err.is_terminal:
+        yield _progress_lines(total, describe)
+        return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     bar = Progress(TextColumn("[bold]{task.fields[label]}"), BarColumn(),
@@ -161,6 +185,31 @@ def _ga_progress(total: int, quiet: bool, describe):
             return False
 
         yield progress
+
+
+def _progress_lines(total: int, describe, every_s: float = 5.0):
+    """The progress of a GA run outside a terminal (a log file, a pipe, CI): whole lines on
+    stderr, never cut to a width: every tenth of the generations, and the polish at most
+    every ``every_s`` seconds."""
+    import time
+
+    step = max(1, total // 10)
+    t0 = time.perf_counter()
+    last_polish = [-math.inf]
+
+    def progress(p) -> bool:
+        now = time.perf_counter()
+        if getattr(p, "phase", "ga") == "polish":
+            if now - last_polish[0] >= every_s:
+                last_polish[0] = now
+                err.print(f"polish: {p.generation} evaluations, best {p.best_fitness:.5g} ({now - t0:.0f} s)",
+                          highlight=False, soft_wrap=True)
+        elif p.generation % step == 0 or p.generation == total:
+            err.print(f"gen {p.generation}/{total}: {describe(p)} ({now - t0:.0f} s)", highlight=False,
+                      soft_wrap=True)
+        return False
+
+    return progress
 
 
 def _folder_state(target: Path) -> tuple[str, int | None]:
@@ -321,7 +370,7 @@ def identify(
                 result = api.identify(cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None)
             if not (result.fitness > 0 and math.isfinite(result.fitness)):
                 raise _no_valid_candidate(result, str(config), "0")
-            path = write_identification(result, target, force=True)
+            path = write_identification(result, target, force=True, config=cfg)
         if not quiet:
             _print_summary(result, f"identified in {result.elapsed_s:.1f} s ({result.message})")
         out.print(f"fitness {result.fitness:.6g}; results in {escape(str(path))}", highlight=False)
@@ -349,6 +398,7 @@ def simulate(
     out_dir: Optional[Path] = typer.Option(None, "--out", "-o",
                                            help="Output directory (default: the config's output_dir + '-simulate')."),
     force: bool = ForceOpt,
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="Print only the result line (no tables)."),
 ) -> None:
     """Replay logs with a parameter set through the fitness's code path.
 
@@ -370,7 +420,8 @@ def simulate(
             prepare_output_dir(target, force)
             result = api.simulate(cfg, params, log=log or None)
             path = write_simulation(result, target, force=True, config=cfg)
-        _print_summary(result, "simulation")
+        if not quiet:
+            _print_summary(result, "simulation")
         fit = "n/a (no measured outputs in the log)" if result.fitness != result.fitness else f"{result.fitness:.6g}"
         out.print(f"fitness {fit}; results in {escape(str(path))}", highlight=False)
         _warn_envelope(result.excursions)
@@ -438,8 +489,12 @@ def synth(
     out_dir: Optional[Path] = OutOpt,
     seed: Optional[str] = SeedOpt,
     force: bool = typer.Option(False, "--force", "-f", help="Overwrite existing log files."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display; print only the files written."),
 ) -> None:
-    """Make synthetic logs from a parameter set and an excitation (see configs/synth-sample.yaml)."""
+    """Make synthetic logs from a parameter set and an excitation (see configs/synth-sample.yaml).
+
+    Every log file is checked (exists, --force) before anything is simulated.
+    """
     with _friendly_errors():
         from pamid import api
         from pamid.io.config import load_synth_config
@@ -450,9 +505,20 @@ def synth(
             raise OutputError("output path exists and is not a directory", where=str(folder),
                               hint="give --out a folder for the logs")
         with _locked(folder, "pamid synth"):
-            paths = api.synth(cfg, out_dir=out_dir, force=force)
+            with _status(f"simulating {len(cfg.logs)} log(s)", quiet):
+                paths = api.synth(cfg, out_dir=out_dir, force=force)
         for p in paths:
             out.print(f"wrote {escape(str(p))}", highlight=False)
+
+
+@contextmanager
+def _status(text: str, quiet: bool):
+    """A spinner with ``text`` on stderr while a block runs, in a terminal and unless quiet."""
+    if quiet or not err.is_terminal:
+        yield
+        return
+    with err.status(escape(text) + " ..."):
+        yield
 
 
 def _print_control(result) -> None:

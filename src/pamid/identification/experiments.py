@@ -60,7 +60,7 @@ def build_experiments(cfg, model: Model, desc: ModelDescriptor, outputs_optional
             required = model.inputs + (() if outputs_optional else model.outputs)
             optional = model.outputs if outputs_optional else ()
         log = load_log(e.log, fmt, name=e.name, window=e.window, resample=e.resample, p_atm=p_atm,
-                       required=required, optional=optional)
+                       required=required, optional=optional, inputs=model.inputs)
         inputs, measured, used = (desc.experiment or by_name)(cfg, e, log, model)
         dy0 = {}
         if cfg.simulator.initial_velocity == "derivative":

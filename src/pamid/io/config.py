@@ -1003,6 +1003,33 @@ def _resolve(base: Path, p: Path) -> Path:
     return p if p.is_absolute() else (base / p).resolve()
 
 
+#: each config kind: the top-level key it cannot do without, and the commands that read it
+CONFIG_KINDS = {
+    "identify": ("experiments", "pamid identify, simulate or assess"),
+    "control": ("scenarios", "pamid control or tune-controller"),
+    "synth": ("logs", "pamid synth"),
+}
+
+
+def check_kind(data: Any, kind: str, path: str | Path) -> None:
+    """Refuse, in one line that names the right command, a config of another kind: one without
+    ``kind``'s own top-level key that has another kind's (a control config given to identify).
+
+    Raises
+    ------
+    ConfigError
+        When ``data`` is a config of another kind; nothing otherwise (validation reports the rest).
+    """
+    key, commands = CONFIG_KINDS[kind]
+    if not isinstance(data, dict) or key in data:
+        return
+    for other, (other_key, other_commands) in CONFIG_KINDS.items():
+        if other != kind and other_key in data:
+            raise ConfigError(f"a config for {other_commands} (it has `{other_key}:` and no `{key}:`), "
+                              f"not for {commands}", where=str(path),
+                              hint="docs/config.md shows the config of each command")
+
+
 def load_identify_config(path: str | Path, overrides: dict | None = None) -> IdentifyConfig:
     """Read and validate an identify config; relative paths resolve against its folder.
 
@@ -1010,7 +1037,9 @@ def load_identify_config(path: str | Path, overrides: dict | None = None) -> Ide
     (the CLI's ``--seed``, ``--population`` ...).
     """
     p = Path(path)
-    data = _merge(read_yaml(p), overrides or {})
+    raw = read_yaml(p)
+    check_kind(raw, "identify", p)
+    data = _merge(raw, overrides or {})
     cfg = _validate(IdentifyConfig, data, p)
     base = p.resolve().parent
     for e in (*cfg.experiments, *cfg.validation):
@@ -1023,7 +1052,9 @@ def load_identify_config(path: str | Path, overrides: dict | None = None) -> Ide
 def load_synth_config(path: str | Path, overrides: dict | None = None) -> SynthConfig:
     """Read and validate a synth config; relative paths resolve against its folder."""
     p = Path(path)
-    data = _merge(read_yaml(p), overrides or {})
+    raw = read_yaml(p)
+    check_kind(raw, "synth", p)
+    data = _merge(raw, overrides or {})
     cfg = _validate(SynthConfig, data, p)
     base = p.resolve().parent
     cfg.output_dir = _resolve(base, cfg.output_dir)

@@ -22,7 +22,7 @@ from pydantic import Field, PrivateAttr, ValidationError, field_validator, model
 from pamid.errors import PamidError
 from pamid.io.config import (ComputeConfig, Int, ModelRef, check_name, check_samples, check_step_ms, GAConfig, Strict, _base_of, _check_model_name, _check_param_names,
                              _constants_for, _merge, _model_ref, _resolve, _validate, _validation_message, descriptor_of,
-                             read_yaml)
+                             check_kind, read_yaml)
 from pamid.models import registry
 
 __all__ = ["ControlConfig", "load_control_config", "ScenarioConfig", "ReferenceConfig", "PlantConfig"]
@@ -296,7 +296,9 @@ def _adapter_of(desc):
 def load_control_config(path: str | Path, overrides: dict | None = None) -> ControlConfig:
     """Read and validate a control config; relative paths resolve against its folder."""
     p = Path(path)
-    cfg = _validate(ControlConfig, _merge(read_yaml(p), overrides or {}), p)
+    raw = read_yaml(p)
+    check_kind(raw, "control", p)
+    cfg = _validate(ControlConfig, _merge(raw, overrides or {}), p)
     base = p.resolve().parent
     cfg.output_dir = _resolve(base, cfg.output_dir)
     for s in cfg.scenarios:

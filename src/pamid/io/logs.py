@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
-from pamid.errors import LogError, shown
+from pamid.errors import LogError, PamidWarning, shown
 from pamid.io import units as U
 from pamid.io.files import special_kind
 
@@ -56,6 +56,10 @@ PARQUET_SUFFIXES = (".parquet", ".pq")
 
 #: an absolute pressure may lie this far below p_atm (sensor noise) before it is an error.
 PRESSURE_TOLERANCE_PA = 5_000.0
+#: an input pressure (a regulator's command) below p_atm is clipped to p_atm (``below_range: clip``)
+#: down to this far below it; lower still it is an error (a gauge/absolute mix-up, not a command
+#: the regulator could not follow).
+CLIP_LIMIT_PA = 50_000.0
 #: a normalised command must lie in [-COMMAND_LIMIT, COMMAND_LIMIT].
 COMMAND_LIMIT = 1.05
 #: a resampled log holds at most this many samples ...
@@ -96,6 +100,12 @@ class SignalColumn(BaseModel):
     neutral at 5 V: ``neutral: 5, span: 5`` -> [-1, 1]. Other quantities must leave
     them at 0 and 1. ``hold`` says how the signal is resampled: ``zoh`` (previous
     value; commands) or ``linear`` (measurements).
+
+    ``below_range`` (pressures only) says what a sample below the atmosphere means. For a
+    model input (a regulator's commanded pressure) the default is ``clip``: a regulator
+    commanded below the atmosphere gives the atmosphere, so such samples (down to
+    :data:`CLIP_LIMIT_PA` below it) are set to p_atm, with one warning that counts them;
+    ``error`` refuses them. A measured pressure is always checked strictly (``error``).
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -106,6 +116,7 @@ class SignalColumn(BaseModel):
     neutral: float = 0.0
     span: float = 1.0
     hold: Literal["zoh", "linear"] = "linear"
+    below_range: Literal["clip", "error"] | None = None
 
     @field_validator("column")
     @classmethod
@@ -187,6 +198,11 @@ def _signal_problem(spec: SignalColumn) -> tuple[str, str] | None:
         return (
             f"reference {shown(spec.reference)} is given for unit {shown(spec.unit)}, which is not a pressure",
             "'reference' applies to pressure units only; remove it",
+        )
+    if q != "pressure" and getattr(spec, "below_range", None) is not None:
+        return (
+            f"below_range is given for unit {shown(spec.unit)} ({q}); it applies to pressures only",
+            "remove below_range",
         )
     if q not in _NORMALISABLE and (spec.neutral != 0.0 or spec.span != 1.0):
         return (
@@ -590,6 +606,22 @@ def _resample(t: np.ndarray, values: np.ndarray, grid: np.ndarray, hold: str, dt
 # --------------------------------------------------------------------------- load
 
 
+def _clip_below(values: np.ndarray, raw: np.ndarray, spec: SignalColumn, sig: str, p_atm: float, where: str,
+                rows: _Rows, i0: int) -> np.ndarray:
+    """An input pressure with its samples below ``p_atm`` set to ``p_atm`` (one PamidWarning that
+    counts them); samples more than :data:`CLIP_LIMIT_PA` below are left for the strict check."""
+    low = (values < p_atm) & (values >= p_atm - CLIP_LIMIT_PA)
+    n = int(low.sum())
+    if not n:
+        return values
+    j = int(np.argmin(np.where(low, values, np.inf)))
+    warnings.warn(PamidWarning(
+        f"{where}: {n} of {len(values)} samples of input {sig!r} below the atmosphere (lowest "
+        f"{_fmt_num(raw[j])} {spec.unit} {spec.reference}, {rows(i0 + j)}) clipped to it, as the regulator "
+        f"does (set `signals.{sig}.below_range: error` to refuse them)"), stacklevel=3)
+    return np.where(low, p_atm, values)
+
+
 def load_log(
     path: str | Path,
     fmt: LogFormat | Mapping[str, Any],
@@ -601,6 +633,7 @@ def load_log(
     required: Sequence[str] = (),
     optional: Sequence[str] = (),
     uniform_tol: float = 0.01,
+    inputs: Sequence[str] = (),
 ) -> LogData:
     """Load, check and convert one log.
 
@@ -630,6 +663,10 @@ def load_log(
         missing.
     uniform_tol : float
         Largest accepted relative deviation of any sample interval from the median.
+    inputs : sequence of str
+        The signals that are the model's inputs (commands): a pressure among them below the
+        atmosphere is clipped to it by default (see :class:`SignalColumn`, ``below_range``);
+        every other pressure is checked strictly.
 
     Raises
     ------
@@ -741,6 +778,14 @@ def load_log(
         else:
             values = U.to_si(raw, spec.unit, reference=spec.reference, p_atm=p_atm)
         if q == "pressure":
+            policy = spec.below_range or ("clip" if sig in inputs else "error")
+            if policy == "clip" and sig not in inputs:
+                raise LogError(f"below_range: clip is for input signals (commands); {sig!r} is measured",
+                               where=f"{where}, signal {sig!r}",
+                               hint="remove below_range: a measured pressure below the atmosphere is a unit or "
+                                    "reference error, and is refused")
+            if policy == "clip":
+                values = _clip_below(values, raw, spec, sig, p_atm, f"{where}, column {col!r}", rows, i0)
             low = values < p_atm - PRESSURE_TOLERANCE_PA
             if low.any():
                 j = int(np.flatnonzero(low)[0])

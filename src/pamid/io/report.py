@@ -107,10 +107,50 @@ def _uncertainty_section(result, out: Path) -> list[str]:
     return lines
 
 
-def _plots(result, out: Path) -> list[Path]:
+def _log_formats(config) -> tuple[dict, object, float]:
+    """Each log's column mapping by name (experiments and validation logs), the default one
+    (the first experiment's, for a log given with ``--log``) and p_atm (Pa) of ``config``."""
+    if config is None:
+        return {}, None, 101_300.0
+    formats = {e.name or e.log.stem: e.format or config.log_format
+               for e in (*config.experiments, *getattr(config, "validation", ()))}
+    default = config.experiments[0].format or config.log_format
+    return formats, default, getattr(config.constants, "p_atm_kPa", 101.3) * 1e3
+
+
+def plotted_pressures(result, df: pd.DataFrame, name: str, config=None) -> tuple[pd.DataFrame, dict[str, str]]:
+    """The traces of log ``name`` and their units as a fit plot shows them: the pressures of a
+    log that records gauge pressure as gauge (``kPa gauge``), other pressures as absolute
+    (``kPa absolute``, what the model computes); every other signal as it is."""
+    from pamid.io import units as U
+
+    formats, default, p_atm = _log_formats(config)
+    fmt = formats.get(name, default)
+    units = dict(result.units)
+    shown_df = df
+    for s in result.signals:
+        u = units.get(s, "")
+        if not (U.is_unit(u) and U.quantity_of(u) == "pressure"):
+            continue
+        sc = fmt.signals.get(s) if fmt is not None else None
+        if sc is not None and sc.reference == "gauge":
+            if shown_df is df:
+                shown_df = df.copy()
+            offset = p_atm / U.factor(u)
+            for col in (f"{s}_measured", f"{s}_simulated"):
+                if col in shown_df:
+                    shown_df[col] = shown_df[col] - offset
+            units[s] = f"{u} gauge"
+        else:
+            units[s] = f"{u} absolute"
+    return shown_df, units
+
+
+def _plots(result, out: Path, config=None) -> list[Path]:
     paths = []
     for name, df in result.traces.groupby("log", sort=False):
-        paths.append(plot_traces(df, list(result.signals), result.units, out / f"fit_{name}.png",
+        shown_df, units = plotted_pressures(result, df, name, config)
+        paths.append(plot_traces(shown_df, list(result.signals), units, out / f"fit_{name}.png",
                                  title=f"{name}: measured vs simulated"))
     return paths
 
@@ -192,18 +232,18 @@ def write_simulation(result, out_dir, force: bool = False, title: str = "pamid s
     """Write ``params.yaml``, ``metrics.json``, ``traces.parquet``, ``simulated.csv`` (one log) or
     ``simulated_<log>.csv`` (several), fit PNGs and ``summary.md``, as one set."""
     tables = simulated_tables(result, config)
-    return publish_set(prepare_output_dir(out_dir, force), lambda out: _simulation_files(result, out, tables, title),
-                       command="simulate")
+    return publish_set(prepare_output_dir(out_dir, force),
+                       lambda out: _simulation_files(result, out, tables, title, config), command="simulate")
 
 
-def _simulation_files(result, out: Path, tables: dict, title: str) -> None:
+def _simulation_files(result, out: Path, tables: dict, title: str, config=None) -> None:
     for name, table in tables.items():
         fname = "simulated.csv" if len(tables) == 1 else f"simulated_{name}.csv"
         write_text(out / fname, table.to_csv(index=False, float_format="%.9g"))
     write_yaml(out / "params.yaml", params_document(result))
     write_json(out / "metrics.json", _metrics_document(result))
     write_parquet(out / "traces.parquet", result.traces)
-    _plots(result, out)
+    _plots(result, out, config)
     text = [f"# {title}", "", f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}", "",
             f"Fitness (eq. 20): **{_fitness_text(result.fitness)}**", "", "## Parameters", "", _params_table(result), "",
             "## Fit per log", "", _metrics_table(result), ""]
@@ -216,26 +256,27 @@ def _step_line(sc: dict) -> list[str]:
             f"{sc['fitness_half_step']:.6g} ({100 * sc['relative_change']:.3g} % change).", ""]
 
 
-def write_identification(result, out_dir, force: bool = False) -> Path:
+def write_identification(result, out_dir, force: bool = False, config=None) -> Path:
     """Everything of :func:`write_simulation` plus ``history.parquet`` and ``convergence.png``,
-    as one set."""
-    return publish_set(prepare_output_dir(out_dir, force), lambda out: _identification_files(result, out),
+    as one set. With the identify ``config``, the fit plots show a gauge log's pressures as gauge."""
+    return publish_set(prepare_output_dir(out_dir, force), lambda out: _identification_files(result, out, config),
                        command="identify")
 
 
-def _identification_files(result, out: Path) -> None:
+def _identification_files(result, out: Path, config=None) -> None:
     write_yaml(out / "params.yaml", params_document(result))
     write_json(out / "metrics.json", _metrics_document(result))
     hist = pd.DataFrame(result.history)
     write_parquet(out / "history.parquet", hist)
     write_parquet(out / "traces.parquet", result.traces)
-    _plots(result, out)
+    _plots(result, out, config)
     plot_convergence(hist, out / "convergence.png", title="GA convergence")
     trust = _uncertainty_section(result, out)
     val = getattr(result, "validation", None)
     if val:
         for name, df in val["traces"].groupby("log", sort=False):
-            plot_traces(df, list(result.signals), result.units, out / f"fit_{name}.png",
+            shown_df, units = plotted_pressures(result, df, name, config)
+            plot_traces(shown_df, list(result.signals), units, out / f"fit_{name}.png",
                         title=f"{name} (validation, not fitted): measured vs simulated")
     pol = ""
     if result.polish:
