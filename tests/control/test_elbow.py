@@ -231,6 +231,7 @@ def test_pid_on_the_joint_by_hand(ch):
     assert st[0] == pytest.approx(0.3 / ki, rel=1e-15)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["elbow-pid", "elbow-smc"])
 def test_tuned_gains_beat_the_defaults(tmp_path, root, name):
     from pamid.models.elbow import joint_closed_loop

@@ -17,6 +17,7 @@ from pamid.control import laws
 from pamid.control.loop import run_loop
 
 
+@pytest.mark.slow
 def test_hosmc_paper_gains_track_within_the_independent_figure(root):
     res = api.control(root / "configs" / "hosmc-paper.yaml")
     short = res.metrics["scenarios"]["short"]["theta1"]["rmse_deg"]

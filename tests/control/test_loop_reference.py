@@ -302,6 +302,7 @@ def test_the_scenario_exercises_what_it_claims(reference):
     assert np.all(np.abs(schedule()) < 1.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("substeps", sorted(TOL))
 def test_loop_matches_dop853(reference, loop_traces, substeps):
     states = reference[0]

@@ -61,6 +61,7 @@ def _validation_script():
     return mod
 
 
+@pytest.mark.slow
 def test_elbow_held_out_median_meets_the_target():
     """The elbow's target: simulation RMSE at most 0.03 rad on the runs not used for fitting (their
     median; measured 0.0281 on the 18 held-out runs, docs/validation.md)."""

@@ -45,6 +45,7 @@ def test_dynamics_by_hand(packed):
     assert dx[:, 0] == pytest.approx([0.2, acc, (2.5e5 - 3e5) / 0.1, (1.5e5 - 1e5) / 0.1], rel=1e-9)
 
 
+@pytest.mark.slow
 def test_replay_matches_dop853(packed):
     m, c = packed
     t = np.arange(300) * 0.01
@@ -178,6 +179,7 @@ def test_stribeck_and_asymmetry_by_hand():
     assert dx[1, 0] == pytest.approx((torque - fr - 3.5 * math.sin(0.1)) / 0.0036, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_dahl_friction_by_hand_and_against_dop853():
     from pamid.models.elbow import ElbowDahlModel, elbow_dahl_rhs
 

@@ -44,6 +44,7 @@ def _inputs(n, rng):
     return u[:, None]
 
 
+@pytest.mark.slow
 def test_replay_matches_scipy_without_overflow():
     rng = np.random.default_rng(0)
     u = _inputs(200, rng) * 0.5  # low inputs: no overflow, smooth right-hand side
@@ -65,6 +66,7 @@ def test_replay_matches_scipy_without_overflow():
     assert np.max(np.abs(r.traces[:, 0, 0] - np.array(ref))) < 1e-6  # V
 
 
+@pytest.mark.slow
 def test_ga_fits_a_synthetic_record_through_the_shared_engine():
     """The same IdentificationProblem, replay kernel, GA and polish as the arm, on another model.
 

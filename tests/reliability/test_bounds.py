@@ -158,6 +158,7 @@ WHERE = [("seed",), ("model",), ("ga", "population"), ("ga", "pm"), ("simulator"
          ("format", "signals", "theta1", "column"), ("format", "signals", "theta1", "unit")]
 
 
+@pytest.mark.slow
 @given(where=st.sampled_from(WHERE), value=HUGE, key=st.booleans())
 @settings(HOSTILE, max_examples=200)
 def test_messages_quote_at_most_80_characters_of_a_value(root, tmp_path_factory, where, value, key):

@@ -13,6 +13,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 CODE = """
 import sys, numpy as np
@@ -26,6 +27,7 @@ np.save(sys.argv[2], p.evaluate_params(v, cutoff=0.9).fitness)
 """
 
 
+@pytest.mark.slow
 def test_fresh_compile_equals_cache_load(tmp_path, root):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"))
     out = []

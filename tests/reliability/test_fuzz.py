@@ -156,6 +156,7 @@ def bad_log(draw, df):
     return t.to_csv(index=False)
 
 
+@pytest.mark.slow
 def test_fuzz_bad_logs(base):
     cfg, df, d = base
     log = d / "bad.csv"
@@ -171,6 +172,7 @@ def test_fuzz_bad_logs(base):
     inner()
 
 
+@pytest.mark.slow
 @given(st.text(max_size=200))
 @settings(FUZZ, max_examples=300)
 def test_fuzz_yaml_text(tmp_path_factory, text):

@@ -202,6 +202,7 @@ def _pamid(*args, timeout=120):
                           timeout=timeout, env=env)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
 def test_a_fifo_is_refused_not_waited_on(root, tmp_path):
     """A FIFO given as a log or config hung."""

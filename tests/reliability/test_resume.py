@@ -39,6 +39,7 @@ def _pamid(*args):
     return [sys.executable, "-m", "pamid.cli", *map(str, args)]
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_is_bit_identical(small_config, tmp_path):
     ref = api.identify(small_config)  # uninterrupted, same seed
     out = tmp_path / "killed"
@@ -125,6 +126,7 @@ def test_ctrl_c_during_a_checkpoint_write_waits_for_it(small_config, tmp_path, m
     assert np.array_equal(again.population, state.population)
 
 
+@pytest.mark.slow
 def test_ctrl_c_writes_a_checkpoint_and_exits_130(small_config, tmp_path):
     out = tmp_path / "int"
     proc = subprocess.Popen(_pamid("identify", small_config, "--out", out, "--quiet"),
