@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from typer.testing import CliRunner
 
 from pamid.cli import app
 
 
+@pytest.mark.slow
 def test_reproduce_quick_writes_the_report(tmp_path):
     out = tmp_path / "reproduce"
     r = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(out)])

@@ -77,6 +77,7 @@ def _held_inputs(inp):
     return np.column_stack([patm + p0 + u * E.DP_PER_BAR, patm + p0 - u * E.DP_PER_BAR])
 
 
+@pytest.mark.slow
 def test_closed_loop_plant_equals_the_open_loop_replay(held):
     """The same held inputs through pamid's open-loop replay (the identification's simulator)
     give the closed loop's angle to rounding (measured: bit for bit)."""
@@ -91,6 +92,7 @@ def test_closed_loop_plant_equals_the_open_loop_replay(held):
     np.testing.assert_allclose(tr[:, 0], r.traces[:, 0, 0], rtol=0, atol=1e-12)  # measured: equal bit for bit
 
 
+@pytest.mark.slow
 def test_closed_loop_plant_matches_scipy_with_the_command_held(held):
     """DOP853 (rtol 1e-10) on the joint's right-hand side, interval by interval with the
     commands held: the loop's RK4 at 2.5 ms agrees to 1e-6 rad and 0.3 Pa (measured: 2.1e-7 rad,
@@ -123,6 +125,7 @@ def test_closed_loop_plant_matches_scipy_with_the_command_held(held):
     assert np.max(np.abs(tr[:, 5] - states[:, 3])) < 0.3
 
 
+@pytest.mark.slow
 def test_the_initial_state_is_at_rest_on_its_holding_pressures(held):
     scen, _ = held
     inp = scen.inputs

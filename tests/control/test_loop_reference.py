@@ -290,6 +290,7 @@ def test_restated_rhs_equals_pamids():
         np.testing.assert_allclose(dx[:, 0], mine, rtol=1e-12, atol=1e-9, err_msg=str((x, u)))  # SI
 
 
+@pytest.mark.slow
 def test_the_scenario_exercises_what_it_claims(reference):
     states, p2_cmd, crossings, margin = reference
     assert {port for _, port in crossings} == {"a", "b"}  # both ports go subsonic (each while it charges)
@@ -313,6 +314,7 @@ def test_loop_matches_dop853(reference, loop_traces, substeps):
     assert not over, f"substeps {substeps}: errors {err} over {TOL[substeps]}"
 
 
+@pytest.mark.slow
 def test_error_falls_as_h4(reference, loop_traces):
     """RK4 is 4th order: from 5 to 2.5 ms the error falls about 16x (8x would be 3rd order,
     32x 5th); theta2 and p2 measure 21x, not yet asymptotic (module docstring)."""

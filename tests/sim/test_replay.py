@@ -10,6 +10,7 @@ from pamid.sim.reference import dop853_replay
 from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_STOPPED, STATUS_UNSTABLE, replay, substeps_for
 
 
+@pytest.mark.slow
 def test_default_step_agrees_with_dop853_on_the_sample(sample_problem):
     p = sample_problem
     c, valid = p.model.pack(ARM_PARAMS.to_si(ARM_PARAMS.defaults)[None, :])
