@@ -30,6 +30,7 @@ other tuned controllers.
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -37,9 +38,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Callable
 
+from pamid import examples
+
 __all__ = ["Budget", "QUICK", "FULL", "PAPER", "paper_rows", "paper_value", "run_all", "REALISTIC"]
 
-ROOT = Path(__file__).resolve().parents[3]
 
 #: the gains and settings of the paper applied by reproduce (its Tables 5-9, sections 3.1-3.2)
 PAPER = {
@@ -165,11 +167,14 @@ def table4(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
     from pamid import api
     from pamid.models.arm import ARM_PARAMS
 
-    cfg = ROOT / "configs" / "quickstart.yaml"
     over = {"ga": {"population": b.identify_population, "generations": b.identify_generations,
                    "polish": {"enabled": b.identify_polish}}}
-    res = api.identify(cfg, overrides=over)
-    truth = api.simulate(cfg)
+    with tempfile.TemporaryDirectory(prefix="pamid-reproduce-") as tmp:
+        # the quick start's config and logs from the package (an installed pamid has no checkout)
+        examples.write("quickstart", tmp)
+        cfg = Path(tmp) / "quickstart.yaml"
+        res = api.identify(cfg, overrides=over)
+        truth = api.simulate(cfg)
     log(f"Table 4: identified in {res.elapsed_s:.0f} s, fitness {res.fitness:.5g} (truth {truth.fitness:.5g})")
     for p in ARM_PARAMS:
         v.put(f"t4.{p.name}", "nominal", res.params[p.name])
