@@ -82,7 +82,7 @@ def open_loop(problem, vals, backend, samples=None):
 
 
 def user_rhs(x, u, c):
-    """The right-hand side a user would write for solve_ivp: MODEL.md sections 2-4 on one
+    """The right-hand side a user would write for solve_ivp: docs/model.md sections 2-5 on one
     candidate's floats with the math module (``c`` one column of ``ArmModel.pack``).
     pamid's own numpy kernel is no fair stand-in: it spells the power in vectorisable
     arithmetic, which is slow on single floats."""

@@ -1,7 +1,7 @@
 # A 100 mm circle in the plane: HOSMC on theta1, the paper's PID (P 3, I 0.12, D 0.04,
 # bar per deg of error) on theta2 through the assumed pressure-regulated R axis.
 #   pamid control configs/circle.yaml
-# The paper's Table 7 HOSMC gains are not in MODEL.md; Table 5's are used (set
+# The paper's Table 7 HOSMC gains are not used; Table 5's are (set
 # controller.gains to change them).
 seed: 0
 output_dir: ../runs/circle

@@ -1,4 +1,4 @@
-# The paper's GA settings (Appl. Sci. 2021, section 4): population 500, 1000 generations,
+# The paper's GA settings (Lin et al., Actuators 2021, 10(3), 66, section 4): population 500, 1000 generations,
 # mutation 0.4, crossover 0.6, one elite, on the shipped sample logs.
 #   pamid identify configs/paper.yaml                    # about 70 s on 2 cores (docs/performance.md)
 #   pamid identify configs/paper.yaml --generations 100  # a shorter look

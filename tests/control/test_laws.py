@@ -1,4 +1,4 @@
-"""Control laws against hand computations from MODEL.md section 7, and the HOSMC
+"""Control laws against hand computations from docs/controllers.md section 1, and the HOSMC
 equivalent control keeping dS/dt = -G sw(S) in a noise-free continuous check."""
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ def ch():
 
 
 def psi(pu, pd):
-    """MODEL.md section 4, written out independently."""
+    """docs/model.md section 5, written out independently."""
     a = CF * 10e-6
     r = pd / pu
     if r <= CR:

@@ -21,7 +21,7 @@ from pamid.control.loop import run_loop
 def test_hosmc_paper_gains_track_within_the_independent_figure(root):
     res = api.control(root / "configs" / "hosmc-paper.yaml")
     short = res.metrics["scenarios"]["short"]["theta1"]["rmse_deg"]
-    assert 0.015 <= short <= 0.03  # an independent implementation of MODEL.md: about 0.023 deg
+    assert 0.015 <= short <= 0.03  # an independent implementation of docs/model.md: about 0.023 deg
     assert res.metrics["scenarios"]["long"]["theta1"]["rmse_deg"] < short
 
 

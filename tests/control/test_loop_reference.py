@@ -18,11 +18,11 @@ loops' tiny theta2 difference to flip it, and that the command saturates at both
 the regulator's range (the plant's clip).
 
 The reference is scipy's DOP853 (rtol 1e-10) on a plain re-statement of the two-axis
-model (MODEL.md 2-4 and pamid.models.raxis) whose constants come from the public
+model (docs/model.md sections 2-5 and pamid.models.raxis) whose constants come from the public
 dataclasses and parameter table, not from the packed rows, so a packing or kernel error
 cannot cancel out; a first test checks it against pamid's own column right-hand side.
 Starting from p_a = 350, p_b = 250 kPa, both valve ports pass from choked to subsonic
-flow (pressure ratio Cr): MODEL.md's psi jumps there (by 2e-4 relative at the Table 4
+flow (pressure ratio Cr): docs/model.md's psi jumps there (by 2e-4 relative at the Table 4
 Cr), so the reference stops at each crossing (an event) and restarts, which keeps DOP853
 at its tolerance (its error control assumes a smooth right-hand side). The fixed-step
 RK4 of the loop cannot do that: a step across the jump makes an O(h) error, a floor of
@@ -115,7 +115,7 @@ class RestatedPlant:
         return 1.0 / (4.0 * math.pi * turns * turns)
 
     def psi(self, p_up, p_down):
-        """MODEL.md section 4, as written (the branches differ at Cr)."""
+        """docs/model.md section 5, as written (the branches differ at Cr)."""
         a, p = self.arm, self.p
         r = p_down / p_up
         if r <= p["Cr"]:

@@ -1,4 +1,4 @@
-"""The arm's physics against values computed by hand from MODEL.md."""
+"""The arm's physics against values computed by hand from docs/model.md."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def hand_turns():
 
 def test_turns_match_the_braid_geometry():
     assert muscle_turns(L0, D, B_THREAD) == pytest.approx(hand_turns(), rel=1e-12)
-    assert hand_turns() == pytest.approx(2.6135, abs=1e-3)  # MODEL.md Table 4 values
+    assert hand_turns() == pytest.approx(2.6135, abs=1e-3)  # docs/model.md section 7 (Table 4) values
 
 
 def test_force_matches_chou_hannaford_and_only_pulls(packed):
@@ -49,7 +49,7 @@ def test_force_matches_chou_hannaford_and_only_pulls(packed):
 
 
 def test_force_vanishes_near_17_degrees():
-    # the pulley radius assumption of MODEL.md: La = L0 + r theta reaches b / sqrt(3) near -17 deg
+    # the pulley radius assumption of docs/model.md: La = L0 + r theta reaches b / sqrt(3) near -17 deg
     theta_zero = (B_THREAD / math.sqrt(3) - L0) / 0.1
     assert math.degrees(theta_zero) == pytest.approx(-17.2, abs=0.2)
 
@@ -70,14 +70,14 @@ def test_psi_choked_and_subsonic_as_written(packed):
     area = CF * 10e-6
     choked = area * P_S * math.sqrt(G / (R * T) * (2 / (G + 1)) ** ((G + 1) / (G - 1)))
     assert valve_psi(P_S, 300e3, c[:, 0]) == pytest.approx(choked, rel=1e-12)  # ratio 0.42 <= Cr
-    ratio = 500e3 / P_S  # 0.707 > Cr: subsonic, with the two powers of MODEL.md
+    ratio = 500e3 / P_S  # 0.707 > Cr: subsonic, with the two powers of docs/model.md
     sub = area * P_S * math.sqrt(2 * G / (R * T * (G - 1))) * math.sqrt(1 - ratio ** ((G - 1) / G)) * ratio ** (1 / G)
     assert valve_psi(P_S, 500e3, c[:, 0]) == pytest.approx(sub, rel=1e-12)
     assert valve_psi(300e3, 300e3, c[:, 0]) == 0.0
 
 
 def test_fill_time_of_a_muscle_is_about_half_a_second(packed):
-    # MODEL.md: with Cf = 0.0889 a muscle fills in about 0.5 s at full opening
+    # docs/model.md: with Cf = 0.0889 a muscle fills in about 0.5 s at full opening
     _, c = packed
     n = hand_turns()
     v = L0 * (B_THREAD ** 2 - L0 ** 2) / (4 * math.pi * n ** 2)

@@ -75,7 +75,7 @@ def test_validity(packed):
 
 
 def test_chou_hannaford_is_tondu_with_k_one(packed):
-    """MODEL.md's Chou-Hannaford force F = p (3 L^2 - b^2) / (4 pi n^2) written in r0, alpha0, l0
+    """docs/model.md's Chou-Hannaford force F = p (3 L^2 - b^2) / (4 pi n^2) written in r0, alpha0, l0
     (D = 2 r0, L = l0 (1 - eps), b = l0 / cos alpha0, n = b sin alpha0 / (pi D)) is Tondu's with k = 1."""
     m, _ = packed
     vals = ELBOW_PARAMS.from_dict({"k": 1.0})

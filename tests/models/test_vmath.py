@@ -102,7 +102,7 @@ def test_power_identity_fuzz(x, a):
 
 
 def test_flow_function_matches_the_textbook_power():
-    """MODEL.md's subsonic flow, C2 sqrt(1 - r^((g-1)/g)) r^(1/g), with ** as reference."""
+    """docs/model.md's subsonic flow, C2 sqrt(1 - r^((g-1)/g)) r^(1/g), with ** as reference."""
     from pamid.models.arm import ARM_PARAMS, ArmModel, valve_psi
 
     m = ArmModel()

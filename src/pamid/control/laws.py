@@ -13,7 +13,7 @@ Each law is ``law(y, ref, state, gains, ch, ts) -> u_cmd`` with
 
 The result is the command before clipping to the plant's command range (the loop clips and
 counts saturation): for the arm the valve command in [-1, 1]. The arm's sliding-mode laws
-follow MODEL.md section 7: the valve drives pressure rates, so the input appears in the
+follow docs/controllers.md section 1: the valve drives pressure rates, so the input appears in the
 jerk, ``theta1''' = f(x) + p(x) u``. :func:`joint_smc` is the pressure-regulated joint's
 (:mod:`pamid.models.elbow`), whose command is a differential pressure (bar).
 """
@@ -42,7 +42,7 @@ def sat(s, phi):
 
 @register_jitable
 def jerk_model(theta, omega, pa, pb, theta2, ch):
-    """The controller's model of MODEL.md section 7 at a measured state.
+    """The controller's model of docs/controllers.md section 1 at a measured state.
 
     Returns ``(acc, f, p_plus, p_minus)``: theta1'' (rad/s^2) from the measured pressures,
     the drift f(x) (rad/s^3) and the input gains p(x) (rad/s^3 per unit opening) for
@@ -83,7 +83,7 @@ def _invert(v, p_plus, p_minus, ch):
 
 @register_jitable
 def hosmc(y, ref, state, gains, ch, ts):
-    """High-order sliding mode (MODEL.md section 7). gains = (lambda [1/s], G [rad/s^3], phi).
+    """High-order sliding mode (docs/controllers.md section 1). gains = (lambda [1/s], G [rad/s^3], phi).
 
     e = theta1 - theta_d; S = e'' + 3 l e' + 3 l^2 e + l^3 int(e) (rectangular integral,
     state[0]); v = theta_d''' - f - 3 l e'' - 3 l^2 e' - l^3 e - G sw(S).

@@ -2,7 +2,7 @@
 
 Every reference returns a jet ``(4, T)``: the value and its first three time derivatives
 at the sample instants ``t`` (s), in radians. The circle returns jets for theta1 and
-theta2 through the inverse kinematics of MODEL.md section 1.
+theta2 through the inverse kinematics of docs/model.md section 2.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 The GA hands over genomes in the unit cube; :meth:`IdentificationProblem.decode` maps them
 linearly onto each parameter's search range (user units), the model converts to SI and
 packs its constants once, and every log is replayed for all candidates in one call per
-log. The fitness is the paper's eq. 20 (MODEL.md section 6)::
+log. The fitness is the paper's eq. 20 (docs/model.md section 10)::
 
     fitness = 1 / sum_s w_s * RMSE_s
 

@@ -1,4 +1,4 @@
-"""The paper's PAM arm (theta1 axis), exactly as ../shared/MODEL.md sections 2-5.
+"""The paper's PAM arm (theta1 axis), exactly as docs/model.md sections 2-7.
 
 States ``x = (theta1 [rad], omega [rad/s], p_a [Pa abs], p_b [Pa abs])``.
 Inputs ``u = (u_cmd [-1..1], theta2 [rad], tau_load [N m])``.
@@ -30,7 +30,7 @@ __all__ = ["ArmModel", "ARM_PARAMS", "muscle_turns", "muscle_force", "muscle_vol
            "valve_ends", "valve_psi_pair", "arm_inertia", "arm_dynamics", "arm_derivatives", "arm_state_ok",
            "arm_prepare", "arm_derivative", "arm_output", "arm_check", "arm_rhs"]
 
-#: Table 4 of the paper (MODEL.md section 5): name, unit, scale to SI, SI unit, optimum, range.
+#: Table 4 of the paper (docs/model.md section 7): name, unit, scale to SI, SI unit, optimum, range.
 ARM_PARAMS = ParamSpec((
     Param("J_S", "kg mm^2", 1e-6, "kg m^2", 15960.7, 0.0, 30000.0, "theta1 inertia at theta2 = 0 (short)"),
     Param("J_L", "kg mm^2", 1e-6, "kg m^2", 267077.0, 200000.0, 400000.0, "theta1 inertia at theta2 = 180 deg (long)"),
@@ -78,7 +78,7 @@ def muscle_volume(L, b2, kn):
 
 @register_jitable(inline="always")
 def valve_psi(p_up, p_down, c, w=None):
-    """Flow function psi (kg/s at full opening) of MODEL.md section 4, with Cf*A_v folded in.
+    """Flow function psi (kg/s at full opening) of docs/model.md section 5, with Cf*A_v folded in.
 
     Choked (p_down/p_up <= Cr): Cf A p_up C1; otherwise
     Cf A p_up C2 sqrt(1 - r^((g-1)/g)) r^(1/g), with q = r^((g-1)/g) = exp(((g-1)/g) ln r)
@@ -151,7 +151,7 @@ def arm_inertia(theta2, c, w=None):
 
 @register_jitable(inline="always")
 def arm_dynamics(theta, omega, pa, pb, u_cmd, inv_inertia, tau_load, c, w=None):
-    """Time derivatives ``(dtheta, domega, dp_a, dp_b)`` of the arm (MODEL.md 2-4), SI units,
+    """Time derivatives ``(dtheta, domega, dp_a, dp_b)`` of the arm (docs/model.md sections 2-5), SI units,
     given ``1 / J(theta2)`` (1/(kg m^2)) instead of theta2 (see :func:`arm_derivatives`).
 
     ``c`` is a column of packed constants (or population rows in numpy); with ``w``, lane
@@ -192,7 +192,7 @@ def arm_dynamics(theta, omega, pa, pb, u_cmd, inv_inertia, tau_load, c, w=None):
 
 @register_jitable(inline="always")
 def arm_derivatives(theta, omega, pa, pb, u_cmd, theta2, tau_load, c, w=None):
-    """Time derivatives ``(dtheta, domega, dp_a, dp_b)`` of the arm (MODEL.md 2-4), SI units.
+    """Time derivatives ``(dtheta, domega, dp_a, dp_b)`` of the arm (docs/model.md sections 2-5), SI units.
 
     ``u_cmd`` is the normalised valve command, ``theta2`` the fold angle (rad) that sets the
     inertia, ``tau_load`` an external torque (N m) opposing positive theta1; ``c`` and ``w``
@@ -227,7 +227,7 @@ def arm_prepare(u, c, w):
 
 @kernel
 def arm_derivative(x, u, c, dx, w):
-    """Lane ``w`` of the arm's derivative (MODEL.md 2-4, SI); ``u`` after :func:`arm_prepare`:
+    """Lane ``w`` of the arm's derivative (docs/model.md sections 2-5, SI); ``u`` after :func:`arm_prepare`:
     (u_cmd, 1/J, tau_load)."""
     d0, d1, d2, d3 = arm_dynamics(x[0, w], x[1, w], x[2, w], x[3, w], u[0, w], u[1, w], u[2, w], c, w)
     dx[0, w] = d0
@@ -308,7 +308,7 @@ class ArmModel(Model):
     def pack(self, theta_si: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Packed constants ``(23, N)`` and validity ``(N,)`` from SI parameters ``(N, 9)``.
 
-        Invalid (MODEL.md section 3): D <= 0, b <= L0 + r * theta1_limit (non-positive
+        Invalid (docs/model.md section 3): D <= 0, b <= L0 + r * theta1_limit (non-positive
         volume within the range), J_S <= 0 or J_L <= 0, Cf < 0, Cr outside (0, 1],
         Gain <= 0, or any non-finite value. Their constants are replaced by the paper's
         defaults so that nothing downstream sees NaN; the simulator skips them.

@@ -26,7 +26,7 @@ p_atm to gauge columns], output ``theta`` [rad]. The regulated pressures are not
 measured: they start at the first commands. A regulator dead time is applied to the
 logged commands by the identification problem (``constants.dead_time_ms``), not here.
 ``omega_c`` (the Coulomb smoothing rate) and ``p_atm`` are constants of the model.
-Chou-Hannaford's law (MODEL.md section 3) written with r0 = D/2, l0 and
+Chou-Hannaford's law (docs/model.md section 3) written with r0 = D/2, l0 and
 cos(alpha0) = l0 / b is exactly Tondu's with k = 1 (``force_law: chou-hannaford`` in a
 config fixes k at 1).
 """

@@ -1,4 +1,4 @@
-"""Kinematics of the two-axis arm (MODEL.md section 1) and the theta1 inertia (section 2).
+"""Kinematics of the two-axis arm (docs/model.md section 2) and the theta1 inertia (section 2).
 
 All lengths in metres, angles in radians. Functions accept scalars or arrays.
 theta2 is the fold angle between links 2 and 3: 0 folded (closest), pi straight.
@@ -31,7 +31,7 @@ def inertia_fraction(theta2, l2: float = 0.3, l3: float = 0.3):
 
 
 def inertia(theta2, j_short, j_long, payload: float = 0.0, l2: float = 0.3, l3: float = 0.3):
-    """Inertia of the theta1 axis (kg m^2), MODEL.md section 2.
+    """Inertia of the theta1 axis (kg m^2), docs/model.md section 2.
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 The paper drives theta2 with one muscle through a proportional pressure regulator (Festo
 VPPM, 0-10 bar). pamid models it as: commanded gauge pressure, clipped to [0, 10 bar] ->
-first-order lag (tau) -> one McKibben muscle (the Chou-Hannaford law of MODEL.md, the
+first-order lag (tau) -> one McKibben muscle (the Chou-Hannaford law of docs/model.md, the
 arm's muscle geometry by default) on a lever of radius r2, shortening as theta2 grows
 (L = L0 - r2 theta2), against a return spring (stiffness k2, preload tau0), with inertia J2
 and viscous damping B2::
@@ -16,9 +16,9 @@ at most 5 % overshoot, 90 % rise in 0.65-0.9 s upwards and about 3.5 s downwards
 with the small integral gain unwinding), no oscillation (tests/control/test_raxis.py).
 All values are configuration.
 
-The two-axis plant stacks the arm (MODEL.md) and this axis: states
+The two-axis plant stacks the arm (docs/model.md) and this axis: states
 ``(theta1, omega1, p_a, p_b, theta2, omega2, p2)``, inputs ``(u_cmd, p2_cmd, tau_load)``;
-the arm's inertia follows the *state* theta2 (MODEL.md section 2), and the two axes are
+the arm's inertia follows the *state* theta2 (docs/model.md section 2), and the two axes are
 one Lagrangian system (T = 1/2 J(theta2) omega1^2 + 1/2 J2 omega2^2): theta1 feels
 -J'(theta2) omega2 omega1, theta2 the centrifugal 1/2 J'(theta2) omega1^2
 (:func:`two_axis_derivative`). With ``active = 0`` in the constants the R axis is frozen at
@@ -129,7 +129,7 @@ def arm_inertia_slope(theta2, c, w=None):
 
 @kernel
 def two_axis_derivative(x, u, c, dx, w):
-    """Lane ``w`` of the two-axis plant's derivative (SI): the arm (MODEL.md) with its inertia
+    """Lane ``w`` of the two-axis plant's derivative (SI): the arm (docs/model.md) with its inertia
     at the *state* theta2 = ``x[4]``, and the R axis; inputs (u_cmd, p2_cmd [Pa gauge],
     tau_load [N m]).
 
@@ -171,7 +171,7 @@ def two_axis_check(x, c, w):
 
 @dataclass(frozen=True)
 class TwoAxisPlant(Model):
-    """The arm (identified parameters, MODEL.md) with the assumed R axis."""
+    """The arm (identified parameters, docs/model.md) with the assumed R axis."""
 
     arm: ArmModel = ArmModel()
     raxis: RAxis = RAxis()

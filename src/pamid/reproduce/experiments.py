@@ -6,7 +6,7 @@ Control", Actuators 2021, 10(3), 66, doi:10.3390/act10030066 ran it, with its ow
 settings, through pamid's configs and API (identify, control, tune_controller), on two
 plants:
 
-- **nominal**: the model of MODEL.md with the Lagrangian two-axis coupling, exact sensors;
+- **nominal**: the model of docs/model.md with the Lagrangian two-axis coupling, exact sensors;
 - **realistic**: the same with the imperfections the paper's section 3.1.2 names (friction
   of the arm and of the braid, valve dynamics, the 8 ms controller response time;
   :mod:`pamid.models.arm_hardware`) and the sensors of its Table 1 (8000-count encoder,

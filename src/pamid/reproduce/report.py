@@ -268,7 +268,7 @@ def _intro(m: dict) -> list[str]:
         f"The experiments of {CITATION}, run in simulation with the paper's gains and settings; each paper value "
         "(measured on the arm, identified from its data, or simulated by the paper: the 'paper source' column) "
         "is shown beside pamid's, with the ratio pamid / paper.",
-        "Two plants: **nominal** is the model of MODEL.md (two axes, Lagrangian coupling, exact sensors); "
+        "Two plants: **nominal** is the model of docs/model.md (two axes, Lagrangian coupling, exact sensors); "
         "**realistic** adds the imperfections of the paper's section 3.1.2 at their documented defaults "
         "(docs/controllers.md, 'The realistic plant'): valve spool lag 1.6 ms (100 Hz), the 8 ms controller response "
         "time, a Coulomb friction of the joint (0.002 N m) and of the braid (3 % of each muscle's force), and the "
