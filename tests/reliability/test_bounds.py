@@ -113,9 +113,9 @@ def test_recursive_alias_is_refused(tmp_path):
 def test_many_values_without_aliases_are_refused(tmp_path, monkeypatch):
     """The bound holds for plain values too (with a lowered bound: a million values take a
     minute to parse); the message then does not speak of aliases."""
-    from pamid.io import config
+    from pamid.io import yamlfile
 
-    monkeypatch.setattr(config, "MAX_CONFIG_VALUES", 1000)
+    monkeypatch.setattr(yamlfile, "MAX_CONFIG_VALUES", 1000)
     p = write(tmp_path, "x: [" + "1, " * 1000 + "1]\n")
     with pytest.raises(ConfigError, match=r"c.yaml:1:4: the YAML holds more than 1,000 values \(is this the config"):
         load_identify_config(p)

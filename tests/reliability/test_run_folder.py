@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -234,16 +235,22 @@ def test_sigterm_and_sighup_save_a_checkpoint_like_ctrl_c(tmp_path, root, signum
     resumes."""
     cfg = _config(tmp_path, root, generations=400, checkpoint_every=0)  # only the signal's checkpoint
     out = tmp_path / "sig"
-    proc = subprocess.Popen(_pamid("identify", cfg, "--out", out, "--quiet"), env=_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the signal once the search is under way: after its first progress line (whole lines on
+    # stderr outside a terminal, one every tenth of the generations)
+    proc = subprocess.Popen(_pamid("identify", cfg, "--out", out), env=_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1)
+    seen = []
     deadline = time.time() + 240
-    while time.time() < deadline and proc.poll() is None and not (out / LOCK_NAME).exists():
-        time.sleep(0.02)
-    time.sleep(2.0)  # into the search
+    while time.time() < deadline and proc.poll() is None:
+        line = proc.stderr.readline()
+        seen.append(line)
+        if line.startswith("gen "):
+            break
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
+    err = "".join(seen) + err
     assert proc.returncode == code, err
-    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+    lines = [ln for ln in err.strip().splitlines() if ln.strip() and not ln.startswith(("gen ", "polish"))]
     assert len(lines) == 1 and signal.Signals(signum).name in lines[0] and "--resume" in lines[0], err
     assert "checkpoint saved" in lines[0]
     meta = json.loads((out / "checkpoint" / "checkpoint.json").read_text())
@@ -274,6 +281,11 @@ def test_ctrl_c_at_start_prints_no_traceback(tmp_path):
             continue
         assert "Traceback" not in err and "KeyboardInterrupt" not in err, (delay, err)
         assert len(err.strip().splitlines()) <= 1, (delay, err)
+        if proc.returncode == -signal.SIGINT:
+            # the command had finished (its one line is out): the signal landed in the
+            # interpreter's shutdown, where Python has restored the default action
+            assert err.startswith("error:"), (delay, err)
+            continue
         assert proc.returncode in (130, 1), (delay, proc.returncode, err)
     assert before_pamid < 12
     print(f"Ctrl-C at start: {12 - before_pamid} of 12 after pamid's first line, all quiet")
