@@ -135,3 +135,14 @@ def test_tune_controller_runs_islands_and_checkpoints_them(tmp_path, root):
     resumed = api.tune_controller(root / "configs" / "tune-quick.yaml", overrides=over, resume=ck)
     assert resumed.gains == whole.gains and resumed.cost == whole.cost
     assert resumed.history["best"].tolist() == whole.history["best"].tolist()
+
+
+def test_a_run_without_any_finite_fitness_ends_with_a_message_not_an_error():
+    def nothing(x):
+        return np.full(x.shape[0], np.nan)
+
+    seen = []
+    res = IslandSearch(nothing, 2, GAOptions(population=4, generations=3), IslandOptions(count=2, migration_every=2),
+                       seed=0).run(lambda st: seen.append(st.best_x.shape))
+    assert not res.success and "no individual had a finite fitness" in res.message
+    assert res.x.shape == (2,) and seen and all(s == (2,) for s in seen)

@@ -150,8 +150,9 @@ class IslandState:
 
     @property
     def best_x(self) -> np.ndarray:
-        """numpy.ndarray: the run's best genome, shape ``(d,)``."""
-        return self.archive_x[0]
+        """numpy.ndarray: the run's best genome, shape ``(d,)`` (the first island's best while
+        no fitness is finite)."""
+        return self.archive_x[0] if self.archive_f.size else self.islands[0].best_x
 
 
 def _generator(state: dict) -> np.random.Generator:
