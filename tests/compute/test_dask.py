@@ -117,7 +117,7 @@ def _cli(*args):
 def test_a_worker_killed_mid_run_and_a_client_killed_and_resumed_give_the_same_result(cluster, config, tmp_path):
     # long enough that kills land mid-run
     cfg = yaml.safe_load(config.read_text())
-    cfg["ga"]["generations"] = 10
+    cfg["ga"]["generations"] = 16
     config.write_text(yaml.safe_dump(cfg))
     reference = api.identify(config)
     out = tmp_path / "out"
@@ -134,7 +134,7 @@ def test_a_worker_killed_mid_run_and_a_client_killed_and_resumed_give_the_same_r
         p.wait(timeout=30)
     assert ck.exists()
     gen = json.loads(ck.read_text())["generation"]
-    assert 0 < gen < 10
+    assert 0 < gen < 16
     r = subprocess.run(_cli("identify", config, "--quiet", "--scheduler", cluster["address"], "--resume", out),
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
