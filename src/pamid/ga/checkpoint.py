@@ -81,36 +81,12 @@ def save_checkpoint(folder: str | os.PathLike, state: GAState, rng: np.random.Ge
 
 def _save(out: Path, state: GAState, rng: np.random.Generator | dict, fingerprint: str,
           extra: dict[str, Any] | None) -> Path:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        buf = io.BytesIO()
-        arrays = {"population": state.population, "fitness": state.fitness, "best_x": state.best_x}
-        arrays.update({f"history_{k}": np.asarray(state.history[k], dtype=float) for k in HISTORY_KEYS})
-        np.savez(buf, **arrays)
-        blob = buf.getvalue()
-        digest = hashlib.sha256(blob).hexdigest()
-        npz_name = f"checkpoint-{int(state.generation):06d}-{digest[:12]}.npz"
-        _atomic_write(out / npz_name, blob)
-        meta = {
-            "format": CHECKPOINT_FORMAT,
-            "fingerprint": fingerprint,
-            "npz": npz_name,
-            "npz_sha256": digest,
-            "generation": int(state.generation),
-            "best_fitness": float(state.best_fitness),
-            "evaluations": int(state.evaluations),
-            "stall": int(state.stall),
-            "elapsed_s": float(state.elapsed_s),
-            "rng": {"state": rng if isinstance(rng, dict) else rng.bit_generator.state},
-            "extra": extra or {},
-        }
-        _atomic_write(out / _JSON, json.dumps(meta, indent=1, allow_nan=True).encode())
-        for old in out.glob("checkpoint-*.npz"):
-            if old.name != npz_name:
-                old.unlink(missing_ok=True)
-    except OSError as exc:
-        raise CheckpointError(f"cannot write the checkpoint: {exc.strerror or exc}", where=str(out)) from None
-    return out
+    arrays = {"population": state.population, "fitness": state.fitness, "best_x": state.best_x}
+    arrays.update({f"history_{k}": np.asarray(state.history[k], dtype=float) for k in HISTORY_KEYS})
+    meta = {"generation": int(state.generation), "best_fitness": float(state.best_fitness),
+            "evaluations": int(state.evaluations), "stall": int(state.stall), "elapsed_s": float(state.elapsed_s),
+            "rng": {"state": rng if isinstance(rng, dict) else rng.bit_generator.state}}
+    return _save_blob(out, arrays, meta, fingerprint, state.generation, extra, kind=None)
 
 
 #: the name of a checkpoint's npz (a plain file name in the checkpoint folder)
@@ -297,10 +273,13 @@ def save_island_checkpoint(folder: str | os.PathLike, state, fingerprint: str,
     meta = {"islands": islands, "rngs": list(state.rngs), "master": state.master, "started": list(state.started),
             **{k: getattr(state, k) for k in _ISLAND_SCALARS}}
     with held():
-        return _save_blob(out, arrays, meta, fingerprint, state.generation, extra)
+        return _save_blob(out, arrays, meta, fingerprint, state.generation, extra, kind="islands")
 
 
-def _save_blob(out: Path, arrays: dict, meta: dict, fingerprint: str, generation: int, extra) -> Path:
+def _save_blob(out: Path, arrays: dict, meta: dict, fingerprint: str, generation: int, extra,
+               kind: str | None) -> Path:
+    """Write the npz (a new name), then checkpoint.json naming it (``kind`` only for island
+    runs; a one-population checkpoint has none), then remove older npz files."""
     try:
         out.mkdir(parents=True, exist_ok=True)
         buf = io.BytesIO()
@@ -309,8 +288,8 @@ def _save_blob(out: Path, arrays: dict, meta: dict, fingerprint: str, generation
         digest = hashlib.sha256(blob).hexdigest()
         npz_name = f"checkpoint-{int(generation):06d}-{digest[:12]}.npz"
         _atomic_write(out / npz_name, blob)
-        full = {"format": CHECKPOINT_FORMAT, "kind": "islands", "fingerprint": fingerprint, "npz": npz_name,
-                "npz_sha256": digest, **meta, "extra": extra or {}}
+        full = {"format": CHECKPOINT_FORMAT, **({"kind": kind} if kind else {}), "fingerprint": fingerprint,
+                "npz": npz_name, "npz_sha256": digest, **meta, "extra": extra or {}}
         _atomic_write(out / _JSON, json.dumps(full, indent=1, allow_nan=True).encode())
         for old in out.glob("checkpoint-*.npz"):
             if old.name != npz_name:

@@ -233,9 +233,7 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
         With islands: evaluates their initial and restarted populations (on a cluster, one
         that spreads a batch over the workers); default ``evaluate``.
     """
-    rng = np.random.default_rng(seed)
-    ga_evaluate = executor if (islands is None and executor is not None) else evaluate
-    ga = GeneticAlgorithm(ga_evaluate, dim, options, rng, fixed=dict(fixed), initial=initial)
+
     cache: dict[bytes, dict[str, float]] = {}
     t_start = time.perf_counter()
 
@@ -258,6 +256,8 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
     ckdir, rs = Path(checkpoint_dir) if checkpoint_dir else None, Path(resume) if resume else None
     starts = None
     if islands is None:
+        ga = GeneticAlgorithm(executor or evaluate, dim, options, np.random.default_rng(seed), fixed=dict(fixed),
+                              initial=initial)
         res = run_with_checkpoints(ga, callback, checkpoint_every, fingerprint, ckdir, rs, settings=settings)
     else:
         search = IslandSearch(evaluate, dim, options, islands, seed, fixed=dict(fixed), initial=initial,
