@@ -17,7 +17,7 @@ from pamid import __version__
 from pamid.io.writers import prepare_output_dir, write_json, write_text
 from pamid.reproduce.experiments import PLANTS, paper_rows
 
-__all__ = ["write_report", "report_tables", "CITATION"]
+__all__ = ["write_report", "report_tables", "circle_groups", "CITATION"]
 
 CITATION = ("C.-J. Lin, T.-Y. Sie, W.-L. Chu, H.-T. Yau and C.-H. Ding, \"Tracking Control of Pneumatic Artificial "
             "Muscle-Activated Robot Arm Based on Sliding-Mode Control\", Actuators 2021, 10(3), 66, "
@@ -246,19 +246,40 @@ def _figures(m: dict, out: Path) -> list[Path]:
     paths.append(out / "controllers.png")
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
-    ids = ["t10.hosmc.contour.max", "t10.hosmc.contour.rmse", "t10.pid.contour.max", "t10.pid.contour.rmse"]
-    fig, ax = plt.subplots(figsize=(7.5, 3.2), constrained_layout=True)
-    x = np.arange(len(ids))
-    series = [("paper", [paper_value(i) for i in ids])] + [(p, [m["values"][i][p] for i in ids]) for p in PLANTS]
-    for j, (name, vals) in enumerate(series):
-        ax.bar(x + (j - 1) * 0.27, [v if v is not None and math.isfinite(v) else 0.0 for v in vals], 0.27, label=name)
-    ax.set_xticks(x, ["HOSMC max", "HOSMC RMSE", "PID max", "PID RMSE"])
-    ax.set_ylabel("contour error, zero load [mm]")
-    ax.legend(frameon=False, fontsize="small")
+    groups = circle_groups(m)
+    fig, axes = plt.subplots(1, len(groups), figsize=(9.5, 3.2), sharey=True, constrained_layout=True)
+    for ax, (title, labels, series) in zip(axes, groups):
+        x = np.arange(len(labels))
+        for j, (name, vals) in enumerate(series):
+            ax.bar(x + (j - 1) * 0.27, [v if v is not None and math.isfinite(v) else 0.0 for v in vals], 0.27,
+                   label=name)
+        ax.set_xticks(x, labels, fontsize="small")
+        ax.set_title(title, loc="left", fontsize="medium")
+    axes[0].set_ylabel("contour error [mm]")
+    axes[0].legend(frameon=False, fontsize="small")
     paths.append(out / "circle.png")
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
     return paths
+
+
+#: the circle's load groups: title and the paper's table of that load
+CIRCLE_GROUPS = (("zero load (Table 10)", "t10"), ("0.91 kg (Table 11)", "t11"))
+
+
+def circle_groups(m: dict) -> list[tuple[str, list[str], list[tuple[str, list]]]]:
+    """The bars of ``circle.png``: per load group its title, the bar labels and the series
+    ``(name, values)`` (the paper's, then each plant's), each group's paper values from its own
+    table (Table 10 at zero load, Table 11 with 0.91 kg), contour errors in mm."""
+    from pamid.reproduce.experiments import paper_value
+
+    groups = []
+    for title, table in CIRCLE_GROUPS:
+        ids = [f"{table}.{c}.contour.{q}" for c in ("hosmc", "pid") for q in ("max", "rmse")]
+        series = [("paper", [paper_value(i) for i in ids])]
+        series += [(p, [m["values"][i][p] for i in ids]) for p in PLANTS]
+        groups.append((title, ["HOSMC max", "HOSMC RMSE", "PID max", "PID RMSE"], series))
+    return groups
 
 
 def _intro(m: dict) -> list[str]:
