@@ -8,26 +8,11 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 from typer.testing import CliRunner
 
 from pamid.cli import app
 
 runner = CliRunner()
-
-
-@pytest.fixture()
-def tiny_config(tmp_path, root):
-    """The quickstart on 3 s windows of both logs with a tiny GA budget."""
-    cfg = yaml.safe_load((root / "configs" / "quickstart.yaml").read_text())
-    for e in cfg["experiments"]:
-        e["log"] = str(root / "data" / e["log"].split("/")[-1])
-        e["window"] = [0.0, 3.0]
-    cfg["output_dir"] = str(tmp_path / "out")
-    cfg["ga"] = {"population": 8, "generations": 3, "polish": {"enabled": False}}
-    p = tmp_path / "tiny.yaml"
-    p.write_text(yaml.safe_dump(cfg))
-    return p
 
 
 @pytest.mark.parametrize("command", ["", "identify", "simulate", "synth", "control", "tune-controller", "example"])

@@ -10,6 +10,7 @@ the config (deg and kPa by default), time in seconds. Inside, everything is SI.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -34,6 +35,8 @@ __all__ = ["assess", "validate", "IdentificationResult", "SimulationResult", "Co
            "synth", "load_params", "Progress"]
 
 SIGNALS = ("theta1", "p_left", "p_right")
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -215,6 +218,14 @@ def _set_threads(cfg: IdentifyConfig) -> None:
         import numba
 
         numba.set_num_threads(min(cfg.simulator.threads, numba.config.NUMBA_NUM_THREADS))
+    if _log.isEnabledFor(logging.INFO):
+        threads = 1
+        if cfg.simulator.backend == "numba":
+            import numba
+
+            threads = numba.get_num_threads()
+        _log.info("simulator: %s backend, %d thread(s), RK4 step %g ms", cfg.simulator.backend, threads,
+                  cfg.simulator.step_ms)
 
 
 def _report_order(problem: IdentificationProblem) -> list[int]:

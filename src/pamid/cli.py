@@ -1,11 +1,15 @@
 """The ``pamid`` command line: a thin typer layer over :mod:`pamid.api`.
 
 Each command parses its options, calls one library function and prints. Any
-:class:`~pamid.errors.PamidError` becomes one line on stderr and exit code 1.
+:class:`~pamid.errors.PamidError` becomes one line on stderr and exit code 1. With
+``--json`` a command prints one JSON object on stdout instead of its tables and lines;
+``-v`` (``-vv``) shows the library's logging on stderr.
 """
 
 from __future__ import annotations
 
+import json
+import logging
 import math
 import signal
 import sys
@@ -47,7 +51,7 @@ app = typer.Typer(
     name="pamid",
     help="Identify the physics of a PAM-actuated robot arm from logged traces, and tune its "
          "controllers. Every command is driven by a YAML config; see docs/config.md.",
-    add_completion=False,
+    add_completion=True,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
@@ -74,6 +78,11 @@ WorkersOpt = typer.Option(None, "--workers", metavar="INTEGER", show_default=Fal
 ResumeOpt = typer.Option(None, "--resume", help="Continue an interrupted run from the checkpoint in its output "
                                                 "directory DIR (same config); results go to DIR.")
 QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress display; print only the result line.")
+JsonOpt = typer.Option(False, "--json", help="Print the result as one JSON object on stdout and nothing else (no "
+                                             "progress, no tables); warnings stay on stderr; an error is also "
+                                             "{\"error\": ...} on stdout.")
+VerboseOpt = typer.Option(0, "--verbose", "-v", count=True, show_default=False, metavar="",
+                          help="Log what pamid does on stderr: -v for INFO, -vv for DEBUG.")
 
 
 def _whole(value: Optional[str], option: str) -> Optional[int]:
@@ -104,25 +113,99 @@ def _version(value: bool) -> None:
 
 
 @app.callback()
-def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                       help="Print pamid's version and exit.")) -> None:
+def _main(ctx: typer.Context,
+          version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print pamid's version and exit."),
+          verbose: int = VerboseOpt) -> None:
     """Identify the physics of a PAM-actuated robot arm from logged traces, and tune its
     controllers. Every command is driven by a YAML config; see docs/config.md and
     docs/controllers.md."""
+    if verbose:  # logging for the whole invocation, the command included
+        ctx.with_resource(_logging(verbose))
+
+
+class _StderrHandler(logging.Handler):
+    """Log records as plain lines on the stderr of the moment (user text is never markup);
+    ``verbose`` is the ``-v`` count it was set up for."""
+
+    verbose = 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            sys.stderr.write(self.format(record) + "\n")
+            sys.stderr.flush()
+        except Exception:  # logging must never break a command
+            self.handleError(record)
 
 
 @contextmanager
-def _friendly_errors():
+def _logging(verbose: int):
+    """Python logging of the ``pamid`` logger on stderr while a command runs: INFO for one
+    ``-v``, DEBUG for two or more (those given before the command and after it add up);
+    nothing is configured without ``-v``."""
+    if verbose <= 0:
+        yield
+        return
+    logger = logging.getLogger("pamid")
+    handler = next((h for h in logger.handlers if isinstance(h, _StderrHandler)), None)
+    added = handler is None
+    if handler is None:
+        handler = _StderrHandler()
+        handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+        logger.addHandler(handler)
+    level, before = logger.level, handler.verbose
+    handler.verbose = before + verbose
+    logger.setLevel(logging.INFO if handler.verbose == 1 else logging.DEBUG)
+    try:
+        yield
+    finally:
+        handler.verbose = before
+        logger.setLevel(level)
+        if added:
+            logger.removeHandler(handler)
+
+
+def _emit(doc: dict) -> None:
+    """One JSON object on stdout, on one line (non-finite numbers as null)."""
+    from pamid.io.writers import to_builtin
+
+    typer.echo(json.dumps(to_builtin(doc), allow_nan=False))
+
+
+def _set_files(path: Path) -> list[str]:
+    """The files of the result set in ``path``, as its record lists them."""
+    from pamid.io.writers import read_set
+
+    record = read_set(path) or {}
+    return list(record.get("files", []))
+
+
+@contextmanager
+def _friendly_errors(*, json_output: bool = False, verbose: int = 0):
     """Run a command: a PamidError is one line and exit code 1; Ctrl-C, SIGTERM and SIGHUP
     are one line and exit code 128 + the signal (130, 143, 129); numpy's floating-point
     warnings (an overflow in an invalid candidate) are not printed (results are unchanged:
-    a warning changes no number)."""
+    a warning changes no number).
+
+    Parameters
+    ----------
+    json_output : bool
+        ``--json``: an error or an interrupt is also one object ``{"error": LINE,
+        "exit_code": CODE}`` on stdout (the line is still printed on stderr).
+    verbose : int
+        The command's ``-v`` count (added to the one before the command): log on stderr.
+    """
     import threading
+
+    def fail(line: str, code: int) -> typer.Exit:
+        if json_output:
+            _emit({"error": line, "exit_code": code})
+        return typer.Exit(code)
 
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.default_int_handler) if main else None
     try:
-        with warnings.catch_warnings(), stop_signals():
+        with warnings.catch_warnings(), stop_signals(), _logging(verbose):
             warnings.filterwarnings("ignore", message=r".*encountered in", category=RuntimeWarning)
             shown_before = warnings.showwarning
 
@@ -136,21 +219,21 @@ def _friendly_errors():
             yield
     except Interrupted as exc:
         err.print(f"[bold yellow]interrupted:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
-        raise typer.Exit(exit_code(exc.signum))
+        raise fail(f"interrupted: {exc.one_line()}", exit_code(exc.signum)) from None
     except PamidError as exc:
         err.print(f"[bold red]error:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
-        raise typer.Exit(1)
+        raise fail(f"error: {exc.one_line()}", 1) from None
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP outside the GA (no checkpoint to save)
         signum = signal_number(exc)
         err.print(f"[bold red]interrupted[/] ({escape(signal_name(signum))}); no result files were written",
                   highlight=False, soft_wrap=True)
-        raise typer.Exit(exit_code(signum))
+        raise fail(f"interrupted ({signal_name(signum)}); no result files were written", exit_code(signum)) from None
     except typer.Exit:
         raise
     except Exception as exc:  # a bug, not a user mistake: still one line
         err.print(f"[bold red]internal error:[/] {escape(f'{type(exc).__name__}: {exc}')} (please report this with your config)",
                   highlight=False, soft_wrap=True)
-        raise typer.Exit(1)
+        raise fail(f"internal error: {type(exc).__name__}: {exc}", 1) from None
     finally:
         if main and previous is not None:
             signal.signal(signal.SIGINT, previous)
@@ -290,6 +373,43 @@ def _no_valid_candidate(result, where: str, what: str) -> OptimizerError:
              "logs' values and units, and the fitness weights")
 
 
+def _own_set(target: Path, command: str) -> bool:
+    """Whether ``target`` holds only a result set that ``command`` wrote (and pamid's lock),
+    which a new run of the command into its default folder replaces."""
+    from pamid.io.writers import LOCK_NAME, SET_NAME, read_set
+
+    record = read_set(target)
+    if not record or record.get("command") != command:
+        return False
+    own = {*record.get("files", []), SET_NAME, LOCK_NAME}
+    return all(p.name in own for p in target.iterdir())
+
+
+def _result_doc(command: str, result, path: Path) -> dict:
+    """The ``--json`` object of identify and simulate: the numbers of the tables and of the
+    result line (those of metrics.json and params.yaml), the results folder and its files."""
+    doc = {"command": command, "fitness": result.fitness, "units": result.units, "rmse": result.rmse,
+           "params": result.params, "logs": result.metrics["logs"]}
+    if command == "identify":
+        doc.update(success=result.success, message=result.message, generations=result.generations,
+                   evaluations=result.evaluations, elapsed_s=result.elapsed_s, seed=result.seed,
+                   polish=result.polish, step_check=result.step_check)
+    if getattr(result, "excursions", None):
+        doc["envelope_excursions"] = result.excursions
+    return {**doc, "results": str(path), "files": _set_files(path)}
+
+
+def _control_doc(command: str, result, path: Path) -> dict:
+    """The ``--json`` object of control and tune-controller (the numbers of metrics.json and
+    gains.yaml, the results folder and its files)."""
+    doc = {"command": command, "controller": result.controller, "fitness": result.cost, "tracked": result.tracked,
+           "gains": result.gains, "scenarios": result.metrics["scenarios"]}
+    if command == "tune-controller":
+        doc.update(success=result.success, message=result.message, generations=result.generations,
+                   evaluations=result.evaluations, elapsed_s=result.elapsed_s, seed=result.seed)
+    return {**doc, "results": str(path), "files": _set_files(path)}
+
+
 def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
@@ -356,13 +476,16 @@ def identify(
     resume: Optional[Path] = ResumeOpt,
     scheduler: Optional[str] = SchedulerOpt,
     workers: Optional[str] = WorkersOpt,
+    json_output: bool = JsonOpt,
+    verbose: int = VerboseOpt,
 ) -> None:
     """Identify the model's parameters (the arm's, or the config's model) from its logs with the GA.
 
     Writes params.yaml, metrics.json, history.parquet, traces.parquet, fit_<log>.png,
     convergence.png and summary.md to the output directory.
     """
-    with _friendly_errors():
+    quiet = quiet or json_output
+    with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
         from pamid.io.config import load_identify_config
@@ -380,9 +503,12 @@ def identify(
             if not (result.fitness > 0 and math.isfinite(result.fitness)):
                 raise _no_valid_candidate(result, str(config), "0")
             path = write_identification(result, target, force=True, config=cfg)
-        if not quiet:
-            _print_summary(result, f"identified in {result.elapsed_s:.1f} s ({result.message})")
-        out.print(f"fitness {result.fitness:.6g}; results in {escape(str(path))}", highlight=False)
+        if json_output:
+            _emit(_result_doc("identify", result, path))
+        else:
+            if not quiet:
+                _print_summary(result, f"identified in {result.elapsed_s:.1f} s ({result.message})")
+            out.print(f"fitness {result.fitness:.6g}; results in {escape(str(path))}", highlight=False)
         if not result.success:
             err.print(f"[yellow]warning:[/] the search did not succeed: {escape(result.message)}", soft_wrap=True)
         sc = result.step_check
@@ -408,13 +534,17 @@ def simulate(
                                            help="Output directory (default: the config's output_dir + '-simulate')."),
     force: bool = ForceOpt,
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Print only the result line (no tables)."),
+    json_output: bool = JsonOpt,
+    verbose: int = VerboseOpt,
 ) -> None:
     """Replay logs with a parameter set through the fitness's code path.
 
     Writes params.yaml, metrics.json, traces.parquet, simulated.csv (time and the simulated
-    outputs in the log's columns and units), fit_<log>.png and summary.md.
+    outputs in the log's columns and units), fit_<log>.png and summary.md. The default
+    output directory is the command's own: a new run replaces the set a previous
+    simulate wrote there.
     """
-    with _friendly_errors():
+    with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
         from pamid.io.config import load_identify_config
@@ -427,13 +557,16 @@ def simulate(
             if not one.exists():
                 raise PamidError("log file not found", where=str(one), hint="check the --log path")
         with _locked(target, "pamid simulate"):
-            prepare_output_dir(target, force)
+            prepare_output_dir(target, force or (out_dir is None and _own_set(target, "simulate")))
             result = api.simulate(cfg, params, log=log or None)
             path = write_simulation(result, target, force=True, config=cfg)
-        if not quiet:
-            _print_summary(result, "simulation")
-        fit = "n/a (no measured outputs in the log)" if result.fitness != result.fitness else f"{result.fitness:.6g}"
-        out.print(f"fitness {fit}; results in {escape(str(path))}", highlight=False)
+        if json_output:
+            _emit(_result_doc("simulate", result, path))
+        else:
+            if not quiet:
+                _print_summary(result, "simulation")
+            fit = "n/a (no measured outputs in the log)" if result.fitness != result.fitness else f"{result.fitness:.6g}"
+            out.print(f"fitness {fit}; results in {escape(str(path))}", highlight=False)
         _warn_envelope(result.excursions)
         bad = {n: m["status"] for n, m in result.metrics["logs"].items() if m["status"] != "ok"}
         if bad:
@@ -458,6 +591,8 @@ def assess(
                                            help="Output directory (default: the config's output_dir + '-assess')."),
     no_profiles: bool = typer.Option(False, "--no-profiles", help="Only the covariance (no profile likelihoods)."),
     force: bool = ForceOpt,
+    json_output: bool = JsonOpt,
+    verbose: int = VerboseOpt,
 ) -> None:
     """How well the config's logs determine a parameter set: standard deviations, 95 % intervals
     (covariance and profile likelihood), correlations, undetermined directions, residual tests.
@@ -465,7 +600,7 @@ def assess(
     Writes uncertainty.json, metrics.json (residual tests, validation), correlation.png,
     profiles.png and summary.md.
     """
-    with _friendly_errors():
+    with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
         from pamid.io.config import load_identify_config
@@ -478,6 +613,11 @@ def assess(
             prepare_output_dir(target, force)
             a, extra = api.assess(cfg, params, profiles=not no_profiles)
             path = write_assessment(a, extra, target, cfg, force=True)
+        if json_output:
+            _emit({"command": "assess", "fitness": extra.get("fitness"), **a.document(), "notes": a.notes(),
+                   "residual_tests": extra.get("residual_tests"), "evaluations": a.evaluations,
+                   "elapsed_s": a.elapsed_s, "results": str(path), "files": _set_files(path)})
+            return
         t = Table(title=f"assessment ({a.evaluations} candidates, {a.elapsed_s:.1f} s)", show_edge=False)
         for col in ("parameter", "value", "std", "95 % interval", "profile 95 %", "determined"):
             t.add_column(col, justify="left" if col == "parameter" else "right")
@@ -501,12 +641,15 @@ def synth(
     seed: Optional[str] = SeedOpt,
     force: bool = typer.Option(False, "--force", "-f", help="Overwrite existing log files."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display; print only the files written."),
+    json_output: bool = JsonOpt,
+    verbose: int = VerboseOpt,
 ) -> None:
     """Make synthetic logs from a parameter set and an excitation (see configs/synth-sample.yaml).
 
     Every log file is checked (exists, --force) before anything is simulated.
     """
-    with _friendly_errors():
+    quiet = quiet or json_output
+    with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
         from pamid.io.config import load_synth_config
@@ -519,6 +662,9 @@ def synth(
         with _locked(folder, "pamid synth"):
             with _status(f"simulating {len(cfg.logs)} log(s)", quiet):
                 paths = api.synth(cfg, out_dir=out_dir, force=force)
+        if json_output:
+            _emit({"command": "synth", "seed": cfg.seed, "results": str(folder), "files": [str(p) for p in paths]})
+            return
         for p in paths:
             out.print(f"wrote {escape(str(p))}", highlight=False)
 
@@ -562,6 +708,8 @@ def control(
                                               "default: the config's controller.gains."),
     out_dir: Optional[Path] = OutOpt,
     force: bool = ForceOpt,
+    json_output: bool = JsonOpt,
+    verbose: int = VerboseOpt,
 ) -> None:
     """Run one controller in closed loop on the config's scenarios (the arm, or the config's model).
 
@@ -570,7 +718,7 @@ def control(
     circles); writes gains.yaml, metrics.json, traces.parquet, control_<scenario>.png and
     summary.md.
     """
-    with _friendly_errors():
+    with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
         from pamid.io.control_config import load_control_config
@@ -583,8 +731,11 @@ def control(
             prepare_output_dir(target, force)
             result = api.control(cfg, gains)
             path = write_control(result, target, force=True)
-        _print_control(result)
-        out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
+        if json_output:
+            _emit(_control_doc("control", result, path))
+        else:
+            _print_control(result)
+            out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
         _warn_unstable(result)
 
 
@@ -600,6 +751,8 @@ def tune_controller(
     resume: Optional[Path] = ResumeOpt,
     scheduler: Optional[str] = SchedulerOpt,
     workers: Optional[str] = WorkersOpt,
+    json_output: bool = JsonOpt,
+    verbose: int = VerboseOpt,
 ) -> None:
     """Tune the config's controller gains with the GA in closed-loop simulation.
 
@@ -607,7 +760,8 @@ def tune_controller(
     is better).
     Writes gains.yaml, metrics.json, history.parquet, traces.parquet, plots and summary.md.
     """
-    with _friendly_errors():
+    quiet = quiet or json_output
+    with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
         from pamid.io.control_config import load_control_config
@@ -623,9 +777,12 @@ def tune_controller(
             if not math.isfinite(result.cost):
                 raise _no_valid_candidate(result, str(config), "an unstable or invalid closed loop")
             path = write_control(result, target, force=True, title="pamid tune-controller")
-        if not quiet:
-            _print_control(result)
-        out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
+        if json_output:
+            _emit(_control_doc("tune-controller", result, path))
+        else:
+            if not quiet:
+                _print_control(result)
+            out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
         _warn_unstable(result)
 
 
@@ -644,20 +801,32 @@ def example(
     folder: Optional[Path] = typer.Argument(None, metavar="[DIR]", show_default=False,
                                             help="A new or empty folder to write (default: NAME)."),
     list_: bool = typer.Option(False, "--list", help="List the examples and exit."),
+    json_output: bool = JsonOpt,
+    verbose: int = VerboseOpt,
 ) -> None:
     """Write a shipped example into a folder, ready to run: its config, the logs it reads and a
     README.md (e.g. `pamid example quickstart q && pamid identify q/quickstart.yaml`)."""
-    with _friendly_errors():
+    with _friendly_errors(json_output=json_output, verbose=verbose):
         if list_ or name is None:
-            _print_examples()
+            if json_output:
+                from pamid.examples import EXAMPLES, names
+
+                _emit({"command": "example", "examples": [
+                    {"name": n, "command": EXAMPLES[n].command, "summary": EXAMPLES[n].summary} for n in names()]})
+            else:
+                _print_examples()
             return
         from pamid import examples
 
         target = folder if folder is not None else Path(name)
         written = examples.write(name, target)
+        e = examples.EXAMPLES[name]
+        if json_output:
+            _emit({"command": "example", "name": name, "results": str(target), "files": [str(p) for p in written],
+                   "config": str(written[0]), "run": ["pamid", e.command, str(written[0])]})
+            return
         for p in written:
             out.print(f"wrote {escape(str(p))}", highlight=False)
-        e = examples.EXAMPLES[name]
         out.print(f"run it: pamid {e.command} {escape(str(written[0]))}", highlight=False)
 
 
@@ -666,6 +835,8 @@ def reproduce(
     quick: bool = typer.Option(False, "--quick", help="Small GA budgets (a few minutes; the CI smoke test)."),
     out_dir: Path = typer.Option(Path("reproduce"), "--out", "-o", help="Output directory."),
     force: bool = ForceOpt,
+    json_output: bool = JsonOpt,
+    verbose: int = VerboseOpt,
 ) -> None:
     """Run the paper's experiments in simulation and write a report beside its tables.
 
@@ -673,14 +844,19 @@ def reproduce(
     figures; prints each trend of the paper and whether it holds on the nominal and the
     realistic plant.
     """
-    with _friendly_errors():
+    with _friendly_errors(json_output=json_output, verbose=verbose):
         from pamid.reproduce import reproduce as run
         from pamid.reproduce.report import trends
 
-        path = run(quick=quick, out_dir=out_dir, force=force, log=lambda s: err.print(s, highlight=False))
-        import json
-
+        path = run(quick=quick, out_dir=out_dir, force=force,
+                   log=lambda s: err.print(s, highlight=False, markup=False, soft_wrap=True))
         m = json.loads((path / "metrics.json").read_text())
+        if json_output:
+            _emit({"command": "reproduce", "quick": m["quick"], "elapsed_s": m["elapsed_s"], "results": str(path),
+                   "report": str(path / "report.md"),
+                   "files": sorted(p.name for p in path.iterdir() if p.is_file() and not p.name.startswith(".")),
+                   "trends": m["trends"], "values": m["values"]})
+            return
         for claim, _paper, nominal, _w1, realistic, _w2 in trends(m):
             out.print(f"nominal: {nominal:>13}, realistic: {realistic:>13}  {claim}", highlight=False)
         out.print(f"report in {escape(str(path / 'report.md'))} ({m['elapsed_s']:.0f} s)", highlight=False)

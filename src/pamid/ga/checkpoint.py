@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import logging
 import os
 import re
 import tempfile
@@ -35,6 +36,8 @@ __all__ = ["save_checkpoint", "load_checkpoint", "fingerprint", "CHECKPOINT_FORM
 
 CHECKPOINT_FORMAT = 1
 _JSON = "checkpoint.json"
+
+_log = logging.getLogger(__name__)
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
@@ -182,6 +185,7 @@ def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None,
                     fitness=z["fitness"].copy(), best_x=z["best_x"].copy(),
                     best_fitness=float(meta["best_fitness"]), evaluations=int(meta["evaluations"]),
                     stall=int(meta["stall"]), elapsed_s=float(meta["elapsed_s"]), history=hist)
+    _log.info("checkpoint at generation %d read: %s", state.generation, src / meta["npz"])
     return state, meta["rng"]["state"], meta
 
 
@@ -296,6 +300,7 @@ def _save_blob(out: Path, arrays: dict, meta: dict, fingerprint: str, generation
                 old.unlink(missing_ok=True)
     except OSError as exc:
         raise CheckpointError(f"cannot write the checkpoint: {exc.strerror or exc}", where=str(out)) from None
+    _log.info("checkpoint at generation %d written: %s", int(generation), out / npz_name)
     return out
 
 

@@ -9,6 +9,7 @@ genomes, and a function that describes a genome for the progress display.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -23,6 +24,8 @@ from pamid.ga.polish import polish
 
 __all__ = ["Progress", "SearchResult", "run_search", "run_with_checkpoints", "run_islands_with_checkpoints",
            "inverse_loss"]
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -238,6 +241,8 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
     t_start = time.perf_counter()
 
     def callback(state) -> bool:
+        _log.debug("generation %d: best %.10g, %d evaluations", state.generation, display(float(state.best_fitness)),
+                   int(state.evaluations))
         if progress is None:
             return False
         rmse: dict[str, float] = {}
@@ -254,6 +259,9 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
                                       int(state.evaluations), elapsed, eta)))
 
     ckdir, rs = Path(checkpoint_dir) if checkpoint_dir else None, Path(resume) if resume else None
+    _log.info("GA: %d genes, population %d%s, %d generations, seed %d%s", dim, options.population,
+              f" on each of {islands.count} islands" if islands is not None else "", options.generations, seed,
+              f", resuming from {rs}" if rs is not None else "")
     starts = None
     if islands is None:
         ga = GeneticAlgorithm(executor or evaluate, dim, options, np.random.default_rng(seed), fixed=dict(fixed),
@@ -267,6 +275,8 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
         starts = search.last.archive_x if search.last.archive_f.size else None
     best_x = res.x
     evaluations = int(res.evaluations)
+    _log.info("GA stopped (%s): %d generations, %d evaluations, best %.10g (%.1f s)", res.message, res.generations,
+              evaluations, display(float(res.fitness)), time.perf_counter() - t_start)
     info = None
     if polish_method is not None:
         def on_polish(nfev: int, best: float) -> None:
@@ -291,6 +301,8 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
             info["starts"] = len(prs)
         best_x = pr.x
         evaluations += info["nfev"]
+        _log.info("polish (%s): %.10g -> %.10g in %d evaluations", polish_method, display(info["fitness_before"]),
+                  display(info["fitness_after"]), info["nfev"])
     return SearchResult(x=best_x, ga=res, evaluations=evaluations, polish=info,
                         elapsed_s=time.perf_counter() - t_start)
 

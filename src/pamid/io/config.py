@@ -10,6 +10,7 @@ config file's folder. Units are the user's and named in the keys (``step_ms``,
 from __future__ import annotations
 
 import difflib
+import logging
 import math
 import re
 import unicodedata
@@ -34,6 +35,8 @@ __all__ = [
     "JointConstants", "TanksConstants", "PythonModel", "descriptor_of", "load_config", "load_identify_config", "load_synth_config",
     "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS", "MAX_POPULATION", "MAX_SAMPLES", "Int", "check_name", "check_samples",
 ]
+
+_log = logging.getLogger(__name__)
 
 #: Default internal RK4 step (ms), from the convergence study in docs/model.md.
 DEFAULT_STEP_MS = 5.0  #: identification's RK4 step (docs/model.md section 11)
@@ -896,6 +899,8 @@ def load_identify_config(path: str | Path, overrides: dict | None = None) -> Ide
         e.log = _resolve(base, e.log)
     cfg.output_dir = _resolve(base, cfg.output_dir)
     cfg.source = p.resolve()
+    _log.info("config %s: identify, model %s, %d experiment(s), %d validation log(s), output_dir %s", cfg.source,
+              cfg.model_name, len(cfg.experiments), len(cfg.validation), cfg.output_dir)
     return cfg
 
 
@@ -913,6 +918,7 @@ def load_synth_config(path: str | Path, overrides: dict | None = None) -> SynthC
     if isinstance(cfg.parameters, Path):
         cfg.parameters = _resolve(base, cfg.parameters)
     cfg.source = p.resolve()
+    _log.info("config %s: synth, %d log(s), output_dir %s", cfg.source, len(cfg.logs), cfg.output_dir)
     return cfg
 
 

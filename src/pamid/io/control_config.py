@@ -13,6 +13,7 @@ Keys that apply to one plant only (the arm's ``theta2_controller``...) are refus
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 from typing import Any, Literal
@@ -26,6 +27,8 @@ from pamid.io.config import (ComputeConfig, Int, ModelRef, check_name, check_sam
 from pamid.models import registry
 
 __all__ = ["ControlConfig", "load_control_config", "ScenarioConfig", "ReferenceConfig", "PlantConfig"]
+
+_log = logging.getLogger(__name__)
 
 
 class ControllerConfig(Strict):
@@ -322,4 +325,6 @@ def load_control_config(path: str | Path, overrides: dict | None = None) -> Cont
         if isinstance(value, Path):
             cfg.plant.__dict__[name] = _resolve(base, value)
     cfg.source = p.resolve()
+    _log.info("config %s: control, controller %s, %d scenario(s), output_dir %s", cfg.source, cfg.controller.type,
+              len(cfg.scenarios), cfg.output_dir)
     return cfg

@@ -16,6 +16,7 @@ record index is given as well).
 from __future__ import annotations
 
 import difflib
+import logging
 import math
 import re
 import warnings
@@ -53,6 +54,8 @@ __all__ = [
 
 TEXT_SUFFIXES = (".csv", ".txt")
 PARQUET_SUFFIXES = (".parquet", ".pq")
+
+_log = logging.getLogger(__name__)
 
 #: an absolute pressure may lie this far below p_atm (sensor noise) before it is an error.
 PRESSURE_TOLERANCE_PA = 5_000.0
@@ -825,7 +828,7 @@ def load_log(
             signals[sig] = _resample(tw, signals[sig], grid, spec.hold, dt)
         time = grid
 
-    return LogData(
+    data = LogData(
         name=name if name is not None else path.stem,
         path=path,
         time=time,
@@ -833,6 +836,11 @@ def load_log(
         signals=signals,
         units=units_out,
     )
+    _log.info("log %s (%s): %d samples, %.6g s at %.6g s%s%s", data.name, path, data.n_samples, data.duration,
+              dt, f", window {window[0]:g}-{window[1]:g} s" if window is not None else "",
+              "" if uniform else ", resampled onto a uniform grid")
+    _log.debug("log %s: signals %s", data.name, ", ".join(f"{k} [{v}]" for k, v in units_out.items()))
+    return data
 
 
 # --------------------------------------------------------------------------- writing
@@ -891,5 +899,8 @@ def write_log(path: str | Path, df: pd.DataFrame, force: bool = False) -> Path:
         raise OutputError("file exists", where=str(path), hint="pass --force to overwrite")
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() in PARQUET_SUFFIXES:
-        return write_parquet(path, df)
-    return write_text(path, df.to_csv(index=False, float_format="%.6f"))
+        write_parquet(path, df)
+    else:
+        write_text(path, df.to_csv(index=False, float_format="%.6f"))
+    _log.info("log written: %s (%d samples)", path, len(df))
+    return path

@@ -19,6 +19,7 @@ import dataclasses
 import datetime as _dt
 import glob
 import json
+import logging
 import math
 import os
 import tempfile
@@ -47,6 +48,8 @@ __all__ = [
     "save_figure",
     "to_builtin",
 ]
+
+_log = logging.getLogger(__name__)
 
 # the process umask, so that atomically written files get the usual 0o666 & ~umask
 # mode (tempfile creates them 0o600)
@@ -278,6 +281,8 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
             raise OutputError(f"cannot write the results: {_oserror_text(exc)}", where=where,
                               hint="check free disk space and permissions, or choose another --out") from None
         raise
+    _log.info("results written: %d files in %s", len(files), out)
+    _log.debug("files of the set in %s: %s", out, ", ".join(files))
     return out
 
 
