@@ -36,9 +36,9 @@ def run(seeds: int = 20, duration_s: float = 20.0, profiles: bool = False) -> di
     t0 = time.perf_counter()
     for seed in range(seeds):
         with tempfile.TemporaryDirectory() as d:
-            paths = synth(ROOT / "configs" / "synth-sample.yaml", overrides={"seed": 1000 + seed, "duration_s": duration_s},
-                          out_dir=d)
-            exps = [e.model_copy(update={"log": p}) for e, p in zip(cfg.experiments, paths)]
+            paths = synth(ROOT / "configs" / "synth-sample.yaml",
+                          overrides={"seed": 1000 + seed, "duration_s": duration_s}, out_dir=d)
+            exps = [e.model_copy(update={"log": p}) for e, p in zip(cfg.experiments, paths, strict=True)]
             problem = build_problem(cfg.model_copy(update={"experiments": exps}))
             truth = problem.spec.defaults if truth is None else truth
             est = refine(problem, truth, iterations=8)

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from pamid.api import build_problem
 from pamid.models.arm import ARM_PARAMS
 from pamid.sim.reference import dop853_replay
@@ -42,7 +43,7 @@ def main() -> None:
     for step in args.steps_ms:
         worst_th = worst_p = 0.0
         cost = 0.0
-        for e, ref in zip(problem.experiments, refs):
+        for e, ref in zip(problem.experiments, refs, strict=True):
             sub = substeps_for(e.dt, step * 1e-3)
             x0 = problem._initial_states(e, c)
             replay(model, c, valid, x0, e.inputs, e.dt, sub, record=True)  # warm

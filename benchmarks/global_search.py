@@ -103,7 +103,7 @@ class Counted:
         return np.where(f > 0, 1.0 / np.maximum(f, 1e-300), 1e12)
 
     def time_to(self, target: float) -> float | None:
-        for n, t, b in self.curve:
+        for _n, t, b in self.curve:
             if b >= target:
                 return t
         return None
@@ -129,7 +129,8 @@ def run_one(name: str, problem, budget: int, seed: int, population: int, ga) -> 
             return p.phase == "ga" and obj.n >= ga_budget
         run_search(evaluate, problem.dim, opts, seed, fixed=obj.fixed, islands=isl, progress=stop,
                    polish_method="CMA-ES" if hybrid else None,
-                   polish_maxiter=max(1, (budget - ga_budget) // (starts * lam)), polish_loss=lambda f: 1 / f if f > 0 else math.inf)
+                   polish_maxiter=max(1, (budget - ga_budget) // (starts * lam)),
+                   polish_loss=lambda f: 1 / f if f > 0 else math.inf)
     elif name == "de":
         from scipy.optimize import differential_evolution
 

@@ -68,7 +68,7 @@ def open_loop(problem, vals, backend, samples=None):
     c, valid = problem.model.pack(problem.spec.to_si(vals))
     steps = 0
     jobs = []
-    for e, sub in zip(problem.experiments, problem.substeps):
+    for e, sub in zip(problem.experiments, problem.substeps, strict=True):
         t = e.inputs.shape[0] if samples is None else samples
         jobs.append((problem._initial_states(e, c), e.inputs[:t], e.dt, sub, e.measured[:t]))
         steps += vals.shape[0] * (t - 1) * sub
@@ -132,7 +132,7 @@ def scipy_baseline(problem, vals, method, **kw):
             type(problem.model).rhs(x0.reshape(4, 1), e.inputs[0], c, dx)
             assert np.allclose(user_rhs(x0, e.inputs[0], col), dx[:, 0], rtol=1e-10, atol=1e-12)
 
-            def f(t, x, u=e.inputs, dt=e.dt):
+            def f(t, x, u=e.inputs, dt=e.dt, col=col):
                 k = min(int(t / dt), u.shape[0] - 1)
                 return user_rhs(x, u[k], col)
 
@@ -149,7 +149,7 @@ def accuracy(problem, vals):
 
     c, valid = problem.model.pack(problem.spec.to_si(vals))
     worst_th = worst_p = 0.0
-    for e, sub in zip(problem.experiments, problem.substeps):
+    for e, sub in zip(problem.experiments, problem.substeps, strict=True):
         x0 = problem._initial_states(e, c)
         a = replay(problem.model, c, valid, x0, e.inputs, e.dt, sub, record=True)
         ref = replay(problem.model, c, valid, x0, e.inputs, e.dt, substeps_for(e.dt, 1e-4), record=True)
@@ -263,7 +263,8 @@ def main() -> None:
     res["open_loop_numpy"] = steps_np / secs_np
     per_candidate = secs / n
     step_ms = problem.step * 1e3
-    rows += [(f"open loop, numba, {all_threads} threads, {step_ms:g} ms", f"{res['open_loop_numba_all']:.3g} cand-steps/s"),
+    rows += [(f"open loop, numba, {all_threads} threads, {step_ms:g} ms",
+              f"{res['open_loop_numba_all']:.3g} cand-steps/s"),
              (f"open loop, numba, {all_threads} threads, 2 ms", f"{res['open_loop_numba_all_2ms']:.3g} cand-steps/s"),
              (f"open loop, numba, 1 thread, {step_ms:g} ms", f"{res['open_loop_numba_1']:.3g} cand-steps/s"),
              (f"open loop, numpy, {step_ms:g} ms", f"{res['open_loop_numpy']:.3g} cand-steps/s")]
@@ -277,15 +278,17 @@ def main() -> None:
     res["speedup_vs_rk45"] = rk45 / per_candidate
     res["speedup_vs_lsoda"] = lsoda / per_candidate
     res["speedup_vs_rk45_2ms"] = rk45 / (secs2 / n)
-    rows += [("solve_ivp RK45 (defaults), 500 candidates", f"{rk45 * n:.1f} s (pamid {secs:.2f} s: {rk45 / per_candidate:.0f}x; "
-                                                           f"at 2 ms {secs2:.2f} s: {res['speedup_vs_rk45_2ms']:.0f}x)"),
+    rows += [("solve_ivp RK45 (defaults), 500 candidates",
+              f"{rk45 * n:.1f} s (pamid {secs:.2f} s: {rk45 / per_candidate:.0f}x; "
+              f"at 2 ms {secs2:.2f} s: {res['speedup_vs_rk45_2ms']:.0f}x)"),
              ("solve_ivp LSODA rtol 1e-6, 500 candidates", f"{lsoda * n:.1f} s ({lsoda / per_candidate:.0f}x)")]
 
     # 3. accuracy of the default step
     for prob, key in ((problem, ""), (problem2, "_2ms")):
         th, pr = accuracy(prob, vals[:50 if args.quick else 500])
         res["accuracy_rad" + key], res["accuracy_pa" + key] = th, pr
-        rows.append((f"step {prob.step * 1e3:g} ms vs 0.1 ms RK4, worst over the population", f"{th:.2e} rad, {pr:.2e} Pa"))
+        rows.append((f"step {prob.step * 1e3:g} ms vs 0.1 ms RK4, worst over the population",
+                     f"{th:.2e} rad, {pr:.2e} Pa"))
 
     # 4. GA generations and the paper's budget
     g_id = ga_generation(problem, n, np.random.default_rng(1))
@@ -331,7 +334,8 @@ def main() -> None:
                  f"(open loop at 2 ms is {res['closed_over_open']:.2f}x faster)"))
     mem = {m: peak_memory(problem, m, np.random.default_rng(4)) for m in (500, 2000)}
     res["peak_memory_bytes"] = mem
-    rows.append(("peak memory of a population evaluation", ", ".join(f"N={k}: {v / 1e6:.2f} MB" for k, v in mem.items())))
+    rows.append(("peak memory of a population evaluation",
+                 ", ".join(f"N={k}: {v / 1e6:.2f} MB" for k, v in mem.items())))
     sp = second_process()
     res["second_process"] = sp
     rows.append(("fresh process: import + first evaluation", ", ".join(

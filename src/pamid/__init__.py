@@ -10,10 +10,9 @@ Units: parameters in the paper's units (kg mm^2, mm, ...), errors in the config'
 units (deg, kPa by default), SI inside.
 """
 
+import _signal  # the C module: `signal` imports enum, long enough for a Ctrl-C to land in it
 import os as _os
 import sys as _sys
-
-import _signal  # the C module: `signal` imports enum, long enough for a Ctrl-C to land in it
 
 
 def _launched_as_program() -> bool:

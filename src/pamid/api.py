@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -22,15 +23,15 @@ import pandas as pd
 from pamid.errors import ConfigError, PamidError, shown
 from pamid.ga.checkpoint import fingerprint, fingerprint_settings
 from pamid.ga.runner import Progress, inverse_loss, run_search
-from pamid.identification.problem import Experiment, FitnessSpec, IdentificationProblem
+from pamid.identification.problem import FitnessSpec, IdentificationProblem
 from pamid.io import units as U
 from pamid.io.config import IdentifyConfig, SynthConfig, load_identify_config, load_synth_config, read_yaml
-from pamid.io.logs import load_log
-from pamid.models.arm import ARM_PARAMS, ArmModel
-from pamid.models.base import Model, ParamSpec
+from pamid.models.arm import ARM_PARAMS
+from pamid.models.base import ParamSpec
 from pamid.sim.status import Status
 
-__all__ = ["assess", "validate", "IdentificationResult", "SimulationResult", "ControlResult", "TuningResult", "build_problem", "identify", "simulate", "control", "tune_controller", "load_gains",
+__all__ = ["assess", "validate", "IdentificationResult", "SimulationResult", "ControlResult", "TuningResult",
+           "build_problem", "identify", "simulate", "control", "tune_controller", "load_gains",
            "synth", "load_params", "Progress"]
 
 SIGNALS = ("theta1", "p_left", "p_right")
@@ -202,19 +203,20 @@ def _warn_implausible_sampling(problem: IdentificationProblem, cfg: IdentifyConf
 
     from pamid.errors import PamidWarning
 
-    for e, sub, exp in zip(problem.experiments, problem.substeps, cfg.experiments):
+    for e, sub, exp in zip(problem.experiments, problem.substeps, cfg.experiments, strict=True):
         if e.dt >= SLOW_SAMPLE_S and sub >= SLOW_SAMPLE_STEPS:
             warnings.warn(PamidWarning(
                 f"{exp.log}: the log's median sample interval is {e.dt:g} s ({sub:,} RK4 steps of "
-                f"simulator.step_ms {cfg.simulator.step_ms:g}), implausibly slow for the model: is the time column in "
-                "milliseconds declared as seconds? (then set its format.time.unit to ms)"), stacklevel=2)
+                f"simulator.step_ms {cfg.simulator.step_ms:g}), implausibly slow for the model: "
+                "is the time column in milliseconds declared as seconds? (then set its format.time.unit to ms)"),
+                stacklevel=2)
 
 
 def _set_threads(cfg: IdentifyConfig) -> None:
     if cfg.simulator.threads and cfg.simulator.backend == "numba":
         import numba
 
-        numba.set_num_threads(min(cfg.simulator.threads, numba.config.NUMBA_NUM_THREADS))
+        numba.set_num_threads(min(cfg.simulator.threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
 
 
 def _report_order(problem: IdentificationProblem) -> list[int]:
@@ -255,7 +257,7 @@ def _replay_report(problem: IdentificationProblem, values: np.ndarray) -> tuple[
 
 
 def _units(problem: IdentificationProblem) -> dict[str, str]:
-    return dict(zip(problem.fitness_spec.signals, problem.fitness_spec.units))
+    return dict(zip(problem.fitness_spec.signals, problem.fitness_spec.units, strict=True))
 
 
 def _signals(problem: IdentificationProblem) -> tuple[str, ...]:
@@ -329,7 +331,7 @@ def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None =
 
     def describe(best_x: np.ndarray) -> dict[str, float]:
         ev = problem.evaluate_params(problem.decode(best_x[None, :]))
-        return dict(zip(problem.fitness_spec.signals, map(float, ev.rmse[0])))
+        return dict(zip(problem.fitness_spec.signals, map(float, ev.rmse[0]), strict=True))
 
     run = _search(problem, cfg, initial=seeds, progress=progress, describe=describe,
                   fingerprint=fingerprint(cfg, [e.log for e in cfg.experiments]), checkpoint_dir=checkpoint_dir,
@@ -446,7 +448,7 @@ def half_step_check(problem: IdentificationProblem, values: np.ndarray, fitness:
                                  problem.upper, problem.fixed, step=problem.step, backend=problem.backend)
     half.substeps = [2 * s for s in problem.substeps]
     f2 = float(half.evaluate_params(values[None, :]).fitness[0])
-    steps = sorted({e.dt / s * 1e3 for e, s in zip(problem.experiments, problem.substeps)})
+    steps = sorted({e.dt / s * 1e3 for e, s in zip(problem.experiments, problem.substeps, strict=True)})
     return {"step_ms": steps[-1], "fitness": float(fitness), "fitness_half_step": f2,
             "relative_change": float(abs(f2 - fitness) / fitness)}
 
@@ -516,6 +518,8 @@ def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | 
         than the arm the measured outputs may be absent: the result then holds only the
         simulated outputs (NaN measured values, NaN fitness).
 
+    Notes
+    -----
     When ``params`` is a ``params.yaml`` with an ``envelope``, ``result.excursions`` lists where
     the logs leave it (:func:`pamid.identification.diagnostics.envelope_excursions`); empty inside.
     """
@@ -525,7 +529,8 @@ def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | 
         logs = [Path(x) for x in log] if isinstance(log, (list, tuple)) else [Path(log)]
         stems = [p.stem for p in logs]
         names = [st if stems.count(st) == 1 else f"{st}-{i + 1}" for i, st in enumerate(stems)]
-        exps = [first.model_copy(update={"log": p, "name": n, "window": None}) for p, n in zip(logs, names)]
+        exps = [first.model_copy(update={"log": p, "name": n, "window": None})
+                for p, n in zip(logs, names, strict=True)]
         cfg = cfg.model_copy(update={"experiments": exps})
     _set_threads(cfg)
     try:
@@ -534,7 +539,8 @@ def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | 
         if log is not None and "non-uniform sampling" in exc.what:
             raise type(exc)(exc.what, where=exc.where,
                             hint="a --log file is read with the settings of the config's first experiment: set "
-                                 "`resample: true` there to resample it onto a uniform grid, or fix the logger") from None
+                                 "`resample: true` there to resample it onto a uniform grid, or fix the logger"
+                            ) from None
         raise
     if params is None:
         given: Mapping[str, float] = {}
@@ -573,7 +579,8 @@ def synth(config: SynthConfig | str | Path, *, overrides: Mapping | None = None,
     from pamid.sim.replay import substeps_for
     from pamid.synthesis.openloop import open_loop_logs
 
-    cfg = config if isinstance(config, SynthConfig) else load_synth_config(config, dict(overrides) if overrides else None)
+    cfg = (config if isinstance(config, SynthConfig)
+           else load_synth_config(config, dict(overrides) if overrides else None))
     desc = cfg.descriptor
     model = cfg.build_model()
     spec = model.params
@@ -592,9 +599,10 @@ def synth(config: SynthConfig | str | Path, *, overrides: Mapping | None = None,
         if path.exists() and not force:
             raise OutputError("file exists", where=str(path), hint="pass --force to overwrite")
     make = open_loop_logs if cfg.open_loop else desc.synth
+    assert make is not None and cfg.format is not None  # the config's validation: a generator, a format
     p_atm = getattr(model, "p_atm", 101_300.0)
     paths = []
-    for (lg, time_s, signals), path in zip(make(cfg, model, theta_si, rng, dt, sub), targets):
+    for (_lg, time_s, signals), path in zip(make(cfg, model, theta_si, rng, dt, sub), targets, strict=True):
         paths.append(write_log(path, log_frame(cfg.format, time_s, signals, p_atm), force=force))
     return paths
 
@@ -671,7 +679,8 @@ def load_gains(path: str | Path) -> dict[str, float]:
     return _read_named_values(path, "gains", None, "gain")
 
 
-def control(config, gains: Mapping[str, float] | str | Path | None = None, *, overrides: Mapping | None = None) -> ControlResult:
+def control(config, gains: Mapping[str, float] | str | Path | None = None, *,
+            overrides: Mapping | None = None) -> ControlResult:
     """Run the config's controller on its scenarios (closed loop).
 
     ``gains`` (a mapping or a gains file) overrides the config's ``controller.gains``; names
@@ -682,7 +691,7 @@ def control(config, gains: Mapping[str, float] | str | Path | None = None, *, ov
 
     problem = _tuning_problem(cfg)
     spec = problem.spec
-    values = dict(zip(spec.gains, map(float, default_values(spec, cfg.controller.error_unit)[0])))
+    values = dict(zip(spec.gains, map(float, default_values(spec, cfg.controller.error_unit)[0]), strict=True))
     values.update(cfg.controller.gains)
     if gains is not None:
         given = load_gains(gains) if isinstance(gains, (str, Path)) else dict(gains)
@@ -711,7 +720,7 @@ def tune_controller(config, *, overrides: Mapping | None = None,
     from pamid.control.gains import default_values
 
     spec = problem.spec
-    start = dict(zip(spec.gains, default_values(spec, cfg.controller.error_unit)[0]))
+    start = dict(zip(spec.gains, default_values(spec, cfg.controller.error_unit)[0], strict=True))
     start.update(cfg.controller.gains)
     seeds = problem.encode([start[n] for n in spec.gains]) if cfg.controller.gains else None
     t0 = time.perf_counter()
@@ -724,11 +733,12 @@ def tune_controller(config, *, overrides: Mapping | None = None,
     cost, scen, traces = problem.report(values)
     history = pd.DataFrame(res.history)
     history[["best", "mean"]] = -history[["best", "mean"]]  # in cost terms: weighted RMSE (deg), lower is better
-    return TuningResult(controller=spec.name, gains=dict(zip(spec.gains, map(float, values))), cost=cost,
+    return TuningResult(controller=spec.name, gains=dict(zip(spec.gains, map(float, values), strict=True)), cost=cost,
                         metrics={"fitness": cost, "scenarios": scen}, traces=traces, tracked=cfg.adapter.tracked,
                         adapter=cfg.adapter,
                         history=history, success=bool(res.success) and math.isfinite(cost),
                         message=res.message, generations=int(res.generations), evaluations=evaluations,
                         elapsed_s=time.perf_counter() - t0,
-                        bounds={n: (float(problem.lower[i]), float(problem.upper[i])) for i, n in enumerate(spec.gains)},
+                        bounds={n: (float(problem.lower[i]), float(problem.upper[i]))
+                                for i, n in enumerate(spec.gains)},
                         seed=cfg.seed)

@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import math
 import signal
-import sys
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
@@ -21,6 +19,7 @@ from rich.table import Table
 
 from pamid.errors import ConfigError, Interrupted, OptimizerError, OutputError, PamidError, PamidWarning, shown
 from pamid.interrupts import exit_code, signal_name, signal_number, stop_signals
+
 
 def _flags_without_type() -> None:
     """``--help`` lists flags (``--quiet``, ``--force``, ``--help``) without a ``<bool>`` type: a
@@ -76,7 +75,7 @@ ResumeOpt = typer.Option(None, "--resume", help="Continue an interrupted run fro
 QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress display; print only the result line.")
 
 
-def _whole(value: Optional[str], option: str) -> Optional[int]:
+def _whole(value: str | None, option: str) -> int | None:
     """An option's whole number: digits, or a whole number in scientific notation (1e6); else
     one error line. The config's validation then checks its range."""
     if value is None:
@@ -136,21 +135,21 @@ def _friendly_errors():
             yield
     except Interrupted as exc:
         err.print(f"[bold yellow]interrupted:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
-        raise typer.Exit(exit_code(exc.signum))
+        raise typer.Exit(exit_code(exc.signum)) from None
     except PamidError as exc:
         err.print(f"[bold red]error:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
-        raise typer.Exit(1)
+        raise typer.Exit(1) from None
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP outside the GA (no checkpoint to save)
         signum = signal_number(exc)
         err.print(f"[bold red]interrupted[/] ({escape(signal_name(signum))}); no result files were written",
                   highlight=False, soft_wrap=True)
-        raise typer.Exit(exit_code(signum))
+        raise typer.Exit(exit_code(signum)) from None
     except typer.Exit:
         raise
     except Exception as exc:  # a bug, not a user mistake: still one line
-        err.print(f"[bold red]internal error:[/] {escape(f'{type(exc).__name__}: {exc}')} (please report this with your config)",
-                  highlight=False, soft_wrap=True)
-        raise typer.Exit(1)
+        err.print(f"[bold red]internal error:[/] {escape(f'{type(exc).__name__}: {exc}')} "
+                  "(please report this with your config)", highlight=False, soft_wrap=True)
+        raise typer.Exit(1) from None
     finally:
         if main and previous is not None:
             signal.signal(signal.SIGINT, previous)
@@ -165,14 +164,14 @@ def _ga_progress(total: int, quiet: bool, describe):
     if not err.is_terminal:
         yield _progress_lines(total, describe)
         return
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     bar = Progress(TextColumn("[bold]{task.fields[label]}"), BarColumn(),
                    TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
                    TimeRemainingColumn(), console=err)
     with bar:
         task = bar.add_task("ga", total=total, info="", label=f"gen {0:>4}/{total}")
-        polish_task = []
+        polish_task: list[TaskID] = []
 
         def progress(p) -> bool:
             if getattr(p, "phase", "ga") == "polish":
@@ -347,15 +346,15 @@ def _with_compute(cfg, scheduler: str | None, workers: str | None):
 @app.command()
 def identify(
     config: Path = ConfigArg,
-    out_dir: Optional[Path] = OutOpt,
-    seed: Optional[str] = SeedOpt,
-    population: Optional[str] = PopulationOpt,
-    generations: Optional[str] = GenerationsOpt,
+    out_dir: Path | None = OutOpt,
+    seed: str | None = SeedOpt,
+    population: str | None = PopulationOpt,
+    generations: str | None = GenerationsOpt,
     quiet: bool = QuietOpt,
     force: bool = ForceOpt,
-    resume: Optional[Path] = ResumeOpt,
-    scheduler: Optional[str] = SchedulerOpt,
-    workers: Optional[str] = WorkersOpt,
+    resume: Path | None = ResumeOpt,
+    scheduler: str | None = SchedulerOpt,
+    workers: str | None = WorkersOpt,
 ) -> None:
     """Identify the model's parameters (the arm's, or the config's model) from its logs with the GA.
 
@@ -388,24 +387,24 @@ def identify(
         sc = result.step_check
         if sc and sc["relative_change"] > 0.01:
             err.print(f"[yellow]warning:[/] the fitness changes by {100 * sc['relative_change']:.3g} % with half the "
-                      f"RK4 step ({sc['fitness']:.6g} -> {sc['fitness_half_step']:.6g}): the identified parameters make "
-                      f"the model stiff for simulator.step_ms {sc['step_ms']:g}; lower it (or narrow the bounds) and "
-                      "rerun", highlight=False, soft_wrap=True)
+                      f"RK4 step ({sc['fitness']:.6g} -> {sc['fitness_half_step']:.6g}): the identified parameters "
+                      f"make the model stiff for simulator.step_ms {sc['step_ms']:g}; lower it (or narrow the bounds) "
+                      "and rerun", highlight=False, soft_wrap=True)
 
 
 @app.command()
 def simulate(
     config: Path = ConfigArg,
-    params: Optional[Path] = typer.Option(None, "--params", "-p",
-                                          help="Parameter file (params.yaml from identify, or name: value); "
-                                               "default: the model's defaults (the arm: Table 4)."),
-    log: Optional[list[Path]] = typer.Option(None, "--log", "-l",
-                                             help="Replay this log (read with the config's column mapping) instead "
-                                                  "of the config's experiments; repeat for several logs; for pam-joint "
-                                                  "and cascaded-tanks it may hold only the inputs (the arm needs its "
-                                                  "pressures)."),
-    out_dir: Optional[Path] = typer.Option(None, "--out", "-o",
-                                           help="Output directory (default: the config's output_dir + '-simulate')."),
+    params: Path | None = typer.Option(None, "--params", "-p",
+                                       help="Parameter file (params.yaml from identify, or name: value); "
+                                            "default: the model's defaults (the arm: Table 4)."),
+    log: list[Path] | None = typer.Option(None, "--log", "-l",
+                                          help="Replay this log (read with the config's column mapping) instead "
+                                               "of the config's experiments; repeat for several logs; for pam-joint "
+                                               "and cascaded-tanks it may hold only the inputs (the arm needs its "
+                                               "pressures)."),
+    out_dir: Path | None = typer.Option(None, "--out", "-o",
+                                        help="Output directory (default: the config's output_dir + '-simulate')."),
     force: bool = ForceOpt,
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Print only the result line (no tables)."),
 ) -> None:
@@ -437,7 +436,8 @@ def simulate(
         _warn_envelope(result.excursions)
         bad = {n: m["status"] for n, m in result.metrics["logs"].items() if m["status"] != "ok"}
         if bad:
-            err.print("[yellow]warning:[/] " + escape(", ".join(f"log {n}: the parameter set is {st}" for n, st in bad.items()))
+            err.print("[yellow]warning:[/] "
+                      + escape(", ".join(f"log {n}: the parameter set is {st}" for n, st in bad.items()))
                       + " (it scores the worst fitness; check the parameter values)", highlight=False, soft_wrap=True)
 
 
@@ -454,8 +454,8 @@ def _warn_envelope(excursions) -> None:
 def assess(
     config: Path = ConfigArg,
     params: Path = typer.Option(..., "--params", "-p", help="Parameter file (params.yaml from identify)."),
-    out_dir: Optional[Path] = typer.Option(None, "--out", "-o",
-                                           help="Output directory (default: the config's output_dir + '-assess')."),
+    out_dir: Path | None = typer.Option(None, "--out", "-o",
+                                        help="Output directory (default: the config's output_dir + '-assess')."),
     no_profiles: bool = typer.Option(False, "--no-profiles", help="Only the covariance (no profile likelihoods)."),
     force: bool = ForceOpt,
 ) -> None:
@@ -497,8 +497,8 @@ def assess(
 @app.command()
 def synth(
     config: Path = ConfigArg,
-    out_dir: Optional[Path] = OutOpt,
-    seed: Optional[str] = SeedOpt,
+    out_dir: Path | None = OutOpt,
+    seed: str | None = SeedOpt,
     force: bool = typer.Option(False, "--force", "-f", help="Overwrite existing log files."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display; print only the files written."),
 ) -> None:
@@ -549,18 +549,19 @@ def _print_control(result) -> None:
 def _warn_unstable(result) -> None:
     bad = [n for n, m in result.metrics["scenarios"].items() if not m.get("stable", True)]
     if bad:
-        hint = getattr(result.adapter, "stability_hint", "") or "check the reference's amplitude and unit, and the gains"
-        err.print(f"[yellow]warning:[/] unstable closed loop in scenario(s) {escape(', '.join(bad))}: the plant left its "
-                  f"physical range ({escape(hint)})", highlight=False, soft_wrap=True)
+        hint = (getattr(result.adapter, "stability_hint", "")
+                or "check the reference's amplitude and unit, and the gains")
+        err.print(f"[yellow]warning:[/] unstable closed loop in scenario(s) {escape(', '.join(bad))}: "
+                  f"the plant left its physical range ({escape(hint)})", highlight=False, soft_wrap=True)
 
 
 @app.command()
 def control(
     config: Path = ConfigArg,
-    gains: Optional[Path] = typer.Option(None, "--gains", "-g",
-                                         help="Gains file (gains.yaml from tune-controller, or name: value); "
-                                              "default: the config's controller.gains."),
-    out_dir: Optional[Path] = OutOpt,
+    gains: Path | None = typer.Option(None, "--gains", "-g",
+                                      help="Gains file (gains.yaml from tune-controller, or name: value); "
+                                           "default: the config's controller.gains."),
+    out_dir: Path | None = OutOpt,
     force: bool = ForceOpt,
 ) -> None:
     """Run one controller in closed loop on the config's scenarios (the arm, or the config's model).
@@ -584,22 +585,23 @@ def control(
             result = api.control(cfg, gains)
             path = write_control(result, target, force=True)
         _print_control(result)
-        out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
+        out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}",
+                  highlight=False)
         _warn_unstable(result)
 
 
 @app.command("tune-controller")
 def tune_controller(
     config: Path = ConfigArg,
-    out_dir: Optional[Path] = OutOpt,
-    seed: Optional[str] = SeedOpt,
-    population: Optional[str] = PopulationOpt,
-    generations: Optional[str] = GenerationsOpt,
+    out_dir: Path | None = OutOpt,
+    seed: str | None = SeedOpt,
+    population: str | None = PopulationOpt,
+    generations: str | None = GenerationsOpt,
     quiet: bool = QuietOpt,
     force: bool = ForceOpt,
-    resume: Optional[Path] = ResumeOpt,
-    scheduler: Optional[str] = SchedulerOpt,
-    workers: Optional[str] = WorkersOpt,
+    resume: Path | None = ResumeOpt,
+    scheduler: str | None = SchedulerOpt,
+    workers: str | None = WorkersOpt,
 ) -> None:
     """Tune the config's controller gains with the GA in closed-loop simulation.
 
@@ -625,7 +627,8 @@ def tune_controller(
             path = write_control(result, target, force=True, title="pamid tune-controller")
         if not quiet:
             _print_control(result)
-        out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
+        out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}",
+                  highlight=False)
         _warn_unstable(result)
 
 
@@ -639,10 +642,10 @@ def _print_examples() -> None:
 
 @app.command()
 def example(
-    name: Optional[str] = typer.Argument(None, metavar="NAME", show_default=False,
-                                         help="The example (see --list)."),
-    folder: Optional[Path] = typer.Argument(None, metavar="[DIR]", show_default=False,
-                                            help="A new or empty folder to write (default: NAME)."),
+    name: str | None = typer.Argument(None, metavar="NAME", show_default=False,
+                                      help="The example (see --list)."),
+    folder: Path | None = typer.Argument(None, metavar="[DIR]", show_default=False,
+                                         help="A new or empty folder to write (default: NAME)."),
     list_: bool = typer.Option(False, "--list", help="List the examples and exit."),
 ) -> None:
     """Write a shipped example into a folder, ready to run: its config, the logs it reads and a
@@ -691,4 +694,4 @@ def main() -> None:  # pragma: no cover - console script entry
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    main()

@@ -15,6 +15,7 @@ import contextlib
 import signal
 import threading
 from collections.abc import Iterator
+from types import FrameType
 
 __all__ = ["Stopped", "STOP_SIGNALS", "signal_number", "exit_code", "signal_name", "stop_signals", "held"]
 
@@ -87,7 +88,7 @@ def held() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    caught: list[tuple[int, object]] = []
+    caught: list[tuple[int, FrameType | None]] = []
     previous = {}
     for s in STOP_SIGNALS:
         previous[s] = signal.signal(s, lambda signum, frame: caught.append((signum, frame)))

@@ -140,7 +140,7 @@ def test_the_initial_state_is_at_rest_on_its_holding_pressures(held):
 def params():
     """The identified parameters, SI, by name."""
     vals = ELBOW_PARAMS.from_dict(api.load_params(_root() / "configs" / "laas-elbow.params.yaml", ELBOW_PARAMS))
-    return dict(zip(ELBOW_PARAMS.names, ELBOW_PARAMS.to_si(vals)))
+    return dict(zip(ELBOW_PARAMS.names, ELBOW_PARAMS.to_si(vals), strict=True))
 
 
 @pytest.fixture(scope="module")
@@ -241,11 +241,12 @@ def test_tuned_gains_beat_the_defaults(tmp_path, root, name):
 
     cfg = yaml.safe_load((root / "configs" / f"{name}.yaml").read_text())
     spec = joint_closed_loop().controllers[cfg["controller"]["type"]]
-    seeded = {**cfg["controller"], "gains": dict(zip(spec.gains, spec.defaults))}  # the defaults in the first population
+    # the defaults in the first population
+    seeded = {**cfg["controller"], "gains": dict(zip(spec.gains, spec.defaults, strict=True))}
     p = _config(root, tmp_path, name, simulation={"duration_s": 6.0}, ga={"population": 16, "generations": 6},
                 controller=seeded)
     default = api.control(p)
-    assert default.gains == dict(zip(spec.gains, spec.defaults))
+    assert default.gains == dict(zip(spec.gains, spec.defaults, strict=True))
     for m in default.metrics["scenarios"].values():
         assert m["stable"] and set(m) >= {"theta", "saturation_fraction", "control_effort", "pressure_bar"}
     tuned = api.tune_controller(p)
@@ -274,7 +275,8 @@ def test_commands_write_metrics_and_plots(tmp_path, root):
     import pandas as pd
 
     tr = pd.read_parquet(tmp_path / "c" / "traces.parquet")
-    assert {"theta_ref_deg", "theta_deg", "dp_cmd_bar", "p1_cmd_bar", "p2_cmd_bar", "p1_bar", "p2_bar"} <= set(tr.columns)
+    assert ({"theta_ref_deg", "theta_deg", "dp_cmd_bar", "p1_cmd_bar", "p2_cmd_bar", "p1_bar", "p2_bar"}
+            <= set(tr.columns))
     assert (tmp_path / "c" / "control_sine.png").stat().st_size > 10_000
 
 
@@ -290,7 +292,8 @@ def test_commands_write_metrics_and_plots(tmp_path, root):
     ({"scenarios": [{"name": "low", "reference": {"kind": "sine", "offset": -20, "amplitude": 5, "unit": "deg"}}]},
      "scenarios[0].reference (low): the joint cannot be held at -25.0 deg"),
     ({"scenarios": [{"name": "c", "reference": {"kind": "circle"}}]}, "a circle reference needs a plant with two axes"),
-    ({"constants": {"dead_time_ms": 20}}, "constants.dead_time_ms: the closed loop does not model the regulator dead time"),
+    ({"constants": {"dead_time_ms": 20}},
+     "constants.dead_time_ms: the closed loop does not model the regulator dead time"),
     ({"model": "cascaded-tanks", "constants": None, "plant": None},
      "model: cascaded-tanks cannot be controlled: it has no closed-loop adapter"),
 ])

@@ -155,7 +155,10 @@ def test_hosmc_keeps_the_reaching_law_in_continuous_time(ch):
         return np.array(arm_derivatives(x[0], x[1], x[2], x[3], u, 0.0, 0.0, ch))
 
     # RK4 over dt with the command held, the integral of e by the trapezoid rule
-    k1 = flow(x); k2 = flow(x + dt / 2 * k1); k3 = flow(x + dt / 2 * k2); k4 = flow(x + dt * k3)
+    k1 = flow(x)
+    k2 = flow(x + dt / 2 * k1)
+    k3 = flow(x + dt / 2 * k2)
+    k4 = flow(x + dt * k3)
     x1 = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     i1 = integral + dt / 2 * ((x[0] - ref(t0)[0]) + (x1[0] - ref(t0 + dt)[0]))
     s0 = surface(x, integral, t0)

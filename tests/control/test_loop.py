@@ -56,8 +56,8 @@ def circle_cfg(tmp_path, root):
 
 def test_vectorised_loop_equals_per_candidate_runs(circle_cfg):
     from pamid.control.gains import spec_for, to_internal
-    from pamid.io.control_config import load_control_config
     from pamid.control.problem import build_scenarios
+    from pamid.io.control_config import load_control_config
 
     scen = build_scenarios(load_control_config(circle_cfg))[0]
     rng = np.random.default_rng(4)
@@ -148,7 +148,8 @@ def test_fixed_gain_outside_its_bounds_is_one_line(tmp_path):
 
 def test_unreachable_circle_names_the_scenario(tmp_path):
     p = tmp_path / "c.yaml"
-    p.write_text(yaml.safe_dump({"scenarios": [{"name": "far", "reference": {"kind": "circle", "centre_mm": [550, 0]}}]}))
+    far = {"name": "far", "reference": {"kind": "circle", "centre_mm": [550, 0]}}
+    p.write_text(yaml.safe_dump({"scenarios": [far]}))
     res = CliRunner().invoke(app, ["control", str(p), "--out", str(tmp_path / "o")])
     assert res.exit_code == 1
     assert "scenarios[0].reference (far): the circle leaves the reachable annulus" in res.output

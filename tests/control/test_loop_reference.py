@@ -100,7 +100,7 @@ class RestatedPlant:
     """The two-axis plant in plain Python floats, from the public constants (SI)."""
 
     def __init__(self, arm: ArmModel, ra: RAxis, theta_si: np.ndarray):
-        p = dict(zip(ARM_PARAMS.names, theta_si))
+        p = dict(zip(ARM_PARAMS.names, theta_si, strict=True))
         self.arm, self.ra, self.p = arm, ra, p
         self.gamma, self.rt = arm.gamma, arm.gas_constant * arm.temperature
         g = self.gamma
@@ -240,7 +240,7 @@ def dop853_closed_loop():
         events = model.choke_events(u_cmd)
         t0 = 0.0
         while True:
-            sol = solve_ivp(lambda _t, xx: model.rhs(xx, u), (t0, TS), x, method="DOP853", rtol=RTOL, atol=ATOL,
+            sol = solve_ivp(lambda _t, xx, u=u: model.rhs(xx, u), (t0, TS), x, method="DOP853", rtol=RTOL, atol=ATOL,
                             events=events or None)
             assert sol.success, sol.message
             x = sol.y[:, -1]

@@ -9,8 +9,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from pamid.errors import OptimizerError
 from pamid.ga import HISTORY_KEYS, GAOptions, GAState, GeneticAlgorithm
@@ -370,7 +369,8 @@ def test_all_non_finite_fitness_does_not_crash():
         ({"pm": "0.4"}, "ga.pm: must be a probability between 0 and 1, got '0.4'"),
         ({"population": 10, "elite": 10}, "ga.elite: must be an integer with 0 <= elite < population (10), got 10"),
         ({"elite": -1}, "ga.elite: must be an integer with 0 <= elite < population (500), got -1"),
-        ({"population": 10, "tournament": 11}, "ga.tournament: must be an integer with 1 <= tournament <= population (10), got 11"),
+        ({"population": 10, "tournament": 11},
+         "ga.tournament: must be an integer with 1 <= tournament <= population (10), got 11"),
         ({"tournament": 0}, "ga.tournament: must be an integer with 1 <= tournament <= population (500), got 0"),
         ({"eta_c": -1.0}, "ga.eta_c: must be a finite number >= 0, got -1.0"),
         ({"eta_m": float("inf")}, "ga.eta_m: must be a finite number >= 0, got inf"),
@@ -423,7 +423,8 @@ def test_constructor_validation_messages(kwargs, message):
 @pytest.mark.parametrize(
     "fn, message",
     [
-        (lambda x: np.zeros(len(x) + 1), "ga.evaluate: evaluate must return shape (30,) for 30 genomes, got shape (31,)"),
+        (lambda x: np.zeros(len(x) + 1),
+         "ga.evaluate: evaluate must return shape (30,) for 30 genomes, got shape (31,)"),
         (lambda x: np.zeros((len(x), 1)), "got shape (30, 1)"),
         (lambda x: ["a"] * len(x), "ga.evaluate: evaluate returned list, not an array of numbers"),
     ],

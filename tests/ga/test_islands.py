@@ -62,7 +62,7 @@ def test_ring_migration_moves_the_best_into_the_next_island():
     s1 = search.step(s0, 1)
     # before migration (re-run the advance by hand), each island's best; after it, island 1
     # holds island 0's best and vice versa
-    raw = advance(rastrigin, opt, 2, {}, list(zip(s0.islands, s0.rngs)), 1)
+    raw = advance(rastrigin, opt, 2, {}, list(zip(s0.islands, s0.rngs, strict=True)), 1)
     for i, j in ((0, 1), (1, 0)):
         best_i = raw[i][0].population[np.argmax(raw[i][0].fitness)]
         assert any(np.array_equal(best_i, row) for row in s1.islands[j].population)

@@ -3,7 +3,6 @@ logs made here: the column mapping alone maps a log onto a model's signals."""
 
 from __future__ import annotations
 
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -130,7 +129,8 @@ def test_joint_log_units_are_checked(tmp_path):
     ({"format": {"signals": {}}, "constants": {"p_supply_kPa": 700}},
      r"constants\.p_supply_kPa: unknown key 'p_supply_kPa' \(constants of model pam-joint: p_atm_kPa, force_law"),
     ({"format": {"signals": {}}, "parameters": {"J_S": {"fixed": 1}}}, r"unknown parameter 'J_S'.*known \(pam-joint\)"),
-    ({"format": {"signals": {}}, "fitness": {"units": {"theta1": "deg"}}}, r"unknown signal 'theta1' of model pam-joint"),
+    ({"format": {"signals": {}}, "fitness": {"units": {"theta1": "deg"}}},
+     r"unknown signal 'theta1' of model pam-joint"),
     ({"format": {"signals": {}}, "fitness": {"units": {"theta": "kPa"}}}, r"unit 'kPa' for theta"),
     ({"format": {"signals": {}}, "constants": {"force_law": "chou-hannaford"}, "parameters": {"k": {"fixed": 1.3}}},
      r"force_law chou-hannaford fixes k at 1"),
@@ -162,8 +162,8 @@ def test_chou_hannaford_holds_k_at_one(tmp_path):
 def test_progress_reports_the_polish(tanks_case):
     d, _, _ = tanks_case
     seen = []
-    res = api.identify(d / "tanks.yaml", overrides={"ga": {"polish": {"enabled": True, "method": "Powell", "maxiter": 2}}},
-                       progress=seen.append)
+    polish = {"enabled": True, "method": "Powell", "maxiter": 2}
+    res = api.identify(d / "tanks.yaml", overrides={"ga": {"polish": polish}}, progress=seen.append)
     phases = [p.phase for p in seen]
     assert phases[:3] == ["ga"] * 3 and phases[-1] == "polish"
     polish = [p for p in seen if p.phase == "polish"]

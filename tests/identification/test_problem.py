@@ -61,8 +61,10 @@ def test_units_and_weights_change_the_fitness(sample_problem):
 def test_invalid_and_unstable_candidates_score_zero_and_do_not_poison(sample_problem):
     p = sample_problem
     good = ARM_PARAMS.defaults
-    bad_b = good.copy(); bad_b[ARM_PARAMS.index("b")] = 250.0  # b <= L0: no volume
-    stiff = good.copy(); stiff[ARM_PARAMS.index("J_S")] = 1e-6
+    bad_b = good.copy()
+    bad_b[ARM_PARAMS.index("b")] = 250.0  # b <= L0: no volume
+    stiff = good.copy()
+    stiff[ARM_PARAMS.index("J_S")] = 1e-6
     ev = p.evaluate_params(np.stack([bad_b, good, stiff]))
     alone = p.evaluate_params(good[None, :])
     assert ev.fitness[0] == 0.0 and ev.fitness[2] == 0.0

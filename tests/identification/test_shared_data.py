@@ -79,7 +79,8 @@ def test_tanks_params_fit_the_estimation_record():
 
 def test_tanks_cli_simulates_the_test_input(tmp_path):
     out = tmp_path / "test"
-    r = CliRunner().invoke(app, ["simulate", str(TANKS), "--params", str(ROOT / "configs" / "cascaded-tanks.params.yaml"),
+    r = CliRunner().invoke(app, ["simulate", str(TANKS),
+                                 "--params", str(ROOT / "configs" / "cascaded-tanks.params.yaml"),
                                  "--log", str(SHARED_DATA / "cascaded-tanks" / "test_input.csv"), "--out", str(out)])
     assert r.exit_code == 0, r.output
     sim = pd.read_csv(out / "simulated.csv")

@@ -8,8 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from pydantic import ValidationError
 
 from pamid.errors import LogError
@@ -336,9 +335,9 @@ def test_unknown_unit(tmp_path):
     msg = err(p, {"signals": {"p_left": {"column": "pl_kPa", "unit": "kpa", "reference": "gauge"}}})
     assert "signals.p_left.unit" in msg and "unknown unit 'kpa'" in msg and "'kPa'" in msg
     # a spec that bypassed validation is still checked by load_log
-    bad = LogFormat.model_construct(time=TimeColumn(), signals={"x": SignalColumn.model_construct(column="pl_kPa", unit="furlong",
-                                                               reference=None, neutral=0.0,
-                                                               span=1.0, hold="linear")})
+    column = SignalColumn.model_construct(column="pl_kPa", unit="furlong", reference=None, neutral=0.0,
+                                          span=1.0, hold="linear")
+    bad = LogFormat.model_construct(time=TimeColumn(), signals={"x": column})
     msg = err(p, bad)
     assert "log.csv, signal 'x': unknown unit 'furlong'" in msg
 

@@ -8,8 +8,19 @@ import numpy as np
 import pytest
 
 from pamid.models import kinematics
-from pamid.models.arm import (ARM_PARAMS, ArmModel, arm_column_check, arm_rhs, mass_flow, muscle_force,
-                              muscle_turns, muscle_volume, valve_ends, valve_psi, valve_psi_pair)
+from pamid.models.arm import (
+    ARM_PARAMS,
+    ArmModel,
+    arm_column_check,
+    arm_rhs,
+    mass_flow,
+    muscle_force,
+    muscle_turns,
+    muscle_volume,
+    valve_ends,
+    valve_psi,
+    valve_psi_pair,
+)
 
 P_ATM, P_S, G, R, T = 101_300.0, 707_000.0, 1.4, 287.0, 293.0
 L0, D, B_THREAD = 0.252446, 0.035406, 0.38502
@@ -103,7 +114,7 @@ def test_two_ports_at_once_equal_one_at_a_time(packed):
     cc = c[:, 0]
     cases = [(0.5, 300e3), (-0.5, 300e3), (-0.5, 90e3), (0.5, 750e3), (0.3, 650e3), (-0.8, 110e3),
              (1.0, P_ATM), (-1.0, P_ATM), (0.0, 400e3), (0.7, P_S)]
-    for (oa, pa), (ob, pb) in zip(cases, cases[::-1]):
+    for (oa, pa), (ob, pb) in zip(cases, cases[::-1], strict=True):
         hi_a, lo_a, s_a = valve_ends(oa, pa, cc)
         hi_b, lo_b, s_b = valve_ends(ob, pb, cc)
         psi_a, psi_b = valve_psi_pair(hi_a, lo_a / hi_a, hi_b, lo_b / hi_b, cc)
@@ -147,10 +158,14 @@ def test_rhs_pressure_rate_with_moving_muscle(packed):
 def test_validity_rules():
     m = ArmModel()
     base = ARM_PARAMS.defaults
-    bad_b = base.copy(); bad_b[ARM_PARAMS.index("b")] = 252.446 + 100 * math.radians(15) - 1e-3
-    bad_d = base.copy(); bad_d[ARM_PARAMS.index("D")] = 0.0
-    bad_j = base.copy(); bad_j[ARM_PARAMS.index("J_S")] = 0.0
-    nan = base.copy(); nan[0] = np.nan
+    bad_b = base.copy()
+    bad_b[ARM_PARAMS.index("b")] = 252.446 + 100 * math.radians(15) - 1e-3
+    bad_d = base.copy()
+    bad_d[ARM_PARAMS.index("D")] = 0.0
+    bad_j = base.copy()
+    bad_j[ARM_PARAMS.index("J_S")] = 0.0
+    nan = base.copy()
+    nan[0] = np.nan
     arr = np.stack([base, bad_b, bad_d, bad_j, nan])
     c, valid = m.pack(ARM_PARAMS.to_si(arr))
     assert valid.tolist() == [True, False, False, False, False]

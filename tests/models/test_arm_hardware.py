@@ -69,7 +69,10 @@ def test_coulomb_friction_of_the_joint_and_the_braid_by_hand():
     L0, D, b = 0.252446, 0.035406, 0.38502
     n = muscle_turns(L0, D, b)
     kn = 1 / (4 * math.pi * n * n)
-    force = lambda p, L: max((p - 101_300.0) * (3 * L * L - b * b) * kn, 0.0)
+
+    def force(p, L):
+        return max((p - 101_300.0) * (3 * L * L - b * b) * kn, 0.0)
+
     r = 0.1
     torque = (0.01 + 0.05 * r * (force(pa, L0 + r * th) + force(pb, L0 - r * th))) * math.tanh(w / 1e-3)
     j = THETA[0]  # theta2 = 0: J_S

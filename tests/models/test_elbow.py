@@ -102,7 +102,8 @@ def _settle(overrides, p1_bar, p2_bar, seconds=20.0):
 
 def test_equilibria_by_hand():
     # no gravity, equal pressures: the muscles balance where both contract by eps0, at theta0
-    assert _settle({"mgl": 0.0, "theta0": 30.0, "Fc": 0.0, "B": 0.2}, 2.5, 2.5) == pytest.approx(math.radians(30), abs=1e-6)
+    balanced = _settle({"mgl": 0.0, "theta0": 30.0, "Fc": 0.0, "B": 0.2}, 2.5, 2.5)
+    assert balanced == pytest.approx(math.radians(30), abs=1e-6)
     # deflated muscles: the link hangs where the gravity torque vanishes, theta = -offset
     assert _settle({"offset": 10.0, "Fc": 0.0, "B": 0.2}, 0.0, 0.0) == pytest.approx(math.radians(-10), abs=1e-6)
     # a differential pressure moves it the way the torque says: p1 pulls theta up

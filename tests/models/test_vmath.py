@@ -10,8 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
+from hypothesis import assume, given, settings, strategies as st
 from numba import njit
 
 from pamid.models.vmath import vcos, vexp, vlog, vlog2

@@ -13,8 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from pamid.errors import ConfigError, LogError
 from pamid.io.config import load_identify_config, load_synth_config
@@ -124,7 +123,8 @@ def test_many_values_without_aliases_are_refused(tmp_path, monkeypatch):
 def test_a_config_file_over_10_mb_is_refused(tmp_path):
     p = write(tmp_path, "a: " + "x" * 10_000_000 + "\n")
     exc, peak, _ = peak_of(lambda: load_identify_config(p))
-    assert isinstance(exc, ConfigError) and "the file is 10,000,004 bytes; a config is at most 10,000,000 bytes" in str(exc)
+    assert isinstance(exc, ConfigError)
+    assert "the file is 10,000,004 bytes; a config is at most 10,000,000 bytes" in str(exc)
     assert peak < 1e6  # not read
 
 

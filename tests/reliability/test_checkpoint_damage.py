@@ -10,8 +10,7 @@ import shutil
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
+from hypothesis import given, strategies as st
 
 from pamid import api
 from pamid.errors import CheckpointError

@@ -13,8 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 from typer.testing import CliRunner
 
 from pamid.cli import app
@@ -51,7 +50,8 @@ def check(res):
     assert len(" ".join(lines)) > 20  # says something
 
 
-BAD_VALUES = st.one_of(st.text(alphabet=string.ascii_letters, min_size=1, max_size=6), st.lists(st.integers(), max_size=2),
+BAD_VALUES = st.one_of(st.text(alphabet=string.ascii_letters, min_size=1, max_size=6),
+                       st.lists(st.integers(), max_size=2),
                        st.dictionaries(st.text(alphabet="xyz", min_size=1, max_size=3), st.integers(), max_size=2),
                        st.none())
 GA_KEYS = ["population", "generations", "pm", "pc", "elite", "tournament"]
@@ -90,7 +90,8 @@ def bad_config(draw, cfg):
         del c["experiments"]
     elif kind == "configuration":
         c["experiments"][0]["configuration"] = draw(st.one_of(
-            st.text(alphabet=string.ascii_lowercase, min_size=1, max_size=8).filter(lambda s: s not in ("short", "long")),
+            st.text(alphabet=string.ascii_lowercase, min_size=1, max_size=8)
+            .filter(lambda s: s not in ("short", "long")),
             st.floats(181.0, 1e4), st.floats(-1e4, -0.001)))
     elif kind == "unit":
         sig = draw(st.sampled_from(["theta1", "p_left", "p_right"]))

@@ -13,8 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from hypothesis import given
-from hypothesis import strategies as st
+from hypothesis import given, strategies as st
 
 from pamid.errors import ConfigError, LogError
 from pamid.io.config import load_identify_config, load_synth_config, read_yaml
@@ -35,7 +34,8 @@ def test_ga_that_is_not_a_mapping_is_an_error(root, tmp_path, value, override):
     del cfg["ga"]
     text = yaml.safe_dump(cfg, sort_keys=False) + f"ga: {value}\n"
     p = write(tmp_path, text)
-    args = ["identify", p, "--quiet", "--out", tmp_path / "o"] + (["--population", "6", "--seed", "2"] if override else [])
+    args = ["identify", p, "--quiet", "--out", tmp_path / "o"]
+    args += ["--population", "6", "--seed", "2"] if override else []
     line = one_error_line(*(lambda r: (r.output, r.exit_code))(invoke(*args)))
     empty = value in ("", "null")
     assert f"c.yaml: ga: {'is empty' if empty else 'must be a mapping of keys'}" in line, line
@@ -189,7 +189,8 @@ def test_a_column_named_twice_is_an_error(root, tmp_path_factory, column, at, ma
     twice.to_csv(p, index=False)
     assert p.read_text().splitlines()[0].split(",").count(name) == 2
     if mapped:
-        with pytest.raises(LogError, match=rf"twice.csv: column '{column}' \(.*\) appears more than once in the header"):
+        with pytest.raises(LogError,
+                           match=rf"twice.csv: column '{column}' \(.*\) appears more than once in the header"):
             load_log(p, fmt)
     else:  # a repeated column that is not mapped is left alone
         assert np.array_equal(load_log(p, fmt)["theta1"], load_log(root / "data" / "sample_short.csv", fmt,

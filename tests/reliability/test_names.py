@@ -8,8 +8,7 @@ import re
 
 import pytest
 import yaml
-from hypothesis import given
-from hypothesis import strategies as st
+from hypothesis import given, strategies as st
 
 from pamid import api
 from pamid.errors import CheckpointError, ConfigError
@@ -101,7 +100,8 @@ def checkpoint(root, tmp_path_factory):
     return p, d / "run" / "checkpoint"
 
 
-@pytest.mark.parametrize("npz", ["../../../../etc/hostname", "/etc/hostname", "../other/checkpoint-000001-0123456789ab.npz",
+@pytest.mark.parametrize("npz", ["../../../../etc/hostname", "/etc/hostname",
+                                 "../other/checkpoint-000001-0123456789ab.npz",
                                  "sub/checkpoint-000001-0123456789ab.npz", "checkpoint.json", "", "x.npz"])
 def test_a_checkpoint_reads_only_its_own_files(checkpoint, tmp_path, monkeypatch, npz):
     """A checkpoint whose json named "npz": "../../../../etc/hostname" was read from outside its folder."""

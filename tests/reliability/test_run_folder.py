@@ -19,12 +19,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 
 from pamid.io import report
-from pamid.io.writers import LOCK_NAME, SET_NAME, publish_set, read_set, write_text
+from pamid.io.writers import LOCK_NAME, publish_set, read_set, write_text
 
 from .hostile import invoke, one_error_line, small_config, write
 
@@ -181,10 +180,12 @@ def test_a_second_process_is_refused_while_the_first_holds_the_folder(tmp_path, 
                               stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "locked"
-        cfgs = {"identify": root / "configs" / "quickstart.yaml", "tune-controller": root / "configs" / "tune-quick.yaml",
+        cfgs = {"identify": root / "configs" / "quickstart.yaml",
+                "tune-controller": root / "configs" / "tune-quick.yaml",
                 "simulate": root / "configs" / "quickstart.yaml", "control": root / "configs" / "tune-quick.yaml",
                 "synth": root / "configs" / "synth-sample.yaml"}
-        res = invoke(command, cfgs[command], "--out", folder, *(["--quiet"] if command in ("identify", "tune-controller") else []))
+        quiet = ["--quiet"] if command in ("identify", "tune-controller") else []
+        res = invoke(command, cfgs[command], "--out", folder, *quiet)
         line = one_error_line(res.output, res.exit_code)
         assert "another pamid process is writing to this folder" in line and f"pid {holder.pid}" in line, line
     finally:
@@ -211,7 +212,7 @@ def test_two_runs_at_once_one_is_refused(tmp_path, root):
     line = refused[0][1].strip()
     assert len(line.splitlines()) == 1, line
     assert "another pamid process is writing to this folder" in line or "holds the results of a finished run" in line
-    winner = [s for s, r in zip("12", results) if r[2] == 0][0]
+    winner = [s for s, r in zip("12", results, strict=True) if r[2] == 0][0]
     assert _whole_set(out) == winner
 
 

@@ -14,7 +14,7 @@ from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_STOPPED, STATUS_U
 def test_default_step_agrees_with_dop853_on_the_sample(sample_problem):
     p = sample_problem
     c, valid = p.model.pack(ARM_PARAMS.to_si(ARM_PARAMS.defaults)[None, :])
-    for e, sub in zip(p.experiments, p.substeps):
+    for e, sub in zip(p.experiments, p.substeps, strict=True):
         x0 = p._initial_states(e, c)
         ref = dop853_replay(p.model, c, x0, e.inputs, e.dt, atol=[1e-12, 1e-10, 1e-4, 1e-4])
         r = replay(p.model, c, valid, x0, e.inputs, e.dt, sub, record=True)

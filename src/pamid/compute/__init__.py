@@ -17,9 +17,11 @@ order in which tasks finish; a task whose worker dies is run again elsewhere by 
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import sys
-from typing import Any, Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +39,7 @@ def _advance_task(objective, options, dim, fixed, group, generations, threads):
 def _evaluate_task(objective, genomes, cutoff, threads):
     import numba
 
-    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
     if cutoff is None:
         return objective.evaluate(genomes)
     return objective.evaluate(genomes, cutoff=cutoff)
@@ -48,7 +50,7 @@ def _polish_task(objective, x0, fixed, method, maxiter, loss, threads, seed):
 
     from pamid.ga.polish import polish
 
-    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
     return polish(objective.evaluate, x0, fixed=dict(fixed), method=method, maxiter=maxiter, loss=loss, seed=seed)
 
 
@@ -88,10 +90,11 @@ class Cluster:
         self.scheduler, self.workers = scheduler, workers
         self.threads = int(threads_per_worker)
         self.timeout = float(connect_timeout_s)
-        self.client = None
-        self._local = None
+        # distributed's Client and LocalCluster (imported when entered)
+        self.client: Any = None
+        self._local: Any = None
 
-    def __enter__(self) -> "Cluster":
+    def __enter__(self) -> Cluster:
         try:
             from distributed import Client, LocalCluster
         except ImportError as exc:  # pragma: no cover - a dependency
@@ -172,7 +175,7 @@ class Cluster:
             cut = None if cutoff is None else np.broadcast_to(np.asarray(cutoff, dtype=float), (n,))
             futures = [self.client.submit(_evaluate_task, objective, genomes[a:b],
                                           None if cut is None else np.array(cut[a:b]), self.threads, pure=False)
-                       for a, b in zip(edges[:-1], edges[1:]) if b > a]
+                       for a, b in itertools.pairwise(edges) if b > a]
             return np.concatenate([np.asarray(r, dtype=float) for r in self._gather(futures)])
 
         if takes_cutoff:
@@ -183,7 +186,8 @@ class Cluster:
         """``polisher(starts, seeds) -> [PolishResult]``: one task per start."""
         def run(starts: np.ndarray, seeds: Sequence[int]) -> list:
             futures = [self.client.submit(_polish_task, objective, np.asarray(x0), dict(fixed), method, maxiter,
-                                          loss, self.threads, int(sd), pure=False) for x0, sd in zip(starts, seeds)]
+                                          loss, self.threads, int(sd), pure=False)
+                       for x0, sd in zip(starts, seeds, strict=True)]
             return self._gather(futures)
         return run
 

@@ -38,8 +38,9 @@ run is unstable), then the effort sum(u^2) and the count of saturated samples (t
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 __all__ = ["ClosedLoopAdapter"]
 

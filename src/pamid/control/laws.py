@@ -23,11 +23,37 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
-from pamid.models.arm import (B, BSQ, GAIN, GAMMA, KN, L0, PATM, PS, R, RT, arm_inertia, muscle_force,
-                              muscle_volume, valve_psi)
-from pamid.models.elbow import (BV as EL_BV, CTRL_DAHL as EL_DAHL, CTRL_P0 as EL_P0, FC as EL_FC, FP as EL_FP, FS as EL_FS,
-                                J as EL_J, MGL as EL_MGL, OFF as EL_OFF, WC as EL_WC, WS as EL_WS, ZH as EL_ZH,
-                                differential_for_torque)
+from pamid.models.arm import (
+    BSQ,
+    GAIN,
+    GAMMA,
+    KN,
+    L0,
+    PATM,
+    PS,
+    RT,
+    B,
+    R,
+    arm_inertia,
+    muscle_force,
+    muscle_volume,
+    valve_psi,
+)
+from pamid.models.elbow import (
+    BV as EL_BV,
+    CTRL_DAHL as EL_DAHL,
+    CTRL_P0 as EL_P0,
+    FC as EL_FC,
+    FP as EL_FP,
+    FS as EL_FS,
+    MGL as EL_MGL,
+    OFF as EL_OFF,
+    WC as EL_WC,
+    WS as EL_WS,
+    ZH as EL_ZH,
+    J as EL_J,
+    differential_for_torque,
+)
 from pamid.models.ops import where
 
 __all__ = ["jerk_model", "hosmc", "smc2", "tsmc", "pid", "sat", "command_limits", "joint_smc", "joint_friction"]

@@ -44,7 +44,8 @@ from pamid.sim.rk4 import make_rk4
 #: thread), 9 % slower than with 32 (tune-quick 3.67 vs 3.37 s)
 LANES = 64
 
-__all__ = ["PlantInputs", "LoopInputs", "LoopResult", "run_loop", "kernel_for", "make_plant_block", "METRICS"]
+# LoopInputs and METRICS come from the module __getattr__ below
+__all__ = ["PlantInputs", "LoopInputs", "LoopResult", "run_loop", "kernel_for", "make_plant_block", "METRICS"]  # noqa: F822
 
 _KERNELS: dict = {}
 _PLANT_BLOCKS: dict = {}
@@ -109,7 +110,7 @@ class PlantInputs:
     command_range: tuple[float, float] = (-1.0, 1.0)
     hold: float = 0.0
 
-    def plant_inputs(self) -> "PlantInputs":
+    def plant_inputs(self) -> PlantInputs:
         return self
 
 
@@ -389,7 +390,8 @@ def run_loop(law, gains: np.ndarray, inp, record: bool = False) -> LoopResult:
     ch = np.ascontiguousarray(np.concatenate([np.asarray(inp.c_ctrl, float).reshape(-1), [lo, hi, float(inp.hold)]]))
     sig = np.ascontiguousarray(inp.signals, float)
     if sig.ndim != 2 or sig.shape[0] != t_len:
-        raise SimulationError(f"the scenario's signals must have shape ({t_len}, n), one row per sample; got {sig.shape}")
+        raise SimulationError(f"the scenario's signals must have shape ({t_len}, n), one row per sample; "
+                              f"got {sig.shape}")
     kernel_for(law, ad, inp.model_class)(
         gains, np.ascontiguousarray(inp.ref, float), np.ascontiguousarray(inp.x0, float),
         np.ascontiguousarray(inp.c_plant, float), ch, float(inp.ts), int(inp.substeps), sig,

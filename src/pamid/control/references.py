@@ -8,8 +8,8 @@ theta2 through the inverse kinematics of docs/model.md section 2.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -33,10 +33,12 @@ def multisine(t, amplitudes: Sequence[float], frequencies: Sequence[float], phas
     """Sum of sines (rad); phases default to 0."""
     if len(amplitudes) != len(frequencies):
         raise ConfigError("amplitudes and frequencies must have the same length", where="reference")
+    if phases is not None and len(phases) != len(frequencies):
+        raise ConfigError("phases and frequencies must have the same length", where="reference")
     phases = [0.0] * len(frequencies) if phases is None else phases
     jet = np.zeros((4, np.size(t)))
     jet[0] = offset
-    for a, f, p in zip(amplitudes, frequencies, phases):
+    for a, f, p in zip(amplitudes, frequencies, phases, strict=True):
         jet += sine(t, a, f, 0.0, p)
     return jet
 
@@ -58,7 +60,7 @@ def step(t, times: Sequence[float], levels: Sequence[float], initial: float = 0.
     jet = np.zeros((4, t.size))
     jet[0] = initial
     prev = initial
-    for ts, lv in zip(times, levels):
+    for ts, lv in zip(times, levels, strict=True):
         if rise > 0:
             v, d1, d2, d3 = _smoothstep((t - ts) / rise)
             h = lv - prev

@@ -6,10 +6,10 @@ crossover, bounded polynomial mutation and elitism; :func:`polish` refines the
 result locally with :func:`scipy.optimize.minimize`. See ``docs/ga.md``.
 """
 
+from pamid.ga.checkpoint import load_checkpoint, save_checkpoint
 from pamid.ga.engine import HISTORY_KEYS, GAOptions, GAResult, GAState, GeneticAlgorithm
 from pamid.ga.operators import polynomial_mutation, sbx_crossover, tournament_select
 from pamid.ga.polish import POLISH_METHODS, PolishResult, polish
-from pamid.ga.checkpoint import load_checkpoint, save_checkpoint
 
 __all__ = [
     "load_checkpoint",

@@ -19,15 +19,16 @@ import os
 import re
 import tempfile
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from pamid.errors import CheckpointError, shown
+from pamid.ga.engine import HISTORY_KEYS, GAState
 from pamid.interrupts import held
 from pamid.io.files import special_kind
-from pamid.ga.engine import HISTORY_KEYS, GAState
 
 __all__ = ["save_checkpoint", "load_checkpoint", "fingerprint", "CHECKPOINT_FORMAT", "NPZ_NAME", "RESUMABLE",
            "save_island_checkpoint", "load_island_checkpoint", "checkpoint_kind",
@@ -51,8 +52,8 @@ def _atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
-def save_checkpoint(folder: str | os.PathLike, state: GAState, rng: np.random.Generator | dict, fingerprint: str,
-                    extra: dict[str, Any] | None = None) -> Path:
+def save_checkpoint(folder: str | os.PathLike, state: GAState, rng: np.random.Generator | Mapping[str, Any],
+                    fingerprint: str, extra: dict[str, Any] | None = None) -> Path:
     """Write ``state`` and ``rng``'s state to ``folder`` (created); returns the folder.
 
     Ctrl-C, SIGTERM and SIGHUP during the write are held until the checkpoint is complete,
@@ -79,13 +80,13 @@ def save_checkpoint(folder: str | os.PathLike, state: GAState, rng: np.random.Ge
         return _save(out, state, rng, fingerprint, extra)
 
 
-def _save(out: Path, state: GAState, rng: np.random.Generator | dict, fingerprint: str,
+def _save(out: Path, state: GAState, rng: np.random.Generator | Mapping[str, Any], fingerprint: str,
           extra: dict[str, Any] | None) -> Path:
     arrays = {"population": state.population, "fitness": state.fitness, "best_x": state.best_x}
     arrays.update({f"history_{k}": np.asarray(state.history[k], dtype=float) for k in HISTORY_KEYS})
     meta = {"generation": int(state.generation), "best_fitness": float(state.best_fitness),
             "evaluations": int(state.evaluations), "stall": int(state.stall), "elapsed_s": float(state.elapsed_s),
-            "rng": {"state": rng if isinstance(rng, dict) else rng.bit_generator.state}}
+            "rng": {"state": rng.bit_generator.state if isinstance(rng, np.random.Generator) else rng}}
     return _save_blob(out, arrays, meta, fingerprint, state.generation, extra, kind=None)
 
 
@@ -106,18 +107,20 @@ def _check_meta(meta: dict, jpath: Path) -> None:
     :func:`save_checkpoint` writes (the common checks are :func:`_read_meta`'s)."""
     for key, kind in _SCALARS.items():
         v = meta.get(key)
-        ok = isinstance(v, kind) and not isinstance(v, bool) or kind is float and isinstance(v, int) and not isinstance(v, bool)
+        ok = ((isinstance(v, kind) and not isinstance(v, bool))
+              or (kind is float and isinstance(v, int) and not isinstance(v, bool)))
         if not ok:
-            raise _damaged(f"{key!r} is {shown(v)}, not {'a number' if kind is float else 'an integer' if kind is int else 'a string'}"
-                           if key in meta else f"no {key!r}", jpath)
-        if kind is int and v < 0:
+            expected = "a number" if kind is float else "an integer" if kind is int else "a string"
+            raise _damaged(f"{key!r} is {shown(v)}, not {expected}" if key in meta else f"no {key!r}", jpath)
+        if kind is int and isinstance(v, int) and v < 0:
             raise _damaged(f"{key!r} is {v}, below 0", jpath)
     rng = meta.get("rng")
     state = rng.get("state") if isinstance(rng, dict) else None
     if not isinstance(state, dict):
         raise _damaged("no generator state ('rng': {'state': ...})", jpath)
     try:  # the state of the generator the runs use (numpy.random.default_rng: PCG64)
-        np.random.PCG64().state = state
+        bg: np.random.BitGenerator = np.random.PCG64()
+        bg.state = state
     except (TypeError, ValueError, KeyError, OverflowError) as exc:
         raise _damaged(f"the generator state is not a PCG64 state ({' '.join(str(exc).split()) or type(exc).__name__})",
                        jpath) from None
@@ -154,7 +157,7 @@ def _arrays(blob: bytes, src: Path, name: str) -> dict[str, np.ndarray]:
 
 
 def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None,
-                    settings: dict | None = None) -> tuple[GAState, dict, dict]:
+                    settings: Mapping[str, Any] | None = None) -> tuple[GAState, dict, dict]:
     """Read a checkpoint; returns ``(state, rng_state, meta)``.
 
     ``rng_state`` is the ``bit_generator.state`` dict to restore. With ``fingerprint``
@@ -219,7 +222,7 @@ def fingerprint_settings(cfg) -> dict[str, Any]:
 _OPTIONS = {"seed": "--seed", "ga.population": "--population", "ga.generations": "--generations"}
 
 
-def _differences(meta: dict, settings: dict | None) -> str:
+def _differences(meta: dict, settings: Mapping[str, Any] | None) -> str:
     """What differs between the checkpoint's kept settings and the run's, in words."""
     kept = meta.get("extra", {}).get("settings") if isinstance(meta.get("extra"), dict) else None
     if not isinstance(kept, dict) or settings is None:
@@ -351,7 +354,8 @@ def checkpoint_kind(folder: str | os.PathLike) -> str | None:
     return meta.get("kind", "ga") if isinstance(meta, dict) else None
 
 
-def load_island_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None, settings: dict | None = None):
+def load_island_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None,
+                           settings: Mapping[str, Any] | None = None):
     """Read an island run's checkpoint; returns ``(IslandState, meta)``. Refuses a
     checkpoint of other settings (with ``fingerprint``) or a damaged one (CheckpointError)."""
     from pamid.ga.islands import IslandState

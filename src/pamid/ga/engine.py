@@ -34,7 +34,8 @@ __all__ = ["GAOptions", "GAState", "GAResult", "GeneticAlgorithm", "HISTORY_KEYS
 #: Keys of :attr:`GAState.history`, one list entry per generation (0 = initial).
 HISTORY_KEYS = ("generation", "best", "mean", "std", "evaluations", "elapsed_s")
 
-Evaluate = Callable[[np.ndarray], Any]
+#: ``evaluate(genomes)``, or ``evaluate(genomes, cutoff=...)`` with ``cutoff_quantile``
+Evaluate = Callable[..., Any]
 
 
 # --------------------------------------------------------------------------- options
@@ -465,7 +466,7 @@ class GeneticAlgorithm:
         seeds[:, self._fixed_idx] = self._fixed_val
         return seeds
 
-    def _call_evaluate(self, genomes: np.ndarray, cutoff: float | None = None) -> np.ndarray:
+    def _call_evaluate(self, genomes: np.ndarray, cutoff: float | np.ndarray | None = None) -> np.ndarray:
         out = self._evaluate(genomes) if cutoff is None else self._evaluate(genomes, cutoff=cutoff)
         try:
             fit = np.asarray(out, dtype=float)
@@ -588,7 +589,7 @@ class GeneticAlgorithm:
         fit = self._call_evaluate(prop.genomes, prop.cutoff) if prop.genomes.shape[0] else np.empty(0)
         return self._accept(state, prop, fit)
 
-    def propose(self, state: GAState) -> "Proposal":
+    def propose(self, state: GAState) -> Proposal:
         """The first half of :meth:`step`: the next generation's children, drawn from the
         generator, and which of them need evaluating.
 
@@ -605,7 +606,7 @@ class GeneticAlgorithm:
         """
         return self._propose(state, self._clock())
 
-    def _propose(self, state: GAState, t0: float) -> "Proposal":
+    def _propose(self, state: GAState, t0: float) -> Proposal:
         self._check_state(state)
         opt = self._options
         pop = np.asarray(state.population, dtype=float)
@@ -642,7 +643,7 @@ class GeneticAlgorithm:
         return Proposal(genomes=children[new], cutoff=cutoff, children=children, src=src, new=new,
                         elite_idx=elite_idx, t0=t0)
 
-    def accept(self, state: GAState, proposal: "Proposal", fitness: np.ndarray) -> GAState:
+    def accept(self, state: GAState, proposal: Proposal, fitness: np.ndarray) -> GAState:
         """The second half of :meth:`step`: the next state from a :meth:`propose` of
         ``state`` and the fitness of the proposal's genomes.
 
@@ -668,7 +669,7 @@ class GeneticAlgorithm:
                                  where="ga.accept")
         return self._accept(state, proposal, got)
 
-    def _accept(self, state: GAState, proposal: "Proposal", fitness: np.ndarray) -> GAState:
+    def _accept(self, state: GAState, proposal: Proposal, fitness: np.ndarray) -> GAState:
         opt = self._options
         pop = np.asarray(state.population, dtype=float)
         fit = np.asarray(state.fitness, dtype=float)

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from pamid.errors import OptimizerError
-from pamid.ga.engine import GAOptions, GAResult, GAState, GeneticAlgorithm, HISTORY_KEYS, _takes_cutoff
+from pamid.ga.engine import HISTORY_KEYS, GAOptions, GAResult, GAState, GeneticAlgorithm, _takes_cutoff
 
 __all__ = ["IslandOptions", "IslandState", "IslandSearch", "advance", "ARCHIVE_DISTANCE", "TOPOLOGIES"]
 
@@ -132,8 +132,8 @@ class IslandState:
 
     generation: int
     islands: list[GAState]
-    rngs: list[dict]
-    master: dict
+    rngs: list[Mapping[str, Any]]
+    master: Mapping[str, Any]
     started: list[int]
     archive_x: np.ndarray
     archive_f: np.ndarray
@@ -155,15 +155,15 @@ class IslandState:
         return self.archive_x[0] if self.archive_f.size else self.islands[0].best_x
 
 
-def _generator(state: dict) -> np.random.Generator:
-    bg = np.random.PCG64()
+def _generator(state: Mapping[str, Any]) -> np.random.Generator:
+    bg: np.random.BitGenerator = np.random.PCG64()
     bg.state = state
     return np.random.Generator(bg)
 
 
 def advance(evaluate: Callable, options: GAOptions, dim: int, fixed: Mapping[int, float],
-            group: Sequence[tuple[GAState, dict]], generations: int,
-            threads: int | None = None) -> list[tuple[GAState, dict]]:
+            group: Sequence[tuple[GAState, Mapping[str, Any]]], generations: int,
+            threads: int | None = None) -> list[tuple[GAState, Mapping[str, Any]]]:
     """Advance a group of islands by ``generations`` generations, in lockstep.
 
     Each generation, every island proposes its children from its own generator; the new
@@ -196,13 +196,13 @@ def advance(evaluate: Callable, options: GAOptions, dim: int, fixed: Mapping[int
     if threads is not None:
         import numba
 
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
     gens = [GeneticAlgorithm(evaluate, dim, options, _generator(r), fixed=dict(fixed)) for _, r in group]
     states = [s for s, _ in group]
     cut = options.cutoff_quantile is not None
     for _ in range(int(generations)):
         t0 = time.perf_counter()
-        props = [ga._propose(s, t0) for ga, s in zip(gens, states)]
+        props = [ga._propose(s, t0) for ga, s in zip(gens, states, strict=True)]
         sizes = [p.genomes.shape[0] for p in props]
         total = sum(sizes)
         fit = np.empty(0)
@@ -210,13 +210,13 @@ def advance(evaluate: Callable, options: GAOptions, dim: int, fixed: Mapping[int
             genomes = np.concatenate([p.genomes for p in props], axis=0)
             if cut:
                 cutoff = np.concatenate([np.full(k, np.nan if p.cutoff is None else p.cutoff)
-                                         for k, p in zip(sizes, props)])
+                                         for k, p in zip(sizes, props, strict=True)])
                 fit = gens[0]._call_evaluate(genomes, cutoff)
             else:
                 fit = gens[0]._call_evaluate(genomes)
         parts = np.split(fit, np.cumsum(sizes)[:-1]) if props else []
-        states = [ga._accept(s, p, f) for ga, s, p, f in zip(gens, states, props, parts)]
-    return [(s, ga.rng.bit_generator.state) for s, ga in zip(states, gens)]
+        states = [ga._accept(s, p, f) for ga, s, p, f in zip(gens, states, props, parts, strict=True)]
+    return [(s, ga.rng.bit_generator.state) for s, ga in zip(states, gens, strict=True)]
 
 
 def _trim(state: GAState) -> GAState:
@@ -369,13 +369,14 @@ class IslandSearch:
         to_boundary = self.next_boundary(state.generation) - state.generation
         n = to_boundary if generations is None else int(generations)
         n = max(0, min(n, to_boundary, self.options.generations - state.generation))
-        group = list(zip(state.islands, state.rngs))
+        group = list(zip(state.islands, state.rngs, strict=True))
         out = self.executor([group], n) if n else [group]
         advanced = [p for g in out for p in g]
         islands = [s for s, _ in advanced]
         rngs = [r for _, r in advanced]
         generation = state.generation + n
-        evaluations = state.evaluations + sum(s.evaluations - o.evaluations for s, o in zip(islands, state.islands))
+        evaluations = state.evaluations + sum(s.evaluations - o.evaluations
+                                              for s, o in zip(islands, state.islands, strict=True))
         # the run's history, one row per generation of this step
         hist = {k: list(v) for k, v in state.history.items()}
         best = state.best_fitness
@@ -389,7 +390,7 @@ class IslandSearch:
                 stall += 1
             best = max(best, gen_best)
             ev = state.evaluations + sum(s.history["evaluations"][-(n - g + 1)] - o.evaluations
-                                         for s, o in zip(islands, state.islands))
+                                         for s, o in zip(islands, state.islands, strict=True))
             back = -(n - g + 1)
             mean, std = self._pooled([s.history["mean"][back] for s in islands],
                                      [s.history["std"][back] for s in islands])

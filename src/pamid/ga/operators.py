@@ -216,7 +216,7 @@ def sbx_crossover(
         )
     eta = _check_eta(eta, where)
     pc = _check_probability(pc, "pc", where)
-    m, d = a.shape
+    m, d = map(int, a.shape)
     free = _free_mask(free_mask, d, where)
 
     pair_cross = rng.random(m) < pc
@@ -301,7 +301,7 @@ def polynomial_mutation(
     arr = _as_genomes(x, "x", where)
     eta = _check_eta(eta, where)
     pm = _check_probability(pm, "pm", where)
-    m, d = arr.shape
+    m, d = map(int, arr.shape)
     free = _free_mask(free_mask, d, where)
     free_idx = np.flatnonzero(free)
     n_free = free_idx.size

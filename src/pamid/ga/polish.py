@@ -182,7 +182,7 @@ def polish(
         )
 
     nfev = 0
-    best = {"x": x.copy(), "fitness": -math.inf}
+    best: dict[str, Any] = {"x": x.copy(), "fitness": -math.inf}
 
     def fitness_of(genome: np.ndarray) -> float:
         nonlocal nfev
@@ -224,9 +224,9 @@ def polish(
 
     # TNC has no iteration limit, only one on function evaluations.
     limit_key = "maxfun" if method == "TNC" else "maxiter"
-    options = {} if maxiter is None else {limit_key: int(maxiter)}
+    options: dict[str, int] = {} if maxiter is None else {limit_key: int(maxiter)}
     with np.errstate(all="ignore"):
-        res = minimize(
+        res = minimize(  # type: ignore[call-overload]  # method: a str checked against scipy's names above
             objective,
             x[free_idx],
             method=method,

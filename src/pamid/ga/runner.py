@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -82,7 +83,7 @@ def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, ch
 
     # the last completed state and the generator's state at that moment: Ctrl-C arrives in
     # the middle of a generation, after the generator has moved on
-    last = {"state": None, "rng": None}
+    last: dict[str, Any] = {"state": None, "rng": None}
 
     def cb(state) -> bool:
         last["state"], last["rng"] = state, ga.rng.bit_generator.state
@@ -136,7 +137,7 @@ def run_islands_with_checkpoints(search: IslandSearch, callback, every: int, fp:
     from pamid.interrupts import signal_name, signal_number
 
     extra = {"settings": dict(settings)} if settings else None
-    last = {"state": None, "saved": -1}
+    last: dict[str, Any] = {"state": None, "saved": -1}
 
     def cb(state) -> bool:
         last["state"] = state
@@ -267,7 +268,7 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
         starts = search.last.archive_x if search.last.archive_f.size else None
     best_x = res.x
     evaluations = int(res.evaluations)
-    info = None
+    info: dict[str, Any] | None = None
     if polish_method is not None:
         def on_polish(nfev: int, best: float) -> None:
             if progress is not None:

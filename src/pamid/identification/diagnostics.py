@@ -17,6 +17,7 @@ and by how much.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -54,11 +55,11 @@ def residual_tests(problem: IdentificationProblem, values, lags: int = 25) -> di
 
     res, _ = problem.residuals(np.asarray(values, dtype=float)[None, :])
     out = {}
-    for e, r in zip(problem.experiments, res):
+    for e, r in zip(problem.experiments, res, strict=True):
         T = r.shape[0]
         L = max(1, min(lags, T // 4))
         band = BAND_99 / math.sqrt(T)
-        sig = {}
+        sig: dict[str, Any] = {}
         for j, s in enumerate(problem.fitness_spec.signals):
             if not e.used[j]:
                 continue
@@ -89,7 +90,7 @@ def _input_units(problem: IdentificationProblem) -> dict[str, tuple[str, float]]
     out = {}
     for name in problem.model.inputs:
         q = problem.model.quantities.get(name)
-        unit = {"angle": "deg", "pressure": "kPa"}.get(q, "")
+        unit = {"angle": "deg", "pressure": "kPa"}.get(q or "", "")
         out[name] = (unit or "SI", 1.0 / U.factor(unit) if unit else 1.0)
     return out
 

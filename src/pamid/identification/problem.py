@@ -14,8 +14,9 @@ standard deviation of the pooled measurement. Invalid or unstable candidates sco
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal, Mapping, Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from pamid.errors import ConfigError
 from pamid.ga.box import BoxProblem
 from pamid.identification.metrics import fit_percent, rmse
 from pamid.models.base import Model, as_population
-from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_STOPPED, replay, substeps_for
+from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_STOPPED, Backend, replay, substeps_for
 
 __all__ = ["Experiment", "FitnessSpec", "IdentificationProblem", "Evaluation"]
 
@@ -129,7 +130,7 @@ class IdentificationProblem(BoxProblem):
 
     def __init__(self, model: Model, experiments: Sequence[Experiment], fitness: FitnessSpec,
                  lower: np.ndarray, upper: np.ndarray, fixed: Mapping[str, float] | None = None,
-                 step: float = 5e-3, backend: str = "numba"):
+                 step: float = 5e-3, backend: Backend = "numba"):
         self.model = model
         self.spec = model.params
         super().__init__(self.spec.names, lower, upper, fixed, where="parameters")
@@ -142,7 +143,7 @@ class IdentificationProblem(BoxProblem):
         self.substeps = [substeps_for(e.dt, self.step) for e in self.experiments]
         y = model.n_outputs
         self._n_total = np.zeros(y)
-        pooled = [[] for _ in range(y)]
+        pooled: list[list[np.ndarray]] = [[] for _ in range(y)]
         for e in self.experiments:
             self._n_total += e.used * e.measured.shape[0]
             for j in range(y):
@@ -167,8 +168,8 @@ class IdentificationProblem(BoxProblem):
         """Fitness and pooled RMSEs for parameter sets ``(n, d)`` in user units.
 
         ``cutoff`` (a fitness, or one per candidate ``(n,)``, optional): candidates whose
-        fitness is certainly below their cutoff may stop early (:func:`~pamid.sim.replay.replay`'s ``stop``). The fitness is
-        ``1 / sum_j w_j RMSE_j`` and every RMSE only grows along a log, so once the partial
+        fitness is certainly below their cutoff may stop early (:func:`~pamid.sim.replay.replay`'s
+        ``stop``). The fitness is ``1 / sum_j w_j RMSE_j`` and every RMSE only grows along a log, so once the partial
         sum exceeds ``1 / cutoff`` the candidate cannot reach the cutoff; it gets status 3
         and the fitness of its partial errors (an upper bound of its true fitness, below
         ``cutoff``). Candidates at or above the cutoff are exact.
@@ -191,13 +192,13 @@ class IdentificationProblem(BoxProblem):
                 limit = np.where(np.isfinite(cf) & (cf > 0), 1.0 / np.where(cf > 0, cf, 1.0), np.inf)
         cut = limit is not None and bool(np.any(limit < np.inf))
         live = np.flatnonzero(valid)  # candidates still running
-        for e, sub in zip(self.experiments, self.substeps):
+        for e, sub in zip(self.experiments, self.substeps, strict=True):
             if live.size == 0:
                 break
             # only the candidates not stopped or flagged on an earlier log, packed together
             # so that the kernel's queues share them out evenly
             cl = c[:, live] if live.size < n else c
-            stop = (np.where(e.used, coef, 0.0), sse[:, live], limit[live]) if cut else None
+            stop = (np.where(e.used, coef, 0.0), sse[:, live], limit[live]) if cut and limit is not None else None
             r = replay(self.model, cl, np.ones(live.size, dtype=bool), self._initial_states(e, cl), e.inputs,
                        e.dt, sub, e.measured, backend=self.backend, stop=stop)
             sse[:, live] += np.where(e.used[:, None], r.sse, 0.0)
@@ -235,7 +236,7 @@ class IdentificationProblem(BoxProblem):
         sc = self.fitness_spec.scales
         status = np.where(valid, STATUS_OK, STATUS_INVALID).astype(np.int8)
         out = []
-        for e, sub in zip(self.experiments, self.substeps):
+        for e, sub in zip(self.experiments, self.substeps, strict=True):
             r = replay(self.model, c, valid, self._initial_states(e, c), e.inputs, e.dt, sub, e.measured,
                        record=True, backend=self.backend)
             res = (r.traces - e.measured[:, :, None]) * sc[None, :, None]
@@ -259,9 +260,10 @@ class IdentificationProblem(BoxProblem):
         c, valid = self.model.pack(self.spec.to_si(vals))
         sc = self.fitness_spec.scales
         out = []
-        for e, sub in zip(self.experiments, self.substeps):
+        for e, sub in zip(self.experiments, self.substeps, strict=True):
             r = replay(self.model, c, valid, self._initial_states(e, c), e.inputs, e.dt, sub,
                        e.measured, record=True, backend=self.backend)
+            assert r.traces is not None  # recorded
             sim = r.traces[:, :, 0] * sc
             meas = e.measured * sc
             res = {"name": e.name, "time": e.time, "measured": meas, "simulated": sim,

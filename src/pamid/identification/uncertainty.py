@@ -167,7 +167,8 @@ class _Residuals:
             res, status = p.residuals(p.decode(genomes[a:a + chunk]))
             self.evaluations += min(chunk, genomes.shape[0] - a)
             for j in self.signals:
-                parts[j].append(np.concatenate([r[:, j, :] for e, r in zip(p.experiments, res) if e.used[j]], axis=0))
+                parts[j].append(np.concatenate([r[:, j, :] for e, r in zip(p.experiments, res, strict=True)
+                                                if e.used[j]], axis=0))
             ok = status == 0
             for r in res:
                 ok &= np.all(np.isfinite(r), axis=(0, 1))
@@ -189,8 +190,8 @@ def _normal_equations(fun: _Residuals, x: np.ndarray, weights: dict[int, float],
     pop = np.repeat(x[None], q + 1, axis=0)  # (q + 1, m, d)
     for k, c in enumerate(cols):
         pop[k + 1, :, c] += step[:, k]
-    res, ok = fun(pop.reshape(-1, x.shape[1]))
-    ok = ok.reshape(q + 1, m).all(axis=0)
+    res, ok_each = fun(pop.reshape(-1, x.shape[1]))
+    ok = ok_each.reshape(q + 1, m).all(axis=0)
     cost = np.zeros(m)
     g = np.zeros((m, q))
     H = np.zeros((m, q, q))
@@ -500,7 +501,7 @@ def _profiles(fun, x0, problem, names, wl, H0, std_g, base_cost, grid, iteration
         c = np.where(np.isfinite(c), c, np.inf)
         centre = int(np.argmin(np.abs(g - x0[cols[i]])))
         sides = []
-        for step, bound in ((-1, lo_b[i]), (1, hi_b[i])):
+        for step in (-1, 1):
             k = centre
             edge = None
             while 0 <= k + step < len(g):

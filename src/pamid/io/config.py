@@ -14,10 +14,18 @@ import math
 import re
 import unicodedata
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr, ValidationError, field_validator,
-                      model_validator)
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from pamid.errors import ConfigError, PamidError, shown
 from pamid.io.logs import LogFormat
@@ -31,8 +39,9 @@ from pamid.models.tanks import TanksConstants
 __all__ = [
     "ConstantsConfig", "ParameterConfig", "ExperimentConfig", "SimulatorConfig", "PolishConfig",
     "GAConfig", "FitnessConfig", "MusclesConfig", "IdentifyConfig", "SynthConfig",
-    "JointConstants", "TanksConstants", "PythonModel", "descriptor_of", "load_config", "load_identify_config", "load_synth_config",
-    "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS", "MAX_POPULATION", "MAX_SAMPLES", "Int", "check_name", "check_samples",
+    "JointConstants", "TanksConstants", "PythonModel", "descriptor_of", "load_config", "load_identify_config",
+    "load_synth_config", "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS", "MAX_POPULATION", "MAX_SAMPLES", "Int",
+    "check_name", "check_samples",
 ]
 
 #: Default internal RK4 step (ms), from the convergence study in docs/model.md.
@@ -106,7 +115,7 @@ class PythonModel(Strict):
     python: str = Field(description="'path/to/file.py:ClassName', the path relative to the config's folder")
 
 
-ModelRef = Union[str, PythonModel]
+ModelRef = str | PythonModel
 
 
 def _base_of(info) -> Path | None:
@@ -189,7 +198,7 @@ class ParameterConfig(Strict):
         return v
 
 
-Configuration = Union[Literal["short", "long"], float]
+Configuration = Literal["short", "long"] | float
 
 
 class ExperimentConfig(Strict):
@@ -293,7 +302,7 @@ class ComputeConfig(Strict):
     connect_timeout_s: float = Field(20.0, gt=0, le=3600, description="how long to wait for the scheduler")
 
     @model_validator(mode="after")
-    def _one(self) -> "ComputeConfig":
+    def _one(self) -> ComputeConfig:
         if (self.scheduler is None) == (self.workers is None):
             raise ValueError("give either scheduler: tcp://HOST:PORT (a running cluster) or workers: N "
                              "(a local cluster), not both and not neither")
@@ -311,7 +320,8 @@ class GAConfig(Strict):
     pm: float = Field(0.4, ge=0, le=1, description="mutation probability per child")
     elite: Int = Field(1, ge=0, description="elites copied unchanged")
     tournament: Int = Field(2, ge=1, description="tournament size")
-    stall_generations: Int | None = Field(None, ge=1, description="stop after this many generations without improvement")
+    stall_generations: Int | None = Field(None, ge=1,
+                                          description="stop after this many generations without improvement")
     stall_tol: float = Field(0.0, ge=0, description="improvement that resets the stall counter")
     target_fitness: float | None = Field(None, description="stop when the best fitness reaches this")
     max_time_s: float | None = Field(None, gt=0, description="wall-clock budget (s)")
@@ -341,7 +351,7 @@ class GAConfig(Strict):
         return v
 
     @model_validator(mode="after")
-    def _sizes(self) -> "GAConfig":
+    def _sizes(self) -> GAConfig:
         if self.elite >= self.population:
             raise ValueError(f"elite ({self.elite}) must be smaller than population ({self.population})")
         if self.tournament > self.population:
@@ -369,11 +379,12 @@ class FitnessConfig(Strict):
                 raise ValueError(f"weight of {k} must be a finite number >= 0, got {w}")
         return v
 
-    def resolved(self, desc: ModelDescriptor) -> "FitnessConfig":
+    def resolved(self, desc: ModelDescriptor) -> FitnessConfig:
         """Units and weights completed with the model's defaults; ValueError for unknown signals/units."""
         outputs = tuple(desc.report_units)
-        units = desc.units()
-        weights = {k: 1.0 for k in outputs}
+        # filled in one loop below: values of either kind
+        units: dict[str, Any] = desc.units()
+        weights: dict[str, Any] = {k: 1.0 for k in outputs}
         for key, given, out in (("units", self.units, units), ("weights", self.weights, weights)):
             for k, v in given.items():
                 if k not in outputs:
@@ -421,6 +432,10 @@ class ModelSection(Strict):
     model's :class:`~pamid.models.registry.ModelDescriptor`."""
 
     _desc: ModelDescriptor | None = PrivateAttr(None)
+    if TYPE_CHECKING:  # the fields each config declares
+        model: ModelRef
+        constants: Any
+        source: Path | None
 
     @model_validator(mode="before")
     @classmethod
@@ -506,7 +521,7 @@ class IdentifyConfig(ModelSection):
         return dict(self.descriptor.forced(self)) if self.descriptor.forced is not None else {}
 
     @model_validator(mode="after")
-    def _bounds(self, info) -> "IdentifyConfig":
+    def _bounds(self, info) -> IdentifyConfig:
         desc = descriptor_of(self.model, _base_of(info) or (self.source.parent if self.source else None))
         self._desc = desc
         if self.constants is None and desc.constants is not None:
@@ -680,12 +695,12 @@ class SynthConfig(ModelSection):
         model's own generator (the arm's ``excitation:``)."""
         return self.inputs is not None or any(lg.inputs for lg in self.logs)
 
-    def waves(self, log: "SynthLogConfig") -> dict[str, InputWaveConfig]:
+    def waves(self, log: SynthLogConfig) -> dict[str, InputWaveConfig]:
         """The waveform of each input for one log: its own, else the top-level ones."""
         return {**(self.inputs or {}), **(log.inputs or {})}
 
     @model_validator(mode="after")
-    def _for_model(self, info) -> "SynthConfig":
+    def _for_model(self, info) -> SynthConfig:
         check_samples(self.duration_s, self.sample_time_ms)
         desc = descriptor_of(self.model, _base_of(info) or (self.source.parent if self.source else None))
         self._desc = desc
@@ -730,8 +745,7 @@ class SynthConfig(ModelSection):
 
 # --------------------------------------------------------------------------- loading
 
-from pamid.io.yamlfile import (MAX_CONFIG_BYTES, MAX_CONFIG_DEPTH, MAX_CONFIG_VALUES,  # noqa: E402,F401 - re-exported
-                               BoundedLoader, read_yaml)
+from pamid.io.yamlfile import MAX_CONFIG_BYTES, MAX_CONFIG_DEPTH, MAX_CONFIG_VALUES, BoundedLoader, read_yaml  # noqa: E402,F401 - re-exported
 
 
 def _loc(loc: tuple) -> str:
@@ -811,7 +825,8 @@ def _suggest_key(exc: ValidationError, schema: type[BaseModel]) -> str | None:
         i += 1
     known = list(getattr(model, "model_fields", {}))
     close = difflib.get_close_matches(str(loc[-1]), known, n=1)
-    return (f"did you mean {close[0]!r}? " if close else "") + f"allowed: {', '.join(k for k in known if k != 'source')}"
+    allowed = ", ".join(k for k in known if k != "source")
+    return (f"did you mean {close[0]!r}? " if close else "") + f"allowed: {allowed}"
 
 
 def _absolute_model(data: dict, base: Path) -> dict:

@@ -20,9 +20,28 @@ from typing import Any, Literal
 from pydantic import Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from pamid.errors import PamidError
-from pamid.io.config import (ComputeConfig, Int, ModelRef, check_name, check_samples, check_step_ms, GAConfig, Strict, _base_of, _check_model_name, _check_param_names,
-                             _constants_for, _merge, _model_ref, _resolve, _validate, _validation_message, descriptor_of,
-                             check_kind, read_yaml)
+from pamid.io.config import (
+    ComputeConfig,
+    GAConfig,
+    Int,
+    ModelRef,
+    Strict,
+    _base_of,
+    _check_model_name,
+    _check_param_names,
+    _constants_for,
+    _merge,
+    _model_ref,
+    _resolve,
+    _validate,
+    _validation_message,
+    check_kind,
+    check_name,
+    check_samples,
+    check_step_ms,
+    descriptor_of,
+    read_yaml,
+)
 from pamid.models import registry
 
 __all__ = ["ControlConfig", "load_control_config", "ScenarioConfig", "ReferenceConfig", "PlantConfig"]
@@ -51,7 +70,8 @@ class ControllerConfig(Strict):
 
             close = difflib.get_close_matches(self.type, list(controllers), n=1)
             raise ValueError(f"controller.type: unknown controller type {self.type!r} for model {desc.name}; "
-                             + (f"did you mean {close[0]!r}? " if close else "") + f"use one of {', '.join(controllers)}")
+                             + (f"did you mean {close[0]!r}? " if close else "")
+                             + f"use one of {', '.join(controllers)}")
         spec = controllers[self.type]
         for key in ("gains", "bounds", "fixed"):
             for name in getattr(self, key):
@@ -135,7 +155,7 @@ class ReferenceConfig(Strict):
     phase_deg: float = 0.0
 
     @model_validator(mode="after")
-    def _consistent(self) -> "ReferenceConfig":
+    def _consistent(self) -> ReferenceConfig:
         if self.kind == "multisine" and (not self.frequencies_hz or len(self.amplitudes) != len(self.frequencies_hz)):
             raise ValueError("a multisine needs frequencies_hz and as many amplitudes")
         if self.kind == "step" and len(self.times_s) != len(self.levels):
@@ -257,7 +277,7 @@ class ControlConfig(Strict):
         return dict(self.descriptor.forced(self)) if self.descriptor.forced is not None else {}
 
     @model_validator(mode="after")
-    def _for_plant(self, info) -> "ControlConfig":
+    def _for_plant(self, info) -> ControlConfig:
         desc = descriptor_of(self.model, _base_of(info) or (self.source.parent if self.source else None))
         self._desc = desc
         adapter = _adapter_of(desc)
@@ -282,7 +302,8 @@ class ControlConfig(Strict):
             elif sub in getattr(self, section).model_fields_set:
                 where = key
             if where:
-                raise ValueError(f"{where}: applies to model {' / '.join(owners[key])} only, not {desc.name}; remove it")
+                raise ValueError(f"{where}: applies to model {' / '.join(owners[key])} only, not {desc.name}; "
+                                 "remove it")
         check_samples(self.simulation.duration_s, self.simulation.sample_time_ms, "simulation.duration_s")
         for i, sc in enumerate(self.scenarios):
             if sc.duration_s is not None:

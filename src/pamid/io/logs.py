@@ -405,7 +405,7 @@ def _header_names(path: Path, sep: str, names: list[str]) -> list[str]:
     if len(header) != len(names):
         return names
     repeated = {c for c in header if c and header.count(c) > 1}
-    return [h if h in repeated else n for h, n in zip(header, names)]
+    return [h if h in repeated else n for h, n in zip(header, names, strict=True)]
 
 
 def _read_parquet(path: Path) -> pd.DataFrame:
@@ -585,7 +585,7 @@ def _resampled_length(ratio: float, t: np.ndarray, d: np.ndarray, dt: float, whe
     limit = min(MAX_RESAMPLED, MAX_RESAMPLE_FACTOR * len(t))
     n = int(math.floor(ratio + 1e-6)) + 1 if math.isfinite(ratio) else math.inf
     if n <= limit:
-        return n
+        return int(n)
     j = int(np.argmax(d))
     raise LogError(
         f"resampling at the median interval {_fmt_num(dt)} s would make {n:,} samples from {len(t):,} rows "

@@ -99,13 +99,13 @@ def plot_traces(
     fig = _new_figure(9.0, 1.0 + 3.1 * n)
     grid = fig.subplots(2 * n, 1, sharex=True, squeeze=False, gridspec_kw={"height_ratios": [3, 1] * n})[:, 0]
     axes = grid[0::2]
-    for ax, s in zip(grid[1::2], signals):  # the residual panel under each signal
+    for ax, s in zip(grid[1::2], signals, strict=True):  # the residual panel under each signal
         r = np.asarray(df[f"{s}_simulated"], dtype=float) - np.asarray(df[f"{s}_measured"], dtype=float)
         ax.plot(t, r, color="tab:blue", lw=0.6)
         ax.axhline(0.0, color="black", lw=0.5)
         ax.set_ylabel("residual", fontsize="small")
         ax.grid(True, alpha=0.3)
-    for i, (ax, s) in enumerate(zip(axes, signals)):
+    for i, (ax, s) in enumerate(zip(axes, signals, strict=True)):
         unit = _unit_of(units, i, s)
         m = np.asarray(df[f"{s}_measured"], dtype=float)
         y = np.asarray(df[f"{s}_simulated"], dtype=float)
@@ -151,7 +151,7 @@ def plot_profiles(assessment, path: str | os.PathLike[str]) -> Path:
     rows = (len(names) + cols - 1) // cols
     fig = _new_figure(3.3 * cols, 2.5 * rows)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
-    for ax, name in zip(axes, names):
+    for ax, name in zip(axes, names, strict=False):
         pr = assessment.profiles[name]
         x = np.asarray(pr["values"], dtype=float)
         y = np.asarray([np.nan if v is None else v for v in pr["delta"]], dtype=float)
@@ -272,9 +272,10 @@ def plot_control(df: pd.DataFrame, path: str | os.PathLike[str], title: str | No
     axes[2].plot(t, df[command], color="tab:green", lw=0.8)
     axes[2].set_ylabel(command_label)
     colours = ("tab:red", "tab:blue", "tab:orange", "tab:purple", "tab:green")
-    for ax, (ylabel, lines) in zip(axes[3:], panels):
+    for ax, (ylabel, lines) in zip(axes[3:], panels, strict=True):
         for j, (column, label) in enumerate(lines):
-            style = dict(color="black", lw=1.0) if j == 0 else dict(color=colours[(j - 1) % len(colours)], lw=1.0, ls="--")
+            style: dict[str, Any] = (dict(color="black", lw=1.0) if j == 0
+                                     else dict(color=colours[(j - 1) % len(colours)], lw=1.0, ls="--"))
             ax.plot(t, df[column], label=label, **style)
         ax.set_ylabel(ylabel)
         if len(lines) > 1:

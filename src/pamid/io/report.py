@@ -81,7 +81,7 @@ def _uncertainty_section(result, out: Path) -> list[str]:
     write_json(out / "uncertainty.json", a.document())
     plot_correlation(a.correlation, list(a.names), out / "correlation.png")
     lines = ["## Uncertainty", "",
-             f"Noise level from the residuals: " + ", ".join(f"{k} {v:.3g} {result.units.get(k, '')}".rstrip()
+             "Noise level from the residuals: " + ", ".join(f"{k} {v:.3g} {result.units.get(k, '')}".rstrip()
                                                              for k, v in a.sigma.items())
              + f". Assessment: {a.evaluations} candidates, {a.elapsed_s:.2f} s"
              + (f" ({100 * a.elapsed_s / a.search_s:.1f} % of the search)." if a.search_s else "."), "",
@@ -181,7 +181,8 @@ def _params_table(result) -> str:
         if bounds:
             lo, hi = bounds[p.name]
             note = " (fixed)" if p.name in fixed else ""
-            lines.append(f"| {p.name} | {p.unit} | {result.params[p.name]:.6g}{note} | {lo:g} | {hi:g} | {p.default:g} |")
+            lines.append(f"| {p.name} | {p.unit} | {result.params[p.name]:.6g}{note} | {lo:g} | {hi:g} "
+                         f"| {p.default:g} |")
         else:
             lines.append(f"| {p.name} | {p.unit} | {result.params[p.name]:.6g} | {p.default:g} |")
     return "\n".join(lines)
@@ -245,7 +246,8 @@ def _simulation_files(result, out: Path, tables: dict, title: str, config=None) 
     write_parquet(out / "traces.parquet", result.traces)
     _plots(result, out, config)
     text = [f"# {title}", "", f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}", "",
-            f"Fitness (eq. 20): **{_fitness_text(result.fitness)}**", "", "## Parameters", "", _params_table(result), "",
+            f"Fitness (eq. 20): **{_fitness_text(result.fitness)}**", "",
+            "## Parameters", "", _params_table(result), "",
             "## Fit per log", "", _metrics_table(result), ""]
     text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
     write_text(out / "summary.md", "\n".join(text) + "\n")

@@ -366,7 +366,7 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "wb",
         raise
 
 
-def _atomic(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None]) -> Path:
+def _atomic(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> Path:
     with atomic_open(path, "wb") as fh:
         write(fh)
     return Path(path)
@@ -399,7 +399,9 @@ def to_builtin(obj: Any, *, keep_nonfinite: bool = False) -> Any:
         f = float(obj)
         return f if (math.isfinite(f) or keep_nonfinite) else None
     if isinstance(obj, np.ndarray):
-        return [to_builtin(x, keep_nonfinite=keep_nonfinite) for x in obj.tolist()] if obj.ndim else to_builtin(obj.item(), keep_nonfinite=keep_nonfinite)
+        if not obj.ndim:
+            return to_builtin(obj.item(), keep_nonfinite=keep_nonfinite)
+        return [to_builtin(x, keep_nonfinite=keep_nonfinite) for x in obj.tolist()]
     if isinstance(obj, np.generic):
         return to_builtin(obj.item(), keep_nonfinite=keep_nonfinite)
     if isinstance(obj, Mapping):
@@ -417,7 +419,8 @@ def to_builtin(obj: Any, *, keep_nonfinite: bool = False) -> Any:
     if isinstance(obj, (_dt.datetime, _dt.date, _dt.time)):
         return obj.isoformat()
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_builtin(getattr(obj, f.name), keep_nonfinite=keep_nonfinite) for f in dataclasses.fields(obj)}
+        return {f.name: to_builtin(getattr(obj, f.name), keep_nonfinite=keep_nonfinite)
+                for f in dataclasses.fields(obj)}
     if hasattr(obj, "model_dump") and callable(obj.model_dump):
         return to_builtin(obj.model_dump(), keep_nonfinite=keep_nonfinite)
     if hasattr(obj, "to_dict") and callable(obj.to_dict):  # pandas Series/DataFrame

@@ -21,10 +21,10 @@ import numpy as np
 from numba.extending import register_jitable
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from pamid.models import kinematics
+from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models.ops import clip, col, maximum, minimum, where
 from pamid.models.vmath import vcos, vexp, vlog, vlog2
-from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
-from pamid.models import kinematics
 
 __all__ = ["ArmModel", "ARM_PARAMS", "muscle_turns", "muscle_force", "muscle_volume", "valve_psi", "mass_flow",
            "valve_ends", "valve_psi_pair", "arm_inertia", "arm_dynamics", "arm_derivatives", "arm_state_ok",
@@ -381,7 +381,7 @@ class ArmConstants(BaseModel):
     payload_kg: float = Field(0.0, ge=0, description="point mass at the end effector (kg)")
 
     @model_validator(mode="after")
-    def _supply_above_atm(self) -> "ArmConstants":
+    def _supply_above_atm(self) -> ArmConstants:
         if self.p_supply_kPa <= self.p_atm_kPa:
             raise ValueError(f"p_supply_kPa ({self.p_supply_kPa}) must exceed p_atm_kPa ({self.p_atm_kPa}); "
                              "the supply pressure is absolute")

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba.extending import register_jitable
@@ -31,8 +32,20 @@ from numba.extending import register_jitable
 from pamid.models.arm import BSQ, KN, L0, PATM, R, arm_dynamics, arm_inertia, muscle_force
 from pamid.models.base import column_forms, extend_layout, kernel
 from pamid.models.ops import col, where
-from pamid.models.raxis import (ACTIVE, J2, TWO_AXIS_CONSTANTS, TwoAxisPlant, arm_closed_loop, arm_inertia_slope,
-                                arm_loop_actuate, raxis_derivatives, two_axis_check)
+from pamid.models.raxis import (
+    ACTIVE,
+    J2,
+    TWO_AXIS_CONSTANTS,
+    TwoAxisPlant,
+    arm_closed_loop,
+    arm_inertia_slope,
+    arm_loop_actuate,
+    raxis_derivatives,
+    two_axis_check,
+)
+
+if TYPE_CHECKING:
+    from pamid.control.adapter import ClosedLoopAdapter
 
 __all__ = ["Hardware", "HardwarePlant", "hardware_closed_loop", "hardware_rhs"]
 
@@ -147,7 +160,7 @@ def hardware_loop_actuate(u, y, x, c, w, kk, sig, prm, mem, scr, uu, ts):
     x[8, w] = 0.0
 
 
-_ADAPTER = []
+_ADAPTER: list[ClosedLoopAdapter] = []  # the adapter, built on first use
 
 
 def hardware_closed_loop():

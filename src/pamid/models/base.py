@@ -36,15 +36,17 @@ from __future__ import annotations
 import hashlib
 import inspect
 from collections import namedtuple
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
+from typing import ClassVar
 
 import numpy as np
 from numba.extending import register_jitable
 
 from pamid.errors import ModelError
 
-__all__ = ["Param", "ParamSpec", "Model", "Layout", "extend_layout", "kernel", "no_prepare", "as_population", "column_forms"]
+__all__ = ["Param", "ParamSpec", "Model", "Layout", "extend_layout", "kernel", "no_prepare", "as_population",
+           "column_forms"]
 
 
 @dataclass(frozen=True)
@@ -161,7 +163,7 @@ class ParamSpec:
     def as_dict(self, values: np.ndarray) -> dict[str, float]:
         """One parameter set ``(d,)`` as ``{name: float}``."""
         values = np.asarray(values, dtype=float).reshape(-1)
-        return {n: float(v) for n, v in zip(self.names, values)}
+        return {n: float(v) for n, v in zip(self.names, values, strict=True)}
 
     def from_dict(self, values: Mapping[str, float], base: np.ndarray | None = None) -> np.ndarray:
         """Array ``(d,)`` from ``{name: value}``; missing names come from ``base`` (default: defaults)."""
@@ -198,7 +200,7 @@ class Layout(tuple):
         if len(set(names)) != len(names):
             dup = sorted({n for n in names if names.count(n) > 1})
             raise ModelError(f"duplicate constant names in layout {name}: {', '.join(dup)}")
-        cls = namedtuple(name, names)
+        cls = namedtuple(name, names)  # type: ignore[misc]  # the layout's name and rows are data
         return cls(*range(len(names)))
 
 
@@ -216,12 +218,13 @@ class Model:
     geometry...) are their fields, never module globals.
     """
 
-    name: str = "model"
-    states: tuple[str, ...] = ()
-    inputs: tuple[str, ...] = ()
-    outputs: tuple[str, ...] = ()
+    # class constants, not fields of the dataclass subclasses
+    name: ClassVar[str] = "model"
+    states: ClassVar[tuple[str, ...]] = ()
+    inputs: ClassVar[tuple[str, ...]] = ()
+    outputs: ClassVar[tuple[str, ...]] = ()
     #: quantity (of :mod:`pamid.io.units`) of each input and output, checked against the log's units
-    quantities: Mapping[str, str] = {}
+    quantities: ClassVar[Mapping[str, str]] = {}
     derivative: Callable
     output: Callable
     check: Callable
@@ -261,7 +264,8 @@ class Model:
         """
         raise NotImplementedError
 
-    def initial_state(self, y0: Mapping[str, float], dy0: Mapping[str, float], c: np.ndarray) -> np.ndarray:  # pragma: no cover
+    def initial_state(self, y0: Mapping[str, float], dy0: Mapping[str, float],
+                      c: np.ndarray) -> np.ndarray:  # pragma: no cover
         """State ``(S, N)`` at the first sample from measured outputs ``y0`` (SI; it also holds
         the first inputs under their names) and their time derivatives ``dy0`` (SI per
         second; missing entries mean 0)."""

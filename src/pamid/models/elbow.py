@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
 from numba.extending import register_jitable
@@ -44,6 +44,9 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models.ops import clip, col, maximum, where
+
+if TYPE_CHECKING:
+    from pamid.control.adapter import ClosedLoopAdapter
 
 __all__ = ["ElbowModel", "ElbowDahlModel", "ELBOW_PARAMS", "tondu_force", "differential_for_torque", "holding_command",
            "joint_closed_loop", "JointPlantConfig"]
@@ -71,11 +74,13 @@ ELBOW_PARAMS = ParamSpec((
     Param("rex", "-", 1.0, "-", 1.0, 1.0, 1.0, "exhaust lag / fill lag of the regulator (1: one lag tau)"),
     Param("dpmax", "bar/s", 1e5, "Pa/s", 0.0, 0.0, 0.0, "regulator rate limit |p'| <= dpmax (0: none)"),
     Param("deps2", "-", 1.0, "-", 0.0, 0.0, 0.0, "extra contraction of muscle 2 (an asymmetric pair)"),
-    Param("zh", "deg", math.pi / 180, "rad", 1.0, 1.0, 1.0, "pre-sliding angle of the Dahl friction (friction: dahl only)"),
+    Param("zh", "deg", math.pi / 180, "rad", 1.0, 1.0, 1.0,
+          "pre-sliding angle of the Dahl friction (friction: dahl only)"),
     Param("Kstop", "N m/rad", 1.0, "N m/rad", 0.0, 0.0, 0.0, "stiffness of a lower joint stop (0: none)"),
     Param("theta_stop", "deg", math.pi / 180, "rad", 0.0, 0.0, 0.0, "angle of the lower joint stop"),
     Param("pth", "bar", 1e5, "Pa", 0.0, 0.0, 0.0, "threshold pressure of the muscles: force from p - pth (0: none)"),
-    Param("rexdp", "-", 1.0, "-", 1.0, 1.0, 1.0, "exhaust rate limit / fill rate limit of the regulator (1: one limit dpmax)"),
+    Param("rexdp", "-", 1.0, "-", 1.0, 1.0, 1.0,
+          "exhaust rate limit / fill rate limit of the regulator (1: one limit dpmax)"),
 ))
 
 #: rows of the packed constants: the 24 parameters (SI, in ELBOW_PARAMS' order), then
@@ -195,7 +200,7 @@ class ElbowModel(Model):
     p_atm: float = 101_300.0
 
     name = "pam-joint"
-    states = ("theta", "omega", "p1", "p2")
+    states: ClassVar[tuple[str, ...]] = ("theta", "omega", "p1", "p2")
     inputs = ("p1_cmd", "p2_cmd")
     outputs = ("theta",)
     quantities = {"p1_cmd": "pressure", "p2_cmd": "pressure", "theta": "angle"}
@@ -213,9 +218,9 @@ class ElbowModel(Model):
         rex > 0, dpmax >= 0, zh > 0, Kstop >= 0, pth >= 0, rexdp > 0."""
         th = as_population(theta_si, len(ELBOW_PARAMS))
         valid = (np.all(np.isfinite(th), axis=1) & (th[:, J] > 0) & (th[:, TAU] > 0) & (th[:, L0] > 0)
-                 & (th[:, A0] > 0) & (th[:, A0] < math.pi / 2) & (th[:, BV] >= 0) & (th[:, FC] >= 0) & (th[:, FP] >= 0) & (th[:, R0] > 0)
-                 & (th[:, FS] >= 0) & (th[:, WS] > 0) & (th[:, REX] > 0) & (th[:, DPMAX] >= 0) & (th[:, ZH] > 0) & (th[:, KSTOP] >= 0)
-                 & (th[:, PTH] >= 0) & (th[:, REXDP] > 0))
+                 & (th[:, A0] > 0) & (th[:, A0] < math.pi / 2) & (th[:, BV] >= 0) & (th[:, FC] >= 0)
+                 & (th[:, FP] >= 0) & (th[:, R0] > 0) & (th[:, FS] >= 0) & (th[:, WS] > 0) & (th[:, REX] > 0)
+                 & (th[:, DPMAX] >= 0) & (th[:, ZH] > 0) & (th[:, KSTOP] >= 0) & (th[:, PTH] >= 0) & (th[:, REXDP] > 0))
         safe = np.where(valid[:, None], th, ELBOW_PARAMS.to_si(ELBOW_PARAMS.defaults)[None, :])
         c = np.empty((N_CONSTS, th.shape[0]))
         c[PATM] = self.p_atm
@@ -443,7 +448,8 @@ class JointPlantConfig(BaseModel):
                                           "relative to the config's folder) or {name: value} in the model's units; "
                                           "default: the model's defaults")
     mismatch_percent: dict[str, float] = Field(default_factory=dict,
-                                               description="plant = nominal * (1 + pct/100); the controller keeps the nominal")
+                                               description="plant = nominal * (1 + pct/100); "
+                                                           "the controller keeps the nominal")
     mean_pressure_bar: float = Field(2.1, gt=0, description="co-contraction: the mean gauge pressure p0 of both "
                                                             "muscles (bar); the logs hold p1 + p2 = 4.2 bar")
     regulator_bar: tuple[float, float] = Field((0.0, 4.0), description="the regulators' range, gauge (bar): the "
@@ -460,10 +466,11 @@ class JointPlantConfig(BaseModel):
         return _check_names(v) if isinstance(v, dict) else v
 
     @model_validator(mode="after")
-    def _range(self) -> "JointPlantConfig":
+    def _range(self) -> JointPlantConfig:
         lo, hi = self.regulator_bar
         if not lo < self.mean_pressure_bar < hi:
-            raise ValueError(f"mean_pressure_bar {self.mean_pressure_bar:g} must lie inside regulator_bar [{lo:g}, {hi:g}]")
+            raise ValueError(f"mean_pressure_bar {self.mean_pressure_bar:g} must lie inside "
+                             f"regulator_bar [{lo:g}, {hi:g}]")
         return self
 
 
@@ -487,8 +494,8 @@ def joint_scenarios(cfg) -> list:
 
     src = f"{cfg.source}: " if cfg.source else ""
     if cfg.constants.dead_time_ms > 0:
-        raise ConfigError("the closed loop does not model the regulator dead time", where=f"{src}constants.dead_time_ms",
-                          hint="set it to 0")
+        raise ConfigError("the closed loop does not model the regulator dead time",
+                          where=f"{src}constants.dead_time_ms", hint="set it to 0")
     model = cfg.build_model()
     spec = model.params
     pc = cfg.plant
@@ -530,7 +537,8 @@ def joint_scenarios(cfg) -> list:
                 raise ConfigError(f"the joint cannot be held at {math.degrees(th):.1f} deg with the mean pressure "
                                   f"{pc.mean_pressure_bar:g} bar inside the regulators' range "
                                   f"[{pc.regulator_bar[0]:g}, {pc.regulator_bar[1]:g}] bar", where=where,
-                                  hint="change the reference's offset or amplitude (and its unit), or plant.mean_pressure_bar")
+                                  hint="change the reference's offset or amplitude (and its unit), "
+                                       "or plant.mean_pressure_bar")
         on = cfg.simulation.start_on_reference
         theta0 = float(jet[0, 0]) if on else 0.0
         hold = holding_command(theta0, c, p0, -hi, hi)
@@ -587,11 +595,12 @@ def _joint_controllers():
         # sliding mode on s = e' + lambda e with the controller's own joint model (laws.joint_smc);
         # the defaults are a stable loop on configs/elbow-smc.yaml, the bounds wide
         "smc": ControllerSpec("smc", ("lambda", "G", "phi", "lead"), ("1/s", "rad/s^2", "rad/s", "s"),
-                              (10.0, 20.0, 2.0, 0.15), (0.0, 0.0, 0.0, 0.0), (100.0, 1000.0, 20.0, 0.5), laws.joint_smc),
+                              (10.0, 20.0, 2.0, 0.15), (0.0, 0.0, 0.0, 0.0), (100.0, 1000.0, 20.0, 0.5),
+                              laws.joint_smc),
     }
 
 
-_JOINT_ADAPTER = []
+_JOINT_ADAPTER: list[ClosedLoopAdapter] = []  # the adapter, built on first use
 
 
 def joint_closed_loop():

@@ -39,6 +39,8 @@ def minimum(a, b):
     return np.minimum(a, b)
 
 
+# an intrinsic is called without the typing context numba passes it: its calls carry
+# `type: ignore[call-arg]`
 @intrinsic
 def _select(typingctx, cond, a, b):
     """LLVM ``select``: ``a`` if ``cond`` else ``b``, in the numbers' common type."""
@@ -61,28 +63,28 @@ def _scalars(*args):
 @overload(maximum, inline="always")
 def _maximum_numba(a, b):
     if _scalars(a, b):
-        return lambda a, b: _select(a >= b, a, b)  # pragma: no cover - compiled
+        return lambda a, b: _select(a >= b, a, b)  # type: ignore[call-arg]  # pragma: no cover - compiled
     return lambda a, b: np.maximum(a, b)  # pragma: no cover - compiled
 
 
 @overload(minimum, inline="always")
 def _minimum_numba(a, b):
     if _scalars(a, b):
-        return lambda a, b: _select(a <= b, a, b)  # pragma: no cover - compiled
+        return lambda a, b: _select(a <= b, a, b)  # type: ignore[call-arg]  # pragma: no cover - compiled
     return lambda a, b: np.minimum(a, b)  # pragma: no cover - compiled
 
 
 @overload(where, inline="always")
 def _where_numba(cond, a, b):
     if isinstance(cond, types.Boolean) and _scalars(a, b):
-        return lambda cond, a, b: _select(cond, a, b)  # pragma: no cover - compiled
+        return lambda cond, a, b: _select(cond, a, b)  # type: ignore[call-arg]  # pragma: no cover - compiled
     return lambda cond, a, b: np.where(cond, a, b)  # pragma: no cover - compiled
 
 
 @overload(clip, inline="always")
 def _clip_numba(x, lo, hi):
     if _scalars(x, lo, hi):
-        return lambda x, lo, hi: _select(x < lo, lo, _select(x > hi, hi, x))  # pragma: no cover - compiled
+        return lambda x, lo, hi: _select(x < lo, lo, _select(x > hi, hi, x))  # type: ignore[call-arg]  # pragma: no cover - compiled
     return lambda x, lo, hi: np.minimum(np.maximum(x, lo), hi)  # pragma: no cover - compiled
 
 
@@ -137,4 +139,4 @@ def _wide_vectors(typingctx):
 
 @overload(wide_vectors, inline="always")
 def _wide_vectors_numba():
-    return lambda: _wide_vectors()  # pragma: no cover - compiled
+    return lambda: _wide_vectors()  # type: ignore[call-arg]  # pragma: no cover - compiled

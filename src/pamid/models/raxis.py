@@ -29,20 +29,40 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
 from pamid.control.laws import pid_update
-from pamid.models.arm import (ARM_CONSTANTS, ARM_PARAMS, J_L, J_S, L2, L3, N_CONSTS as ARM_K, PATM, PAYLOAD, RSPAN2,
-                              ArmModel, arm_dynamics, arm_inertia, arm_state_ok, muscle_turns)
+from pamid.models.arm import (
+    ARM_CONSTANTS,
+    ARM_PARAMS,
+    J_L,
+    J_S,
+    L2,
+    L3,
+    N_CONSTS as ARM_K,
+    PATM,
+    PAYLOAD,
+    RSPAN2,
+    ArmModel,
+    arm_dynamics,
+    arm_inertia,
+    arm_state_ok,
+    muscle_turns,
+)
 from pamid.models.base import Model, ParamSpec, column_forms, extend_layout, kernel
 from pamid.models.ops import clip, col, maximum
 from pamid.models.vmath import vcos
 from pamid.sim.status import Status
 
-__all__ = ["RAxis", "TwoAxisPlant", "arm_inertia_slope", "TwoAxisInputs", "arm_closed_loop", "arm_scenarios", "arm_report"]
+if TYPE_CHECKING:
+    from pamid.control.adapter import ClosedLoopAdapter
+
+__all__ = ["RAxis", "TwoAxisPlant", "arm_inertia_slope", "TwoAxisInputs", "arm_closed_loop", "arm_scenarios",
+           "arm_report"]
 
 #: rows of the two-axis plant's packed constants: the arm's, then the R axis's
 TWO_AXIS_CONSTANTS = extend_layout(ARM_CONSTANTS, "TwoAxisRows", (
@@ -177,8 +197,8 @@ class TwoAxisPlant(Model):
     raxis: RAxis = RAxis()
 
     name = "pam-arm-two-axis"
-    states = ("theta1", "omega1", "p_a", "p_b", "theta2", "omega2", "p2")
-    inputs = ("u_cmd", "p2_cmd", "tau_load")
+    states: ClassVar[tuple[str, ...]] = ("theta1", "omega1", "p_a", "p_b", "theta2", "omega2", "p2")
+    inputs: ClassVar[tuple[str, ...]] = ("u_cmd", "p2_cmd", "tau_load")
     outputs = ("theta1", "p_a", "p_b", "theta2", "p2")
     derivative = staticmethod(two_axis_derivative)
     output = staticmethod(two_axis_output)
@@ -428,7 +448,8 @@ def arm_scenarios(cfg) -> list:
     ctrl_vals = ARM_PARAMS.from_dict(cfg.controller.model_parameters, base=nominal)
     c_ctrl, ok = replace(arm, payload=0.0).pack(ARM_PARAMS.to_si(ctrl_vals)[None, :])
     if not ok[0]:
-        raise ConfigError("the controller's model parameters are physically invalid", where="controller.model_parameters")
+        raise ConfigError("the controller's model parameters are physically invalid",
+                          where="controller.model_parameters")
     sim = cfg.simulation
     ts, substeps = timing(cfg)
     t2 = cfg.theta2_controller
@@ -522,7 +543,7 @@ def _arm_panels(df) -> list:
     return []
 
 
-_ARM_ADAPTER = []
+_ARM_ADAPTER: list[ClosedLoopAdapter] = []  # the adapter, built on first use
 
 
 def arm_closed_loop():

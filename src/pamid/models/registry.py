@@ -28,10 +28,11 @@ import dataclasses
 import hashlib
 import importlib.util
 import sys
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -112,8 +113,8 @@ class ModelDescriptor:
     """
 
     name: str
-    model_class: type
-    constants: type | None = None
+    model_class: type[Model]
+    constants: type[Any] | None = None
     summary: str = ""
     report_units: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     default_format: Mapping[str, Any] | None = None
@@ -183,9 +184,9 @@ def _constants_schema(cls: type) -> type | None:
         return None
     from pydantic import ConfigDict, create_model
 
-    spec = {}
+    spec: dict[str, Any] = {}
     for f in fields:
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[operator]
         typ = type(default) if isinstance(default, (int, float, str, bool)) else Any
         if typ is int:
             typ = float
@@ -208,7 +209,7 @@ def describe(cls: type, name: str | None = None, source: str = "built-in") -> Mo
         accepted = _QUANTITY_UNITS.get(q, ("1",))
         first = chosen.get(out, accepted[0])
         report[out] = (first,) + tuple(u for u in accepted if u != first)
-    return ModelDescriptor(name=name or getattr(cls, "name", cls.__name__), model_class=cls,
+    return ModelDescriptor(name=name or cls.name, model_class=cls,
                            constants=_constants_schema(cls), summary=(cls.__doc__ or "").strip().split("\n")[0],
                            report_units=report, source=source)
 
@@ -391,7 +392,7 @@ def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) ->
         raise ModelError(f"pack() must return constants (K, N) and validity (N,); for N = 1 it gave "
                          f"{c.shape} and {np.shape(valid)}", where=_where(desc, type(model).pack))
     at_log = y0 is not None
-    y0 = dict(y0) if at_log else {name: 0.0 for name in model.inputs + model.outputs}
+    y0 = dict(y0) if y0 is not None else {name: 0.0 for name in model.inputs + model.outputs}
     try:
         x0 = np.asarray(model.initial_state(y0, {}, c), dtype=float)
     except Exception as exc:

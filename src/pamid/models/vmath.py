@@ -55,6 +55,8 @@ def bits_float(i):
     return np.asarray(i, dtype=np.int64).view(np.float64)
 
 
+# an intrinsic is called without the typing context numba passes it: its calls carry
+# `type: ignore[call-arg]`
 @intrinsic
 def _f64_to_i64(typingctx, x):
     if isinstance(x, types.Float) and x.bitwidth == 64:
@@ -66,7 +68,7 @@ def _f64_to_i64(typingctx, x):
 
 @intrinsic
 def _i64_to_f64(typingctx, i):
-    if isinstance(i, types.Integer) and i.bitwidth == 64:
+    if isinstance(i, types.Integer) and i.bitwidth == 64:  # type: ignore[attr-defined]  # set in __init__
         def codegen(context, builder, signature, args):  # pragma: no cover - compiled
             return builder.bitcast(args[0], ir.DoubleType())
         return types.float64(i), codegen
@@ -76,14 +78,14 @@ def _i64_to_f64(typingctx, i):
 @overload(float_bits, inline="always")
 def _float_bits_numba(x):
     if isinstance(x, types.Float):
-        return lambda x: _f64_to_i64(x)  # pragma: no cover - compiled
+        return lambda x: _f64_to_i64(x)  # type: ignore[call-arg]  # pragma: no cover - compiled
     return None
 
 
 @overload(bits_float, inline="always")
 def _bits_float_numba(i):
     if isinstance(i, types.Integer):
-        return lambda i: _i64_to_f64(i)  # pragma: no cover - compiled
+        return lambda i: _i64_to_f64(i)  # type: ignore[call-arg]  # pragma: no cover - compiled
     return None
 
 

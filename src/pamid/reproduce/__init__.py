@@ -7,8 +7,8 @@ value of ``paper_tables.yaml``, on the nominal and the realistic plant).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from pamid.reproduce.experiments import FULL, PAPER, QUICK, run_all
 from pamid.reproduce.report import write_report

@@ -32,11 +32,12 @@ from __future__ import annotations
 import math
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import Callable
+from typing import Any
 
 from pamid import examples
 
@@ -44,7 +45,7 @@ __all__ = ["Budget", "QUICK", "FULL", "PAPER", "paper_rows", "paper_value", "run
 
 
 #: the gains and settings of the paper applied by reproduce (its Tables 5-9, sections 3.1-3.2)
-PAPER = {
+PAPER: dict[str, Any] = {
     "table5_gains": {"lambda": 17.6953, "G": 384.302, "phi": 776.93},
     "table6_gains": {"lambda": 12.5, "G": 150.0, "phi": 0.0},
     "table7_inertia": {"J_S": 36000.0, "J_L": 276077.0},
@@ -59,7 +60,7 @@ PAPER = {
 
 #: the realistic plant's settings: the hardware imperfections at their documented defaults
 #: (docs/controllers.md, "The realistic plant") and the sensors of the paper's Table 1
-REALISTIC = {
+REALISTIC: dict[str, Any] = {
     "plant": {"hardware": {"enabled": True}},
     "sensors": {"encoder_counts_per_rev": 8000, "pressure_noise_kPa": 0.305, "velocity": "difference"},
 }
@@ -68,7 +69,7 @@ PLANTS = ("nominal", "realistic")
 _NO_HW = {"enabled": True, "response_time_ms": 0.0, "arm_friction_Nm": 0.0, "braid_friction": 0.0}
 #: the realistic plant's imperfections one at a time (the valve lag is the base of the others:
 #: an instantaneous valve is not a hardware plant)
-ALONE = {
+ALONE: dict[str, dict[str, Any]] = {
     "valve lag (1.6 ms)": {"hardware": _NO_HW},
     "+ response time (8 ms)": {"hardware": {**_NO_HW, "response_time_ms": 8.0}},
     "+ joint friction (0.002 N m)": {"hardware": {**_NO_HW, "arm_friction_Nm": 0.002}},
@@ -113,12 +114,12 @@ QUICK = Budget(40, 100, True, 24, 15, 10.0)
 FULL = Budget(500, 200, True, 100, 50, 20.0)
 
 
-def _control_cfg(controller: dict, scenarios: list[dict], plant: str = "nominal", *, sample_ms: float = 10.0,
+def _control_cfg(controller: dict, scenarios: list[dict], plant: str | dict = "nominal", *, sample_ms: float = 10.0,
                  duration: float = 20.0, seed: int = 0, ga: dict | None = None, step_ms: float = 1.0,
                  parameters: dict | None = None):
     from pamid.io.control_config import ControlConfig
 
-    data = {"seed": seed, "controller": controller, "scenarios": scenarios,
+    data: dict[str, Any] = {"seed": seed, "controller": controller, "scenarios": scenarios,
             "theta2_controller": PAPER["theta2_pid"],
             "plant": {"parameters": dict(parameters or {})},
             "simulation": {"sample_time_ms": sample_ms, "step_ms": step_ms, "duration_s": duration,
@@ -144,7 +145,7 @@ def _angle(m: dict) -> dict:
             "saturation_fraction": m["saturation_fraction"]}
 
 
-def _run(controller: dict, scen: list[dict], plant: str, **kw) -> dict:
+def _run(controller: dict, scen: list[dict], plant: str | dict, **kw) -> dict:
     from pamid import api
 
     r = api.control(_control_cfg(controller, scen, plant, **kw))
@@ -214,8 +215,9 @@ def table6(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
                      sample_ms=float(ts), duration=b.sine_duration_s)["short"]
             v.put(f"t6.{ts}ms.max", plant, s["theta1"]["max_deg"])
             v.put(f"t6.{ts}ms.rmse", plant, s["theta1"]["rmse_deg"])
-    log(f"Table 6: RMSE 10/20 ms nominal {v.data['t6.10ms.rmse']['nominal']:.4g}/{v.data['t6.20ms.rmse']['nominal']:.4g}"
-        f" deg, realistic {v.data['t6.10ms.rmse']['realistic']:.4g}/{v.data['t6.20ms.rmse']['realistic']:.4g} deg")
+    r10, r20 = v.data["t6.10ms.rmse"], v.data["t6.20ms.rmse"]
+    log(f"Table 6: RMSE 10/20 ms nominal {r10['nominal']:.4g}/{r20['nominal']:.4g}"
+        f" deg, realistic {r10['realistic']:.4g}/{r20['realistic']:.4g} deg")
     return {}
 
 
@@ -233,7 +235,7 @@ def table8(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
         v.put(f"t7.hosmc.{k}", "nominal", val)
         v.put(f"t7.hosmc.{k}", "realistic", val)
     scen = [_sine("short", 0.0, 10.0, "deg"), _sine("long", 180.0, 10.0, "deg")]
-    kw = {"duration": b.sine_duration_s, "parameters": par}
+    kw: dict[str, Any] = {"duration": b.sine_duration_s, "parameters": par}
     ga = {"population": b.tune_population, "generations": b.tune_generations}
     tuned = {}
     for kind in ("hosmc", "pid", "smc2", "tsmc"):
@@ -259,8 +261,8 @@ def table8(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
                 v.put(f"t8.{kind}.{n}.max", plant, runs[kind][n]["theta1"]["max_deg"])
                 v.put(f"t8.{kind}.{n}.rmse", plant, runs[kind][n]["theta1"]["rmse_deg"])
     out["alone"] = {}
-    for name, plant in ALONE.items():
-        s = _run({"type": "hosmc", "gains": PAPER["table7_hosmc"]}, scen, plant, **kw)
+    for name, alone in ALONE.items():
+        s = _run({"type": "hosmc", "gains": PAPER["table7_hosmc"]}, scen, alone, **kw)
         out["alone"][name] = {n: _angle(m) for n, m in s.items()}
     log(f"Table 8: HOSMC RMSE short nominal {v.data['t8.hosmc.short.rmse']['nominal']:.3g} deg, "
         f"realistic {v.data['t8.hosmc.short.rmse']['realistic']:.3g} deg")
@@ -309,8 +311,9 @@ def circles(b: Budget, pid_gains: dict, v: _Values, log: Callable[[str], None]) 
                 v.put(f"t12.{name}.rmse", plant, r["theta1"]["rmse_deg"])
         v.put("abstract.contour.max", plant, max(out["circle"][plant]["hosmc"][n]["contour"]["max_mm"]
                                                  for n in ("zero-load", "payload")))
-        log(f"Tables 10-12 ({plant}): contour max HOSMC {out['circle'][plant]['hosmc']['zero-load']['contour']['max_mm']:.3g}"
-            f" mm, PID {out['circle'][plant]['pid']['zero-load']['contour']['max_mm']:.3g} mm")
+        laws = out["circle"][plant]
+        log(f"Tables 10-12 ({plant}): contour max HOSMC {laws['hosmc']['zero-load']['contour']['max_mm']:.3g}"
+            f" mm, PID {laws['pid']['zero-load']['contour']['max_mm']:.3g} mm")
     return out
 
 
@@ -345,7 +348,8 @@ def judge_trends(values: dict) -> list[dict]:
          lambda g: _lt(g("t8.hosmc.short.rmse"), g("t8.pid.short.rmse"))
          and _lt(g("t8.hosmc.long.rmse"), g("t8.pid.long.rmse"))),
         ("Table 8: the HOSMC's advantage over PID is clearly larger on the long axis (RMSE difference)",
-         lambda g: _lt(g("t8.pid.short.rmse") - g("t8.hosmc.short.rmse"), g("t8.pid.long.rmse") - g("t8.hosmc.long.rmse"))),
+         lambda g: _lt(g("t8.pid.short.rmse") - g("t8.hosmc.short.rmse"),
+                       g("t8.pid.long.rmse") - g("t8.hosmc.long.rmse"))),
         ("Table 10: on the circle, theta1 HOSMC gives a clearly smaller theta1 RMSE than theta1 PID",
          lambda g: _lt(g("t10.hosmc.theta1.rmse"), g("t10.pid.theta1.rmse"))),
         ("Table 10: on the circle, theta1 HOSMC gives a clearly smaller contour RMSE than theta1 PID",
@@ -363,7 +367,7 @@ def run_all(quick: bool = True, log: Callable[[str], None] = print) -> dict:
     b = QUICK if quick else FULL
     t0 = time.perf_counter()
     v = _Values()
-    m = {"quick": quick, "budget": b.__dict__, "paper": PAPER, "realistic": REALISTIC}
+    m: dict[str, Any] = {"quick": quick, "budget": b.__dict__, "paper": PAPER, "realistic": REALISTIC}
     m["table4"] = table4(b, v, log)
     m["table5"] = table5(b, v, log)
     m["table6"] = table6(b, v, log)

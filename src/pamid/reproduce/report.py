@@ -41,7 +41,8 @@ TABLE_TITLES = {
 TABLE_NOTES = {
     4: "pamid identifies from the shipped synthetic logs (made with the Table 4 parameters at both configurations), "
        "so its truth is the paper's optimum; identification has no closed loop, hence no realistic column.",
-    5: "The gains: pamid's own GA tuning (nominal plant, the same ranges). The RMSEs: Table 5's gains on pamid's plants.",
+    5: "The gains: pamid's own GA tuning (nominal plant, the same ranges). "
+       "The RMSEs: Table 5's gains on pamid's plants.",
     7: "Applied as given. The PID gains cannot be read consistently (see 'The PID of Table 7'); the settings rows show "
        "the literal values, and pamid's PID rows use a GA-tuned parallel PID.",
     9: "Applied as given; theta2's PID is in bar (gauge) of the regulator per deg of error.",
@@ -165,7 +166,8 @@ def report_tables(m: dict) -> list[tuple[str, str, list[str], list[list[str]]]]:
             rows.append([plant, label, _f(s["short"]["max_deg"]), _f(s["short"]["rmse_deg"]),
                          _f(s["long"]["max_deg"]), _f(s["long"]["rmse_deg"]),
                          f"{100 * max(s['short']['saturation_fraction'], s['long']['saturation_fraction']):.0f} %"])
-    gains = "; ".join(f"{k}: " + ", ".join(f"{n} {g:.4g}" for n, g in d["gains"].items()) for k, d in t8["tuned"].items())
+    gains = "; ".join(f"{k}: " + ", ".join(f"{n} {g:.4g}" for n, g in d["gains"].items())
+                      for k, d in t8["tuned"].items())
     tables.append(("pamid's own column: the Table 8 scenarios with GA-tuned controllers",
                    f"Each tuned on the nominal plant with the same GA budget ({m['budget']['tune_population']} x "
                    f"{m['budget']['tune_generations']}): {gains}. The PID gains are per deg of error, valve fraction "
@@ -274,7 +276,8 @@ def _intro(m: dict) -> list[str]:
         "time, a Coulomb friction of the joint (0.002 N m) and of the braid (3 % of each muscle's force), and the "
         f"sensors: {sens['encoder_counts_per_rev']}-count encoder (Table 1), velocity by its difference, "
         f"{sens['pressure_noise_kPa']} kPa pressure noise (one step of a 12-bit 0-5 V input reading the 1-5 V, "
-        "0-10 bar sensor). The gains are the paper's, or tuned on the nominal plant; none is tuned on the realistic one.",
+        "0-10 bar sensor). The gains are the paper's, or tuned on the nominal plant; "
+        "none is tuned on the realistic one.",
         "The PID of Table 7: kp 200, Ti 0.03, Td 10,000 cannot be read consistently. In the standard form "
         "u = kp (e + 1/Ti int e + Td de/dt) the derivative time is 10,000 (s or min) against an integral time of "
         "0.03, and no reading of the command (valve fraction, % or mV of the 0-10 V valve input) and of the error "

@@ -401,7 +401,7 @@ def advance(model: Model, x: np.ndarray, u: np.ndarray, c: np.ndarray, dt: float
 def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np.ndarray,
            dt_sample: float, substeps: int, y_meas: np.ndarray | None = None, *,
            record: bool = False, backend: Backend = "numba",
-           stop: tuple[np.ndarray, np.ndarray, float] | None = None) -> ReplayResult:
+           stop: tuple[np.ndarray, np.ndarray, float | np.ndarray] | None = None) -> ReplayResult:
     """Replay one log's inputs for every candidate.
 
     Parameters
@@ -464,10 +464,10 @@ def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np
     if stop is None:
         coef, prev, limit = np.zeros(Y), np.zeros((Y, n)), np.full(n, np.inf)
     else:
-        coef, prev, limit = stop
+        coef, prev, given = stop
         coef = np.ascontiguousarray(coef, dtype=float)
         prev = np.ascontiguousarray(np.broadcast_to(prev, (Y, n)), dtype=float)
-        limit = np.ascontiguousarray(np.broadcast_to(np.asarray(limit, dtype=float), (n,)))
+        limit = np.ascontiguousarray(np.broadcast_to(np.asarray(given, dtype=float), (n,)))
         if coef.shape != (Y,):
             raise SimulationError(f"stop coefficients must have shape ({Y},), got {coef.shape}")
         limit = np.where(np.isnan(limit), np.inf, limit)

@@ -26,7 +26,8 @@ def arm_logs(cfg, model, theta_si: np.ndarray, rng: np.random.Generator, dt: flo
     pid = PID(ex.pid.kp, ex.pid.ki, ex.pid.kd, ex.pid.tau_d_s) if closed else None
     for spec in cfg.logs:
         run = generate(model, theta_si, theta2=spec.theta2_rad, duration=cfg.duration_s, dt=dt, substeps=substeps,
-                       excitation=wave, pid=pid, p0=(cfg.initial_pressure_kPa[0] * 1e3, cfg.initial_pressure_kPa[1] * 1e3),
+                       excitation=wave, pid=pid,
+                       p0=(cfg.initial_pressure_kPa[0] * 1e3, cfg.initial_pressure_kPa[1] * 1e3),
                        counts_per_rev=cfg.sensors.encoder_counts_per_rev,
                        pressure_noise=cfg.sensors.pressure_noise_kPa * 1e3, rng=rng)
         if not run.ok:

@@ -17,7 +17,7 @@ def multisine(t, amplitude: float, frequencies, rng: np.random.Generator, offset
     t = np.asarray(t, dtype=float)
     ph = rng.uniform(0.0, 2.0 * np.pi, len(frequencies))
     x = np.zeros_like(t)
-    for f, p in zip(frequencies, ph):
+    for f, p in zip(frequencies, ph, strict=True):
         x += np.sin(2.0 * np.pi * f * t + p)
     peak = np.max(np.abs(x))
     return offset + (amplitude * x / peak if peak > 0 else x)

@@ -48,7 +48,8 @@ def open_loop_logs(cfg, model, theta_si: np.ndarray, rng: np.random.Generator, d
                          f1=w.f1_hz, hold_s=tuple(w.hold_s), offset=w.offset)
             raw = sig.sample(t, rng)
             if w.minimum is not None or w.maximum is not None:
-                raw = np.clip(raw, -np.inf if w.minimum is None else w.minimum, np.inf if w.maximum is None else w.maximum)
+                raw = np.clip(raw, -np.inf if w.minimum is None else w.minimum,
+                              np.inf if w.maximum is None else w.maximum)
             u[:, j] = signal_to_si(raw, fmt.signals[name], p_atm)
         y0 = {name: float(u[0, j]) for j, name in enumerate(model.inputs)}
         y0.update({name: float(signal_to_si(np.array([v]), fmt.signals[name], p_atm)[0])
@@ -56,8 +57,10 @@ def open_loop_logs(cfg, model, theta_si: np.ndarray, rng: np.random.Generator, d
         x0 = model.initial_state(y0, {}, c)
         r = replay(model, c, valid, x0, u, dt, substeps, record=True)
         if r.status[0] != Status.OK:
-            raise PamidError(f"the synthetic run went {Status(int(r.status[0])).label} at sample {int(r.fail_sample[0])}",
+            raise PamidError(f"the synthetic run went {Status(int(r.status[0])).label} "
+                             f"at sample {int(r.fail_sample[0])}",
                              where=f"logs.{spec.name}", hint="lower the input amplitudes or check the parameters")
+        assert r.traces is not None  # recorded
         out = {name: u[:, j] for j, name in enumerate(model.inputs)}
         for j, name in enumerate(model.outputs):
             sc = fmt.signals[name]
