@@ -78,3 +78,4 @@ nav:
       - pamid.models.base: reference/models-base.md
       - pamid.sim.replay: reference/sim-replay.md
       - pamid.errors: reference/errors.md
+  - Development: development.md
