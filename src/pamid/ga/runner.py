@@ -12,9 +12,10 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -85,7 +86,7 @@ def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, ch
 
     # the last completed state and the generator's state at that moment: Ctrl-C arrives in
     # the middle of a generation, after the generator has moved on
-    last = {"state": None, "rng": None}
+    last: dict[str, Any] = {"state": None, "rng": None}
 
     def cb(state) -> bool:
         last["state"], last["rng"] = state, ga.rng.bit_generator.state
@@ -139,7 +140,7 @@ def run_islands_with_checkpoints(search: IslandSearch, callback, every: int, fp:
     from pamid.interrupts import signal_name, signal_number
 
     extra = {"settings": dict(settings)} if settings else None
-    last = {"state": None, "saved": -1}
+    last: dict[str, Any] = {"state": None, "saved": -1}
 
     def cb(state) -> bool:
         last["state"] = state
@@ -277,7 +278,7 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
     evaluations = int(res.evaluations)
     _log.info("GA stopped (%s): %d generations, %d evaluations, best %.10g (%.1f s)", res.message, res.generations,
               evaluations, display(float(res.fitness)), time.perf_counter() - t_start)
-    info = None
+    info: dict[str, Any] | None = None
     if polish_method is not None:
         def on_polish(nfev: int, best: float) -> None:
             if progress is not None:
