@@ -18,10 +18,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba.extending import register_jitable
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from pamid.models.ops import clip, col, maximum, minimum, where
+from pamid.models.ops import clip, col, inlined, maximum, minimum, where
 from pamid.models.vmath import vcos, vexp, vlog, vlog2
 from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models import kinematics
@@ -61,7 +60,7 @@ def muscle_turns(L0, D, b):
     return b * np.sqrt(np.maximum(1.0 - cos0 * cos0, 0.0)) / (math.pi * D)
 
 
-@register_jitable(inline="always")
+@inlined
 def muscle_force(p, L, b2, kn, p_atm):
     """Chou-Hannaford force (N): (p - p_atm)(3 L^2 - b^2) kn, clamped at >= 0.
 
@@ -70,13 +69,13 @@ def muscle_force(p, L, b2, kn, p_atm):
     return maximum((p - p_atm) * (3.0 * L * L - b2) * kn, 0.0)
 
 
-@register_jitable(inline="always")
+@inlined
 def muscle_volume(L, b2, kn):
     """Muscle volume (m^3): L (b^2 - L^2) kn."""
     return L * (b2 - L * L) * kn
 
 
-@register_jitable(inline="always")
+@inlined
 def valve_psi(p_up, p_down, c, w=None):
     """Flow function psi (kg/s at full opening) of docs/model.md section 5, with Cf*A_v folded in.
 
@@ -92,7 +91,7 @@ def valve_psi(p_up, p_down, c, w=None):
     return _psi(p_up, ratio, q, ratio / q, c, w)
 
 
-@register_jitable(inline="always")
+@inlined
 def _psi(p_up, ratio, q, r_1g, c, w):
     """psi from the upstream pressure (Pa), the clipped ratio r, q = r^((g-1)/g) and
     r^(1/g): choked where r <= Cr, else subsonic (shared by the one- and two-port forms)."""
@@ -100,7 +99,7 @@ def _psi(p_up, ratio, q, r_1g, c, w):
     return col(c, CFA, w) * p_up * where(ratio <= col(c, CR, w), col(c, C_CHOKED, w), sub)
 
 
-@register_jitable(inline="always")
+@inlined
 def valve_ends(opening, p, c, w=None):
     """``(hi, lo, s)``: the higher and lower pressure (Pa) across the valve port of a chamber
     at ``p`` (Pa) with opening ``opening`` in [-1, 1], and the signed opening ``s`` such that
@@ -111,7 +110,7 @@ def valve_ends(opening, p, c, w=None):
     return maximum(up, down), minimum(up, down), where(down > up, -opening, opening)
 
 
-@register_jitable(inline="always")
+@inlined
 def mass_flow(opening, p, c, w=None):
     """Mass flow into a chamber (kg/s) for valve opening ``opening`` in [-1, 1].
 
@@ -122,7 +121,7 @@ def mass_flow(opening, p, c, w=None):
     return s * valve_psi(hi, lo, c, w)
 
 
-@register_jitable(inline="always")
+@inlined
 def valve_psi_pair(hi_a, ratio_a, hi_b, ratio_b, c, w=None):
     """:func:`valve_psi` of two ports at once, from their upstream pressures ``hi`` (Pa) and
     pressure ratios ``lo / hi``, with one division for both logarithms and one for both
@@ -138,7 +137,7 @@ def valve_psi_pair(hi_a, ratio_a, hi_b, ratio_b, c, w=None):
     return _psi(hi_a, ra, qa, ra * (qb * inv), c, w), _psi(hi_b, rb, qb, rb * (qa * inv), c, w)
 
 
-@register_jitable(inline="always")
+@inlined
 def arm_inertia(theta2, c, w=None):
     """Inertia of the theta1 axis (kg m^2) at fold angle ``theta2`` (rad), payload included:
     J = J_S + (J_L - J_S) (rho^2 - rho_min^2) / (rho_max^2 - rho_min^2) + m rho^2."""
@@ -149,7 +148,7 @@ def arm_inertia(theta2, c, w=None):
     return js + (col(c, J_L, w) - js) * ((rho2 - col(c, RMIN2, w)) / col(c, RSPAN2, w)) + col(c, PAYLOAD, w) * rho2
 
 
-@register_jitable(inline="always")
+@inlined
 def arm_dynamics(theta, omega, pa, pb, u_cmd, inv_inertia, tau_load, c, w=None):
     """Time derivatives ``(dtheta, domega, dp_a, dp_b)`` of the arm (docs/model.md sections 2-5), SI units,
     given ``1 / J(theta2)`` (1/(kg m^2)) instead of theta2 (see :func:`arm_derivatives`).
@@ -190,7 +189,7 @@ def arm_dynamics(theta, omega, pa, pb, u_cmd, inv_inertia, tau_load, c, w=None):
     return omega, domega, dpa, dpb
 
 
-@register_jitable(inline="always")
+@inlined
 def arm_derivatives(theta, omega, pa, pb, u_cmd, theta2, tau_load, c, w=None):
     """Time derivatives ``(dtheta, domega, dp_a, dp_b)`` of the arm (docs/model.md sections 2-5), SI units.
 
@@ -201,7 +200,7 @@ def arm_derivatives(theta, omega, pa, pb, u_cmd, theta2, tau_load, c, w=None):
     return arm_dynamics(theta, omega, pa, pb, u_cmd, 1.0 / arm_inertia(theta2, c, w), tau_load, c, w)
 
 
-@register_jitable(inline="always")
+@inlined
 def arm_state_ok(theta, omega, pa, pb, c, w=None):
     """True where the state is physical: finite, both muscle volumes > 0, 0 < p < 100 p_s
     (``c``, ``w`` as in :func:`arm_dynamics`)."""

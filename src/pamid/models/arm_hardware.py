@@ -26,11 +26,10 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba.extending import register_jitable
 
 from pamid.models.arm import BSQ, KN, L0, PATM, R, arm_dynamics, arm_inertia, muscle_force
 from pamid.models.base import column_forms, extend_layout, kernel
-from pamid.models.ops import col, where
+from pamid.models.ops import col, inlined, where
 from pamid.models.raxis import (ACTIVE, J2, TWO_AXIS_CONSTANTS, TwoAxisPlant, arm_closed_loop, arm_inertia_slope,
                                 arm_loop_actuate, raxis_derivatives, two_axis_check)
 
@@ -68,7 +67,7 @@ class Hardware:
     friction_velocity: float = math.radians(0.5)
 
 
-@register_jitable(inline="always")
+@inlined
 def friction_torque(theta, omega, pa, pb, c, w=None):
     """Coulomb friction on theta1 (N m, opposing omega): (T_arm + mu_b r (F_a + F_b)) tanh(omega / omega_s)."""
     r = col(c, R, w)

@@ -22,8 +22,8 @@ lanes with the kernel inlined is what LLVM vectorises (:mod:`pamid.sim.rk4`); in
 backend ``w`` is ``slice(None)`` and every ``x[j, w]`` is a row over the population. So one
 source gives both backends the same arithmetic. Kernels use the branch-free helpers of
 :mod:`pamid.models.ops` (``where``, ``maximum``, ``clip``, ``col``) instead of ``if``,
-``min`` or ``max``, and are decorated with :func:`kernel` (numba's ``register_jitable``,
-inlined) so that the simulator can inline them and cache its compiled code.
+``min`` or ``max``, and are decorated with :func:`kernel` (an :class:`~pamid.models.ops.Inlined`
+function) so that the simulator can inline them and cache its compiled code.
 
 ``c`` is the model's *packed constants*: a ``(K, N)`` array of per-candidate numbers (SI)
 made once per run by :meth:`Model.pack` from the physical parameters and the model's fixed
@@ -40,9 +40,9 @@ from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
-from numba.extending import register_jitable
 
 from pamid.errors import ModelError
+from pamid.models.ops import Inlined
 
 __all__ = ["Param", "ParamSpec", "Model", "Layout", "extend_layout", "kernel", "no_prepare", "as_population", "column_forms"]
 
@@ -172,10 +172,10 @@ class ParamSpec:
 
 
 def kernel(fn: Callable) -> Callable:
-    """Mark a lane-form model function for the compiled simulator (numba's
-    ``register_jitable``, always inlined): the function stays callable from Python, where the
-    numpy backend runs it on population rows."""
-    return register_jitable(inline="always")(fn)
+    """Mark a lane-form model function for the compiled simulator: numba inlines it into the
+    compiled kernels before typing them (:class:`~pamid.models.ops.Inlined`); the function
+    stays callable from Python, where the numpy backend runs it on population rows."""
+    return Inlined(fn)
 
 
 @kernel

@@ -39,11 +39,10 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from numba.extending import register_jitable
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
-from pamid.models.ops import clip, col, maximum, where
+from pamid.models.ops import clip, col, inlined, maximum, where
 
 __all__ = ["ElbowModel", "ElbowDahlModel", "ELBOW_PARAMS", "tondu_force", "differential_for_torque", "holding_command",
            "joint_closed_loop", "JointPlantConfig"]
@@ -89,7 +88,7 @@ N_CONSTS = len(ELBOW_CONSTANTS)
 N_PARAMS = len(ELBOW_PARAMS)
 
 
-@register_jitable(inline="always")
+@inlined
 def tondu_force(p, eps, c, w=None):
     """Tondu's muscle force (N) at gauge pressure ``p`` (Pa) and contraction ratio ``eps``; with
     a threshold pressure pth > 0 (Pa; the pressure the bladder itself takes before the braid
@@ -100,7 +99,7 @@ def tondu_force(p, eps, c, w=None):
     return maximum(col(c, AREA, w) * pe * (col(c, AA, w) * g * g - col(c, BB, w)), 0.0)
 
 
-@register_jitable(inline="always")
+@inlined
 def regulator(p_cmd, p, c, w=None):
     """Rate of the regulated gauge pressure (Pa/s): a first-order lag tau towards the command,
     tau * rex while exhausting, limited where dpmax > 0 to p' <= dpmax while filling and
@@ -111,7 +110,7 @@ def regulator(p_cmd, p, c, w=None):
     return where(lim > 0.0, clip(r, -lim * col(c, REXDP, w), lim), r)
 
 
-@register_jitable(inline="always")
+@inlined
 def muscle_torque(theta, p1, p2, c, w=None):
     """Joint torque (N m) of the two muscles at angle ``theta`` (rad) and absolute pressures
     ``p1``, ``p2`` (Pa), plus the optional compliant stop Kstop max(theta_stop - theta, 0);
@@ -342,7 +341,7 @@ DP_PER_BAR = 0.5e5
 CTRL_P0, CTRL_DAHL = N_CONSTS, N_CONSTS + 1
 
 
-@register_jitable(inline="always")
+@inlined
 def shape_factors(theta, c, w=None):
     """Tondu's shape factors a (1 - k eps_i)^2 - b of both muscles at ``theta`` (rad), floored at
     0 (a muscle beyond its largest contraction pulls nothing): F_i = pi r0^2 max(p_i - pth, 0) g_i."""
@@ -354,7 +353,7 @@ def shape_factors(theta, c, w=None):
             maximum(col(c, AA, w) * g2 * g2 - col(c, BB, w), 0.0))
 
 
-@register_jitable(inline="always")
+@inlined
 def differential_for_torque(theta, torque, p0, c, w=None):
     """The differential pressure d = p1 - p2 (Pa) for which the muscles, at p1 = p0 + d / 2 and
     p2 = p0 - d / 2 (gauge Pa), give the joint ``torque`` (N m) at ``theta`` (rad), the stop's

@@ -12,11 +12,77 @@ inlined ``a if c else b`` makes numba warn about its branch variables.
 
 from __future__ import annotations
 
-import numpy as np
-from numba import types
-from numba.extending import intrinsic, overload
+import functools
+import importlib
 
-__all__ = ["where", "clip", "maximum", "minimum", "col", "wide_vectors", "VECTOR_BITS"]
+import numpy as np
+from numba import njit, types
+from numba.extending import intrinsic, overload, typeof_impl
+
+__all__ = ["inlined", "Inlined", "where", "clip", "maximum", "minimum", "col", "wide_vectors", "VECTOR_BITS"]
+
+
+class Inlined:
+    """A function that numba inlines into its compiled caller *before* typing it, and that
+    stays an ordinary function when called from Python (the numpy backend, references).
+
+    numba's ``InlineInlinables`` pass inlines a call whose callee carries
+    ``targetoptions["inline"] == "always"`` and a ``py_func``: the callee's untyped IR replaces
+    the call, and the caller is typed once, as one function. ``register_jitable(inline=
+    "always")`` gives the same machine code but inlines *after* typing: every call site, and
+    every round of the caller's type inference, types the callee again, nested functions
+    once per enclosing inlining, which made compiling a model's lane kernel take minutes.
+
+    Parameters
+    ----------
+    fn : function
+        The implementation; numba compiles its body (with numpy semantics on scalars).
+    """
+
+    targetoptions = {"inline": "always"}  # what numba's InlineInlinables pass looks for
+
+    def __init__(self, fn):
+        functools.update_wrapper(self, fn)
+        self.py_func = fn
+
+    def __call__(self, *args, **kwargs):
+        return self.py_func(*args, **kwargs)
+
+    def dispatcher(self):
+        """The numba dispatcher numba types a leftover reference to this function with (the
+        inliner leaves the global's load in the caller's IR; it is never called)."""
+        d = self.__dict__.get("_dispatcher")
+        if d is None:
+            d = self.__dict__["_dispatcher"] = njit(inline="always")(self.py_func)
+        return d
+
+    @property
+    def __code__(self):
+        return self.py_func.__code__
+
+    def __reduce__(self):
+        # by reference where the object is a module's attribute (numba keys its on-disk cache
+        # with the pickled closure of a kernel); by value (its function) otherwise
+        try:
+            if getattr(importlib.import_module(self.__module__), self.__qualname__, None) is self:
+                return (_import_inlined, (self.__module__, self.__qualname__))
+        except ImportError:
+            pass
+        return (Inlined, (self.py_func,))
+
+
+@typeof_impl.register(Inlined)
+def _typeof_inlined(val, c):
+    return types.Dispatcher(val.dispatcher())
+
+
+def _import_inlined(module: str, name: str) -> Inlined:
+    return getattr(importlib.import_module(module), name)
+
+
+def inlined(fn) -> Inlined:
+    """Decorator: ``fn`` as an :class:`Inlined` function."""
+    return Inlined(fn)
 
 
 def where(cond, a, b):

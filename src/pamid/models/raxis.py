@@ -32,13 +32,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from numba.extending import register_jitable
 
 from pamid.control.laws import pid_update
 from pamid.models.arm import (ARM_CONSTANTS, ARM_PARAMS, J_L, J_S, L2, L3, N_CONSTS as ARM_K, PATM, PAYLOAD, RSPAN2,
                               ArmModel, arm_dynamics, arm_inertia, arm_state_ok, muscle_turns)
 from pamid.models.base import Model, ParamSpec, column_forms, extend_layout, kernel
-from pamid.models.ops import clip, col, maximum
+from pamid.models.ops import clip, col, inlined, maximum
 from pamid.models.vmath import vcos
 from pamid.sim.status import Status
 
@@ -99,7 +98,7 @@ class RAxis:
         return p_atm + (self.stiffness * theta2 + self.preload) / (self.lever * coef)
 
 
-@register_jitable(inline="always")
+@inlined
 def raxis_derivatives(theta2, omega2, p2, p_cmd, c, w=None):
     """``(dtheta2, domega2, dp2)`` of the R axis; ``p_cmd`` gauge (Pa), ``p2`` absolute (Pa).
 
@@ -116,7 +115,7 @@ def raxis_derivatives(theta2, omega2, p2, p_cmd, c, w=None):
     return omega2 * active, domega * active, (target - p2) / col(c, TAU2, w) * active
 
 
-@register_jitable(inline="always")
+@inlined
 def arm_inertia_slope(theta2, c, w=None):
     """dJ/dtheta2 (kg m^2/rad) of :func:`~pamid.models.arm.arm_inertia`, payload included:
     ((J_L - J_S) / (rho_max^2 - rho_min^2) + m) * 2 L2 L3 sin(theta2)."""
@@ -244,7 +243,7 @@ def _theta2_pid(error, state, kp, ki, kd, tf, ts, p_max_bar):
     return pid_update(error, state, kp, ki, kd, tf, 0.0, p_max_bar, ts)
 
 
-@register_jitable(inline="always")
+@inlined
 def _end_point(x, c, w):
     """The end point (m) of lane ``w``: rho(theta2) (cos theta1, sin theta1)."""
     rho = np.sqrt(max(c[L2] * c[L2] + c[L3] * c[L3] - 2.0 * c[L2] * c[L3] * np.cos(x[4, w]), 0.0))

@@ -26,9 +26,9 @@ import math
 import numpy as np
 from llvmlite import ir
 from numba import types
-from numba.extending import intrinsic, overload, register_jitable
+from numba.extending import intrinsic, overload
 
-from pamid.models.ops import where
+from pamid.models.ops import inlined, where
 
 __all__ = ["vlog", "vlog2", "vexp", "vcos", "float_bits", "bits_float"]
 
@@ -87,7 +87,7 @@ def _bits_float_numba(i):
     return None
 
 
-@register_jitable(inline="always")
+@inlined
 def _log_reduce(x):
     """``(e, m)`` with ``x = m 2^e``, ``m`` in ``[sqrt(1/2), sqrt(2))``, ``e`` a float."""
     i = float_bits(x)
@@ -99,7 +99,7 @@ def _log_reduce(x):
     return e + where(big, 1.0, 0.0), where(big, 0.5 * m, m)
 
 
-@register_jitable(inline="always")
+@inlined
 def _log_series(e, t):
     """``e ln 2 + 2 atanh(t)`` for ``|t| <= 0.1716`` (the series to ``t^19``)."""
     t2 = t * t
@@ -115,7 +115,7 @@ def _log_series(e, t):
     return e * _LN2_HI + (e * _LN2_LO + 2.0 * t * (1.0 + t2 * s))
 
 
-@register_jitable(inline="always")
+@inlined
 def vlog(x):
     """Natural logarithm of ``x > 0`` (scalar or array), branch-free.
 
@@ -127,7 +127,7 @@ def vlog(x):
     return _log_series(e, (m - 1.0) / (m + 1.0))
 
 
-@register_jitable(inline="always")
+@inlined
 def vlog2(x, y):
     """``(ln x, ln y)`` for ``x, y > 0`` with one division for both (:func:`vlog`'s two
     ``t = (m - 1) / (m + 1)`` from ``1 / ((m_x + 1)(m_y + 1))``); within about 1e-15
@@ -141,7 +141,7 @@ def vlog2(x, y):
     return _log_series(ex, (mx - 1.0) * (py * inv)), _log_series(ey, (my - 1.0) * (px * inv))
 
 
-@register_jitable(inline="always")
+@inlined
 def vexp(z):
     """``e**z`` for ``-708 <= z <= 709`` (scalar or array), branch-free.
 
@@ -169,7 +169,7 @@ def vexp(z):
     return p * bits_float(float_bits(k + (_TWO52 + 1023.0)) << 52)
 
 
-@register_jitable(inline="always")
+@inlined
 def vcos(x):
     """``cos(x)`` (scalar or array, rad), branch-free, absolute error below 4e-15 for
     ``|x| <= 1e4``.

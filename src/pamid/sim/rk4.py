@@ -15,13 +15,13 @@ reductions across lanes), so a candidate's numbers are the same in every layout.
 
 from __future__ import annotations
 
-from numba.extending import register_jitable
+from pamid.models.ops import inlined
 
 __all__ = ["make_rk4", "rk4_numpy"]
 
 
 def make_rk4(derivative, n_states: int):
-    """The block RK4 step of one model (a numba-inlinable function).
+    """The block RK4 step of one model (inlined into the compiled caller).
 
     Parameters
     ----------
@@ -41,7 +41,7 @@ def make_rk4(derivative, n_states: int):
     """
     S = int(n_states)
 
-    @register_jitable(inline="always")
+    @inlined
     def rk4(x, u, c, h, substeps, n, k, xs):  # pragma: no cover - compiled
         for _ in range(substeps):
             for st in range(4):
