@@ -277,7 +277,9 @@ def test_ctrl_c_at_start_prints_no_traceback(tmp_path):
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
-        if "Traceback" in err and "pamid" not in err:  # still inside the interpreter's start-up
+        if ("Traceback" in err and "pamid" not in err) or (proc.returncode == -signal.SIGINT and not err):
+            # still inside the interpreter's start-up: a traceback from its own imports, or,
+            # before it installs its SIGINT handler, the default action (killed, silent)
             before_pamid += 1
             continue
         assert "Traceback" not in err and "KeyboardInterrupt" not in err, (delay, err)

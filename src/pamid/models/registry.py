@@ -433,6 +433,29 @@ def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) ->
 
 # ---------------------------------------------------------------- compile errors
 
+def _standalone_error(model) -> str | None:
+    """numba's error for the first of ``model``'s lane kernels that does not compile on its
+    own (lane arguments typed as in the simulator), or None. Inlined into the simulator's
+    kernel, a kernel's error is reported in the simulator's context (a name of the model's
+    module then reads as undefined, without its file and line); compiled on its own it
+    points at the model's file, line and function."""
+    from numba import njit, types
+
+    block, lane = types.float64[:, ::1], types.int64
+    signatures = {"derivative": (block, block, block, block, lane), "output": (block, block, block, lane),
+                  "check": (block, block, lane), "prepare": (block, block, lane)}
+    for name, sig in signatures.items():
+        fn = getattr(type(model), name, None)
+        fn = getattr(fn, "py_func", fn)
+        if fn is None:
+            continue
+        try:
+            njit(sig, cache=False, error_model="numpy")(fn)
+        except Exception as exc:  # numba's errors have no common base here
+            return str(exc)
+    return None
+
+
 def compile_error(exc: BaseException, model) -> ModelError:
     """A one-line :class:`ModelError` for a numba error raised while compiling ``model``'s
     kernels: the innermost reason and the model file, line and function it points at (the
@@ -440,7 +463,7 @@ def compile_error(exc: BaseException, model) -> ModelError:
     kernel without ``@kernel``."""
     import re
 
-    text = str(exc)
+    text = re.sub(r"\x1b\[[0-9;]*m", "", _standalone_error(model) or str(exc))  # no terminal colours
     lines = text.splitlines()
     frame = re.compile(r'File "(.+?)", line (\d+):')
     skip = (str(Path(np.__file__).parents[1]), str(Path(__file__).parents[1]))

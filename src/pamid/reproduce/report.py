@@ -249,9 +249,10 @@ def _figures(m: dict, out: Path) -> list[Path]:
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
     groups = circle_groups(m)
-    fig, axes = plt.subplots(1, len(groups), figsize=(9.5, 3.2), sharey=True, constrained_layout=True,
+    fig, grid = plt.subplots(1, len(groups), figsize=(9.5, 3.2), sharey=True, constrained_layout=True,
                              squeeze=False)
-    for ax, (title, labels, series) in zip(axes[0], groups, strict=True):
+    axes = grid[0]
+    for ax, (title, labels, series) in zip(axes, groups, strict=True):
         x = np.arange(len(labels))
         for j, (name, vals) in enumerate(series):
             ax.bar(x + (j - 1) * 0.27, [v if v is not None and math.isfinite(v) else 0.0 for v in vals], 0.27,
