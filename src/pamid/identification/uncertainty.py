@@ -50,6 +50,13 @@ AT_BOUND = 1e-3
 _FLAT = 1e-14
 #: most residual values (samples x outputs x candidates) held at once
 _MAX_CELLS = 2.5e7
+#: relative change of the parameters in the invariance probe (a single one: fraction of its range)
+_PROBE = 1e-3
+#: residuals that move by less than this fraction of their signal's magnitude are unchanged
+_SAME = 1e-9
+#: rounds of directional secants, and their longest step (unit-cube units)
+_SECANT_ROUNDS = 2
+_SECANT_MAX = 0.25
 
 
 @dataclass
@@ -253,21 +260,65 @@ def _lm(fun: _Residuals, x: np.ndarray, weights: dict[int, float], hold: np.ndar
 
 
 def refine(problem: IdentificationProblem, values: np.ndarray, iterations: int = 10,
-           weights: str = "fitness") -> np.ndarray:
-    """Levenberg-Marquardt steps from ``values`` (user units) on the free parameters, as a population.
+           weights: str = "fitness", h: float = 1e-4) -> np.ndarray:
+    """Gauss-Newton steps from ``values`` (user units) on the free parameters, on the Jacobian of
+    :func:`assess` (central differences, exact invariances taken out, secants over the
+    uncertainty's scale), each step's damping chosen among five as one population; a step is
+    taken only when it improves the objective, and the iteration stops when none does.
 
     ``weights="fitness"`` re-weights each signal at every step as the eq. 20 fitness does at its
-    optimum (so a fixed point is a stationary point of the fitness); ``"likelihood"`` weights by
-    ``1 / sigma_s^2`` of the starting residuals. Returns the refined values (user units).
+    optimum, and a step must improve the fitness (so a fixed point is a stationary point of the
+    fitness); ``"likelihood"`` weights by ``1 / sigma_s^2`` of the residuals and a step must
+    lower ``sum_s SSE_s / sigma_s^2``. Returns the refined values (user units).
     """
     fun = _Residuals(problem)
-    x = problem.encode(values)[:1]
-    mu = None
+    cols = fun.free
+    q = cols.size
+    x = problem.encode(np.asarray(values, dtype=float).reshape(-1))[0]
+    if q == 0:
+        return problem.decode(x[None])[0]
+    names = [problem.names[i] for i in cols]
+    _, Q = _null_basis([d["tangent"] for d in _invariances(fun, problem, x, names)], q)
+    damping = np.array([1e-6, 1e-4, 1e-2, 1.0, 1e2])
     for _ in range(iterations):
-        res, _ = fun(x)
-        w = _weights(problem, fun, {j: r[:, 0] for j, r in res.items()}, weights)
-        x, _, mu = _lm(fun, x, w, np.zeros((1, fun.free.size), bool), 1, mu)
-    return problem.decode(x)[0]
+        jac, ok, sigma2 = _jacobian_at(fun, x, Q, h)
+        if not ok:
+            break
+        r = {j: rj for j, (rj, _) in jac.items()}
+        w = _weights(problem, fun, r, weights)
+        g = sum(w[j] * J.T @ r[j] for j, (_, J) in jac.items())
+        H = sum(w[j] * J.T @ J for j, (_, J) in jac.items())
+        Hc, gc = Q.T @ H @ Q, Q.T @ g
+        dg = np.maximum(np.diag(Hc), 1e-12 * max(float(np.max(np.diag(Hc))), 1e-300))
+        trials = np.repeat(x[None], damping.size, axis=0)
+        for k, mu in enumerate(damping):
+            step = -Q @ np.linalg.solve(Hc + mu * np.diag(dg), gc)
+            trials[k, cols] = np.clip(x[cols] + step, 0.0, 1.0)
+        res, okt = fun(np.vstack([x[None], trials]))
+        loss = _objective(problem, fun, res, weights, sigma2)
+        loss[~okt] = np.inf
+        best = int(np.argmin(loss[1:])) + 1
+        if not loss[best] < loss[0]:
+            break
+        x = trials[best - 1]
+    return problem.decode(x[None])[0]
+
+
+def _objective(problem: IdentificationProblem, fun: _Residuals, res: dict[int, np.ndarray], kind: str,
+               sigma2: dict[int, float]) -> np.ndarray:
+    """Per candidate (columns of ``res``): the eq. 20 fitness's denominator ``sum_s k_s sqrt(SSE_s)``
+    (``kind="fitness"``, lower is better) or ``sum_s SSE_s / sigma_s^2``."""
+    out = 0.0
+    for j, r in res.items():
+        sse = np.sum(np.nan_to_num(r, nan=np.inf) ** 2, axis=0)
+        if kind == "likelihood":
+            out = out + sse / sigma2[j]
+        else:
+            k = problem.fitness_spec.weights[j] / math.sqrt(fun.n[j])
+            if problem.fitness_spec.variant == "nrmse":
+                k /= problem._std[j]
+            out = out + k * np.sqrt(sse)
+    return np.asarray(out, dtype=float)
 
 
 def _weights(problem: IdentificationProblem, fun: _Residuals, r: dict[int, np.ndarray], kind: str) -> dict[int, float]:
@@ -286,6 +337,166 @@ def _weights(problem: IdentificationProblem, fun: _Residuals, r: dict[int, np.nd
 
 
 # ---------------------------------------------------------------- the assessment
+
+def _signal_scales(problem: IdentificationProblem, fun: _Residuals) -> dict[int, float]:
+    """Magnitude of each fitted signal (report units): the largest measured value, at least 1e-300."""
+    out = {}
+    for j in fun.signals:
+        m = [np.nanmax(np.abs(e.measured[:, j])) for e in problem.experiments if e.used[j]]
+        out[j] = max(float(max(m, default=0.0)) * float(problem.fitness_spec.scales[j]), 1e-300)
+    return out
+
+
+def _invariances(fun: _Residuals, problem: IdentificationProblem, x0: np.ndarray, names: list[str]) -> list[dict]:
+    """The exact structural invariances of the residuals at ``x0`` (unit cube), found by replaying
+    them, not from the Jacobian: a free parameter that does not enter the residuals at all, and
+    a pair of which only the product or only the ratio enters (``Cf`` and ``Gain`` of the arm
+    while the valve does not saturate). Each parameter is changed by 0.1 % of its value (a
+    single one by 0.1 % of its search range), each pair by the factor 1.001 on one and 1.001
+    or 1 / 1.001 on the other; the residuals are unchanged when no signal moves by more than
+    1e-9 of its magnitude (float rounding). Returns ``{"tangent": (q,) unit-cube direction,
+    "parameters": [...], "description": ...}`` per invariance."""
+    cols = fun.free
+    q = cols.size
+    lo, hi = problem.lower[cols], problem.upper[cols]
+    width = hi - lo
+    full = problem.decode(x0[None])[0]
+    theta = full[cols]
+    pop, what = [x0.copy()], [None]
+    for i in range(q):
+        x = x0.copy()
+        x[cols[i]] += _PROBE if x0[cols[i]] + _PROBE <= 1.0 else -_PROBE
+        pop.append(x)
+        t = np.zeros(q)
+        t[i] = 1.0
+        what.append((t, [names[i]], f"{names[i]} is not determined by these logs (it does not change the residuals)"))
+    f = 1.0 + _PROBE
+    for i in range(q):
+        for k in range(i + 1, q):
+            if theta[i] == 0 or theta[k] == 0:
+                continue
+            for sign, word in ((-1, "x"), (1, "/")):
+                for fi in (f, 1.0 / f):
+                    th = theta.copy()
+                    th[i] *= fi
+                    th[k] *= fi ** sign
+                    if np.all((th >= lo) & (th <= hi)):
+                        break
+                else:
+                    continue
+                v = full.copy()
+                v[cols] = th
+                pop.append(problem.encode(v)[0])
+                t = np.zeros(q)
+                t[i], t[k] = theta[i] / width[i], sign * theta[k] / width[k]
+                what.append((t / np.linalg.norm(t), [names[i], names[k]],
+                             f"only {names[i]} {word} {names[k]} is determined, not {names[i]} and {names[k]} apart"))
+    res, ok = fun(np.array(pop))
+    scale = _signal_scales(problem, fun)
+    same = ok.copy()
+    for j, r in res.items():
+        same &= np.max(np.abs(np.nan_to_num(r - r[:, :1], nan=np.inf)), axis=0) <= _SAME * scale[j]
+    if not same[0]:
+        return []  # the optimum itself is invalid: nothing to compare with
+    out, single = [], set()
+    for s, w in zip(same[1:], what[1:]):
+        if not s:
+            continue
+        t, involved, text = w
+        if len(involved) == 1:
+            single.add(involved[0])
+        elif single & set(involved):
+            continue  # implied by a parameter that does not enter at all
+        out.append({"tangent": t, "parameters": involved, "description": text})
+    return out
+
+
+def _null_basis(tangents: list[np.ndarray], q: int) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal bases ``(N (q, m), Q (q, q - m))`` of the span of the invariances' tangents and
+    of its orthogonal complement."""
+    if not tangents:
+        return np.zeros((q, 0)), np.eye(q)
+    u, s, _ = np.linalg.svd(np.array(tangents).T, full_matrices=True)
+    m = int(np.sum(s > 1e-10 * s.max()))
+    return u[:, :m], u[:, m:]
+
+
+def _span(x: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """How far ``x + t v`` (unit cube) may go forward and back, ``(t_plus, t_minus)``, inside the box."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tp = np.where(v > 0, (1.0 - x) / v, np.where(v < 0, -x / v, np.inf))
+        tm = np.where(v > 0, x / v, np.where(v < 0, (x - 1.0) / v, np.inf))
+    return float(max(tp.min(), 0.0)), float(max(tm.min(), 0.0))
+
+
+def _secant_jacobian(fun: _Residuals, x0: np.ndarray, jac: dict[int, np.ndarray], sigma2: dict[int, float],
+                     Q: np.ndarray, h: float) -> dict[int, np.ndarray]:
+    """The Jacobian over the scale of the uncertainty: along each principal direction ``v_k`` of
+    the information matrix ``sum_s J_s^T J_s / sigma_s^2`` (restricted to the complement ``Q`` of
+    the invariances), the residuals' secant over ``+-s_k v_k``, ``s_k`` the direction's standard
+    deviation clipped to ``[h, 0.25]`` and to the box (one-sided at a bound; 1/8 and 1/64 of it
+    where the longer step leaves the valid region). ``J = sum_k d_k v_k^T``; two rounds, each
+    from the previous one's directions.
+
+    The residuals of a fixed-step simulation with a switch in its right-hand side (the arm's
+    choked / subsonic flow) jump by small amounts wherever a parameter change moves a switch
+    across a Runge-Kutta stage; a central difference over 1e-4 of the range measures those
+    jumps, not the trend, in the directions the data hardly determine (and makes them look
+    determined). Over one standard deviation the jumps average out."""
+    cols = fun.free
+    J = {j: Jj @ (Q @ Q.T) for j, Jj in jac.items()}
+    if Q.shape[1] == 0:
+        return J
+    levels = (1.0, 1.0 / 8.0, 1.0 / 64.0)
+    for _ in range(_SECANT_ROUNDS):
+        Hc = sum(Q.T @ (Jj.T @ Jj) @ Q / sigma2[j] for j, Jj in J.items())
+        lam, Vc = np.linalg.eigh(Hc)
+        V = Q @ Vc
+        pop, plan = [], []
+        for k in range(V.shape[1]):
+            v = V[:, k]
+            std = 1.0 / math.sqrt(lam[k]) if lam[k] > 0 else math.inf
+            s = min(max(std, h), _SECANT_MAX)
+            tp, tm = _span(x0[cols], v)
+            for lev in levels:
+                sl = s * lev
+                sp, sm = (sl, sl) if min(tp, tm) >= sl else (min(sl, tp), min(sl, tm))
+                if sp + sm < h or sl < h / 2:
+                    continue
+                a = len(pop)
+                xp = x0.copy()
+                xp[cols] += sp * v
+                xm = x0.copy()
+                xm[cols] -= sm * v
+                pop += [xp, xm]
+                plan.append((k, a, sp, sm))
+        if not pop:
+            break
+        res, ok = fun(np.array(pop))
+        D = {j: Jj @ V for j, Jj in J.items()}  # fall back to the previous directional derivative
+        done = set()
+        for k, a, sp, sm in plan:  # largest valid step first
+            if k in done or not (ok[a] and ok[a + 1]):
+                continue
+            done.add(k)
+            for j, r in res.items():
+                D[j][:, k] = (r[:, a] - r[:, a + 1]) / (sp + sm)  # x0 itself on a side of zero length
+        J = {j: D[j] @ V.T for j in D}
+    return J
+
+
+
+def _jacobian_at(fun: _Residuals, x0: np.ndarray, Q: np.ndarray, h: float):
+    """Residuals and the Jacobian of :func:`assess` at ``x0`` (unit cube): ``({j: (r, J)}, ok,
+    sigma2)``, ``sigma2`` each signal's noise variance (its residuals' mean square with the degrees
+    of freedom of the free parameters taken out)."""
+    jac, ok = _central_jacobian(fun, x0, h)
+    n_tot = sum(fun.n.values())
+    dof = max(n_tot - fun.free.size, 1)
+    sigma2 = {j: max(float(np.dot(r, r)) / r.size * n_tot / dof, 1e-300) for j, (r, _) in jac.items()}
+    Js = _secant_jacobian(fun, x0, {j: J for j, (_, J) in jac.items()}, sigma2, Q, h)
+    return {j: (r, Js[j]) for j, (r, _) in jac.items()}, ok, sigma2
+
 
 def _score_covariance(problem, jac, lam, inflate):
     """The covariance ``B`` of the fitness's score ``sum_s lambda_s J_s^T r_s``, robust to residuals
@@ -337,11 +548,17 @@ def autocorrelation(r: np.ndarray, lags: int) -> np.ndarray:
     return ac / ac[0] if ac[0] > 0 else np.zeros(lags + 1)
 
 
-def _direction_text(v: np.ndarray, names: list[str], vals: np.ndarray, width: np.ndarray) -> tuple[list[str], str]:
-    """The parameters of an undetermined direction ``v`` (unit-cube units) and a sentence;
-    ``vals`` the values (user units), ``width`` the search ranges."""
+def _direction_text(v: np.ndarray, names: list[str], vals: np.ndarray, width: np.ndarray,
+                    sd: float = math.inf) -> tuple[list[str], str]:
+    """The parameters of an undetermined direction ``v`` (unit-cube units) of standard deviation
+    ``sd`` and a sentence; ``vals`` the values (user units), ``width`` the search ranges. A
+    parameter is involved when one standard deviation along ``v`` moves it by more than
+    :data:`UNDETERMINED_STD` of its range (for a flat direction, or when none is: the loadings
+    of at least a fifth of the largest)."""
     a = np.abs(v)
-    idx = [int(i) for i in np.argsort(-a) if a[i] >= 0.2 * a.max()]
+    idx = [int(i) for i in np.argsort(-a) if math.isfinite(sd) and sd * a[i] > UNDETERMINED_STD]
+    if not idx:
+        idx = [int(i) for i in np.argsort(-a) if a[i] >= 0.2 * a.max()]
     involved = [names[i] for i in idx]
     if len(idx) == 1:
         return involved, f"{involved[0]} is not determined by these logs"
@@ -391,36 +608,48 @@ def assess(problem: IdentificationProblem, values, *, profiles: bool = True, gri
     width = (problem.upper - problem.lower)[cols]
     names = [problem.names[i] for i in cols]
     x0 = problem.encode(vals)[0]
-    jac, ok = _central_jacobian(fun, x0, h)
     n_tot = sum(fun.n.values())
     dof = max(n_tot - q, 1)
-    sigma2 = {j: max(float(np.dot(r, r)) / r.size * n_tot / dof, 1e-300) for j, (r, _) in jac.items()}
+    # exact invariances (replayed), then the Jacobian over the uncertainty's scale in the rest
+    inv = _invariances(fun, problem, x0, names) if q else []
+    N, Q = _null_basis([d["tangent"] for d in inv], q)
+    jac, ok, sigma2 = _jacobian_at(fun, x0, Q, h)
     lam = _weights(problem, fun, {j: r for j, (r, _) in jac.items()}, "fitness")
     A = sum(lam[j] * J.T @ J for j, (_, J) in jac.items())
     B, blocks = _score_covariance(problem, jac, lam, n_tot / dof)
-    ew, ev = np.linalg.eigh(A)
-    top = max(float(ew.max()) if ew.size else 0.0, 1e-300)
+    # the covariance in the complement of the invariances (where the information is)
+    Ac, Bc = Q.T @ A @ Q, Q.T @ B @ Q
+    ew, evc = np.linalg.eigh(Ac)
+    ev = Q @ evc
+    top = max(float(np.linalg.eigvalsh(A).max()) if q else 0.0, 1e-300)
     keep = ew > _FLAT * top
     Ainv = (ev[:, keep] / ew[keep]) @ ev[:, keep].T
     cov = Ainv @ B @ Ainv
     # directions: the covariance's principal axes, and the flat directions of A (infinite std)
-    cw, cv = np.linalg.eigh(cov)
+    cw, cv = np.linalg.eigh(Q.T @ cov @ Q)
+    cv = Q @ cv
     dirs = [(math.sqrt(max(w, 0.0)), cv[:, k]) for k, w in enumerate(cw) if w > 0]
     dirs += [(math.inf, ev[:, k]) for k in np.flatnonzero(~keep)]
     std_g = np.sqrt(np.maximum(np.diag(cov), 0.0))
     for k in np.flatnonzero(~keep):
         std_g[np.abs(ev[:, k]) > 0.05] = np.inf
-    # correlation: lightly regularised, so that a flat pair reads -+1
+    for one in inv:
+        std_g[np.isin(np.array(names), one["parameters"])] = np.inf
+    # correlation: lightly regularised, and dominated along the flat directions (the invariances'
+    # tangents and the flat directions of A), so that a flat pair reads -+1
     reg_inv = np.linalg.inv(A + 1e-10 * top * np.eye(q))
     cr = reg_inv @ B @ reg_inv
-    d = np.sqrt(np.maximum(np.diag(cr), 1e-300))
-    corr = np.clip(cr / d[:, None] / d[None, :], -1.0, 1.0)
-    undetermined = []
-    in_undet = np.zeros(q, bool)
+    flat = np.concatenate([N, ev[:, ~keep]], axis=1)
+    if flat.shape[1]:
+        cr += 1e6 * max(float(np.max(np.diag(cr))), 1e-300) * (flat @ flat.T)
+    dg = np.sqrt(np.maximum(np.diag(cr), 1e-300))
+    corr = np.clip(cr / dg[:, None] / dg[None, :], -1.0, 1.0)
+    undetermined = [{"parameters": list(one["parameters"]), "description": one["description"]} for one in inv]
+    in_undet = np.isin(np.array(names), [n for one in inv for n in one["parameters"]])
     for sd, v in sorted(dirs, key=lambda t: -t[0]):
         if not sd > UNDETERMINED_STD:
             continue
-        involved, text = _direction_text(v, names, vals[cols], width)
+        involved, text = _direction_text(v, names, vals[cols], width, sd)
         in_undet |= np.isin(np.array(names), involved)
         undetermined.append({"parameters": involved, "description": text})
     value = vals[cols]
