@@ -548,10 +548,10 @@ def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | 
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     excursions = None
     if isinstance(params, (str, Path)):
-        from pamid.identification.diagnostics import envelope_excursions
+        from pamid.identification.diagnostics import envelope_excursions, read_envelope
 
-        env = read_yaml(params).get("envelope")
-        excursions = envelope_excursions(problem, env) if isinstance(env, dict) else None
+        env = read_envelope(params)
+        excursions = envelope_excursions(problem, env) if env is not None else None
     return SimulationResult(params=problem.spec.as_dict(values), fitness=fitness, rmse=pooled,
                             metrics=metrics, traces=traces, units=_units(problem), model=cfg.model_name,
                             reference_label=cfg.descriptor.reference_label,
@@ -624,6 +624,11 @@ class ControlResult:
         Report name of the tracked angle (``theta1``, ``theta``).
     adapter : ClosedLoopAdapter
         The plant's closed-loop adapter (for reports and plots).
+    excursions : list of dict or None
+        Where the scenarios leave the training envelope of the plant's ``params.yaml``
+        (:func:`pamid.identification.diagnostics.signal_excursions`; empty inside; also in
+        ``metrics["envelope_excursions"]``); None when the plant's parameters do not come from a
+        ``params.yaml`` with an envelope.
     """
 
     controller: str
@@ -633,6 +638,7 @@ class ControlResult:
     traces: pd.DataFrame
     tracked: str = "theta1"
     adapter: Any = field(default=None, repr=False)
+    excursions: list | None = None
 
 
 @dataclass
@@ -666,6 +672,33 @@ def _tuning_problem(cfg):
     return TuningProblem(spec, build_scenarios(cfg), lower, upper, cfg.controller.fixed, cfg.controller.error_unit)
 
 
+def _control_excursions(cfg, problem, traces: pd.DataFrame) -> list | None:
+    """Where the scenarios of a control config leave the training envelope of its plant's
+    ``params.yaml`` (the plant adapter's ``envelope_signals`` against the file's ``envelope``);
+    None when the plant's parameters are not a file with an envelope."""
+    from pamid.identification.diagnostics import read_envelope, signal_excursions
+
+    params = getattr(cfg.plant, "parameters", None)
+    hook = cfg.adapter.envelope_signals
+    if not isinstance(params, Path) or hook is None:
+        return None
+    env = read_envelope(params)
+    if env is None:
+        return None
+    out: list = []
+    for s in problem.scenarios:
+        out += signal_excursions(s.name, hook(s, traces[traces["scenario"] == s.name]), env, key="scenario")
+    return out
+
+
+def _metrics_with(scen: dict, cost: float, excursions: list | None) -> dict:
+    """A control result's metrics: the cost, the scenarios and, with an envelope, its excursions."""
+    metrics = {"fitness": cost, "scenarios": scen}
+    if excursions is not None:
+        metrics["envelope_excursions"] = excursions
+    return metrics
+
+
 def load_gains(path: str | Path) -> dict[str, float]:
     """Read a gains file: ``gains.yaml`` from tune-controller (``gains:`` key) or ``{name: value}``."""
     return _read_named_values(path, "gains", None, "gain")
@@ -693,9 +726,9 @@ def control(config, gains: Mapping[str, float] | str | Path | None = None, *, ov
         values.update(given)
     vec = np.array([values[g] for g in spec.gains])
     cost, scen, traces = problem.report(vec)
-    return ControlResult(controller=spec.name, gains=values, cost=cost,
-                         metrics={"fitness": cost, "scenarios": scen}, traces=traces, tracked=cfg.adapter.tracked,
-                         adapter=cfg.adapter)
+    excursions = _control_excursions(cfg, problem, traces)
+    return ControlResult(controller=spec.name, gains=values, cost=cost, metrics=_metrics_with(scen, cost, excursions),
+                         traces=traces, tracked=cfg.adapter.tracked, adapter=cfg.adapter, excursions=excursions)
 
 
 def tune_controller(config, *, overrides: Mapping | None = None,
@@ -722,11 +755,12 @@ def tune_controller(config, *, overrides: Mapping | None = None,
     res, best_x, evaluations = run.ga, run.x, run.evaluations
     values = problem.decode(best_x[None, :])[0]
     cost, scen, traces = problem.report(values)
+    excursions = _control_excursions(cfg, problem, traces)
     history = pd.DataFrame(res.history)
     history[["best", "mean"]] = -history[["best", "mean"]]  # in cost terms: weighted RMSE (deg), lower is better
     return TuningResult(controller=spec.name, gains=dict(zip(spec.gains, map(float, values))), cost=cost,
-                        metrics={"fitness": cost, "scenarios": scen}, traces=traces, tracked=cfg.adapter.tracked,
-                        adapter=cfg.adapter,
+                        metrics=_metrics_with(scen, cost, excursions), traces=traces, tracked=cfg.adapter.tracked,
+                        adapter=cfg.adapter, excursions=excursions,
                         history=history, success=bool(res.success) and math.isfinite(cost),
                         message=res.message, generations=int(res.generations), evaluations=evaluations,
                         elapsed_s=time.perf_counter() - t0,

@@ -585,6 +585,7 @@ def control(
             path = write_control(result, target, force=True)
         _print_control(result)
         out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
+        _warn_envelope(result.excursions)
         _warn_unstable(result)
 
 
@@ -626,6 +627,7 @@ def tune_controller(
         if not quiet:
             _print_control(result)
         out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}", highlight=False)
+        _warn_envelope(result.excursions)
         _warn_unstable(result)
 
 

@@ -20,7 +20,7 @@ class LinearProblem(BoxProblem):
         super().__init__(names, lower, upper)
         self.X, self.y = X, y
         T = len(y)
-        self.model = SimpleNamespace(n_outputs=1, inputs=("u",), quantities={})
+        self.model = SimpleNamespace(n_outputs=1, inputs=("u",), outputs=("y",), quantities={})
         self.spec = SimpleNamespace(__getitem__=None)
         self.spec = _Spec(names)
         self.fitness_spec = SimpleNamespace(signals=("y",), units=("-",), scales=np.ones(1), weights=np.ones(1),

@@ -96,6 +96,12 @@ class ClosedLoopAdapter:
         scenario's plot below the angle, the error and the command.
     stability_hint : str
         Added to the warning about an unstable closed loop.
+    envelope_signals : callable, optional
+        ``envelope_signals(scenario, frame) -> {name: SI values}``: what a scenario asks of the
+        plant, by the model's input and output names, from its trace columns ``frame`` (report
+        units): the tracked output by its reference, the other outputs as simulated, the inputs
+        as applied. ``pamid control`` and ``tune-controller`` compare them with the training
+        envelope of the plant's ``params.yaml`` (None: not compared).
     """
 
     name: str
@@ -124,6 +130,7 @@ class ClosedLoopAdapter:
     summary_columns: tuple[tuple[str, str, str | None], ...] = ()
     plot_panels: Callable | None = None
     stability_hint: str = ""
+    envelope_signals: Callable | None = None
 
     @property
     def metrics(self) -> tuple[str, ...]:

@@ -10,8 +10,10 @@ input), so that single lags touching the band by chance do not fail a white sequ
 
 The envelope: the range of every model input and measured output over the training logs,
 in report units (angles in deg, pressures in kPa, other inputs as the model takes them).
-A log or scenario outside it is extrapolation; :func:`envelope_excursions` names the signal
-and by how much.
+A log or scenario outside it is extrapolation: :func:`envelope_excursions` names the signal
+and by how much for the logs of an identification problem (``pamid simulate``),
+:func:`signal_excursions` for any signals (SI) by name (the closed-loop scenarios of
+``pamid control`` and ``pamid tune-controller``).
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ from pamid.identification.problem import IdentificationProblem
 from pamid.identification.uncertainty import autocorrelation
 from pamid.io import units as U
 
-__all__ = ["residual_tests", "training_envelope", "envelope_excursions", "BAND_99"]
+__all__ = ["residual_tests", "training_envelope", "envelope_excursions", "signal_excursions", "read_envelope",
+           "excursion_text", "BAND_99"]
 
 #: the 99 % two-sided quantile of the standard normal (the correlation band is BAND_99 / sqrt(T))
 BAND_99 = 2.5758293035489
@@ -96,9 +99,12 @@ def _input_units(problem: IdentificationProblem) -> dict[str, tuple[str, float]]
 
 def training_envelope(problem: IdentificationProblem) -> dict:
     """Ranges of the inputs and measured outputs over the problem's logs, in report units:
-    ``{"inputs": {NAME: [lo, hi]}, "outputs": {SIGNAL: [lo, hi]}, "units": {NAME: unit}}``."""
+    ``{"inputs": {NAME: [lo, hi]}, "outputs": {SIGNAL: [lo, hi]}, "units": {NAME: unit},
+    "model_names": {SIGNAL: OUTPUT}}`` (``SI``: the model's own unit; ``model_names``: the
+    model's name of each reported output, e.g. the arm's ``p_left`` is ``p_a`` or ``p_b`` by
+    the config's muscle mapping)."""
     units = _input_units(problem)
-    env: dict = {"inputs": {}, "outputs": {}, "units": {}}
+    env: dict = {"inputs": {}, "outputs": {}, "units": {}, "model_names": {}}
     for k, name in enumerate(problem.model.inputs):
         unit, f = units[name]
         u = np.concatenate([e.inputs[:, k] for e in problem.experiments]) * f
@@ -110,45 +116,99 @@ def training_envelope(problem: IdentificationProblem) -> dict:
             y = np.concatenate(ys) * problem.fitness_spec.scales[j]
             env["outputs"][s] = [float(y.min()), float(y.max())]
             env["units"][s] = problem.fitness_spec.units[j]
+            env["model_names"][s] = problem.model.outputs[j]
     return env
 
 
-def _leaves(name, lo, hi, rng, unit, where, rel_tol=1e-9):
+def _leaves(name, lo, hi, rng, unit, where, key="log", rel_tol=1e-9):
     a, b = rng
     tol = rel_tol * max(abs(a), abs(b), 1.0)
     out = []
     if lo < a - tol:
-        out.append({"log": where, "signal": name, "side": "below", "by": float(a - lo), "value": float(lo),
+        out.append({key: where, "signal": name, "side": "below", "by": float(a - lo), "value": float(lo),
                     "range": [a, b], "unit": unit})
     if hi > b + tol:
-        out.append({"log": where, "signal": name, "side": "above", "by": float(hi - b), "value": float(hi),
+        out.append({key: where, "signal": name, "side": "above", "by": float(hi - b), "value": float(hi),
                     "range": [a, b], "unit": unit})
+    return out
+
+
+def _from_si(unit: str) -> float:
+    """The factor from SI to an envelope's unit (``SI``, none or a unit pamid does not convert: 1)."""
+    from pamid.errors import PamidError
+
+    if unit in ("", "SI"):
+        return 1.0
+    try:
+        return 1.0 / U.factor(unit)
+    except PamidError:
+        return 1.0
+
+
+def signal_excursions(where: str, signals, envelope: dict, key: str = "log") -> list[dict]:
+    """Where ``signals`` leave ``envelope`` (a :func:`training_envelope`).
+
+    Parameters
+    ----------
+    where : str
+        The log's or scenario's name, recorded under ``key``.
+    signals : mapping of str to array_like
+        Values in SI by name: the model's input names, and its outputs by their report name or
+        their model name (``envelope["model_names"]`` maps one to the other). Non-finite values
+        (an unstable run) are left out; a signal the envelope has no range for is not checked.
+    envelope : dict
+        ``{"inputs", "outputs", "units"[, "model_names"]}``, ranges in the units of ``units``.
+    key : str
+        ``"log"`` or ``"scenario"``.
+
+    Returns
+    -------
+    list of dict
+        Per signal and side, ``{key, "signal", "side", "by", "value", "range", "unit"}`` (the
+        envelope's units); empty inside.
+    """
+    units = envelope.get("units", {})
+    aliases = envelope.get("model_names", {})
+    out = []
+    for section in ("inputs", "outputs"):
+        for name, rng in (envelope.get(section) or {}).items():
+            values = signals.get(name)
+            if values is None:
+                values = signals.get(aliases.get(name))
+            if values is None or rng is None:
+                continue
+            unit = units.get(name, "SI")
+            v = np.asarray(values, dtype=float)
+            v = v[np.isfinite(v)] * _from_si(unit)
+            if v.size:
+                out += _leaves(name, float(v.min()), float(v.max()), rng, unit, where, key)
     return out
 
 
 def envelope_excursions(problem: IdentificationProblem, envelope: dict) -> list[dict]:
     """Where the problem's logs leave ``envelope`` (a :func:`training_envelope`): per signal and
-    side, ``{"log", "signal", "side", "by", "value", "range", "unit"}`` (report units)."""
-    units = _input_units(problem)
+    side, ``{"log", "signal", "side", "by", "value", "range", "unit"}`` (the envelope's units);
+    see :func:`signal_excursions`."""
     out = []
     for e in problem.experiments:
-        for k, name in enumerate(problem.model.inputs):
-            rng = envelope.get("inputs", {}).get(name)
-            if rng is None:
-                continue
-            u = e.inputs[:, k] * units[name][1]
-            out += _leaves(name, float(u.min()), float(u.max()), rng, units[name][0], e.name)
-        for j, s in enumerate(problem.fitness_spec.signals):
-            rng = envelope.get("outputs", {}).get(s)
-            if rng is None or not e.used[j]:
-                continue
-            y = e.measured[:, j] * problem.fitness_spec.scales[j]
-            out += _leaves(s, float(y.min()), float(y.max()), rng, problem.fitness_spec.units[j], e.name)
+        signals = {name: e.inputs[:, k] for k, name in enumerate(problem.model.inputs)}
+        signals.update({s: e.measured[:, j] for j, s in enumerate(problem.fitness_spec.signals) if e.used[j]})
+        out += signal_excursions(e.name, signals, envelope)
     return out
 
 
+def read_envelope(path) -> dict | None:
+    """The ``envelope`` of a ``params.yaml`` (None when the file has none)."""
+    from pamid.io.config import read_yaml
+
+    env = read_yaml(path).get("envelope")
+    return env if isinstance(env, dict) else None
+
+
 def excursion_text(x: dict) -> str:
-    """One phrase: ``log L: u_cmd reaches 0.93, 0.33 above the training range [-0.5, 0.6]``."""
+    """One phrase: ``log L: u_cmd reaches 0.93, 0.33 above the training range [-0.5, 0.6]``
+    (``scenario S: ...`` for a closed-loop scenario)."""
     unit = f" {x['unit']}" if x["unit"] and x["unit"] != "SI" else ""
-    return (f"log {x['log']}: {x['signal']} reaches {x['value']:.4g}{unit}, {x['by']:.3g}{unit} {x['side']} the "
+    where = f"scenario {x['scenario']}" if "scenario" in x else f"log {x['log']}"
+    return (f"{where}: {x['signal']} reaches {x['value']:.4g}{unit}, {x['by']:.3g}{unit} {x['side']} the "
             f"training range [{x['range'][0]:.4g}, {x['range'][1]:.4g}]")

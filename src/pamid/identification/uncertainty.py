@@ -263,8 +263,10 @@ def refine(problem: IdentificationProblem, values: np.ndarray, iterations: int =
            weights: str = "fitness", h: float = 1e-4) -> np.ndarray:
     """Gauss-Newton steps from ``values`` (user units) on the free parameters, on the Jacobian of
     :func:`assess` (central differences, exact invariances taken out, secants over the
-    uncertainty's scale), each step's damping chosen among five as one population; a step is
-    taken only when it improves the objective, and the iteration stops when none does.
+    uncertainty's scale); each step is the best of four dampings times four fractions of the
+    step (1, 0.3, 0.1, 0.03: a narrow curved valley leaves the quadratic model within one step),
+    replayed as one population; a step is taken only when it improves the objective, and the
+    iteration stops when none does.
 
     ``weights="fitness"`` re-weights each signal at every step as the eq. 20 fitness does at its
     optimum, and a step must improve the fitness (so a fixed point is a stationary point of the
@@ -279,7 +281,8 @@ def refine(problem: IdentificationProblem, values: np.ndarray, iterations: int =
         return problem.decode(x[None])[0]
     names = [problem.names[i] for i in cols]
     _, Q = _null_basis([d["tangent"] for d in _invariances(fun, problem, x, names)], q)
-    damping = np.array([1e-6, 1e-4, 1e-2, 1.0, 1e2])
+    damping = np.array([1e-6, 1e-3, 1.0, 1e2])
+    fractions = np.array([1.0, 0.3, 0.1, 0.03])
     for _ in range(iterations):
         jac, ok, sigma2 = _jacobian_at(fun, x, Q, h)
         if not ok:
@@ -290,10 +293,11 @@ def refine(problem: IdentificationProblem, values: np.ndarray, iterations: int =
         H = sum(w[j] * J.T @ J for j, (_, J) in jac.items())
         Hc, gc = Q.T @ H @ Q, Q.T @ g
         dg = np.maximum(np.diag(Hc), 1e-12 * max(float(np.max(np.diag(Hc))), 1e-300))
-        trials = np.repeat(x[None], damping.size, axis=0)
+        trials = np.repeat(x[None], damping.size * fractions.size, axis=0)
         for k, mu in enumerate(damping):
             step = -Q @ np.linalg.solve(Hc + mu * np.diag(dg), gc)
-            trials[k, cols] = np.clip(x[cols] + step, 0.0, 1.0)
+            for m, frac in enumerate(fractions):
+                trials[k * fractions.size + m, cols] = np.clip(x[cols] + frac * step, 0.0, 1.0)
         res, okt = fun(np.vstack([x[None], trials]))
         loss = _objective(problem, fun, res, weights, sigma2)
         loss[~okt] = np.inf

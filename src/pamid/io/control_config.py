@@ -105,12 +105,15 @@ class PlantConfig(Strict):
     """The simulated arm (``model: pam-arm``): parameters (paper units), mismatch against the
     controller's model, the assumed theta2 axis, the hardware imperfections."""
 
-    parameters: dict[str, float] = Field(default_factory=dict, description="default: Table 4")
+    parameters: dict[str, float] | Path = Field(
+        default_factory=dict, description="a parameter file (params.yaml of pamid identify, relative to the config's "
+                                          "folder) or {name: value} in paper units; default: Table 4")
     mismatch_percent: dict[str, float] = Field(default_factory=dict, description="plant = nominal * (1 + pct/100)")
     raxis: RAxisConfig = RAxisConfig()
     hardware: HardwareConfig = HardwareConfig()
 
-    _p = field_validator("parameters", "mismatch_percent")(classmethod(lambda cls, v: _check_param_names(v)))
+    _p = field_validator("parameters", "mismatch_percent")(
+        classmethod(lambda cls, v: _check_param_names(v) if isinstance(v, dict) else v))
 
 
 class ReferenceConfig(Strict):

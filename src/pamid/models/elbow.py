@@ -564,6 +564,15 @@ def joint_report(scenario, r) -> tuple[dict, dict]:
     return entry, cols
 
 
+def joint_envelope_signals(scenario, frame) -> dict:
+    """What a scenario asks of the joint, by the model's names (SI), from its trace columns: the
+    angle reference and the regulators' pressure commands as applied (absolute)."""
+    p_atm = float(scenario.inputs.c_plant[PATM])
+    return {"theta": np.radians(np.asarray(frame["theta_ref_deg"], dtype=float)),
+            "p1_cmd": np.asarray(frame["p1_cmd_bar"], dtype=float) * 1e5 + p_atm,
+            "p2_cmd": np.asarray(frame["p2_cmd_bar"], dtype=float) * 1e5 + p_atm}
+
+
 def _joint_panels(df) -> list:
     return [("pressure [bar gauge]", [("p1_cmd_bar", "p1 command"), ("p1_bar", "p1"), ("p2_cmd_bar", "p2 command"),
                                       ("p2_bar", "p2")])]
@@ -608,6 +617,7 @@ def joint_closed_loop():
             command="dp_cmd_bar", command_unit="bar", command_label="p1 - p2 command [bar]",
             controllers=_joint_controllers(), default_controller="pid", plant_schema=JointPlantConfig,
             scenarios=joint_scenarios, report=joint_report, plot_panels=_joint_panels,
+            envelope_signals=joint_envelope_signals,
             summary_columns=(("command variation [bar]", "command_variation_bar", None),),
             stability_hint="check the reference's amplitude, offset and unit, and the gains"))
     return _JOINT_ADAPTER[0]

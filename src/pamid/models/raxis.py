@@ -421,7 +421,12 @@ def arm_scenarios(cfg) -> list:
     raxis = RAxis(tau=ra.tau_s, p_max_gauge=ra.p_max_bar * 1e5, lever=ra.lever_mm * 1e-3,
                   stiffness=ra.stiffness_Nm_per_rad, preload=ra.preload_Nm, inertia=ra.inertia_kgm2,
                   damping=ra.damping_Nms_per_rad)
-    nominal = ARM_PARAMS.from_dict(cfg.plant.parameters)
+    given = cfg.plant.parameters
+    if not isinstance(given, dict):
+        from pamid.api import load_params
+
+        given = load_params(given, ARM_PARAMS, "pam-arm")
+    nominal = ARM_PARAMS.from_dict(given)
     plant_vals = nominal.copy()
     for name, pct in cfg.plant.mismatch_percent.items():
         plant_vals[ARM_PARAMS.index(name)] *= 1.0 + pct / 100.0
@@ -515,6 +520,18 @@ def arm_report(scenario, r) -> tuple[dict, dict]:
     return entry, cols
 
 
+def arm_envelope_signals(scenario, frame) -> dict:
+    """What a scenario asks of the arm, by the model's names (SI), from its trace columns: the
+    theta1 reference, the valve command and the theta2 configuration as applied, the load
+    torque, the muscle pressures simulated (absolute)."""
+    return {"theta1": np.radians(np.asarray(frame["theta1_ref_deg"], dtype=float)),
+            "u_cmd": np.asarray(frame["u_cmd"], dtype=float),
+            "theta2": np.radians(np.asarray(frame["theta2_deg"], dtype=float)),
+            "tau_load": np.asarray(scenario.inputs.signals[:, SIG_TAU], dtype=float),
+            "p_a": np.asarray(frame["p_a_kPa"], dtype=float) * 1e3,
+            "p_b": np.asarray(frame["p_b_kPa"], dtype=float) * 1e3}
+
+
 def _arm_panels(df) -> list:
     """theta2 against its reference when it moves."""
     if np.ptp(np.asarray(df["theta2_ref_deg"], dtype=float)) > 0:
@@ -543,7 +560,7 @@ def arm_closed_loop():
             controllers=CONTROLLERS, default_controller="hosmc", plant_schema=PlantConfig,
             config_keys=("theta2_controller", "simulation.initial_pressure_kPa", "scenarios.theta2_deg",
                          "scenarios.payload_kg", "scenarios.tau_load_Nm"),
-            scenarios=arm_scenarios, report=arm_report,
+            scenarios=arm_scenarios, report=arm_report, envelope_signals=arm_envelope_signals,
             summary_columns=(("theta2 RMSE [deg]", "theta2", "rmse_deg"), ("contour RMSE [mm]", "contour", "rmse_mm"),
                              ("contour max [mm]", "contour", "max_mm")),
             plot_panels=_arm_panels,
