@@ -124,8 +124,8 @@ def test_assess_cli_missing_params_is_one_line(root, tmp_path):
                               "--out", str(tmp_path / "a")])
     assert res.exit_code == 1
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: parameter file not found")
-    assert "missing.yaml" in lines[0] and "Traceback" not in res.output
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    assert "missing.yaml: parameter file not found" in lines[0] and "Traceback" not in res.output
 
 
 def test_simulate_several_logs_at_once(root, tmp_path):

@@ -1,9 +1,13 @@
 """How well a fit determines its parameters: covariance, undetermined directions, profiles.
 
 At an optimum (the GA's result, user units) the residuals of every log, simulated minus
-measured in the fitness's report units, are differentiated by finite differences in the
-scaled parameter space (the GA's unit cube: each free parameter's search range mapped onto
-[0, 1]). The whole difference stencil is one population, replayed in one call per log.
+measured in the fitness's report units, are differentiated in the scaled parameter space
+(the GA's unit cube: each free parameter's search range mapped onto [0, 1]): the exact
+invariances are found by replaying the residuals (:func:`_invariances`: a parameter that
+does not enter, a pair of which only the product or ratio enters) and taken out; central
+differences give a first Jacobian, which secants over one standard deviation along its
+principal directions replace (:func:`_secant_jacobian`). Each stencil is one population,
+replayed in one call per log.
 
 Noise model: the residuals of signal ``s`` are independent with a variance ``sigma_s^2``
 estimated from the residuals at the optimum (their mean square, with the degrees of freedom
@@ -13,9 +17,9 @@ so its covariance is the sandwich ``A^-1 B A^-1`` with ``A = sum_s lambda_s J_s^
 ``B = sum_s lambda_s^2 sigma_s^2 J_s^T J_s`` (the usual ``(J^T W J)^-1`` when the weights are
 ``1 / sigma_s^2``).
 
-The directions the data do not determine come from the singular value decomposition of the
-noise-normalised Jacobian ``J_s / sigma_s`` (scaled parameters): a right singular vector
-``v_k`` has a standard deviation ``1 / s_k`` in unit-cube units. The profile likelihood of a
+The directions the data do not determine are the invariances, the flat directions of ``A``
+and the covariance's principal axes with a standard deviation above :data:`UNDETERMINED_STD`
+(unit-cube units). The profile likelihood of a
 parameter is ``sum_s SSE_s / sigma_s^2`` minimised over the other free parameters at each
 grid value (a few Levenberg-Marquardt steps, all grid points of all parameters as one
 population); its 95 % interval is where it stays within ``chi2_1(0.95) = 3.84`` of the minimum.
@@ -622,7 +626,7 @@ def assess(problem: IdentificationProblem, values, *, profiles: bool = True, gri
     A = sum(lam[j] * J.T @ J for j, (_, J) in jac.items())
     B, blocks = _score_covariance(problem, jac, lam, n_tot / dof)
     # the covariance in the complement of the invariances (where the information is)
-    Ac, Bc = Q.T @ A @ Q, Q.T @ B @ Q
+    Ac = Q.T @ A @ Q
     ew, evc = np.linalg.eigh(Ac)
     ev = Q @ evc
     top = max(float(np.linalg.eigvalsh(A).max()) if q else 0.0, 1e-300)
@@ -646,6 +650,7 @@ def assess(problem: IdentificationProblem, values, *, profiles: bool = True, gri
     flat = np.concatenate([N, ev[:, ~keep]], axis=1)
     if flat.shape[1]:
         cr += 1e6 * max(float(np.max(np.diag(cr))), 1e-300) * (flat @ flat.T)
+    cr = 0.5 * (cr + cr.T)
     dg = np.sqrt(np.maximum(np.diag(cr), 1e-300))
     corr = np.clip(cr / dg[:, None] / dg[None, :], -1.0, 1.0)
     undetermined = [{"parameters": list(one["parameters"]), "description": one["description"]} for one in inv]
