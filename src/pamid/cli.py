@@ -741,6 +741,7 @@ def control(
             _print_control(result)
             out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; "
                       f"results in {escape(str(path))}", highlight=False)
+        _warn_envelope(result.excursions)
         _warn_unstable(result)
 
 
@@ -789,6 +790,7 @@ def tune_controller(
                 _print_control(result)
             out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; "
                       f"results in {escape(str(path))}", highlight=False)
+        _warn_envelope(result.excursions)
         _warn_unstable(result)
 
 
