@@ -16,8 +16,6 @@ repos:
         language: system
         types_or: [python, pyi]
         files: ^(src|tests|benchmarks)/
-        # enabled once the code base is formatted with `ruff format`
-        stages: [manual]
       - id: mypy
         name: mypy src
         entry: mypy src

@@ -76,11 +76,14 @@ def run(seeds: int = 20, duration_s: float = 10.0, profiles: bool = True, log=pr
     t0 = time.perf_counter()
     for seed in range(seeds):
         with tempfile.TemporaryDirectory() as d:
-            clean = synth(ROOT / "configs" / "synth-sample.yaml", out_dir=d,
-                          overrides={"seed": 1000 + seed, "duration_s": duration_s, "sensors": {"pressure_noise_kPa": 0.0}})
+            clean = synth(
+                ROOT / "configs" / "synth-sample.yaml",
+                out_dir=d,
+                overrides={"seed": 1000 + seed, "duration_s": duration_s, "sensors": {"pressure_noise_kPa": 0.0}},
+            )
             noisy = _noisy_logs(clean, Path(d), np.random.default_rng([2026, seed]))
             for v in VARIANTS:
-                exps = [e.model_copy(update={"log": p}) for e, p in zip(cfg.experiments, noisy[v])]
+                exps = [e.model_copy(update={"log": p}) for e, p in zip(cfg.experiments, noisy[v], strict=True)]
                 problem = build_problem(cfg.model_copy(update={"experiments": exps}))
                 truth = problem.spec.defaults if truth is None else truth
                 t1 = time.perf_counter()
@@ -88,22 +91,46 @@ def run(seeds: int = 20, duration_s: float = 10.0, profiles: bool = True, log=pr
                 fit_s = time.perf_counter() - t1
                 a = assess(problem, est, profiles=profiles)
                 f = problem.evaluate_params(np.array([truth, est])).fitness
-                row = {"seed": 1000 + seed, "fitness_truth": float(f[0]), "fitness": float(f[1]), "fit_s": fit_s,
-                       "assess_s": a.elapsed_s, "notes": a.notes(), "parameters": {}}
+                row = {
+                    "seed": 1000 + seed,
+                    "fitness_truth": float(f[0]),
+                    "fitness": float(f[1]),
+                    "fit_s": fit_s,
+                    "assess_s": a.elapsed_s,
+                    "notes": a.notes(),
+                    "parameters": {},
+                }
                 for i, n in enumerate(a.names):
                     t = float(truth[problem.spec.index(n)])
                     pci = a.profile_ci95[i]
                     row["parameters"][n] = {
-                        "value": float(a.values[i]), "std": float(a.std[i]), "truth": t,
-                        "determined": bool(a.determined[i]), "covered": bool(a.ci95[i, 0] <= t <= a.ci95[i, 1]),
-                        "profile_covered": (bool(pci[0] <= t <= pci[1]) if np.all(np.isfinite(pci)) else None)}
+                        "value": float(a.values[i]),
+                        "std": float(a.std[i]),
+                        "truth": t,
+                        "determined": bool(a.determined[i]),
+                        "covered": bool(a.ci95[i, 0] <= t <= a.ci95[i, 1]),
+                        "profile_covered": (bool(pci[0] <= t <= pci[1]) if np.all(np.isfinite(pci)) else None),
+                    }
                 rows[v].append(row)
-                log(f"seed {row['seed']} {v:11s}: fitness {row['fitness_truth']:.5f} (truth) -> {row['fitness']:.5f}; "
-                    + ", ".join(f"{n} {'in' if p['covered'] else 'OUT'}" for n, p in row["parameters"].items()
-                                if p["determined"]))
+                log(
+                    f"seed {row['seed']} {v:11s}: fitness {row['fitness_truth']:.5f} (truth) -> {row['fitness']:.5f}; "
+                    + ", ".join(
+                        f"{n} {'in' if p['covered'] else 'OUT'}"
+                        for n, p in row["parameters"].items()
+                        if p["determined"]
+                    )
+                )
     summary = {v: _summary(rows[v]) for v in VARIANTS}
-    return {"seeds": seeds, "duration_s": duration_s, "noise_kPa": NOISE_KPA, "profiles": profiles,
-            "elapsed_s": time.perf_counter() - t0, "machine": _machine(), "summary": summary, "runs": rows}
+    return {
+        "seeds": seeds,
+        "duration_s": duration_s,
+        "noise_kPa": NOISE_KPA,
+        "profiles": profiles,
+        "elapsed_s": time.perf_counter() - t0,
+        "machine": _machine(),
+        "summary": summary,
+        "runs": rows,
+    }
 
 
 def _summary(rows: list[dict]) -> dict:
@@ -111,22 +138,40 @@ def _summary(rows: list[dict]) -> dict:
     for n in rows[0]["parameters"]:
         det = [r["parameters"][n] for r in rows if r["parameters"][n]["determined"]]
         prof = [v["profile_covered"] for v in det if v["profile_covered"] is not None]
-        out[n] = {"determined_in": len(det), "covered": int(sum(v["covered"] for v in det)),
-                  "profile_in": len(prof), "profile_covered": int(sum(prof)),
-                  "z_rms": float(np.sqrt(np.mean([((v["value"] - v["truth"]) / v["std"]) ** 2 for v in det])))
-                  if det else None}
-    out["fit"] = {"reached_truth": int(sum(r["fitness"] >= r["fitness_truth"] for r in rows)),
-                  "median_fit_s": float(np.median([r["fit_s"] for r in rows])),
-                  "median_assess_s": float(np.median([r["assess_s"] for r in rows]))}
+        out[n] = {
+            "determined_in": len(det),
+            "covered": int(sum(v["covered"] for v in det)),
+            "profile_in": len(prof),
+            "profile_covered": int(sum(prof)),
+            "z_rms": float(np.sqrt(np.mean([((v["value"] - v["truth"]) / v["std"]) ** 2 for v in det])))
+            if det
+            else None,
+        }
+    out["fit"] = {
+        "reached_truth": int(sum(r["fitness"] >= r["fitness_truth"] for r in rows)),
+        "median_fit_s": float(np.median([r["fit_s"] for r in rows])),
+        "median_assess_s": float(np.median([r["assess_s"] for r in rows])),
+    }
     return out
 
 
 def _machine() -> dict:
-    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-                if ln.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else platform.processor()
+    cpu = (
+        next(
+            (
+                ln.split(":", 1)[1].strip()
+                for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")
+            ),
+            platform.processor(),
+        )
+        if Path("/proc/cpuinfo").exists()
+        else platform.processor()
+    )
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                                check=False).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=False
+        ).stdout.strip()
     except OSError:
         commit = ""
     return {"cpu": cpu, "commit": commit, "python": platform.python_version()}
@@ -147,8 +192,10 @@ def main() -> None:
                 print(f"  fits reaching the truth's fitness: {s['reached_truth']}/{res['seeds']}")
                 continue
             z = "-" if s["z_rms"] is None else f"{s['z_rms']:.2f}"
-            print(f"  {n:5s} determined in {s['determined_in']:2d}/{res['seeds']}: covariance interval holds the truth "
-                  f"in {s['covered']:2d}, profile in {s['profile_covered']:2d}/{s['profile_in']:2d}; rms z {z}")
+            print(
+                f"  {n:5s} determined in {s['determined_in']:2d}/{res['seeds']}: covariance interval holds the truth "
+                f"in {s['covered']:2d}, profile in {s['profile_covered']:2d}/{s['profile_in']:2d}; rms z {z}"
+            )
     print(f"{res['elapsed_s']:.0f} s")
     if args.out:
         args.out.write_text(json.dumps(res, indent=1) + "\n")

@@ -33,21 +33,39 @@ def run(profiles: bool = True) -> dict:
 
     cfg = load_identify_config(ELBOW_CFG)
     fitted = {e.log.name for e in cfg.experiments}
-    held = [cfg.experiments[0].model_copy(update={"log": p, "name": p.stem, "window": activity_window(p)})
-            for p in sorted((DATA / "laas-elbow").glob("*.csv")) if p.name not in fitted]
+    held = [
+        cfg.experiments[0].model_copy(update={"log": p, "name": p.stem, "window": activity_window(p)})
+        for p in sorted((DATA / "laas-elbow").glob("*.csv"))
+        if p.name not in fitted
+    ]
     cfg = cfg.model_copy(update={"validation": held})
     t0 = time.perf_counter()
     a, extra = api.assess(cfg, PARAMS, profiles=profiles)
     doc = a.document()
     names = list(a.names)
-    pairs = sorted(((abs(a.correlation[i, k]), names[i], names[k], float(a.correlation[i, k]))
-                    for i in range(len(names)) for k in range(i + 1, len(names))), reverse=True)
-    return {"elapsed_s": time.perf_counter() - t0, "evaluations": a.evaluations, "fitness": extra["fitness"],
-            "sigma": a.sigma, "uncertainty": doc, "weak": [n for n, w in zip(names, a.weak) if w],
-            "notes": a.notes(), "strongest_correlations": [{"pair": [p, q], "r": r} for _, p, q, r in pairs[:8]],
-            "residual_tests": {"train": _tests(extra["residual_tests"]),
-                               "held_out": _tests(extra["validation"]["residual_tests"])},
-            "held_out_rmse_rad": {n: m["rmse"]["theta"] for n, m in extra["validation"]["logs"].items()}}
+    pairs = sorted(
+        (
+            (abs(a.correlation[i, k]), names[i], names[k], float(a.correlation[i, k]))
+            for i in range(len(names))
+            for k in range(i + 1, len(names))
+        ),
+        reverse=True,
+    )
+    return {
+        "elapsed_s": time.perf_counter() - t0,
+        "evaluations": a.evaluations,
+        "fitness": extra["fitness"],
+        "sigma": a.sigma,
+        "uncertainty": doc,
+        "weak": [n for n, w in zip(names, a.weak, strict=True) if w],
+        "notes": a.notes(),
+        "strongest_correlations": [{"pair": [p, q], "r": r} for _, p, q, r in pairs[:8]],
+        "residual_tests": {
+            "train": _tests(extra["residual_tests"]),
+            "held_out": _tests(extra["validation"]["residual_tests"]),
+        },
+        "held_out_rmse_rad": {n: m["rmse"]["theta"] for n, m in extra["validation"]["logs"].items()},
+    }
 
 
 def _tests(tests: dict) -> dict:
@@ -57,9 +75,13 @@ def _tests(tests: dict) -> dict:
     for name, t in tests.items():
         s = t["signals"]["theta"]
         cross = [abs(v) for c in s["cross_correlation"].values() for v in c]
-        out[name] = {"whiteness_pass": s["whiteness_pass"], "independence_pass": s["independence_pass"],
-                     "rho1": s["autocorrelation"][0] if s["autocorrelation"] else None,
-                     "max_cross": max(cross) if cross else None, "band": t["band"]}
+        out[name] = {
+            "whiteness_pass": s["whiteness_pass"],
+            "independence_pass": s["independence_pass"],
+            "rho1": s["autocorrelation"][0] if s["autocorrelation"] else None,
+            "max_cross": max(cross) if cross else None,
+            "band": t["band"],
+        }
     return out
 
 
@@ -74,12 +96,17 @@ def markdown(res: dict) -> str:
         lines.append(f"| {n} | {d['value']:.5g} | {std} | {ci} | {pci} | {det} |")
     lines += ["", "| pair | correlation |", "|---|---|"]
     lines += [f"| {c['pair'][0]} - {c['pair'][1]} | {c['r']:+.3f} |" for c in res["strongest_correlations"]]
-    lines += ["", "| split | run | whiteness | independence | lag-1 autocorrelation | largest cross-correlation |",
-              "|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "| split | run | whiteness | independence | lag-1 autocorrelation | largest cross-correlation |",
+        "|---|---|---|---|---|---|",
+    ]
     for split in ("train", "held_out"):
         for n, t in res["residual_tests"][split].items():
-            lines.append(f"| {split.replace('_', '-')} | {n} | {'pass' if t['whiteness_pass'] else 'fail'} | "
-                         f"{'pass' if t['independence_pass'] else 'fail'} | {t['rho1']:.3f} | {t['max_cross']:.3f} |")
+            lines.append(
+                f"| {split.replace('_', '-')} | {n} | {'pass' if t['whiteness_pass'] else 'fail'} | "
+                f"{'pass' if t['independence_pass'] else 'fail'} | {t['rho1']:.3f} | {t['max_cross']:.3f} |"
+            )
     return "\n".join(lines)
 
 

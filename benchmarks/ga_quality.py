@@ -69,8 +69,9 @@ def run_pamid(f, d, budget, seed, pop=50):
     from pamid.ga import GAOptions, GeneticAlgorithm
 
     cf = Counted(f)
-    ga = GeneticAlgorithm(lambda z: -cf(z), d, GAOptions(population=pop, generations=10 ** 6),
-                          np.random.default_rng(seed))
+    ga = GeneticAlgorithm(
+        lambda z: -cf(z), d, GAOptions(population=pop, generations=10**6), np.random.default_rng(seed)
+    )
     state = ga.init()
     while cf.n < budget:
         state = ga.step(state)
@@ -87,8 +88,9 @@ def run_pamid_cut(f, d, budget, seed, pop=50):
     def neg(z, cutoff=None):  # the GA maximises -sum; its cutoff is a -sum
         return -cf(z, cutoff=None if cutoff is None or cutoff >= 0 else -cutoff)
 
-    ga = GeneticAlgorithm(neg, d, GAOptions(population=pop, generations=10 ** 6, cutoff_quantile=0.5),
-                          np.random.default_rng(seed))
+    ga = GeneticAlgorithm(
+        neg, d, GAOptions(population=pop, generations=10**6, cutoff_quantile=0.5), np.random.default_rng(seed)
+    )
     state = ga.init()
     while cf.n < budget:
         state = ga.step(state)
@@ -101,9 +103,19 @@ def run_scipy(f, d, budget, seed, pop=50):
     cf = Counted(f)
     popsize = max(1, pop // d)
     try:
-        differential_evolution(lambda zt: cf(zt.T), [(0, 1)] * d, popsize=popsize, maxiter=10 ** 6,
-                               tol=0, atol=0, polish=False, seed=seed, vectorized=True, updating="deferred",
-                               callback=lambda *a, **k: cf.n >= budget)
+        differential_evolution(
+            lambda zt: cf(zt.T),
+            [(0, 1)] * d,
+            popsize=popsize,
+            maxiter=10**6,
+            tol=0,
+            atol=0,
+            polish=False,
+            seed=seed,
+            vectorized=True,
+            updating="deferred",
+            callback=lambda *a, **k: cf.n >= budget,
+        )
     except StopIteration:
         pass
     return cf.best, cf.n
@@ -133,8 +145,11 @@ def main() -> None:
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "ga_quality.json"))
     args = ap.parse_args()
     ident, d_ident = identification()
-    problems = {"identification (sum of RMSEs)": (ident, d_ident, 3000),
-                "Rastrigin-10": (rastrigin, 10, 20000), "Rosenbrock-10": (rosenbrock, 10, 20000)}
+    problems = {
+        "identification (sum of RMSEs)": (ident, d_ident, 3000),
+        "Rastrigin-10": (rastrigin, 10, 20000),
+        "Rosenbrock-10": (rosenbrock, 10, 20000),
+    }
     runners = {"pamid GA": run_pamid, "scipy DE": run_scipy}
     try:
         import pymoo  # noqa: F401
@@ -151,13 +166,16 @@ def main() -> None:
                 continue  # the early stop needs an objective that can stop (a simulation)
             t0 = time.perf_counter()
             vals = [run(f, d, budget, seed)[0] for seed in range(args.seeds)]
-            results[pname][rname] = {"median": float(np.median(vals)), "worst": float(np.max(vals)),
-                                     "values": vals, "seconds": time.perf_counter() - t0}
+            results[pname][rname] = {
+                "median": float(np.median(vals)),
+                "worst": float(np.max(vals)),
+                "values": vals,
+                "seconds": time.perf_counter() - t0,
+            }
     names = list(runners)
     print(f"{'problem (evaluations)':<40}" + "".join(f"{n:>24}" for n in names))
     for pname, r in results.items():
-        cells = "".join((f"{r[n]['median']:>12.4g} ({r[n]['worst']:.3g})" if n in r else "-").rjust(24)
-                        for n in names)
+        cells = "".join((f"{r[n]['median']:>12.4g} ({r[n]['worst']:.3g})" if n in r else "-").rjust(24) for n in names)
         print(f"{pname + ' (' + str(r['budget']) + ')':<40}{cells}")
     print(f"median best over {args.seeds} seeds (worst in parentheses); lower is better")
     Path(args.out).write_text(json.dumps(results, indent=2))

@@ -113,13 +113,21 @@ def run_one(name: str, problem, budget: int, seed: int, population: int, ga) -> 
     obj = Counted(problem, budget)
     d = obj.free.size
     if name in ("islands", "single", "islands-cma", "single-cma"):
+
         def evaluate(g):  # the GA works on the full genome; count only free genes
             return obj.fitness(g[:, obj.free])
+
         gens = 10 * budget // population + 1  # the callback stops at the budget (within one generation)
         islands = name.startswith("islands")
         hybrid = name.endswith("-cma")
-        opts = GAOptions(population=population // 4 if islands else population, generations=gens,
-                         pc=ga.pc, pm=ga.pm, elite=ga.elite, tournament=ga.tournament)
+        opts = GAOptions(
+            population=population // 4 if islands else population,
+            generations=gens,
+            pc=ga.pc,
+            pm=ga.pm,
+            elite=ga.elite,
+            tournament=ga.tournament,
+        )
         isl = IslandOptions(count=4, migration_every=10, migrants=2, restart_after=60, archive=3) if islands else None
         ga_budget = 2 * budget // 3 if hybrid else budget
         starts = 3 if islands else 1
@@ -127,17 +135,36 @@ def run_one(name: str, problem, budget: int, seed: int, population: int, ga) -> 
 
         def stop(p):
             return p.phase == "ga" and obj.n >= ga_budget
-        run_search(evaluate, problem.dim, opts, seed, fixed=obj.fixed, islands=isl, progress=stop,
-                   polish_method="CMA-ES" if hybrid else None,
-                   polish_maxiter=max(1, (budget - ga_budget) // (starts * lam)),
-                   polish_loss=lambda f: 1 / f if f > 0 else math.inf)
+
+        run_search(
+            evaluate,
+            problem.dim,
+            opts,
+            seed,
+            fixed=obj.fixed,
+            islands=isl,
+            progress=stop,
+            polish_method="CMA-ES" if hybrid else None,
+            polish_maxiter=max(1, (budget - ga_budget) // (starts * lam)),
+            polish_loss=lambda f: 1 / f if f > 0 else math.inf,
+        )
     elif name == "de":
         from scipy.optimize import differential_evolution
 
         pop_mult = max(5, population // d)
         maxiter = max(1, budget // (pop_mult * d) - 1)
-        differential_evolution(lambda z: obj.loss(z.T), [(0.0, 1.0)] * d, popsize=pop_mult, maxiter=maxiter,
-                               seed=seed, polish=False, vectorized=True, updating="deferred", tol=0, atol=0)
+        differential_evolution(
+            lambda z: obj.loss(z.T),
+            [(0.0, 1.0)] * d,
+            popsize=pop_mult,
+            maxiter=maxiter,
+            seed=seed,
+            polish=False,
+            vectorized=True,
+            updating="deferred",
+            tol=0,
+            atol=0,
+        )
     elif name == "pymoo-ga":
         from pymoo.algorithms.soo.nonconvex.ga import GA
         from pymoo.core.problem import Problem
@@ -159,9 +186,23 @@ def run_one(name: str, problem, budget: int, seed: int, population: int, ga) -> 
 
         def par(xs):
             return list(obj.loss(np.array(xs)))
-        cma.fmin2(None, x0, 0.3, restarts=9, incpopsize=2, parallel_objective=par,
-                  options={"bounds": [0.0, 1.0], "maxfevals": budget, "seed": seed + 1, "verbose": -9,
-                           "tolfun": 1e-12, "tolx": 1e-10})
+
+        cma.fmin2(
+            None,
+            x0,
+            0.3,
+            restarts=9,
+            incpopsize=2,
+            parallel_objective=par,
+            options={
+                "bounds": [0.0, 1.0],
+                "maxfevals": budget,
+                "seed": seed + 1,
+                "verbose": -9,
+                "tolfun": 1e-12,
+                "tolx": 1e-10,
+            },
+        )
     else:
         raise SystemExit(f"unknown optimiser {name}")
     return obj
@@ -179,8 +220,10 @@ def scaling(problem_name: str, generations: int) -> None:
         res = api.identify(cfg, overrides={**over, "compute": {"workers": workers}})
         times[workers] = time.perf_counter() - t0
         results[workers] = res.fitness
-        print(f"{problem_name}: island run, {workers} worker(s): {times[workers]:.1f} s, fitness {res.fitness:.6g}",
-              flush=True)
+        print(
+            f"{problem_name}: island run, {workers} worker(s): {times[workers]:.1f} s, fitness {res.fitness:.6g}",
+            flush=True,
+        )
     print(f"speed-up 2 vs 1 workers: {times[1] / times[2]:.2f}x; same result: {results[1] == results[2]}")
 
 
@@ -220,12 +263,21 @@ def main() -> None:
                 finals.append(obj.best)
                 ttt.append(obj.time_to(target))
                 raw.setdefault(pname, {}).setdefault(oname, []).append(
-                    {"seed": seed, "fitness": obj.best, "evaluations": obj.n, "time_to_target_s": ttt[-1],
-                     "curve": obj.curve})
+                    {
+                        "seed": seed,
+                        "fitness": obj.best,
+                        "evaluations": obj.n,
+                        "time_to_target_s": ttt[-1],
+                        "curve": obj.curve,
+                    }
+                )
             reached = [t for t in ttt if t is not None]
             mt = f"{np.median(reached):.1f}" if len(reached) * 2 > len(ttt) else "-"
-            print(f"{oname:10s} {np.median(finals):10.5g} {min(finals):10.5g} {len(reached):>4d}/{len(ttt):<3d} "
-                  f"{mt:>13s} {int(np.median([r['evaluations'] for r in raw[pname][oname]])):>7d}", flush=True)
+            print(
+                f"{oname:10s} {np.median(finals):10.5g} {min(finals):10.5g} {len(reached):>4d}/{len(ttt):<3d} "
+                f"{mt:>13s} {int(np.median([r['evaluations'] for r in raw[pname][oname]])):>7d}",
+                flush=True,
+            )
     if args.out:
         Path(args.out).write_text(json.dumps(raw, indent=1))
 

@@ -114,8 +114,12 @@ def user_rhs(x, u, c):
 
     op = min(max(c[A.GAIN] * u_cmd, -1.0), 1.0)
     g_rt = c[A.GAMMA] * c[A.RT]
-    return [om, dom, (g_rt * flow(-op, pa) - c[A.GAMMA] * pa * dva) / va,
-            (g_rt * flow(op, pb) - c[A.GAMMA] * pb * dvb) / vb]
+    return [
+        om,
+        dom,
+        (g_rt * flow(-op, pa) - c[A.GAMMA] * pa * dva) / va,
+        (g_rt * flow(op, pb) - c[A.GAMMA] * pb * dvb) / vb,
+    ]
 
 
 def scipy_baseline(problem, vals, method, **kw):
@@ -162,8 +166,9 @@ def accuracy(problem, vals):
 def ga_generation(problem, n, rng):
     from pamid.ga import GAOptions, GeneticAlgorithm
 
-    ga = GeneticAlgorithm(problem.evaluate, problem.dim, GAOptions(population=n, generations=3), rng,
-                          fixed=problem.ga_fixed())
+    ga = GeneticAlgorithm(
+        problem.evaluate, problem.dim, GAOptions(population=n, generations=3), rng, fixed=problem.ga_fixed()
+    )
     state = ga.init()
     t0 = time.perf_counter()
     ga.step(state)
@@ -218,11 +223,13 @@ def peak_memory(problem, n, rng):
 
 def second_process():
     """Import and first replay in a fresh process, twice: seconds and numba cache hits."""
-    code = ("import time; t=time.perf_counter(); from pamid.api import build_problem; "
-            "import numpy as np; from pamid.sim.replay import _kernel_for; "
-            f"p=build_problem(r'{QUICKSTART}'); p.evaluate_params(p.spec.defaults[None,:]); "
-            "k=_kernel_for(p.model); print(time.perf_counter()-t, sum(k.stats.cache_hits.values()), "
-            "sum(k.stats.cache_misses.values()))")
+    code = (
+        "import time; t=time.perf_counter(); from pamid.api import build_problem; "
+        "import numpy as np; from pamid.sim.replay import _kernel_for; "
+        f"p=build_problem(r'{QUICKSTART}'); p.evaluate_params(p.spec.defaults[None,:]); "
+        "k=_kernel_for(p.model); print(time.perf_counter()-t, sum(k.stats.cache_hits.values()), "
+        "sum(k.stats.cache_misses.values()))"
+    )
     out = []
     for _ in range(2):
         r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -242,10 +249,18 @@ def main() -> None:
     problem = build_problem(QUICKSTART)
     n = 500
     vals = population(n, rng)
-    res: dict = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-                             "python": platform.python_version(), "numpy": np.__version__,
-                             "numba": numba.__version__, "numba_threads": numba.config.NUMBA_NUM_THREADS},
-                 "step_ms": problem.step * 1e3, "N": n}
+    res: dict = {
+        "machine": {
+            "cpu": platform.processor() or platform.machine(),
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "numba": numba.__version__,
+            "numba_threads": numba.config.NUMBA_NUM_THREADS,
+        },
+        "step_ms": problem.step * 1e3,
+        "N": n,
+    }
     rows = []
 
     # 1. open loop, at the default step (5 ms) and at 2 ms
@@ -263,14 +278,15 @@ def main() -> None:
     res["open_loop_numpy"] = steps_np / secs_np
     per_candidate = secs / n
     step_ms = problem.step * 1e3
-    rows += [(f"open loop, numba, {all_threads} threads, {step_ms:g} ms",
-              f"{res['open_loop_numba_all']:.3g} cand-steps/s"),
-             (f"open loop, numba, {all_threads} threads, 2 ms", f"{res['open_loop_numba_all_2ms']:.3g} cand-steps/s"),
-             (f"open loop, numba, 1 thread, {step_ms:g} ms", f"{res['open_loop_numba_1']:.3g} cand-steps/s"),
-             (f"open loop, numpy, {step_ms:g} ms", f"{res['open_loop_numpy']:.3g} cand-steps/s")]
+    rows += [
+        (f"open loop, numba, {all_threads} threads, {step_ms:g} ms", f"{res['open_loop_numba_all']:.3g} cand-steps/s"),
+        (f"open loop, numba, {all_threads} threads, 2 ms", f"{res['open_loop_numba_all_2ms']:.3g} cand-steps/s"),
+        (f"open loop, numba, 1 thread, {step_ms:g} ms", f"{res['open_loop_numba_1']:.3g} cand-steps/s"),
+        (f"open loop, numpy, {step_ms:g} ms", f"{res['open_loop_numpy']:.3g} cand-steps/s"),
+    ]
 
     # 2. scipy baselines, 10 candidates extrapolated to 500
-    sub = vals[:3 if args.quick else 10]
+    sub = vals[: 3 if args.quick else 10]
     rk45 = scipy_baseline(problem, sub, "RK45")
     lsoda = scipy_baseline(problem, sub, "LSODA", rtol=1e-6)
     res["scipy_rk45_s_per_candidate"] = rk45
@@ -278,17 +294,22 @@ def main() -> None:
     res["speedup_vs_rk45"] = rk45 / per_candidate
     res["speedup_vs_lsoda"] = lsoda / per_candidate
     res["speedup_vs_rk45_2ms"] = rk45 / (secs2 / n)
-    rows += [("solve_ivp RK45 (defaults), 500 candidates",
-              f"{rk45 * n:.1f} s (pamid {secs:.2f} s: {rk45 / per_candidate:.0f}x; "
-              f"at 2 ms {secs2:.2f} s: {res['speedup_vs_rk45_2ms']:.0f}x)"),
-             ("solve_ivp LSODA rtol 1e-6, 500 candidates", f"{lsoda * n:.1f} s ({lsoda / per_candidate:.0f}x)")]
+    rows += [
+        (
+            "solve_ivp RK45 (defaults), 500 candidates",
+            f"{rk45 * n:.1f} s (pamid {secs:.2f} s: {rk45 / per_candidate:.0f}x; "
+            f"at 2 ms {secs2:.2f} s: {res['speedup_vs_rk45_2ms']:.0f}x)",
+        ),
+        ("solve_ivp LSODA rtol 1e-6, 500 candidates", f"{lsoda * n:.1f} s ({lsoda / per_candidate:.0f}x)"),
+    ]
 
     # 3. accuracy of the default step
     for prob, key in ((problem, ""), (problem2, "_2ms")):
-        th, pr = accuracy(prob, vals[:50 if args.quick else 500])
+        th, pr = accuracy(prob, vals[: 50 if args.quick else 500])
         res["accuracy_rad" + key], res["accuracy_pa" + key] = th, pr
-        rows.append((f"step {prob.step * 1e3:g} ms vs 0.1 ms RK4, worst over the population",
-                     f"{th:.2e} rad, {pr:.2e} Pa"))
+        rows.append(
+            (f"step {prob.step * 1e3:g} ms vs 0.1 ms RK4, worst over the population", f"{th:.2e} rad, {pr:.2e} Pa")
+        )
 
     # 4. GA generations and the paper's budget
     g_id = ga_generation(problem, n, np.random.default_rng(1))
@@ -300,20 +321,30 @@ def main() -> None:
     tprob.evaluate(np.full((2, 3), 0.5))
     g_tu = ga_generation(tprob, n, np.random.default_rng(1))
     res["ga_generation_tune_s"] = g_tu
-    rows += [("one GA generation, identify (N=500)", f"{g_id:.2f} s"),
-             ("one GA generation, tune-controller (N=500)", f"{g_tu:.2f} s")]
+    rows += [
+        ("one GA generation, identify (N=500)", f"{g_id:.2f} s"),
+        ("one GA generation, tune-controller (N=500)", f"{g_tu:.2f} s"),
+    ]
     full = 10 if args.quick else 1000
     t_paper, r_paper = paper_budget(full)
     res["paper_generations_measured"] = full
     res["paper_measured_s"] = t_paper
     res["paper_fitness"] = r_paper.fitness
-    rows.append((f"paper budget 500 x {full}, configs/paper.yaml as shipped ({step_ms:g} ms, early stop), measured",
-                 f"{t_paper:.0f} s (fitness {r_paper.fitness:.5f})"))
+    rows.append(
+        (
+            f"paper budget 500 x {full}, configs/paper.yaml as shipped ({step_ms:g} ms, early stop), measured",
+            f"{t_paper:.0f} s (fitness {r_paper.fitness:.5f})",
+        )
+    )
     t_exact, r_exact = paper_budget(full, exact=True)
     res["paper_exact_measured_s"] = t_exact
     res["paper_exact_fitness"] = r_exact.fitness
-    rows.append((f"paper budget 500 x {full} without the early stop ({step_ms:g} ms), measured",
-                 f"{t_exact:.0f} s (fitness {r_exact.fitness:.5f})"))
+    rows.append(
+        (
+            f"paper budget 500 x {full} without the early stop ({step_ms:g} ms), measured",
+            f"{t_exact:.0f} s (fitness {r_exact.fitness:.5f})",
+        )
+    )
     # the first generations hold many invalid or unstable candidates, which cost little:
     # an extrapolation from them is a lower bound
     gens = 5 if args.quick else 50
@@ -322,24 +353,37 @@ def main() -> None:
         res[f"paper_{key}_measured_s"] = t_g
         res[f"paper_{key}_generations"] = gens
         res[f"paper_{key}_extrapolated_s"] = t_g / (gens + 1) * 1001
-        rows.append((f"paper budget at {label}, extrapolated from {gens} generations ({t_g:.1f} s; a lower bound)",
-                     f"{res[f'paper_{key}_extrapolated_s']:.0f} s"))
+        rows.append(
+            (
+                f"paper budget at {label}, extrapolated from {gens} generations ({t_g:.1f} s; a lower bound)",
+                f"{res[f'paper_{key}_extrapolated_s']:.0f} s",
+            )
+        )
 
     # 5. closed loop, memory, cache
     secs_cl, steps_cl = closed_loop(n, np.random.default_rng(3))
     res["closed_loop_numba_all"] = steps_cl / secs_cl
     # both at 2 ms steps, 5 per 10 ms sample (configs/tune-quick.yaml)
     res["closed_over_open"] = res["open_loop_numba_all_2ms"] / res["closed_loop_numba_all"]
-    rows.append(("closed loop (HOSMC, two-axis plant, 2 ms), numba", f"{steps_cl / secs_cl:.3g} cand-steps/s "
-                 f"(open loop at 2 ms is {res['closed_over_open']:.2f}x faster)"))
+    rows.append(
+        (
+            "closed loop (HOSMC, two-axis plant, 2 ms), numba",
+            f"{steps_cl / secs_cl:.3g} cand-steps/s (open loop at 2 ms is {res['closed_over_open']:.2f}x faster)",
+        )
+    )
     mem = {m: peak_memory(problem, m, np.random.default_rng(4)) for m in (500, 2000)}
     res["peak_memory_bytes"] = mem
-    rows.append(("peak memory of a population evaluation",
-                 ", ".join(f"N={k}: {v / 1e6:.2f} MB" for k, v in mem.items())))
+    rows.append(
+        ("peak memory of a population evaluation", ", ".join(f"N={k}: {v / 1e6:.2f} MB" for k, v in mem.items()))
+    )
     sp = second_process()
     res["second_process"] = sp
-    rows.append(("fresh process: import + first evaluation", ", ".join(
-        f"{d['seconds']:.1f} s ({d['cache_hits']} cache hits, {d['cache_misses']} misses)" for d in sp)))
+    rows.append(
+        (
+            "fresh process: import + first evaluation",
+            ", ".join(f"{d['seconds']:.1f} s ({d['cache_hits']} cache hits, {d['cache_misses']} misses)" for d in sp),
+        )
+    )
 
     width = max(len(r[0]) for r in rows)
     print(f"pamid benchmark on {res['machine']['cpu']} ({res['machine']['cores']} cores), numba {numba.__version__}")

@@ -27,8 +27,12 @@ def _identify(name, **overrides):
     import pamid
 
     r = pamid.identify(CONFIGS / f"{name}.yaml", overrides=overrides or None)
-    return {"fitness": repr(float(r.fitness)), "params": {k: repr(v) for k, v in r.params.items()},
-            "generations": int(r.generations), "evaluations": int(r.evaluations)}
+    return {
+        "fitness": repr(float(r.fitness)),
+        "params": {k: repr(v) for k, v in r.params.items()},
+        "generations": int(r.generations),
+        "evaluations": int(r.evaluations),
+    }
 
 
 def _control(name):

@@ -80,12 +80,28 @@ def elbow(plots: Path | None) -> list[dict]:
         idx = np.clip(np.searchsorted(d["time_s"].to_numpy(), t, side="right") - 1, 0, len(d) - 1)
         dp = (d["p1_cmd_bar"] - d["p2_cmd_bar"]).to_numpy()[idx]
         lin, lin_sim = linear_model_rmse(t, dp, theta)
-        rows.append({"run": path.stem, "used_for_fit": used, "window_s": [round(win[0], 2), round(win[1], 2)],
-                     "duration_s": round(win[1] - win[0], 1), "pamid_rmse_rad": res.rmse["theta"],
-                     "linear_rmse_rad": lin, "status": res.metrics["logs"][path.stem]["status"]})
+        rows.append(
+            {
+                "run": path.stem,
+                "used_for_fit": used,
+                "window_s": [round(win[0], 2), round(win[1], 2)],
+                "duration_s": round(win[1] - win[0], 1),
+                "pamid_rmse_rad": res.rmse["theta"],
+                "linear_rmse_rad": lin,
+                "status": res.metrics["logs"][path.stem]["status"],
+            }
+        )
         if plots is not None:
-            _plot_elbow(plots / f"elbow_{path.stem}.png", t, theta, tr["theta_simulated"].to_numpy(), lin_sim,
-                        path.stem, res.rmse["theta"], lin)
+            _plot_elbow(
+                plots / f"elbow_{path.stem}.png",
+                t,
+                theta,
+                tr["theta_simulated"].to_numpy(),
+                lin_sim,
+                path.stem,
+                res.rmse["theta"],
+                lin,
+            )
     return rows
 
 
@@ -126,8 +142,13 @@ def tanks(plots: Path | None) -> dict:
     tr = full.traces
     second = tr["time_s"].to_numpy() > 2044.0
     e2 = tr["y_measured"].to_numpy()[second] - tr["y_simulated"].to_numpy()[second]
-    out.update({"cv_fit_half_rmse_V": fit.rmse["y"], "cv_second_half_rmse_V": float(np.sqrt(np.mean(e2 ** 2))),
-                "cv_time_s": time.perf_counter() - t0})
+    out.update(
+        {
+            "cv_fit_half_rmse_V": fit.rmse["y"],
+            "cv_second_half_rmse_V": float(np.sqrt(np.mean(e2**2))),
+            "cv_time_s": time.perf_counter() - t0,
+        }
+    )
     test = api.simulate(cfg, params, log=DATA / "cascaded-tanks" / "test_input.csv")
     ts = test.traces
     out["test_output_range_V"] = [float(ts["y_simulated"].min()), float(ts["y_simulated"].max())]
@@ -141,8 +162,13 @@ def tanks(plots: Path | None) -> dict:
         et = est.traces
         axes[0].plot(et["time_s"], et["y_measured"], "k-", lw=1.0, label="measured")
         axes[0].plot(et["time_s"], et["y_simulated"], "C3--", lw=1.0, label=f"simulated ({est.rmse['y']:.3f} V)")
-        axes[0].plot(tr["time_s"], tr["y_simulated"], "C2:", lw=1.0,
-                     label=f"fitted on the first half ({out['cv_second_half_rmse_V']:.3f} V on the second)")
+        axes[0].plot(
+            tr["time_s"],
+            tr["y_simulated"],
+            "C2:",
+            lw=1.0,
+            label=f"fitted on the first half ({out['cv_second_half_rmse_V']:.3f} V on the second)",
+        )
         axes[0].axvline(2044.0, color="0.6", lw=0.8)
         axes[0].set_title("estimation record", loc="left", fontsize="medium")
         axes[1].plot(ts["time_s"], ts["y_simulated"], "C3-", lw=1.0, label="simulated from test_input.csv")
@@ -171,20 +197,35 @@ def main(argv=None) -> int:
     print("| run | fit? | window [s] | pamid RMSE [rad] | H(s) RMSE [rad] |")
     print("|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['run']} | {'fit' if r['used_for_fit'] else 'held out'} | {r['window_s'][0]:.1f}-"
-              f"{r['window_s'][1]:.1f} | {r['pamid_rmse_rad']:.4f} | {r['linear_rmse_rad']:.3f} |")
+        print(
+            f"| {r['run']} | {'fit' if r['used_for_fit'] else 'held out'} | {r['window_s'][0]:.1f}-"
+            f"{r['window_s'][1]:.1f} | {r['pamid_rmse_rad']:.4f} | {r['linear_rmse_rad']:.3f} |"
+        )
     errs = np.array([r["pamid_rmse_rad"] for r in held])
     med = float(np.median(errs))
     worst = max(held, key=lambda r: r["pamid_rmse_rad"])
-    print(f"\nheld-out runs: {len(held)}; pamid median {med:.4f} rad, mean {errs.mean():.4f}, "
-          f"{int((errs <= 0.03).sum())} of {len(held)} at or below 0.03 rad, worst {worst['pamid_rmse_rad']:.4f} "
-          f"({worst['run']}); H(s) median {np.median([r['linear_rmse_rad'] for r in held]):.3f} rad")
+    print(
+        f"\nheld-out runs: {len(held)}; pamid median {med:.4f} rad, mean {errs.mean():.4f}, "
+        f"{int((errs <= 0.03).sum())} of {len(held)} at or below 0.03 rad, worst {worst['pamid_rmse_rad']:.4f} "
+        f"({worst['run']}); H(s) median {np.median([r['linear_rmse_rad'] for r in held]):.3f} rad"
+    )
     tk = tanks(args.plots)
-    print(f"\ncascaded tanks: estimation RMSE {tk['estimation_rmse_V']:.4f} V; cross-validation: fit on the "
-          f"first half {tk['cv_fit_half_rmse_V']:.4f} V, second half {tk['cv_second_half_rmse_V']:.4f} V "
-          f"({tk['cv_time_s']:.0f} s)")
-    args.out.write_text(json.dumps({"elbow": rows, "elbow_held_out_median_rad": med,
-                                     "elbow_held_out_mean_rad": float(errs.mean()), "tanks": tk}, indent=1))
+    print(
+        f"\ncascaded tanks: estimation RMSE {tk['estimation_rmse_V']:.4f} V; cross-validation: fit on the "
+        f"first half {tk['cv_fit_half_rmse_V']:.4f} V, second half {tk['cv_second_half_rmse_V']:.4f} V "
+        f"({tk['cv_time_s']:.0f} s)"
+    )
+    args.out.write_text(
+        json.dumps(
+            {
+                "elbow": rows,
+                "elbow_held_out_median_rad": med,
+                "elbow_held_out_mean_rad": float(errs.mean()),
+                "tanks": tk,
+            },
+            indent=1,
+        )
+    )
     print(f"wrote {args.out}")
     return 0
 

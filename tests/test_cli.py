@@ -35,8 +35,16 @@ def test_identify_end_to_end(tiny_config, tmp_path):
     assert res.exit_code == 0, res.output
     out = tmp_path / "out"
     names = {p.name for p in out.iterdir()}
-    assert {"params.yaml", "metrics.json", "history.parquet", "traces.parquet", "fit_short.png", "fit_long.png",
-            "convergence.png", "summary.md"} <= names
+    assert {
+        "params.yaml",
+        "metrics.json",
+        "history.parquet",
+        "traces.parquet",
+        "fit_short.png",
+        "fit_long.png",
+        "convergence.png",
+        "summary.md",
+    } <= names
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["logs"]) == {"short", "long"}
     for log in metrics["logs"].values():
@@ -48,16 +56,25 @@ def test_identify_end_to_end(tiny_config, tmp_path):
     assert hist["generation"].tolist() == [0, 1, 2, 3]
     assert np.all(np.diff(hist["best"]) >= 0)  # elitism
     traces = pd.read_parquet(out / "traces.parquet")
-    assert list(traces.columns) == ["log", "time_s", "theta1_measured", "theta1_simulated", "p_left_measured",
-                                    "p_left_simulated", "p_right_measured", "p_right_simulated"]
+    assert list(traces.columns) == [
+        "log",
+        "time_s",
+        "theta1_measured",
+        "theta1_simulated",
+        "p_left_measured",
+        "p_left_simulated",
+        "p_right_measured",
+        "p_right_simulated",
+    ]
     assert len(traces) == 2 * 301
     params = yaml.safe_load((out / "params.yaml").read_text())
     assert params["fitness"] == pytest.approx(metrics["fitness"])
     assert params["units"]["J_S"] == "kg mm^2"
 
     # the written parameters replay to the same metrics through simulate
-    res = runner.invoke(app, ["simulate", str(tiny_config), "--params", str(out / "params.yaml"),
-                              "--out", str(tmp_path / "sim")])
+    res = runner.invoke(
+        app, ["simulate", str(tiny_config), "--params", str(out / "params.yaml"), "--out", str(tmp_path / "sim")]
+    )
     assert res.exit_code == 0, res.output
     sim = json.loads((tmp_path / "sim" / "metrics.json").read_text())
     assert sim["fitness"] == pytest.approx(metrics["fitness"], rel=1e-12)
@@ -108,11 +125,14 @@ def test_synth_writes_logs(tmp_path, root):
     assert res.exit_code == 1 and "file exists" in res.output
 
 
-@pytest.mark.parametrize("args, message", [
-    (["identify", "nope.yaml"], "nope.yaml: config file not found"),
-    (["simulate", "nope.yaml"], "nope.yaml: config file not found"),
-    (["synth", "nope.yaml"], "nope.yaml: config file not found"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["identify", "nope.yaml"], "nope.yaml: config file not found"),
+        (["simulate", "nope.yaml"], "nope.yaml: config file not found"),
+        (["synth", "nope.yaml"], "nope.yaml: config file not found"),
+    ],
+)
 def test_errors_are_one_line_exit_1(args, message):
     res = runner.invoke(app, args)
     assert res.exit_code == 1

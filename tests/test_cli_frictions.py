@@ -23,14 +23,17 @@ def test_help_shows_no_bool_on_flags(command):
     assert "--help" in res.output
 
 
-@pytest.mark.parametrize("command, config, right", [
-    ("identify", "hosmc-paper", "pamid control or tune-controller"),
-    ("simulate", "tune-quick", "pamid control or tune-controller"),
-    ("assess", "hosmc-paper", "pamid control or tune-controller"),
-    ("control", "quickstart", "pamid identify, simulate or assess"),
-    ("tune-controller", "synth-sample", "pamid synth"),
-    ("synth", "quickstart", "pamid identify, simulate or assess"),
-])
+@pytest.mark.parametrize(
+    "command, config, right",
+    [
+        ("identify", "hosmc-paper", "pamid control or tune-controller"),
+        ("simulate", "tune-quick", "pamid control or tune-controller"),
+        ("assess", "hosmc-paper", "pamid control or tune-controller"),
+        ("control", "quickstart", "pamid identify, simulate or assess"),
+        ("tune-controller", "synth-sample", "pamid synth"),
+        ("synth", "quickstart", "pamid identify, simulate or assess"),
+    ],
+)
 def test_config_for_another_command_names_it(root, command, config, right):
     args = [command, str(root / "configs" / f"{config}.yaml")] + (["-p", "x.yaml"] if command == "assess" else [])
     res = runner.invoke(app, args)
@@ -57,12 +60,21 @@ def test_fit_plots_label_gauge_pressures_as_gauge(root):
     from pamid.io.report import plotted_pressures
 
     cfg = load_identify_config(root / "configs" / "quickstart.yaml")
-    df = pd.DataFrame({"log": ["short"] * 2, "time_s": [0.0, 0.01], "theta1_measured": [1.0, 2.0],
-                       "theta1_simulated": [1.0, 2.0], "p_left_measured": [401.3, 101.3],
-                       "p_left_simulated": [400.0, 100.0], "p_right_measured": [201.3, 201.3],
-                       "p_right_simulated": [200.0, 200.0]})
-    result = SimpleNamespace(signals=("theta1", "p_left", "p_right"),
-                             units={"theta1": "deg", "p_left": "kPa", "p_right": "kPa"})
+    df = pd.DataFrame(
+        {
+            "log": ["short"] * 2,
+            "time_s": [0.0, 0.01],
+            "theta1_measured": [1.0, 2.0],
+            "theta1_simulated": [1.0, 2.0],
+            "p_left_measured": [401.3, 101.3],
+            "p_left_simulated": [400.0, 100.0],
+            "p_right_measured": [201.3, 201.3],
+            "p_right_simulated": [200.0, 200.0],
+        }
+    )
+    result = SimpleNamespace(
+        signals=("theta1", "p_left", "p_right"), units={"theta1": "deg", "p_left": "kPa", "p_right": "kPa"}
+    )
     shown, units = plotted_pressures(result, df, "short", cfg)
     assert units == {"theta1": "deg", "p_left": "kPa gauge", "p_right": "kPa gauge"}
     np.testing.assert_allclose(shown["p_left_measured"], [300.0, 0.0])

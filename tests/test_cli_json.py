@@ -43,11 +43,16 @@ def test_identify_json_is_the_run_folders_numbers_and_vv_logs_on_stderr(tiny_con
     assert {"params.yaml", "metrics.json", "history.parquet", "summary.md"} <= set(doc["files"])
     assert all((out / f).is_file() for f in doc["files"])
     err = res.stderr
-    for line in (f"INFO pamid.io.config: config {tiny_config.resolve()}: identify, model pam-arm, 2 experiment(s)",
-                 "INFO pamid.io.logs: log short (", "301 samples", "INFO pamid.api: simulator: numba backend",
-                 "INFO pamid.ga.runner: GA: 9 genes, population 8, 3 generations, seed 3",
-                 "INFO pamid.ga.checkpoint: checkpoint at generation 0 written: ",
-                 "DEBUG pamid.ga.runner: generation 3: best ", "INFO pamid.io.writers: results written: "):
+    for line in (
+        f"INFO pamid.io.config: config {tiny_config.resolve()}: identify, model pam-arm, 2 experiment(s)",
+        "INFO pamid.io.logs: log short (",
+        "301 samples",
+        "INFO pamid.api: simulator: numba backend",
+        "INFO pamid.ga.runner: GA: 9 genes, population 8, 3 generations, seed 3",
+        "INFO pamid.ga.checkpoint: checkpoint at generation 0 written: ",
+        "DEBUG pamid.ga.runner: generation 3: best ",
+        "INFO pamid.io.writers: results written: ",
+    ):
         assert line in err, (line, err)
     assert "gen 3/3" not in err  # --json: no progress display
     assert _no_handler_left()
@@ -94,8 +99,10 @@ def test_json_error_keeps_user_text_as_typed_and_usage_errors_print_nothing_on_s
     name = str(tmp_path / "[bold]a[/bold] :smile:.yaml")
     res = runner.invoke(app, ["simulate", name, "--json"])
     assert res.exit_code == 1
-    assert _one_object(res.stdout) == {"error": f"error: {name}: config file not found (check the path)",
-                                       "exit_code": 1}
+    assert _one_object(res.stdout) == {
+        "error": f"error: {name}: config file not found (check the path)",
+        "exit_code": 1,
+    }
     assert res.stderr.strip() == f"error: {name}: config file not found (check the path)"
     res = runner.invoke(app, ["simulate", "--json"])  # missing argument: typer's usage error, exit 2
     assert res.exit_code == 2 and res.stdout == ""
@@ -134,8 +141,9 @@ def test_tune_controller_and_control_json(tmp_path, root):
     assert doc["command"] == "tune-controller" and doc["fitness"] == metrics["fitness"]
     assert doc["scenarios"] == metrics["scenarios"] and doc["generations"] == 1
     assert doc["gains"] == yaml.safe_load((tmp_path / "tune" / "gains.yaml").read_text())["gains"]
-    res = runner.invoke(app, ["control", str(p), "-g", str(tmp_path / "tune" / "gains.yaml"), "--json",
-                              "-o", str(tmp_path / "c")])
+    res = runner.invoke(
+        app, ["control", str(p), "-g", str(tmp_path / "tune" / "gains.yaml"), "--json", "-o", str(tmp_path / "c")]
+    )
     assert res.exit_code == 0, res.output
     doc = _one_object(res.stdout)
     assert doc["command"] == "control"
@@ -147,8 +155,12 @@ def test_shell_completion_is_on():
     assert "--install-completion" in res.output and "--show-completion" in res.output
     res = runner.invoke(app, ["--show-completion", "bash"])
     assert res.exit_code == 0 and "_PAMID_COMPLETE=complete_bash" in res.output
-    res = runner.invoke(app, [], prog_name="pamid",
-                        env={"_PAMID_COMPLETE": "complete_bash", "COMP_WORDS": "pamid sim", "COMP_CWORD": "1"})
+    res = runner.invoke(
+        app,
+        [],
+        prog_name="pamid",
+        env={"_PAMID_COMPLETE": "complete_bash", "COMP_WORDS": "pamid sim", "COMP_CWORD": "1"},
+    )
     assert res.output.split() == ["simulate"]
 
 
@@ -192,8 +204,9 @@ def test_circle_figure_draws_each_reference_over_its_own_load(tmp_path):
     assert (tmp_path / "circle.png") in paths and (tmp_path / "circle.png").stat().st_size > 0
 
 
-@pytest.mark.parametrize("command", ["identify", "simulate", "assess", "synth", "control", "tune-controller",
-                                     "example", "reproduce"])
+@pytest.mark.parametrize(
+    "command", ["identify", "simulate", "assess", "synth", "control", "tune-controller", "example", "reproduce"]
+)
 def test_every_command_takes_json_and_verbose(command):
     res = runner.invoke(app, [command, "--help"], terminal_width=200)
     assert res.exit_code == 0
@@ -205,8 +218,12 @@ def test_reproduce_json_is_its_metrics(tmp_path, monkeypatch):
     here: the experiments themselves are the slow test of tests/test_reproduce.py)."""
     import pamid.reproduce
 
-    m = {"quick": True, "elapsed_s": 1.5, "trends": [{"claim": "x", "paper": True, "nominal": False,
-                                                      "realistic": True}], "values": {"t6.20ms.rmse": {"nominal": 0.1}}}
+    m = {
+        "quick": True,
+        "elapsed_s": 1.5,
+        "trends": [{"claim": "x", "paper": True, "nominal": False, "realistic": True}],
+        "values": {"t6.20ms.rmse": {"nominal": 0.1}},
+    }
 
     def fake(quick, out_dir, force, log):
         log("Table 6: [red]not markup[/red]")

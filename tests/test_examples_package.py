@@ -39,8 +39,9 @@ def test_packaged_logs_are_the_repository_logs(root):
     for name in ("sample_short.csv", "sample_long.csv"):
         if not (root / "data" / name).is_file():
             pytest.skip("not a checkout")
-        assert (data / name).read_bytes() == (root / "data" / name).read_bytes(), \
+        assert (data / name).read_bytes() == (root / "data" / name).read_bytes(), (
             f"src/pamid/examples/data/{name} differs from data/{name}: copy it over"
+        )
 
 
 def test_write_every_example_loads(tmp_path):

@@ -47,8 +47,17 @@ __all__ = ["identify", "simulate", "synth", "load_config", "PamidError", "__vers
 
 
 def __getattr__(name):  # lazy: importing pamid stays cheap (no numba compile, no pandas)
-    if name in ("identify", "simulate", "synth", "control", "tune_controller", "build_problem", "load_params",
-                "IdentificationResult", "SimulationResult"):
+    if name in (
+        "identify",
+        "simulate",
+        "synth",
+        "control",
+        "tune_controller",
+        "build_problem",
+        "load_params",
+        "IdentificationResult",
+        "SimulationResult",
+    ):
         from pamid import api
 
         return getattr(api, name)

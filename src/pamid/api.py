@@ -31,9 +31,23 @@ from pamid.models.arm import ARM_PARAMS
 from pamid.models.base import ParamSpec
 from pamid.sim.status import Status
 
-__all__ = ["assess", "validate", "IdentificationResult", "SimulationResult", "ControlResult", "TuningResult",
-           "build_problem", "identify", "simulate", "control", "tune_controller", "load_gains",
-           "synth", "load_params", "Progress"]
+__all__ = [
+    "assess",
+    "validate",
+    "IdentificationResult",
+    "SimulationResult",
+    "ControlResult",
+    "TuningResult",
+    "build_problem",
+    "identify",
+    "simulate",
+    "control",
+    "tune_controller",
+    "load_gains",
+    "synth",
+    "load_params",
+    "Progress",
+]
 
 SIGNALS = ("theta1", "p_left", "p_right")
 
@@ -141,11 +155,13 @@ class IdentificationResult(SimulationResult, GARecord):
 
 # ---------------------------------------------------------------- building blocks
 
+
 def _as_config(config: IdentifyConfig | str | Path, overrides: Mapping | None = None) -> IdentifyConfig:
     if isinstance(config, IdentifyConfig):
         if overrides:
             data = config.model_dump(exclude={"source"}, exclude_unset=True)
             from pamid.io.config import _merge  # local: a private helper of the config module
+
             cfg = IdentifyConfig.model_validate(_merge(data, dict(overrides)))
             cfg.source = config.source
             return cfg
@@ -159,8 +175,9 @@ def report_signals(cfg: IdentifyConfig) -> tuple[str, ...]:
     return cfg.descriptor.report_names(cfg)
 
 
-def build_problem(config: IdentifyConfig | str | Path, *, overrides: Mapping | None = None,
-                  outputs_optional: bool = False) -> IdentificationProblem:
+def build_problem(
+    config: IdentifyConfig | str | Path, *, overrides: Mapping | None = None, outputs_optional: bool = False
+) -> IdentificationProblem:
     """Load the logs of a config and build its :class:`IdentificationProblem`.
 
     ``overrides`` is merged into the config as in :func:`identify` (e.g.
@@ -187,8 +204,9 @@ def build_problem(config: IdentifyConfig | str | Path, *, overrides: Mapping | N
     weights = np.array([fit.weights[s] for s in names])
     spec = FitnessSpec(signals=names, units=units, scales=scales, weights=weights, variant=fit.variant)
     lower, upper, fixed, _ = cfg.bounds()
-    problem = IdentificationProblem(model, experiments, spec, lower, upper, fixed,
-                                    step=cfg.simulator.step_ms * 1e-3, backend=cfg.simulator.backend)
+    problem = IdentificationProblem(
+        model, experiments, spec, lower, upper, fixed, step=cfg.simulator.step_ms * 1e-3, backend=cfg.simulator.backend
+    )
     _warn_implausible_sampling(problem, cfg)
     return problem
 
@@ -208,11 +226,14 @@ def _warn_implausible_sampling(problem: IdentificationProblem, cfg: IdentifyConf
 
     for e, sub, exp in zip(problem.experiments, problem.substeps, cfg.experiments, strict=True):
         if e.dt >= SLOW_SAMPLE_S and sub >= SLOW_SAMPLE_STEPS:
-            warnings.warn(PamidWarning(
-                f"{exp.log}: the log's median sample interval is {e.dt:g} s ({sub:,} RK4 steps of "
-                f"simulator.step_ms {cfg.simulator.step_ms:g}), implausibly slow for the model: "
-                "is the time column in milliseconds declared as seconds? (then set its format.time.unit to ms)"),
-                stacklevel=2)
+            warnings.warn(
+                PamidWarning(
+                    f"{exp.log}: the log's median sample interval is {e.dt:g} s ({sub:,} RK4 steps of "
+                    f"simulator.step_ms {cfg.simulator.step_ms:g}), implausibly slow for the model: "
+                    "is the time column in milliseconds declared as seconds? (then set its format.time.unit to ms)"
+                ),
+                stacklevel=2,
+            )
 
 
 def _set_threads(cfg: IdentifyConfig) -> None:
@@ -226,8 +247,9 @@ def _set_threads(cfg: IdentifyConfig) -> None:
             import numba
 
             threads = numba.get_num_threads()
-        _log.info("simulator: %s backend, %d thread(s), RK4 step %g ms", cfg.simulator.backend, threads,
-                  cfg.simulator.step_ms)
+        _log.info(
+            "simulator: %s backend, %d thread(s), RK4 step %g ms", cfg.simulator.backend, threads, cfg.simulator.step_ms
+        )
 
 
 def _report_order(problem: IdentificationProblem) -> list[int]:
@@ -257,9 +279,11 @@ def _replay_report(problem: IdentificationProblem, values: np.ndarray) -> tuple[
             cols[f"{signals[j]}_measured"] = s["measured"][:, j] if s["used"][j] else np.full(len(s["time"]), nan)
             cols[f"{signals[j]}_simulated"] = s["simulated"][:, j]
         frames.append(pd.DataFrame(cols))
-        logs[s["name"]] = {"rmse": {signals[j]: s["rmse"].get(signals[j], nan) for j in order},
-                           "fit_percent": {signals[j]: s["fit_percent"].get(signals[j], nan) for j in order},
-                           "status": Status(s["status"]).label}
+        logs[s["name"]] = {
+            "rmse": {signals[j]: s["rmse"].get(signals[j], nan) for j in order},
+            "fit_percent": {signals[j]: s["fit_percent"].get(signals[j], nan) for j in order},
+            "status": Status(s["status"]).label,
+        }
     measured_any = any(bool(np.any(s["used"])) for s in sims)
     fitness = float(ev.fitness[0]) if measured_any else nan
     pooled = {signals[j]: (float(ev.rmse[0, j]) if measured_any else nan) for j in order}
@@ -276,6 +300,7 @@ def _signals(problem: IdentificationProblem) -> tuple[str, ...]:
 
 
 # ---------------------------------------------------------------- the search
+
 
 def _negate(f: float) -> float:
     return -f
@@ -302,17 +327,35 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
                 executor = cluster.chunk_evaluator(objective, takes_cutoff=g.cutoff_quantile is not None)
             if method is not None:
                 polisher = cluster.polisher(objective, fixed, method, g.polish.maxiter, polish_loss)
-        return run_search(problem.evaluate, problem.dim, g.options(), cfg.seed, fixed=fixed,
-                          checkpoint_every=g.checkpoint_every, polish_method=method, polish_maxiter=g.polish.maxiter,
-                          polish_loss=polish_loss, islands=islands, executor=executor, polisher=polisher,
-                          batch_evaluate=batch, **kw)
+        return run_search(
+            problem.evaluate,
+            problem.dim,
+            g.options(),
+            cfg.seed,
+            fixed=fixed,
+            checkpoint_every=g.checkpoint_every,
+            polish_method=method,
+            polish_maxiter=g.polish.maxiter,
+            polish_loss=polish_loss,
+            islands=islands,
+            executor=executor,
+            polisher=polisher,
+            batch_evaluate=batch,
+            **kw,
+        )
 
 
 # ---------------------------------------------------------------- identify
 
-def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None = None,
-             progress: Callable[[Progress], Any] | None = None, checkpoint_dir: str | Path | None = None,
-             resume: str | Path | None = None) -> IdentificationResult:
+
+def identify(
+    config: IdentifyConfig | str | Path,
+    *,
+    overrides: Mapping | None = None,
+    progress: Callable[[Progress], Any] | None = None,
+    checkpoint_dir: str | Path | None = None,
+    resume: str | Path | None = None,
+) -> IdentificationResult:
     """Identify the arm's parameters from the logs of ``config`` with the GA.
 
     Parameters
@@ -344,9 +387,19 @@ def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None =
         ev = problem.evaluate_params(problem.decode(best_x[None, :]))
         return dict(zip(problem.fitness_spec.signals, map(float, ev.rmse[0]), strict=True))
 
-    run = _search(problem, cfg, initial=seeds, progress=progress, describe=describe,
-                  fingerprint=fingerprint(cfg, [e.log for e in cfg.experiments]), checkpoint_dir=checkpoint_dir,
-                  resume=resume, settings=fingerprint_settings(cfg), polish_loss=inverse_loss, polish_progress=True)
+    run = _search(
+        problem,
+        cfg,
+        initial=seeds,
+        progress=progress,
+        describe=describe,
+        fingerprint=fingerprint(cfg, [e.log for e in cfg.experiments]),
+        checkpoint_dir=checkpoint_dir,
+        resume=resume,
+        settings=fingerprint_settings(cfg),
+        polish_loss=inverse_loss,
+        polish_progress=True,
+    )
     res, best_x, evaluations, polish_info = run.ga, run.x, run.evaluations, run.polish
     elapsed = run.elapsed_s
     values = problem.decode(best_x[None, :])[0]
@@ -355,17 +408,34 @@ def identify(config: IdentifyConfig | str | Path, *, overrides: Mapping | None =
     trust = _trust(cfg, problem, values, elapsed, fitness)
     history = pd.DataFrame(res.history)
     return IdentificationResult(
-        params=problem.spec.as_dict(values), fitness=fitness, rmse=pooled, metrics=metrics, traces=traces,
-        units=_units(problem), model=cfg.model_name, spec=problem.spec,
-        reference_label=cfg.descriptor.reference_label, signals=_signals(problem),
-        history=history, success=bool(res.success) and fitness > 0,
-        message=res.message, generations=int(res.generations), evaluations=evaluations, elapsed_s=elapsed,
+        params=problem.spec.as_dict(values),
+        fitness=fitness,
+        rmse=pooled,
+        metrics=metrics,
+        traces=traces,
+        units=_units(problem),
+        model=cfg.model_name,
+        spec=problem.spec,
+        reference_label=cfg.descriptor.reference_label,
+        signals=_signals(problem),
+        history=history,
+        success=bool(res.success) and fitness > 0,
+        message=res.message,
+        generations=int(res.generations),
+        evaluations=evaluations,
+        elapsed_s=elapsed,
         bounds={p.name: (float(problem.lower[i]), float(problem.upper[i])) for i, p in enumerate(problem.spec)},
-        fixed=dict(fixed), polish=polish_info, step_check=step_check, seed=cfg.seed, **trust)
+        fixed=dict(fixed),
+        polish=polish_info,
+        step_check=step_check,
+        seed=cfg.seed,
+        **trust,
+    )
 
 
-def _trust(cfg: IdentifyConfig, problem: IdentificationProblem, values: np.ndarray, search_s: float,
-           fitness: float) -> dict:
+def _trust(
+    cfg: IdentifyConfig, problem: IdentificationProblem, values: np.ndarray, search_s: float, fitness: float
+) -> dict:
     """What identify adds after the search: the uncertainty (covariance always when enabled, the
     profiles when ``uncertainty.profiles`` allows: ``auto`` runs them when the whole assessment is
     predicted to cost at most ``uncertainty.budget`` of the search's time), the residual tests,
@@ -373,8 +443,12 @@ def _trust(cfg: IdentifyConfig, problem: IdentificationProblem, values: np.ndarr
     from pamid.identification.diagnostics import residual_tests, training_envelope
     from pamid.identification.uncertainty import assess, profile_candidates
 
-    out: dict = {"envelope": training_envelope(problem), "validation": None, "uncertainty": None,
-                 "uncertainty_note": ""}
+    out: dict = {
+        "envelope": training_envelope(problem),
+        "validation": None,
+        "uncertainty": None,
+        "uncertainty_note": "",
+    }
     ok = fitness > 0 and math.isfinite(fitness)
     out["residual_tests"] = residual_tests(problem, values) if ok else None
     uc = cfg.uncertainty
@@ -386,8 +460,10 @@ def _trust(cfg: IdentifyConfig, problem: IdentificationProblem, values: np.ndarr
         if run_profiles:
             a = assess(problem, values, profiles=True, grid=uc.grid)
         else:
-            out["uncertainty_note"] = (f"profiles not computed (predicted {predicted:.3g} s, over "
-                                       f"{100 * uc.budget:g} % of the search's {search_s:.3g} s): run pamid assess")
+            out["uncertainty_note"] = (
+                f"profiles not computed (predicted {predicted:.3g} s, over "
+                f"{100 * uc.budget:g} % of the search's {search_s:.3g} s): run pamid assess"
+            )
         a.search_s = search_s
         out["uncertainty"] = a
     if cfg.validation:
@@ -403,8 +479,11 @@ def validate(config: IdentifyConfig | str | Path, values) -> dict:
 
     cfg = _as_config(config)
     if not cfg.validation:
-        raise ConfigError("the config has no validation logs", where="validation",
-                          hint="list held-out logs under validation: (same schema as experiments:)")
+        raise ConfigError(
+            "the config has no validation logs",
+            where="validation",
+            hint="list held-out logs under validation: (same schema as experiments:)",
+        )
     vcfg = cfg.model_copy(update={"experiments": list(cfg.validation)})
     problem = build_problem(vcfg)
     if isinstance(values, Mapping):
@@ -412,12 +491,23 @@ def validate(config: IdentifyConfig | str | Path, values) -> dict:
     values = np.asarray(values, dtype=float)
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     ok = fitness > 0 and math.isfinite(fitness)
-    return {"fitness": fitness, "rmse": pooled, "logs": metrics["logs"],
-            "residual_tests": residual_tests(problem, values) if ok else None, "traces": traces}
+    return {
+        "fitness": fitness,
+        "rmse": pooled,
+        "logs": metrics["logs"],
+        "residual_tests": residual_tests(problem, values) if ok else None,
+        "traces": traces,
+    }
 
 
-def assess(config: IdentifyConfig | str | Path, params: Mapping[str, float] | str | Path, *,
-           overrides: Mapping | None = None, profiles: bool = True, grid: int | None = None):
+def assess(
+    config: IdentifyConfig | str | Path,
+    params: Mapping[str, float] | str | Path,
+    *,
+    overrides: Mapping | None = None,
+    profiles: bool = True,
+    grid: int | None = None,
+):
     """The uncertainty of a parameter set on the config's training logs (see
     :func:`pamid.identification.uncertainty.assess`), with the residual tests and, when the
     config has them, the validation scores.
@@ -440,12 +530,18 @@ def assess(config: IdentifyConfig | str | Path, params: Mapping[str, float] | st
     lo, hi = problem.lower, problem.upper
     out = [n for i, n in enumerate(problem.names) if not lo[i] <= values[i] <= hi[i]]
     if out:
-        raise ConfigError(f"parameter {out[0]} lies outside the config's search range", where=str(params),
-                          hint="assess a parameter set identified with this config")
+        raise ConfigError(
+            f"parameter {out[0]} lies outside the config's search range",
+            where=str(params),
+            hint="assess a parameter set identified with this config",
+        )
     a = _assess(problem, values, profiles=profiles, grid=grid or cfg.uncertainty.grid)
     fitness = float(problem.evaluate_params(values[None, :]).fitness[0])
-    extra = {"fitness": fitness, "residual_tests": residual_tests(problem, values) if fitness > 0 else None,
-             "validation": validate(cfg, values) if cfg.validation else None}
+    extra = {
+        "fitness": fitness,
+        "residual_tests": residual_tests(problem, values) if fitness > 0 else None,
+        "validation": validate(cfg, values) if cfg.validation else None,
+    }
     return a, extra
 
 
@@ -455,16 +551,29 @@ def half_step_check(problem: IdentificationProblem, values: np.ndarray, fitness:
     nothing to compare (a worst-fitness, i.e. invalid or unstable, set)."""
     if not (fitness > 0 and math.isfinite(fitness)):
         return None
-    half = IdentificationProblem(problem.model, problem.experiments, problem.fitness_spec, problem.lower,
-                                 problem.upper, problem.fixed, step=problem.step, backend=problem.backend)
+    half = IdentificationProblem(
+        problem.model,
+        problem.experiments,
+        problem.fitness_spec,
+        problem.lower,
+        problem.upper,
+        problem.fixed,
+        step=problem.step,
+        backend=problem.backend,
+    )
     half.substeps = [2 * s for s in problem.substeps]
     f2 = float(half.evaluate_params(values[None, :]).fitness[0])
     steps = sorted({e.dt / s * 1e3 for e, s in zip(problem.experiments, problem.substeps, strict=True)})
-    return {"step_ms": steps[-1], "fitness": float(fitness), "fitness_half_step": f2,
-            "relative_change": float(abs(f2 - fitness) / fitness)}
+    return {
+        "step_ms": steps[-1],
+        "fitness": float(fitness),
+        "fitness_half_step": f2,
+        "relative_change": float(abs(f2 - fitness) / fitness),
+    }
 
 
 # ---------------------------------------------------------------- simulate
+
 
 def _read_named_values(path: str | Path, key: str, known, what: str) -> dict[str, float]:
     """``{name: float}`` from a YAML file's ``key`` section (or the whole file when it has none);
@@ -480,8 +589,11 @@ def _read_named_values(path: str | Path, key: str, known, what: str) -> dict[str
         name = str(name)
         if known is not None and name not in known:
             close = difflib.get_close_matches(name, list(known), n=1)
-            raise ConfigError(f"unknown {what} {shown(name)}", where=f"{path}: {key}",
-                              hint=(f"did you mean {close[0]!r}? " if close else "") + f"known: {', '.join(known)}")
+            raise ConfigError(
+                f"unknown {what} {shown(name)}",
+                where=f"{path}: {key}",
+                hint=(f"did you mean {close[0]!r}? " if close else "") + f"known: {', '.join(known)}",
+            )
         if isinstance(v, dict):
             v = v.get("value")
         try:
@@ -505,13 +617,21 @@ def load_params(path: str | Path, spec: ParamSpec = ARM_PARAMS, model: str | Non
         data = read_yaml(path)
         named = data.get("model") if isinstance(data.get("parameters"), dict) else None
         if named is not None and named != model:
-            raise ConfigError(f"the parameter file is for model {named!r}, the config's model is {model!r}",
-                              where=f"{path}: model", hint="pass the params.yaml identified with this config")
+            raise ConfigError(
+                f"the parameter file is for model {named!r}, the config's model is {model!r}",
+                where=f"{path}: model",
+                hint="pass the params.yaml identified with this config",
+            )
     return _read_named_values(path, "parameters", spec.names, "parameter")
 
 
-def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | str | Path | None = None,
-             *, overrides: Mapping | None = None, log: str | Path | list | tuple | None = None) -> SimulationResult:
+def simulate(
+    config: IdentifyConfig | str | Path,
+    params: Mapping[str, float] | str | Path | None = None,
+    *,
+    overrides: Mapping | None = None,
+    log: str | Path | list | tuple | None = None,
+) -> SimulationResult:
     """Replay the config's logs with one parameter set through the fitness's code path.
 
     Parameters
@@ -540,18 +660,21 @@ def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | 
         logs = [Path(x) for x in log] if isinstance(log, (list, tuple)) else [Path(log)]
         stems = [p.stem for p in logs]
         names = [st if stems.count(st) == 1 else f"{st}-{i + 1}" for i, st in enumerate(stems)]
-        exps = [first.model_copy(update={"log": p, "name": n, "window": None})
-                for p, n in zip(logs, names, strict=True)]
+        exps = [
+            first.model_copy(update={"log": p, "name": n, "window": None}) for p, n in zip(logs, names, strict=True)
+        ]
         cfg = cfg.model_copy(update={"experiments": exps})
     _set_threads(cfg)
     try:
         problem = build_problem(cfg, outputs_optional=log is not None)
     except PamidError as exc:
         if log is not None and "non-uniform sampling" in exc.what:
-            raise type(exc)(exc.what, where=exc.where,
-                            hint="a --log file is read with the settings of the config's first experiment: set "
-                                 "`resample: true` there to resample it onto a uniform grid, or fix the logger"
-                            ) from None
+            raise type(exc)(
+                exc.what,
+                where=exc.where,
+                hint="a --log file is read with the settings of the config's first experiment: set "
+                "`resample: true` there to resample it onto a uniform grid, or fix the logger",
+            ) from None
         raise
     if params is None:
         given: Mapping[str, float] = {}
@@ -569,16 +692,31 @@ def simulate(config: IdentifyConfig | str | Path, params: Mapping[str, float] | 
 
         env = read_envelope(params)
         excursions = envelope_excursions(problem, env) if env is not None else None
-    return SimulationResult(params=problem.spec.as_dict(values), fitness=fitness, rmse=pooled,
-                            metrics=metrics, traces=traces, units=_units(problem), model=cfg.model_name,
-                            reference_label=cfg.descriptor.reference_label,
-                            spec=problem.spec, signals=_signals(problem), excursions=excursions)
+    return SimulationResult(
+        params=problem.spec.as_dict(values),
+        fitness=fitness,
+        rmse=pooled,
+        metrics=metrics,
+        traces=traces,
+        units=_units(problem),
+        model=cfg.model_name,
+        reference_label=cfg.descriptor.reference_label,
+        spec=problem.spec,
+        signals=_signals(problem),
+        excursions=excursions,
+    )
 
 
 # ---------------------------------------------------------------- synth
 
-def synth(config: SynthConfig | str | Path, *, overrides: Mapping | None = None,
-          out_dir: str | Path | None = None, force: bool = False) -> list[Path]:
+
+def synth(
+    config: SynthConfig | str | Path,
+    *,
+    overrides: Mapping | None = None,
+    out_dir: str | Path | None = None,
+    force: bool = False,
+) -> list[Path]:
     """Write synthetic logs made from a parameter set and an excitation; returns their paths.
 
     The model's own generator (the arm: ``excitation:``) or, with ``inputs:``, open-loop
@@ -590,21 +728,22 @@ def synth(config: SynthConfig | str | Path, *, overrides: Mapping | None = None,
     from pamid.sim.replay import substeps_for
     from pamid.synthesis.openloop import open_loop_logs
 
-    cfg = (config if isinstance(config, SynthConfig)
-           else load_synth_config(config, dict(overrides) if overrides else None))
+    cfg = (
+        config if isinstance(config, SynthConfig) else load_synth_config(config, dict(overrides) if overrides else None)
+    )
     desc = cfg.descriptor
     model = cfg.build_model()
     spec = model.params
-    given = (load_params(cfg.parameters, spec, desc.name) if isinstance(cfg.parameters, Path)
-             else dict(cfg.parameters))
+    given = load_params(cfg.parameters, spec, desc.name) if isinstance(cfg.parameters, Path) else dict(cfg.parameters)
     theta_si = spec.to_si(spec.from_dict(given))
     rng = np.random.default_rng(cfg.seed)
     dt = cfg.sample_time_ms * 1e-3
     sub = substeps_for(dt, cfg.step_ms * 1e-3)
     out = Path(out_dir) if out_dir is not None else cfg.output_dir
     if out.exists() and not out.is_dir():
-        raise OutputError("output path exists and is not a directory", where=str(out),
-                          hint="give --out a folder for the logs")
+        raise OutputError(
+            "output path exists and is not a directory", where=str(out), hint="give --out a folder for the logs"
+        )
     targets = [lg.path if lg.path.is_absolute() else out / lg.path for lg in cfg.logs]
     for path in targets:
         if path.exists() and not force:
@@ -619,6 +758,7 @@ def synth(config: SynthConfig | str | Path, *, overrides: Mapping | None = None,
 
 
 # ---------------------------------------------------------------- control
+
 
 @dataclass
 class ControlResult:
@@ -685,9 +825,11 @@ def _tuning_problem(cfg):
     for name, v in cfg.controller.fixed.items():
         i = spec.gains.index(name)
         if not lower[i] <= v <= upper[i]:
-            raise ConfigError(f"fixed value {v} lies outside its bounds [{lower[i]:g}, {upper[i]:g}]",
-                              where=f"{cfg.source}: controller.fixed.{name}",
-                              hint=f"widen controller.bounds.{name} or change the value")
+            raise ConfigError(
+                f"fixed value {v} lies outside its bounds [{lower[i]:g}, {upper[i]:g}]",
+                where=f"{cfg.source}: controller.fixed.{name}",
+                hint=f"widen controller.bounds.{name} or change the value",
+            )
     return TuningProblem(spec, build_scenarios(cfg), lower, upper, cfg.controller.fixed, cfg.controller.error_unit)
 
 
@@ -723,8 +865,9 @@ def load_gains(path: str | Path) -> dict[str, float]:
     return _read_named_values(path, "gains", None, "gain")
 
 
-def control(config, gains: Mapping[str, float] | str | Path | None = None, *,
-            overrides: Mapping | None = None) -> ControlResult:
+def control(
+    config, gains: Mapping[str, float] | str | Path | None = None, *, overrides: Mapping | None = None
+) -> ControlResult:
     """Run the config's controller on its scenarios (closed loop).
 
     ``gains`` (a mapping or a gains file) overrides the config's ``controller.gains``; names
@@ -741,19 +884,33 @@ def control(config, gains: Mapping[str, float] | str | Path | None = None, *,
         given = load_gains(gains) if isinstance(gains, (str, Path)) else dict(gains)
         for k in given:
             if k not in spec.gains:
-                raise ConfigError(f"unknown gain {k!r} for {spec.name}", where="gains",
-                                  hint=f"its gains are {', '.join(spec.gains)}")
+                raise ConfigError(
+                    f"unknown gain {k!r} for {spec.name}", where="gains", hint=f"its gains are {', '.join(spec.gains)}"
+                )
         values.update(given)
     vec = np.array([values[g] for g in spec.gains])
     cost, scen, traces = problem.report(vec)
     excursions = _control_excursions(cfg, problem, traces)
-    return ControlResult(controller=spec.name, gains=values, cost=cost, metrics=_metrics_with(scen, cost, excursions),
-                         traces=traces, tracked=cfg.adapter.tracked, adapter=cfg.adapter, excursions=excursions)
+    return ControlResult(
+        controller=spec.name,
+        gains=values,
+        cost=cost,
+        metrics=_metrics_with(scen, cost, excursions),
+        traces=traces,
+        tracked=cfg.adapter.tracked,
+        adapter=cfg.adapter,
+        excursions=excursions,
+    )
 
 
-def tune_controller(config, *, overrides: Mapping | None = None,
-                    progress: Callable[[Progress], Any] | None = None, checkpoint_dir: str | Path | None = None,
-                    resume: str | Path | None = None) -> TuningResult:
+def tune_controller(
+    config,
+    *,
+    overrides: Mapping | None = None,
+    progress: Callable[[Progress], Any] | None = None,
+    checkpoint_dir: str | Path | None = None,
+    resume: str | Path | None = None,
+) -> TuningResult:
     """Tune the config's controller with the GA over its scenarios (cost: the weighted RMSE of the
     tracked angle, deg).
 
@@ -769,21 +926,38 @@ def tune_controller(config, *, overrides: Mapping | None = None,
     seeds = problem.encode([start[n] for n in spec.gains]) if cfg.controller.gains else None
     t0 = time.perf_counter()
     files = [s.reference.file for s in cfg.scenarios if s.reference.file is not None]
-    run = _search(problem, cfg, initial=seeds, progress=progress, display=_negate,
-                  fingerprint=fingerprint(cfg, files), checkpoint_dir=checkpoint_dir, resume=resume,
-                  settings=fingerprint_settings(cfg))
+    run = _search(
+        problem,
+        cfg,
+        initial=seeds,
+        progress=progress,
+        display=_negate,
+        fingerprint=fingerprint(cfg, files),
+        checkpoint_dir=checkpoint_dir,
+        resume=resume,
+        settings=fingerprint_settings(cfg),
+    )
     res, best_x, evaluations = run.ga, run.x, run.evaluations
     values = problem.decode(best_x[None, :])[0]
     cost, scen, traces = problem.report(values)
     excursions = _control_excursions(cfg, problem, traces)
     history = pd.DataFrame(res.history)
     history[["best", "mean"]] = -history[["best", "mean"]]  # in cost terms: weighted RMSE (deg), lower is better
-    return TuningResult(controller=spec.name, gains=dict(zip(spec.gains, map(float, values), strict=True)), cost=cost,
-                        metrics=_metrics_with(scen, cost, excursions), traces=traces, tracked=cfg.adapter.tracked,
-                        adapter=cfg.adapter, excursions=excursions,
-                        history=history, success=bool(res.success) and math.isfinite(cost),
-                        message=res.message, generations=int(res.generations), evaluations=evaluations,
-                        elapsed_s=time.perf_counter() - t0,
-                        bounds={n: (float(problem.lower[i]), float(problem.upper[i]))
-                                for i, n in enumerate(spec.gains)},
-                        seed=cfg.seed)
+    return TuningResult(
+        controller=spec.name,
+        gains=dict(zip(spec.gains, map(float, values), strict=True)),
+        cost=cost,
+        metrics=_metrics_with(scen, cost, excursions),
+        traces=traces,
+        tracked=cfg.adapter.tracked,
+        adapter=cfg.adapter,
+        excursions=excursions,
+        history=history,
+        success=bool(res.success) and math.isfinite(cost),
+        message=res.message,
+        generations=int(res.generations),
+        evaluations=evaluations,
+        elapsed_s=time.perf_counter() - t0,
+        bounds={n: (float(problem.lower[i]), float(problem.upper[i])) for i, n in enumerate(spec.gains)},
+        seed=cfg.seed,
+    )

@@ -50,7 +50,7 @@ _flags_without_type()
 app = typer.Typer(
     name="pamid",
     help="Identify the physics of a PAM-actuated robot arm from logged traces, and tune its "
-         "controllers. Every command is driven by a YAML config; see docs/config.md.",
+    "controllers. Every command is driven by a YAML config; see docs/config.md.",
     add_completion=True,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -63,26 +63,54 @@ ConfigArg = typer.Argument(..., help="YAML experiment config (see docs/config.md
 OutOpt = typer.Option(None, "--out", "-o", help="Output directory (default: the config's output_dir).")
 ForceOpt = typer.Option(False, "--force", "-f", help="Write into an existing, non-empty output directory.")
 # whole numbers are read as text and converted in the command, so that a bad value is one error line
-SeedOpt = typer.Option(None, "--seed", metavar="INTEGER", show_default=False,
-                       help="Override the config's seed (same seed, same result).")
-PopulationOpt = typer.Option(None, "--population", metavar="INTEGER", show_default=False,
-                             help="Override ga.population.")
-GenerationsOpt = typer.Option(None, "--generations", metavar="INTEGER", show_default=False,
-                              help="Override ga.generations.")
-SchedulerOpt = typer.Option(None, "--scheduler", metavar="ADDRESS", show_default=False,
-                            help="Run the search on the Dask cluster of this scheduler (tcp://HOST:8786); "
-                                 "replaces the config's compute section. Same result as in this process.")
-WorkersOpt = typer.Option(None, "--workers", metavar="INTEGER", show_default=False,
-                          help="Run the search on a local Dask cluster of this many worker processes; replaces "
-                               "the config's compute section. Same result as in this process.")
-ResumeOpt = typer.Option(None, "--resume", help="Continue an interrupted run from the checkpoint in its output "
-                                                "directory DIR (same config); results go to DIR.")
+SeedOpt = typer.Option(
+    None, "--seed", metavar="INTEGER", show_default=False, help="Override the config's seed (same seed, same result)."
+)
+PopulationOpt = typer.Option(
+    None, "--population", metavar="INTEGER", show_default=False, help="Override ga.population."
+)
+GenerationsOpt = typer.Option(
+    None, "--generations", metavar="INTEGER", show_default=False, help="Override ga.generations."
+)
+SchedulerOpt = typer.Option(
+    None,
+    "--scheduler",
+    metavar="ADDRESS",
+    show_default=False,
+    help="Run the search on the Dask cluster of this scheduler (tcp://HOST:8786); "
+    "replaces the config's compute section. Same result as in this process.",
+)
+WorkersOpt = typer.Option(
+    None,
+    "--workers",
+    metavar="INTEGER",
+    show_default=False,
+    help="Run the search on a local Dask cluster of this many worker processes; replaces "
+    "the config's compute section. Same result as in this process.",
+)
+ResumeOpt = typer.Option(
+    None,
+    "--resume",
+    help="Continue an interrupted run from the checkpoint in its output "
+    "directory DIR (same config); results go to DIR.",
+)
 QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress display; print only the result line.")
-JsonOpt = typer.Option(False, "--json", help="Print the result as one JSON object on stdout and nothing else (no "
-                                             "progress, no tables); warnings stay on stderr; an error is also "
-                                             "{\"error\": ...} on stdout.")
-VerboseOpt = typer.Option(0, "--verbose", "-v", count=True, show_default=False, metavar="",
-                          help="Log what pamid does on stderr: -v for INFO, -vv for DEBUG.")
+JsonOpt = typer.Option(
+    False,
+    "--json",
+    help="Print the result as one JSON object on stdout and nothing else (no "
+    "progress, no tables); warnings stay on stderr; an error is also "
+    '{"error": ...} on stdout.',
+)
+VerboseOpt = typer.Option(
+    0,
+    "--verbose",
+    "-v",
+    count=True,
+    show_default=False,
+    metavar="",
+    help="Log what pamid does on stderr: -v for INFO, -vv for DEBUG.",
+)
 
 
 def _whole(value: str | None, option: str) -> int | None:
@@ -113,10 +141,13 @@ def _version(value: bool) -> None:
 
 
 @app.callback()
-def _main(ctx: typer.Context,
-          version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                       help="Print pamid's version and exit."),
-          verbose: int = VerboseOpt) -> None:
+def _main(
+    ctx: typer.Context,
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print pamid's version and exit."
+    ),
+    verbose: int = VerboseOpt,
+) -> None:
     """Identify the physics of a PAM-actuated robot arm from logged traces, and tune its
     controllers. Every command is driven by a YAML config; see docs/config.md and
     docs/controllers.md."""
@@ -225,15 +256,21 @@ def _friendly_errors(*, json_output: bool = False, verbose: int = 0):
         raise fail(f"error: {exc.one_line()}", 1) from None
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP outside the GA (no checkpoint to save)
         signum = signal_number(exc)
-        err.print(f"[bold red]interrupted[/] ({escape(signal_name(signum))}); no result files were written",
-                  highlight=False, soft_wrap=True)
+        err.print(
+            f"[bold red]interrupted[/] ({escape(signal_name(signum))}); no result files were written",
+            highlight=False,
+            soft_wrap=True,
+        )
         raise fail(f"interrupted ({signal_name(signum)}); no result files were written", exit_code(signum)) from None
     except typer.Exit:
         raise
     except Exception as exc:  # a bug, not a user mistake: still one line
-        err.print(f"[bold red]internal error:[/] {escape(f'{type(exc).__name__}: {exc}')} "
-                  "(please report this with your config)",
-                  highlight=False, soft_wrap=True)
+        err.print(
+            f"[bold red]internal error:[/] {escape(f'{type(exc).__name__}: {exc}')} "
+            "(please report this with your config)",
+            highlight=False,
+            soft_wrap=True,
+        )
         raise fail(f"internal error: {type(exc).__name__}: {exc}", 1) from None
     finally:
         if main and previous is not None:
@@ -251,9 +288,15 @@ def _ga_progress(total: int, quiet: bool, describe):
         return
     from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    bar = Progress(TextColumn("[bold]{task.fields[label]}"), BarColumn(),
-                   TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
-                   TimeRemainingColumn(), console=err)
+    bar = Progress(
+        TextColumn("[bold]{task.fields[label]}"),
+        BarColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=err,
+    )
     with bar:
         task = bar.add_task("ga", total=total, info="", label=f"gen {0:>4}/{total}")
         polish_task: list[TaskID] = []
@@ -286,11 +329,13 @@ def _progress_lines(total: int, describe, every_s: float = 5.0):
         if getattr(p, "phase", "ga") == "polish":
             if now - last_polish[0] >= every_s:
                 last_polish[0] = now
-                err.print(f"polish: {p.generation} evaluations, best {p.best_fitness:.5g} ({now - t0:.0f} s)",
-                          highlight=False, soft_wrap=True)
+                err.print(
+                    f"polish: {p.generation} evaluations, best {p.best_fitness:.5g} ({now - t0:.0f} s)",
+                    highlight=False,
+                    soft_wrap=True,
+                )
         elif p.generation % step == 0 or p.generation == total:
-            err.print(f"gen {p.generation}/{total}: {describe(p)} ({now - t0:.0f} s)", highlight=False,
-                      soft_wrap=True)
+            err.print(f"gen {p.generation}/{total}: {describe(p)} ({now - t0:.0f} s)", highlight=False, soft_wrap=True)
         return False
 
     return progress
@@ -332,12 +377,18 @@ def _run_folder(out_dir, default, resume, force, command: str):
 
     if resume is not None:
         if out_dir is not None and Path(out_dir).resolve() != Path(resume).resolve():
-            raise PamidError("--out and --resume name different folders", where="--resume",
-                             hint="a resumed run writes into the folder it resumes")
+            raise PamidError(
+                "--out and --resume name different folders",
+                where="--resume",
+                hint="a resumed run writes into the folder it resumes",
+            )
         target = Path(resume)
         if not target.is_dir():
-            raise CheckpointError("no checkpoint found: the folder does not exist", where=str(target),
-                                  hint="pass the output directory of an interrupted run to --resume")
+            raise CheckpointError(
+                "no checkpoint found: the folder does not exist",
+                where=str(target),
+                hint="pass the output directory of an interrupted run to --resume",
+            )
         with lock_folder(target, command):
             yield target, target / "checkpoint"
         return
@@ -346,12 +397,18 @@ def _run_folder(out_dir, default, resume, force, command: str):
         state, gen = _folder_state(target)
         at = f" (checkpoint at generation {gen})" if gen is not None else ""
         if not force and state == "interrupted":
-            raise PamidError(f"the output directory holds an interrupted run{at}", where=str(target),
-                             hint=f"continue it with --resume {target}, or pass --force to start afresh")
+            raise PamidError(
+                f"the output directory holds an interrupted run{at}",
+                where=str(target),
+                hint=f"continue it with --resume {target}, or pass --force to start afresh",
+            )
         if not force and state == "finished":
-            raise PamidError("the output directory holds the results of a finished run", where=str(target),
-                             hint="choose another --out, pass --force to replace them, or continue the run with "
-                                  f"--resume {target} and a larger --generations")
+            raise PamidError(
+                "the output directory holds the results of a finished run",
+                where=str(target),
+                hint="choose another --out, pass --force to replace them, or continue the run with "
+                f"--resume {target} and a larger --generations",
+            )
         prepare_output_dir(target, force)  # refuse early, before the long run
         yield target, target / "checkpoint"
 
@@ -371,7 +428,8 @@ def _no_valid_candidate(result, where: str, what: str) -> OptimizerError:
         f"scored the worst fitness ({what}); nothing was identified and no result files were written",
         where=where,
         hint="every parameter set was invalid or its simulation left the physical range: check the bounds, the "
-             "logs' values and units, and the fitness weights")
+        "logs' values and units, and the fitness weights",
+    )
 
 
 def _own_set(target: Path, command: str) -> bool:
@@ -389,12 +447,25 @@ def _own_set(target: Path, command: str) -> bool:
 def _result_doc(command: str, result, path: Path) -> dict:
     """The ``--json`` object of identify and simulate: the numbers of the tables and of the
     result line (those of metrics.json and params.yaml), the results folder and its files."""
-    doc = {"command": command, "fitness": result.fitness, "units": result.units, "rmse": result.rmse,
-           "params": result.params, "logs": result.metrics["logs"]}
+    doc = {
+        "command": command,
+        "fitness": result.fitness,
+        "units": result.units,
+        "rmse": result.rmse,
+        "params": result.params,
+        "logs": result.metrics["logs"],
+    }
     if command == "identify":
-        doc.update(success=result.success, message=result.message, generations=result.generations,
-                   evaluations=result.evaluations, elapsed_s=result.elapsed_s, seed=result.seed,
-                   polish=result.polish, step_check=result.step_check)
+        doc.update(
+            success=result.success,
+            message=result.message,
+            generations=result.generations,
+            evaluations=result.evaluations,
+            elapsed_s=result.elapsed_s,
+            seed=result.seed,
+            polish=result.polish,
+            step_check=result.step_check,
+        )
     if getattr(result, "excursions", None):
         doc["envelope_excursions"] = result.excursions
     return {**doc, "results": str(path), "files": _set_files(path)}
@@ -403,11 +474,23 @@ def _result_doc(command: str, result, path: Path) -> dict:
 def _control_doc(command: str, result, path: Path) -> dict:
     """The ``--json`` object of control and tune-controller (the numbers of metrics.json and
     gains.yaml, the results folder and its files)."""
-    doc = {"command": command, "controller": result.controller, "fitness": result.cost, "tracked": result.tracked,
-           "gains": result.gains, "scenarios": result.metrics["scenarios"]}
+    doc = {
+        "command": command,
+        "controller": result.controller,
+        "fitness": result.cost,
+        "tracked": result.tracked,
+        "gains": result.gains,
+        "scenarios": result.metrics["scenarios"],
+    }
     if command == "tune-controller":
-        doc.update(success=result.success, message=result.message, generations=result.generations,
-                   evaluations=result.evaluations, elapsed_s=result.elapsed_s, seed=result.seed)
+        doc.update(
+            success=result.success,
+            message=result.message,
+            generations=result.generations,
+            evaluations=result.evaluations,
+            elapsed_s=result.elapsed_s,
+            seed=result.seed,
+        )
     return {**doc, "results": str(path), "files": _set_files(path)}
 
 
@@ -432,8 +515,9 @@ def _print_summary(result, title: str) -> None:
     for s in signals:
         m.add_column(escape(f"fit {s} [%]"), justify="right")
     for name, lm in result.metrics["logs"].items():
-        m.add_row(escape(name), *(_fmt(lm["rmse"][s]) for s in signals),
-                  *(f"{lm['fit_percent'][s]:.2f}" for s in signals))
+        m.add_row(
+            escape(name), *(_fmt(lm["rmse"][s]) for s in signals), *(f"{lm['fit_percent'][s]:.2f}" for s in signals)
+        )
     out.print(m)
 
 
@@ -454,14 +538,19 @@ def _with_compute(cfg, scheduler: str | None, workers: str | None):
     from pamid.io.config import ComputeConfig
 
     if scheduler is not None and workers is not None:
-        raise PamidError("give --scheduler or --workers, not both", where="--scheduler",
-                         hint="--scheduler uses a running cluster, --workers starts a local one")
+        raise PamidError(
+            "give --scheduler or --workers, not both",
+            where="--scheduler",
+            hint="--scheduler uses a running cluster, --workers starts a local one",
+        )
     n = _whole(workers, "--workers")
     try:
         compute = ComputeConfig(scheduler=scheduler, workers=n)
     except ValidationError as exc:
-        raise PamidError(exc.errors()[0]["msg"].removeprefix("Value error, "),
-                         where="--scheduler" if scheduler is not None else "--workers") from None
+        raise PamidError(
+            exc.errors()[0]["msg"].removeprefix("Value error, "),
+            where="--scheduler" if scheduler is not None else "--workers",
+        ) from None
     return cfg.model_copy(update={"compute": compute})
 
 
@@ -492,10 +581,16 @@ def identify(
         from pamid.io.config import load_identify_config
         from pamid.io.report import write_identification
 
-        overrides = {"seed": _whole(seed, "--seed"), "ga": {"population": _whole(population, "--population"),
-                                                            "generations": _whole(generations, "--generations")}}
+        overrides = {
+            "seed": _whole(seed, "--seed"),
+            "ga": {
+                "population": _whole(population, "--population"),
+                "generations": _whole(generations, "--generations"),
+            },
+        }
         cfg = _with_compute(load_identify_config(config, overrides), scheduler, workers)
         with _run_folder(out_dir, cfg.output_dir, resume, force, "pamid identify") as (target, ckpt):
+
             def describe(p):
                 return f"best {p.best_fitness:.5g}, RMSE " + ", ".join(f"{k} {v:.4g}" for k, v in p.rmse.items())
 
@@ -514,25 +609,38 @@ def identify(
             err.print(f"[yellow]warning:[/] the search did not succeed: {escape(result.message)}", soft_wrap=True)
         sc = result.step_check
         if sc and sc["relative_change"] > 0.01:
-            err.print(f"[yellow]warning:[/] the fitness changes by {100 * sc['relative_change']:.3g} % with half the "
-                      f"RK4 step ({sc['fitness']:.6g} -> {sc['fitness_half_step']:.6g}): the identified parameters "
-                      f"make the model stiff for simulator.step_ms {sc['step_ms']:g}; lower it (or narrow the bounds) "
-                      "and rerun", highlight=False, soft_wrap=True)
+            err.print(
+                f"[yellow]warning:[/] the fitness changes by {100 * sc['relative_change']:.3g} % with half the "
+                f"RK4 step ({sc['fitness']:.6g} -> {sc['fitness_half_step']:.6g}): the identified parameters "
+                f"make the model stiff for simulator.step_ms {sc['step_ms']:g}; lower it (or narrow the bounds) "
+                "and rerun",
+                highlight=False,
+                soft_wrap=True,
+            )
 
 
 @app.command()
 def simulate(
     config: Path = ConfigArg,
-    params: Path | None = typer.Option(None, "--params", "-p",
-                                       help="Parameter file (params.yaml from identify, or name: value); "
-                                            "default: the model's defaults (the arm: Table 4)."),
-    log: list[Path] | None = typer.Option(None, "--log", "-l",
-                                          help="Replay this log (read with the config's column mapping) instead "
-                                               "of the config's experiments; repeat for several logs; for pam-joint "
-                                               "and cascaded-tanks it may hold only the inputs (the arm needs its "
-                                               "pressures)."),
-    out_dir: Path | None = typer.Option(None, "--out", "-o",
-                                        help="Output directory (default: the config's output_dir + '-simulate')."),
+    params: Path | None = typer.Option(
+        None,
+        "--params",
+        "-p",
+        help="Parameter file (params.yaml from identify, or name: value); "
+        "default: the model's defaults (the arm: Table 4).",
+    ),
+    log: list[Path] | None = typer.Option(
+        None,
+        "--log",
+        "-l",
+        help="Replay this log (read with the config's column mapping) instead "
+        "of the config's experiments; repeat for several logs; for pam-joint "
+        "and cascaded-tanks it may hold only the inputs (the arm needs its "
+        "pressures).",
+    ),
+    out_dir: Path | None = typer.Option(
+        None, "--out", "-o", help="Output directory (default: the config's output_dir + '-simulate')."
+    ),
     force: bool = ForceOpt,
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Print only the result line (no tables)."),
     json_output: bool = JsonOpt,
@@ -566,15 +674,20 @@ def simulate(
         else:
             if not quiet:
                 _print_summary(result, "simulation")
-            fit = ("n/a (no measured outputs in the log)" if result.fitness != result.fitness
-                   else f"{result.fitness:.6g}")
+            fit = (
+                "n/a (no measured outputs in the log)" if result.fitness != result.fitness else f"{result.fitness:.6g}"
+            )
             out.print(f"fitness {fit}; results in {escape(str(path))}", highlight=False)
         _warn_envelope(result.excursions)
         bad = {n: m["status"] for n, m in result.metrics["logs"].items() if m["status"] != "ok"}
         if bad:
-            err.print("[yellow]warning:[/] "
-                      + escape(", ".join(f"log {n}: the parameter set is {st}" for n, st in bad.items()))
-                      + " (it scores the worst fitness; check the parameter values)", highlight=False, soft_wrap=True)
+            err.print(
+                "[yellow]warning:[/] "
+                + escape(", ".join(f"log {n}: the parameter set is {st}" for n, st in bad.items()))
+                + " (it scores the worst fitness; check the parameter values)",
+                highlight=False,
+                soft_wrap=True,
+            )
 
 
 def _warn_envelope(excursions) -> None:
@@ -582,16 +695,21 @@ def _warn_envelope(excursions) -> None:
     if excursions:
         from pamid.identification.diagnostics import excursion_text
 
-        err.print("[yellow]warning:[/] outside the training envelope (extrapolation): "
-                  + escape("; ".join(excursion_text(x) for x in excursions)), highlight=False, soft_wrap=True)
+        err.print(
+            "[yellow]warning:[/] outside the training envelope (extrapolation): "
+            + escape("; ".join(excursion_text(x) for x in excursions)),
+            highlight=False,
+            soft_wrap=True,
+        )
 
 
 @app.command()
 def assess(
     config: Path = ConfigArg,
     params: Path = typer.Option(..., "--params", "-p", help="Parameter file (params.yaml from identify)."),
-    out_dir: Path | None = typer.Option(None, "--out", "-o",
-                                        help="Output directory (default: the config's output_dir + '-assess')."),
+    out_dir: Path | None = typer.Option(
+        None, "--out", "-o", help="Output directory (default: the config's output_dir + '-assess')."
+    ),
     no_profiles: bool = typer.Option(False, "--no-profiles", help="Only the covariance (no profile likelihoods)."),
     force: bool = ForceOpt,
     json_output: bool = JsonOpt,
@@ -617,9 +735,19 @@ def assess(
             a, extra = api.assess(cfg, params, profiles=not no_profiles)
             path = write_assessment(a, extra, target, cfg, force=True)
         if json_output:
-            _emit({"command": "assess", "fitness": extra.get("fitness"), **a.document(), "notes": a.notes(),
-                   "residual_tests": extra.get("residual_tests"), "evaluations": a.evaluations,
-                   "elapsed_s": a.elapsed_s, "results": str(path), "files": _set_files(path)})
+            _emit(
+                {
+                    "command": "assess",
+                    "fitness": extra.get("fitness"),
+                    **a.document(),
+                    "notes": a.notes(),
+                    "residual_tests": extra.get("residual_tests"),
+                    "evaluations": a.evaluations,
+                    "elapsed_s": a.elapsed_s,
+                    "results": str(path),
+                    "files": _set_files(path),
+                }
+            )
             return
         t = Table(title=f"assessment ({a.evaluations} candidates, {a.elapsed_s:.1f} s)", show_edge=False)
         for col in ("parameter", "value", "std", "95 % interval", "profile 95 %", "determined"):
@@ -628,9 +756,14 @@ def assess(
         for i, n in enumerate(a.names):
             d = doc[n]
             pci = "-" if d["profile_ci95"] is None else f"[{d['profile_ci95'][0]:.5g}, {d['profile_ci95'][1]:.5g}]"
-            t.add_row(escape(n), f"{d['value']:.6g}", "inf" if d["std"] is None else f"{d['std']:.3g}",
-                      f"[{d['ci95'][0]:.5g}, {d['ci95'][1]:.5g}]", pci,
-                      ("weakly" if a.weak[i] else "yes") if d["determined"] else "no")
+            t.add_row(
+                escape(n),
+                f"{d['value']:.6g}",
+                "inf" if d["std"] is None else f"{d['std']:.3g}",
+                f"[{d['ci95'][0]:.5g}, {d['ci95'][1]:.5g}]",
+                pci,
+                ("weakly" if a.weak[i] else "yes") if d["determined"] else "no",
+            )
         out.print(t)
         for note in a.notes():
             out.print(f"- {escape(note)}", highlight=False)
@@ -660,8 +793,9 @@ def synth(
         cfg = load_synth_config(config, {"seed": _whole(seed, "--seed")})
         folder = Path(out_dir) if out_dir is not None else cfg.output_dir
         if folder.exists() and not folder.is_dir():
-            raise OutputError("output path exists and is not a directory", where=str(folder),
-                              hint="give --out a folder for the logs")
+            raise OutputError(
+                "output path exists and is not a directory", where=str(folder), hint="give --out a folder for the logs"
+            )
         with _locked(folder, "pamid synth"):
             with _status(f"simulating {len(cfg.logs)} log(s)", quiet):
                 paths = api.synth(cfg, out_dir=out_dir, force=force)
@@ -685,8 +819,9 @@ def _status(text: str, quiet: bool):
 def _print_control(result) -> None:
     from pamid.io.report import control_columns
 
-    t = Table(title=f"{result.controller}: " + ", ".join(f"{k} {v:.5g}" for k, v in result.gains.items()),
-              show_edge=False)
+    t = Table(
+        title=f"{result.controller}: " + ", ".join(f"{k} {v:.5g}" for k, v in result.gains.items()), show_edge=False
+    )
     header, rows = control_columns(result)
     for col in header:
         t.add_column(escape(col), justify="left" if col == "scenario" else "right")
@@ -698,18 +833,26 @@ def _print_control(result) -> None:
 def _warn_unstable(result) -> None:
     bad = [n for n, m in result.metrics["scenarios"].items() if not m.get("stable", True)]
     if bad:
-        hint = (getattr(result.adapter, "stability_hint", "")
-                or "check the reference's amplitude and unit, and the gains")
-        err.print(f"[yellow]warning:[/] unstable closed loop in scenario(s) {escape(', '.join(bad))}: "
-                  f"the plant left its physical range ({escape(hint)})", highlight=False, soft_wrap=True)
+        hint = (
+            getattr(result.adapter, "stability_hint", "") or "check the reference's amplitude and unit, and the gains"
+        )
+        err.print(
+            f"[yellow]warning:[/] unstable closed loop in scenario(s) {escape(', '.join(bad))}: "
+            f"the plant left its physical range ({escape(hint)})",
+            highlight=False,
+            soft_wrap=True,
+        )
 
 
 @app.command()
 def control(
     config: Path = ConfigArg,
-    gains: Path | None = typer.Option(None, "--gains", "-g",
-                                      help="Gains file (gains.yaml from tune-controller, or name: value); "
-                                           "default: the config's controller.gains."),
+    gains: Path | None = typer.Option(
+        None,
+        "--gains",
+        "-g",
+        help="Gains file (gains.yaml from tune-controller, or name: value); default: the config's controller.gains.",
+    ),
     out_dir: Path | None = OutOpt,
     force: bool = ForceOpt,
     json_output: bool = JsonOpt,
@@ -739,8 +882,10 @@ def control(
             _emit(_control_doc("control", result, path))
         else:
             _print_control(result)
-            out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; "
-                      f"results in {escape(str(path))}", highlight=False)
+            out.print(
+                f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}",
+                highlight=False,
+            )
         _warn_envelope(result.excursions)
         _warn_unstable(result)
 
@@ -773,13 +918,22 @@ def tune_controller(
         from pamid.io.control_config import load_control_config
         from pamid.io.report import write_control
 
-        cfg = load_control_config(config, {"seed": _whole(seed, "--seed"), "ga": {
-            "population": _whole(population, "--population"), "generations": _whole(generations, "--generations")}})
+        cfg = load_control_config(
+            config,
+            {
+                "seed": _whole(seed, "--seed"),
+                "ga": {
+                    "population": _whole(population, "--population"),
+                    "generations": _whole(generations, "--generations"),
+                },
+            },
+        )
         cfg = _with_compute(cfg, scheduler, workers)
         with _run_folder(out_dir, cfg.output_dir, resume, force, "pamid tune-controller") as (target, ckpt):
             with _ga_progress(cfg.ga.generations, quiet, lambda p: f"best {p.best_fitness:.5g} deg") as progress:
-                result = api.tune_controller(cfg, progress=progress, checkpoint_dir=ckpt,
-                                             resume=ckpt if resume else None)
+                result = api.tune_controller(
+                    cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None
+                )
             if not math.isfinite(result.cost):
                 raise _no_valid_candidate(result, str(config), "an unstable or invalid closed loop")
             path = write_control(result, target, force=True, title="pamid tune-controller")
@@ -788,8 +942,10 @@ def tune_controller(
         else:
             if not quiet:
                 _print_control(result)
-            out.print(f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; "
-                      f"results in {escape(str(path))}", highlight=False)
+            out.print(
+                f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}",
+                highlight=False,
+            )
         _warn_envelope(result.excursions)
         _warn_unstable(result)
 
@@ -804,10 +960,10 @@ def _print_examples() -> None:
 
 @app.command()
 def example(
-    name: str | None = typer.Argument(None, metavar="NAME", show_default=False,
-                                      help="The example (see --list)."),
-    folder: Path | None = typer.Argument(None, metavar="[DIR]", show_default=False,
-                                         help="A new or empty folder to write (default: NAME)."),
+    name: str | None = typer.Argument(None, metavar="NAME", show_default=False, help="The example (see --list)."),
+    folder: Path | None = typer.Argument(
+        None, metavar="[DIR]", show_default=False, help="A new or empty folder to write (default: NAME)."
+    ),
     list_: bool = typer.Option(False, "--list", help="List the examples and exit."),
     json_output: bool = JsonOpt,
     verbose: int = VerboseOpt,
@@ -819,8 +975,14 @@ def example(
             if json_output:
                 from pamid.examples import EXAMPLES, names
 
-                _emit({"command": "example", "examples": [
-                    {"name": n, "command": EXAMPLES[n].command, "summary": EXAMPLES[n].summary} for n in names()]})
+                _emit(
+                    {
+                        "command": "example",
+                        "examples": [
+                            {"name": n, "command": EXAMPLES[n].command, "summary": EXAMPLES[n].summary} for n in names()
+                        ],
+                    }
+                )
             else:
                 _print_examples()
             return
@@ -830,8 +992,16 @@ def example(
         written = examples.write(name, target)
         e = examples.EXAMPLES[name]
         if json_output:
-            _emit({"command": "example", "name": name, "results": str(target), "files": [str(p) for p in written],
-                   "config": str(written[0]), "run": ["pamid", e.command, str(written[0])]})
+            _emit(
+                {
+                    "command": "example",
+                    "name": name,
+                    "results": str(target),
+                    "files": [str(p) for p in written],
+                    "config": str(written[0]),
+                    "run": ["pamid", e.command, str(written[0])],
+                }
+            )
             return
         for p in written:
             out.print(f"wrote {escape(str(p))}", highlight=False)
@@ -856,14 +1026,26 @@ def reproduce(
         from pamid.reproduce import reproduce as run
         from pamid.reproduce.report import trends
 
-        path = run(quick=quick, out_dir=out_dir, force=force,
-                   log=lambda s: err.print(s, highlight=False, markup=False, soft_wrap=True))
+        path = run(
+            quick=quick,
+            out_dir=out_dir,
+            force=force,
+            log=lambda s: err.print(s, highlight=False, markup=False, soft_wrap=True),
+        )
         m = json.loads((path / "metrics.json").read_text())
         if json_output:
-            _emit({"command": "reproduce", "quick": m["quick"], "elapsed_s": m["elapsed_s"], "results": str(path),
-                   "report": str(path / "report.md"),
-                   "files": sorted(p.name for p in path.iterdir() if p.is_file() and not p.name.startswith(".")),
-                   "trends": m["trends"], "values": m["values"]})
+            _emit(
+                {
+                    "command": "reproduce",
+                    "quick": m["quick"],
+                    "elapsed_s": m["elapsed_s"],
+                    "results": str(path),
+                    "report": str(path / "report.md"),
+                    "files": sorted(p.name for p in path.iterdir() if p.is_file() and not p.name.startswith(".")),
+                    "trends": m["trends"],
+                    "values": m["values"],
+                }
+            )
             return
         for claim, _paper, nominal, _w1, realistic, _w2 in trends(m):
             out.print(f"nominal: {nominal:>13}, realistic: {realistic:>13}  {claim}", highlight=False)

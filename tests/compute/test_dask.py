@@ -27,8 +27,7 @@ ISLANDS = {"count": 4, "migration_every": 2, "migrants": 1, "restart_after": 4}
 
 def _dask(*args) -> list[str]:
     exe = Path(sys.executable).with_name("dask")
-    return [str(exe), *args] if exe.exists() else [sys.executable, "-m", "distributed.cli.dask_" + args[0],
-                                                  *args[1:]]
+    return [str(exe), *args] if exe.exists() else [sys.executable, "-m", "distributed.cli.dask_" + args[0], *args[1:]]
 
 
 def _wait_for(pred, timeout: float, what: str) -> None:
@@ -48,17 +47,40 @@ def cluster(tmp_path_factory):
     procs = []
 
     def start(args, log):
-        procs.append(subprocess.Popen(args, stdout=open(d / log, "wb"), stderr=subprocess.STDOUT, env=env,
-                                      start_new_session=True))
+        procs.append(
+            subprocess.Popen(
+                args, stdout=open(d / log, "wb"), stderr=subprocess.STDOUT, env=env, start_new_session=True
+            )
+        )
         return procs[-1]
 
     try:
-        start(_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                    "--scheduler-file", str(sched_file)), "scheduler.log")
+        start(
+            _dask(
+                "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(sched_file)
+            ),
+            "scheduler.log",
+        )
         _wait_for(lambda: sched_file.exists() and sched_file.stat().st_size > 0, 60, "the scheduler start")
         address = json.loads(sched_file.read_text())["address"]
-        workers = [start(_dask("worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                               "--host", "127.0.0.1", "--name", f"w{i}"), f"worker{i}.log") for i in range(2)]
+        workers = [
+            start(
+                _dask(
+                    "worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                    "--name",
+                    f"w{i}",
+                ),
+                f"worker{i}.log",
+            )
+            for i in range(2)
+        ]
         from distributed import Client
 
         with Client(address, timeout=30) as c:
@@ -77,8 +99,14 @@ def config(tmp_path, root):
     for e in cfg["experiments"]:
         e["log"] = str(root / "data" / e["log"].split("/")[-1])
         e["window"] = [0.0, 2.0]
-    cfg["ga"] = {"population": 12, "generations": 6, "cutoff_quantile": 0.5, "checkpoint_every": 2,
-                 "islands": ISLANDS, "polish": {"enabled": True, "maxiter": 8}}
+    cfg["ga"] = {
+        "population": 12,
+        "generations": 6,
+        "cutoff_quantile": 0.5,
+        "checkpoint_every": 2,
+        "islands": ISLANDS,
+        "polish": {"enabled": True, "maxiter": 8},
+    }
     cfg["seed"] = 4
     cfg["output_dir"] = str(tmp_path / "out")
     p = tmp_path / "run.yaml"
@@ -123,8 +151,12 @@ def test_a_worker_killed_mid_run_and_a_client_killed_and_resumed_give_the_same_r
     out = tmp_path / "out"
 
     # 1. the client is killed after its first checkpoint, then resumed
-    p = subprocess.Popen(_cli("identify", config, "--quiet", "--scheduler", cluster["address"]),
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    p = subprocess.Popen(
+        _cli("identify", config, "--quiet", "--scheduler", cluster["address"]),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
     ck = out / "checkpoint" / "checkpoint.json"
     try:
         _wait_for(lambda: _generation(ck) >= 2 or p.poll() is not None, 240, "a checkpoint after generation 0")
@@ -135,16 +167,24 @@ def test_a_worker_killed_mid_run_and_a_client_killed_and_resumed_give_the_same_r
     assert ck.exists()
     gen = json.loads(ck.read_text())["generation"]
     assert 0 < gen < 16
-    r = subprocess.run(_cli("identify", config, "--quiet", "--scheduler", cluster["address"], "--resume", out),
-                       capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        _cli("identify", config, "--quiet", "--scheduler", cluster["address"], "--resume", out),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr
     ref_doc = {k: float(v) for k, v in reference.params.items()}
     assert yaml.safe_load((out / "params.yaml").read_text())["parameters"] == ref_doc
 
     # 2. one worker SIGKILLed while the run goes on: the other finishes the work
     shutil.rmtree(out)
-    p = subprocess.Popen(_cli("identify", config, "--quiet", "--scheduler", cluster["address"]),
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    p = subprocess.Popen(
+        _cli("identify", config, "--quiet", "--scheduler", cluster["address"]),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
     try:
         _wait_for(lambda: _generation(ck) >= 2 or p.poll() is not None, 240, "a checkpoint after generation 0")
         assert p.poll() is None, "the run ended before the worker could be killed"

@@ -113,8 +113,9 @@ def test_closed_loop_plant_matches_scipy_with_the_command_held(held):
         states[k] = x
         if k + 1 == len(u):
             break
-        sol = solve_ivp(f, (0.0, inp.ts), x, method="DOP853", rtol=1e-10, atol=[1e-12, 1e-10, 1e-4, 1e-4, 1e-12],
-                        args=(u[k],))
+        sol = solve_ivp(
+            f, (0.0, inp.ts), x, method="DOP853", rtol=1e-10, atol=[1e-12, 1e-10, 1e-4, 1e-4, 1e-12], args=(u[k],)
+        )
         assert sol.success
         x = sol.y[:, -1]
     assert math.degrees(np.ptp(states[:, 0])) > 5.0  # the joint moves
@@ -168,8 +169,9 @@ def test_joint_smc_by_hand(ch, params):
         return zs + (z - zs) * math.exp(-abs(v) * ts / p["zh"])
 
     def friction(v, z):
-        return ((p["Fc"] + 2 * p["Fp"] * p0) * z / p["zh"]
-                + p["Fs"] * math.exp(-(v / p["ws"]) ** 2) * math.tanh(v / wc))
+        return (p["Fc"] + 2 * p["Fp"] * p0) * z / p["zh"] + p["Fs"] * math.exp(-((v / p["ws"]) ** 2)) * math.tanh(
+            v / wc
+        )
 
     def differential(theta, torque):  # bar, from Tondu's law at p0 +- d / 2
         a, b = 3 / math.tan(p["alpha0"]) ** 2, 1 / math.sin(p["alpha0"]) ** 2
@@ -206,7 +208,7 @@ def test_joint_smc_by_hand(ch, params):
     # the smooth Coulomb friction when the controller's model has no Dahl state
     smooth = ch.copy()
     smooth[E.CTRL_DAHL] = 0.0
-    f = (p["Fc"] + 2 * p["Fp"] * p0 + p["Fs"] * math.exp(-(0.25 / p["ws"]) ** 2)) * math.tanh(0.25 / wc)
+    f = (p["Fc"] + 2 * p["Fp"] * p0 + p["Fs"] * math.exp(-((0.25 / p["ws"]) ** 2))) * math.tanh(0.25 / wc)
     assert laws.joint_friction(0.25, 0.0, smooth) == pytest.approx(f, rel=1e-12)
 
 
@@ -243,8 +245,9 @@ def test_tuned_gains_beat_the_defaults(tmp_path, root, name):
     spec = joint_closed_loop().controllers[cfg["controller"]["type"]]
     # the defaults in the first population
     seeded = {**cfg["controller"], "gains": dict(zip(spec.gains, spec.defaults, strict=True))}
-    p = _config(root, tmp_path, name, simulation={"duration_s": 6.0}, ga={"population": 16, "generations": 6},
-                controller=seeded)
+    p = _config(
+        root, tmp_path, name, simulation={"duration_s": 6.0}, ga={"population": 16, "generations": 6}, controller=seeded
+    )
     default = api.control(p)
     assert default.gains == dict(zip(spec.gains, spec.defaults, strict=True))
     for m in default.metrics["scenarios"].values():
@@ -262,8 +265,16 @@ def test_commands_write_metrics_and_plots(tmp_path, root):
     assert res.exit_code == 0, res.output
     assert "fitness (weighted theta RMSE)" in res.output
     out = tmp_path / "out"
-    assert {"gains.yaml", "metrics.json", "traces.parquet", "summary.md", "history.parquet", "convergence.png",
-            "control_sine.png", "control_steps.png"} <= {f.name for f in out.iterdir()}
+    assert {
+        "gains.yaml",
+        "metrics.json",
+        "traces.parquet",
+        "summary.md",
+        "history.parquet",
+        "convergence.png",
+        "control_sine.png",
+        "control_steps.png",
+    } <= {f.name for f in out.iterdir()}
     res = runner.invoke(app, ["control", str(p), "--gains", str(out / "gains.yaml"), "--out", str(tmp_path / "c")])
     assert res.exit_code == 0, res.output
     assert "theta RMSE" in res.output and "saturated" in res.output
@@ -275,28 +286,48 @@ def test_commands_write_metrics_and_plots(tmp_path, root):
     import pandas as pd
 
     tr = pd.read_parquet(tmp_path / "c" / "traces.parquet")
-    assert ({"theta_ref_deg", "theta_deg", "dp_cmd_bar", "p1_cmd_bar", "p2_cmd_bar", "p1_bar", "p2_bar"}
-            <= set(tr.columns))
+    assert {"theta_ref_deg", "theta_deg", "dp_cmd_bar", "p1_cmd_bar", "p2_cmd_bar", "p1_bar", "p2_bar"} <= set(
+        tr.columns
+    )
     assert (tmp_path / "c" / "control_sine.png").stat().st_size > 10_000
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"theta2_controller": {"kp": 2.0}}, "theta2_controller: applies to model pam-arm only, not pam-joint; remove it"),
-    ({"controller": {"type": "hosmc"}}, "controller.type: unknown controller type 'hosmc' for model pam-joint"),
-    ({"controller": {"type": "tsmc"}}, "use one of pid, pid-standard, smc"),
-    ({"controller": {"gains": {"lambda": 3.0}}}, "controller.gains: unknown gain 'lambda' for pid"),
-    ({"plant": {"mean_presure_bar": 2.0}}, "plant.mean_presure_bar: unknown key"),
-    ({"plant": {"mean_pressure_bar": 4.5}}, "plant: mean_pressure_bar 4.5 must lie inside regulator_bar [0, 4]"),
-    ({"plant": {"parameters": "missing.params.yaml"}}, "parameter file not found"),
-    ({"scenarios": [{"name": "s", "payload_kg": 1.0}]}, "scenarios[0].payload_kg: applies to model pam-arm only"),
-    ({"scenarios": [{"name": "low", "reference": {"kind": "sine", "offset": -20, "amplitude": 5, "unit": "deg"}}]},
-     "scenarios[0].reference (low): the joint cannot be held at -25.0 deg"),
-    ({"scenarios": [{"name": "c", "reference": {"kind": "circle"}}]}, "a circle reference needs a plant with two axes"),
-    ({"constants": {"dead_time_ms": 20}},
-     "constants.dead_time_ms: the closed loop does not model the regulator dead time"),
-    ({"model": "cascaded-tanks", "constants": None, "plant": None},
-     "model: cascaded-tanks cannot be controlled: it has no closed-loop adapter"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (
+            {"theta2_controller": {"kp": 2.0}},
+            "theta2_controller: applies to model pam-arm only, not pam-joint; remove it",
+        ),
+        ({"controller": {"type": "hosmc"}}, "controller.type: unknown controller type 'hosmc' for model pam-joint"),
+        ({"controller": {"type": "tsmc"}}, "use one of pid, pid-standard, smc"),
+        ({"controller": {"gains": {"lambda": 3.0}}}, "controller.gains: unknown gain 'lambda' for pid"),
+        ({"plant": {"mean_presure_bar": 2.0}}, "plant.mean_presure_bar: unknown key"),
+        ({"plant": {"mean_pressure_bar": 4.5}}, "plant: mean_pressure_bar 4.5 must lie inside regulator_bar [0, 4]"),
+        ({"plant": {"parameters": "missing.params.yaml"}}, "parameter file not found"),
+        ({"scenarios": [{"name": "s", "payload_kg": 1.0}]}, "scenarios[0].payload_kg: applies to model pam-arm only"),
+        (
+            {
+                "scenarios": [
+                    {"name": "low", "reference": {"kind": "sine", "offset": -20, "amplitude": 5, "unit": "deg"}}
+                ]
+            },
+            "scenarios[0].reference (low): the joint cannot be held at -25.0 deg",
+        ),
+        (
+            {"scenarios": [{"name": "c", "reference": {"kind": "circle"}}]},
+            "a circle reference needs a plant with two axes",
+        ),
+        (
+            {"constants": {"dead_time_ms": 20}},
+            "constants.dead_time_ms: the closed loop does not model the regulator dead time",
+        ),
+        (
+            {"model": "cascaded-tanks", "constants": None, "plant": None},
+            "model: cascaded-tanks cannot be controlled: it has no closed-loop adapter",
+        ),
+    ],
+)
 def test_config_errors_are_one_line(tmp_path, root, change, message):
     cfg = yaml.safe_load(_config(root, tmp_path, "elbow-pid").read_text())
     for key, value in change.items():

@@ -33,10 +33,15 @@ def _arm_params(path, envelope):
 
 
 def _arm_config(tmp_path, parameters, scenarios, name="arm.yaml"):
-    cfg = {"seed": 0, "output_dir": str(tmp_path / "runs"), "controller": {"type": "pid"},
-           "plant": {"parameters": parameters},
-           "simulation": {"sample_time_ms": 10, "step_ms": 2, "duration_s": 1.0},
-           "scenarios": scenarios, "ga": {"population": 4, "generations": 1}}
+    cfg = {
+        "seed": 0,
+        "output_dir": str(tmp_path / "runs"),
+        "controller": {"type": "pid"},
+        "plant": {"parameters": parameters},
+        "simulation": {"sample_time_ms": 10, "step_ms": 2, "duration_s": 1.0},
+        "scenarios": scenarios,
+        "ga": {"population": 4, "generations": 1},
+    }
     p = tmp_path / name
     p.write_text(yaml.safe_dump(cfg))
     return p
@@ -56,13 +61,24 @@ def sample_envelope(root):
 
 def test_arm_control_names_the_signals_that_leave_the_envelope(tmp_path, root, sample_envelope):
     params = _arm_params(tmp_path / "params.yaml", sample_envelope)
-    cfg = _arm_config(tmp_path, str(params), [
-        {"name": "wide", "theta2_deg": 90, "tau_load_Nm": 0.2,
-         "reference": {"kind": "sine", "amplitude": 0.3, "unit": "rad", "frequency_hz": 0.25}}])
+    cfg = _arm_config(
+        tmp_path,
+        str(params),
+        [
+            {
+                "name": "wide",
+                "theta2_deg": 90,
+                "tau_load_Nm": 0.2,
+                "reference": {"kind": "sine", "amplitude": 0.3, "unit": "rad", "frequency_hz": 0.25},
+            }
+        ],
+    )
     res = runner.invoke(app, ["control", str(cfg), "--out", str(tmp_path / "c")])
     assert res.exit_code == 0, res.output
     (line,) = _warnings(res.output)
-    assert "scenario wide: theta1 reaches" in line and "tau_load reaches 0.2, 0.2 above the training range [0, 0]" in line
+    assert (
+        "scenario wide: theta1 reaches" in line and "tau_load reaches 0.2, 0.2 above the training range [0, 0]" in line
+    )
     m = json.loads((tmp_path / "c" / "metrics.json").read_text())
     got = {(x["signal"], x["side"]): x for x in m["envelope_excursions"]}
     # the training range of theta1: the sample logs' own column, read here
@@ -84,13 +100,18 @@ def test_arm_control_names_the_signals_that_leave_the_envelope(tmp_path, root, s
 
 
 def test_arm_control_inside_the_envelope_or_without_one_says_nothing(tmp_path, root, sample_envelope):
-    wide = {"inputs": {k: [-1e9, 1e9] for k in sample_envelope["inputs"]},
-            "outputs": {k: [-1e9, 1e9] for k in sample_envelope["outputs"]},
-            "units": sample_envelope["units"], "model_names": sample_envelope["model_names"]}
+    wide = {
+        "inputs": {k: [-1e9, 1e9] for k in sample_envelope["inputs"]},
+        "outputs": {k: [-1e9, 1e9] for k in sample_envelope["outputs"]},
+        "units": sample_envelope["units"],
+        "model_names": sample_envelope["model_names"],
+    }
     scen = [{"name": "small", "reference": {"kind": "sine", "amplitude": 0.05, "unit": "rad", "frequency_hz": 0.25}}]
-    for label, parameters in (("inside", str(_arm_params(tmp_path / "wide.yaml", wide))),
-                              ("no envelope", str(_arm_params(tmp_path / "plain.yaml", None))),
-                              ("a mapping", {"J_S": 15000.0})):
+    for label, parameters in (
+        ("inside", str(_arm_params(tmp_path / "wide.yaml", wide))),
+        ("no envelope", str(_arm_params(tmp_path / "plain.yaml", None))),
+        ("a mapping", {"J_S": 15000.0}),
+    ):
         cfg = _arm_config(tmp_path, parameters, scen, name=f"{label}.yaml".replace(" ", "-"))
         out = tmp_path / label.replace(" ", "-")
         res = runner.invoke(app, ["control", str(cfg), "--out", str(out)])
@@ -105,8 +126,11 @@ def test_arm_control_inside_the_envelope_or_without_one_says_nothing(tmp_path, r
 
 def test_tune_controller_warns_and_records(tmp_path, sample_envelope):
     params = _arm_params(tmp_path / "params.yaml", sample_envelope)
-    cfg = _arm_config(tmp_path, str(params), [
-        {"name": "loaded", "tau_load_Nm": -0.1, "reference": {"kind": "sine", "amplitude": 0.05, "unit": "rad"}}])
+    cfg = _arm_config(
+        tmp_path,
+        str(params),
+        [{"name": "loaded", "tau_load_Nm": -0.1, "reference": {"kind": "sine", "amplitude": 0.05, "unit": "rad"}}],
+    )
     res = runner.invoke(app, ["tune-controller", str(cfg), "--quiet", "--out", str(tmp_path / "t")])
     assert res.exit_code == 0, res.output
     (line,) = _warnings(res.output)
@@ -118,9 +142,12 @@ def test_tune_controller_warns_and_records(tmp_path, sample_envelope):
 
 def test_joint_control_checks_the_pressure_commands_and_the_reference(tmp_path, root):
     base = yaml.safe_load((root / "configs" / "laas-elbow.params.yaml").read_text())
-    base["envelope"] = {"inputs": {"p1_cmd": [250.0, 380.0], "p2_cmd": [150.0, 500.0]},
-                        "outputs": {"theta": [0.7, 1.0]}, "units": {"p1_cmd": "kPa", "p2_cmd": "kPa", "theta": "rad"},
-                        "model_names": {"theta": "theta"}}
+    base["envelope"] = {
+        "inputs": {"p1_cmd": [250.0, 380.0], "p2_cmd": [150.0, 500.0]},
+        "outputs": {"theta": [0.7, 1.0]},
+        "units": {"p1_cmd": "kPa", "p2_cmd": "kPa", "theta": "rad"},
+        "model_names": {"theta": "theta"},
+    }
     params = tmp_path / "joint.params.yaml"
     params.write_text(yaml.safe_dump(base))
     cfg = yaml.safe_load((root / "configs" / "elbow-pid.yaml").read_text())

@@ -36,12 +36,16 @@ def by_hand(theta, omega, pa, pb):
     n = BT * math.sin(math.acos(L0 / BT)) / (math.pi * D)
     kn = 1 / (4 * math.pi * n * n)
     la, lb = L0 + R * theta, L0 - R * theta
-    ka, kb = (3 * la ** 2 - BT ** 2) * kn, (3 * lb ** 2 - BT ** 2) * kn
-    va, vb = la * (BT ** 2 - la ** 2) * kn, lb * (BT ** 2 - lb ** 2) * kn
-    dva, dvb = (BT ** 2 - 3 * la ** 2) * kn * R * omega, -(BT ** 2 - 3 * lb ** 2) * kn * R * omega
+    ka, kb = (3 * la**2 - BT**2) * kn, (3 * lb**2 - BT**2) * kn
+    va, vb = la * (BT**2 - la**2) * kn, lb * (BT**2 - lb**2) * kn
+    dva, dvb = (BT**2 - 3 * la**2) * kn * R * omega, -(BT**2 - 3 * lb**2) * kn * R * omega
     acc = (R * ((pb - P_ATM) * kb - (pa - P_ATM) * ka) - BV * omega) / J
-    f = (R / J) * (-6 * lb * R * kn * omega * (pb - P_ATM) - 6 * la * R * kn * omega * (pa - P_ATM)
-                   - kb * G_ * pb * dvb / vb + ka * G_ * pa * dva / va) - BV / J * acc
+    f = (R / J) * (
+        -6 * lb * R * kn * omega * (pb - P_ATM)
+        - 6 * la * R * kn * omega * (pa - P_ATM)
+        - kb * G_ * pb * dvb / vb
+        + ka * G_ * pa * dva / va
+    ) - BV / J * acc
     pp = (R * G_ * RT / J) * (kb * psi(P_S, pb) / vb + ka * psi(pa, P_ATM) / va)
     pm = (R * G_ * RT / J) * (kb * psi(pb, P_ATM) / vb + ka * psi(P_S, pa) / va)
     return acc, f, pp, pm
@@ -64,16 +68,16 @@ def test_hosmc_by_hand(ch):
     acc, f, pp, pm = by_hand(*STATE)
     e, e1, e2 = STATE[0] - REF[0], STATE[1] - REF[1], acc - REF[2]
     integral = 0.002 + e * 0.01
-    s = e2 + 3 * lam * e1 + 3 * lam ** 2 * e + lam ** 3 * integral
+    s = e2 + 3 * lam * e1 + 3 * lam**2 * e + lam**3 * integral
     sw = math.copysign(1, s) if abs(s) > phi else s / phi
-    v = REF[3] - f - 3 * lam * e2 - 3 * lam ** 2 * e1 - lam ** 3 * e - g * sw
+    v = REF[3] - f - 3 * lam * e2 - 3 * lam**2 * e1 - lam**3 * e - g * sw
     expected = (v / pp if v >= 0 else v / pm) / GAIN
     assert u == pytest.approx(expected, rel=1e-9)
     assert state[0] == pytest.approx(integral)
     # phi = 0: pure switching
     u0 = laws.hosmc(y, REF, np.zeros(8), np.array([lam, g, 0.0]), ch, 0.01)
-    s0 = e2 + 3 * lam * e1 + 3 * lam ** 2 * e + lam ** 3 * e * 0.01
-    v0 = REF[3] - f - 3 * lam * e2 - 3 * lam ** 2 * e1 - lam ** 3 * e - g * math.copysign(1, s0)
+    s0 = e2 + 3 * lam * e1 + 3 * lam**2 * e + lam**3 * e * 0.01
+    v0 = REF[3] - f - 3 * lam * e2 - 3 * lam**2 * e1 - lam**3 * e - g * math.copysign(1, s0)
     assert u0 == pytest.approx((v0 / pp if v0 >= 0 else v0 / pm) / GAIN, rel=1e-9)
 
 
@@ -89,8 +93,13 @@ def test_smc2_and_tsmc_by_hand(ch):
     a1, a2, b1, b2 = 1.5, 0.8, 900.0, 50.0
     sig = lambda x, a: abs(x) ** a * math.copysign(1, x)  # noqa: E731
     s = e2 + b2 * sig(e1, a2) + b1 * sig(e, 1 / a1)
-    v = (REF[3] - f - b2 * a2 * abs(e1) ** (a2 - 1) * e2 - b1 / a1 * abs(e) ** (1 / a1 - 1) * e1
-         - g * (math.copysign(1, s) if abs(s) > phi else s / phi))
+    v = (
+        REF[3]
+        - f
+        - b2 * a2 * abs(e1) ** (a2 - 1) * e2
+        - b1 / a1 * abs(e) ** (1 / a1 - 1) * e1
+        - g * (math.copysign(1, s) if abs(s) > phi else s / phi)
+    )
     got = laws.tsmc(y, REF, np.zeros(8), np.array([a1, a2, b1, b2, phi, g]), ch, 0.01)
     assert got == pytest.approx((v / pp if v >= 0 else v / pm) / GAIN, rel=1e-9)
 
@@ -144,11 +153,12 @@ def test_hosmc_keeps_the_reaching_law_in_continuous_time(ch):
     def surface(x, integral, t):
         acc = laws.jerk_model(x[0], x[1], x[2], x[3], 0.0, ch)[0]
         r = ref(t)
-        return acc - r[2] + 3 * lam * (x[1] - r[1]) + 3 * lam ** 2 * (x[0] - r[0]) + lam ** 3 * integral
+        return acc - r[2] + 3 * lam * (x[1] - r[1]) + 3 * lam**2 * (x[0] - r[0]) + lam**3 * integral
 
     # the law with a zero-length integral step, so state[0] = integral at t0
-    u = laws.hosmc(np.array([*x, 0.0]), ref(t0), np.array([integral, 0, 0, 0, 0, 0, 0, 0.0]),
-                   np.array([lam, g, phi]), ch, 0.0)
+    u = laws.hosmc(
+        np.array([*x, 0.0]), ref(t0), np.array([integral, 0, 0, 0, 0, 0, 0, 0.0]), np.array([lam, g, phi]), ch, 0.0
+    )
     assert abs(u * GAIN) < 1  # no valve saturation: the equivalent control acts fully
 
     def flow(x):

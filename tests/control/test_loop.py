@@ -29,8 +29,9 @@ def _table6(tmp_path, ts_ms):
     cfg = {
         "controller": {"type": "hosmc", "gains": {"lambda": 12.5, "G": 150.0, "phi": 0.0}},
         "simulation": {"sample_time_ms": ts_ms, "step_ms": 1.0, "duration_s": 20.0},
-        "scenarios": [{"name": "short", "reference": {"kind": "sine", "amplitude": 10, "unit": "deg",
-                                                      "frequency_hz": 0.1}}],
+        "scenarios": [
+            {"name": "short", "reference": {"kind": "sine", "amplitude": 10, "unit": "deg", "frequency_hz": 0.1}}
+        ],
     }
     p = tmp_path / f"t6_{ts_ms}.yaml"
     p.write_text(yaml.safe_dump(cfg))
@@ -70,7 +71,8 @@ def test_vectorised_loop_equals_per_candidate_runs(circle_cfg):
         assert np.array_equal(alone.traces[:, :, 0], together.traces[:, :, i], equal_nan=True)
     assert spec_for("hosmc").gains == ("lambda", "G", "phi")
     assert to_internal(spec_for("pid-standard"), [[2.0, 4.0, 0.5, 10.0]], "deg")[:, 0] == pytest.approx(
-        [2.0, 0.5, 1.0, 0.05, 180 / math.pi])
+        [2.0, 0.5, 1.0, 0.05, 180 / math.pi]
+    )
 
 
 def test_circle_reports_contour_error_and_theta2(circle_cfg):
@@ -82,7 +84,7 @@ def test_circle_reports_contour_error_and_theta2(circle_cfg):
     tr = res.traces[res.traces.scenario == "circle"]
     ce = np.abs(np.hypot(tr.x_mm - 400.0, tr.y_mm) - 100.0)
     assert m["contour"]["max_mm"] == pytest.approx(ce.max(), rel=1e-9)
-    assert m["contour"]["rmse_mm"] == pytest.approx(np.sqrt(np.mean(ce ** 2)), rel=1e-9)
+    assert m["contour"]["rmse_mm"] == pytest.approx(np.sqrt(np.mean(ce**2)), rel=1e-9)
 
 
 def test_payload_changes_the_plant_not_the_controller(circle_cfg):
@@ -109,8 +111,16 @@ def test_tune_controller_improves_on_table5_and_repeats(tmp_path, root):
     res = runner.invoke(app, ["tune-controller", str(p), "--quiet", "--generations", "2"])
     assert res.exit_code == 0, res.output
     out = tmp_path / "tune"
-    assert {"gains.yaml", "metrics.json", "history.parquet", "traces.parquet", "summary.md",
-            "control_short.png", "control_long.png", "convergence.png"} <= {f.name for f in out.iterdir()}
+    assert {
+        "gains.yaml",
+        "metrics.json",
+        "history.parquet",
+        "traces.parquet",
+        "summary.md",
+        "control_short.png",
+        "control_long.png",
+        "convergence.png",
+    } <= {f.name for f in out.iterdir()}
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["scenarios"]["short"]["theta1"]) == {"rmse_deg", "max_deg"}
     res = runner.invoke(app, ["control", str(p), "--gains", str(out / "gains.yaml"), "--out", str(tmp_path / "c")])
@@ -127,9 +137,11 @@ def test_control_cli_prints_contour(circle_cfg):
 
 @pytest.mark.parametrize("kind", ["pid", "pid-standard", "smc2", "tsmc"])
 def test_every_controller_type_runs(tmp_path, kind):
-    cfg = {"controller": {"type": kind, "error_unit": "deg"} if kind.startswith("pid") else {"type": kind},
-           "simulation": {"duration_s": 3.0},
-           "scenarios": [{"name": "s", "reference": {"kind": "sine", "amplitude": 5, "unit": "deg"}}]}
+    cfg = {
+        "controller": {"type": kind, "error_unit": "deg"} if kind.startswith("pid") else {"type": kind},
+        "simulation": {"duration_s": 3.0},
+        "scenarios": [{"name": "s", "reference": {"kind": "sine", "amplitude": 5, "unit": "deg"}}],
+    }
     p = tmp_path / "c.yaml"
     p.write_text(yaml.safe_dump(cfg))
     res = api.control(p)
@@ -139,8 +151,9 @@ def test_every_controller_type_runs(tmp_path, kind):
 
 def test_fixed_gain_outside_its_bounds_is_one_line(tmp_path):
     p = tmp_path / "c.yaml"
-    p.write_text(yaml.safe_dump({"controller": {"type": "hosmc", "fixed": {"lambda": 200.0}},
-                                 "scenarios": [{"name": "s"}]}))
+    p.write_text(
+        yaml.safe_dump({"controller": {"type": "hosmc", "fixed": {"lambda": 200.0}}, "scenarios": [{"name": "s"}]})
+    )
     res = CliRunner().invoke(app, ["tune-controller", str(p), "--quiet", "--out", str(tmp_path / "o")])
     assert res.exit_code == 1
     assert "controller.fixed.lambda: fixed value 200.0 lies outside its bounds [0, 100]" in res.output

@@ -140,7 +140,7 @@ class RestatedPlant:
         u_cmd, p2_cmd, tau = u
         a, p, ra, kn = self.arm, self.p, self.ra, self.kn
         patm, r, b2 = a.p_atm, a.pulley_radius, p["b"] ** 2
-        rho2 = a.link2 ** 2 + a.link3 ** 2 - 2.0 * a.link2 * a.link3 * math.cos(th2)
+        rho2 = a.link2**2 + a.link3**2 - 2.0 * a.link2 * a.link3 * math.cos(th2)
         rmin2, rmax2 = (a.link2 - a.link3) ** 2, (a.link2 + a.link3) ** 2
         inertia = p["J_S"] + (p["J_L"] - p["J_S"]) * (rho2 - rmin2) / (rmax2 - rmin2) + a.payload * rho2
         la, lb = p["L0"] + r * th, p["L0"] - r * th
@@ -155,13 +155,22 @@ class RestatedPlant:
         # the R axis: regulator lag to the clipped command, one muscle on a lever, spring
         target = patm + min(max(p2_cmd, 0.0), ra.p_max_gauge)
         length = ra.L0 - ra.lever * th2
-        force = max((p2 - patm) * (3.0 * length * length - ra.b ** 2) * self.kn2, 0.0)
+        force = max((p2 - patm) * (3.0 * length * length - ra.b**2) * self.kn2, 0.0)
         # the Lagrangian coupling of T = 1/2 J(theta2) om^2 + 1/2 J2 om2^2: d/dt(J om) = tau1 and
         # J2 om2' = tau2 + 1/2 J'(theta2) om^2, with J' the derivative of the inertia above
         dj = ((p["J_L"] - p["J_S"]) / (rmax2 - rmin2) + a.payload) * 2.0 * a.link2 * a.link3 * math.sin(th2)
         dom2 = (ra.lever * force - ra.stiffness * th2 - ra.preload - ra.damping * om2 + 0.5 * dj * om * om) / ra.inertia
-        return np.array([om, (r * (fb - fa) - p["B"] * om - tau - dj * om2 * om) / inertia, dpa, dpb, om2, dom2,
-                         (target - p2) / ra.tau])
+        return np.array(
+            [
+                om,
+                (r * (fb - fa) - p["B"] * om - tau - dj * om2 * om) / inertia,
+                dpa,
+                dpb,
+                om2,
+                dom2,
+                (target - p2) / ra.tau,
+            ]
+        )
 
     def choke_events(self, u_cmd):
         """Event functions (terminal) where a flowing port's pressure ratio crosses Cr."""
@@ -208,8 +217,16 @@ def scenario(substeps):
     p2_0 = plant.raxis.pressure_for(TH2_FROM, plant.arm.p_atm)  # at rest on its holding pressure
     x0 = np.array([0.0, 0.0, P_A0, P_B0, TH2_FROM, 0.0, p2_0])
     g2 = np.array([*G2_PID, (p2_0 - plant.arm.p_atm) / 1e5])
-    inp = LoopInputs(ref1=np.zeros((N_SAMPLES, 4)), ref2=np.ascontiguousarray(ref2), x0=x0,
-                     c_plant=c_plant[:, 0], c_ctrl=c_ctrl[:, 0], g2=g2, ts=TS, substeps=substeps)
+    inp = LoopInputs(
+        ref1=np.zeros((N_SAMPLES, 4)),
+        ref2=np.ascontiguousarray(ref2),
+        x0=x0,
+        c_plant=c_plant[:, 0],
+        c_ctrl=c_ctrl[:, 0],
+        g2=g2,
+        ts=TS,
+        substeps=substeps,
+    )
     gains = np.array([[U_FIRST], [U_AFTER], [N_FIRST]])
     return plant, theta[0], c_plant, inp, gains
 
@@ -240,8 +257,15 @@ def dop853_closed_loop():
         events = model.choke_events(u_cmd)
         t0 = 0.0
         while True:
-            sol = solve_ivp(lambda _t, xx, u=u: model.rhs(xx, u), (t0, TS), x, method="DOP853", rtol=RTOL, atol=ATOL,
-                            events=events or None)
+            sol = solve_ivp(
+                lambda _t, xx, u=u: model.rhs(xx, u),
+                (t0, TS),
+                x,
+                method="DOP853",
+                rtol=RTOL,
+                atol=ATOL,
+                events=events or None,
+            )
             assert sol.success, sol.message
             x = sol.y[:, -1]
             if sol.status != 1:

@@ -22,17 +22,24 @@ def theta2_step(start_deg, end_deg, duration=8.0, ts=0.01):
     t = np.arange(int(duration / ts) + 1) * ts
     ref1 = np.zeros((t.size, 4))
     ref2 = step(t, [1.0], [math.radians(end_deg)], initial=math.radians(start_deg)).T.copy()
-    x0 = np.array([0.0, 0.0, 300e3, 300e3, math.radians(start_deg), 0.0,
-                   RAxis().pressure_for(math.radians(start_deg))])
-    inp = LoopInputs(ref1=ref1, ref2=ref2, x0=x0, c_plant=c[:, 0], c_ctrl=ch[:, 0],
-                     g2=np.array([3.0, 0.12, 0.04, 0.01, 180 / math.pi, (x0[6] - 101_300) / 1e5]),
-                     ts=ts, substeps=10)
+    x0 = np.array([0.0, 0.0, 300e3, 300e3, math.radians(start_deg), 0.0, RAxis().pressure_for(math.radians(start_deg))])
+    inp = LoopInputs(
+        ref1=ref1,
+        ref2=ref2,
+        x0=x0,
+        c_plant=c[:, 0],
+        c_ctrl=ch[:, 0],
+        g2=np.array([3.0, 0.12, 0.04, 0.01, 180 / math.pi, (x0[6] - 101_300) / 1e5]),
+        ts=ts,
+        substeps=10,
+    )
     r = run_loop(laws.hosmc, np.array([[17.6953], [384.302], [776.93]]), inp, record=True)
     return t, np.degrees(r.traces[:, 1, 0]), r
 
 
-@pytest.mark.parametrize("start, end, max_rise", [(60.0, 90.0, 1.5), (90.0, 120.0, 1.5), (70.0, 110.0, 1.5),
-                                                  (100.0, 70.0, 5.0)])
+@pytest.mark.parametrize(
+    "start, end, max_rise", [(60.0, 90.0, 1.5), (90.0, 120.0, 1.5), (70.0, 110.0, 1.5), (100.0, 70.0, 5.0)]
+)
 def test_paper_pid_gives_a_well_damped_theta2_step(start, end, max_rise):
     t, th2, r = theta2_step(start, end)
     assert r.status[0] == 0

@@ -119,8 +119,11 @@ def test_a_kernel_numba_cannot_compile_is_one_line_naming_the_file_and_function(
 
     src = (EXAMPLE / "model.py").read_text()
     assert "    stop = c[KSTOP, w] * maximum(-pos, 0.0)\n" in src
-    src = src.replace("    stop = c[KSTOP, w] * maximum(-pos, 0.0)\n",
-                      "    stop = c[KSTOP, w] * maximum(-pos, 0.0) + undecorated(pos)\n", 1)
+    src = src.replace(
+        "    stop = c[KSTOP, w] * maximum(-pos, 0.0)\n",
+        "    stop = c[KSTOP, w] * maximum(-pos, 0.0) + undecorated(pos)\n",
+        1,
+    )
     src += "\n\ndef undecorated(z):\n    return 0.0 * z\n"
     path = tmp_path / "uncompilable.py"
     path.write_text(src)

@@ -48,10 +48,7 @@ def run_ga(seed, fn=neg_sphere, dim=4, callback=None, **kw):
 
 
 def histories_equal(a: dict, b: dict) -> bool:
-    return all(
-        np.array_equal(np.asarray(a[k], float), np.asarray(b[k], float), equal_nan=True)
-        for k in HISTORY_KEYS
-    )
+    return all(np.array_equal(np.asarray(a[k], float), np.asarray(b[k], float), equal_nan=True) for k in HISTORY_KEYS)
 
 
 # --------------------------------------------------------------------------- defaults
@@ -184,9 +181,7 @@ def test_step_returns_a_new_state_and_leaves_the_input_untouched():
     elite=st.integers(0, 3),
     fixed_value=st.sampled_from([0.0, 1.0, 0.123]),
 )
-def test_population_never_leaves_the_cube_and_fixed_genes_never_change(
-    seed, pc, pm, eta_c, eta_m, elite, fixed_value
-):
+def test_population_never_leaves_the_cube_and_fixed_genes_never_change(seed, pc, pm, eta_c, eta_m, elite, fixed_value):
     # optimum outside the cube pushes the population onto the bounds
     def fn(x):
         return -np.sum((x - np.array([-1.0, 2.0, 0.5, 1.5, -0.2])) ** 2, axis=1)
@@ -369,8 +364,10 @@ def test_all_non_finite_fitness_does_not_crash():
         ({"pm": "0.4"}, "ga.pm: must be a probability between 0 and 1, got '0.4'"),
         ({"population": 10, "elite": 10}, "ga.elite: must be an integer with 0 <= elite < population (10), got 10"),
         ({"elite": -1}, "ga.elite: must be an integer with 0 <= elite < population (500), got -1"),
-        ({"population": 10, "tournament": 11},
-         "ga.tournament: must be an integer with 1 <= tournament <= population (10), got 11"),
+        (
+            {"population": 10, "tournament": 11},
+            "ga.tournament: must be an integer with 1 <= tournament <= population (10), got 11",
+        ),
         ({"tournament": 0}, "ga.tournament: must be an integer with 1 <= tournament <= population (500), got 0"),
         ({"eta_c": -1.0}, "ga.eta_c: must be a finite number >= 0, got -1.0"),
         ({"eta_m": float("inf")}, "ga.eta_m: must be a finite number >= 0, got inf"),
@@ -423,8 +420,10 @@ def test_constructor_validation_messages(kwargs, message):
 @pytest.mark.parametrize(
     "fn, message",
     [
-        (lambda x: np.zeros(len(x) + 1),
-         "ga.evaluate: evaluate must return shape (30,) for 30 genomes, got shape (31,)"),
+        (
+            lambda x: np.zeros(len(x) + 1),
+            "ga.evaluate: evaluate must return shape (30,) for 30 genomes, got shape (31,)",
+        ),
         (lambda x: np.zeros((len(x), 1)), "got shape (30, 1)"),
         (lambda x: ["a"] * len(x), "ga.evaluate: evaluate returned list, not an array of numbers"),
     ],
@@ -439,8 +438,15 @@ def test_bad_evaluate_output_is_reported(fn, message):
 def test_state_is_a_plain_dataclass_with_documented_fields():
     fields = [f.name for f in dataclasses.fields(GAState)]
     assert fields == [
-        "generation", "population", "fitness", "best_x", "best_fitness",
-        "evaluations", "stall", "elapsed_s", "history",
+        "generation",
+        "population",
+        "fitness",
+        "best_x",
+        "best_fitness",
+        "evaluations",
+        "stall",
+        "elapsed_s",
+        "history",
     ]
 
 

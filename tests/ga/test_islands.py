@@ -19,9 +19,17 @@ def rastrigin(x, cutoff=None):
 
 def one_by_one(search):
     """An executor that runs every island as its own group (as on Dask workers)."""
+
     def run(groups, generations):
-        return [[p for isl in g for p in advance(search.evaluate, search.options, search.dim, search.fixed,
-                                                  [isl], generations)] for g in groups]
+        return [
+            [
+                p
+                for isl in g
+                for p in advance(search.evaluate, search.options, search.dim, search.fixed, [isl], generations)
+            ]
+            for g in groups
+        ]
+
     return run
 
 
@@ -126,12 +134,19 @@ def test_tune_controller_runs_islands_and_checkpoints_them(tmp_path, root):
     uninterrupted run (the checkpoint at generation 2, the run to 4)."""
     from pamid import api
 
-    over = {"ga": {"population": 6, "generations": 4, "checkpoint_every": 2,
-                   "islands": {"count": 2, "migration_every": 2, "migrants": 1, "restart_after": 2}}}
+    over = {
+        "ga": {
+            "population": 6,
+            "generations": 4,
+            "checkpoint_every": 2,
+            "islands": {"count": 2, "migration_every": 2, "migrants": 1, "restart_after": 2},
+        }
+    }
     whole = api.tune_controller(root / "configs" / "tune-quick.yaml", overrides=over)
     ck = tmp_path / "ck"
-    api.tune_controller(root / "configs" / "tune-quick.yaml", overrides={"ga": {**over["ga"], "generations": 2}},
-                        checkpoint_dir=ck)
+    api.tune_controller(
+        root / "configs" / "tune-quick.yaml", overrides={"ga": {**over["ga"], "generations": 2}}, checkpoint_dir=ck
+    )
     resumed = api.tune_controller(root / "configs" / "tune-quick.yaml", overrides=over, resume=ck)
     assert resumed.gains == whole.gains and resumed.cost == whole.cost
     assert resumed.history["best"].tolist() == whole.history["best"].tolist()
@@ -142,7 +157,8 @@ def test_a_run_without_any_finite_fitness_ends_with_a_message_not_an_error():
         return np.full(x.shape[0], np.nan)
 
     seen = []
-    res = IslandSearch(nothing, 2, GAOptions(population=4, generations=3), IslandOptions(count=2, migration_every=2),
-                       seed=0).run(lambda st: seen.append(st.best_x.shape))
+    res = IslandSearch(
+        nothing, 2, GAOptions(population=4, generations=3), IslandOptions(count=2, migration_every=2), seed=0
+    ).run(lambda st: seen.append(st.best_x.shape))
     assert not res.success and "no individual had a finite fitness" in res.message
     assert res.x.shape == (2,) and seen and all(s == (2,) for s in seen)

@@ -188,14 +188,22 @@ def test_tournament_treats_non_finite_as_worst():
         (lambda r: tournament_select(np.ones(3), 2, 0, r), "tournament size must be an integer >= 1, got 0"),
         (lambda r: tournament_select(np.ones(3), 2, 2, 7), "rng must be a numpy.random.Generator, got int 7"),
         (lambda r: sbx_crossover(np.ones((2, 2)), np.ones((3, 2)), 15, 0.5, r), "same shape"),
-        (lambda r: sbx_crossover(np.ones((2, 2)), np.ones((2, 2)), -1.0, 0.5, r),
-         "eta must be a finite number >= 0, got -1.0"),
-        (lambda r: sbx_crossover(np.ones((2, 2)), np.ones((2, 2)), 15, 1.5, r),
-         "pc must be a probability in [0, 1], got 1.5"),
-        (lambda r: polynomial_mutation(np.ones((2, 2)), 20, 0.4, 0.0, r),
-         "gene_rate must be in (0, 1] or None, got 0.0"),
-        (lambda r: polynomial_mutation(np.ones((2, 2)), 20, 0.4, None, r, np.ones(3, bool)),
-         "free_mask must be a boolean array of shape (2,)"),
+        (
+            lambda r: sbx_crossover(np.ones((2, 2)), np.ones((2, 2)), -1.0, 0.5, r),
+            "eta must be a finite number >= 0, got -1.0",
+        ),
+        (
+            lambda r: sbx_crossover(np.ones((2, 2)), np.ones((2, 2)), 15, 1.5, r),
+            "pc must be a probability in [0, 1], got 1.5",
+        ),
+        (
+            lambda r: polynomial_mutation(np.ones((2, 2)), 20, 0.4, 0.0, r),
+            "gene_rate must be in (0, 1] or None, got 0.0",
+        ),
+        (
+            lambda r: polynomial_mutation(np.ones((2, 2)), 20, 0.4, None, r, np.ones(3, bool)),
+            "free_mask must be a boolean array of shape (2,)",
+        ),
         (lambda r: polynomial_mutation(np.ones(2), 20, 0.4, None, r), "x must be a 2-D array"),
     ],
 )

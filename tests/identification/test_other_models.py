@@ -17,12 +17,24 @@ from pamid.models.tanks import TANKS_PARAMS, TanksModel
 from pamid.sim.replay import replay
 
 runner = CliRunner()
-TRUE = {"k1": 0.06, "k2": 0.05, "k3": 0.04, "k4": 0.05, "k5": 0.3, "h1": 8.0, "h2": 9.0, "gain": 1.0,
-        "offset": 0.4, "x1_0": 4.0, "x2_0": 3.0}
+TRUE = {
+    "k1": 0.06,
+    "k2": 0.05,
+    "k3": 0.04,
+    "k4": 0.05,
+    "k5": 0.3,
+    "h1": 8.0,
+    "h2": 9.0,
+    "gain": 1.0,
+    "offset": 0.4,
+    "x1_0": 4.0,
+    "x2_0": 3.0,
+}
 
-TANKS_FORMAT = {"time": {"column": "t_s", "unit": "s"},
-                "signals": {"u": {"column": "pump_V", "unit": "V", "hold": "zoh"},
-                            "y": {"column": "level_V", "unit": "V"}}}
+TANKS_FORMAT = {
+    "time": {"column": "t_s", "unit": "s"},
+    "signals": {"u": {"column": "pump_V", "unit": "V", "hold": "zoh"}, "y": {"column": "level_V", "unit": "V"}},
+}
 
 
 def _tanks_truth(u):
@@ -39,9 +51,15 @@ def tanks_case(tmp_path):
     t = np.arange(300) * 4.0
     pd.DataFrame({"t_s": t, "pump_V": u, "level_V": y}).to_csv(tmp_path / "est.csv", index=False)
     pd.DataFrame({"t_s": t, "pump_V": u}).to_csv(tmp_path / "inputs_only.csv", index=False)
-    cfg = {"model": "cascaded-tanks", "seed": 1, "output_dir": "out", "format": TANKS_FORMAT,
-           "experiments": [{"log": "est.csv"}], "simulator": {"step_ms": 1000},
-           "ga": {"population": 20, "generations": 3}}
+    cfg = {
+        "model": "cascaded-tanks",
+        "seed": 1,
+        "output_dir": "out",
+        "format": TANKS_FORMAT,
+        "experiments": [{"log": "est.csv"}],
+        "simulator": {"step_ms": 1000},
+        "ga": {"population": 20, "generations": 3},
+    }
     (tmp_path / "tanks.yaml").write_text(yaml.safe_dump(cfg))
     (tmp_path / "truth.yaml").write_text(yaml.safe_dump(TRUE))
     return tmp_path, u, y
@@ -58,8 +76,19 @@ def test_simulate_the_truth_reproduces_the_log(tanks_case):
 def test_cli_simulate_an_inputs_only_log(tanks_case):
     d, u, y = tanks_case
     out = d / "sim"
-    r = runner.invoke(app, ["simulate", str(d / "tanks.yaml"), "--params", str(d / "truth.yaml"),
-                            "--log", str(d / "inputs_only.csv"), "--out", str(out)])
+    r = runner.invoke(
+        app,
+        [
+            "simulate",
+            str(d / "tanks.yaml"),
+            "--params",
+            str(d / "truth.yaml"),
+            "--log",
+            str(d / "inputs_only.csv"),
+            "--out",
+            str(out),
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert "n/a (no measured outputs" in r.output
     sim = pd.read_csv(out / "simulated.csv")
@@ -100,9 +129,13 @@ def test_dead_time_shifts_the_commands(tmp_path):
     t = np.arange(100) * 0.01
     p1 = np.where(t >= 0.5, 2.0, 0.0)
     pd.DataFrame({"time_s": t, "p1": p1, "p2": 0.0 * t, "th": 0.0 * t}).to_csv(tmp_path / "j.csv", index=False)
-    fmt = {"signals": {"p1_cmd": {"column": "p1", "unit": "bar", "reference": "gauge", "hold": "zoh"},
-                       "p2_cmd": {"column": "p2", "unit": "bar", "reference": "gauge", "hold": "zoh"},
-                       "theta": {"column": "th", "unit": "rad"}}}
+    fmt = {
+        "signals": {
+            "p1_cmd": {"column": "p1", "unit": "bar", "reference": "gauge", "hold": "zoh"},
+            "p2_cmd": {"column": "p2", "unit": "bar", "reference": "gauge", "hold": "zoh"},
+            "theta": {"column": "th", "unit": "rad"},
+        }
+    }
     base = {"model": "pam-joint", "format": fmt, "experiments": [{"log": "j.csv"}]}
     for ms, k in ((0, 50), (30, 53), (34, 53), (36, 54)):
         (tmp_path / "j.yaml").write_text(yaml.safe_dump({**base, "constants": {"dead_time_ms": ms}}))
@@ -114,33 +147,60 @@ def test_dead_time_shifts_the_commands(tmp_path):
 
 def test_joint_log_units_are_checked(tmp_path):
     pd.DataFrame({"time_s": [0, 0.01, 0.02], "p1": [0, 1, 1], "p2": [0, 0, 0], "th": [0, 0, 0]}).to_csv(
-        tmp_path / "j.csv", index=False)
-    fmt = {"signals": {"p1_cmd": {"column": "p1", "unit": "V"},
-                       "p2_cmd": {"column": "p2", "unit": "bar", "reference": "gauge"},
-                       "theta": {"column": "th", "unit": "rad"}}}
-    (tmp_path / "j.yaml").write_text(yaml.safe_dump({"model": "pam-joint", "format": fmt,
-                                                     "experiments": [{"log": "j.csv"}]}))
+        tmp_path / "j.csv", index=False
+    )
+    fmt = {
+        "signals": {
+            "p1_cmd": {"column": "p1", "unit": "V"},
+            "p2_cmd": {"column": "p2", "unit": "bar", "reference": "gauge"},
+            "theta": {"column": "th", "unit": "rad"},
+        }
+    }
+    (tmp_path / "j.yaml").write_text(
+        yaml.safe_dump({"model": "pam-joint", "format": fmt, "experiments": [{"log": "j.csv"}]})
+    )
     with pytest.raises(ConfigError, match=r"signal 'p1_cmd' of model pam-joint is a pressure, but its unit 'V'"):
         api.build_problem(tmp_path / "j.yaml")
 
 
-@pytest.mark.parametrize("extra, message", [
-    ({}, r"format: model pam-joint needs a column mapping"),
-    ({"format": {"signals": {}}, "constants": {"p_supply_kPa": 700}},
-     r"constants\.p_supply_kPa: unknown key 'p_supply_kPa' \(constants of model pam-joint: p_atm_kPa, force_law"),
-    ({"format": {"signals": {}}, "parameters": {"J_S": {"fixed": 1}}}, r"unknown parameter 'J_S'.*known \(pam-joint\)"),
-    ({"format": {"signals": {}}, "fitness": {"units": {"theta1": "deg"}}},
-     r"unknown signal 'theta1' of model pam-joint"),
-    ({"format": {"signals": {}}, "fitness": {"units": {"theta": "kPa"}}}, r"unit 'kPa' for theta"),
-    ({"format": {"signals": {}}, "constants": {"force_law": "chou-hannaford"}, "parameters": {"k": {"fixed": 1.3}}},
-     r"force_law chou-hannaford fixes k at 1"),
-    ({"format": {"signals": {}}, "experiments": [{"log": "x.csv", "configuration": "long"}]},
-     r"experiments\[0\]\.configuration: applies to model pam-arm only, not pam-joint"),
-    ({"format": {"signals": {}}, "muscles": {"left": "b"}}, r"muscles: applies to model pam-arm only"),
-    ({"model": ["cascaded-tanks"]}, r"model: model must be a model name \(pam-arm, pam-joint, cascaded-tanks\) or "
-                                        r"\{python: path/to/file.py:ClassName\}"),
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        ({}, r"format: model pam-joint needs a column mapping"),
+        (
+            {"format": {"signals": {}}, "constants": {"p_supply_kPa": 700}},
+            r"constants\.p_supply_kPa: unknown key 'p_supply_kPa' \(constants of model pam-joint: p_atm_kPa, force_law",
+        ),
+        (
+            {"format": {"signals": {}}, "parameters": {"J_S": {"fixed": 1}}},
+            r"unknown parameter 'J_S'.*known \(pam-joint\)",
+        ),
+        (
+            {"format": {"signals": {}}, "fitness": {"units": {"theta1": "deg"}}},
+            r"unknown signal 'theta1' of model pam-joint",
+        ),
+        ({"format": {"signals": {}}, "fitness": {"units": {"theta": "kPa"}}}, r"unit 'kPa' for theta"),
+        (
+            {
+                "format": {"signals": {}},
+                "constants": {"force_law": "chou-hannaford"},
+                "parameters": {"k": {"fixed": 1.3}},
+            },
+            r"force_law chou-hannaford fixes k at 1",
+        ),
+        (
+            {"format": {"signals": {}}, "experiments": [{"log": "x.csv", "configuration": "long"}]},
+            r"experiments\[0\]\.configuration: applies to model pam-arm only, not pam-joint",
+        ),
+        ({"format": {"signals": {}}, "muscles": {"left": "b"}}, r"muscles: applies to model pam-arm only"),
+        (
+            {"model": ["cascaded-tanks"]},
+            r"model: model must be a model name \(pam-arm, pam-joint, cascaded-tanks\) or "
+            r"\{python: path/to/file.py:ClassName\}",
+        ),
         ({"model": "pam-jiont"}, r"unknown model 'pam-jiont'; did you mean 'pam-joint'\?"),
-])
+    ],
+)
 def test_joint_config_errors(tmp_path, extra, message):
     (tmp_path / "c.yaml").write_text(yaml.safe_dump({"model": "pam-joint", "experiments": [{"log": "x.csv"}], **extra}))
     with pytest.raises(ConfigError, match=message):
@@ -148,9 +208,16 @@ def test_joint_config_errors(tmp_path, extra, message):
 
 
 def test_chou_hannaford_holds_k_at_one(tmp_path):
-    (tmp_path / "c.yaml").write_text(yaml.safe_dump({"model": "pam-joint", "experiments": [{"log": "x.csv"}],
-                                                     "format": {"signals": {}},
-                                                     "constants": {"force_law": "chou-hannaford"}}))
+    (tmp_path / "c.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "model": "pam-joint",
+                "experiments": [{"log": "x.csv"}],
+                "format": {"signals": {}},
+                "constants": {"force_law": "chou-hannaford"},
+            }
+        )
+    )
     cfg = load_identify_config(tmp_path / "c.yaml")
     lower, upper, fixed, _ = cfg.bounds()
     assert fixed == {"k": 1.0}

@@ -36,7 +36,8 @@ def test_fitness_is_inverse_sum_of_pooled_rmse(sample_problem):
     assert ev.rmse[0] == pytest.approx(pooled, rel=1e-9)
     assert ev.fitness[0] == pytest.approx(1.0 / sum(pooled), rel=1e-9)
     assert sims[0]["rmse"]["theta1"] == pytest.approx(
-        math.sqrt(np.mean((sims[0]["simulated"][:, 0] - sims[0]["measured"][:, 0]) ** 2)))
+        math.sqrt(np.mean((sims[0]["simulated"][:, 0] - sims[0]["measured"][:, 0]) ** 2))
+    )
 
 
 def test_units_and_weights_change_the_fitness(sample_problem):
@@ -44,9 +45,16 @@ def test_units_and_weights_change_the_fitness(sample_problem):
     spec = p.fitness_spec
     from dataclasses import replace
 
-    rad = IdentificationProblem(p.model, p.experiments, replace(spec, scales=np.array([1.0, 1e-3, 1e-3]),
-                                units=("rad", "kPa", "kPa"), weights=np.array([2.0, 1.0, 0.0])),
-                                p.lower, p.upper, step=p.step)
+    rad = IdentificationProblem(
+        p.model,
+        p.experiments,
+        replace(
+            spec, scales=np.array([1.0, 1e-3, 1e-3]), units=("rad", "kPa", "kPa"), weights=np.array([2.0, 1.0, 0.0])
+        ),
+        p.lower,
+        p.upper,
+        step=p.step,
+    )
     v = ARM_PARAMS.defaults[None, :]
     base = p.evaluate_params(v)
     other = rad.evaluate_params(v)
@@ -92,8 +100,9 @@ def test_bad_bounds_are_refused(sample_problem):
     with pytest.raises(ConfigError, match=r"parameters.J_S: lower bound .* is above upper bound .*swap"):
         IdentificationProblem(p.model, p.experiments, p.fitness_spec, lo, hi)
     with pytest.raises(ConfigError, match=r"parameters.Gain.fixed: fixed value 2.0 lies outside"):
-        IdentificationProblem(p.model, p.experiments, p.fitness_spec, ARM_PARAMS.lower, ARM_PARAMS.upper,
-                              fixed={"Gain": 2.0})
+        IdentificationProblem(
+            p.model, p.experiments, p.fitness_spec, ARM_PARAMS.lower, ARM_PARAMS.upper, fixed={"Gain": 2.0}
+        )
 
 
 def test_cutoff_keeps_the_good_exact_and_bounds_the_rest(sample_problem):
@@ -104,8 +113,11 @@ def test_cutoff_keeps_the_good_exact_and_bounds_the_rest(sample_problem):
 
     p = sample_problem
     rng = np.random.default_rng(3)
-    vals = np.clip(ARM_PARAMS.defaults * (1 + 0.08 * rng.standard_normal((60, len(ARM_PARAMS)))),
-                   ARM_PARAMS.lower, ARM_PARAMS.upper)
+    vals = np.clip(
+        ARM_PARAMS.defaults * (1 + 0.08 * rng.standard_normal((60, len(ARM_PARAMS)))),
+        ARM_PARAMS.lower,
+        ARM_PARAMS.upper,
+    )
     exact = p.evaluate_params(vals)
     f = float(np.median(exact.fitness))
     cut = p.evaluate_params(vals, cutoff=f)

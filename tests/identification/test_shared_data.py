@@ -20,8 +20,11 @@ pytestmark = pytest.mark.skipif(not SHARED_DATA.is_dir(), reason=f"shared measur
 
 ELBOW = ROOT / "configs" / "laas-elbow.yaml"
 TANKS = ROOT / "configs" / "cascaded-tanks.yaml"
-HELD_OUT = [("multisinwave3wn2", (7.3, 123.6)), ("simwithinitpres3step", (8.6, 99.4)),
-            ("opensimulationstepval2", (24.8, 38.8))]
+HELD_OUT = [
+    ("multisinwave3wn2", (7.3, 123.6)),
+    ("simwithinitpres3step", (8.6, 99.4)),
+    ("opensimulationstepval2", (24.8, 38.8)),
+]
 
 
 def linear_model_rmse(theta, dp_bar, dt):
@@ -36,8 +39,9 @@ def linear_model_rmse(theta, dp_bar, dt):
 def test_elbow_params_predict_a_run_not_used_for_fitting(run, window):
     cfg = load_identify_config(ELBOW)
     assert run not in {e.log.stem for e in cfg.experiments}
-    exp = cfg.experiments[0].model_copy(update={"log": SHARED_DATA / "laas-elbow" / f"{run}.csv", "name": run,
-                                                 "window": window})
+    exp = cfg.experiments[0].model_copy(
+        update={"log": SHARED_DATA / "laas-elbow" / f"{run}.csv", "name": run, "window": window}
+    )
     res = api.simulate(cfg.model_copy(update={"experiments": [exp]}), ROOT / "configs" / "laas-elbow.params.yaml")
     assert res.metrics["logs"][run]["status"] == "ok"
     # measured (benchmarks/validation.py): 0.058, 0.045, 0.030 rad (three of the harder held-out
@@ -79,9 +83,19 @@ def test_tanks_params_fit_the_estimation_record():
 
 def test_tanks_cli_simulates_the_test_input(tmp_path):
     out = tmp_path / "test"
-    r = CliRunner().invoke(app, ["simulate", str(TANKS),
-                                 "--params", str(ROOT / "configs" / "cascaded-tanks.params.yaml"),
-                                 "--log", str(SHARED_DATA / "cascaded-tanks" / "test_input.csv"), "--out", str(out)])
+    r = CliRunner().invoke(
+        app,
+        [
+            "simulate",
+            str(TANKS),
+            "--params",
+            str(ROOT / "configs" / "cascaded-tanks.params.yaml"),
+            "--log",
+            str(SHARED_DATA / "cascaded-tanks" / "test_input.csv"),
+            "--out",
+            str(out),
+        ],
+    )
     assert r.exit_code == 0, r.output
     sim = pd.read_csv(out / "simulated.csv")
     assert list(sim.columns) == ["time_s", "y_V"] and len(sim) == 1024

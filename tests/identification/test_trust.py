@@ -46,9 +46,15 @@ def _rmse(frame, signal):
 def test_validation_logs_are_never_fitted_and_are_scored(root, tmp_path):
     long_log = str(root / "data" / "sample_long.csv")
     v1 = [{"name": "held", "log": long_log, "configuration": "long", "window": [5.0, 8.0]}]
-    v2 = [{"name": "held", "log": long_log, "configuration": "long", "window": [10.0, 14.0]},
-          {"name": "other", "log": str(root / "data" / "sample_short.csv"), "configuration": "short",
-           "window": [12.0, 15.0]}]
+    v2 = [
+        {"name": "held", "log": long_log, "configuration": "long", "window": [10.0, 14.0]},
+        {
+            "name": "other",
+            "log": str(root / "data" / "sample_short.csv"),
+            "configuration": "short",
+            "window": [12.0, 15.0],
+        },
+    ]
     off = {"uncertainty": {"enabled": False}}
     plain = api.identify(_tiny(root, tmp_path, None, "a.yaml", **off))
     r1 = api.identify(_tiny(root, tmp_path, v1, "b.yaml", **off))
@@ -59,7 +65,9 @@ def test_validation_logs_are_never_fitted_and_are_scored(root, tmp_path):
     assert r1.history["best"].tolist() == plain.history["best"].tolist() == r2.history["best"].tolist()
     assert plain.validation is None and set(r2.validation["logs"]) == {"held", "other"}
     # scored: the same numbers as replaying the held-out window with the identified set
-    out = write_identification(r1, tmp_path / "run", force=True, config=api._as_config(_tiny(root, tmp_path, v1, "b.yaml")))
+    out = write_identification(
+        r1, tmp_path / "run", force=True, config=api._as_config(_tiny(root, tmp_path, v1, "b.yaml"))
+    )
     m = json.loads((out / "metrics.json").read_text())
     val = m["validation"]
     assert set(val) == {"fitness", "rmse", "logs", "residual_tests"}
@@ -72,7 +80,9 @@ def test_validation_logs_are_never_fitted_and_are_scored(root, tmp_path):
     for s in ("theta1", "p_left", "p_right"):
         assert val["logs"]["held"]["rmse"][s] == pytest.approx(_rmse(frame, s), rel=1e-9)
     assert val["fitness"] == pytest.approx(sim.fitness, rel=1e-12)
-    assert val["fitness"] == pytest.approx(1.0 / sum(_rmse(frame, s) for s in ("theta1", "p_left", "p_right")), rel=1e-9)
+    assert val["fitness"] == pytest.approx(
+        1.0 / sum(_rmse(frame, s) for s in ("theta1", "p_left", "p_right")), rel=1e-9
+    )
     assert set(val["residual_tests"]["held"]) == {"pass", "band", "signals"}
     # ... and in the summary's train / validation table
     summary = (out / "summary.md").read_text()
@@ -90,7 +100,8 @@ def test_assess_cli_writes_uncertainty_json(root, tmp_path):
     assert res.exit_code == 0, res.output
     out = tmp_path / "a"
     assert {"uncertainty.json", "metrics.json", "correlation.png", "profiles.png", "summary.md"} <= {
-        p.name for p in out.iterdir()}
+        p.name for p in out.iterdir()
+    }
     doc = json.loads((out / "uncertainty.json").read_text())
     assert set(doc) == {"parameters", "correlation", "undetermined"}
     names = list(doc["parameters"])
@@ -111,8 +122,9 @@ def test_assess_cli_writes_uncertainty_json(root, tmp_path):
     assert doc["correlation"]["names"] == names and corr.shape == (9, 9)
     np.testing.assert_allclose(corr, corr.T, atol=1e-12)
     np.testing.assert_allclose(np.diag(corr), 1.0, atol=1e-9)
-    assert {"parameters": ["Cf", "Gain"], "description": "only Cf x Gain is determined, not Cf and Gain apart"} \
-        in doc["undetermined"]
+    assert {"parameters": ["Cf", "Gain"], "description": "only Cf x Gain is determined, not Cf and Gain apart"} in doc[
+        "undetermined"
+    ]
     assert "only Cf x Gain is determined" in res.output
     # the metrics: the same fitness as a replay of the same set
     m = json.loads((out / "metrics.json").read_text())
@@ -120,8 +132,17 @@ def test_assess_cli_writes_uncertainty_json(root, tmp_path):
 
 
 def test_assess_cli_missing_params_is_one_line(root, tmp_path):
-    res = runner.invoke(app, ["assess", str(_tiny(root, tmp_path)), "--params", str(tmp_path / "missing.yaml"),
-                              "--out", str(tmp_path / "a")])
+    res = runner.invoke(
+        app,
+        [
+            "assess",
+            str(_tiny(root, tmp_path)),
+            "--params",
+            str(tmp_path / "missing.yaml"),
+            "--out",
+            str(tmp_path / "a"),
+        ],
+    )
     assert res.exit_code == 1
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: ")
@@ -144,10 +165,25 @@ def test_simulate_several_logs_at_once(root, tmp_path):
 
     env = training_envelope(problem)  # the 3 s windows: run b (8-12 s) reaches further
     params = tmp_path / "params.yaml"
-    params.write_text(yaml.safe_dump({"model": "pam-arm", "parameters": ARM_PARAMS.as_dict(ARM_PARAMS.defaults),
-                                      "envelope": env}))
-    res = runner.invoke(app, ["simulate", str(cfg), "--params", str(params), "--log", str(a), "--log", str(b),
-                              "--out", str(tmp_path / "s"), "--quiet"])
+    params.write_text(
+        yaml.safe_dump({"model": "pam-arm", "parameters": ARM_PARAMS.as_dict(ARM_PARAMS.defaults), "envelope": env})
+    )
+    res = runner.invoke(
+        app,
+        [
+            "simulate",
+            str(cfg),
+            "--params",
+            str(params),
+            "--log",
+            str(a),
+            "--log",
+            str(b),
+            "--out",
+            str(tmp_path / "s"),
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 0, res.output
     m = json.loads((tmp_path / "s" / "metrics.json").read_text())
     assert list(m["logs"]) == ["run-1", "run-2"]
@@ -158,12 +194,16 @@ def test_simulate_several_logs_at_once(root, tmp_path):
             assert m["logs"][name]["rmse"][s] == pytest.approx(only["rmse"][s], rel=1e-12)
     tr = pd.read_parquet(tmp_path / "s" / "traces.parquet")
     assert tr.groupby("log", sort=False).size().to_dict() == {"run-1": 400, "run-2": 400}
-    pooled = {s: float(np.sqrt(np.mean((tr[f"{s}_simulated"] - tr[f"{s}_measured"]) ** 2)))
-              for s in ("theta1", "p_left", "p_right")}
+    pooled = {
+        s: float(np.sqrt(np.mean((tr[f"{s}_simulated"] - tr[f"{s}_measured"]) ** 2)))
+        for s in ("theta1", "p_left", "p_right")
+    }
     assert m["fitness"] == pytest.approx(1.0 / sum(pooled.values()), rel=1e-9)
     # the envelope, per log: theta1 of run-2 against the training windows' range, as read here
-    th_max = max(float(pd.read_csv(root / "data" / f)["theta1_deg"].iloc[:301].max())
-                 for f in ("sample_short.csv", "sample_long.csv"))
+    th_max = max(
+        float(pd.read_csv(root / "data" / f)["theta1_deg"].iloc[:301].max())
+        for f in ("sample_short.csv", "sample_long.csv")
+    )
     got = {(x["log"], x["signal"], x["side"]): x for x in m["envelope_excursions"]}
     b_max = float(df["theta1_deg"].iloc[800:1200].max())
     assert b_max > th_max and got[("run-2", "theta1", "above")]["by"] == pytest.approx(b_max - th_max, rel=1e-6)
@@ -180,8 +220,10 @@ def test_shipped_sample_cf_gain_undetermined_and_js_weak(sample_problem):
 
     a = assess(sample_problem, sample_problem.spec.defaults, profiles=False)
     i = {n: k for k, n in enumerate(a.names)}
-    assert {"parameters": ["Cf", "Gain"], "description": "only Cf x Gain is determined, not Cf and Gain apart"} \
-        in a.undetermined
+    assert {
+        "parameters": ["Cf", "Gain"],
+        "description": "only Cf x Gain is determined, not Cf and Gain apart",
+    } in a.undetermined
     assert not a.determined[i["Cf"]] and not a.determined[i["Gain"]]
     assert math.isinf(a.std[i["Cf"]]) and math.isinf(a.std[i["Gain"]])
     assert a.correlation[i["Cf"], i["Gain"]] == pytest.approx(-1.0, abs=1e-6)  # the product: opposite in the cube

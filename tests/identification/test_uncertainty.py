@@ -23,13 +23,15 @@ class LinearProblem(BoxProblem):
         self.model = SimpleNamespace(n_outputs=1, inputs=("u",), outputs=("y",), quantities={})
         self.spec = SimpleNamespace(__getitem__=None)
         self.spec = _Spec(names)
-        self.fitness_spec = SimpleNamespace(signals=("y",), units=("-",), scales=np.ones(1), weights=np.ones(1),
-                                            variant="rmse")
+        self.fitness_spec = SimpleNamespace(
+            signals=("y",), units=("-",), scales=np.ones(1), weights=np.ones(1), variant="rmse"
+        )
         self._used = np.array([True])
         self._n_total = np.array([float(T)])
         self._std = np.array([np.std(y)])
-        self.experiments = (SimpleNamespace(name="toy", measured=y[:, None], used=np.array([True]),
-                                            inputs=X[:, :1].copy()),)
+        self.experiments = (
+            SimpleNamespace(name="toy", measured=y[:, None], used=np.array([True]), inputs=X[:, :1].copy()),
+        )
 
     def residuals(self, values):
         v = np.atleast_2d(values)

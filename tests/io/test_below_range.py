@@ -16,15 +16,22 @@ P_ATM = 101_300.0
 
 
 def _fmt(**p1) -> LogFormat:
-    return LogFormat.model_validate({"time": {"column": "t"}, "signals": {
-        "p1_cmd": {"column": "p1_bar", "unit": "bar", "reference": "gauge", "hold": "zoh", **p1},
-        "p1": {"column": "p1_meas_bar", "unit": "bar", "reference": "gauge"}}})
+    return LogFormat.model_validate(
+        {
+            "time": {"column": "t"},
+            "signals": {
+                "p1_cmd": {"column": "p1_bar", "unit": "bar", "reference": "gauge", "hold": "zoh", **p1},
+                "p1": {"column": "p1_meas_bar", "unit": "bar", "reference": "gauge"},
+            },
+        }
+    )
 
 
 def _log(tmp_path, cmd, meas=None):
     n = len(cmd)
-    df = pd.DataFrame({"t": 0.01 * np.arange(n), "p1_bar": cmd,
-                       "p1_meas_bar": np.full(n, 0.5) if meas is None else meas})
+    df = pd.DataFrame(
+        {"t": 0.01 * np.arange(n), "p1_bar": cmd, "p1_meas_bar": np.full(n, 0.5) if meas is None else meas}
+    )
     path = tmp_path / "log.csv"
     df.to_csv(path, index=False)
     return path
@@ -89,14 +96,22 @@ def test_identify_passes_the_model_inputs(tmp_path):
     n = 200
     t = 0.01 * np.arange(n)
     cmd = np.where(np.arange(n) % 50 == 0, -0.1, 1.0)
-    pd.DataFrame({"time_s": t, "p1_cmd_bar": cmd, "p2_cmd_bar": np.full(n, 1.0),
-                  "theta_rad": 0.01 * np.sin(t)}).to_csv(tmp_path / "run.csv", index=False)
-    cfg = {"model": "pam-joint", "output_dir": "out",
-           "format": {"time": {"column": "time_s", "unit": "s"}, "signals": {
-               "p1_cmd": {"column": "p1_cmd_bar", "unit": "bar", "reference": "gauge", "hold": "zoh"},
-               "p2_cmd": {"column": "p2_cmd_bar", "unit": "bar", "reference": "gauge", "hold": "zoh"},
-               "theta": {"column": "theta_rad", "unit": "rad"}}},
-           "experiments": [{"name": "run", "log": "run.csv"}]}
+    pd.DataFrame({"time_s": t, "p1_cmd_bar": cmd, "p2_cmd_bar": np.full(n, 1.0), "theta_rad": 0.01 * np.sin(t)}).to_csv(
+        tmp_path / "run.csv", index=False
+    )
+    cfg = {
+        "model": "pam-joint",
+        "output_dir": "out",
+        "format": {
+            "time": {"column": "time_s", "unit": "s"},
+            "signals": {
+                "p1_cmd": {"column": "p1_cmd_bar", "unit": "bar", "reference": "gauge", "hold": "zoh"},
+                "p2_cmd": {"column": "p2_cmd_bar", "unit": "bar", "reference": "gauge", "hold": "zoh"},
+                "theta": {"column": "theta_rad", "unit": "rad"},
+            },
+        },
+        "experiments": [{"name": "run", "log": "run.csv"}],
+    }
     (tmp_path / "joint.yaml").write_text(yaml.safe_dump(cfg))
     with pytest.warns(PamidWarning, match="4 of 200 samples of input 'p1_cmd'"):
         build_problem(tmp_path / "joint.yaml")

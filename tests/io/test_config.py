@@ -36,11 +36,16 @@ def test_defaults_and_relative_paths(tmp_path):
 
 
 def test_configuration_values(tmp_path):
-    cfg = load_identify_config(write(tmp_path, """
+    cfg = load_identify_config(
+        write(
+            tmp_path,
+            """
         experiments:
           - {log: a.csv, configuration: long}
           - {log: b.csv, configuration: 90}
-        """))
+        """,
+        )
+    )
     assert cfg.experiments[0].theta2_rad == pytest.approx(math.pi)
     assert cfg.experiments[1].theta2_rad == pytest.approx(math.pi / 2)
 
@@ -50,42 +55,66 @@ def test_overrides_merge(tmp_path):
     assert cfg.seed == 5 and cfg.ga.population == 7 and cfg.ga.generations == 1000
 
 
-@pytest.mark.parametrize("text, message", [
-    (GOOD + "ga:\n  populaton: 3\n", r"c.yaml: ga.populaton: unknown key 'populaton' \(did you mean 'population'\?"),
-    (GOOD + "colour: red\n", r"c.yaml: colour: unknown key 'colour'"),
-    (GOOD + "ga:\n  population: 0\n", r"ga.population: Input should be greater than or equal to 2 \(got 0\)"),
-    (GOOD + "seed: -1\n", r"seed: Input should be greater than or equal to 0 \(got -1\)"),
-    (GOOD + "ga:\n  generations: -3\n", r"ga.generations: Input should be greater than or equal to 1 \(got -3\)"),
-    (GOOD + "ga:\n  population: many\n", r"ga.population: Input should be a valid integer.*\(got 'many'\)"),
-    (GOOD + "ga:\n  pm: 1.5\n", r"ga.pm: Input should be less than or equal to 1 \(got 1.5\)"),
-    (GOOD + "ga:\n  population: 5\n  elite: 5\n", r"elite \(5\) must be smaller than population \(5\)"),
-    (GOOD + "parameters:\n  J_S: {lower: 30, upper: 10}\n",
-     r"parameters.J_S: lower bound 30.0 is above upper bound 10.0 \(did you swap"),
-    (GOOD + "parameters:\n  Gain: {fixed: 2.0}\n",
-     r"parameters.Gain.fixed: value 2.0 lies outside its bounds \[0.8, 1.2\]"),
-    (GOOD + "parameters:\n  J_s: {lower: 1}\n", r"unknown parameter 'J_s'; did you mean 'J_S'\?"),
-    (GOOD + "parameters:\n  B: {lowr: 1}\n", r"parameters.B.lowr: unknown key 'lowr' \(did you mean 'lower'\?"),
-    ("seed: 1\n", r"c.yaml: experiments: required key is missing"),
-    ("experiments: []\n", r"experiments: List should have at least 1 item"),
-    ("experiments:\n  - {log: a.csv, configuration: medium}\n",
-     r"experiments\[0\].configuration: configuration must be 'short' \(theta2 = 0\), "
-     r"'long' \(theta2 = 180 deg\) or a theta2 angle"),
-    ("experiments:\n  - {log: a.csv, window: [5, 1]}\n",
-     r"experiments\[0\].window: window start must be before its end"),
-    ("experiments:\n  - {log: a.csv}\n  - {log: a.csv}\n", r"experiment names must be unique, 'a' appears twice"),
-    (GOOD + "simulator:\n  backend: cuda\n", r"simulator.backend: Input should be 'numba' or 'numpy' \(got 'cuda'\)"),
-    (GOOD + "simulator:\n  step_ms: 0\n", r"simulator.step_ms: Input should be greater than 0"),
-    (GOOD + "simulator:\n  step_ms: 0.002\n",
-     r"simulator.step_ms: step_ms is in milliseconds: 0.002 ms .*did you give seconds"),
-    (GOOD + "fitness:\n  units: {theta1: furlong}\n",
-     r"fitness.units: .*unit 'furlong' for theta1; expected one of deg, rad"),
-    (GOOD + "fitness:\n  weights: {theta1: -1}\n", r"weight of theta1 must be a finite number >= 0"),
-    (GOOD + "constants:\n  p_supply_kPa: 50\n", r"p_supply_kPa \(50.0\) must exceed p_atm_kPa"),
-    (GOOD + "format:\n  signals:\n    theta1: {column: a, unit: parsec}\n", r"format.signals.theta1.unit: .*parsec"),
-    ("experiments: [\n", r"c.yaml:2:1: invalid YAML"),
-    ("", r"c.yaml: the config is empty"),
-    ("- 1\n- 2\n", r"the config must be a mapping of keys, got list"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (
+            GOOD + "ga:\n  populaton: 3\n",
+            r"c.yaml: ga.populaton: unknown key 'populaton' \(did you mean 'population'\?",
+        ),
+        (GOOD + "colour: red\n", r"c.yaml: colour: unknown key 'colour'"),
+        (GOOD + "ga:\n  population: 0\n", r"ga.population: Input should be greater than or equal to 2 \(got 0\)"),
+        (GOOD + "seed: -1\n", r"seed: Input should be greater than or equal to 0 \(got -1\)"),
+        (GOOD + "ga:\n  generations: -3\n", r"ga.generations: Input should be greater than or equal to 1 \(got -3\)"),
+        (GOOD + "ga:\n  population: many\n", r"ga.population: Input should be a valid integer.*\(got 'many'\)"),
+        (GOOD + "ga:\n  pm: 1.5\n", r"ga.pm: Input should be less than or equal to 1 \(got 1.5\)"),
+        (GOOD + "ga:\n  population: 5\n  elite: 5\n", r"elite \(5\) must be smaller than population \(5\)"),
+        (
+            GOOD + "parameters:\n  J_S: {lower: 30, upper: 10}\n",
+            r"parameters.J_S: lower bound 30.0 is above upper bound 10.0 \(did you swap",
+        ),
+        (
+            GOOD + "parameters:\n  Gain: {fixed: 2.0}\n",
+            r"parameters.Gain.fixed: value 2.0 lies outside its bounds \[0.8, 1.2\]",
+        ),
+        (GOOD + "parameters:\n  J_s: {lower: 1}\n", r"unknown parameter 'J_s'; did you mean 'J_S'\?"),
+        (GOOD + "parameters:\n  B: {lowr: 1}\n", r"parameters.B.lowr: unknown key 'lowr' \(did you mean 'lower'\?"),
+        ("seed: 1\n", r"c.yaml: experiments: required key is missing"),
+        ("experiments: []\n", r"experiments: List should have at least 1 item"),
+        (
+            "experiments:\n  - {log: a.csv, configuration: medium}\n",
+            r"experiments\[0\].configuration: configuration must be 'short' \(theta2 = 0\), "
+            r"'long' \(theta2 = 180 deg\) or a theta2 angle",
+        ),
+        (
+            "experiments:\n  - {log: a.csv, window: [5, 1]}\n",
+            r"experiments\[0\].window: window start must be before its end",
+        ),
+        ("experiments:\n  - {log: a.csv}\n  - {log: a.csv}\n", r"experiment names must be unique, 'a' appears twice"),
+        (
+            GOOD + "simulator:\n  backend: cuda\n",
+            r"simulator.backend: Input should be 'numba' or 'numpy' \(got 'cuda'\)",
+        ),
+        (GOOD + "simulator:\n  step_ms: 0\n", r"simulator.step_ms: Input should be greater than 0"),
+        (
+            GOOD + "simulator:\n  step_ms: 0.002\n",
+            r"simulator.step_ms: step_ms is in milliseconds: 0.002 ms .*did you give seconds",
+        ),
+        (
+            GOOD + "fitness:\n  units: {theta1: furlong}\n",
+            r"fitness.units: .*unit 'furlong' for theta1; expected one of deg, rad",
+        ),
+        (GOOD + "fitness:\n  weights: {theta1: -1}\n", r"weight of theta1 must be a finite number >= 0"),
+        (GOOD + "constants:\n  p_supply_kPa: 50\n", r"p_supply_kPa \(50.0\) must exceed p_atm_kPa"),
+        (
+            GOOD + "format:\n  signals:\n    theta1: {column: a, unit: parsec}\n",
+            r"format.signals.theta1.unit: .*parsec",
+        ),
+        ("experiments: [\n", r"c.yaml:2:1: invalid YAML"),
+        ("", r"c.yaml: the config is empty"),
+        ("- 1\n- 2\n", r"the config must be a mapping of keys, got list"),
+    ],
+)
 def test_bad_configs_give_one_line(tmp_path, text, message):
     with pytest.raises(ConfigError, match=message) as info:
         load_identify_config(write(tmp_path, text))

@@ -29,14 +29,16 @@ FMT = LogFormat(
 
 def frame(n: int = 11, dt: float = 0.1, t0: float = 2.0) -> pd.DataFrame:
     t = t0 + dt * np.arange(n)
-    return pd.DataFrame({
-        "t": t,
-        "valve_V": np.linspace(0.0, 10.0, n),
-        "angle_deg": np.linspace(-90.0, 90.0, n),
-        "pl_kPa": np.linspace(0.0, 400.0, n),
-        "pr_bar": np.linspace(1.5, 5.0, n),
-        "unused": ["x"] * n,  # extra columns are never read or checked
-    })
+    return pd.DataFrame(
+        {
+            "t": t,
+            "valve_V": np.linspace(0.0, 10.0, n),
+            "angle_deg": np.linspace(-90.0, 90.0, n),
+            "pl_kPa": np.linspace(0.0, 400.0, n),
+            "pr_bar": np.linspace(1.5, 5.0, n),
+            "unused": ["x"] * n,  # extra columns are never read or checked
+        }
+    )
 
 
 def write_csv(tmp_path: Path, df: pd.DataFrame, name: str = "log.csv") -> Path:
@@ -81,14 +83,19 @@ def test_si_values_hand_computed(tmp_path):
 
 
 def test_mpa_psi_ms_and_dimensionless(tmp_path):
-    df = pd.DataFrame({"time_ms": [0.0, 5.0, 10.0], "p": [0.2, 0.3, 0.4], "q": [10.0, 20.0, 30.0],
-                       "u": [-1.0, 0.0, 1.0]})
-    fmt = LogFormat.model_validate({
-        "time": {"column": "time_ms", "unit": "ms"},
-        "signals": {"p": {"column": "p", "unit": "MPa", "reference": "absolute"},
-                    "q": {"column": "q", "unit": "psi", "reference": "gauge"},
-                    "command": {"column": "u", "unit": 1}},  # YAML's `unit: 1`
-    })
+    df = pd.DataFrame(
+        {"time_ms": [0.0, 5.0, 10.0], "p": [0.2, 0.3, 0.4], "q": [10.0, 20.0, 30.0], "u": [-1.0, 0.0, 1.0]}
+    )
+    fmt = LogFormat.model_validate(
+        {
+            "time": {"column": "time_ms", "unit": "ms"},
+            "signals": {
+                "p": {"column": "p", "unit": "MPa", "reference": "absolute"},
+                "q": {"column": "q", "unit": "psi", "reference": "gauge"},
+                "command": {"column": "u", "unit": 1},
+            },  # YAML's `unit: 1`
+        }
+    )
     log = load_log(write_csv(tmp_path, df), fmt, p_atm=100_000.0, name="run7")
     assert log.name == "run7"
     np.testing.assert_allclose(log.time, [0.0, 0.005, 0.010])
@@ -124,12 +131,14 @@ def test_parquet_round_trip_equals_csv(tmp_path):
 
 def test_separators_bom_blank_lines_and_spaces(tmp_path):
     expected = [0.0, math.pi]
-    for i, text in enumerate([
-        "time_s;a\n0;0\n1;180\n",
-        "time_s\ta\n0\t0\n1\t180\n",
-        "time_s   a\n0   0\n1  180\n",
-        "\ufefftime_s, a\n0, 0\n1, 180\n\n\n",
-    ]):
+    for i, text in enumerate(
+        [
+            "time_s;a\n0;0\n1;180\n",
+            "time_s\ta\n0\t0\n1\t180\n",
+            "time_s   a\n0   0\n1  180\n",
+            "\ufefftime_s, a\n0, 0\n1, 180\n\n\n",
+        ]
+    ):
         p = write_text(tmp_path, text, name=f"f{i}.txt")
         np.testing.assert_allclose(load_log(p, SIMPLE).signals["theta1"], expected)
 
@@ -177,8 +186,9 @@ def test_window_too_short_or_empty(tmp_path):
 # --------------------------------------------------------------------------- resampling
 
 NONUNIFORM = "time_s,u,th\n0,0.1,0\n0.1,0.2,10\n0.2,0.3,20\n0.35,0.4,50\n0.4,0.5,40\n"
-RS_FMT = {"signals": {"command": {"column": "u", "hold": "zoh"},
-                      "theta1": {"column": "th", "unit": "deg", "hold": "linear"}}}
+RS_FMT = {
+    "signals": {"command": {"column": "u", "hold": "zoh"}, "theta1": {"column": "th", "unit": "deg", "hold": "linear"}}
+}
 
 
 def test_nonuniform_refused_with_hint(tmp_path):
@@ -209,8 +219,7 @@ def test_small_jitter_is_accepted(tmp_path):
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.lists(st.floats(min_value=0.01, max_value=0.2), min_size=3, max_size=30),
-       st.sampled_from(["zoh", "linear"]))
+@given(st.lists(st.floats(min_value=0.01, max_value=0.2), min_size=3, max_size=30), st.sampled_from(["zoh", "linear"]))
 def test_resample_properties(tmp_path_factory, steps, hold):
     t = np.concatenate([[0.0], np.cumsum(steps)])
     v = np.sin(7.0 * t)
@@ -335,8 +344,9 @@ def test_unknown_unit(tmp_path):
     msg = err(p, {"signals": {"p_left": {"column": "pl_kPa", "unit": "kpa", "reference": "gauge"}}})
     assert "signals.p_left.unit" in msg and "unknown unit 'kpa'" in msg and "'kPa'" in msg
     # a spec that bypassed validation is still checked by load_log
-    column = SignalColumn.model_construct(column="pl_kPa", unit="furlong", reference=None, neutral=0.0,
-                                          span=1.0, hold="linear")
+    column = SignalColumn.model_construct(
+        column="pl_kPa", unit="furlong", reference=None, neutral=0.0, span=1.0, hold="linear"
+    )
     bad = LogFormat.model_construct(time=TimeColumn(), signals={"x": column})
     msg = err(p, bad)
     assert "log.csv, signal 'x': unknown unit 'furlong'" in msg
@@ -362,8 +372,7 @@ def test_format_models_reject_bad_specs():
 
 
 def test_format_error_through_load_log(tmp_path):
-    msg = err(write_csv(tmp_path, frame()), {"signals": {"theta1": {"column": "angle_deg", "unit": "deg",
-                                                                      "span": 2}}})
+    msg = err(write_csv(tmp_path, frame()), {"signals": {"theta1": {"column": "angle_deg", "unit": "deg", "span": 2}}})
     assert "log.csv: invalid log format at signals.theta1" in msg and "neutral/span" in msg
     assert "Value error" not in msg
 
@@ -433,11 +442,13 @@ def test_parquet_rows_name_record_index(tmp_path):
 
 def test_pressure_below_atmosphere_is_reference_mixup(tmp_path):
     # gauge readings (0..400 kPa) declared absolute
-    fmt = LogFormat(time=TimeColumn(column="t"),
-                    signals={"p_left": SignalColumn(column="pl_kPa", unit="kPa", reference="absolute")})
+    fmt = LogFormat(
+        time=TimeColumn(column="t"), signals={"p_left": SignalColumn(column="pl_kPa", unit="kPa", reference="absolute")}
+    )
     msg = err(write_csv(tmp_path, frame()), fmt)
-    assert ("log.csv, column 'pl_kPa', row 2: pressure 0 kPa absolute is below the atmospheric "
-            "101.3 kPa by more than 5 kPa") in msg
+    assert (
+        "log.csv, column 'pl_kPa', row 2: pressure 0 kPa absolute is below the atmospheric 101.3 kPa by more than 5 kPa"
+    ) in msg
     assert "gauge/absolute mix-up" in msg and "`signals.p_left.reference`" in msg
 
 
@@ -458,8 +469,10 @@ def test_pressure_slightly_below_atmosphere_is_noise(tmp_path):
 
 def test_command_outside_range(tmp_path):
     # a 0-10 V valve mapped with neutral 0 / span 5 -> up to 2
-    fmt = LogFormat(time=TimeColumn(column="t"),
-                    signals={"command": SignalColumn(column="valve_V", unit="V", neutral=0.0, span=5.0)})
+    fmt = LogFormat(
+        time=TimeColumn(column="t"),
+        signals={"command": SignalColumn(column="valve_V", unit="V", neutral=0.0, span=5.0)},
+    )
     msg = err(write_csv(tmp_path, frame()), fmt)
     assert "log.csv, column 'valve_V', row 8: normalised command 1.2 (raw 6 V" in msg
     assert "outside [-1.05, 1.05]" in msg

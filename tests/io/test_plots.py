@@ -19,27 +19,35 @@ def is_png(path) -> bool:
 
 def traces(n: int = 200) -> pd.DataFrame:
     t = np.linspace(0.0, 4.0, n)
-    return pd.DataFrame({
-        "time_s": t,
-        "theta1_measured": 30 * np.sin(t), "theta1_simulated": 30 * np.sin(t) + 1.0,
-        "p_left_measured": 200 + 50 * np.cos(t), "p_left_simulated": 200 + 50 * np.cos(t),
-        "p_right_measured": 150 + t, "p_right_simulated": np.full(n, np.nan),
-    })
+    return pd.DataFrame(
+        {
+            "time_s": t,
+            "theta1_measured": 30 * np.sin(t),
+            "theta1_simulated": 30 * np.sin(t) + 1.0,
+            "p_left_measured": 200 + 50 * np.cos(t),
+            "p_left_simulated": 200 + 50 * np.cos(t),
+            "p_right_measured": 150 + t,
+            "p_right_simulated": np.full(n, np.nan),
+        }
+    )
 
 
 def test_plot_traces_png(tmp_path):
     before = plt.get_fignums()
-    out = plots.plot_traces(traces(), ["theta1", "p_left", "p_right"],
-                            {"theta1": "deg", "p_left": "kPa", "p_right": "kPa"},
-                            tmp_path / "traces.png", title="run 1")
+    out = plots.plot_traces(
+        traces(),
+        ["theta1", "p_left", "p_right"],
+        {"theta1": "deg", "p_left": "kPa", "p_right": "kPa"},
+        tmp_path / "traces.png",
+        title="run 1",
+    )
     assert out == tmp_path / "traces.png" and is_png(out)
     assert plt.get_fignums() == before == []
 
 
 def test_plot_traces_units_as_sequence_and_mapping_input(tmp_path):
     df = traces(50)
-    out = plots.plot_traces({c: df[c].to_numpy() for c in df.columns}, ["theta1"], ["deg"],
-                            tmp_path / "one.png")
+    out = plots.plot_traces({c: df[c].to_numpy() for c in df.columns}, ["theta1"], ["deg"], tmp_path / "one.png")
     assert is_png(out) and plt.get_fignums() == []
 
 
@@ -57,15 +65,25 @@ def test_rmse():
 
 def test_plot_convergence_dict_log_scale(tmp_path):
     g = np.arange(30)
-    hist = {"generation": list(g), "best": list(10 * np.exp(-0.2 * g) + 0.1),
-            "mean": list(20 * np.exp(-0.1 * g) + 0.5), "std": list(np.full(30, 15.0))}
+    hist = {
+        "generation": list(g),
+        "best": list(10 * np.exp(-0.2 * g) + 0.1),
+        "mean": list(20 * np.exp(-0.1 * g) + 0.5),
+        "std": list(np.full(30, 15.0)),
+    }
     out = plots.plot_convergence(hist, tmp_path / "conv.png", title="GA")
     assert is_png(out) and plt.get_fignums() == []
 
 
 def test_plot_convergence_dataframe_linear_with_inf(tmp_path):
-    df = pd.DataFrame({"generation": [0, 1, 2, 3], "best": [np.inf, 0.5, -0.1, -0.2],
-                       "mean": [np.inf, 1.0, 0.4, 0.1], "std": [np.nan, 0.3, 0.2, 0.1]})
+    df = pd.DataFrame(
+        {
+            "generation": [0, 1, 2, 3],
+            "best": [np.inf, 0.5, -0.1, -0.2],
+            "mean": [np.inf, 1.0, 0.4, 0.1],
+            "std": [np.nan, 0.3, 0.2, 0.1],
+        }
+    )
     out = plots.plot_convergence(df, tmp_path / "conv.png")
     assert is_png(out) and plt.get_fignums() == []
 

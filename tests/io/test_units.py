@@ -41,7 +41,8 @@ def test_gauge_adds_p_atm_after_conversion():
     np.testing.assert_allclose(U.to_si([2.0], "bar", reference="absolute"), [200_000.0])
     # psi gauge: 14.7 psi gauge is about 2 atm absolute
     assert U.to_si(14.7, "psi", reference="gauge", p_atm=101_325.0) == pytest.approx(
-        14.7 * 6894.757293168361 + 101_325.0)
+        14.7 * 6894.757293168361 + 101_325.0
+    )
 
 
 def test_from_si_inverts_gauge():
@@ -110,8 +111,11 @@ def test_round_trip(values, unit):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(finite, min_size=1, max_size=20), st.sampled_from(U.accepted_units("pressure")),
-       st.floats(min_value=5e4, max_value=1.2e5))
+@given(
+    st.lists(finite, min_size=1, max_size=20),
+    st.sampled_from(U.accepted_units("pressure")),
+    st.floats(min_value=5e4, max_value=1.2e5),
+)
 def test_gauge_round_trip(values, unit, p_atm):
     si = U.to_si(values, unit, reference="gauge", p_atm=p_atm)
     np.testing.assert_allclose(si - p_atm, np.asarray(values) * U.factor(unit), rtol=1e-9, atol=1e-3)

@@ -135,17 +135,34 @@ def test_read_only_directory(tmp_path):
 
 def test_write_json_converts_numpy_and_nan(tmp_path):
     obj = {
-        "f": np.float32(1.5), "i": np.int64(3), "b": np.bool_(True), "arr": np.arange(3),
-        "mat": np.eye(2), "nan": float("nan"), "inf": np.inf, "nested": [np.nan, (1, 2)],
-        "path": Path("a/b"), np.int64(7): "int key",
+        "f": np.float32(1.5),
+        "i": np.int64(3),
+        "b": np.bool_(True),
+        "arr": np.arange(3),
+        "mat": np.eye(2),
+        "nan": float("nan"),
+        "inf": np.inf,
+        "nested": [np.nan, (1, 2)],
+        "path": Path("a/b"),
+        np.int64(7): "int key",
     }
     p = W.write_json(tmp_path / "x.json", obj)
     text = p.read_text()
     assert text.startswith('{\n  "f": 1.5,') and text.endswith("\n")
     assert "NaN" not in text and "Infinity" not in text
     back = json.loads(text)
-    assert back == {"f": 1.5, "i": 3, "b": True, "arr": [0, 1, 2], "mat": [[1.0, 0.0], [0.0, 1.0]],
-                    "nan": None, "inf": None, "nested": [None, [1, 2]], "path": "a/b", "7": "int key"}
+    assert back == {
+        "f": 1.5,
+        "i": 3,
+        "b": True,
+        "arr": [0, 1, 2],
+        "mat": [[1.0, 0.0], [0.0, 1.0]],
+        "nan": None,
+        "inf": None,
+        "nested": [None, [1, 2]],
+        "path": "a/b",
+        "7": "int key",
+    }
 
 
 def test_write_yaml_keeps_order_and_converts(tmp_path):
@@ -178,8 +195,11 @@ def test_save_figure_png(tmp_path):
 
 
 json_values = st.recursive(
-    st.none() | st.booleans() | st.integers(-10**12, 10**12)
-    | st.floats(allow_nan=False, allow_infinity=False) | st.text(max_size=8),
+    st.none()
+    | st.booleans()
+    | st.integers(-(10**12), 10**12)
+    | st.floats(allow_nan=False, allow_infinity=False)
+    | st.text(max_size=8),
     lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=5), inner, max_size=4),
     max_leaves=12,
 )

@@ -49,14 +49,14 @@ def test_force_matches_chou_hannaford_and_only_pulls(packed):
     m, c = packed
     n = hand_turns()
     p = 400e3
-    expected = (p - P_ATM) * (3 * L0 ** 2 - B_THREAD ** 2) / (4 * math.pi * n ** 2)
-    got = muscle_force(p, L0, B_THREAD ** 2, c[5, 0], P_ATM)
+    expected = (p - P_ATM) * (3 * L0**2 - B_THREAD**2) / (4 * math.pi * n**2)
+    got = muscle_force(p, L0, B_THREAD**2, c[5, 0], P_ATM)
     assert got == pytest.approx(expected, rel=1e-12)
     # by hand: 298.7 kPa * (3 * 0.252446^2 - 0.38502^2) m^2 * 0.0116501 = 149.45 N
     assert expected == pytest.approx(149.45, abs=0.01)
     # past full contraction (3 L^2 < b^2) a pressurised muscle gives no force, never a push
     short = B_THREAD / math.sqrt(3) - 0.001
-    assert muscle_force(p, short, B_THREAD ** 2, c[5, 0], P_ATM) == 0.0
+    assert muscle_force(p, short, B_THREAD**2, c[5, 0], P_ATM) == 0.0
 
 
 def test_force_vanishes_near_17_degrees():
@@ -68,12 +68,12 @@ def test_force_vanishes_near_17_degrees():
 def test_volume_and_its_rate(packed):
     _, c = packed
     n = hand_turns()
-    kn = 1 / (4 * math.pi * n ** 2)
-    assert muscle_volume(L0, B_THREAD ** 2, kn) == pytest.approx(L0 * (B_THREAD ** 2 - L0 ** 2) * kn, rel=1e-12)
+    kn = 1 / (4 * math.pi * n**2)
+    assert muscle_volume(L0, B_THREAD**2, kn) == pytest.approx(L0 * (B_THREAD**2 - L0**2) * kn, rel=1e-12)
     # dV/dt used by the rhs equals the finite difference of the volume along dL/dt = r omega
     h = 1e-7
-    dvdl = (muscle_volume(L0 + h, B_THREAD ** 2, kn) - muscle_volume(L0 - h, B_THREAD ** 2, kn)) / (2 * h)
-    assert dvdl == pytest.approx((B_THREAD ** 2 - 3 * L0 ** 2) * kn, rel=1e-6)
+    dvdl = (muscle_volume(L0 + h, B_THREAD**2, kn) - muscle_volume(L0 - h, B_THREAD**2, kn)) / (2 * h)
+    assert dvdl == pytest.approx((B_THREAD**2 - 3 * L0**2) * kn, rel=1e-6)
 
 
 def test_psi_choked_and_subsonic_as_written(packed):
@@ -91,7 +91,7 @@ def test_fill_time_of_a_muscle_is_about_half_a_second(packed):
     # docs/model.md: with Cf = 0.0889 a muscle fills in about 0.5 s at full opening
     _, c = packed
     n = hand_turns()
-    v = L0 * (B_THREAD ** 2 - L0 ** 2) / (4 * math.pi * n ** 2)
+    v = L0 * (B_THREAD**2 - L0**2) / (4 * math.pi * n**2)
     dpdt = G * R * T * valve_psi(P_S, P_ATM, c[:, 0]) / v
     assert (P_S - P_ATM) / dpdt == pytest.approx(0.86, abs=0.1)  # choked-rate bound; subsonic tail makes ~0.5-1 s
 
@@ -99,7 +99,7 @@ def test_fill_time_of_a_muscle_is_about_half_a_second(packed):
 def test_mass_flow_directions(packed):
     _, c = packed
     cc = c[:, 0]
-    assert mass_flow(0.5, 300e3, cc) == pytest.approx(0.5 * valve_psi(P_S, 300e3, cc))   # charge
+    assert mass_flow(0.5, 300e3, cc) == pytest.approx(0.5 * valve_psi(P_S, 300e3, cc))  # charge
     assert mass_flow(-0.5, 300e3, cc) == pytest.approx(-0.5 * valve_psi(300e3, P_ATM, cc))  # vent
     assert mass_flow(-0.5, 90e3, cc) == pytest.approx(0.5 * valve_psi(P_ATM, 90e3, cc))  # reversed: air enters
     assert mass_flow(0.5, 750e3, cc) == pytest.approx(-0.5 * valve_psi(750e3, P_S, cc))  # reversed: back to supply
@@ -112,8 +112,18 @@ def test_two_ports_at_once_equal_one_at_a_time(packed):
     directions, choked and subsonic, and at equal pressures (no flow)."""
     _, c = packed
     cc = c[:, 0]
-    cases = [(0.5, 300e3), (-0.5, 300e3), (-0.5, 90e3), (0.5, 750e3), (0.3, 650e3), (-0.8, 110e3),
-             (1.0, P_ATM), (-1.0, P_ATM), (0.0, 400e3), (0.7, P_S)]
+    cases = [
+        (0.5, 300e3),
+        (-0.5, 300e3),
+        (-0.5, 90e3),
+        (0.5, 750e3),
+        (0.3, 650e3),
+        (-0.8, 110e3),
+        (1.0, P_ATM),
+        (-1.0, P_ATM),
+        (0.0, 400e3),
+        (0.7, P_S),
+    ]
     for (oa, pa), (ob, pb) in zip(cases, cases[::-1], strict=True):
         hi_a, lo_a, s_a = valve_ends(oa, pa, cc)
         hi_b, lo_b, s_b = valve_ends(ob, pb, cc)
@@ -128,7 +138,7 @@ def test_rhs_signs_and_inertia(packed):
     dx = np.empty_like(x)
     arm_rhs(x, np.array([0.3, 0.0, 0.0]), c, dx)
     n = hand_turns()
-    k0 = (3 * L0 ** 2 - B_THREAD ** 2) / (4 * math.pi * n ** 2)
+    k0 = (3 * L0**2 - B_THREAD**2) / (4 * math.pi * n**2)
     torque = 0.1 * (300e3 - 200e3) * k0  # r (Fb - Fa)
     assert dx[1, 0] == pytest.approx(torque / 0.0159607, rel=1e-9)  # J_S in kg m^2
     assert dx[2, 0] < 0 < dx[3, 0]  # u > 0 vents a, charges b
@@ -148,9 +158,9 @@ def test_rhs_pressure_rate_with_moving_muscle(packed):
     dx = np.empty_like(x)
     arm_rhs(x, np.array([0.0, 0.0, 0.0]), c, dx)  # valve closed: only the volume term
     n = hand_turns()
-    kn = 1 / (4 * math.pi * n ** 2)
-    v = L0 * (B_THREAD ** 2 - L0 ** 2) * kn
-    dva = (B_THREAD ** 2 - 3 * L0 ** 2) * kn * 0.1 * omega
+    kn = 1 / (4 * math.pi * n**2)
+    v = L0 * (B_THREAD**2 - L0**2) * kn
+    dva = (B_THREAD**2 - 3 * L0**2) * kn * 0.1 * omega
     assert dx[2, 0] == pytest.approx(-G * 300e3 * dva / v, rel=1e-9)
     assert dx[3, 0] == pytest.approx(+G * 300e3 * dva / v, rel=1e-9)
 

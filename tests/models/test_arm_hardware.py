@@ -45,8 +45,9 @@ def test_the_command_reaches_the_valve_after_the_response_time_through_the_spool
     tr = _rk4(x0, u, c, h, 100)  # one 10 ms sample
     t = np.arange(101) * h
     before = t <= 8e-3
-    want = np.where(before, -0.2 * (1 - np.exp(-t / 2e-3)),
-                    0.5 + (-0.2 * (1 - math.exp(-4.0)) - 0.5) * np.exp(-(t - 8e-3) / 2e-3))
+    want = np.where(
+        before, -0.2 * (1 - np.exp(-t / 2e-3)), 0.5 + (-0.2 * (1 - math.exp(-4.0)) - 0.5) * np.exp(-(t - 8e-3) / 2e-3)
+    )
     early = t < 8e-3 - h / 2  # before the RK4 step that ends at the switch
     assert np.max(np.abs(tr[early, 7] - want[early])) < 1e-6
     # the one step that ends at the switch sees the new command in its last stage: the switch

@@ -25,10 +25,10 @@ def test_tondu_force_by_hand(packed):
     r0, a0, k = 8.5e-3, math.radians(20), 1.25
     a, b = 3 / math.tan(a0) ** 2, 1 / math.sin(a0) ** 2
     p, eps = 2e5, 0.15
-    expected = math.pi * r0 ** 2 * p * (a * (1 - k * eps) ** 2 - b)
+    expected = math.pi * r0**2 * p * (a * (1 - k * eps) ** 2 - b)
     assert tondu_force(p, eps, c[:, 0]) == pytest.approx(expected, rel=1e-12)
     # by hand: a = 3 / tan^2 20 deg = 22.646, b = 1 / sin^2 20 deg = 8.548, (1 - 1.25 * 0.15)^2 = 0.66016
-    assert expected == pytest.approx(math.pi * 8.5e-3 ** 2 * 2e5 * (22.646 * 0.66016 - 8.548), rel=5e-4)
+    assert expected == pytest.approx(math.pi * 8.5e-3**2 * 2e5 * (22.646 * 0.66016 - 8.548), rel=5e-4)
     # beyond the maximal contraction the muscle gives no force, never a push
     assert tondu_force(p, 0.6, c[:, 0]) == 0.0
 
@@ -49,8 +49,9 @@ def test_dynamics_by_hand(packed):
 def test_replay_matches_dop853(packed):
     m, c = packed
     t = np.arange(300) * 0.01
-    u = 101_300.0 + np.column_stack([2.1e5 + 0.5e5 * np.sin(2 * np.pi * 0.5 * t),
-                                     2.1e5 - 0.5e5 * np.sin(2 * np.pi * 0.5 * t)])  # absolute Pa
+    u = 101_300.0 + np.column_stack(
+        [2.1e5 + 0.5e5 * np.sin(2 * np.pi * 0.5 * t), 2.1e5 - 0.5e5 * np.sin(2 * np.pi * 0.5 * t)]
+    )  # absolute Pa
     x0 = m.initial_state({"theta": 0.3, "p1_cmd": u[0, 0], "p2_cmd": u[0, 1]}, {}, c)
     assert x0[2:, 0] == pytest.approx([2.1e5, 2.1e5])  # regulated gauge pressures start at the commands
     ref = dop853_replay(m, c, x0, u, 0.01, atol=[1e-12, 1e-10, 1e-3, 1e-3])
@@ -85,7 +86,7 @@ def test_chou_hannaford_is_tondu_with_k_one(packed):
     n = b * math.sin(a0) / (math.pi * 2 * r0)
     for p, eps in ((2e5, 0.1), (3.5e5, 0.2), (1e5, 0.0)):
         length = l0 * (1 - eps)
-        expected = p * (3 * length ** 2 - b ** 2) / (4 * math.pi * n ** 2)
+        expected = p * (3 * length**2 - b**2) / (4 * math.pi * n**2)
         assert tondu_force(p, eps, c[:, 0]) == pytest.approx(expected, rel=1e-12)
 
 
@@ -176,7 +177,7 @@ def test_stribeck_and_asymmetry_by_hand():
     elbow_rhs(x, np.array([3e5, 1e5]) + 101_300.0, c, dx)
     e1, e2 = 0.15 + 0.015 * 0.1 / 0.185, 0.15 + 0.03 - 0.015 * 0.1 / 0.185
     torque = 0.015 * (tondu_force(3e5, e1, cc) - tondu_force(1e5, e2, cc))
-    fr = 0.05 * 0.2 + (0.05 + 0.2 * math.exp(-(0.2 / 0.5) ** 2)) * math.tanh(0.2 / 0.01)
+    fr = 0.05 * 0.2 + (0.05 + 0.2 * math.exp(-((0.2 / 0.5) ** 2))) * math.tanh(0.2 / 0.01)
     assert dx[1, 0] == pytest.approx((torque - fr - 3.5 * math.sin(0.1)) / 0.0036, rel=1e-9)
 
 
@@ -199,8 +200,9 @@ def test_dahl_friction_by_hand_and_against_dop853():
     assert dx[4, 0] == pytest.approx(0.3 - 0.3 * 0.5, rel=1e-12)
     # the replay converges to DOP853 on a sine (the Dahl state is smooth enough for RK4)
     t = np.arange(300) * 0.01
-    u = 101_300.0 + np.column_stack([2.1e5 + 0.5e5 * np.sin(2 * np.pi * 0.5 * t),
-                                     2.1e5 - 0.5e5 * np.sin(2 * np.pi * 0.5 * t)])
+    u = 101_300.0 + np.column_stack(
+        [2.1e5 + 0.5e5 * np.sin(2 * np.pi * 0.5 * t), 2.1e5 - 0.5e5 * np.sin(2 * np.pi * 0.5 * t)]
+    )
     x0 = m.initial_state({"theta": 0.3, "p1_cmd": u[0, 0], "p2_cmd": u[0, 1]}, {}, c)
     assert x0.shape == (5, 1) and x0[4, 0] == 0.0
     ref = dop853_replay(m, c, x0, u, 0.01, atol=[1e-12, 1e-10, 1e-3, 1e-3, 1e-12])
@@ -232,7 +234,7 @@ def test_threshold_pressure_by_hand(packed):
     r0, a0, k = 8.5e-3, math.radians(20), 1.25
     a, b = 3 / math.tan(a0) ** 2, 1 / math.sin(a0) ** 2
     p, eps = 2e5, 0.15
-    expected = math.pi * r0 ** 2 * (p - 0.4e5) * (a * (1 - k * eps) ** 2 - b)
+    expected = math.pi * r0**2 * (p - 0.4e5) * (a * (1 - k * eps) ** 2 - b)
     assert tondu_force(p, eps, c[:, 0]) == pytest.approx(expected, rel=1e-12)
     # by hand: pi 8.5e-3^2 m^2 x 1.6e5 Pa x (22.646 x 0.66016 - 8.548) = 0.8 x the force at pth = 0
     assert tondu_force(p, eps, c[:, 0]) == pytest.approx(0.8 * tondu_force(p, eps, c0[:, 0]), rel=1e-12)
@@ -242,6 +244,6 @@ def test_threshold_pressure_by_hand(packed):
     dx = np.empty_like(x)
     elbow_rhs(x, np.array([2e5, 1e5]) + 101_300.0, c, dx)
     e1, e2 = 0.15 + 0.015 * 0.1 / 0.185, 0.15 - 0.015 * 0.1 / 0.185
-    area = math.pi * r0 ** 2
+    area = math.pi * r0**2
     torque = 0.015 * area * (1.6e5 * (a * (1 - k * e1) ** 2 - b) - 0.6e5 * (a * (1 - k * e2) ** 2 - b))
     assert dx[1, 0] == pytest.approx((torque - 3.5 * math.sin(0.1)) / 0.0036, rel=1e-9)

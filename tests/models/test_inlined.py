@@ -30,6 +30,7 @@ def _make(fn):
         for w in range(x.shape[0]):
             s += fn(x, w)  # a free variable, as the simulator's kernels capture the model's functions
         return s
+
     return total
 
 

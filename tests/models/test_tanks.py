@@ -14,8 +14,21 @@ from pamid.identification.problem import Experiment, FitnessSpec, Identification
 from pamid.models.tanks import TANKS_PARAMS, TanksModel, tanks_rhs
 from pamid.sim.replay import replay
 
-TRUE = TANKS_PARAMS.from_dict({"k1": 0.06, "k2": 0.05, "k3": 0.04, "k4": 0.05, "k5": 0.3, "h1": 8.0,
-                               "h2": 9.0, "gain": 1.1, "offset": 0.4, "x1_0": 4.0, "x2_0": 3.0})
+TRUE = TANKS_PARAMS.from_dict(
+    {
+        "k1": 0.06,
+        "k2": 0.05,
+        "k3": 0.04,
+        "k4": 0.05,
+        "k5": 0.3,
+        "h1": 8.0,
+        "h2": 9.0,
+        "gain": 1.1,
+        "offset": 0.4,
+        "x1_0": 4.0,
+        "x2_0": 3.0,
+    }
+)
 
 
 def rates(x, u, vals):
@@ -82,19 +95,28 @@ def test_ga_fits_a_synthetic_record_through_the_shared_engine():
     c, valid = m.pack(TRUE[None, :])
     y = replay(m, c, valid, m.initial_state({}, {}, c), u, 4.0, 4, record=True).traces[:, :, 0]
     y = y + rng.normal(0, 0.02, y.shape)
-    e = Experiment(name="synthetic", time=np.arange(400) * 4.0, dt=4.0, inputs=u, measured=y,
-                   used=np.array([True]))
+    e = Experiment(name="synthetic", time=np.arange(400) * 4.0, dt=4.0, inputs=u, measured=y, used=np.array([True]))
     spec = FitnessSpec(signals=("y",), units=("V",), scales=np.array([1.0]), weights=np.array([1.0]))
     lo, hi = TANKS_PARAMS.lower.copy(), TANKS_PARAMS.upper.copy()
     hi[:4] = 0.2
     fixed = {k: float(TRUE[TANKS_PARAMS.index(k)]) for k in ("k5", "h1", "h2", "gain", "offset")}
     problem = IdentificationProblem(m, [e], spec, lo, hi, fixed=fixed, step=1.0)
     truth = problem.evaluate_params(TRUE[None, :]).rmse[0, 0]
-    ga = GeneticAlgorithm(problem.evaluate, problem.dim, GAOptions(population=100, generations=200),
-                          np.random.default_rng(3), fixed=problem.ga_fixed())
+    ga = GeneticAlgorithm(
+        problem.evaluate,
+        problem.dim,
+        GAOptions(population=100, generations=200),
+        np.random.default_rng(3),
+        fixed=problem.ga_fixed(),
+    )
     res = ga.run()
-    pr = polish(problem.evaluate, res.x, fixed=problem.ga_fixed(), method="L-BFGS-B",
-                loss=lambda f: 1.0 / f if f > 0 else math.inf)
+    pr = polish(
+        problem.evaluate,
+        res.x,
+        fixed=problem.ga_fixed(),
+        method="L-BFGS-B",
+        loss=lambda f: 1.0 / f if f > 0 else math.inf,
+    )
     best = problem.evaluate_params(problem.decode(pr.x[None, :])).rmse[0, 0]
     assert truth == pytest.approx(0.02, rel=0.15)  # the noise floor (V)
     assert best < 2 * truth  # measured: 0.028 V against the truth's 0.019 V

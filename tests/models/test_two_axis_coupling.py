@@ -71,7 +71,7 @@ def test_two_axis_plant_matches_the_lagrangian_dop853_solution_with_theta2_movin
     got = rk4_plant(X0, t_end, 2.5e-4)
     assert abs(np.degrees(want[4] - X0[4])) > 2.0  # theta2 really moves
     scale = np.array([1e-3, 1e-3, 1.0, 1.0, 1e-3, 1e-3, 1.0])  # rad, rad/s, Pa
-    assert np.all(np.abs(got - want) < 1e-6 * scale * 10), (got - want)
+    assert np.all(np.abs(got - want) < 1e-6 * scale * 10), got - want
     # without the coupling the same plant is far off: the test discriminates
     j = inertia(X0[4])
     dj = (inertia(X0[4] + 1e-6) - inertia(X0[4] - 1e-6)) / 2e-6

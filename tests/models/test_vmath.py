@@ -33,12 +33,23 @@ def _compiled_log2(x, y, out):
 
 def _grid(n=200_001):
     rng = np.random.default_rng(0)
-    x = np.concatenate([np.exp(rng.uniform(-700.0, 700.0, n)), np.linspace(1e-9, 2.0, n),
-                        [1.0, 0.5, 2.0, math.sqrt(2.0), np.nextafter(math.sqrt(2.0), 2.0), 2.3e-308]])
-    z = np.concatenate([rng.uniform(-708.0, 709.0, n), np.linspace(-1.0, 1.0, n),
-                        [0.0, -708.0, 709.0, math.log(2.0) / 2, -math.log(2.0) / 2, 0.0]])
-    a = np.concatenate([rng.uniform(-1e4, 1e4, n), np.linspace(-7.0, 7.0, n),
-                        [0.0, math.pi, -math.pi, math.pi / 2, 2 * math.pi, 1e4]])
+    x = np.concatenate(
+        [
+            np.exp(rng.uniform(-700.0, 700.0, n)),
+            np.linspace(1e-9, 2.0, n),
+            [1.0, 0.5, 2.0, math.sqrt(2.0), np.nextafter(math.sqrt(2.0), 2.0), 2.3e-308],
+        ]
+    )
+    z = np.concatenate(
+        [
+            rng.uniform(-708.0, 709.0, n),
+            np.linspace(-1.0, 1.0, n),
+            [0.0, -708.0, 709.0, math.log(2.0) / 2, -math.log(2.0) / 2, 0.0],
+        ]
+    )
+    a = np.concatenate(
+        [rng.uniform(-1e4, 1e4, n), np.linspace(-7.0, 7.0, n), [0.0, math.pi, -math.pi, math.pi / 2, 2 * math.pi, 1e4]]
+    )
     return x, z, a
 
 
@@ -96,7 +107,7 @@ def test_power_identity_fuzz(x, a):
     """x^a = exp(a ln x), the form the valve's flow function uses, to a few ulps."""
     assume(abs(a * math.log(x)) <= 700.0)  # vexp's domain
     got = float(vexp(a * vlog(x)))
-    want = x ** a
+    want = x**a
     assert got == pytest.approx(want, rel=2e-15 * max(1.0, abs(a * math.log(x))))
 
 
@@ -111,6 +122,11 @@ def test_flow_function_matches_the_textbook_power():
     p_up = m.p_supply
     for p_down in np.linspace(0.6 * p_up, p_up, 41):  # above the critical ratio 0.538
         r = p_down / p_up
-        want = cc[6] * p_up * math.sqrt(2 * g / (m.gas_constant * m.temperature * (g - 1))) \
-            * math.sqrt(max(1 - r ** ((g - 1) / g), 0.0)) * r ** (1 / g)
+        want = (
+            cc[6]
+            * p_up
+            * math.sqrt(2 * g / (m.gas_constant * m.temperature * (g - 1)))
+            * math.sqrt(max(1 - r ** ((g - 1) / g), 0.0))
+            * r ** (1 / g)
+        )
         assert float(valve_psi(p_up, p_down, cc)) == pytest.approx(want, rel=1e-13, abs=1e-18)

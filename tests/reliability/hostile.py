@@ -14,8 +14,12 @@ from pamid.cli import app
 
 runner = CliRunner()
 #: derandomised like tests/reliability/test_fuzz.py: CI sees the same cases every time
-HOSTILE = settings(max_examples=60, deadline=None, derandomize=True,
-                   suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+HOSTILE = settings(
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 
 
 def small_config(root: Path, d: Path, rows: int = 200) -> dict:

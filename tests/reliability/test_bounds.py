@@ -52,8 +52,11 @@ def expanded_size(text: str) -> int:
 
     def size(node) -> int:
         if id(node) not in memo:
-            kids = node.value if isinstance(node, yaml.SequenceNode) else (
-                [x for pair in node.value for x in pair] if isinstance(node, yaml.MappingNode) else [])
+            kids = (
+                node.value
+                if isinstance(node, yaml.SequenceNode)
+                else ([x for pair in node.value for x in pair] if isinstance(node, yaml.MappingNode) else [])
+            )
             memo[id(node)] = 1 + sum(size(k) for k in kids)
         return memo[id(node)]
 
@@ -64,8 +67,12 @@ def alias_bomb(width: int, levels: int) -> tuple[str, int]:
     """A config whose ga.population is ``levels`` nested lists of ``width`` aliases each, and
     the number of values the document expands to."""
     names = [f"l{i}" for i in range(levels)]
-    lines = ["experiments:", "  - {name: short, log: log.csv}", "anchors:",
-             f"  - &{names[0]} [{', '.join(['1'] * width)}]"]
+    lines = [
+        "experiments:",
+        "  - {name: short, log: log.csv}",
+        "anchors:",
+        f"  - &{names[0]} [{', '.join(['1'] * width)}]",
+    ]
     lines += [f"  - &{names[i]} [{', '.join([f'*{names[i - 1]}'] * width)}]" for i in range(1, levels)]
     lines += ["ga:", f"  population: *{names[-1]}"]
     text = "\n".join(lines) + "\n"
@@ -152,10 +159,24 @@ HUGE = st.one_of(
     st.integers(10, 50).map(lambda n: {f"k{i}": list(range(20)) for i in range(n)}),
     st.integers(10**200, 10**400),
 )
-WHERE = [("seed",), ("model",), ("ga", "population"), ("ga", "pm"), ("simulator", "backend"), ("muscles", "left"),
-         ("experiments", 0, "configuration"), ("experiments", 0, "window"), ("experiments", 0, "name"),
-         ("experiments", 0, "log"), ("fitness", "units"), ("constants",), ("ga",), ("parameters", "Gain", "lower"),
-         ("format", "signals", "theta1", "column"), ("format", "signals", "theta1", "unit")]
+WHERE = [
+    ("seed",),
+    ("model",),
+    ("ga", "population"),
+    ("ga", "pm"),
+    ("simulator", "backend"),
+    ("muscles", "left"),
+    ("experiments", 0, "configuration"),
+    ("experiments", 0, "window"),
+    ("experiments", 0, "name"),
+    ("experiments", 0, "log"),
+    ("fitness", "units"),
+    ("constants",),
+    ("ga",),
+    ("parameters", "Gain", "lower"),
+    ("format", "signals", "theta1", "column"),
+    ("format", "signals", "theta1", "unit"),
+]
 
 
 @pytest.mark.slow
@@ -201,8 +222,10 @@ def test_time_jump_with_resample_is_refused_before_allocating(root, tmp_path):
     fmt = load_identify_config(p).log_format
     exc, peak, seconds = peak_of(lambda: load_log(tmp_path / "gap.csv", fmt, resample=True))
     assert isinstance(exc, LogError) and peak < PEAK and seconds < 5
-    assert ("column 'time_s', row 102: resampling at the median interval 0.01 s would make 100,001,999 samples "
-            "from 2,000 rows") in str(exc)
+    assert (
+        "column 'time_s', row 102: resampling at the median interval 0.01 s would make 100,001,999 samples "
+        "from 2,000 rows"
+    ) in str(exc)
     assert "at most 100 times its rows and at most 50,000,000 samples" in str(exc)
     line = one_error_line(*(lambda r: (r.output, r.exit_code))(invoke("identify", p, "--quiet", "--force")))
     assert "100,001,999 samples" in line
@@ -248,8 +271,11 @@ def test_population_beyond_the_limit_is_one_line(root, tmp_path, value):
     p = write(tmp_path, small_config(root, tmp_path))
     for cmd in ("identify", "tune-controller"):
         cfg = p if cmd == "identify" else root / "configs" / "tune-quick.yaml"
-        line = one_error_line(*(lambda r: (r.output, r.exit_code))(
-            invoke(cmd, cfg, "--quiet", "--population", value, "--out", tmp_path / cmd)))
+        line = one_error_line(
+            *(lambda r: (r.output, r.exit_code))(
+                invoke(cmd, cfg, "--quiet", "--population", value, "--out", tmp_path / cmd)
+            )
+        )
         assert "ga.population: population" in line and "is above the limit of 10,000,000" in line
     text = p.read_text().replace("population: 4", "population: 1.0e+12")
     with pytest.raises(ConfigError, match="above the limit of 10,000,000"):
@@ -268,8 +294,9 @@ def test_an_option_that_is_not_a_whole_number_is_one_line(root, tmp_path, value)
 def test_synthetic_log_beyond_the_limit_is_one_line(root, tmp_path, duration, sample):
     """synth duration_s: 1e12 was an "internal error"."""
     text = (root / "configs" / "synth-sample.yaml").read_text()
-    text = text.replace("duration_s: 20", f"duration_s: {duration!r}").replace("sample_time_ms: 10",
-                                                                               f"sample_time_ms: {sample!r}")
+    text = text.replace("duration_s: 20", f"duration_s: {duration!r}").replace(
+        "sample_time_ms: 10", f"sample_time_ms: {sample!r}"
+    )
     p = write(tmp_path, text.replace("output_dir: ../data", f"output_dir: {tmp_path}"), "s.yaml")
     with pytest.raises(ConfigError, match="a simulated log holds at most 50,000,000"):
         load_synth_config(p)
@@ -301,10 +328,12 @@ def test_an_alias_bomb_is_one_line_before_the_process_reaches_200_mb(tmp_path):
     lines += ["ga: {population: *a8}", "experiments: [{log: x.csv}]"]
     bomb = tmp_path / "bomb.yaml"
     bomb.write_text("\n".join(lines) + "\n")
-    probe = ("import resource, subprocess, sys; "
-             "r = subprocess.run([sys.executable, '-m', 'pamid', 'identify', sys.argv[1]], capture_output=True, "
-             "text=True); print(r.returncode); print(r.stderr.strip()); "
-             "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    probe = (
+        "import resource, subprocess, sys; "
+        "r = subprocess.run([sys.executable, '-m', 'pamid', 'identify', sys.argv[1]], capture_output=True, "
+        "text=True); print(r.returncode); print(r.stderr.strip()); "
+        "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)"
+    )
     out = subprocess.run([sys.executable, "-c", probe, str(bomb)], capture_output=True, text=True, timeout=120)
     code, err, peak_kb = out.stdout.strip().splitlines()
     assert code == "1" and "aliases" in err and "\n" not in err

@@ -162,11 +162,24 @@ def test_an_npz_that_is_not_a_zip_is_one_line(made, tmp_path):
         load_checkpoint(folder)
 
 
-JSONISH = st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=10),
-                       lambda kids: st.lists(kids, max_size=3) | st.dictionaries(st.text(max_size=5), kids, max_size=3),
-                       max_leaves=8)
-KEYS = ["format", "fingerprint", "npz", "npz_sha256", "generation", "best_fitness", "evaluations", "stall",
-        "elapsed_s", "rng", "extra"]
+JSONISH = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=10),
+    lambda kids: st.lists(kids, max_size=3) | st.dictionaries(st.text(max_size=5), kids, max_size=3),
+    max_leaves=8,
+)
+KEYS = [
+    "format",
+    "fingerprint",
+    "npz",
+    "npz_sha256",
+    "generation",
+    "best_fitness",
+    "evaluations",
+    "stall",
+    "elapsed_s",
+    "rng",
+    "extra",
+]
 
 
 @given(key=st.sampled_from(KEYS), value=JSONISH, drop=st.booleans())
@@ -190,8 +203,11 @@ def test_any_json_value_loads_or_is_a_checkpoint_error(made, tmp_path_factory, k
 ARRAYS = ["population", "fitness", "best_x"] + [f"history_{k}" for k in HISTORY_KEYS]
 
 
-@given(key=st.sampled_from(ARRAYS), dtype=st.sampled_from(["f8", "f4", "i8", "u1", "b1", "U3", "c16", "M8[s]"]),
-       shape=st.lists(st.integers(0, 7), max_size=3))
+@given(
+    key=st.sampled_from(ARRAYS),
+    dtype=st.sampled_from(["f8", "f4", "i8", "u1", "b1", "U3", "c16", "M8[s]"]),
+    shape=st.lists(st.integers(0, 7), max_size=3),
+)
 @HOSTILE
 def test_any_array_loads_or_is_a_checkpoint_error(made, tmp_path_factory, key, dtype, shape):
     folder = damaged(tmp_path_factory.mktemp("a"), made, arrays=_arrays(made, **{key: np.zeros(shape, dtype=dtype)}))

@@ -33,8 +33,14 @@ def test_fresh_compile_equals_cache_load(tmp_path, root):
     out = []
     for k in range(2):  # 1: compiles into the empty cache, 2: loads from it
         f = tmp_path / f"fit{k}.npy"
-        subprocess.run([sys.executable, "-c", CODE, str(root / "configs" / "quickstart.yaml"), str(f)],
-                       env=env, check=True, capture_output=True, text=True, timeout=600)
+        subprocess.run(
+            [sys.executable, "-c", CODE, str(root / "configs" / "quickstart.yaml"), str(f)],
+            env=env,
+            check=True,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
         out.append(np.load(f))
     assert any((tmp_path / "numba-cache").rglob("*.nbi"))  # the second process had a cache to load
     assert np.all(out[0] > 0)

@@ -49,11 +49,18 @@ def test_numba_and_numpy_backends_give_the_same_run(tiny):
         assert fast.params[name] == pytest.approx(slow.params[name], rel=1e-12)
 
 
-@pytest.mark.parametrize("settings", [
-    {"population": 10, "generations": 4, "cutoff_quantile": 0.5},  # the early stop of the shipped configs
-    {"population": 8, "generations": 4, "cutoff_quantile": 0.5,
-     "islands": {"count": 2, "migration_every": 2, "migrants": 1, "restart_after": 2}},
-])
+@pytest.mark.parametrize(
+    "settings",
+    [
+        {"population": 10, "generations": 4, "cutoff_quantile": 0.5},  # the early stop of the shipped configs
+        {
+            "population": 8,
+            "generations": 4,
+            "cutoff_quantile": 0.5,
+            "islands": {"count": 2, "migration_every": 2, "migrants": 1, "restart_after": 2},
+        },
+    ],
+)
 def test_the_backends_agree_with_every_shipped_setting(tiny, settings):
     """Same seed, same run on both backends with the early stop on (one population and islands)."""
     fast = api.identify(tiny, overrides={"ga": settings})

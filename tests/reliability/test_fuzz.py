@@ -19,8 +19,12 @@ from typer.testing import CliRunner
 from pamid.cli import app
 
 runner = CliRunner()
-FUZZ = settings(max_examples=300, deadline=None, derandomize=True,
-                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=300,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 
 
 @pytest.fixture(scope="module")
@@ -50,29 +54,80 @@ def check(res):
     assert len(" ".join(lines)) > 20  # says something
 
 
-BAD_VALUES = st.one_of(st.text(alphabet=string.ascii_letters, min_size=1, max_size=6),
-                       st.lists(st.integers(), max_size=2),
-                       st.dictionaries(st.text(alphabet="xyz", min_size=1, max_size=3), st.integers(), max_size=2),
-                       st.none())
+BAD_VALUES = st.one_of(
+    st.text(alphabet=string.ascii_letters, min_size=1, max_size=6),
+    st.lists(st.integers(), max_size=2),
+    st.dictionaries(st.text(alphabet="xyz", min_size=1, max_size=3), st.integers(), max_size=2),
+    st.none(),
+)
 GA_KEYS = ["population", "generations", "pm", "pc", "elite", "tournament"]
 
 
 @st.composite
 def bad_config(draw, cfg):
     c = copy.deepcopy(cfg)
-    kind = draw(st.sampled_from(["unknown_key", "ga_type", "ga_nonpositive", "bounds", "fixed", "missing",
-                                 "configuration", "unit", "column_type", "window", "backend", "step"]))
+    kind = draw(
+        st.sampled_from(
+            [
+                "unknown_key",
+                "ga_type",
+                "ga_nonpositive",
+                "bounds",
+                "fixed",
+                "missing",
+                "configuration",
+                "unit",
+                "column_type",
+                "window",
+                "backend",
+                "step",
+            ]
+        )
+    )
     if kind == "unknown_key":
         path = draw(st.sampled_from([[], ["ga"], ["simulator"], ["fitness"], ["constants"], ["experiments", 0]]))
         key = draw(st.text(alphabet=string.ascii_lowercase + "_", min_size=3, max_size=12))
         target = c
         for p in path:
             target = target.setdefault(p, {}) if isinstance(p, str) else target[p]
-        known = {"seed", "output_dir", "model", "constants", "format", "experiments", "parameters", "simulator", "ga",
-                 "fitness", "muscles", "population", "generations", "pc", "pm", "elite", "tournament", "name", "log",
-                 "configuration", "window", "resample", "step_ms", "backend", "threads", "initial_velocity",
-                 "variant", "units", "weights", "stall_generations", "stall_tol", "target_fitness", "max_time_s",
-                 "polish", "checkpoint_every", "source"} | set(target)
+        known = {
+            "seed",
+            "output_dir",
+            "model",
+            "constants",
+            "format",
+            "experiments",
+            "parameters",
+            "simulator",
+            "ga",
+            "fitness",
+            "muscles",
+            "population",
+            "generations",
+            "pc",
+            "pm",
+            "elite",
+            "tournament",
+            "name",
+            "log",
+            "configuration",
+            "window",
+            "resample",
+            "step_ms",
+            "backend",
+            "threads",
+            "initial_velocity",
+            "variant",
+            "units",
+            "weights",
+            "stall_generations",
+            "stall_tol",
+            "target_fitness",
+            "max_time_s",
+            "polish",
+            "checkpoint_every",
+            "source",
+        } | set(target)
         if key in known:
             key = key + "_xq"
         target[key] = 1
@@ -89,10 +144,15 @@ def bad_config(draw, cfg):
     elif kind == "missing":
         del c["experiments"]
     elif kind == "configuration":
-        c["experiments"][0]["configuration"] = draw(st.one_of(
-            st.text(alphabet=string.ascii_lowercase, min_size=1, max_size=8)
-            .filter(lambda s: s not in ("short", "long")),
-            st.floats(181.0, 1e4), st.floats(-1e4, -0.001)))
+        c["experiments"][0]["configuration"] = draw(
+            st.one_of(
+                st.text(alphabet=string.ascii_lowercase, min_size=1, max_size=8).filter(
+                    lambda s: s not in ("short", "long")
+                ),
+                st.floats(181.0, 1e4),
+                st.floats(-1e4, -0.001),
+            )
+        )
     elif kind == "unit":
         sig = draw(st.sampled_from(["theta1", "p_left", "p_right"]))
         c["format"]["signals"][sig]["unit"] = draw(st.sampled_from(["furlong", "degs", "kpa", "psig", "", "K"]))
@@ -122,8 +182,24 @@ def test_fuzz_bad_configs(base):
 @st.composite
 def bad_log(draw, df):
     t = df.copy()
-    kind = draw(st.sampled_from(["nan", "text", "duplicate_time", "backwards", "drop_column", "gauge_mixup",
-                                 "nonuniform", "empty", "garbage", "one_row", "inf", "command_range"]))
+    kind = draw(
+        st.sampled_from(
+            [
+                "nan",
+                "text",
+                "duplicate_time",
+                "backwards",
+                "drop_column",
+                "gauge_mixup",
+                "nonuniform",
+                "empty",
+                "garbage",
+                "one_row",
+                "inf",
+                "command_range",
+            ]
+        )
+    )
     cols = ["time_s", "valve_V", "theta1_deg", "p_left_kPa", "p_right_kPa"]
     row = draw(st.integers(1, len(t) - 2))
     if kind == "nan":
@@ -185,9 +261,25 @@ def test_fuzz_yaml_text(tmp_path_factory, text):
         check(res)
 
 
-MARKUP = st.one_of(st.sampled_from(["[/]", "[bold]", "[red]x", "[/bold]", "[link=file:///etc/passwd]x[/link]", "[",
-                                    "]", "[[/]]", "[bold red on white]", "[/red]tail", ":warning:", "[b]x[/b]"]),
-                   st.text(alphabet="[]/ab=# ", min_size=1, max_size=12).filter(lambda s: "[" in s))
+MARKUP = st.one_of(
+    st.sampled_from(
+        [
+            "[/]",
+            "[bold]",
+            "[red]x",
+            "[/bold]",
+            "[link=file:///etc/passwd]x[/link]",
+            "[",
+            "]",
+            "[[/]]",
+            "[bold red on white]",
+            "[/red]tail",
+            ":warning:",
+            "[b]x[/b]",
+        ]
+    ),
+    st.text(alphabet="[]/ab=# ", min_size=1, max_size=12).filter(lambda s: "[" in s),
+)
 #: hostile config cases run (printed at the end of the test, for the record)
 HOSTILE_CASES = 200
 
@@ -200,8 +292,11 @@ def _yaml(c) -> str:
 def hostile_config(draw, cfg):
     """(kind, YAML text, text the message must show verbatim or None): every case is invalid."""
     c = copy.deepcopy(cfg)
-    kind = draw(st.sampled_from(["markup_key", "markup_value", "markup_name", "alias_bomb", "nested", "path_name",
-                                 "duplicate_key"]))
+    kind = draw(
+        st.sampled_from(
+            ["markup_key", "markup_value", "markup_name", "alias_bomb", "nested", "path_name", "duplicate_key"]
+        )
+    )
     if kind == "markup_key":
         key = draw(MARKUP)
         where = draw(st.sampled_from([None, "ga", "simulator", "fitness"]))
@@ -216,12 +311,15 @@ def hostile_config(draw, cfg):
         c["experiments"][0]["name"] = name
         return kind, _yaml(c), None
     if kind == "path_name":
-        c["experiments"][0]["name"] = draw(st.sampled_from(["..", ".", "a/b", "x/../../../../elsewhere/PWNED", "/abs",
-                                                           "sub\\dir", "nul\x00x", "tab\tx"]))
+        c["experiments"][0]["name"] = draw(
+            st.sampled_from(
+                ["..", ".", "a/b", "x/../../../../elsewhere/PWNED", "/abs", "sub\\dir", "nul\x00x", "tab\tx"]
+            )
+        )
         return kind, _yaml(c), None
     if kind == "alias_bomb":
         width, depth = draw(st.integers(2, 12)), draw(st.integers(2, 12))
-        while width ** depth <= 1_000_000:
+        while width**depth <= 1_000_000:
             depth += 1
         lines = [f"a0: &a0 [{', '.join(['x'] * width)}]"]
         lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * width)}]" for i in range(1, depth)]

@@ -42,9 +42,13 @@ def test_ga_that_is_not_a_mapping_is_an_error(root, tmp_path, value, override):
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
 
 
-@given(section=st.sampled_from(SECTIONS), value=st.sampled_from(NOT_A_MAPPING),
-       overrides=st.sampled_from([None, {"seed": 3}, {"ga": {"population": 6, "generations": None}},
-                                  {"ga": {"population": None}}]))
+@given(
+    section=st.sampled_from(SECTIONS),
+    value=st.sampled_from(NOT_A_MAPPING),
+    overrides=st.sampled_from(
+        [None, {"seed": 3}, {"ga": {"population": 6, "generations": None}}, {"ga": {"population": None}}]
+    ),
+)
 @HOSTILE
 def test_a_section_that_is_not_a_mapping_is_an_error(root, tmp_path_factory, section, value, overrides):
     d = tmp_path_factory.mktemp("section")
@@ -67,8 +71,11 @@ def duplicated_key(draw, text):
     """The config's text with one key line repeated just before itself (same indentation; a
     section's line repeated with an empty mapping)."""
     lines = text.splitlines()
-    keyed = [i for i, ln in enumerate(lines) if ":" in ln and not ln.lstrip().startswith(("-", "#"))
-             and ln.split(":")[0].strip()]
+    keyed = [
+        i
+        for i, ln in enumerate(lines)
+        if ":" in ln and not ln.lstrip().startswith(("-", "#")) and ln.split(":")[0].strip()
+    ]
     i = draw(st.sampled_from(keyed))
     line = lines[i]
     if line.rstrip().endswith(":"):  # a section: repeat it with a value of its own
@@ -111,8 +118,16 @@ def test_merge_keys_are_not_duplicates(tmp_path):
         read_yaml(write(tmp_path, "a: {1: a, 0x1: b}\n"))
 
 
-INT_KEYS = [("seed",), ("ga", "population"), ("ga", "generations"), ("ga", "elite"), ("ga", "tournament"),
-            ("ga", "checkpoint_every"), ("ga", "stall_generations"), ("simulator", "threads")]
+INT_KEYS = [
+    ("seed",),
+    ("ga", "population"),
+    ("ga", "generations"),
+    ("ga", "elite"),
+    ("ga", "tournament"),
+    ("ga", "checkpoint_every"),
+    ("ga", "stall_generations"),
+    ("simulator", "threads"),
+]
 
 
 @given(where=st.sampled_from(INT_KEYS), text=st.sampled_from(["true", "false", "yes", "no", "on", "off", "True"]))
@@ -126,8 +141,11 @@ def test_true_or_false_for_a_whole_number_is_an_error(root, tmp_path_factory, wh
         target = target.setdefault(k, {})
     target[where[-1]] = "@@"
     p = write(d, yaml.safe_dump(cfg, sort_keys=False).replace("'@@'", text))
-    with pytest.raises(ConfigError, match=rf"c.yaml: {'.'.join(where)}: must be a whole number, got "
-                                          rf"{'true' if text.lower() in ('true', 'yes', 'on') else 'false'}"):
+    with pytest.raises(
+        ConfigError,
+        match=rf"c.yaml: {'.'.join(where)}: must be a whole number, got "
+        rf"{'true' if text.lower() in ('true', 'yes', 'on') else 'false'}",
+    ):
         load_identify_config(p)
 
 
@@ -189,18 +207,21 @@ def test_a_column_named_twice_is_an_error(root, tmp_path_factory, column, at, ma
     twice.to_csv(p, index=False)
     assert p.read_text().splitlines()[0].split(",").count(name) == 2
     if mapped:
-        with pytest.raises(LogError,
-                           match=rf"twice.csv: column '{column}' \(.*\) appears more than once in the header"):
+        with pytest.raises(
+            LogError, match=rf"twice.csv: column '{column}' \(.*\) appears more than once in the header"
+        ):
             load_log(p, fmt)
     else:  # a repeated column that is not mapped is left alone
-        assert np.array_equal(load_log(p, fmt)["theta1"], load_log(root / "data" / "sample_short.csv", fmt,
-                                                                    window=(0, 0.99))["theta1"])
+        assert np.array_equal(
+            load_log(p, fmt)["theta1"], load_log(root / "data" / "sample_short.csv", fmt, window=(0, 0.99))["theta1"]
+        )
 
 
 def _pamid(*args, timeout=120):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2] / "src")}
-    return subprocess.run([sys.executable, "-m", "pamid.cli", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "pamid.cli", *map(str, args)], capture_output=True, text=True, timeout=timeout, env=env
+    )
 
 
 @pytest.mark.slow
@@ -222,8 +243,9 @@ def test_a_fifo_is_refused_not_waited_on(root, tmp_path):
     assert "is a named pipe (FIFO)" in one_error_line(res.stderr, res.returncode)
     res = _pamid("simulate", write(tmp_path, small_config(root, tmp_path)), "--params", conf, "--out", tmp_path / "p")
     assert "is a named pipe (FIFO)" in one_error_line(res.stderr, res.returncode)
-    assert "character device, not a regular file" in one_error_line(*(lambda r: (r.output, r.exit_code))(
-        invoke("identify", "/dev/null")))
+    assert "character device, not a regular file" in one_error_line(
+        *(lambda r: (r.output, r.exit_code))(invoke("identify", "/dev/null"))
+    )
     ctl = yaml.safe_load((root / "configs" / "tune-quick.yaml").read_text())
     ctl["scenarios"] = [{"name": "csv", "reference": {"kind": "csv", "file": str(fifo)}}]
     res = _pamid("control", write(tmp_path, ctl, "ctl.yaml"), "--out", tmp_path / "ctl")
@@ -236,6 +258,9 @@ def test_a_reference_file_that_is_not_csv_is_one_line(root, tmp_path):
     bad.write_bytes(b'a,b\n1,2,3,4\n"unclosed\n')
     ctl = yaml.safe_load((root / "configs" / "tune-quick.yaml").read_text())
     ctl["scenarios"] = [{"name": "csv", "reference": {"kind": "csv", "file": str(bad)}}]
-    line = one_error_line(*(lambda r: (r.output, r.exit_code))(
-        invoke("control", write(tmp_path, ctl, "ctl.yaml"), "--out", tmp_path / "ctl")))
+    line = one_error_line(
+        *(lambda r: (r.output, r.exit_code))(
+            invoke("control", write(tmp_path, ctl, "ctl.yaml"), "--out", tmp_path / "ctl")
+        )
+    )
     assert "ref.csv cannot be read as CSV" in line

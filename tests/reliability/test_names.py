@@ -27,8 +27,7 @@ def not_a_name(draw):
     kind = draw(st.sampled_from(["separator", "control", "dots"]))
     if kind == "dots":
         return draw(st.sampled_from([".", "..", " .. "]))
-    bad = draw(st.sampled_from(["/", "\\"]) if kind == "separator" else
-               st.characters(whitelist_categories=("Cc",)))
+    bad = draw(st.sampled_from(["/", "\\"]) if kind == "separator" else st.characters(whitelist_categories=("Cc",)))
     text = draw(PLAIN | st.just(""))
     at = draw(st.integers(0, len(text)))
     return text[:at] + bad + text[at:]
@@ -72,8 +71,9 @@ def test_no_file_is_written_outside_the_output_folder(root, tmp_path):
         cfg = small_config(root, work)
         cfg["experiments"][0]["name"] = name
         p = write(work, cfg)
-        line = one_error_line(*(lambda r: (r.output, r.exit_code))(
-            invoke("identify", p, "--quiet", "--out", work / "out")))
+        line = one_error_line(
+            *(lambda r: (r.output, r.exit_code))(invoke("identify", p, "--quiet", "--out", work / "out"))
+        )
         assert "experiments[0].name: name" in line and "is not a plain name" in line
     written = {q.relative_to(tmp_path).as_posix() for q in tmp_path.rglob("*")}
     assert not any("PWNED" in w or "elsewhere" in w or w.endswith("sub") for w in written), written
@@ -100,9 +100,18 @@ def checkpoint(root, tmp_path_factory):
     return p, d / "run" / "checkpoint"
 
 
-@pytest.mark.parametrize("npz", ["../../../../etc/hostname", "/etc/hostname",
-                                 "../other/checkpoint-000001-0123456789ab.npz",
-                                 "sub/checkpoint-000001-0123456789ab.npz", "checkpoint.json", "", "x.npz"])
+@pytest.mark.parametrize(
+    "npz",
+    [
+        "../../../../etc/hostname",
+        "/etc/hostname",
+        "../other/checkpoint-000001-0123456789ab.npz",
+        "sub/checkpoint-000001-0123456789ab.npz",
+        "checkpoint.json",
+        "",
+        "x.npz",
+    ],
+)
 def test_a_checkpoint_reads_only_its_own_files(checkpoint, tmp_path, monkeypatch, npz):
     """A checkpoint whose json named "npz": "../../../../etc/hostname" was read from outside its folder."""
     _, src = checkpoint

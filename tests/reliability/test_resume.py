@@ -43,8 +43,12 @@ def _pamid(*args):
 def test_sigkill_then_resume_is_bit_identical(small_config, tmp_path):
     ref = api.identify(small_config)  # uninterrupted, same seed
     out = tmp_path / "killed"
-    proc = subprocess.Popen(_pamid("identify", small_config, "--out", out, "--quiet"),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        _pamid("identify", small_config, "--out", out, "--quiet"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     ckpt = out / "checkpoint" / "checkpoint.json"
     deadline = time.time() + 240
     gen = -1
@@ -129,8 +133,12 @@ def test_ctrl_c_during_a_checkpoint_write_waits_for_it(small_config, tmp_path, m
 @pytest.mark.slow
 def test_ctrl_c_writes_a_checkpoint_and_exits_130(small_config, tmp_path):
     out = tmp_path / "int"
-    proc = subprocess.Popen(_pamid("identify", small_config, "--out", out, "--quiet"),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        _pamid("identify", small_config, "--out", out, "--quiet"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     ckpt = out / "checkpoint" / "checkpoint.json"
     deadline = time.time() + 240
     while time.time() < deadline and not ckpt.exists() and proc.poll() is None:

@@ -29,8 +29,15 @@ from .hostile import invoke, one_error_line, small_config, write
 
 SRC = str(Path(__file__).resolve().parents[2] / "src")
 #: a run's result files (identify); a set holds all of them, from one run
-RESULTS = ("params.yaml", "metrics.json", "summary.md", "history.parquet", "traces.parquet", "convergence.png",
-           "fit_short.png")
+RESULTS = (
+    "params.yaml",
+    "metrics.json",
+    "summary.md",
+    "history.parquet",
+    "traces.parquet",
+    "convergence.png",
+    "fit_short.png",
+)
 
 
 def _env() -> dict:
@@ -57,8 +64,10 @@ def _whole_set(out: Path) -> str:
     assert not missing, f"a partial set: {sorted(names)}"
     record = read_set(out)
     assert record is not None and set(RESULTS) <= set(record["files"]), record
-    fitnesses = {yaml.safe_load((out / "params.yaml").read_text())["fitness"],
-             json.loads((out / "metrics.json").read_text())["fitness"]}
+    fitnesses = {
+        yaml.safe_load((out / "params.yaml").read_text())["fitness"],
+        json.loads((out / "metrics.json").read_text())["fitness"],
+    }
     assert len(fitnesses) == 1, f"params.yaml and metrics.json of different runs: {fitnesses}"
     summary = (out / "summary.md").read_text()
     seed = summary.split(", seed ")[1].split()[0]
@@ -72,13 +81,23 @@ def test_sigkill_during_a_force_rerun_leaves_one_whole_set(tmp_path, root):
     one run (the old or the new), and no sibling folder survives the next run."""
     cfg = _config(tmp_path, root)
     out = tmp_path / "out"
-    first = subprocess.run(_pamid("identify", cfg, "--out", out, "--quiet", "--seed", 1), env=_env(),
-                           capture_output=True, text=True, timeout=300)
+    first = subprocess.run(
+        _pamid("identify", cfg, "--out", out, "--quiet", "--seed", 1),
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert first.returncode == 0, first.stderr
     assert _whole_set(out) == "1"
     t0 = time.perf_counter()
-    full = subprocess.run(_pamid("identify", cfg, "--out", out, "--quiet", "--force", "--seed", 2), env=_env(),
-                          capture_output=True, text=True, timeout=300)
+    full = subprocess.run(
+        _pamid("identify", cfg, "--out", out, "--quiet", "--force", "--seed", 2),
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     duration = time.perf_counter() - t0
     assert full.returncode == 0, full.stderr
     assert _whole_set(out) == "2"
@@ -87,8 +106,12 @@ def test_sigkill_during_a_force_rerun_leaves_one_whole_set(tmp_path, root):
     for i in range(20):
         seed = str(3 + i)
         before = _whole_set(out)
-        proc = subprocess.Popen(_pamid("identify", cfg, "--out", out, "--quiet", "--force", "--seed", seed),
-                                env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            _pamid("identify", cfg, "--out", out, "--quiet", "--force", "--seed", seed),
+            env=_env(),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         if i % 2:  # while the new set is written: once its sibling folder appears
             deadline = time.time() + 120
             while time.time() < deadline and proc.poll() is None and not list(tmp_path.glob(".out.pamid-new-*")):
@@ -102,8 +125,13 @@ def test_sigkill_during_a_force_rerun_leaves_one_whole_set(tmp_path, root):
         assert now in (before, seed)
         seen["old" if now == before else "new"] += 1
     print(f"20 SIGKILLs: old set {seen['old']}, new set {seen['new']} (a whole run {duration:.1f} s)")
-    again = subprocess.run(_pamid("identify", cfg, "--out", out, "--quiet", "--force", "--seed", 1), env=_env(),
-                           capture_output=True, text=True, timeout=300)
+    again = subprocess.run(
+        _pamid("identify", cfg, "--out", out, "--quiet", "--force", "--seed", 1),
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert again.returncode == 0, again.stderr
     assert _whole_set(out) == "1"
     assert not [p for p in tmp_path.iterdir() if ".pamid-" in p.name]  # the killed runs' siblings are tidied
@@ -121,6 +149,7 @@ def test_a_set_is_replaced_whole_or_not_at_all(tmp_path):
     (out / "notes.txt").write_text("mine")
 
     for exc in (KeyboardInterrupt(), OSError(28, "No space left on device")):
+
         def half(d, exc=exc):
             write_text(d / "a.txt", "new")
             raise exc
@@ -176,14 +205,18 @@ def test_a_second_process_is_refused_while_the_first_holds_the_folder(tmp_path, 
     """While another process holds the folder's lock, every command that writes the folder
     refuses in one line naming the holder; once the holder is killed, the folder is free."""
     folder = tmp_path / "conc"
-    holder = subprocess.Popen([sys.executable, "-c", _HOLDER.format(src=SRC, folder=str(folder))],
-                              stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLDER.format(src=SRC, folder=str(folder))], stdout=subprocess.PIPE, text=True
+    )
     try:
         assert holder.stdout.readline().strip() == "locked"
-        cfgs = {"identify": root / "configs" / "quickstart.yaml",
-                "tune-controller": root / "configs" / "tune-quick.yaml",
-                "simulate": root / "configs" / "quickstart.yaml", "control": root / "configs" / "tune-quick.yaml",
-                "synth": root / "configs" / "synth-sample.yaml"}
+        cfgs = {
+            "identify": root / "configs" / "quickstart.yaml",
+            "tune-controller": root / "configs" / "tune-quick.yaml",
+            "simulate": root / "configs" / "quickstart.yaml",
+            "control": root / "configs" / "tune-quick.yaml",
+            "synth": root / "configs" / "synth-sample.yaml",
+        }
         quiet = ["--quiet"] if command in ("identify", "tune-controller") else []
         res = invoke(command, cfgs[command], "--out", folder, *quiet)
         line = one_error_line(res.output, res.exit_code)
@@ -203,8 +236,16 @@ def test_two_runs_at_once_one_is_refused(tmp_path, root):
     line (before its search), and the folder holds the first one's whole set."""
     cfg = _config(tmp_path, root)
     out = tmp_path / "conc"
-    procs = [subprocess.Popen(_pamid("identify", cfg, "--out", out, "--quiet", "--seed", s), env=_env(),
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for s in (1, 2)]
+    procs = [
+        subprocess.Popen(
+            _pamid("identify", cfg, "--out", out, "--quiet", "--seed", s),
+            env=_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for s in (1, 2)
+    ]
     results = [p.communicate(timeout=300) + (p.returncode,) for p in procs]
     codes = sorted(r[2] for r in results)
     refused = [r for r in results if r[2] == 1]
@@ -238,8 +279,14 @@ def test_sigterm_and_sighup_save_a_checkpoint_like_ctrl_c(tmp_path, root, signum
     out = tmp_path / "sig"
     # the signal once the search is under way: after its first progress line (whole lines on
     # stderr outside a terminal, one every tenth of the generations)
-    proc = subprocess.Popen(_pamid("identify", cfg, "--out", out), env=_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1)
+    proc = subprocess.Popen(
+        _pamid("identify", cfg, "--out", out),
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        bufsize=1,
+    )
     seen = []
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None:
@@ -256,8 +303,13 @@ def test_sigterm_and_sighup_save_a_checkpoint_like_ctrl_c(tmp_path, root, signum
     assert "checkpoint saved" in lines[0]
     meta = json.loads((out / "checkpoint" / "checkpoint.json").read_text())
     assert not set(p.name for p in out.iterdir()) & set(RESULTS)
-    res = subprocess.run(_pamid("identify", cfg, "--resume", out, "--quiet", "--generations", meta["generation"] + 1),
-                         env=_env(), capture_output=True, text=True, timeout=300)
+    res = subprocess.run(
+        _pamid("identify", cfg, "--resume", out, "--quiet", "--generations", meta["generation"] + 1),
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert res.returncode == 0, res.stderr
     assert _whole_set(out)
 
@@ -272,8 +324,13 @@ def test_ctrl_c_at_start_prints_no_traceback(tmp_path):
     before_pamid = 0
     for _ in range(12):
         delay = rng.uniform(0.0, 0.3)
-        proc = subprocess.Popen(_pamid("identify", tmp_path / "none.yaml"), env=_env(),
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            _pamid("identify", tmp_path / "none.yaml"),
+            env=_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)

@@ -76,14 +76,25 @@ def test_unstable_candidates_are_flagged_and_isolated(sample_problem, backend):
     t = slice(0, 400)
     with np.errstate(all="raise"):  # no warnings leak from flagged candidates
         c, valid = p.model.pack(ARM_PARAMS.to_si(mixed))
-        r = replay(p.model, c, valid, p._initial_states(e, c), e.inputs[t], e.dt, 5, e.measured[t],
-                   record=True, backend=backend)
+        r = replay(
+            p.model,
+            c,
+            valid,
+            p._initial_states(e, c),
+            e.inputs[t],
+            e.dt,
+            5,
+            e.measured[t],
+            record=True,
+            backend=backend,
+        )
     assert r.status.tolist() == [STATUS_OK, STATUS_UNSTABLE, STATUS_INVALID, STATUS_OK]
     assert np.all(np.isinf(r.sse[:, 1])) and np.all(np.isinf(r.sse[:, 2]))
-    assert r.fail_sample[1] > 0 and np.all(np.isnan(r.traces[r.fail_sample[1]:, :, 1]))
+    assert r.fail_sample[1] > 0 and np.all(np.isnan(r.traces[r.fail_sample[1] :, :, 1]))
     c2, v2 = p.model.pack(ARM_PARAMS.to_si(good))
-    alone = replay(p.model, c2, v2, p._initial_states(e, c2), e.inputs[t], e.dt, 5, e.measured[t],
-                   record=True, backend=backend)
+    alone = replay(
+        p.model, c2, v2, p._initial_states(e, c2), e.inputs[t], e.dt, 5, e.measured[t], record=True, backend=backend
+    )
     assert np.array_equal(alone.traces[:, :, 0], r.traces[:, :, 0])
     assert np.array_equal(alone.traces[:, :, 1], r.traces[:, :, 3])
 
@@ -104,8 +115,9 @@ def test_shapes_are_checked():
 
 
 def _lane_population(n, rng):
-    vals = np.clip(ARM_PARAMS.defaults * (1 + 0.05 * rng.standard_normal((n, len(ARM_PARAMS)))),
-                   ARM_PARAMS.lower, ARM_PARAMS.upper)
+    vals = np.clip(
+        ARM_PARAMS.defaults * (1 + 0.05 * rng.standard_normal((n, len(ARM_PARAMS)))), ARM_PARAMS.lower, ARM_PARAMS.upper
+    )
     return vals
 
 
@@ -137,11 +149,30 @@ def test_lane_kernel_equals_the_numpy_backend(sample_problem, queues, width):
         sse, status, fail = np.zeros((3, n)), np.zeros(n, np.int8), np.full(n, -1, np.int64)
         traces = np.full((t, 3, n), np.nan)
         if backend == "numba":
-            lane(x0, e.inputs[:t], c, valid, e.dt / 5, 5, e.measured[:t], True, traces, sse, status, fail,
-                 queues, width, False, np.zeros(3), np.zeros((3, n)), np.full(n, np.inf))
+            lane(
+                x0,
+                e.inputs[:t],
+                c,
+                valid,
+                e.dt / 5,
+                5,
+                e.measured[:t],
+                True,
+                traces,
+                sse,
+                status,
+                fail,
+                queues,
+                width,
+                False,
+                np.zeros(3),
+                np.zeros((3, n)),
+                np.full(n, np.inf),
+            )
         else:
-            R._replay_numpy(p.model, x0, e.inputs[:t], c, valid, e.dt / 5, 5, e.measured[:t], True, traces, sse,
-                            status, fail)
+            R._replay_numpy(
+                p.model, x0, e.inputs[:t], c, valid, e.dt / 5, 5, e.measured[:t], True, traces, sse, status, fail
+            )
         out.append((sse, status, fail, traces))
     st = out[0][1].tolist()
     assert st[-5:] == [STATUS_UNSTABLE, STATUS_INVALID, STATUS_UNSTABLE, STATUS_INVALID, STATUS_UNSTABLE]
@@ -179,8 +210,26 @@ def test_lane_layout_changes_no_bit(sample_problem):
         sse, status, fail = np.zeros((3, n)), np.zeros(n, np.int8), np.full(n, -1, np.int64)
         traces = np.full((1, 3, 1), np.nan)
         lim = np.broadcast_to(np.asarray(limit, dtype=float), (n,)).copy()
-        kern(x0, e.inputs[:t], c, valid, e.dt / 2, 2, e.measured[:t], False, traces, sse, status, fail,
-             queues, width, bool(np.any(lim < np.inf)), coef, prev, lim)
+        kern(
+            x0,
+            e.inputs[:t],
+            c,
+            valid,
+            e.dt / 2,
+            2,
+            e.measured[:t],
+            False,
+            traces,
+            sse,
+            status,
+            fail,
+            queues,
+            width,
+            bool(np.any(lim < np.inf)),
+            coef,
+            prev,
+            lim,
+        )
         return sse, status, fail
 
     exact = run(1, 64, np.inf)
@@ -235,7 +284,7 @@ def test_early_stop_stops_exactly_where_the_bound_is_crossed(sample_problem):
     limit = float(np.median(total[-1]))
     r = replay(p.model, c, valid, x0, e.inputs, e.dt, 5, e.measured, stop=(coef, prev, limit))
     t_len = e.inputs.shape[0]
-    over = total[1:t_len - 1] > limit  # checked after each step, not at the last sample
+    over = total[1 : t_len - 1] > limit  # checked after each step, not at the last sample
     stops = over.any(axis=0)
     assert 5 < stops.sum() < n - 5
     assert np.array_equal(r.status == STATUS_STOPPED, stops)
@@ -265,8 +314,19 @@ def test_the_numpy_backend_stops_early_at_the_same_sample(sample_problem):
     limit = float(np.median(np.sum(coef[:, None] * np.sqrt(full.sse[:, ok]), axis=0)))
     for lim in (limit, np.where(np.arange(n) % 2 == 0, limit, np.inf)):
         a = R.replay(p.model, c, valid, x0, e.inputs[:t], e.dt, 2, e.measured[:t], stop=(coef, 0.0, lim))
-        b = R.replay(p.model, c, valid, x0, e.inputs[:t], e.dt, 2, e.measured[:t], stop=(coef, 0.0, lim),
-                     backend="numpy", record=True)
+        b = R.replay(
+            p.model,
+            c,
+            valid,
+            x0,
+            e.inputs[:t],
+            e.dt,
+            2,
+            e.measured[:t],
+            stop=(coef, 0.0, lim),
+            backend="numpy",
+            record=True,
+        )
         assert np.sum(a.status == R.STATUS_STOPPED) > 5
         assert np.array_equal(a.status, b.status) and np.array_equal(a.fail_sample, b.fail_sample)
         fin = np.isfinite(a.sse)

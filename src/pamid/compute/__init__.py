@@ -83,8 +83,13 @@ class Cluster:
         How long to wait for the scheduler (s).
     """
 
-    def __init__(self, scheduler: str | None = None, workers: int | None = None, threads_per_worker: int = 1,
-                 connect_timeout_s: float = 20.0) -> None:
+    def __init__(
+        self,
+        scheduler: str | None = None,
+        workers: int | None = None,
+        threads_per_worker: int = 1,
+        connect_timeout_s: float = 20.0,
+    ) -> None:
         if (scheduler is None) == (workers is None):
             raise ComputeError("give either a scheduler address or a number of workers", where="compute")
         self.scheduler, self.workers = scheduler, workers
@@ -98,25 +103,39 @@ class Cluster:
         try:
             from distributed import Client, LocalCluster
         except ImportError as exc:  # pragma: no cover - a dependency
-            raise ComputeError(f"dask.distributed is not installed ({exc})", where="compute",
-                               hint="pip install distributed") from None
-        for name in ("distributed", "distributed.nanny", "distributed.scheduler", "distributed.worker",
-                     "distributed.core", "distributed.comm"):
+            raise ComputeError(
+                f"dask.distributed is not installed ({exc})", where="compute", hint="pip install distributed"
+            ) from None
+        for name in (
+            "distributed",
+            "distributed.nanny",
+            "distributed.scheduler",
+            "distributed.worker",
+            "distributed.core",
+            "distributed.comm",
+        ):
             logging.getLogger(name).setLevel(logging.CRITICAL)
         try:
             if self.workers is not None:
-                self._local = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                           host="127.0.0.1", dashboard_address=None, silence_logs=logging.CRITICAL)
+                self._local = LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                    silence_logs=logging.CRITICAL,
+                )
                 self.client = Client(self._local, timeout=self.timeout)
             else:
                 self.client = Client(self.scheduler, timeout=self.timeout)
         except (OSError, TimeoutError) as exc:
             self.close()
             where = self.scheduler or f"a local cluster of {self.workers} workers"
-            raise ComputeError(f"cannot reach the Dask scheduler: {' '.join(str(exc).split()) or type(exc).__name__}",
-                               where=f"compute.scheduler {where}" if self.scheduler else "compute.workers",
-                               hint="start one with `dask scheduler` and `dask worker ADDRESS`, or check the "
-                                    "address and port") from None
+            raise ComputeError(
+                f"cannot reach the Dask scheduler: {' '.join(str(exc).split()) or type(exc).__name__}",
+                where=f"compute.scheduler {where}" if self.scheduler else "compute.workers",
+                hint="start one with `dask scheduler` and `dask worker ADDRESS`, or check the address and port",
+            ) from None
         return self
 
     def __exit__(self, *exc) -> None:
@@ -149,33 +168,63 @@ class Cluster:
             from distributed import KilledWorker
 
             if isinstance(exc, KilledWorker):
-                raise ComputeError(f"the Dask workers died running a task ({exc})", where="compute",
-                                   hint="check the workers' memory and logs") from None
+                raise ComputeError(
+                    f"the Dask workers died running a task ({exc})",
+                    where="compute",
+                    hint="check the workers' memory and logs",
+                ) from None
             raise
 
     def island_executor(self, objective, options, dim: int, fixed: Mapping[int, float]) -> Callable:
         """An executor for :class:`~pamid.ga.islands.IslandSearch`: one task per island."""
+
         def run(groups: Sequence[Sequence], generations: int) -> list[list]:
-            futures = [[self.client.submit(_advance_task, objective, options, dim, dict(fixed), [isl], generations,
-                                           self.threads, pure=False) for isl in g] for g in groups]
+            futures = [
+                [
+                    self.client.submit(
+                        _advance_task,
+                        objective,
+                        options,
+                        dim,
+                        dict(fixed),
+                        [isl],
+                        generations,
+                        self.threads,
+                        pure=False,
+                    )
+                    for isl in g
+                ]
+                for g in groups
+            ]
             flat = self._gather([f for g in futures for f in g])
             out, k = [], 0
             for g in groups:
-                out.append([p for r in flat[k:k + len(g)] for p in r])
+                out.append([p for r in flat[k : k + len(g)] for p in r])
                 k += len(g)
             return out
+
         return run
 
     def chunk_evaluator(self, objective, takes_cutoff: bool) -> Callable:
         """``evaluate(genomes[, cutoff])`` that splits a batch into one chunk per worker."""
+
         def evaluate(genomes: np.ndarray, cutoff=None) -> np.ndarray:
             n = genomes.shape[0]
             k = max(1, min(n, self.n_workers()))
             edges = [n * i // k for i in range(k + 1)]
             cut = None if cutoff is None else np.broadcast_to(np.asarray(cutoff, dtype=float), (n,))
-            futures = [self.client.submit(_evaluate_task, objective, genomes[a:b],
-                                          None if cut is None else np.array(cut[a:b]), self.threads, pure=False)
-                       for a, b in itertools.pairwise(edges) if b > a]
+            futures = [
+                self.client.submit(
+                    _evaluate_task,
+                    objective,
+                    genomes[a:b],
+                    None if cut is None else np.array(cut[a:b]),
+                    self.threads,
+                    pure=False,
+                )
+                for a, b in itertools.pairwise(edges)
+                if b > a
+            ]
             return np.concatenate([np.asarray(r, dtype=float) for r in self._gather(futures)])
 
         if takes_cutoff:
@@ -184,11 +233,25 @@ class Cluster:
 
     def polisher(self, objective, fixed, method, maxiter, loss) -> Callable:
         """``polisher(starts, seeds) -> [PolishResult]``: one task per start."""
+
         def run(starts: np.ndarray, seeds: Sequence[int]) -> list:
-            futures = [self.client.submit(_polish_task, objective, np.asarray(x0), dict(fixed), method, maxiter,
-                                          loss, self.threads, int(sd), pure=False)
-                       for x0, sd in zip(starts, seeds, strict=True)]
+            futures = [
+                self.client.submit(
+                    _polish_task,
+                    objective,
+                    np.asarray(x0),
+                    dict(fixed),
+                    method,
+                    maxiter,
+                    loss,
+                    self.threads,
+                    int(sd),
+                    pure=False,
+                )
+                for x0, sd in zip(starts, seeds, strict=True)
+            ]
             return self._gather(futures)
+
         return run
 
 
@@ -196,5 +259,9 @@ def open_cluster(compute) -> Cluster | contextlib.nullcontext:
     """A :class:`Cluster` for a config's ``compute`` section, or a null context for None."""
     if compute is None:
         return contextlib.nullcontext(None)
-    return Cluster(scheduler=compute.scheduler, workers=compute.workers,
-                   threads_per_worker=compute.threads_per_worker, connect_timeout_s=compute.connect_timeout_s)
+    return Cluster(
+        scheduler=compute.scheduler,
+        workers=compute.workers,
+        threads_per_worker=compute.threads_per_worker,
+        connect_timeout_s=compute.connect_timeout_s,
+    )

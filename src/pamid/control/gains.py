@@ -36,22 +36,54 @@ class ControllerSpec:
 
 CONTROLLERS = {
     # Table 5 of the paper: gains and GA ranges
-    "hosmc": ControllerSpec("hosmc", ("lambda", "G", "phi"), ("1/s", "rad/s^3", "rad/s^2"),
-                            (17.6953, 384.302, 776.93), (0.0, 0.0, 0.0), (100.0, 10000.0, 10000.0), laws.hosmc),
-    "smc2": ControllerSpec("smc2", ("C1", "C2", "G", "phi"), ("1/s", "1/s^2", "rad/s^3", "rad/s^2"),
-                           (50.0, 900.0, 400.0, 800.0), (0.0, 0.0, 0.0, 0.0), (200.0, 10000.0, 10000.0, 10000.0),
-                           laws.smc2),
-    "tsmc": ControllerSpec("tsmc", ("alpha1", "alpha2", "beta1", "beta2", "phi", "G"),
-                           ("-", "-", "rad^(1-1/alpha1)/s^2", "rad^(1-alpha2)/s^(2-alpha2)", "rad/s^2", "rad/s^3"),
-                           (1.5, 0.8, 900.0, 50.0, 800.0, 400.0), (1.0, 0.5, 0.0, 0.0, 0.0, 0.0),
-                           (3.0, 1.0, 10000.0, 200.0, 10000.0, 10000.0), laws.tsmc),
+    "hosmc": ControllerSpec(
+        "hosmc",
+        ("lambda", "G", "phi"),
+        ("1/s", "rad/s^3", "rad/s^2"),
+        (17.6953, 384.302, 776.93),
+        (0.0, 0.0, 0.0),
+        (100.0, 10000.0, 10000.0),
+        laws.hosmc,
+    ),
+    "smc2": ControllerSpec(
+        "smc2",
+        ("C1", "C2", "G", "phi"),
+        ("1/s", "1/s^2", "rad/s^3", "rad/s^2"),
+        (50.0, 900.0, 400.0, 800.0),
+        (0.0, 0.0, 0.0, 0.0),
+        (200.0, 10000.0, 10000.0, 10000.0),
+        laws.smc2,
+    ),
+    "tsmc": ControllerSpec(
+        "tsmc",
+        ("alpha1", "alpha2", "beta1", "beta2", "phi", "G"),
+        ("-", "-", "rad^(1-1/alpha1)/s^2", "rad^(1-alpha2)/s^(2-alpha2)", "rad/s^2", "rad/s^3"),
+        (1.5, 0.8, 900.0, 50.0, 800.0, 400.0),
+        (1.0, 0.5, 0.0, 0.0, 0.0, 0.0),
+        (3.0, 1.0, 10000.0, 200.0, 10000.0, 10000.0),
+        laws.tsmc,
+    ),
     # PID in parallel form, valve units per rad of error (scaled by pi/180 for an error in
     # deg); the standard form converts to it. The defaults are a stable loop on the paper
     # plant (the one that makes data/); the bounds keep the search among stable loops.
-    "pid": ControllerSpec("pid", ("kp", "ki", "kd", "tf"), ("1/rad", "1/(rad s)", "s/rad", "s"),
-                          (0.2, 0.4, 0.0, 0.01), (0.0, 0.0, 0.0, 0.001), (1.0, 5.0, 0.1, 0.1), laws.pid),
-    "pid-standard": ControllerSpec("pid-standard", ("Kc", "Ti", "Td", "N"), ("1/rad", "s", "s", "-"),
-                                   (0.2, 0.5, 0.0, 10.0), (0.0, 0.01, 0.0, 2.0), (1.0, 100.0, 0.5, 100.0), laws.pid),
+    "pid": ControllerSpec(
+        "pid",
+        ("kp", "ki", "kd", "tf"),
+        ("1/rad", "1/(rad s)", "s/rad", "s"),
+        (0.2, 0.4, 0.0, 0.01),
+        (0.0, 0.0, 0.0, 0.001),
+        (1.0, 5.0, 0.1, 0.1),
+        laws.pid,
+    ),
+    "pid-standard": ControllerSpec(
+        "pid-standard",
+        ("Kc", "Ti", "Td", "N"),
+        ("1/rad", "s", "s", "-"),
+        (0.2, 0.5, 0.0, 10.0),
+        (0.0, 0.01, 0.0, 2.0),
+        (1.0, 100.0, 0.5, 100.0),
+        laws.pid,
+    ),
 }
 
 
@@ -62,8 +94,9 @@ def spec_for(kind: str, controllers=None) -> ControllerSpec:
     try:
         return controllers[kind]
     except KeyError:
-        raise ConfigError(f"unknown controller type {kind!r}", where="controller.type",
-                          hint=f"use one of {', '.join(controllers)}") from None
+        raise ConfigError(
+            f"unknown controller type {kind!r}", where="controller.type", hint=f"use one of {', '.join(controllers)}"
+        ) from None
 
 
 def default_values(spec: ControllerSpec, error_unit: str = "rad"):

@@ -92,8 +92,9 @@ def jerk_model(theta, omega, pa, pb, theta2, ch):
     dka = 6.0 * la * r * kn
     dkb = -6.0 * lb * r * kn
     g = ch[GAMMA]
-    f = (r / inertia) * (dkb * omega * (pb - ch[PATM]) - dka * omega * (pa - ch[PATM])
-                         - kb * g * pb * dvb / vb + ka * g * pa * dva / va) - (ch[B] / inertia) * acc
+    f = (r / inertia) * (
+        dkb * omega * (pb - ch[PATM]) - dka * omega * (pa - ch[PATM]) - kb * g * pb * dvb / vb + ka * g * pa * dva / va
+    ) - (ch[B] / inertia) * acc
     scale = r * g * ch[RT] / inertia
     p_plus = scale * (kb * valve_psi(ch[PS], pb, ch) / vb + ka * valve_psi(pa, ch[PATM], ch) / va)
     p_minus = scale * (kb * valve_psi(pb, ch[PATM], ch) / vb + ka * valve_psi(ch[PS], pa, ch) / va)
@@ -161,8 +162,13 @@ def tsmc(y, ref, state, gains, ch, ts):
     s = e2 + gains[3] * _sig(e1, a2) + gains[2] * _sig(e, 1.0 / a1)
     ae = np.maximum(np.abs(e), 1e-9)
     ae1 = np.maximum(np.abs(e1), 1e-9)
-    v = (ref[3] - f - gains[3] * a2 * ae1 ** (a2 - 1.0) * e2 - (gains[2] / a1) * ae ** (1.0 / a1 - 1.0) * e1
-         - gains[5] * sat(s, gains[4]))
+    v = (
+        ref[3]
+        - f
+        - gains[3] * a2 * ae1 ** (a2 - 1.0) * e2
+        - (gains[2] / a1) * ae ** (1.0 / a1 - 1.0) * e1
+        - gains[5] * sat(s, gains[4])
+    )
     return _invert(v, pp, pm, ch)
 
 

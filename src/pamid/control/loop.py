@@ -390,11 +390,24 @@ def run_loop(law, gains: np.ndarray, inp, record: bool = False) -> LoopResult:
     ch = np.ascontiguousarray(np.concatenate([np.asarray(inp.c_ctrl, float).reshape(-1), [lo, hi, float(inp.hold)]]))
     sig = np.ascontiguousarray(inp.signals, float)
     if sig.ndim != 2 or sig.shape[0] != t_len:
-        raise SimulationError(f"the scenario's signals must have shape ({t_len}, n), one row per sample; "
-                              f"got {sig.shape}")
+        raise SimulationError(
+            f"the scenario's signals must have shape ({t_len}, n), one row per sample; got {sig.shape}"
+        )
     kernel_for(law, ad, inp.model_class)(
-        gains, np.ascontiguousarray(inp.ref, float), np.ascontiguousarray(inp.x0, float),
-        np.ascontiguousarray(inp.c_plant, float), ch, float(inp.ts), int(inp.substeps), sig,
-        np.ascontiguousarray(np.atleast_1d(inp.params), float), bool(record), metrics, status, traces)
-    return LoopResult(metrics=metrics, n_samples=t_len, status=status, traces=traces if record else None,
-                      names=ad.metrics)
+        gains,
+        np.ascontiguousarray(inp.ref, float),
+        np.ascontiguousarray(inp.x0, float),
+        np.ascontiguousarray(inp.c_plant, float),
+        ch,
+        float(inp.ts),
+        int(inp.substeps),
+        sig,
+        np.ascontiguousarray(np.atleast_1d(inp.params), float),
+        bool(record),
+        metrics,
+        status,
+        traces,
+    )
+    return LoopResult(
+        metrics=metrics, n_samples=t_len, status=status, traces=traces if record else None, names=ad.metrics
+    )

@@ -64,8 +64,11 @@ def reference_jet(rc, t) -> np.ndarray:
     if rc.kind == "csv":
         tr, vr = refs.load_csv(rc.file, rc.time_column, rc.value_column, rc.unit)
         return refs.from_samples(t, tr, vr)
-    raise ConfigError(f"a {rc.kind} reference needs a plant with two axes", where="reference",
-                      hint="use a sine, multisine, step or csv reference")
+    raise ConfigError(
+        f"a {rc.kind} reference needs a plant with two axes",
+        where="reference",
+        hint="use a sine, multisine, step or csv reference",
+    )
 
 
 def build_scenarios(cfg) -> list[Scenario]:
@@ -129,10 +132,12 @@ class TuningProblem(BoxProblem):
             ok = r.status[0] == Status.OK
             rm1 = float(np.degrees(r.rmse()[0]))
             total += s.weight * rm1 if s.weight > 0 else 0.0
-            entry = {ad.tracked: {"rmse_deg": rm1, "max_deg": float(np.degrees(m[1])) if ok else math.inf},
-                     "saturation_fraction": float(r.saturation_fraction[0]),
-                     "control_effort": float(r.effort[0]),
-                     "stable": bool(ok)}
+            entry = {
+                ad.tracked: {"rmse_deg": rm1, "max_deg": float(np.degrees(m[1])) if ok else math.inf},
+                "saturation_fraction": float(r.saturation_fraction[0]),
+                "control_effort": float(r.effort[0]),
+                "stable": bool(ok),
+            }
             extra, cols = ad.report(s, r)
             entry.update(extra)
             scen[s.name] = entry

@@ -24,12 +24,23 @@ def sine(t, amplitude: float, frequency: float, offset: float = 0.0, phase: floa
     t = np.asarray(t, dtype=float)
     w = 2.0 * math.pi * frequency
     arg = w * t + phase
-    return np.stack([offset + amplitude * np.sin(arg), amplitude * w * np.cos(arg),
-                     -amplitude * w ** 2 * np.sin(arg), -amplitude * w ** 3 * np.cos(arg)])
+    return np.stack(
+        [
+            offset + amplitude * np.sin(arg),
+            amplitude * w * np.cos(arg),
+            -amplitude * w**2 * np.sin(arg),
+            -amplitude * w**3 * np.cos(arg),
+        ]
+    )
 
 
-def multisine(t, amplitudes: Sequence[float], frequencies: Sequence[float], phases: Sequence[float] | None = None,
-              offset: float = 0.0) -> np.ndarray:
+def multisine(
+    t,
+    amplitudes: Sequence[float],
+    frequencies: Sequence[float],
+    phases: Sequence[float] | None = None,
+    offset: float = 0.0,
+) -> np.ndarray:
     """Sum of sines (rad); phases default to 0."""
     if len(amplitudes) != len(frequencies):
         raise ConfigError("amplitudes and frequencies must have the same length", where="reference")
@@ -46,10 +57,10 @@ def multisine(t, amplitudes: Sequence[float], frequencies: Sequence[float], phas
 def _smoothstep(s):
     """C3 7th-order step from 0 to 1 on s in [0, 1] with its first three derivatives (in s)."""
     s = np.clip(s, 0.0, 1.0)
-    v = s ** 4 * (35 - 84 * s + 70 * s ** 2 - 20 * s ** 3)
-    d1 = 140 * s ** 3 * (1 - s) ** 3
-    d2 = 420 * s ** 2 * (1 - s) ** 2 * (1 - 2 * s)
-    d3 = 840 * s * (1 - s) * (5 * s ** 2 - 5 * s + 1)
+    v = s**4 * (35 - 84 * s + 70 * s**2 - 20 * s**3)
+    d1 = 140 * s**3 * (1 - s) ** 3
+    d2 = 420 * s**2 * (1 - s) ** 2 * (1 - 2 * s)
+    d3 = 840 * s * (1 - s) * (5 * s**2 - 5 * s + 1)
     return v, d1, d2, d3
 
 
@@ -66,8 +77,8 @@ def step(t, times: Sequence[float], levels: Sequence[float], initial: float = 0.
             h = lv - prev
             jet[0] += h * v
             jet[1] += h * d1 / rise
-            jet[2] += h * d2 / rise ** 2
-            jet[3] += h * d3 / rise ** 3
+            jet[2] += h * d2 / rise**2
+            jet[3] += h * d3 / rise**3
         else:
             jet[0] += (lv - prev) * (t >= ts)
         prev = lv
@@ -102,13 +113,19 @@ def load_csv(path: str | Path, time_column: str, value_column: str, unit: str = 
         raise ConfigError("reference file not found", where=str(p))
     kind = special_kind(p)
     if kind:
-        raise ConfigError(f"reference file {p} is a {kind}, not a regular file", where=str(p),
-                          hint="give the path of a CSV file; save piped data to a file first")
+        raise ConfigError(
+            f"reference file {p} is a {kind}, not a regular file",
+            where=str(p),
+            hint="give the path of a CSV file; save piped data to a file first",
+        )
     try:
         df = pd.read_csv(p)
     except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
-        raise ConfigError(f"reference file {p} cannot be read as CSV: {' '.join(str(exc).split())}", where=str(p),
-                          hint="give a CSV table with a header row") from None
+        raise ConfigError(
+            f"reference file {p} cannot be read as CSV: {' '.join(str(exc).split())}",
+            where=str(p),
+            hint="give a CSV table with a header row",
+        ) from None
     for col in (time_column, value_column):
         if col not in df.columns:
             raise ConfigError(f"column {col!r} not found; columns: {', '.join(map(str, df.columns))}", where=str(p))
@@ -116,8 +133,9 @@ def load_csv(path: str | Path, time_column: str, value_column: str, unit: str = 
     return df[time_column].to_numpy(float), df[value_column].to_numpy(float) * scale
 
 
-def circle(t, centre: tuple[float, float], radius: float, period: float, phase: float = 0.0,
-           l2: float = 0.3, l3: float = 0.3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def circle(
+    t, centre: tuple[float, float], radius: float, period: float, phase: float = 0.0, l2: float = 0.3, l3: float = 0.3
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A circle in the plane (m, s) traced at constant speed, as joint references.
 
     Returns
@@ -132,14 +150,19 @@ def circle(t, centre: tuple[float, float], radius: float, period: float, phase: 
     w = 2.0 * math.pi / period
     a = w * t + phase
     cx, cy = centre
-    x = np.stack([cx + radius * np.cos(a), -radius * w * np.sin(a), -radius * w ** 2 * np.cos(a),
-                  radius * w ** 3 * np.sin(a)])
-    y = np.stack([cy + radius * np.sin(a), radius * w * np.cos(a), -radius * w ** 2 * np.sin(a),
-                  -radius * w ** 3 * np.cos(a)])
+    x = np.stack(
+        [cx + radius * np.cos(a), -radius * w * np.sin(a), -radius * w**2 * np.cos(a), radius * w**3 * np.sin(a)]
+    )
+    y = np.stack(
+        [cy + radius * np.sin(a), radius * w * np.cos(a), -radius * w**2 * np.sin(a), -radius * w**3 * np.cos(a)]
+    )
     rho2 = jmul(x, x) + jmul(y, y)
     if np.any(np.sqrt(rho2[0]) > l2 + l3) or np.any(np.sqrt(rho2[0]) < abs(l2 - l3)):
-        raise ConfigError("the circle leaves the reachable annulus", where="reference",
-                          hint=f"keep |centre| +- radius within [{abs(l2 - l3) * 1e3:g}, {(l2 + l3) * 1e3:g}] mm")
+        raise ConfigError(
+            "the circle leaves the reachable annulus",
+            where="reference",
+            hint=f"keep |centre| +- radius within [{abs(l2 - l3) * 1e3:g}, {(l2 + l3) * 1e3:g}] mm",
+        )
     z = -rho2 / (2.0 * l2 * l3)
     z[0] += (l2 * l2 + l3 * l3) / (2.0 * l2 * l3)
     return jatan2(y, x), jacos(z), np.stack([x[0], y[0]])

@@ -56,17 +56,33 @@ class Example:
 _SAMPLE = ("sample_short.csv", "sample_long.csv", "README.md")
 
 #: every shipped example, by name
-EXAMPLES: dict[str, Example] = {e.name: e for e in (
-    Example("quickstart", "identify",
+EXAMPLES: dict[str, Example] = {
+    e.name: e
+    for e in (
+        Example(
+            "quickstart",
+            "identify",
             "identifies the arm's nine parameters from two synthetic logs (population 80, 200 generations)",
-            _SAMPLE),
-    Example("paper", "identify",
-            "identifies the arm with the paper's GA settings (population 500, 1000 generations)", _SAMPLE),
-    Example("hosmc-paper", "control",
-            "runs the HOSMC with the paper's Table 5 gains on the paper plant, at theta2 = 0 and 180 deg"),
-    Example("tune-quick", "tune-controller",
-            "tunes the HOSMC gains with a short GA (population 40, 25 generations) on the paper's two scenarios"),
-)}
+            _SAMPLE,
+        ),
+        Example(
+            "paper",
+            "identify",
+            "identifies the arm with the paper's GA settings (population 500, 1000 generations)",
+            _SAMPLE,
+        ),
+        Example(
+            "hosmc-paper",
+            "control",
+            "runs the HOSMC with the paper's Table 5 gains on the paper plant, at theta2 = 0 and 180 deg",
+        ),
+        Example(
+            "tune-quick",
+            "tune-controller",
+            "tunes the HOSMC gains with a short GA (population 40, 25 generations) on the paper's two scenarios",
+        ),
+    )
+}
 
 
 def names() -> list[str]:
@@ -78,8 +94,9 @@ def _get(name: str) -> Example:
     try:
         return EXAMPLES[name]
     except KeyError:
-        raise PamidError(f"no example named {shown(name)}", where="pamid example",
-                         hint="the examples are " + ", ".join(names())) from None
+        raise PamidError(
+            f"no example named {shown(name)}", where="pamid example", hint="the examples are " + ", ".join(names())
+        ) from None
 
 
 def config_resource(name: str):
@@ -117,13 +134,16 @@ def write(name: str, folder: str | Path) -> list[Path]:
     if folder.exists() and not folder.is_dir():
         raise OutputError("exists and is not a folder", where=str(folder), hint="give a new folder for the example")
     if folder.is_dir() and any(folder.iterdir()):
-        raise OutputError("the folder is not empty", where=str(folder),
-                          hint="give a new or empty folder; nothing was written")
+        raise OutputError(
+            "the folder is not empty", where=str(folder), hint="give a new or empty folder; nothing was written"
+        )
     package = resources.files(__name__)
     config = folder / example.config
-    readme = (f"# pamid example: {example.name}\n\n"
-              f"`pamid {example.command} {example.config}` (from this folder) {example.summary}; "
-              f"the results go to `{_output_dir(package / example.config)}`.\n")
+    readme = (
+        f"# pamid example: {example.name}\n\n"
+        f"`pamid {example.command} {example.config}` (from this folder) {example.summary}; "
+        f"the results go to `{_output_dir(package / example.config)}`.\n"
+    )
     try:
         folder.mkdir(parents=True, exist_ok=True)
         written = [config]

@@ -32,8 +32,9 @@ class BoxProblem:
         Config section named in error messages (``"parameters"``, ``"controller"``...).
     """
 
-    def __init__(self, names: Sequence[str], lower, upper, fixed: Mapping[str, float] | None = None,
-                 where: str = "parameters"):
+    def __init__(
+        self, names: Sequence[str], lower, upper, fixed: Mapping[str, float] | None = None, where: str = "parameters"
+    ):
         self.names = tuple(names)
         self.lower = np.asarray(lower, dtype=float)
         self.upper = np.asarray(upper, dtype=float)
@@ -43,16 +44,25 @@ class BoxProblem:
             raise ConfigError(f"bounds must have {d} entries", where=where)
         for i, name in enumerate(self.names):
             if not self.lower[i] <= self.upper[i]:
-                raise ConfigError(f"lower bound {self.lower[i]} is above upper bound {self.upper[i]}",
-                                  where=f"{where}.{name}", hint="did you swap lower and upper?")
+                raise ConfigError(
+                    f"lower bound {self.lower[i]} is above upper bound {self.upper[i]}",
+                    where=f"{where}.{name}",
+                    hint="did you swap lower and upper?",
+                )
         for name, v in self.fixed.items():
             if name not in self.names:
-                raise ConfigError(f"unknown parameter {name!r} held fixed", where=f"{where}.{name}",
-                                  hint=f"known: {', '.join(self.names)}")
+                raise ConfigError(
+                    f"unknown parameter {name!r} held fixed",
+                    where=f"{where}.{name}",
+                    hint=f"known: {', '.join(self.names)}",
+                )
             i = self.names.index(name)
             if not self.lower[i] <= v <= self.upper[i]:
-                raise ConfigError(f"fixed value {v} lies outside the range [{self.lower[i]}, {self.upper[i]}]",
-                                  where=f"{where}.{name}.fixed", hint="widen the bounds or change the value")
+                raise ConfigError(
+                    f"fixed value {v} lies outside the range [{self.lower[i]}, {self.upper[i]}]",
+                    where=f"{where}.{name}.fixed",
+                    hint="widen the bounds or change the value",
+                )
 
     @property
     def dim(self) -> int:

@@ -31,9 +31,19 @@ from pamid.ga.engine import HISTORY_KEYS, GAState
 from pamid.interrupts import held
 from pamid.io.files import special_kind
 
-__all__ = ["save_checkpoint", "load_checkpoint", "fingerprint", "CHECKPOINT_FORMAT", "NPZ_NAME", "RESUMABLE",
-           "save_island_checkpoint", "load_island_checkpoint", "checkpoint_kind",
-           "GA_RESUMABLE", "fingerprint_settings"]
+__all__ = [
+    "save_checkpoint",
+    "load_checkpoint",
+    "fingerprint",
+    "CHECKPOINT_FORMAT",
+    "NPZ_NAME",
+    "RESUMABLE",
+    "save_island_checkpoint",
+    "load_island_checkpoint",
+    "checkpoint_kind",
+    "GA_RESUMABLE",
+    "fingerprint_settings",
+]
 
 CHECKPOINT_FORMAT = 1
 _JSON = "checkpoint.json"
@@ -55,8 +65,13 @@ def _atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
-def save_checkpoint(folder: str | os.PathLike, state: GAState, rng: np.random.Generator | Mapping[str, Any],
-                    fingerprint: str, extra: dict[str, Any] | None = None) -> Path:
+def save_checkpoint(
+    folder: str | os.PathLike,
+    state: GAState,
+    rng: np.random.Generator | Mapping[str, Any],
+    fingerprint: str,
+    extra: dict[str, Any] | None = None,
+) -> Path:
     """Write ``state`` and ``rng``'s state to ``folder`` (created); returns the folder.
 
     Ctrl-C, SIGTERM and SIGHUP during the write are held until the checkpoint is complete,
@@ -83,26 +98,46 @@ def save_checkpoint(folder: str | os.PathLike, state: GAState, rng: np.random.Ge
         return _save(out, state, rng, fingerprint, extra)
 
 
-def _save(out: Path, state: GAState, rng: np.random.Generator | Mapping[str, Any], fingerprint: str,
-          extra: dict[str, Any] | None) -> Path:
+def _save(
+    out: Path,
+    state: GAState,
+    rng: np.random.Generator | Mapping[str, Any],
+    fingerprint: str,
+    extra: dict[str, Any] | None,
+) -> Path:
     arrays = {"population": state.population, "fitness": state.fitness, "best_x": state.best_x}
     arrays.update({f"history_{k}": np.asarray(state.history[k], dtype=float) for k in HISTORY_KEYS})
-    meta = {"generation": int(state.generation), "best_fitness": float(state.best_fitness),
-            "evaluations": int(state.evaluations), "stall": int(state.stall), "elapsed_s": float(state.elapsed_s),
-            "rng": {"state": rng.bit_generator.state if isinstance(rng, np.random.Generator) else rng}}
+    meta = {
+        "generation": int(state.generation),
+        "best_fitness": float(state.best_fitness),
+        "evaluations": int(state.evaluations),
+        "stall": int(state.stall),
+        "elapsed_s": float(state.elapsed_s),
+        "rng": {"state": rng.bit_generator.state if isinstance(rng, np.random.Generator) else rng},
+    }
     return _save_blob(out, arrays, meta, fingerprint, state.generation, extra, kind=None)
 
 
 #: the name of a checkpoint's npz (a plain file name in the checkpoint folder)
 NPZ_NAME = re.compile(r"checkpoint-\d{6,}-[0-9a-f]{12}\.npz")
 #: the scalars of checkpoint.json and their types
-_SCALARS = {"fingerprint": str, "npz_sha256": str, "generation": int, "best_fitness": float, "evaluations": int,
-            "stall": int, "elapsed_s": float}
+_SCALARS = {
+    "fingerprint": str,
+    "npz_sha256": str,
+    "generation": int,
+    "best_fitness": float,
+    "evaluations": int,
+    "stall": int,
+    "elapsed_s": float,
+}
 
 
 def _damaged(what: str, where: Path) -> CheckpointError:
-    return CheckpointError(f"damaged checkpoint: {what}", where=str(where),
-                           hint="start afresh with --force, or restore the checkpoint folder from a backup")
+    return CheckpointError(
+        f"damaged checkpoint: {what}",
+        where=str(where),
+        hint="start afresh with --force, or restore the checkpoint folder from a backup",
+    )
 
 
 def _check_meta(meta: dict, jpath: Path) -> None:
@@ -110,8 +145,9 @@ def _check_meta(meta: dict, jpath: Path) -> None:
     :func:`save_checkpoint` writes (the common checks are :func:`_read_meta`'s)."""
     for key, kind in _SCALARS.items():
         v = meta.get(key)
-        ok = ((isinstance(v, kind) and not isinstance(v, bool))
-              or (kind is float and isinstance(v, int) and not isinstance(v, bool)))
+        ok = (isinstance(v, kind) and not isinstance(v, bool)) or (
+            kind is float and isinstance(v, int) and not isinstance(v, bool)
+        )
         if not ok:
             expected = "a number" if kind is float else "an integer" if kind is int else "a string"
             raise _damaged(f"{key!r} is {shown(v)}, not {expected}" if key in meta else f"no {key!r}", jpath)
@@ -125,8 +161,9 @@ def _check_meta(meta: dict, jpath: Path) -> None:
         bg: np.random.BitGenerator = np.random.PCG64()
         bg.state = state
     except (TypeError, ValueError, KeyError, OverflowError) as exc:
-        raise _damaged(f"the generator state is not a PCG64 state ({' '.join(str(exc).split()) or type(exc).__name__})",
-                       jpath) from None
+        raise _damaged(
+            f"the generator state is not a PCG64 state ({' '.join(str(exc).split()) or type(exc).__name__})", jpath
+        ) from None
 
 
 def _arrays(blob: bytes, src: Path, name: str) -> dict[str, np.ndarray]:
@@ -149,8 +186,9 @@ def _arrays(blob: bytes, src: Path, name: str) -> dict[str, np.ndarray]:
             raise _damaged(f"array {k!r} holds {a.dtype}, not numbers", where)
     pop, fit, best = arrays["population"], arrays["fitness"], arrays["best_x"]
     if pop.ndim != 2 or fit.shape != (pop.shape[0],) or best.shape != (pop.shape[1],):
-        raise _damaged(f"arrays of inconsistent shapes: population {pop.shape}, fitness {fit.shape}, "
-                       f"best_x {best.shape}", where)
+        raise _damaged(
+            f"arrays of inconsistent shapes: population {pop.shape}, fitness {fit.shape}, best_x {best.shape}", where
+        )
     if not (np.isfinite(pop).all() and (pop >= 0).all() and (pop <= 1).all()):
         raise _damaged("the population holds genomes outside [0, 1] or non-finite values", where)
     lengths = {arrays[f"history_{k}"].shape for k in HISTORY_KEYS}
@@ -159,8 +197,9 @@ def _arrays(blob: bytes, src: Path, name: str) -> dict[str, np.ndarray]:
     return arrays
 
 
-def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None,
-                    settings: Mapping[str, Any] | None = None) -> tuple[GAState, dict, dict]:
+def load_checkpoint(
+    folder: str | os.PathLike, fingerprint: str | None = None, settings: Mapping[str, Any] | None = None
+) -> tuple[GAState, dict, dict]:
     """Read a checkpoint; returns ``(state, rng_state, meta)``.
 
     ``rng_state`` is the ``bit_generator.state`` dict to restore. With ``fingerprint``
@@ -175,19 +214,28 @@ def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None,
     meta, blob = _read_meta(src, "ga")
     _check_meta(meta, src / _JSON)
     if fingerprint is not None and meta.get("fingerprint") != fingerprint:
-        raise CheckpointError(f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
-                              where=str(src),
-                              hint="the config file, its input files and the command-line overrides (--population, "
-                                   "--seed, ...) make a run's identity; resume with those that started the run, "
-                                   "or start afresh with --force")
+        raise CheckpointError(
+            f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
+            where=str(src),
+            hint="the config file, its input files and the command-line overrides (--population, "
+            "--seed, ...) make a run's identity; resume with those that started the run, "
+            "or start afresh with --force",
+        )
     z = _arrays(blob, src, meta["npz"])
     hist = {k: z[f"history_{k}"].astype(float).tolist() for k in HISTORY_KEYS}
     for k in ("generation", "evaluations"):
         hist[k] = [int(v) for v in hist[k]]
-    state = GAState(generation=int(meta["generation"]), population=z["population"].copy(),
-                    fitness=z["fitness"].copy(), best_x=z["best_x"].copy(),
-                    best_fitness=float(meta["best_fitness"]), evaluations=int(meta["evaluations"]),
-                    stall=int(meta["stall"]), elapsed_s=float(meta["elapsed_s"]), history=hist)
+    state = GAState(
+        generation=int(meta["generation"]),
+        population=z["population"].copy(),
+        fitness=z["fitness"].copy(),
+        best_x=z["best_x"].copy(),
+        best_fitness=float(meta["best_fitness"]),
+        evaluations=int(meta["evaluations"]),
+        stall=int(meta["stall"]),
+        elapsed_s=float(meta["elapsed_s"]),
+        history=hist,
+    )
     _log.info("checkpoint at generation %d read: %s", state.generation, src / meta["npz"])
     return state, meta["rng"]["state"], meta
 
@@ -195,8 +243,9 @@ def load_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None,
 #: settings that may change between a run and its resumption (termination and output only)
 RESUMABLE = frozenset({"output_dir", "source", "compute"})
 #: GA settings that may change between a run and its resumption
-GA_RESUMABLE = frozenset({"generations", "stall_generations", "stall_tol", "target_fitness", "max_time_s",
-                          "checkpoint_every"})
+GA_RESUMABLE = frozenset(
+    {"generations", "stall_generations", "stall_tol", "target_fitness", "max_time_s", "checkpoint_every"}
+)
 
 
 def _settings_data(cfg) -> dict:
@@ -261,8 +310,9 @@ _ISLAND_SCALARS = {"generation": int, "evaluations": int, "restarts": int, "stal
 _ISLAND_STATE = ("generation", "best_fitness", "evaluations", "stall", "elapsed_s")
 
 
-def save_island_checkpoint(folder: str | os.PathLike, state, fingerprint: str,
-                           extra: dict[str, Any] | None = None) -> Path:
+def save_island_checkpoint(
+    folder: str | os.PathLike, state, fingerprint: str, extra: dict[str, Any] | None = None
+) -> Path:
     """Write an island run's :class:`~pamid.ga.islands.IslandState` to ``folder``: the same
     two files and the same atomic scheme as :func:`save_checkpoint` (the npz holds every
     island's arrays and the run's history, the json the generators' states)."""
@@ -277,14 +327,18 @@ def save_island_checkpoint(folder: str | os.PathLike, state, fingerprint: str,
         for k in HISTORY_KEYS:
             arrays[f"island{i}_history_{k}"] = np.asarray(s.history[k], dtype=float)
         islands.append({k: getattr(s, k) for k in _ISLAND_STATE})
-    meta = {"islands": islands, "rngs": list(state.rngs), "master": state.master, "started": list(state.started),
-            **{k: getattr(state, k) for k in _ISLAND_SCALARS}}
+    meta = {
+        "islands": islands,
+        "rngs": list(state.rngs),
+        "master": state.master,
+        "started": list(state.started),
+        **{k: getattr(state, k) for k in _ISLAND_SCALARS},
+    }
     with held():
         return _save_blob(out, arrays, meta, fingerprint, state.generation, extra, kind="islands")
 
 
-def _save_blob(out: Path, arrays: dict, meta: dict, fingerprint: str, generation: int, extra,
-               kind: str | None) -> Path:
+def _save_blob(out: Path, arrays: dict, meta: dict, fingerprint: str, generation: int, extra, kind: str | None) -> Path:
     """Write the npz (a new name), then checkpoint.json naming it (``kind`` only for island
     runs; a one-population checkpoint has none), then remove older npz files."""
     try:
@@ -295,8 +349,15 @@ def _save_blob(out: Path, arrays: dict, meta: dict, fingerprint: str, generation
         digest = hashlib.sha256(blob).hexdigest()
         npz_name = f"checkpoint-{int(generation):06d}-{digest[:12]}.npz"
         _atomic_write(out / npz_name, blob)
-        full = {"format": CHECKPOINT_FORMAT, **({"kind": kind} if kind else {}), "fingerprint": fingerprint,
-                "npz": npz_name, "npz_sha256": digest, **meta, "extra": extra or {}}
+        full = {
+            "format": CHECKPOINT_FORMAT,
+            **({"kind": kind} if kind else {}),
+            "fingerprint": fingerprint,
+            "npz": npz_name,
+            "npz_sha256": digest,
+            **meta,
+            "extra": extra or {},
+        }
         _atomic_write(out / _JSON, json.dumps(full, indent=1, allow_nan=True).encode())
         for old in out.glob("checkpoint-*.npz"):
             if old.name != npz_name:
@@ -313,30 +374,40 @@ def _read_meta(src: Path, kind: str) -> tuple[dict, bytes]:
     SHA-256 matches. A checkpoint reads only its own files."""
     jpath = src / _JSON
     if not jpath.exists():
-        raise CheckpointError("no checkpoint found", where=str(src),
-                              hint="pass the output directory of an interrupted run to --resume")
+        raise CheckpointError(
+            "no checkpoint found", where=str(src), hint="pass the output directory of an interrupted run to --resume"
+        )
     if special_kind(jpath):
         raise _damaged(f"checkpoint.json is a {special_kind(jpath)}, not a regular file", jpath)
     try:
         meta = json.loads(jpath.read_text())
     except (OSError, ValueError, RecursionError) as exc:
-        raise CheckpointError(f"unreadable checkpoint: {' '.join(str(exc).split()) or type(exc).__name__}",
-                              where=str(jpath)) from None
+        raise CheckpointError(
+            f"unreadable checkpoint: {' '.join(str(exc).split()) or type(exc).__name__}", where=str(jpath)
+        ) from None
     if not isinstance(meta, dict):
         raise _damaged(f"checkpoint.json holds a {type(meta).__name__}, not a mapping", jpath)
     if meta.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"checkpoint format {shown(meta.get('format'))} is not {CHECKPOINT_FORMAT}",
-                              where=str(jpath), hint="it was written by another version of pamid")
+        raise CheckpointError(
+            f"checkpoint format {shown(meta.get('format'))} is not {CHECKPOINT_FORMAT}",
+            where=str(jpath),
+            hint="it was written by another version of pamid",
+        )
     found = meta.get("kind", "ga")
     if found != kind:
         what = {"ga": "a run with one population", "islands": "an island run"}
-        raise CheckpointError(f"the checkpoint is of {what.get(found, shown(found))}, not of {what[kind]}",
-                              where=str(src), hint="resume with the config that started the run (its ga.islands "
-                                                   "section), or start afresh with --force")
+        raise CheckpointError(
+            f"the checkpoint is of {what.get(found, shown(found))}, not of {what[kind]}",
+            where=str(src),
+            hint="resume with the config that started the run (its ga.islands section), or start afresh with --force",
+        )
     npz = meta.get("npz")
     if not isinstance(npz, str) or not NPZ_NAME.fullmatch(npz):
-        raise _damaged(f"'npz' is {shown(npz)}, not the name of a checkpoint-GGGGGG-HASH.npz file in the checkpoint "
-                       "folder (a checkpoint reads only its own files)", jpath)
+        raise _damaged(
+            f"'npz' is {shown(npz)}, not the name of a checkpoint-GGGGGG-HASH.npz file in the checkpoint "
+            "folder (a checkpoint reads only its own files)",
+            jpath,
+        )
     path = src / npz
     if special_kind(path):
         raise _damaged(f"{npz} is a {special_kind(path)}, not a regular file", path)
@@ -359,8 +430,9 @@ def checkpoint_kind(folder: str | os.PathLike) -> str | None:
     return meta.get("kind", "ga") if isinstance(meta, dict) else None
 
 
-def load_island_checkpoint(folder: str | os.PathLike, fingerprint: str | None = None,
-                           settings: Mapping[str, Any] | None = None):
+def load_island_checkpoint(
+    folder: str | os.PathLike, fingerprint: str | None = None, settings: Mapping[str, Any] | None = None
+):
     """Read an island run's checkpoint; returns ``(IslandState, meta)``. Refuses a
     checkpoint of other settings (with ``fingerprint``) or a damaged one (CheckpointError)."""
     from pamid.ga.islands import IslandState
@@ -369,18 +441,24 @@ def load_island_checkpoint(folder: str | os.PathLike, fingerprint: str | None = 
     meta, blob = _read_meta(src, "islands")
     jpath = src / _JSON
     if fingerprint is not None and meta.get("fingerprint") != fingerprint:
-        raise CheckpointError(f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
-                              where=str(src),
-                              hint="the config file, its input files and the command-line overrides (--population, "
-                                   "--seed, ...) make a run's identity; resume with those that started the run, "
-                                   "or start afresh with --force")
+        raise CheckpointError(
+            f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
+            where=str(src),
+            hint="the config file, its input files and the command-line overrides (--population, "
+            "--seed, ...) make a run's identity; resume with those that started the run, "
+            "or start afresh with --force",
+        )
     for key, kind in _ISLAND_SCALARS.items():
         v = meta.get(key)
         if not (isinstance(v, kind) or kind is float and isinstance(v, int)) or isinstance(v, bool):
             raise _damaged(f"{key!r} is {shown(v)}", jpath)
     isl, rngs, started = meta.get("islands"), meta.get("rngs"), meta.get("started")
-    if not (isinstance(isl, list) and isinstance(rngs, list) and isinstance(started, list)
-            and len(isl) == len(rngs) == len(started) >= 1):
+    if not (
+        isinstance(isl, list)
+        and isinstance(rngs, list)
+        and isinstance(started, list)
+        and len(isl) == len(rngs) == len(started) >= 1
+    ):
         raise _damaged("'islands', 'rngs' and 'started' must be lists of one length", jpath)
     for r in rngs + [meta.get("master")]:
         try:
@@ -412,19 +490,41 @@ def load_island_checkpoint(folder: str | os.PathLike, fingerprint: str | None = 
         if not isinstance(m, dict):
             raise _damaged(f"island {i} is {shown(m)}", jpath)
         pop, fit, bx = arr(f"island{i}_population"), arr(f"island{i}_fitness"), arr(f"island{i}_best_x")
-        if pop.ndim != 2 or fit.shape != (pop.shape[0],) or bx.shape != (pop.shape[1],) or \
-                not (np.isfinite(pop).all() and (pop >= 0).all() and (pop <= 1).all()):
+        if (
+            pop.ndim != 2
+            or fit.shape != (pop.shape[0],)
+            or bx.shape != (pop.shape[1],)
+            or not (np.isfinite(pop).all() and (pop >= 0).all() and (pop <= 1).all())
+        ):
             raise _damaged(f"island {i}'s arrays are inconsistent or outside [0, 1]", src)
         try:
-            islands.append(GAState(generation=int(m["generation"]), population=pop.copy(), fitness=fit.copy(),
-                                   best_x=bx.copy(), best_fitness=float(m["best_fitness"]),
-                                   evaluations=int(m["evaluations"]), stall=int(m["stall"]),
-                                   elapsed_s=float(m["elapsed_s"]), history=hist(f"island{i}_")))
+            islands.append(
+                GAState(
+                    generation=int(m["generation"]),
+                    population=pop.copy(),
+                    fitness=fit.copy(),
+                    best_x=bx.copy(),
+                    best_fitness=float(m["best_fitness"]),
+                    evaluations=int(m["evaluations"]),
+                    stall=int(m["stall"]),
+                    elapsed_s=float(m["elapsed_s"]),
+                    history=hist(f"island{i}_"),
+                )
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise _damaged(f"island {i} lacks {exc}", jpath) from None
-    state = IslandState(generation=int(meta["generation"]), islands=islands, rngs=rngs, master=meta["master"],
-                        started=[int(v) for v in started], archive_x=arr("archive_x").astype(float).copy(),
-                        archive_f=arr("archive_f").astype(float).copy(), evaluations=int(meta["evaluations"]),
-                        restarts=int(meta["restarts"]), stall=int(meta["stall"]),
-                        elapsed_s=float(meta["elapsed_s"]), history=hist(""))
+    state = IslandState(
+        generation=int(meta["generation"]),
+        islands=islands,
+        rngs=rngs,
+        master=meta["master"],
+        started=[int(v) for v in started],
+        archive_x=arr("archive_x").astype(float).copy(),
+        archive_f=arr("archive_f").astype(float).copy(),
+        evaluations=int(meta["evaluations"]),
+        restarts=int(meta["restarts"]),
+        stall=int(meta["stall"]),
+        elapsed_s=float(meta["elapsed_s"]),
+        history=hist(""),
+    )
     return state, meta

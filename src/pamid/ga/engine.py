@@ -60,11 +60,7 @@ def _is_int(value: object) -> bool:
 
 
 def _is_real(value: object) -> bool:
-    return (
-        isinstance(value, numbers.Real)
-        and not isinstance(value, bool)
-        and math.isfinite(float(value))
-    )
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(float(value))
 
 
 @dataclass(frozen=True)
@@ -136,9 +132,7 @@ class GAOptions:
 
     def __post_init__(self) -> None:
         def fail(name: str, what: str, hint: str | None = None) -> None:
-            raise OptimizerError(
-                f"must be {what}, got {_fmt(getattr(self, name))}", where=f"ga.{name}", hint=hint
-            )
+            raise OptimizerError(f"must be {what}, got {_fmt(getattr(self, name))}", where=f"ga.{name}", hint=hint)
 
         def put(name: str, value: object) -> None:
             object.__setattr__(self, name, value)
@@ -396,9 +390,7 @@ class GeneticAlgorithm:
                 hint="pass rng=numpy.random.default_rng(seed)",
             )
         if not callable(clock):
-            raise OptimizerError(
-                f"clock must be callable, got {type(clock).__name__}", where="ga.clock"
-            )
+            raise OptimizerError(f"clock must be callable, got {type(clock).__name__}", where="ga.clock")
         if options.cutoff_quantile is not None and not _takes_cutoff(evaluate):
             raise OptimizerError(
                 "cutoff_quantile is set but evaluate does not take a cutoff= argument",
@@ -487,9 +479,7 @@ class GeneticAlgorithm:
     def _check_state(self, state: GAState) -> None:
         n, d = self._options.population, self._dim
         if not isinstance(state, GAState):
-            raise OptimizerError(
-                f"state must be a GAState, got {type(state).__name__}", where="ga.state"
-            )
+            raise OptimizerError(f"state must be a GAState, got {type(state).__name__}", where="ga.state")
         if np.shape(state.population) != (n, d) or np.shape(state.fitness) != (n,):
             raise OptimizerError(
                 f"state has population shape {np.shape(state.population)} and fitness "
@@ -629,9 +619,7 @@ class GeneticAlgorithm:
         children[1::2] = c2
         children = children[:n_off]
         src = parents[:n_off]
-        children, _ = polynomial_mutation(
-            children, opt.eta_m, opt.pm, opt.gene_rate, self._rng, self._free
-        )
+        children, _ = polynomial_mutation(children, opt.eta_m, opt.pm, opt.gene_rate, self._rng, self._free)
         children[:, self._fixed_idx] = self._fixed_val
 
         new = np.any(children != pop[src], axis=1)
@@ -640,8 +628,9 @@ class GeneticAlgorithm:
             finite = fit[np.isfinite(fit)]
             if finite.size:
                 cutoff = float(np.quantile(finite, opt.cutoff_quantile))
-        return Proposal(genomes=children[new], cutoff=cutoff, children=children, src=src, new=new,
-                        elite_idx=elite_idx, t0=t0)
+        return Proposal(
+            genomes=children[new], cutoff=cutoff, children=children, src=src, new=new, elite_idx=elite_idx, t0=t0
+        )
 
     def accept(self, state: GAState, proposal: Proposal, fitness: np.ndarray) -> GAState:
         """The second half of :meth:`step`: the next state from a :meth:`propose` of
@@ -665,8 +654,7 @@ class GeneticAlgorithm:
         got = np.asarray(fitness, dtype=float)
         n_new = int(np.count_nonzero(proposal.new))
         if got.shape != (n_new,):
-            raise OptimizerError(f"accept needs {n_new} fitness values, got shape {got.shape}",
-                                 where="ga.accept")
+            raise OptimizerError(f"accept needs {n_new} fitness values, got shape {got.shape}", where="ga.accept")
         return self._accept(state, proposal, got)
 
     def _accept(self, state: GAState, proposal: Proposal, fitness: np.ndarray) -> GAState:

@@ -161,9 +161,15 @@ def _generator(state: Mapping[str, Any]) -> np.random.Generator:
     return np.random.Generator(bg)
 
 
-def advance(evaluate: Callable, options: GAOptions, dim: int, fixed: Mapping[int, float],
-            group: Sequence[tuple[GAState, Mapping[str, Any]]], generations: int,
-            threads: int | None = None) -> list[tuple[GAState, Mapping[str, Any]]]:
+def advance(
+    evaluate: Callable,
+    options: GAOptions,
+    dim: int,
+    fixed: Mapping[int, float],
+    group: Sequence[tuple[GAState, Mapping[str, Any]]],
+    generations: int,
+    threads: int | None = None,
+) -> list[tuple[GAState, Mapping[str, Any]]]:
     """Advance a group of islands by ``generations`` generations, in lockstep.
 
     Each generation, every island proposes its children from its own generator; the new
@@ -209,8 +215,9 @@ def advance(evaluate: Callable, options: GAOptions, dim: int, fixed: Mapping[int
         if total:
             genomes = np.concatenate([p.genomes for p in props], axis=0)
             if cut:
-                cutoff = np.concatenate([np.full(k, np.nan if p.cutoff is None else p.cutoff)
-                                         for k, p in zip(sizes, props, strict=True)])
+                cutoff = np.concatenate(
+                    [np.full(k, np.nan if p.cutoff is None else p.cutoff) for k, p in zip(sizes, props, strict=True)]
+                )
                 fit = gens[0]._call_evaluate(genomes, cutoff)
             else:
                 fit = gens[0]._call_evaluate(genomes)
@@ -222,9 +229,17 @@ def advance(evaluate: Callable, options: GAOptions, dim: int, fixed: Mapping[int
 def _trim(state: GAState) -> GAState:
     """The state with its history cut to the last generation (islands keep no long history)."""
     hist = {k: list(v[-1:]) for k, v in state.history.items()}
-    return GAState(generation=state.generation, population=state.population, fitness=state.fitness,
-                   best_x=state.best_x, best_fitness=state.best_fitness, evaluations=state.evaluations,
-                   stall=state.stall, elapsed_s=state.elapsed_s, history=hist)
+    return GAState(
+        generation=state.generation,
+        population=state.population,
+        fitness=state.fitness,
+        best_x=state.best_x,
+        best_fitness=state.best_fitness,
+        evaluations=state.evaluations,
+        stall=state.stall,
+        elapsed_s=state.elapsed_s,
+        history=hist,
+    )
 
 
 class IslandSearch:
@@ -257,18 +272,31 @@ class IslandSearch:
         cluster, one that spreads the batch over the workers). Same values as ``evaluate``.
     """
 
-    def __init__(self, evaluate: Callable, dim: int, options: GAOptions, islands: IslandOptions, seed: int, *,
-                 fixed: Mapping[int, float] | None = None, initial: np.ndarray | None = None,
-                 executor: Callable | None = None, batch_evaluate: Callable | None = None,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
+    def __init__(
+        self,
+        evaluate: Callable,
+        dim: int,
+        options: GAOptions,
+        islands: IslandOptions,
+        seed: int,
+        *,
+        fixed: Mapping[int, float] | None = None,
+        initial: np.ndarray | None = None,
+        executor: Callable | None = None,
+        batch_evaluate: Callable | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         if not isinstance(islands, IslandOptions):
             raise OptimizerError(f"islands must be IslandOptions, got {type(islands).__name__}", where="ga.islands")
         if islands.migrants >= options.population:
-            raise OptimizerError(f"migrants ({islands.migrants}) must be fewer than the population "
-                                 f"({options.population})", where="ga.islands.migrants")
+            raise OptimizerError(
+                f"migrants ({islands.migrants}) must be fewer than the population ({options.population})",
+                where="ga.islands.migrants",
+            )
         if options.cutoff_quantile is not None and not _takes_cutoff(evaluate):
-            raise OptimizerError("cutoff_quantile is set but evaluate takes no cutoff keyword",
-                                 where="ga.cutoff_quantile")
+            raise OptimizerError(
+                "cutoff_quantile is set but evaluate takes no cutoff keyword", where="ga.cutoff_quantile"
+            )
         self.evaluate, self.dim, self.options, self.islands = evaluate, int(dim), options, islands
         self.fixed = dict(fixed or {})
         self.initial = initial
@@ -278,8 +306,9 @@ class IslandSearch:
         seqs = np.random.SeedSequence(int(seed)).spawn(islands.count + 1)
         self._seqs = seqs
         # validates dim, fixed and initial once (the engine's own checks)
-        self._ga0 = GeneticAlgorithm(evaluate, dim, options, np.random.Generator(np.random.PCG64(seqs[0])),
-                                     fixed=self.fixed, initial=initial)
+        self._ga0 = GeneticAlgorithm(
+            evaluate, dim, options, np.random.Generator(np.random.PCG64(seqs[0])), fixed=self.fixed, initial=initial
+        )
         self._free = self._ga0.free_mask
 
     # ------------------------------------------------------------------ pieces
@@ -288,8 +317,15 @@ class IslandSearch:
 
     def _fresh(self, i: int, rng: np.random.Generator, generation: int, seeds: bool) -> GAState:
         """Island ``i``'s new population at ``generation`` (evaluated), from ``rng``."""
-        ga = GeneticAlgorithm(self.batch_evaluate, self.dim, self.options, rng, fixed=self.fixed,
-                              initial=self.initial if seeds else None, clock=self.clock)
+        ga = GeneticAlgorithm(
+            self.batch_evaluate,
+            self.dim,
+            self.options,
+            rng,
+            fixed=self.fixed,
+            initial=self.initial if seeds else None,
+            clock=self.clock,
+        )
         s = ga.init()
         s.generation = int(generation)
         s.history = {k: list(v) for k, v in s.history.items()}
@@ -305,8 +341,11 @@ class IslandSearch:
     def _archive(self, ax: np.ndarray, af: np.ndarray, cand: list[tuple[np.ndarray, float]]):
         """Merge candidates into the archive: best first, each farther than ARCHIVE_DISTANCE
         from every better member, at most ``islands.archive`` members."""
-        pool = [(float(f), j, np.asarray(x, dtype=float)) for j, (x, f) in
-                enumerate([(ax[i], af[i]) for i in range(af.size)] + cand) if math.isfinite(f)]
+        pool = [
+            (float(f), j, np.asarray(x, dtype=float))
+            for j, (x, f) in enumerate([(ax[i], af[i]) for i in range(af.size)] + cand)
+            if math.isfinite(f)
+        ]
         pool.sort(key=lambda t: (-t[0], t[1]))  # stable: earlier members win ties
         keep_x: list[np.ndarray] = []
         keep_f: list[float] = []
@@ -342,17 +381,27 @@ class IslandSearch:
             islands.append(_trim(self._fresh(i, rng, 0, seeds=(i == 0))))
             rngs.append(rng.bit_generator.state)
         master = np.random.Generator(np.random.PCG64(self._seqs[-1])).bit_generator.state
-        ax, af = self._archive(np.empty((0, self.dim)), np.empty(0),
-                               [(s.best_x, s.best_fitness) for s in islands])
+        ax, af = self._archive(np.empty((0, self.dim)), np.empty(0), [(s.best_x, s.best_fitness) for s in islands])
         ev = sum(s.evaluations for s in islands)
         elapsed = float(self.clock() - t0)
         best = float(af[0]) if af.size else -math.inf
         mean, std = self._pooled([s.history["mean"][-1] for s in islands], [s.history["std"][-1] for s in islands])
         row = {"generation": 0, "best": best, "mean": mean, "std": std, "evaluations": ev, "elapsed_s": elapsed}
         hist = {k: [row[k]] for k in HISTORY_KEYS}
-        return IslandState(generation=0, islands=islands, rngs=rngs, master=master,
-                           started=[0] * self.islands.count, archive_x=ax, archive_f=af, evaluations=ev,
-                           restarts=0, stall=0, elapsed_s=elapsed, history=hist)
+        return IslandState(
+            generation=0,
+            islands=islands,
+            rngs=rngs,
+            master=master,
+            started=[0] * self.islands.count,
+            archive_x=ax,
+            archive_f=af,
+            evaluations=ev,
+            restarts=0,
+            stall=0,
+            elapsed_s=elapsed,
+            history=hist,
+        )
 
     def next_boundary(self, generation: int) -> int:
         """The first boundary after ``generation``."""
@@ -375,8 +424,9 @@ class IslandSearch:
         islands = [s for s, _ in advanced]
         rngs = [r for _, r in advanced]
         generation = state.generation + n
-        evaluations = state.evaluations + sum(s.evaluations - o.evaluations
-                                              for s, o in zip(islands, state.islands, strict=True))
+        evaluations = state.evaluations + sum(
+            s.evaluations - o.evaluations for s, o in zip(islands, state.islands, strict=True)
+        )
         # the run's history, one row per generation of this step
         hist = {k: list(v) for k, v in state.history.items()}
         best = state.best_fitness
@@ -389,20 +439,39 @@ class IslandSearch:
             else:
                 stall += 1
             best = max(best, gen_best)
-            ev = state.evaluations + sum(s.history["evaluations"][-(n - g + 1)] - o.evaluations
-                                         for s, o in zip(islands, state.islands, strict=True))
+            ev = state.evaluations + sum(
+                s.history["evaluations"][-(n - g + 1)] - o.evaluations
+                for s, o in zip(islands, state.islands, strict=True)
+            )
             back = -(n - g + 1)
-            mean, std = self._pooled([s.history["mean"][back] for s in islands],
-                                     [s.history["std"][back] for s in islands])
-            row = {"generation": state.generation + g, "best": best, "mean": mean, "std": std, "evaluations": ev,
-                   "elapsed_s": state.elapsed_s + (self.clock() - t0) * g / n}
+            mean, std = self._pooled(
+                [s.history["mean"][back] for s in islands], [s.history["std"][back] for s in islands]
+            )
+            row = {
+                "generation": state.generation + g,
+                "best": best,
+                "mean": mean,
+                "std": std,
+                "evaluations": ev,
+                "elapsed_s": state.elapsed_s + (self.clock() - t0) * g / n,
+            }
             for k in HISTORY_KEYS:
                 hist[k].append(row[k])
         ax, af = self._archive(state.archive_x, state.archive_f, [(s.best_x, s.best_fitness) for s in islands])
-        new = IslandState(generation=generation, islands=[_trim(s) for s in islands], rngs=rngs,
-                          master=state.master, started=list(state.started), archive_x=ax, archive_f=af,
-                          evaluations=evaluations, restarts=state.restarts, stall=stall,
-                          elapsed_s=state.elapsed_s + float(self.clock() - t0), history=hist)
+        new = IslandState(
+            generation=generation,
+            islands=[_trim(s) for s in islands],
+            rngs=rngs,
+            master=state.master,
+            started=list(state.started),
+            archive_x=ax,
+            archive_f=af,
+            evaluations=evaluations,
+            restarts=state.restarts,
+            stall=stall,
+            elapsed_s=state.elapsed_s + float(self.clock() - t0),
+            history=hist,
+        )
         if n and generation % self.islands.migration_every == 0:
             self._boundary(new)
             new.elapsed_s = state.elapsed_s + float(self.clock() - t0)
@@ -423,24 +492,35 @@ class IslandSearch:
             sent = []
             for i in range(k):  # from the populations before any migrant arrives
                 s = st.islands[i]
-                top = np.argsort(-s.fitness, kind="stable")[:isl.migrants]
+                top = np.argsort(-s.fitness, kind="stable")[: isl.migrants]
                 sent.append((s.population[top].copy(), s.fitness[top].copy()))
             for i in range(k):
                 j = dest[i]
-                if isl.restart_after is not None and st.started[j] > 0 and \
-                        st.generation - st.started[j] < isl.restart_after:
+                if (
+                    isl.restart_after is not None
+                    and st.started[j] > 0
+                    and st.generation - st.started[j] < isl.restart_after
+                ):
                     continue  # a young restarted island explores on its own
                 s = st.islands[j]
-                worst = np.argsort(s.fitness, kind="stable")[:isl.migrants]
+                worst = np.argsort(s.fitness, kind="stable")[: isl.migrants]
                 pop, fit = s.population.copy(), s.fitness.copy()
                 pop[worst], fit[worst] = sent[i]
                 ib = int(np.argmax(fit))
                 best_x, best_f = s.best_x, s.best_fitness
                 if fit[ib] > best_f:
                     best_x, best_f = pop[ib].copy(), float(fit[ib])
-                st.islands[j] = GAState(generation=s.generation, population=pop, fitness=fit, best_x=best_x,
-                                        best_fitness=best_f, evaluations=s.evaluations, stall=s.stall,
-                                        elapsed_s=s.elapsed_s, history=s.history)
+                st.islands[j] = GAState(
+                    generation=s.generation,
+                    population=pop,
+                    fitness=fit,
+                    best_x=best_x,
+                    best_fitness=best_f,
+                    evaluations=s.evaluations,
+                    stall=s.stall,
+                    elapsed_s=s.elapsed_s,
+                    history=s.history,
+                )
         if isl.restart_after is not None and k > 1:
             holder = int(np.argmax([s.best_fitness for s in st.islands]))
             for i, s in enumerate(st.islands):
@@ -454,8 +534,9 @@ class IslandSearch:
                 st.restarts += 1
                 st.evaluations += fresh.evaluations
                 st.history["evaluations"][-1] = st.evaluations
-            st.archive_x, st.archive_f = self._archive(st.archive_x, st.archive_f,
-                                                       [(s.best_x, s.best_fitness) for s in st.islands])
+            st.archive_x, st.archive_f = self._archive(
+                st.archive_x, st.archive_f, [(s.best_x, s.best_fitness) for s in st.islands]
+            )
 
     def stop_reason(self, state: IslandState) -> str | None:
         """Why the run should stop at ``state`` (checked at boundaries and at the last
@@ -463,20 +544,31 @@ class IslandSearch:
         opt = self.options
         at_boundary = state.generation % self.islands.migration_every == 0 or state.generation >= opt.generations
         if opt.target_fitness is not None and at_boundary and state.best_fitness >= opt.target_fitness:
-            return (f"target: best fitness {state.best_fitness:.6g} reached the target {opt.target_fitness:.6g} "
-                    f"at generation {state.generation}")
+            return (
+                f"target: best fitness {state.best_fitness:.6g} reached the target {opt.target_fitness:.6g} "
+                f"at generation {state.generation}"
+            )
         if state.generation >= opt.generations:
             return f"generations: reached the maximum of {opt.generations} generations"
         if opt.max_time_s is not None and state.elapsed_s >= opt.max_time_s:
-            return (f"time: wall-clock budget of {opt.max_time_s:.6g} s used up ({state.elapsed_s:.6g} s) "
-                    f"at generation {state.generation}")
+            return (
+                f"time: wall-clock budget of {opt.max_time_s:.6g} s used up ({state.elapsed_s:.6g} s) "
+                f"at generation {state.generation}"
+            )
         if opt.stall_generations is not None and at_boundary and state.stall >= opt.stall_generations:
-            return (f"stall: best fitness did not improve by more than {opt.stall_tol:.6g} for {state.stall} "
-                    f"generations (at generation {state.generation})")
+            return (
+                f"stall: best fitness did not improve by more than {opt.stall_tol:.6g} for {state.stall} "
+                f"generations (at generation {state.generation})"
+            )
         return None
 
-    def run(self, callback: Callable[[IslandState], Any] | None = None, *, state: IslandState | None = None,
-            per_generation: bool = True) -> GAResult:
+    def run(
+        self,
+        callback: Callable[[IslandState], Any] | None = None,
+        *,
+        state: IslandState | None = None,
+        per_generation: bool = True,
+    ) -> GAResult:
         """Run until a stop criterion holds or the callback returns a truthy value.
 
         Parameters
@@ -514,7 +606,14 @@ class IslandSearch:
             message = f"{message}; no individual had a finite fitness"
         holder = int(np.argmax([s.best_fitness for s in state.islands]))
         best_x = state.best_x.copy() if state.archive_f.size else state.islands[holder].best_x.copy()
-        return GAResult(x=best_x, fitness=float(state.best_fitness), generations=int(state.generation),
-                        evaluations=int(state.evaluations), elapsed_s=float(state.elapsed_s), success=success,
-                        message=message, history={k: list(v) for k, v in state.history.items()},
-                        state=state.islands[holder])
+        return GAResult(
+            x=best_x,
+            fitness=float(state.best_fitness),
+            generations=int(state.generation),
+            evaluations=int(state.evaluations),
+            elapsed_s=float(state.elapsed_s),
+            success=success,
+            message=message,
+            history={k: list(v) for k, v in state.history.items()},
+            state=state.islands[holder],
+        )

@@ -57,9 +57,7 @@ def _check_probability(value: object, name: str, where: str) -> float:
         or not np.isfinite(float(value))
         or not 0.0 <= float(value) <= 1.0
     ):
-        raise OptimizerError(
-            f"{name} must be a probability in [0, 1], got {_fmt(value)}", where=where
-        )
+        raise OptimizerError(f"{name} must be a probability in [0, 1], got {_fmt(value)}", where=where)
     return float(value)
 
 
@@ -93,16 +91,13 @@ def _free_mask(free_mask: object, d: int, where: str) -> np.ndarray:
     mask = np.asarray(free_mask)
     if mask.shape != (d,) or mask.dtype != bool:
         raise OptimizerError(
-            f"free_mask must be a boolean array of shape ({d},), "
-            f"got dtype {mask.dtype} shape {mask.shape}",
+            f"free_mask must be a boolean array of shape ({d},), got dtype {mask.dtype} shape {mask.shape}",
             where=where,
         )
     return mask
 
 
-def tournament_select(
-    fitness: np.ndarray, n: int, size: int, rng: np.random.Generator
-) -> np.ndarray:
+def tournament_select(fitness: np.ndarray, n: int, size: int, rng: np.random.Generator) -> np.ndarray:
     """Pick ``n`` parents by tournament selection (with replacement).
 
     Each of the ``n`` tournaments draws ``size`` contestants uniformly at random
@@ -135,15 +130,11 @@ def tournament_select(
     rng = _check_generator(rng, where)
     f = np.asarray(fitness, dtype=float)
     if f.ndim != 1 or f.size == 0:
-        raise OptimizerError(
-            f"fitness must be a non-empty 1-D array, got shape {f.shape}", where=where
-        )
+        raise OptimizerError(f"fitness must be a non-empty 1-D array, got shape {f.shape}", where=where)
     if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 0:
         raise OptimizerError(f"n must be an integer >= 0, got {_fmt(n)}", where=where)
     if isinstance(size, bool) or not isinstance(size, numbers.Integral) or size < 1:
-        raise OptimizerError(
-            f"tournament size must be an integer >= 1, got {_fmt(size)}", where=where
-        )
+        raise OptimizerError(f"tournament size must be an integer >= 1, got {_fmt(size)}", where=where)
     f = np.where(np.isfinite(f), f, -np.inf)
     contestants = rng.integers(0, f.size, size=(int(n), int(size)))
     winner = np.argmax(f[contestants], axis=1)
@@ -310,9 +301,7 @@ def polynomial_mutation(
     else:
         rate = _check_probability(gene_rate, "gene_rate", where)
         if rate <= 0.0:
-            raise OptimizerError(
-                f"gene_rate must be in (0, 1] or None, got {_fmt(gene_rate)}", where=where
-            )
+            raise OptimizerError(f"gene_rate must be in (0, 1] or None, got {_fmt(gene_rate)}", where=where)
 
     row_mut = rng.random(m) < pm
     gene_mut = (rng.random((m, d)) < rate) & free[None, :] & row_mut[:, None]

@@ -127,9 +127,7 @@ def polish(
 
     where = "polish"
     if not callable(evaluate):
-        raise OptimizerError(
-            f"evaluate must be callable, got {type(evaluate).__name__}", where=where
-        )
+        raise OptimizerError(f"evaluate must be callable, got {type(evaluate).__name__}", where=where)
     x = np.array(x0, dtype=float)
     if x.ndim != 1 or x.size == 0:
         raise OptimizerError(
@@ -137,9 +135,7 @@ def polish(
             where=f"{where}.x0",
         )
     if not np.all(np.isfinite(x)) or np.any(x < 0.0) or np.any(x > 1.0):
-        raise OptimizerError(
-            f"x0 must lie in the unit cube [0, 1], got {x.tolist()!r}", where=f"{where}.x0"
-        )
+        raise OptimizerError(f"x0 must lie in the unit cube [0, 1], got {x.tolist()!r}", where=f"{where}.x0")
     d = x.size
     free = np.ones(d, dtype=bool)
     for key, value in (fixed or {}).items():
@@ -148,14 +144,8 @@ def polish(
                 f"fixed gene index must be an integer in [0, {d - 1}], got {_fmt(key)}",
                 where=f"{where}.fixed",
             )
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, numbers.Real)
-            or not 0.0 <= float(value) <= 1.0
-        ):
-            raise OptimizerError(
-                f"fixed gene {key} has value {_fmt(value)}, outside [0, 1]", where=f"{where}.fixed"
-            )
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0.0 <= float(value) <= 1.0:
+            raise OptimizerError(f"fixed gene {key} has value {_fmt(value)}, outside [0, 1]", where=f"{where}.fixed")
         x[int(key)] = float(value)
         free[int(key)] = False
     names = {m.lower(): m for m in POLISH_METHODS}
@@ -166,20 +156,17 @@ def polish(
             hint="these scipy.optimize.minimize methods honour the [0, 1] bounds",
         )
     method = names[method.lower()]
-    if maxiter is not None and (
-        isinstance(maxiter, bool) or not isinstance(maxiter, numbers.Integral) or maxiter < 1
-    ):
+    if maxiter is not None and (isinstance(maxiter, bool) or not isinstance(maxiter, numbers.Integral) or maxiter < 1):
         raise OptimizerError(
             f"maxiter must be a positive integer or None, got {_fmt(maxiter)}",
             where=f"{where}.maxiter",
         )
     if loss is None:
+
         def loss(f: float) -> float:  # noqa: E306 - default loss
             return -f
     elif not callable(loss):
-        raise OptimizerError(
-            f"loss must be callable or None, got {type(loss).__name__}", where=f"{where}.loss"
-        )
+        raise OptimizerError(f"loss must be callable or None, got {type(loss).__name__}", where=f"{where}.loss")
 
     nfev = 0
     best: dict[str, Any] = {"x": x.copy(), "fitness": -math.inf}
@@ -202,8 +189,7 @@ def polish(
         progress(nfev, f0)
     free_idx = np.flatnonzero(free)
     if free_idx.size == 0:
-        return PolishResult(x=x, fitness=f0, nfev=nfev, success=True,
-                            message="nothing to polish: every gene is fixed")
+        return PolishResult(x=x, fitness=f0, nfev=nfev, success=True, message="nothing to polish: every gene is fixed")
 
     def objective(z: np.ndarray) -> float:
         genome = x.copy()
@@ -255,9 +241,17 @@ def _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev) -
     import cma
 
     rng = np.random.default_rng(seed)
-    opts = {"bounds": [0.0, 1.0], "verbose": -9, "seed": int(rng.integers(1, 2**31 - 1)),
-            "randn": lambda *shape: rng.standard_normal(shape), "maxiter": int(maxiter or CMA_MAXITER),
-            "tolfun": 1e-12, "tolx": 1e-9, "verb_log": 0, "verb_disp": 0}
+    opts = {
+        "bounds": [0.0, 1.0],
+        "verbose": -9,
+        "seed": int(rng.integers(1, 2**31 - 1)),
+        "randn": lambda *shape: rng.standard_normal(shape),
+        "maxiter": int(maxiter or CMA_MAXITER),
+        "tolfun": 1e-12,
+        "tolx": 1e-9,
+        "verb_log": 0,
+        "verb_disp": 0,
+    }
     es = cma.CMAEvolutionStrategy(x[free_idx].tolist(), CMA_SIGMA0, opts)
     with np.errstate(all="ignore"):
         while not es.stop():
@@ -266,8 +260,9 @@ def _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev) -
             genomes[:, free_idx] = np.clip(np.asarray(zs), 0.0, 1.0)
             out = np.asarray(evaluate(genomes.copy()), dtype=float).reshape(-1)
             if out.shape != (len(zs),):
-                raise OptimizerError(f"evaluate must return {len(zs)} values, got shape {out.shape}",
-                                     where="polish.evaluate")
+                raise OptimizerError(
+                    f"evaluate must return {len(zs)} values, got shape {out.shape}", where="polish.evaluate"
+                )
             nfev += len(zs)
             fit = np.where(np.isfinite(out), out, -np.inf)
             ib = int(np.argmax(fit))
@@ -279,7 +274,11 @@ def _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev) -
             es.tell(zs, [v if math.isfinite(v) else 1e300 for v in losses])
     improved = best["fitness"] > f0
     stop = ", ".join(f"{k}" for k in es.stop()) or "done"
-    message = f"CMA-ES stopped ({stop})" + (f"; fitness improved from {f0:.6g} to {best['fitness']:.6g}"
-                                           if improved else "; no better point than x0 was found")
-    return PolishResult(x=np.clip(best["x"], 0.0, 1.0), fitness=float(best["fitness"]), nfev=nfev, success=True,
-                        message=message)
+    message = f"CMA-ES stopped ({stop})" + (
+        f"; fitness improved from {f0:.6g} to {best['fitness']:.6g}"
+        if improved
+        else "; no better point than x0 was found"
+    )
+    return PolishResult(
+        x=np.clip(best["x"], 0.0, 1.0), fitness=float(best["fitness"]), nfev=nfev, success=True, message=message
+    )

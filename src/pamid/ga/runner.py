@@ -23,8 +23,14 @@ from pamid.ga.engine import GAOptions, GAResult, GeneticAlgorithm
 from pamid.ga.islands import IslandOptions, IslandSearch
 from pamid.ga.polish import polish
 
-__all__ = ["Progress", "SearchResult", "run_search", "run_with_checkpoints", "run_islands_with_checkpoints",
-           "inverse_loss"]
+__all__ = [
+    "Progress",
+    "SearchResult",
+    "run_search",
+    "run_with_checkpoints",
+    "run_islands_with_checkpoints",
+    "inverse_loss",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -68,8 +74,15 @@ class SearchResult:
     elapsed_s: float
 
 
-def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, checkpoint_dir: Path | None,
-                         resume: Path | None, settings: Mapping[str, Any] | None = None) -> GAResult:
+def run_with_checkpoints(
+    ga: GeneticAlgorithm,
+    callback,
+    every: int,
+    fp: str,
+    checkpoint_dir: Path | None,
+    resume: Path | None,
+    settings: Mapping[str, Any] | None = None,
+) -> GAResult:
     """``ga.run`` with a checkpoint every ``every`` generations (0: never), a checkpoint on
     Ctrl-C, SIGTERM or SIGHUP (then :class:`~pamid.errors.Interrupted` with the signal), and
     resumption from ``resume``.
@@ -98,22 +111,29 @@ def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, ch
     if resume is not None:
         start, rng_state, _ = load_checkpoint(resume, fp, settings=settings)
         if start.generation > ga.options.generations:
-            raise CheckpointError(f"the checkpoint is at generation {start.generation}, beyond the run's maximum of "
-                                  f"{ga.options.generations} generations (ga.generations or --generations)",
-                                  where=str(resume.parent),
-                                  hint=f"to continue it, give --generations above {start.generation}; its results "
-                                       "so far are in the run folder")
+            raise CheckpointError(
+                f"the checkpoint is at generation {start.generation}, beyond the run's maximum of "
+                f"{ga.options.generations} generations (ga.generations or --generations)",
+                where=str(resume.parent),
+                hint=f"to continue it, give --generations above {start.generation}; its results "
+                "so far are in the run folder",
+            )
         n, d = ga.options.population, ga.dim
         if start.population.shape != (n, d):
-            raise CheckpointError(f"damaged checkpoint: its population has shape {start.population.shape}, the run's "
-                                  f"is ({n}, {d})", where=str(resume),
-                                  hint="start afresh with --force, or restore the checkpoint folder from a backup")
+            raise CheckpointError(
+                f"damaged checkpoint: its population has shape {start.population.shape}, the run's is ({n}, {d})",
+                where=str(resume),
+                hint="start afresh with --force, or restore the checkpoint folder from a backup",
+            )
         try:
             ga.rng.bit_generator.state = rng_state
         except (TypeError, ValueError, KeyError) as exc:
-            raise CheckpointError(f"damaged checkpoint: its generator state does not fit the run's "
-                                  f"{type(ga.rng.bit_generator).__name__} ({' '.join(str(exc).split())})",
-                                  where=str(resume), hint="start afresh with --force") from None
+            raise CheckpointError(
+                f"damaged checkpoint: its generator state does not fit the run's "
+                f"{type(ga.rng.bit_generator).__name__} ({' '.join(str(exc).split())})",
+                where=str(resume),
+                hint="start afresh with --force",
+            ) from None
         last["state"], last["rng"] = start, rng_state
     try:
         return ga.run(cb, state=start)
@@ -122,15 +142,25 @@ def run_with_checkpoints(ga: GeneticAlgorithm, callback, every: int, fp: str, ch
         signum = signal_number(exc)
         if checkpoint_dir is not None and state is not None:
             save_checkpoint(checkpoint_dir, state, last["rng"], fp, extra=extra)
-            raise Interrupted(f"{signal_name(signum)}: stopped after generation {state.generation}; checkpoint saved",
-                              where=str(checkpoint_dir.parent),
-                              hint=f"continue with --resume {checkpoint_dir.parent}", signum=signum) from None
+            raise Interrupted(
+                f"{signal_name(signum)}: stopped after generation {state.generation}; checkpoint saved",
+                where=str(checkpoint_dir.parent),
+                hint=f"continue with --resume {checkpoint_dir.parent}",
+                signum=signum,
+            ) from None
         raise
 
 
-def run_islands_with_checkpoints(search: IslandSearch, callback, every: int, fp: str, checkpoint_dir: Path | None,
-                                 resume: Path | None, per_generation: bool = True,
-                                 settings: Mapping[str, Any] | None = None) -> GAResult:
+def run_islands_with_checkpoints(
+    search: IslandSearch,
+    callback,
+    every: int,
+    fp: str,
+    checkpoint_dir: Path | None,
+    resume: Path | None,
+    per_generation: bool = True,
+    settings: Mapping[str, Any] | None = None,
+) -> GAResult:
     """:meth:`IslandSearch.run` with checkpoints every ``every`` generations (at the first
     step that reaches a multiple), on Ctrl-C, SIGTERM or SIGHUP (then
     :class:`~pamid.errors.Interrupted`), and resumption from ``resume``, as
@@ -153,16 +183,21 @@ def run_islands_with_checkpoints(search: IslandSearch, callback, every: int, fp:
     if resume is not None:
         start, _ = load_island_checkpoint(resume, fp, settings=settings)
         if start.generation > search.options.generations:
-            raise CheckpointError(f"the checkpoint is at generation {start.generation}, beyond the run's maximum of "
-                                  f"{search.options.generations} generations (ga.generations or --generations)",
-                                  where=str(resume.parent),
-                                  hint=f"to continue it, give --generations above {start.generation}")
+            raise CheckpointError(
+                f"the checkpoint is at generation {start.generation}, beyond the run's maximum of "
+                f"{search.options.generations} generations (ga.generations or --generations)",
+                where=str(resume.parent),
+                hint=f"to continue it, give --generations above {start.generation}",
+            )
         n, d, k = search.options.population, search.dim, search.islands.count
         shapes = {s.population.shape for s in start.islands}
         if len(start.islands) != k or shapes != {(n, d)}:
-            raise CheckpointError(f"damaged checkpoint: it holds {len(start.islands)} islands of shapes "
-                                  f"{sorted(shapes)}, the run has {k} of ({n}, {d})", where=str(resume),
-                                  hint="start afresh with --force, or restore the checkpoint folder from a backup")
+            raise CheckpointError(
+                f"damaged checkpoint: it holds {len(start.islands)} islands of shapes "
+                f"{sorted(shapes)}, the run has {k} of ({n}, {d})",
+                where=str(resume),
+                hint="start afresh with --force, or restore the checkpoint folder from a backup",
+            )
         last["state"], last["saved"] = start, start.generation
     try:
         return search.run(cb, state=start, per_generation=per_generation)
@@ -171,24 +206,40 @@ def run_islands_with_checkpoints(search: IslandSearch, callback, every: int, fp:
         signum = signal_number(exc)
         if checkpoint_dir is not None and state is not None:
             save_island_checkpoint(checkpoint_dir, state, fp, extra=extra)
-            raise Interrupted(f"{signal_name(signum)}: stopped after generation {state.generation}; checkpoint saved",
-                              where=str(checkpoint_dir.parent),
-                              hint=f"continue with --resume {checkpoint_dir.parent}", signum=signum) from None
+            raise Interrupted(
+                f"{signal_name(signum)}: stopped after generation {state.generation}; checkpoint saved",
+                where=str(checkpoint_dir.parent),
+                hint=f"continue with --resume {checkpoint_dir.parent}",
+                signum=signum,
+            ) from None
         raise
 
 
-def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: GAOptions, seed: int, *,
-               fixed: Mapping[int, float], initial: np.ndarray | None = None,
-               progress: Callable[[Progress], Any] | None = None,
-               describe: Callable[[np.ndarray], dict[str, float]] | None = None,
-               display: Callable[[float], float] = float,
-               checkpoint_every: int = 0, fingerprint: str = "", checkpoint_dir: str | Path | None = None,
-               resume: str | Path | None = None, settings: Mapping[str, Any] | None = None,
-               polish_method: str | None = None,
-               polish_maxiter: int | None = None, polish_loss: Callable[[float], float] | None = None,
-               polish_progress: bool = False, islands: IslandOptions | None = None,
-               executor: Callable | None = None, polisher: Callable | None = None,
-               batch_evaluate: Callable | None = None) -> SearchResult:
+def run_search(
+    evaluate: Callable[[np.ndarray], np.ndarray],
+    dim: int,
+    options: GAOptions,
+    seed: int,
+    *,
+    fixed: Mapping[int, float],
+    initial: np.ndarray | None = None,
+    progress: Callable[[Progress], Any] | None = None,
+    describe: Callable[[np.ndarray], dict[str, float]] | None = None,
+    display: Callable[[float], float] = float,
+    checkpoint_every: int = 0,
+    fingerprint: str = "",
+    checkpoint_dir: str | Path | None = None,
+    resume: str | Path | None = None,
+    settings: Mapping[str, Any] | None = None,
+    polish_method: str | None = None,
+    polish_maxiter: int | None = None,
+    polish_loss: Callable[[float], float] | None = None,
+    polish_progress: bool = False,
+    islands: IslandOptions | None = None,
+    executor: Callable | None = None,
+    polisher: Callable | None = None,
+    batch_evaluate: Callable | None = None,
+) -> SearchResult:
     """Run the GA on ``evaluate`` (maximised over ``[0, 1]^dim``), then polish its best.
 
     Parameters
@@ -242,8 +293,12 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
     t_start = time.perf_counter()
 
     def callback(state) -> bool:
-        _log.debug("generation %d: best %.10g, %d evaluations", state.generation, display(float(state.best_fitness)),
-                   int(state.evaluations))
+        _log.debug(
+            "generation %d: best %.10g, %d evaluations",
+            state.generation,
+            display(float(state.best_fitness)),
+            int(state.evaluations),
+        )
         if progress is None:
             return False
         rmse: dict[str, float] = {}
@@ -256,56 +311,135 @@ def run_search(evaluate: Callable[[np.ndarray], np.ndarray], dim: int, options: 
         elapsed = time.perf_counter() - t_start
         gen = state.generation
         eta = elapsed / gen * (options.generations - gen) if gen > 0 else None
-        return bool(progress(Progress(gen, options.generations, display(float(state.best_fitness)), rmse,
-                                      int(state.evaluations), elapsed, eta)))
+        return bool(
+            progress(
+                Progress(
+                    gen,
+                    options.generations,
+                    display(float(state.best_fitness)),
+                    rmse,
+                    int(state.evaluations),
+                    elapsed,
+                    eta,
+                )
+            )
+        )
 
     ckdir, rs = Path(checkpoint_dir) if checkpoint_dir else None, Path(resume) if resume else None
-    _log.info("GA: %d genes, population %d%s, %d generations, seed %d%s", dim, options.population,
-              f" on each of {islands.count} islands" if islands is not None else "", options.generations, seed,
-              f", resuming from {rs}" if rs is not None else "")
+    _log.info(
+        "GA: %d genes, population %d%s, %d generations, seed %d%s",
+        dim,
+        options.population,
+        f" on each of {islands.count} islands" if islands is not None else "",
+        options.generations,
+        seed,
+        f", resuming from {rs}" if rs is not None else "",
+    )
     starts = None
     if islands is None:
-        ga = GeneticAlgorithm(executor or evaluate, dim, options, np.random.default_rng(seed), fixed=dict(fixed),
-                              initial=initial)
+        ga = GeneticAlgorithm(
+            executor or evaluate, dim, options, np.random.default_rng(seed), fixed=dict(fixed), initial=initial
+        )
         res = run_with_checkpoints(ga, callback, checkpoint_every, fingerprint, ckdir, rs, settings=settings)
     else:
-        search = IslandSearch(evaluate, dim, options, islands, seed, fixed=dict(fixed), initial=initial,
-                              executor=executor, batch_evaluate=batch_evaluate)
-        res = run_islands_with_checkpoints(search, callback, checkpoint_every, fingerprint, ckdir, rs,
-                                           per_generation=executor is None, settings=settings)
+        search = IslandSearch(
+            evaluate,
+            dim,
+            options,
+            islands,
+            seed,
+            fixed=dict(fixed),
+            initial=initial,
+            executor=executor,
+            batch_evaluate=batch_evaluate,
+        )
+        res = run_islands_with_checkpoints(
+            search,
+            callback,
+            checkpoint_every,
+            fingerprint,
+            ckdir,
+            rs,
+            per_generation=executor is None,
+            settings=settings,
+        )
         starts = search.last.archive_x if search.last.archive_f.size else None
     best_x = res.x
     evaluations = int(res.evaluations)
-    _log.info("GA stopped (%s): %d generations, %d evaluations, best %.10g (%.1f s)", res.message, res.generations,
-              evaluations, display(float(res.fitness)), time.perf_counter() - t_start)
+    _log.info(
+        "GA stopped (%s): %d generations, %d evaluations, best %.10g (%.1f s)",
+        res.message,
+        res.generations,
+        evaluations,
+        display(float(res.fitness)),
+        time.perf_counter() - t_start,
+    )
     info: dict[str, Any] | None = None
     if polish_method is not None:
+
         def on_polish(nfev: int, best: float) -> None:
             if progress is not None:
-                progress(Progress(nfev, polish_maxiter or 0, display(best), {}, evaluations + nfev,
-                                  time.perf_counter() - t_start, None, phase="polish"))
+                progress(
+                    Progress(
+                        nfev,
+                        polish_maxiter or 0,
+                        display(best),
+                        {},
+                        evaluations + nfev,
+                        time.perf_counter() - t_start,
+                        None,
+                        phase="polish",
+                    )
+                )
 
         if starts is None or len(starts) <= 1:
-            prs = [polish(evaluate, best_x, fixed=dict(fixed), method=polish_method, maxiter=polish_maxiter,
-                          loss=polish_loss, progress=on_polish if polish_progress else None,
-                          seed=polish_seed(seed, 0))]
+            prs = [
+                polish(
+                    evaluate,
+                    best_x,
+                    fixed=dict(fixed),
+                    method=polish_method,
+                    maxiter=polish_maxiter,
+                    loss=polish_loss,
+                    progress=on_polish if polish_progress else None,
+                    seed=polish_seed(seed, 0),
+                )
+            ]
         elif polisher is not None:
             prs = polisher(starts, [polish_seed(seed, k) for k in range(len(starts))])
         else:
-            prs = [polish(evaluate, x0, fixed=dict(fixed), method=polish_method, maxiter=polish_maxiter,
-                          loss=polish_loss, seed=polish_seed(seed, k)) for k, x0 in enumerate(starts)]
+            prs = [
+                polish(
+                    evaluate,
+                    x0,
+                    fixed=dict(fixed),
+                    method=polish_method,
+                    maxiter=polish_maxiter,
+                    loss=polish_loss,
+                    seed=polish_seed(seed, k),
+                )
+                for k, x0 in enumerate(starts)
+            ]
         ib = int(np.argmax([p.fitness for p in prs]))  # the first of equals
         pr = prs[ib]
-        info = {"fitness_before": float(res.fitness), "fitness_after": float(pr.fitness),
-                "nfev": int(sum(p.nfev for p in prs)), "method": polish_method}
+        info = {
+            "fitness_before": float(res.fitness),
+            "fitness_after": float(pr.fitness),
+            "nfev": int(sum(p.nfev for p in prs)),
+            "method": polish_method,
+        }
         if islands is not None:
             info["starts"] = len(prs)
         best_x = pr.x
         evaluations += info["nfev"]
-        _log.info("polish (%s): %.10g -> %.10g in %d evaluations", polish_method, display(info["fitness_before"]),
-                  display(info["fitness_after"]), info["nfev"])
-    return SearchResult(x=best_x, ga=res, evaluations=evaluations, polish=info,
-                        elapsed_s=time.perf_counter() - t_start)
+        _log.info(
+            "polish (%s): %.10g -> %.10g in %d evaluations",
+            polish_method,
+            display(info["fitness_before"]),
+            display(info["fitness_after"]),
+            info["nfev"],
+        )
+    return SearchResult(x=best_x, ga=res, evaluations=evaluations, polish=info, elapsed_s=time.perf_counter() - t_start)
 
 
 def polish_seed(seed: int, start: int) -> int:

@@ -27,8 +27,15 @@ from pamid.identification.problem import IdentificationProblem
 from pamid.identification.uncertainty import autocorrelation
 from pamid.io import units as U
 
-__all__ = ["residual_tests", "training_envelope", "envelope_excursions", "signal_excursions", "read_envelope",
-           "excursion_text", "BAND_99"]
+__all__ = [
+    "residual_tests",
+    "training_envelope",
+    "envelope_excursions",
+    "signal_excursions",
+    "read_envelope",
+    "excursion_text",
+    "BAND_99",
+]
 
 #: the 99 % two-sided quantile of the standard normal (the correlation band is BAND_99 / sqrt(T))
 BAND_99 = 2.5758293035489
@@ -42,7 +49,7 @@ def _crosscorrelation(r: np.ndarray, u: np.ndarray, lags: int) -> np.ndarray:
     den = math.sqrt(float(np.dot(r, r)) * float(np.dot(u, u)))
     if den == 0:
         return np.zeros(lags + 1)
-    return np.array([float(np.dot(r[k:], u[:n - k])) for k in range(lags + 1)]) / den
+    return np.array([float(np.dot(r[k:], u[: n - k])) for k in range(lags + 1)]) / den
 
 
 def residual_tests(problem: IdentificationProblem, values, lags: int = 25) -> dict:
@@ -68,21 +75,28 @@ def residual_tests(problem: IdentificationProblem, values, lags: int = 25) -> di
                 continue
             rj = r[:, j, 0]
             if not np.all(np.isfinite(rj)):
-                sig[s] = {"autocorrelation": None, "whiteness_pass": False, "cross_correlation": {},
-                          "independence_pass": False}
+                sig[s] = {
+                    "autocorrelation": None,
+                    "whiteness_pass": False,
+                    "cross_correlation": {},
+                    "independence_pass": False,
+                }
                 continue
             rho = autocorrelation(rj, L)[1:]
-            q_white = float(T * (T + 2) * np.sum(rho ** 2 / (T - np.arange(1, L + 1))))
+            q_white = float(T * (T + 2) * np.sum(rho**2 / (T - np.arange(1, L + 1))))
             cross, q_cross = {}, {}
             for k, name in enumerate(problem.model.inputs):
                 u = e.inputs[:, k]
                 if np.ptp(u) > 0:
                     c = _crosscorrelation(rj, u, L)
                     cross[name] = c.tolist()
-                    q_cross[name] = float(T * np.sum(c ** 2))
-            sig[s] = {"autocorrelation": rho.tolist(), "whiteness_pass": bool(q_white <= chi2.ppf(0.99, L)),
-                      "cross_correlation": cross,
-                      "independence_pass": bool(all(v <= chi2.ppf(0.99, L + 1) for v in q_cross.values()))}
+                    q_cross[name] = float(T * np.sum(c**2))
+            sig[s] = {
+                "autocorrelation": rho.tolist(),
+                "whiteness_pass": bool(q_white <= chi2.ppf(0.99, L)),
+                "cross_correlation": cross,
+                "independence_pass": bool(all(v <= chi2.ppf(0.99, L + 1) for v in q_cross.values())),
+            }
         ok = all(v["whiteness_pass"] and v["independence_pass"] for v in sig.values())
         out[e.name] = {"pass": bool(ok), "band": band, "signals": sig}
     return out
@@ -126,11 +140,29 @@ def _leaves(name, lo, hi, rng, unit, where, key="log", rel_tol=1e-9):
     tol = rel_tol * max(abs(a), abs(b), 1.0)
     out = []
     if lo < a - tol:
-        out.append({key: where, "signal": name, "side": "below", "by": float(a - lo), "value": float(lo),
-                    "range": [a, b], "unit": unit})
+        out.append(
+            {
+                key: where,
+                "signal": name,
+                "side": "below",
+                "by": float(a - lo),
+                "value": float(lo),
+                "range": [a, b],
+                "unit": unit,
+            }
+        )
     if hi > b + tol:
-        out.append({key: where, "signal": name, "side": "above", "by": float(hi - b), "value": float(hi),
-                    "range": [a, b], "unit": unit})
+        out.append(
+            {
+                key: where,
+                "signal": name,
+                "side": "above",
+                "by": float(hi - b),
+                "value": float(hi),
+                "range": [a, b],
+                "unit": unit,
+            }
+        )
     return out
 
 
@@ -211,5 +243,7 @@ def excursion_text(x: dict) -> str:
     (``scenario S: ...`` for a closed-loop scenario)."""
     unit = f" {x['unit']}" if x["unit"] and x["unit"] != "SI" else ""
     where = f"scenario {x['scenario']}" if "scenario" in x else f"log {x['log']}"
-    return (f"{where}: {x['signal']} reaches {x['value']:.4g}{unit}, {x['by']:.3g}{unit} {x['side']} the "
-            f"training range [{x['range'][0]:.4g}, {x['range'][1]:.4g}]")
+    return (
+        f"{where}: {x['signal']} reaches {x['value']:.4g}{unit}, {x['by']:.3g}{unit} {x['side']} the "
+        f"training range [{x['range'][0]:.4g}, {x['range'][1]:.4g}]"
+    )

@@ -38,9 +38,11 @@ def check_quantities(model: Model, fmt, where) -> None:
     for sig, sc in fmt.signals.items():
         want = model.quantities.get(sig)
         if want is not None and sc.quantity != want:
-            raise ConfigError(f"signal {sig!r} of model {model.name} is a {want}, but its unit {sc.unit!r} is a "
-                              f"{sc.quantity}", where=f"{where}, format.signals.{sig}",
-                              hint=f"give a {want} unit ({', '.join(U.accepted_units(want))})")
+            raise ConfigError(
+                f"signal {sig!r} of model {model.name} is a {want}, but its unit {sc.unit!r} is a {sc.quantity}",
+                where=f"{where}, format.signals.{sig}",
+                hint=f"give a {want} unit ({', '.join(U.accepted_units(want))})",
+            )
 
 
 def build_experiments(cfg, model: Model, desc: ModelDescriptor, outputs_optional: bool = False) -> list[Experiment]:
@@ -59,15 +61,32 @@ def build_experiments(cfg, model: Model, desc: ModelDescriptor, outputs_optional
         else:
             required = model.inputs + (() if outputs_optional else model.outputs)
             optional = model.outputs if outputs_optional else ()
-        log = load_log(e.log, fmt, name=e.name, window=e.window, resample=e.resample, p_atm=p_atm,
-                       required=required, optional=optional, inputs=model.inputs)
+        log = load_log(
+            e.log,
+            fmt,
+            name=e.name,
+            window=e.window,
+            resample=e.resample,
+            p_atm=p_atm,
+            required=required,
+            optional=optional,
+            inputs=model.inputs,
+        )
         inputs, measured, used = (desc.experiment or by_name)(cfg, e, log, model)
         dy0 = {}
         if cfg.simulator.initial_velocity == "derivative":
             for j, name in enumerate(model.outputs):
                 if used[j]:
                     dy0[name] = initial_slope(measured[:, j], log.dt)
-        out.append(Experiment(name=log.name, time=log.time, dt=log.dt, inputs=np.ascontiguousarray(inputs, float),
-                              measured=np.ascontiguousarray(measured, float), used=np.asarray(used, dtype=bool),
-                              dy0=dy0))
+        out.append(
+            Experiment(
+                name=log.name,
+                time=log.time,
+                dt=log.dt,
+                inputs=np.ascontiguousarray(inputs, float),
+                measured=np.ascontiguousarray(measured, float),
+                used=np.asarray(used, dtype=bool),
+                dy0=dy0,
+            )
+        )
     return out

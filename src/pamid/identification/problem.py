@@ -128,9 +128,17 @@ class IdentificationProblem(BoxProblem):
         Simulator backend.
     """
 
-    def __init__(self, model: Model, experiments: Sequence[Experiment], fitness: FitnessSpec,
-                 lower: np.ndarray, upper: np.ndarray, fixed: Mapping[str, float] | None = None,
-                 step: float = 5e-3, backend: Backend = "numba"):
+    def __init__(
+        self,
+        model: Model,
+        experiments: Sequence[Experiment],
+        fitness: FitnessSpec,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        fixed: Mapping[str, float] | None = None,
+        step: float = 5e-3,
+        backend: Backend = "numba",
+    ):
         self.model = model
         self.spec = model.params
         super().__init__(self.spec.names, lower, upper, fixed, where="parameters")
@@ -152,8 +160,11 @@ class IdentificationProblem(BoxProblem):
         self._used = self._n_total > 0
         self._std = np.array([np.std(np.concatenate(p)) if p else np.nan for p in pooled])
         if fitness.variant == "nrmse" and np.any(self._used & ~(self._std > 0)):
-            raise ConfigError("the nrmse fitness needs signals that vary", where="fitness.variant",
-                              hint="use variant: rmse for constant signals")
+            raise ConfigError(
+                "the nrmse fitness needs signals that vary",
+                where="fitness.variant",
+                hint="use variant: rmse for constant signals",
+            )
 
     # ---------------------------------------------------------------- evaluation
     def _initial_states(self, e: Experiment, c: np.ndarray) -> np.ndarray:
@@ -199,8 +210,18 @@ class IdentificationProblem(BoxProblem):
             # so that the kernel's queues share them out evenly
             cl = c[:, live] if live.size < n else c
             stop = (np.where(e.used, coef, 0.0), sse[:, live], limit[live]) if cut and limit is not None else None
-            r = replay(self.model, cl, np.ones(live.size, dtype=bool), self._initial_states(e, cl), e.inputs,
-                       e.dt, sub, e.measured, backend=self.backend, stop=stop)
+            r = replay(
+                self.model,
+                cl,
+                np.ones(live.size, dtype=bool),
+                self._initial_states(e, cl),
+                e.inputs,
+                e.dt,
+                sub,
+                e.measured,
+                backend=self.backend,
+                stop=stop,
+            )
             sse[:, live] += np.where(e.used[:, None], r.sse, 0.0)
             status[live] = np.maximum(status[live], r.status)
             live = live[r.status == STATUS_OK]
@@ -237,8 +258,18 @@ class IdentificationProblem(BoxProblem):
         status = np.where(valid, STATUS_OK, STATUS_INVALID).astype(np.int8)
         out = []
         for e, sub in zip(self.experiments, self.substeps, strict=True):
-            r = replay(self.model, c, valid, self._initial_states(e, c), e.inputs, e.dt, sub, e.measured,
-                       record=True, backend=self.backend)
+            r = replay(
+                self.model,
+                c,
+                valid,
+                self._initial_states(e, c),
+                e.inputs,
+                e.dt,
+                sub,
+                e.measured,
+                record=True,
+                backend=self.backend,
+            )
             res = (r.traces - e.measured[:, :, None]) * sc[None, :, None]
             res[:, ~e.used, :] = 0.0
             out.append(res)
@@ -261,17 +292,34 @@ class IdentificationProblem(BoxProblem):
         sc = self.fitness_spec.scales
         out = []
         for e, sub in zip(self.experiments, self.substeps, strict=True):
-            r = replay(self.model, c, valid, self._initial_states(e, c), e.inputs, e.dt, sub,
-                       e.measured, record=True, backend=self.backend)
+            r = replay(
+                self.model,
+                c,
+                valid,
+                self._initial_states(e, c),
+                e.inputs,
+                e.dt,
+                sub,
+                e.measured,
+                record=True,
+                backend=self.backend,
+            )
             assert r.traces is not None  # recorded
             sim = r.traces[:, :, 0] * sc
             meas = e.measured * sc
-            res = {"name": e.name, "time": e.time, "measured": meas, "simulated": sim,
-                   "used": e.used, "status": int(r.status[0]), "rmse": {}, "fit_percent": {}}
+            res = {
+                "name": e.name,
+                "time": e.time,
+                "measured": meas,
+                "simulated": sim,
+                "used": e.used,
+                "status": int(r.status[0]),
+                "rmse": {},
+                "fit_percent": {},
+            }
             for j, s in enumerate(self.fitness_spec.signals):
                 if e.used[j]:
                     res["rmse"][s] = rmse(meas[:, j], sim[:, j])
                     res["fit_percent"][s] = fit_percent(meas[:, j], sim[:, j])
             out.append(res)
         return out
-

@@ -133,14 +133,19 @@ class Assessment:
         params = {}
         for i, n in enumerate(self.names):
             pci = self.profile_ci95[i]
-            params[n] = {"value": num(self.values[i]), "std": num(self.std[i]),
-                         "ci95": [num(self.ci95[i, 0]), num(self.ci95[i, 1])],
-                         "profile_ci95": [num(pci[0]), num(pci[1])] if np.all(np.isfinite(pci)) else None,
-                         "determined": bool(self.determined[i]), "at_bound": bool(self.at_bound[i])}
-        return {"parameters": params,
-                "correlation": {"names": list(self.names),
-                                "matrix": [[num(x) for x in row] for row in self.correlation]},
-                "undetermined": [dict(u) for u in self.undetermined]}
+            params[n] = {
+                "value": num(self.values[i]),
+                "std": num(self.std[i]),
+                "ci95": [num(self.ci95[i, 0]), num(self.ci95[i, 1])],
+                "profile_ci95": [num(pci[0]), num(pci[1])] if np.all(np.isfinite(pci)) else None,
+                "determined": bool(self.determined[i]),
+                "at_bound": bool(self.at_bound[i]),
+            }
+        return {
+            "parameters": params,
+            "correlation": {"names": list(self.names), "matrix": [[num(x) for x in row] for row in self.correlation]},
+            "undetermined": [dict(u) for u in self.undetermined],
+        }
 
     def notes(self) -> list[str]:
         """One sentence per finding: undetermined directions, weakly determined parameters, bounds."""
@@ -156,13 +161,16 @@ class Assessment:
 
 # ---------------------------------------------------------------- residuals and Jacobians
 
+
 class _Residuals:
     """Weighted residual vectors of a population: the pooled residuals of each fitted signal."""
 
     def __init__(self, problem: IdentificationProblem):
         self.problem = problem
-        self.free = np.array([i for i, n in enumerate(problem.names)
-                              if n not in problem.fixed and problem.upper[i] > problem.lower[i]], dtype=int)
+        self.free = np.array(
+            [i for i, n in enumerate(problem.names) if n not in problem.fixed and problem.upper[i] > problem.lower[i]],
+            dtype=int,
+        )
         self.signals = [j for j in range(problem.model.n_outputs) if problem._used[j]]
         self.n = {j: int(problem._n_total[j]) for j in self.signals}
         self.cells = sum(e.measured.shape[0] * e.measured.shape[1] for e in problem.experiments)
@@ -175,11 +183,12 @@ class _Residuals:
         parts: dict[int, list] = {j: [] for j in self.signals}
         oks = []
         for a in range(0, genomes.shape[0], chunk):
-            res, status = p.residuals(p.decode(genomes[a:a + chunk]))
+            res, status = p.residuals(p.decode(genomes[a : a + chunk]))
             self.evaluations += min(chunk, genomes.shape[0] - a)
             for j in self.signals:
-                parts[j].append(np.concatenate([r[:, j, :] for e, r in zip(p.experiments, res, strict=True)
-                                                if e.used[j]], axis=0))
+                parts[j].append(
+                    np.concatenate([r[:, j, :] for e, r in zip(p.experiments, res, strict=True) if e.used[j]], axis=0)
+                )
             ok = status == 0
             for r in res:
                 ok &= np.all(np.isfinite(r), axis=(0, 1))
@@ -232,13 +241,19 @@ def _central_jacobian(fun: _Residuals, x: np.ndarray, h: float = 1e-4):
     res, ok = fun(pop)
     out = {}
     for j, r in res.items():
-        J = (r[:, 1:q + 1] - r[:, q + 1:]) / (up - dn)[None]
+        J = (r[:, 1 : q + 1] - r[:, q + 1 :]) / (up - dn)[None]
         out[j] = (r[:, 0], np.nan_to_num(J))
     return out, bool(ok[0])
 
 
-def _lm(fun: _Residuals, x: np.ndarray, weights: dict[int, float], hold: np.ndarray, iterations: int,
-        mu: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _lm(
+    fun: _Residuals,
+    x: np.ndarray,
+    weights: dict[int, float],
+    hold: np.ndarray,
+    iterations: int,
+    mu: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A few batched Levenberg-Marquardt steps of ``m`` points ``(m, d)`` (unit cube) in the free
     columns not held (``hold`` ``(m, q)`` bool); the box is kept by projection. Returns
     ``(x, cost, mu)`` (``mu`` the damping to continue with)."""
@@ -264,8 +279,9 @@ def _lm(fun: _Residuals, x: np.ndarray, weights: dict[int, float], hold: np.ndar
     return x, cost, mu
 
 
-def refine(problem: IdentificationProblem, values: np.ndarray, iterations: int = 10,
-           weights: str = "fitness", h: float = 1e-4) -> np.ndarray:
+def refine(
+    problem: IdentificationProblem, values: np.ndarray, iterations: int = 10, weights: str = "fitness", h: float = 1e-4
+) -> np.ndarray:
     """Gauss-Newton steps from ``values`` (user units) on the free parameters, on the Jacobian of
     :func:`assess` (central differences, exact invariances taken out, secants over the
     uncertainty's scale); each step is the best of four dampings times four fractions of the
@@ -313,8 +329,9 @@ def refine(problem: IdentificationProblem, values: np.ndarray, iterations: int =
     return problem.decode(x[None])[0]
 
 
-def _objective(problem: IdentificationProblem, fun: _Residuals, res: dict[int, np.ndarray], kind: str,
-               sigma2: dict[int, float]) -> np.ndarray:
+def _objective(
+    problem: IdentificationProblem, fun: _Residuals, res: dict[int, np.ndarray], kind: str, sigma2: dict[int, float]
+) -> np.ndarray:
     """Per candidate (columns of ``res``): the eq. 20 fitness's denominator ``sum_s k_s sqrt(SSE_s)``
     (``kind="fitness"``, lower is better) or ``sum_s SSE_s / sigma_s^2``."""
     out = 0.0
@@ -347,6 +364,7 @@ def _weights(problem: IdentificationProblem, fun: _Residuals, r: dict[int, np.nd
 
 # ---------------------------------------------------------------- the assessment
 
+
 def _signal_scales(problem: IdentificationProblem, fun: _Residuals) -> dict[int, float]:
     """Magnitude of each fitted signal (report units): the largest measured value, at least 1e-300."""
     out = {}
@@ -371,7 +389,8 @@ def _invariances(fun: _Residuals, problem: IdentificationProblem, x0: np.ndarray
     width = hi - lo
     full = problem.decode(x0[None])[0]
     theta = full[cols]
-    pop, what = [x0.copy()], [None]
+    pop: list[np.ndarray] = [x0.copy()]
+    what: list[tuple[np.ndarray, list[str], str] | None] = [None]
     for i in range(q):
         x = x0.copy()
         x[cols[i]] += _PROBE if x0[cols[i]] + _PROBE <= 1.0 else -_PROBE
@@ -388,7 +407,7 @@ def _invariances(fun: _Residuals, problem: IdentificationProblem, x0: np.ndarray
                 for fi in (f, 1.0 / f):
                     th = theta.copy()
                     th[i] *= fi
-                    th[k] *= fi ** sign
+                    th[k] *= fi**sign
                     if np.all((th >= lo) & (th <= hi)):
                         break
                 else:
@@ -398,8 +417,13 @@ def _invariances(fun: _Residuals, problem: IdentificationProblem, x0: np.ndarray
                 pop.append(problem.encode(v)[0])
                 t = np.zeros(q)
                 t[i], t[k] = theta[i] / width[i], sign * theta[k] / width[k]
-                what.append((t / np.linalg.norm(t), [names[i], names[k]],
-                             f"only {names[i]} {word} {names[k]} is determined, not {names[i]} and {names[k]} apart"))
+                what.append(
+                    (
+                        t / np.linalg.norm(t),
+                        [names[i], names[k]],
+                        f"only {names[i]} {word} {names[k]} is determined, not {names[i]} and {names[k]} apart",
+                    )
+                )
     res, ok = fun(np.array(pop))
     scale = _signal_scales(problem, fun)
     same = ok.copy()
@@ -408,8 +432,8 @@ def _invariances(fun: _Residuals, problem: IdentificationProblem, x0: np.ndarray
     if not same[0]:
         return []  # the optimum itself is invalid: nothing to compare with
     out, single = [], set()
-    for s, w in zip(same[1:], what[1:]):
-        if not s:
+    for s, w in zip(same[1:], what[1:], strict=True):
+        if not s or w is None:
             continue
         t, involved, text = w
         if len(involved) == 1:
@@ -438,8 +462,9 @@ def _span(x: np.ndarray, v: np.ndarray) -> tuple[float, float]:
     return float(max(tp.min(), 0.0)), float(max(tm.min(), 0.0))
 
 
-def _secant_jacobian(fun: _Residuals, x0: np.ndarray, jac: dict[int, np.ndarray], sigma2: dict[int, float],
-                     Q: np.ndarray, h: float) -> dict[int, np.ndarray]:
+def _secant_jacobian(
+    fun: _Residuals, x0: np.ndarray, jac: dict[int, np.ndarray], sigma2: dict[int, float], Q: np.ndarray, h: float
+) -> dict[int, np.ndarray]:
     """The Jacobian over the scale of the uncertainty: along each principal direction ``v_k`` of
     the information matrix ``sum_s J_s^T J_s / sigma_s^2`` (restricted to the complement ``Q`` of
     the invariances), the residuals' secant over ``+-s_k v_k``, ``s_k`` the direction's standard
@@ -461,7 +486,7 @@ def _secant_jacobian(fun: _Residuals, x0: np.ndarray, jac: dict[int, np.ndarray]
         Hc = sum(Q.T @ (Jj.T @ Jj) @ Q / sigma2[j] for j, Jj in J.items())
         lam, Vc = np.linalg.eigh(Hc)
         V = Q @ Vc
-        pop, plan = [], []
+        pop, plan = [], []  # type: list[np.ndarray], list[tuple[int, int, float, float]]
         for k in range(V.shape[1]):
             v = V[:, k]
             std = 1.0 / math.sqrt(lam[k]) if lam[k] > 0 else math.inf
@@ -494,7 +519,6 @@ def _secant_jacobian(fun: _Residuals, x0: np.ndarray, jac: dict[int, np.ndarray]
     return J
 
 
-
 def _jacobian_at(fun: _Residuals, x0: np.ndarray, Q: np.ndarray, h: float):
     """Residuals and the Jacobian of :func:`assess` at ``x0`` (unit cube): ``({j: (r, J)}, ok,
     sigma2)``, ``sigma2`` each signal's noise variance (its residuals' mean square with the degrees
@@ -524,13 +548,13 @@ def _score_covariance(problem, jac, lam, inflate):
             if not e.used[j]:
                 continue
             a = offset[j]
-            rj, Jj = r[a:a + T], J[a:a + T]
+            rj, Jj = r[a : a + T], J[a : a + T]
             offset[j] += T
             score += lam[j] * Jj * rj[:, None]
             length = max(length, correlation_length(rj))
         nb = T // length
-        S = score[:nb * length].reshape(nb, length, q).sum(axis=1)
-        rest = score[nb * length:].sum(axis=0)
+        S = score[: nb * length].reshape(nb, length, q).sum(axis=1)
+        rest = score[nb * length :].sum(axis=0)
         B += S.T @ S + np.outer(rest, rest)
         blocks.append(length)
     return B * inflate, blocks
@@ -553,12 +577,13 @@ def autocorrelation(r: np.ndarray, lags: int) -> np.ndarray:
     x = np.asarray(r, dtype=float) - np.mean(r)
     n = x.size
     f = np.fft.rfft(x, 2 * n)
-    ac = np.fft.irfft(f * np.conj(f))[:lags + 1]
+    ac = np.fft.irfft(f * np.conj(f))[: lags + 1]
     return ac / ac[0] if ac[0] > 0 else np.zeros(lags + 1)
 
 
-def _direction_text(v: np.ndarray, names: list[str], vals: np.ndarray, width: np.ndarray,
-                    sd: float = math.inf) -> tuple[list[str], str]:
+def _direction_text(
+    v: np.ndarray, names: list[str], vals: np.ndarray, width: np.ndarray, sd: float = math.inf
+) -> tuple[list[str], str]:
     """The parameters of an undetermined direction ``v`` (unit-cube units) of standard deviation
     ``sd`` and a sentence; ``vals`` the values (user units), ``width`` the search ranges. A
     parameter is involved when one standard deviation along ``v`` moves it by more than
@@ -582,13 +607,21 @@ def _direction_text(v: np.ndarray, names: list[str], vals: np.ndarray, width: np
                 return involved, f"only {names[i]} x {names[k]} is determined, not {names[i]} and {names[k]} apart"
             if abs(ratio - 1) < 0.2:
                 return involved, f"only {names[i]} / {names[k]} is determined, not {names[i]} and {names[k]} apart"
-        return involved, (f"only one combination of {names[i]} and {names[k]} is determined "
-                          f"({names[i]} and {names[k]} trade off)")
+        return involved, (
+            f"only one combination of {names[i]} and {names[k]} is determined ({names[i]} and {names[k]} trade off)"
+        )
     return involved, "the combination of " + ", ".join(involved[:-1]) + f" and {involved[-1]} is not determined"
 
 
-def assess(problem: IdentificationProblem, values, *, profiles: bool = True, grid: int = 6,
-           iterations: int = 3, h: float = 1e-4) -> Assessment:
+def assess(
+    problem: IdentificationProblem,
+    values,
+    *,
+    profiles: bool = True,
+    grid: int = 6,
+    iterations: int = 3,
+    h: float = 1e-4,
+) -> Assessment:
     """The uncertainty of the parameter set ``values`` (user units, ``(d,)``) of ``problem``.
 
     Parameters
@@ -664,8 +697,9 @@ def assess(problem: IdentificationProblem, values, *, profiles: bool = True, gri
         undetermined.append({"parameters": involved, "description": text})
     value = vals[cols]
     std = std_g * width
-    ci = np.stack([np.maximum(value - Z95 * std, problem.lower[cols]),
-                   np.minimum(value + Z95 * std, problem.upper[cols])], axis=1)
+    ci = np.stack(
+        [np.maximum(value - Z95 * std, problem.lower[cols]), np.minimum(value + Z95 * std, problem.upper[cols])], axis=1
+    )
     ci[~np.isfinite(std)] = np.stack([problem.lower[cols], problem.upper[cols]], axis=1)[~np.isfinite(std)]
     determined = np.isfinite(std_g) & (Z95 * std_g < 1.0) & ~in_undet
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -679,14 +713,38 @@ def assess(problem: IdentificationProblem, values, *, profiles: bool = True, gri
         # the fitness's local objective rises by (dx_i)^2 / Ainv_ii; the estimate's variance is cov_ii
         with np.errstate(divide="ignore", invalid="ignore"):
             factor = np.where(np.diag(Ainv) > 0, np.diag(cov) / np.diag(Ainv), 1.0)
-        pci, prof = _profiles(fun, x0, problem, names, lam, A, std_g, base_cost, grid, iterations,
-                              np.where(np.isfinite(factor) & (factor > 0), factor, 1.0))
-    return Assessment(names=tuple(names), values=value, std=std, ci95=ci, profile_ci95=pci, determined=determined,
-                      weak=weak, at_bound=at_bound, correlation=corr, undetermined=undetermined,
-                      sigma={problem.fitness_spec.signals[j]: math.sqrt(v) for j, v in sigma2.items()},
-                      profiles=prof, elapsed_s=time.perf_counter() - t0, evaluations=fun.evaluations,
-                      lower=problem.lower[cols].copy(), upper=problem.upper[cols].copy(),
-                      units=tuple(problem.spec[n].unit for n in names))
+        pci, prof = _profiles(
+            fun,
+            x0,
+            problem,
+            names,
+            lam,
+            A,
+            std_g,
+            base_cost,
+            grid,
+            iterations,
+            np.where(np.isfinite(factor) & (factor > 0), factor, 1.0),
+        )
+    return Assessment(
+        names=tuple(names),
+        values=value,
+        std=std,
+        ci95=ci,
+        profile_ci95=pci,
+        determined=determined,
+        weak=weak,
+        at_bound=at_bound,
+        correlation=corr,
+        undetermined=undetermined,
+        sigma={problem.fitness_spec.signals[j]: math.sqrt(v) for j, v in sigma2.items()},
+        profiles=prof,
+        elapsed_s=time.perf_counter() - t0,
+        evaluations=fun.evaluations,
+        lower=problem.lower[cols].copy(),
+        upper=problem.upper[cols].copy(),
+        units=tuple(problem.spec[n].unit for n in names),
+    )
 
 
 def _profiles(fun, x0, problem, names, wl, H0, std_g, base_cost, grid, iterations, factor):
@@ -697,8 +755,10 @@ def _profiles(fun, x0, problem, names, wl, H0, std_g, base_cost, grid, iteration
     half = max(1, grid // 2)
     steps = np.geomspace(1.0, 3.5, half) if half > 1 else np.array([2.0])  # 1 to 3.5 std on each side
     ks = np.concatenate([-steps[::-1], steps])
-    pts, hold = [], []
-    owner, offs = [], []
+    pts: list[np.ndarray] = []
+    masks: list[np.ndarray] = []
+    owners: list[int] = []
+    points: list[float] = []
     for i in range(q):
         span = std_g[i] if np.isfinite(std_g[i]) else 1.0
         span = min(span, 0.5)
@@ -715,14 +775,14 @@ def _profiles(fun, x0, problem, names, wl, H0, std_g, base_cost, grid, iteration
             pts.append(x)
             mask = np.zeros(q, bool)
             mask[i] = True
-            hold.append(mask)
-            owner.append(i)
-            offs.append(xi)
+            masks.append(mask)
+            owners.append(i)
+            points.append(xi)
     X = np.array(pts)
-    hold = np.array(hold)
+    hold = np.array(masks)
     _, cost, _ = _lm(fun, X, wl, hold, iterations)
-    owner = np.array(owner)
-    offs = np.array(offs)
+    owner = np.array(owners)
+    offs = np.array(points)
     ref = min(base_cost, float(np.min(cost[np.isfinite(cost)], initial=np.inf)))
     pci = np.full((q, 2), np.nan)
     prof = {}

@@ -38,11 +38,31 @@ from pamid.models.registry import ModelDescriptor
 from pamid.models.tanks import TanksConstants
 
 __all__ = [
-    "ConstantsConfig", "ParameterConfig", "ExperimentConfig", "SimulatorConfig", "PolishConfig",
-    "GAConfig", "FitnessConfig", "MusclesConfig", "IdentifyConfig", "SynthConfig",
-    "JointConstants", "TanksConstants", "PythonModel", "descriptor_of", "load_config", "load_identify_config",
-    "load_synth_config", "read_yaml", "DEFAULT_STEP_MS", "SYNTH_STEP_MS", "MAX_POPULATION", "MAX_SAMPLES", "Int",
-    "check_name", "check_samples",
+    "ConstantsConfig",
+    "ParameterConfig",
+    "ExperimentConfig",
+    "SimulatorConfig",
+    "PolishConfig",
+    "GAConfig",
+    "FitnessConfig",
+    "MusclesConfig",
+    "IdentifyConfig",
+    "SynthConfig",
+    "JointConstants",
+    "TanksConstants",
+    "PythonModel",
+    "descriptor_of",
+    "load_config",
+    "load_identify_config",
+    "load_synth_config",
+    "read_yaml",
+    "DEFAULT_STEP_MS",
+    "SYNTH_STEP_MS",
+    "MAX_POPULATION",
+    "MAX_SAMPLES",
+    "Int",
+    "check_name",
+    "check_samples",
 ]
 
 _log = logging.getLogger(__name__)
@@ -57,8 +77,10 @@ MIN_STEP_MS = 0.01
 def check_step_ms(v: float) -> float:
     """Refuse an RK4 step below :data:`MIN_STEP_MS` ms (a value in seconds given for ms)."""
     if v < MIN_STEP_MS:
-        raise ValueError(f"step_ms is in milliseconds: {v:g} ms is below {MIN_STEP_MS:g} ms and would take "
-                         f"{1 / v:g} RK4 steps per ms (did you give seconds? 2 ms is step_ms: 2)")
+        raise ValueError(
+            f"step_ms is in milliseconds: {v:g} ms is below {MIN_STEP_MS:g} ms and would take "
+            f"{1 / v:g} RK4 steps per ms (did you give seconds? 2 ms is step_ms: 2)"
+        )
     return v
 
 
@@ -73,9 +95,11 @@ def check_samples(duration_s: float, sample_time_ms: float, where: str = "durati
     (ValueError, before anything is simulated or allocated)."""
     n = duration_s / (sample_time_ms * 1e-3) + 1
     if not math.isfinite(n) or n > MAX_SAMPLES:
-        raise ValueError(f"{where}: {duration_s:g} s at sample_time_ms {sample_time_ms:g} makes {n:.3g} samples; "
-                         f"a simulated log holds at most {MAX_SAMPLES:,} (is the duration in seconds and the "
-                         "sample time in milliseconds?)")
+        raise ValueError(
+            f"{where}: {duration_s:g} s at sample_time_ms {sample_time_ms:g} makes {n:.3g} samples; "
+            f"a simulated log holds at most {MAX_SAMPLES:,} (is the duration in seconds and the "
+            "sample time in milliseconds?)"
+        )
 
 
 def _whole_number(v: Any) -> Any:
@@ -97,8 +121,10 @@ def check_name(v: Any) -> Any:
     bad = next((c for c in v if c in "/\\" or unicodedata.category(c) == "Cc"), None)
     if bad is not None or v.strip() in (".", ".."):
         what = f"it contains {bad!r}" if bad is not None else "it is a path component"
-        raise ValueError(f"name {shown(v)} is not a plain name ({what}): names go into file names; give one "
-                         "without '/', '\\', control characters, and not '.' or '..'")
+        raise ValueError(
+            f"name {shown(v)} is not a plain name ({what}): names go into file names; give one "
+            "without '/', '\\', control characters, and not '.' or '..'"
+        )
     return v
 
 
@@ -151,8 +177,9 @@ def _constants_for(data: Any, info=None) -> Any:
     try:
         desc = descriptor_of(ref, _base_of(info))
     except PamidError as exc:
-        raise ValueError(f"model: {exc.what}" + (f" ({exc.where})" if exc.where else "")
-                         + (f"; {exc.hint}" if exc.hint else "")) from None
+        raise ValueError(
+            f"model: {exc.what}" + (f" ({exc.where})" if exc.where else "") + (f"; {exc.hint}" if exc.hint else "")
+        ) from None
     given = data.get("constants")
     if desc.constants is None:
         if given:
@@ -173,15 +200,20 @@ def _constants_for(data: Any, info=None) -> Any:
 
 def _check_model_name(v: Any) -> Any:
     if _model_ref(v) is None:
-        raise ValueError(f"model must be a model name ({', '.join(registry.names())}) or "
-                         f"{{python: path/to/file.py:ClassName}}, got {shown(v)}")
+        raise ValueError(
+            f"model must be a model name ({', '.join(registry.names())}) or "
+            f"{{python: path/to/file.py:ClassName}}, got {shown(v)}"
+        )
     if isinstance(v, str) and v not in registry.names():
         import difflib
 
         known = registry.names()
         close = difflib.get_close_matches(v, list(known), n=1)
-        raise ValueError(f"unknown model {shown(v)}; " + (f"did you mean {close[0]!r}? " if close else "")
-                         + f"known models: {', '.join(known)}, or {{python: file.py:ClassName}} for your own")
+        raise ValueError(
+            f"unknown model {shown(v)}; "
+            + (f"did you mean {close[0]!r}? " if close else "")
+            + f"known models: {', '.join(known)}, or {{python: file.py:ClassName}} for your own"
+        )
     return v
 
 
@@ -207,13 +239,15 @@ Configuration = Literal["short", "long"] | float
 class ExperimentConfig(Strict):
     """One log to fit."""
 
-    name: str | None = Field(None, description="name in reports and file names (default: the file stem); "
-                                               "no '/', '\\' or control characters")
+    name: str | None = Field(
+        None, description="name in reports and file names (default: the file stem); no '/', '\\' or control characters"
+    )
     log: Path = Field(description="CSV or Parquet file, relative to the config's folder")
 
     _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
     configuration: Configuration = Field(
-        "short", description="'short' (theta2 = 0), 'long' (theta2 = 180 deg) or theta2 in deg")
+        "short", description="'short' (theta2 = 0), 'long' (theta2 = 180 deg) or theta2 in deg"
+    )
     window: tuple[float, float] | None = Field(None, description="[start, end] time window (s)")
     resample: bool = Field(False, description="resample a non-uniform log onto a uniform grid")
     format: LogFormat | None = Field(None, description="column mapping for this log (default: the top-level format)")
@@ -250,8 +284,10 @@ def _parse_configuration(v):
             angle = math.inf
         if math.isfinite(angle) and 0 <= angle <= 180:
             return angle
-    raise ValueError(f"configuration must be 'short' (theta2 = 0), 'long' (theta2 = 180 deg) or a theta2 "
-                     f"angle in deg between 0 and 180, got {shown(v)}")
+    raise ValueError(
+        f"configuration must be 'short' (theta2 = 0), 'long' (theta2 = 180 deg) or a theta2 "
+        f"angle in deg between 0 and 180, got {shown(v)}"
+    )
 
 
 class SimulatorConfig(Strict):
@@ -263,7 +299,8 @@ class SimulatorConfig(Strict):
     backend: Literal["numba", "numpy"] = Field("numba", description="compiled (numba) or pure numpy")
     threads: Int | None = Field(None, ge=1, description="numba threads (default: all cores)")
     initial_velocity: Literal["derivative", "zero"] = Field(
-        "zero", description="initial omega: 0 (log starts at rest) or the smoothed derivative of the logged angle")
+        "zero", description="initial omega: 0 (log starts at rest) or the smoothed derivative of the logged angle"
+    )
 
 
 class PolishConfig(Strict):
@@ -282,16 +319,23 @@ class IslandsConfig(Strict):
     migration_every: Int = Field(10, ge=1, description="generations between migrations (and restarts, stop checks)")
     migrants: Int = Field(2, ge=0, description="best individuals each island sends per migration")
     topology: Literal["ring", "random"] = Field("ring", description="to the next island, or to a random other one")
-    restart_after: Int | None = Field(60, ge=1, description="restart an island whose best did not improve for this "
-                                                            "many generations (null: never)")
+    restart_after: Int | None = Field(
+        60, ge=1, description="restart an island whose best did not improve for this many generations (null: never)"
+    )
     archive: Int = Field(3, ge=1, le=100, description="distinct bests kept; the polish starts from each")
 
     def options(self):
         """These settings as :class:`~pamid.ga.islands.IslandOptions`."""
         from pamid.ga.islands import IslandOptions
 
-        return IslandOptions(count=self.count, migration_every=self.migration_every, migrants=self.migrants,
-                             topology=self.topology, restart_after=self.restart_after, archive=self.archive)
+        return IslandOptions(
+            count=self.count,
+            migration_every=self.migration_every,
+            migrants=self.migrants,
+            topology=self.topology,
+            restart_after=self.restart_after,
+            archive=self.archive,
+        )
 
 
 class ComputeConfig(Strict):
@@ -299,16 +343,22 @@ class ComputeConfig(Strict):
     section is absent. The result does not depend on it."""
 
     scheduler: str | None = Field(None, description="address of a running Dask scheduler, tcp://HOST:8786")
-    workers: Int | None = Field(None, ge=1, le=256, description="start a local Dask cluster of this many worker "
-                                                                "processes (and close it at the end)")
+    workers: Int | None = Field(
+        None,
+        ge=1,
+        le=256,
+        description="start a local Dask cluster of this many worker processes (and close it at the end)",
+    )
     threads_per_worker: Int = Field(1, ge=1, le=256, description="numba threads of each worker's task")
     connect_timeout_s: float = Field(20.0, gt=0, le=3600, description="how long to wait for the scheduler")
 
     @model_validator(mode="after")
     def _one(self) -> ComputeConfig:
         if (self.scheduler is None) == (self.workers is None):
-            raise ValueError("give either scheduler: tcp://HOST:PORT (a running cluster) or workers: N "
-                             "(a local cluster), not both and not neither")
+            raise ValueError(
+                "give either scheduler: tcp://HOST:PORT (a running cluster) or workers: N "
+                "(a local cluster), not both and not neither"
+            )
         if self.scheduler is not None and not re.fullmatch(r"(tcp|tls|inproc|ucx)://[^\s]+", self.scheduler):
             raise ValueError(f"scheduler must be an address like tcp://HOST:8786, got {self.scheduler!r}")
         return self
@@ -323,16 +373,24 @@ class GAConfig(Strict):
     pm: float = Field(0.4, ge=0, le=1, description="mutation probability per child")
     elite: Int = Field(1, ge=0, description="elites copied unchanged")
     tournament: Int = Field(2, ge=1, description="tournament size")
-    stall_generations: Int | None = Field(None, ge=1,
-                                          description="stop after this many generations without improvement")
+    stall_generations: Int | None = Field(
+        None, ge=1, description="stop after this many generations without improvement"
+    )
     stall_tol: float = Field(0.0, ge=0, description="improvement that resets the stall counter")
     target_fitness: float | None = Field(None, description="stop when the best fitness reaches this")
     max_time_s: float | None = Field(None, gt=0, description="wall-clock budget (s)")
-    cutoff_quantile: float | None = Field(None, gt=0, lt=1, description=(
-        "early stop: children whose fitness is certainly below this quantile of the population's "
-        "stop simulating and keep an upper bound (identify only; null: every child exact)"))
-    checkpoint_every: Int = Field(10, ge=0, description="write a checkpoint every K generations (0: never; "
-                                                       "Ctrl-C always writes one)")
+    cutoff_quantile: float | None = Field(
+        None,
+        gt=0,
+        lt=1,
+        description=(
+            "early stop: children whose fitness is certainly below this quantile of the population's "
+            "stop simulating and keep an upper bound (identify only; null: every child exact)"
+        ),
+    )
+    checkpoint_every: Int = Field(
+        10, ge=0, description="write a checkpoint every K generations (0: never; Ctrl-C always writes one)"
+    )
     polish: PolishConfig = PolishConfig()
     islands: IslandsConfig | None = Field(None, description="the island model (null: one population, the paper's GA)")
 
@@ -340,17 +398,28 @@ class GAConfig(Strict):
         """These settings as the engine's :class:`~pamid.ga.GAOptions`."""
         from pamid.ga import GAOptions
 
-        return GAOptions(population=self.population, generations=self.generations, pc=self.pc, pm=self.pm,
-                         elite=self.elite, tournament=self.tournament, stall_generations=self.stall_generations,
-                         stall_tol=self.stall_tol, target_fitness=self.target_fitness, max_time_s=self.max_time_s,
-                         cutoff_quantile=self.cutoff_quantile)
+        return GAOptions(
+            population=self.population,
+            generations=self.generations,
+            pc=self.pc,
+            pm=self.pm,
+            elite=self.elite,
+            tournament=self.tournament,
+            stall_generations=self.stall_generations,
+            stall_tol=self.stall_tol,
+            target_fitness=self.target_fitness,
+            max_time_s=self.max_time_s,
+            cutoff_quantile=self.cutoff_quantile,
+        )
 
     @field_validator("population")
     @classmethod
     def _population_bound(cls, v: int) -> int:
         if v > MAX_POPULATION:
-            raise ValueError(f"population {v:,} is above the limit of {MAX_POPULATION:,}: every generation simulates "
-                             "each individual and holds population x parameters numbers (the paper uses 500)")
+            raise ValueError(
+                f"population {v:,} is above the limit of {MAX_POPULATION:,}: every generation simulates "
+                "each individual and holds population x parameters numbers (the paper uses 500)"
+            )
         return v
 
     @model_validator(mode="after")
@@ -393,11 +462,14 @@ class FitnessConfig(Strict):
                 if k not in outputs:
                     close = difflib.get_close_matches(k, outputs, n=1)
                     hint = f"did you mean {close[0]!r}? " if close else ""
-                    raise ValueError(f"fitness.{key}: unknown signal {k!r} of model {desc.name}; {hint}"
-                                     f"expected one of {', '.join(outputs)}")
+                    raise ValueError(
+                        f"fitness.{key}: unknown signal {k!r} of model {desc.name}; {hint}"
+                        f"expected one of {', '.join(outputs)}"
+                    )
                 if key == "units" and v not in desc.report_units[k]:
-                    raise ValueError(f"fitness.units: unit {v!r} for {k}; expected one of "
-                                     f"{', '.join(desc.report_units[k])}")
+                    raise ValueError(
+                        f"fitness.units: unit {v!r} for {k}; expected one of {', '.join(desc.report_units[k])}"
+                    )
                 out[k] = v
         if not any(w > 0 for w in weights.values()):
             raise ValueError("fitness.weights: at least one weight must be positive")
@@ -424,8 +496,7 @@ def _check_param_names(v: dict, spec: ParamSpec = ARM_PARAMS, model: str = "pam-
         if name not in spec.names:
             close = difflib.get_close_matches(name, spec.names, n=1)
             hint = f"did you mean {close[0]!r}? " if close else ""
-            raise ValueError(f"parameters: unknown parameter {name!r}; {hint}"
-                             f"known ({model}): {', '.join(spec.names)}")
+            raise ValueError(f"parameters: unknown parameter {name!r}; {hint}known ({model}): {', '.join(spec.names)}")
     return v
 
 
@@ -446,7 +517,8 @@ class ModelSection(Strict):
         return _constants_for(data, info)
 
     _model_name = field_validator("model", mode="before", check_fields=False)(
-        classmethod(lambda cls, v: _check_model_name(v)))
+        classmethod(lambda cls, v: _check_model_name(v))
+    )
 
     @property
     def descriptor(self) -> ModelDescriptor:
@@ -465,7 +537,8 @@ class UncertaintyConfig(Strict):
 
     enabled: bool = Field(True, description="covariance, intervals and undetermined directions after the search")
     profiles: Literal["auto", "on", "off"] = Field(
-        "auto", description="profile likelihoods: 'auto' when they cost at most budget x the search's time")
+        "auto", description="profile likelihoods: 'auto' when they cost at most budget x the search's time"
+    )
     budget: float = Field(0.2, ge=0, description="largest cost of the assessment, as a fraction of the search's time")
     grid: Int = Field(6, ge=2, le=40, description="profile points per parameter")
 
@@ -476,14 +549,18 @@ class IdentifyConfig(ModelSection):
     seed: Int = Field(0, ge=0, description="seed of the numpy Generator (>= 0): same seed, same result")
     output_dir: Path = Field(Path("runs/identify"), description="where results go (relative to the config)")
     model: ModelRef = Field(
-        "pam-arm", description="the plant: a registered model's name (pam-arm, pam-joint, cascaded-tanks, or one "
-                               "an installed package provides) or {python: path/to/file.py:ClassName}")
+        "pam-arm",
+        description="the plant: a registered model's name (pam-arm, pam-joint, cascaded-tanks, or one "
+        "an installed package provides) or {python: path/to/file.py:ClassName}",
+    )
     constants: Any = Field(None, description="fixed constants of the model (schema depends on model)")
-    format: LogFormat | None = Field(None, description="default column mapping of the logs "
-                                                       "(the arm has a default; other models need one)")
+    format: LogFormat | None = Field(
+        None, description="default column mapping of the logs (the arm has a default; other models need one)"
+    )
     experiments: list[ExperimentConfig] = Field(min_length=1)
     validation: list[ExperimentConfig] = Field(
-        default_factory=list, description="logs never fitted, scored beside the training logs")
+        default_factory=list, description="logs never fitted, scored beside the training logs"
+    )
     parameters: dict[str, ParameterConfig] = Field(default_factory=dict)
     simulator: SimulatorConfig = SimulatorConfig()
     uncertainty: UncertaintyConfig = UncertaintyConfig()
@@ -492,7 +569,6 @@ class IdentifyConfig(ModelSection):
     fitness: FitnessConfig = FitnessConfig()
     muscles: MusclesConfig = MusclesConfig()
     source: Path | None = Field(None, exclude=True, description="the file the config came from (set by the loader)")
-
 
     @property
     def model_name(self) -> str:
@@ -510,10 +586,12 @@ class IdentifyConfig(ModelSection):
         if self.format is not None:
             return self.format
         if self.descriptor.default_format is None:
-            raise ConfigError(f"model {self.model_name} has no default column mapping", where="format",
-                              hint="give a format: section (docs/config.md)")
+            raise ConfigError(
+                f"model {self.model_name} has no default column mapping",
+                where="format",
+                hint="give a format: section (docs/config.md)",
+            )
         return LogFormat.model_validate(self.descriptor.default_format)
-
 
     def fitness_resolved(self) -> FitnessConfig:
         """The fitness settings completed with the model's default units and weights."""
@@ -534,16 +612,26 @@ class IdentifyConfig(ModelSection):
         self.fitness.resolved(desc)  # raises for unknown signals or units
         if self.format is None and desc.default_format is None and any(e.format is None for e in self.experiments):
             ins = ", ".join(desc.inputs)
-            raise ValueError(f"format: model {desc.name} needs a column mapping of its signals: the inputs {ins} "
-                             f"and the measured outputs ({', '.join(desc.outputs)}); see docs/config.md")
-        own = [f"experiments[{i}].{key}" for i, e in enumerate(self.experiments) for key in ("configuration",)
-               if key in e.model_fields_set and key not in desc.experiment_keys]
+            raise ValueError(
+                f"format: model {desc.name} needs a column mapping of its signals: the inputs {ins} "
+                f"and the measured outputs ({', '.join(desc.outputs)}); see docs/config.md"
+            )
+        own = [
+            f"experiments[{i}].{key}"
+            for i, e in enumerate(self.experiments)
+            for key in ("configuration",)
+            if key in e.model_fields_set and key not in desc.experiment_keys
+        ]
         own += [key for key in ("muscles",) if key in self.model_fields_set and key not in desc.config_keys]
         if own:
-            owners = [d.name for d in registry.builtin().values()
-                      if own[0].rsplit(".", 1)[-1] in d.experiment_keys + d.config_keys]
-            raise ValueError(f"{own[0]}: applies to model {' / '.join(owners) or 'none'} only, not {desc.name}; "
-                             "remove it")
+            owners = [
+                d.name
+                for d in registry.builtin().values()
+                if own[0].rsplit(".", 1)[-1] in d.experiment_keys + d.config_keys
+            ]
+            raise ValueError(
+                f"{own[0]}: applies to model {' / '.join(owners) or 'none'} only, not {desc.name}; remove it"
+            )
         if desc.check_config is not None:
             desc.check_config(self)
         for name, pc in self.parameters.items():
@@ -551,8 +639,9 @@ class IdentifyConfig(ModelSection):
             lo = p.lower if pc.lower is None else pc.lower
             hi = p.upper if pc.upper is None else pc.upper
             if lo > hi:
-                raise ValueError(f"parameters.{name}: lower bound {lo} is above upper bound {hi} "
-                                 "(did you swap lower and upper?)")
+                raise ValueError(
+                    f"parameters.{name}: lower bound {lo} is above upper bound {hi} (did you swap lower and upper?)"
+                )
             for key in ("fixed", "initial"):
                 val = getattr(pc, key)
                 if val is not None and not lo <= val <= hi:
@@ -647,7 +736,8 @@ class SynthLogConfig(Strict):
     path: Path
     configuration: Configuration = "short"
     inputs: dict[str, InputWaveConfig] | None = Field(
-        None, description="this log's own waveforms (open loop), over the top-level inputs")
+        None, description="this log's own waveforms (open loop), over the top-level inputs"
+    )
 
     @field_validator("configuration", mode="before")
     @classmethod
@@ -671,8 +761,10 @@ class SynthConfig(ModelSection):
     model: ModelRef = "pam-arm"
     constants: Any = None
     parameters: dict[str, float] | Path = Field(
-        default_factory=dict, description="values in the model's units (default: its defaults), or a parameter "
-                                          "file (a params.yaml), relative to the config's folder")
+        default_factory=dict,
+        description="values in the model's units (default: its defaults), or a parameter "
+        "file (a params.yaml), relative to the config's folder",
+    )
     sample_time_ms: float = Field(10.0, gt=0)
     duration_s: float = Field(20.0, gt=0)
     step_ms: float = Field(SYNTH_STEP_MS, gt=0)
@@ -689,8 +781,6 @@ class SynthConfig(ModelSection):
     logs: list[SynthLogConfig] = Field(min_length=1)
     output_dir: Path = Path(".")
     source: Path | None = Field(None, exclude=True)
-
-
 
     @property
     def open_loop(self) -> bool:
@@ -713,29 +803,37 @@ class SynthConfig(ModelSection):
             _check_param_names(self.parameters, desc.params, desc.name)
         if self.format is None:
             if desc.default_format is None:
-                raise ValueError(f"format: model {desc.name} needs a column mapping of its inputs "
-                                 f"({', '.join(desc.inputs)}) and outputs ({', '.join(desc.outputs)})")
+                raise ValueError(
+                    f"format: model {desc.name} needs a column mapping of its inputs "
+                    f"({', '.join(desc.inputs)}) and outputs ({', '.join(desc.outputs)})"
+                )
             self.__dict__["format"] = LogFormat.model_validate(desc.default_format)
         if not self.open_loop:
             if desc.synth is None:
-                raise ValueError(f"inputs: model {desc.name} is driven open loop: give a waveform for each of its "
-                                 f"inputs ({', '.join(desc.inputs)})")
+                raise ValueError(
+                    f"inputs: model {desc.name} is driven open loop: give a waveform for each of its "
+                    f"inputs ({', '.join(desc.inputs)})"
+                )
         else:
             for i, lg in enumerate(self.logs):
                 waves = self.waves(lg)
                 unknown = [k for k in waves if k not in desc.inputs]
                 if unknown:
-                    raise ValueError(f"inputs.{unknown[0]}: not an input of model {desc.name} "
-                                     f"(its inputs: {', '.join(desc.inputs)})")
+                    raise ValueError(
+                        f"inputs.{unknown[0]}: not an input of model {desc.name} (its inputs: {', '.join(desc.inputs)})"
+                    )
                 missing = [k for k in desc.inputs if k not in waves]
                 if missing:
-                    raise ValueError(f"logs[{i}]: no waveform for input {missing[0]!r} of model {desc.name}; give "
-                                     f"inputs: {{{', '.join(desc.inputs)}}} (top level or per log)")
+                    raise ValueError(
+                        f"logs[{i}]: no waveform for input {missing[0]!r} of model {desc.name}; give "
+                        f"inputs: {{{', '.join(desc.inputs)}}} (top level or per log)"
+                    )
             for key, given in (("initial", self.initial), ("noise", self.noise)):
                 bad = [k for k in given if k not in desc.outputs]
                 if bad:
-                    raise ValueError(f"{key}.{bad[0]}: not an output of model {desc.name} "
-                                     f"(its outputs: {', '.join(desc.outputs)})")
+                    raise ValueError(
+                        f"{key}.{bad[0]}: not an output of model {desc.name} (its outputs: {', '.join(desc.outputs)})"
+                    )
             bad = [k for k, v in self.noise.items() if not (math.isfinite(v) and v >= 0)]
             if bad:
                 raise ValueError(f"noise.{bad[0]}: must be a finite number >= 0")
@@ -758,8 +856,9 @@ def _loc(loc: tuple) -> str:
             parts.append(f"[{x}]")
         elif x in ("function-after", "function-before", "function-plain", "lax-or-strict"):
             continue
-        elif isinstance(x, str) and (x.startswith("literal[") or x in ("float", "int", "str", "bool",
-                                     "tuple[float, float]", "list[float]")):
+        elif isinstance(x, str) and (
+            x.startswith("literal[") or x in ("float", "int", "str", "bool", "tuple[float, float]", "list[float]")
+        ):
             continue
         else:
             parts.append(("." if parts else "") + str(x))
@@ -780,12 +879,15 @@ def _validation_message(exc: ValidationError) -> tuple[str, str]:
         msg = "required key is missing"
     elif first["type"] in ("model_type", "model_attributes_type", "dict_type") and where:
         given = first.get("input")
-        msg = ("is empty: give its keys, or remove the line for the defaults" if given is None else
-               f"must be a mapping of keys (key: value lines indented below it), got {shown(given)}")
+        msg = (
+            "is empty: give its keys, or remove the line for the defaults"
+            if given is None
+            else f"must be a mapping of keys (key: value lines indented below it), got {shown(given)}"
+        )
     else:
         if "input" in first and first["type"] not in ("value_error",) and not isinstance(first["input"], dict):
             msg = f"{msg} (got {shown(first['input'])})"
-    more = len({_loc(e['loc']) for e in errs}) - 1
+    more = len({_loc(e["loc"]) for e in errs}) - 1
     if more > 0:
         msg += f" [and {more} more problem{'s' if more > 1 else ''}]"
     return where, msg
@@ -849,8 +951,9 @@ def _validate(schema: type[BaseModel], data: dict, path: Path):
         cfg = schema.model_validate(data, context={"base": Path(path).resolve().parent})
     except ValidationError as exc:
         where, msg = _validation_message(exc)
-        raise ConfigError(msg, where=f"{path}: {where}" if where else str(path),
-                          hint=_suggest_key(exc, schema)) from None
+        raise ConfigError(
+            msg, where=f"{path}: {where}" if where else str(path), hint=_suggest_key(exc, schema)
+        ) from None
     return cfg
 
 
@@ -861,8 +964,11 @@ def _expand(p: Path) -> Path:
     try:
         return p.expanduser()
     except RuntimeError:
-        raise ConfigError(f"cannot expand {shown(str(p))}: no such user or no home folder", where=str(p),
-                          hint="give the path without ~") from None
+        raise ConfigError(
+            f"cannot expand {shown(str(p))}: no such user or no home folder",
+            where=str(p),
+            hint="give the path without ~",
+        ) from None
 
 
 def _resolve(base: Path, p: Path) -> Path:
@@ -893,9 +999,11 @@ def check_kind(data: Any, kind: str, path: str | Path) -> None:
         return
     for other, (other_key, other_commands) in CONFIG_KINDS.items():
         if other != kind and other_key in data:
-            raise ConfigError(f"a config for {other_commands} (it has `{other_key}:` and no `{key}:`), "
-                              f"not for {commands}", where=str(path),
-                              hint="docs/config.md shows the config of each command")
+            raise ConfigError(
+                f"a config for {other_commands} (it has `{other_key}:` and no `{key}:`), not for {commands}",
+                where=str(path),
+                hint="docs/config.md shows the config of each command",
+            )
 
 
 def load_identify_config(path: str | Path, overrides: dict | None = None) -> IdentifyConfig:
@@ -914,8 +1022,14 @@ def load_identify_config(path: str | Path, overrides: dict | None = None) -> Ide
         e.log = _resolve(base, e.log)
     cfg.output_dir = _resolve(base, cfg.output_dir)
     cfg.source = p.resolve()
-    _log.info("config %s: identify, model %s, %d experiment(s), %d validation log(s), output_dir %s", cfg.source,
-              cfg.model_name, len(cfg.experiments), len(cfg.validation), cfg.output_dir)
+    _log.info(
+        "config %s: identify, model %s, %d experiment(s), %d validation log(s), output_dir %s",
+        cfg.source,
+        cfg.model_name,
+        len(cfg.experiments),
+        len(cfg.validation),
+        cfg.output_dir,
+    )
     return cfg
 
 

@@ -60,8 +60,9 @@ class ControllerConfig(Strict):
     fixed: dict[str, float] = Field(default_factory=dict, description="gains held during tuning")
     error_unit: Literal["rad", "deg"] = Field("rad", description="unit of the PID's error")
     model_parameters: dict[str, float] = Field(
-        default_factory=dict, description="the controller's own parameter estimate (the model's units); default: the "
-                                          "plant's nominal")
+        default_factory=dict,
+        description="the controller's own parameter estimate (the model's units); default: the plant's nominal",
+    )
 
     def check_for(self, controllers, default: str, desc) -> None:
         """Resolve the type (the plant's default when none is given) and check the gain and
@@ -72,15 +73,19 @@ class ControllerConfig(Strict):
             import difflib
 
             close = difflib.get_close_matches(self.type, list(controllers), n=1)
-            raise ValueError(f"controller.type: unknown controller type {self.type!r} for model {desc.name}; "
-                             + (f"did you mean {close[0]!r}? " if close else "")
-                             + f"use one of {', '.join(controllers)}")
+            raise ValueError(
+                f"controller.type: unknown controller type {self.type!r} for model {desc.name}; "
+                + (f"did you mean {close[0]!r}? " if close else "")
+                + f"use one of {', '.join(controllers)}"
+            )
         spec = controllers[self.type]
         for key in ("gains", "bounds", "fixed"):
             for name in getattr(self, key):
                 if name not in spec.gains:
-                    raise ValueError(f"controller.{key}: unknown gain {name!r} for {self.type}; its gains are "
-                                     f"{', '.join(spec.gains)}")
+                    raise ValueError(
+                        f"controller.{key}: unknown gain {name!r} for {self.type}; its gains are "
+                        f"{', '.join(spec.gains)}"
+                    )
         for name, (lo, hi) in self.bounds.items():
             if lo > hi:
                 raise ValueError(f"controller.bounds.{name}: lower {lo} is above upper {hi} (did you swap them?)")
@@ -129,14 +134,17 @@ class PlantConfig(Strict):
     controller's model, the assumed theta2 axis, the hardware imperfections."""
 
     parameters: dict[str, float] | Path = Field(
-        default_factory=dict, description="a parameter file (params.yaml of pamid identify, relative to the config's "
-                                          "folder) or {name: value} in paper units; default: Table 4")
+        default_factory=dict,
+        description="a parameter file (params.yaml of pamid identify, relative to the config's "
+        "folder) or {name: value} in paper units; default: Table 4",
+    )
     mismatch_percent: dict[str, float] = Field(default_factory=dict, description="plant = nominal * (1 + pct/100)")
     raxis: RAxisConfig = RAxisConfig()
     hardware: HardwareConfig = HardwareConfig()
 
     _p = field_validator("parameters", "mismatch_percent")(
-        classmethod(lambda cls, v: _check_param_names(v) if isinstance(v, dict) else v))
+        classmethod(lambda cls, v: _check_param_names(v) if isinstance(v, dict) else v)
+    )
 
 
 class ReferenceConfig(Strict):
@@ -178,8 +186,9 @@ class ReferenceConfig(Strict):
 class ScenarioConfig(Strict):
     """One closed-loop run (``theta2_deg``, ``payload_kg`` and ``tau_load_Nm``: the arm only)."""
 
-    name: str = Field(description="name in reports and file names (control_NAME.png); no '/', '\\' or control "
-                                  "characters")
+    name: str = Field(
+        description="name in reports and file names (control_NAME.png); no '/', '\\' or control characters"
+    )
     reference: ReferenceConfig = ReferenceConfig()
 
     _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
@@ -215,8 +224,9 @@ class ControlConfig(Strict):
 
     seed: Int = Field(0, ge=0)
     output_dir: Path = Path("runs/control")
-    model: ModelRef = Field("pam-arm", description="the plant: a registered model with a closed-loop adapter "
-                                                   "(pam-arm, pam-joint)")
+    model: ModelRef = Field(
+        "pam-arm", description="the plant: a registered model with a closed-loop adapter (pam-arm, pam-joint)"
+    )
     constants: Any = Field(None, description="fixed constants of the model (its identify config's schema)")
     plant: Any = Field(None, description="the simulated plant (schema of the model's closed-loop adapter)")
     controller: ControllerConfig = ControllerConfig()
@@ -308,8 +318,9 @@ class ControlConfig(Strict):
             elif sub in getattr(self, section).model_fields_set:
                 where = key
             if where:
-                raise ValueError(f"{where}: applies to model {' / '.join(owners[key])} only, not {desc.name}; "
-                                 "remove it")
+                raise ValueError(
+                    f"{where}: applies to model {' / '.join(owners[key])} only, not {desc.name}; remove it"
+                )
         check_samples(self.simulation.duration_s, self.simulation.sample_time_ms, "simulation.duration_s")
         for i, sc in enumerate(self.scenarios):
             if sc.duration_s is not None:
@@ -325,8 +336,10 @@ def _adapter_of(desc):
     """The closed-loop adapter of a model descriptor; ValueError when it has none."""
     if desc.closed_loop is None:
         controllable = [d.name for d in registry.builtin().values() if d.closed_loop is not None]
-        raise ValueError(f"model: {desc.name} cannot be controlled: it has no closed-loop adapter (models with one: "
-                         f"{', '.join(controllable)}; see docs/controllers.md)")
+        raise ValueError(
+            f"model: {desc.name} cannot be controlled: it has no closed-loop adapter (models with one: "
+            f"{', '.join(controllable)}; see docs/controllers.md)"
+        )
     try:
         return desc.closed_loop()
     except PamidError as exc:
@@ -349,6 +362,11 @@ def load_control_config(path: str | Path, overrides: dict | None = None) -> Cont
         if isinstance(value, Path):
             cfg.plant.__dict__[name] = _resolve(base, value)
     cfg.source = p.resolve()
-    _log.info("config %s: control, controller %s, %d scenario(s), output_dir %s", cfg.source, cfg.controller.type,
-              len(cfg.scenarios), cfg.output_dir)
+    _log.info(
+        "config %s: control, controller %s, %d scenario(s), output_dir %s",
+        cfg.source,
+        cfg.controller.type,
+        len(cfg.scenarios),
+        cfg.output_dir,
+    )
     return cfg

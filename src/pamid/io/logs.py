@@ -217,8 +217,7 @@ def _signal_problem(spec: SignalColumn) -> tuple[str, str] | None:
         return (
             f"span must be a finite non-zero number and neutral finite, got "
             f"neutral={spec.neutral!r}, span={spec.span!r}",
-            "normalised = (value - neutral) / span; for a 0-10 V valve with 5 V neutral "
-            "use neutral: 5, span: 5",
+            "normalised = (value - neutral) / span; for a 0-10 V valve with 5 V neutral use neutral: 5, span: 5",
         )
     return None
 
@@ -324,14 +323,21 @@ def _read_text(path: Path) -> pd.DataFrame:
         with open(path, "rb") as fh:
             head = fh.read(65536)
     except OSError as exc:
-        raise LogError(f"cannot read the file: {exc.strerror or exc}", where=where,
-                       hint="check the path and the file's permissions") from None
+        raise LogError(
+            f"cannot read the file: {exc.strerror or exc}",
+            where=where,
+            hint="check the path and the file's permissions",
+        ) from None
     if not head.strip():
-        raise LogError("the file is empty", where=where,
-                       hint="a log needs a header row with the column names and at least 2 data rows")
+        raise LogError(
+            "the file is empty",
+            where=where,
+            hint="a log needs a header row with the column names and at least 2 data rows",
+        )
     if b"\x00" in head:
         raise LogError(
-            "the file is not a text table (it contains binary data)", where=where,
+            "the file is not a text table (it contains binary data)",
+            where=where,
             hint="give a .csv/.txt table with a header row, or a Parquet file with the .parquet suffix",
         )
     try:
@@ -339,7 +345,8 @@ def _read_text(path: Path) -> pd.DataFrame:
     except UnicodeDecodeError as exc:
         if exc.start < len(head) - 4:  # not just a multi-byte character cut at 64 KiB
             raise LogError(
-                f"the file is not UTF-8 text (undecodable byte at offset {exc.start})", where=where,
+                f"the file is not UTF-8 text (undecodable byte at offset {exc.start})",
+                where=where,
                 hint="save the table as UTF-8 CSV",
             ) from None
         text_head = head[: exc.start].decode("utf-8-sig")
@@ -360,12 +367,16 @@ def _read_text(path: Path) -> pd.DataFrame:
             )
     except pd.errors.ParserWarning:
         raise LogError(
-            "the data rows have more fields than the header row", where=where,
+            "the data rows have more fields than the header row",
+            where=where,
             hint="add the missing column names to the header, or remove the extra fields",
         ) from None
     except pd.errors.EmptyDataError:
-        raise LogError("the file is empty", where=where,
-                       hint="a log needs a header row with the column names and at least 2 data rows") from None
+        raise LogError(
+            "the file is empty",
+            where=where,
+            hint="a log needs a header row with the column names and at least 2 data rows",
+        ) from None
     except pd.errors.ParserError as exc:
         m = _TOKENIZE.search(str(exc))
         if m:
@@ -373,18 +384,25 @@ def _read_text(path: Path) -> pd.DataFrame:
             raise LogError(
                 f"{saw} fields where the header has {expected} ({sep_name}-separated)",
                 where=f"{where}, row {line}",
-                hint="the file is garbled or two files were joined; every row needs as many "
-                "fields as the header",
+                hint="the file is garbled or two files were joined; every row needs as many fields as the header",
             ) from None
-        raise LogError(f"cannot parse the file as {sep_name}-separated text: "
-                       f"{' '.join(str(exc).split())}", where=where,
-                       hint="give a table with one header row and one sample per row") from None
+        raise LogError(
+            f"cannot parse the file as {sep_name}-separated text: {' '.join(str(exc).split())}",
+            where=where,
+            hint="give a table with one header row and one sample per row",
+        ) from None
     except UnicodeDecodeError as exc:
-        raise LogError(f"the file is not UTF-8 text (undecodable byte at offset {exc.start})",
-                       where=where, hint="save the table as UTF-8 CSV") from None
+        raise LogError(
+            f"the file is not UTF-8 text (undecodable byte at offset {exc.start})",
+            where=where,
+            hint="save the table as UTF-8 CSV",
+        ) from None
     except (OSError, ValueError) as exc:
-        raise LogError(f"cannot read the file: {' '.join(str(exc).split())}", where=where,
-                       hint="give a table with one header row and one sample per row") from None
+        raise LogError(
+            f"cannot read the file: {' '.join(str(exc).split())}",
+            where=where,
+            hint="give a table with one header row and one sample per row",
+        ) from None
     df.columns = _header_names(path, sep, [str(c).strip() for c in df.columns])
     # blank lines at the end of the file are not samples
     if len(df):
@@ -400,8 +418,18 @@ def _header_names(path: Path, sep: str, names: list[str]) -> list[str]:
     (``theta1_deg`` twice becomes ``theta1_deg``, ``theta1_deg.1``); the repeated names are
     put back, so that a mapped column that appears twice is an error, not the first of two."""
     try:
-        raw = pd.read_csv(path, sep=sep, encoding="utf-8-sig", skip_blank_lines=False, skipinitialspace=True,
-                          index_col=False, header=None, nrows=1, dtype=str, keep_default_na=False)
+        raw = pd.read_csv(
+            path,
+            sep=sep,
+            encoding="utf-8-sig",
+            skip_blank_lines=False,
+            skipinitialspace=True,
+            index_col=False,
+            header=None,
+            nrows=1,
+            dtype=str,
+            keep_default_na=False,
+        )
     except (ValueError, OSError, pd.errors.ParserError):
         return names
     header = [str(c).strip() for c in raw.iloc[0]] if len(raw) else []
@@ -417,7 +445,8 @@ def _read_parquet(path: Path) -> pd.DataFrame:
         df = pd.read_parquet(path)
     except (OSError, ValueError, ImportError) as exc:
         raise LogError(
-            f"cannot read the file as Parquet: {' '.join(str(exc).split())}", where=where,
+            f"cannot read the file as Parquet: {' '.join(str(exc).split())}",
+            where=where,
             hint="the file is damaged or not Parquet; rewrite it, or give a .csv table instead",
         ) from None
     except Exception as exc:  # pyarrow's own errors (ArrowInvalid...) for damaged files
@@ -444,22 +473,30 @@ def read_table(path: str | Path) -> pd.DataFrame:
     path = Path(path)
     where = str(path)
     if not path.exists():
-        raise LogError("log file not found", where=where,
-                       hint="check the path; relative log paths resolve against the config file's folder")
+        raise LogError(
+            "log file not found",
+            where=where,
+            hint="check the path; relative log paths resolve against the config file's folder",
+        )
     kind = special_kind(path)
     if kind == "directory":
-        raise LogError("is a directory, not a log file", where=where,
-                       hint="give the path of a .csv/.txt or .parquet file")
+        raise LogError(
+            "is a directory, not a log file", where=where, hint="give the path of a .csv/.txt or .parquet file"
+        )
     if kind:
-        raise LogError(f"is a {kind}, not a regular file", where=where,
-                       hint="give the path of a .csv/.txt or .parquet file; save piped data to a file first")
+        raise LogError(
+            f"is a {kind}, not a regular file",
+            where=where,
+            hint="give the path of a .csv/.txt or .parquet file; save piped data to a file first",
+        )
     suffix = path.suffix.lower()
     if suffix in TEXT_SUFFIXES:
         return _read_text(path)
     if suffix in PARQUET_SUFFIXES:
         return _read_parquet(path)
     raise LogError(
-        f"unsupported log file type {path.suffix or '(no suffix)'!r}", where=where,
+        f"unsupported log file type {path.suffix or '(no suffix)'!r}",
+        where=where,
         hint="use .csv or .txt, a text table with a header row, or .parquet/.pq; "
         "convert other formats first, e.g. save Excel sheets as CSV",
     )
@@ -468,27 +505,36 @@ def read_table(path: str | Path) -> pd.DataFrame:
 # --------------------------------------------------------------------------- checks
 
 
-def _numeric(df: pd.DataFrame, column: str, role: str, where: str, rows: _Rows,
-             lo: int = 0, hi: int | None = None) -> np.ndarray:
+def _numeric(
+    df: pd.DataFrame, column: str, role: str, where: str, rows: _Rows, lo: int = 0, hi: int | None = None
+) -> np.ndarray:
     """The column as float array; errors for non-numeric (within [lo, hi)) values."""
     s = df[column]
     if isinstance(s, pd.DataFrame):
-        raise LogError(f"column {column!r} ({role}) appears more than once in the header",
-                       where=where, hint="give every column a unique name")
+        raise LogError(
+            f"column {column!r} ({role}) appears more than once in the header",
+            where=where,
+            hint="give every column a unique name",
+        )
     hint_fix = f"fix the value in the file, or map {role} to another column"
     if pd.api.types.is_datetime64_any_dtype(s) or isinstance(s.dtype, pd.PeriodDtype):
         raise LogError(
-            f"column {column!r} ({role}) holds dates/times, not numbers", where=f"{where}, column {column!r}",
+            f"column {column!r} ({role}) holds dates/times, not numbers",
+            where=f"{where}, column {column!r}",
             hint="store time as seconds (or milliseconds) since the start of the log",
         )
     if pd.api.types.is_timedelta64_dtype(s):
         raise LogError(
-            f"column {column!r} ({role}) holds durations, not numbers", where=f"{where}, column {column!r}",
+            f"column {column!r} ({role}) holds durations, not numbers",
+            where=f"{where}, column {column!r}",
             hint="store time as a number of seconds (or milliseconds)",
         )
     if pd.api.types.is_bool_dtype(s):
-        raise LogError(f"column {column!r} ({role}) holds true/false values, not numbers",
-                       where=f"{where}, column {column!r}", hint=hint_fix)
+        raise LogError(
+            f"column {column!r} ({role}) holds true/false values, not numbers",
+            where=f"{where}, column {column!r}",
+            hint=hint_fix,
+        )
     if pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_complex_dtype(s):
         return s.to_numpy(dtype=float, na_value=np.nan)
     coerced = pd.to_numeric(s, errors="coerce")
@@ -543,8 +589,7 @@ def _missing_columns(df: pd.DataFrame, fmt: LogFormat, where: str) -> None:
             if col.lower() in lower:
                 close = [lower[col.lower()]]
         parts.append(f"{col!r} ({key}" + (f"; did you mean {close[0]!r}?" if close else "") + ")")
-    shown = ", ".join(repr(c) for c in present[:30]) + (
-        f", ... ({len(present)} in all)" if len(present) > 30 else "")
+    shown = ", ".join(repr(c) for c in present[:30]) + (f", ... ({len(present)} in all)" if len(present) > 30 else "")
     hint = f"columns in the file: {shown}; fix the column names under `format`"
     if present and all(re.fullmatch(r"\s*[-+.\deE]+\s*", c) for c in present):
         hint += "; the file seems to have no header row: add one with the column names"
@@ -557,31 +602,35 @@ def _window_slice(t: np.ndarray, window: Any, where: str, dt: float) -> tuple[in
     try:
         start, end = (float(x) for x in window)
     except (TypeError, ValueError):
-        raise LogError(f"window must be two numbers [start, end] in seconds, got {shown(window)}",
-                       where=where, hint=rng) from None
+        raise LogError(
+            f"window must be two numbers [start, end] in seconds, got {shown(window)}", where=where, hint=rng
+        ) from None
     if not (math.isfinite(start) and math.isfinite(end)) or end <= start:
-        raise LogError(f"window [{_fmt_num(start)}, {_fmt_num(end)}] s is empty or not finite",
-                       where=where, hint=f"give [start, end] with start < end; {rng}")
+        raise LogError(
+            f"window [{_fmt_num(start)}, {_fmt_num(end)}] s is empty or not finite",
+            where=where,
+            hint=f"give [start, end] with start < end; {rng}",
+        )
     tol = dt  # one sample of slack at either end
     if start < t[0] - tol or end > t[-1] + tol:
         raise LogError(
             f"window [{_fmt_num(start)}, {_fmt_num(end)}] s lies (partly) outside the log",
-            where=where, hint=f"{rng}; choose a window inside it",
+            where=where,
+            hint=f"{rng}; choose a window inside it",
         )
     eps = 1e-9 * max(dt, 1e-12)
     i0 = int(np.searchsorted(t, start - eps, side="left"))
     i1 = int(np.searchsorted(t, end + eps, side="right"))
     if i1 - i0 < 2:
         raise LogError(
-            f"window [{_fmt_num(start)}, {_fmt_num(end)}] s holds {max(i1 - i0, 0)} sample(s); "
-            "at least 2 are needed",
-            where=where, hint=f"{rng}; choose a longer window",
+            f"window [{_fmt_num(start)}, {_fmt_num(end)}] s holds {max(i1 - i0, 0)} sample(s); at least 2 are needed",
+            where=where,
+            hint=f"{rng}; choose a longer window",
         )
     return i0, i1
 
 
-def _resampled_length(ratio: float, t: np.ndarray, d: np.ndarray, dt: float, where: str, rows: _Rows,
-                      i0: int) -> int:
+def _resampled_length(ratio: float, t: np.ndarray, d: np.ndarray, dt: float, where: str, rows: _Rows, i0: int) -> int:
     """The length of the uniform grid (``ratio``: the time span over the sample time), refused
     before it is allocated when it exceeds :data:`MAX_RESAMPLED` or :data:`MAX_RESAMPLE_FACTOR`
     times the rows (a gap in the time)."""
@@ -609,8 +658,9 @@ def _resample(t: np.ndarray, values: np.ndarray, grid: np.ndarray, hold: str, dt
 # --------------------------------------------------------------------------- load
 
 
-def _clip_below(values: np.ndarray, raw: np.ndarray, spec: SignalColumn, sig: str, p_atm: float, where: str,
-                rows: _Rows, i0: int) -> np.ndarray:
+def _clip_below(
+    values: np.ndarray, raw: np.ndarray, spec: SignalColumn, sig: str, p_atm: float, where: str, rows: _Rows, i0: int
+) -> np.ndarray:
     """An input pressure with its samples below ``p_atm`` set to ``p_atm`` (one PamidWarning that
     counts them); samples more than :data:`CLIP_LIMIT_PA` below are left for the strict check."""
     low = (values < p_atm) & (values >= p_atm - CLIP_LIMIT_PA)
@@ -618,10 +668,14 @@ def _clip_below(values: np.ndarray, raw: np.ndarray, spec: SignalColumn, sig: st
     if not n:
         return values
     j = int(np.argmin(np.where(low, values, np.inf)))
-    warnings.warn(PamidWarning(
-        f"{where}: {n} of {len(values)} samples of input {sig!r} below the atmosphere (lowest "
-        f"{_fmt_num(raw[j])} {spec.unit} {spec.reference}, {rows(i0 + j)}) clipped to it, as the regulator "
-        f"does (set `signals.{sig}.below_range: error` to refuse them)"), stacklevel=3)
+    warnings.warn(
+        PamidWarning(
+            f"{where}: {n} of {len(values)} samples of input {sig!r} below the atmosphere (lowest "
+            f"{_fmt_num(raw[j])} {spec.unit} {spec.reference}, {rows(i0 + j)}) clipped to it, as the regulator "
+            f"does (set `signals.{sig}.below_range: error` to refuse them)"
+        ),
+        stacklevel=3,
+    )
     return np.where(low, p_atm, values)
 
 
@@ -687,14 +741,17 @@ def load_log(
             err = exc.errors()[0]
             loc = ".".join(str(x) for x in err["loc"])
             msg = str(err["msg"]).removeprefix("Value error, ")
-            raise LogError(f"invalid log format at {loc or '(top)'}: {msg}", where=where,
-                           hint="see docs/logs.md for the `format` keys") from None
+            raise LogError(
+                f"invalid log format at {loc or '(top)'}: {msg}",
+                where=where,
+                hint="see docs/logs.md for the `format` keys",
+            ) from None
     if not (isinstance(p_atm, (int, float)) and math.isfinite(p_atm) and p_atm > 0):
-        raise LogError(f"p_atm must be a positive pressure in Pa, got {p_atm!r}", where=where,
-                       hint="e.g. 101300.0")
+        raise LogError(f"p_atm must be a positive pressure in Pa, got {p_atm!r}", where=where, hint="e.g. 101300.0")
     if not (isinstance(uniform_tol, (int, float)) and uniform_tol > 0):
-        raise LogError(f"uniform_tol must be a positive number, got {uniform_tol!r}", where=where,
-                       hint="e.g. 0.01 (1 %)")
+        raise LogError(
+            f"uniform_tol must be a positive number, got {uniform_tol!r}", where=where, hint="e.g. 0.01 (1 %)"
+        )
 
     missing = [r for r in required if r not in fmt.signals]
     if missing:
@@ -718,8 +775,11 @@ def load_log(
         fmt = LogFormat(time=fmt.time, signals={k: v for k, v in fmt.signals.items() if k not in absent})
     _missing_columns(df, fmt, where)
     if len(df) < 2:
-        raise LogError(f"the log has {len(df)} data row(s); at least 2 samples are needed",
-                       where=where, hint="check that the file is complete, not truncated")
+        raise LogError(
+            f"the log has {len(df)} data row(s); at least 2 samples are needed",
+            where=where,
+            hint="check that the file is complete, not truncated",
+        )
 
     # ---- time axis (whole file: the window is chosen on it)
     tcol = fmt.time.column
@@ -730,14 +790,16 @@ def load_log(
     if (d <= 0).any():
         j = int(np.flatnonzero(d <= 0)[0])
         if d[j] == 0:
-            what = (f"duplicated time {_fmt_num(t_raw[j + 1])} {fmt.time.unit} "
-                    f"(same as {rows(j)})")
+            what = f"duplicated time {_fmt_num(t_raw[j + 1])} {fmt.time.unit} (same as {rows(j)})"
             hint = "time must be strictly increasing; remove the duplicated samples"
         else:
-            what = (f"time goes backwards: {_fmt_num(t_raw[j + 1])} {fmt.time.unit} after "
-                    f"{_fmt_num(t_raw[j])} {fmt.time.unit} at {rows(j)}")
-            hint = ("time must be strictly increasing; sort the log by time, or split "
-                    "joined recordings into separate logs")
+            what = (
+                f"time goes backwards: {_fmt_num(t_raw[j + 1])} {fmt.time.unit} after "
+                f"{_fmt_num(t_raw[j])} {fmt.time.unit} at {rows(j)}"
+            )
+            hint = (
+                "time must be strictly increasing; sort the log by time, or split joined recordings into separate logs"
+            )
         raise LogError(what, where=f"{where}, column {tcol!r}, {rows(j + 1)}", hint=hint)
 
     # ---- window
@@ -764,8 +826,9 @@ def load_log(
         )
 
     if not uniform:  # the size of the uniform grid, refused before anything is allocated
-        n_grid = _resampled_length(float(tw[-1] - tw[0]) / dt, tw, dw, dt, where=f"{where}, column {tcol!r}",
-                                   rows=rows, i0=i0)
+        n_grid = _resampled_length(
+            float(tw[-1] - tw[0]) / dt, tw, dw, dt, where=f"{where}, column {tcol!r}", rows=rows, i0=i0
+        )
 
     # ---- signals: parse, check, convert
     signals: dict[str, np.ndarray] = {}
@@ -783,10 +846,12 @@ def load_log(
         if q == "pressure":
             policy = spec.below_range or ("clip" if sig in inputs else "error")
             if policy == "clip" and sig not in inputs:
-                raise LogError(f"below_range: clip is for input signals (commands); {sig!r} is measured",
-                               where=f"{where}, signal {sig!r}",
-                               hint="remove below_range: a measured pressure below the atmosphere is a unit or "
-                                    "reference error, and is refused")
+                raise LogError(
+                    f"below_range: clip is for input signals (commands); {sig!r} is measured",
+                    where=f"{where}, signal {sig!r}",
+                    hint="remove below_range: a measured pressure below the atmosphere is a unit or "
+                    "reference error, and is refused",
+                )
             if policy == "clip":
                 values = _clip_below(values, raw, spec, sig, p_atm, f"{where}, column {col!r}", rows, i0)
             low = values < p_atm - PRESSURE_TOLERANCE_PA
@@ -836,9 +901,16 @@ def load_log(
         signals=signals,
         units=units_out,
     )
-    _log.info("log %s (%s): %d samples, %.6g s at %.6g s%s%s", data.name, path, data.n_samples, data.duration,
-              dt, f", window {window[0]:g}-{window[1]:g} s" if window is not None else "",
-              "" if uniform else ", resampled onto a uniform grid")
+    _log.info(
+        "log %s (%s): %d samples, %.6g s at %.6g s%s%s",
+        data.name,
+        path,
+        data.n_samples,
+        data.duration,
+        dt,
+        f", window {window[0]:g}-{window[1]:g} s" if window is not None else "",
+        "" if uniform else ", resampled onto a uniform grid",
+    )
     _log.debug("log %s: signals %s", data.name, ", ".join(f"{k} [{v}]" for k, v in units_out.items()))
     return data
 
@@ -867,8 +939,9 @@ def signal_to_si(raw: np.ndarray, spec: SignalColumn, p_atm: float = 101_300.0) 
     return U.to_si(raw, spec.unit)
 
 
-def log_frame(fmt: LogFormat | Mapping[str, Any], time: np.ndarray, signals: Mapping[str, np.ndarray],
-              p_atm: float = 101_300.0) -> pd.DataFrame:
+def log_frame(
+    fmt: LogFormat | Mapping[str, Any], time: np.ndarray, signals: Mapping[str, np.ndarray], p_atm: float = 101_300.0
+) -> pd.DataFrame:
     """A table that :func:`load_log` reads back as ``signals`` (SI, by signal name) at ``time`` (s):
     one column per signal, named and in the unit its ``fmt`` entry gives.
 
@@ -882,8 +955,7 @@ def log_frame(fmt: LogFormat | Mapping[str, Any], time: np.ndarray, signals: Map
     for name, values in signals.items():
         sc = fmt.signals.get(name)
         if sc is None:
-            raise LogError(f"signal {name!r} is not mapped", where="format.signals",
-                           hint=f"map {', '.join(signals)}")
+            raise LogError(f"signal {name!r} is not mapped", where="format.signals", hint=f"map {', '.join(signals)}")
         cols[sc.column] = signal_from_si(values, sc, p_atm)
     return pd.DataFrame(cols)
 

@@ -164,7 +164,7 @@ def plot_profiles(assessment, path: str | os.PathLike[str]) -> Path:
             ax.set_ylim(0, max(2 * CHI2_95, min(float(finite.max()), 10 * CHI2_95)) * 1.05)
         ax.set_title(f"{name} [{assessment.units[i]}]", fontsize="small", loc="left")
         ax.grid(True, alpha=0.3)
-    for ax in axes[len(names):]:
+    for ax in axes[len(names) :]:
         ax.set_visible(False)
     fig.suptitle("profile likelihoods (rise above the minimum; dashed: 95 %)", fontsize="medium")
     return save_figure(fig, path)
@@ -239,9 +239,16 @@ def plot_convergence(
     return save_figure(fig, path)
 
 
-def plot_control(df: pd.DataFrame, path: str | os.PathLike[str], title: str | None = None, *, tracked: str = "theta1",
-                 command: str = "u_cmd", command_label: str = "u_cmd [-]",
-                 panels: Sequence[tuple[str, Sequence[tuple[str, str]]]] = ()) -> Path:
+def plot_control(
+    df: pd.DataFrame,
+    path: str | os.PathLike[str],
+    title: str | None = None,
+    *,
+    tracked: str = "theta1",
+    command: str = "u_cmd",
+    command_label: str = "u_cmd [-]",
+    panels: Sequence[tuple[str, Sequence[tuple[str, str]]]] = (),
+) -> Path:
     """Closed-loop traces of one scenario: the tracked angle vs its reference, the error, the
     command, the plant's extra panels (the arm: theta2 when it moves; the joint: the pressures),
     and the end-effector path against a desired circle when the frame has one.
@@ -267,15 +274,19 @@ def plot_control(df: pd.DataFrame, path: str | os.PathLike[str], title: str | No
     axes[0].legend(loc="upper right", fontsize=8, frameon=False)
     axes[1].plot(t, e, color="tab:blue", lw=0.8)
     axes[1].set_ylabel("error [deg]")
-    axes[1].set_title(f"{tracked} RMSE {np.sqrt(np.nanmean(e ** 2)):.4g} deg, max {np.nanmax(np.abs(e)):.4g} deg",
-                      fontsize=9, loc="left")
+    axes[1].set_title(
+        f"{tracked} RMSE {np.sqrt(np.nanmean(e**2)):.4g} deg, max {np.nanmax(np.abs(e)):.4g} deg",
+        fontsize=9,
+        loc="left",
+    )
     axes[2].plot(t, df[command], color="tab:green", lw=0.8)
     axes[2].set_ylabel(command_label)
     colours = ("tab:red", "tab:blue", "tab:orange", "tab:purple", "tab:green")
     for ax, (ylabel, lines) in zip(axes[3:], panels, strict=True):
         for j, (column, label) in enumerate(lines):
-            style: dict[str, Any] = (dict(color="black", lw=1.0) if j == 0
-                                     else dict(color=colours[(j - 1) % len(colours)], lw=1.0, ls="--"))
+            style: dict[str, Any] = (
+                dict(color="black", lw=1.0) if j == 0 else dict(color=colours[(j - 1) % len(colours)], lw=1.0, ls="--")
+            )
             ax.plot(t, df[column], label=label, **style)
         ax.set_ylabel(ylabel)
         if len(lines) > 1:

@@ -35,8 +35,12 @@ def params_document(result) -> dict:
 
 
 def _metrics_document(result) -> dict:
-    doc = {"fitness": float(result.fitness), "units": dict(result.units), "rmse": dict(result.rmse),
-           "logs": result.metrics["logs"]}
+    doc = {
+        "fitness": float(result.fitness),
+        "units": dict(result.units),
+        "rmse": dict(result.rmse),
+        "logs": result.metrics["logs"],
+    }
     if getattr(result, "step_check", None):
         doc["step_check"] = result.step_check
     if getattr(result, "residual_tests", None) is not None:
@@ -59,15 +63,26 @@ def _split_table(result) -> str:
     """The train / validation table: per log its split, RMSEs, fit and residual tests."""
     S = result.signals  # noqa: N806
     u = result.units
-    lines = ["| split | log | " + " | ".join(f"RMSE {s} [{u[s]}]" for s in S) + " | "
-             + " | ".join(f"fit {s} [%]" for s in S) + " | residual tests |", "|---" * (3 + 2 * len(S)) + "|"]
+    lines = [
+        "| split | log | "
+        + " | ".join(f"RMSE {s} [{u[s]}]" for s in S)
+        + " | "
+        + " | ".join(f"fit {s} [%]" for s in S)
+        + " | residual tests |",
+        "|---" * (3 + 2 * len(S)) + "|",
+    ]
     parts = [("train", result.metrics["logs"], getattr(result, "residual_tests", None))]
     if getattr(result, "validation", None):
         parts.append(("validation", result.validation["logs"], result.validation.get("residual_tests")))
     for split, logs, tests in parts:
         for name, m in logs.items():
-            lines.append(f"| {split} | {name} | " + " | ".join(f"{m['rmse'][s]:.4g}" for s in S) + " | "
-                         + " | ".join(f"{m['fit_percent'][s]:.2f}" for s in S) + f" | {_residual_pass(tests, name)} |")
+            lines.append(
+                f"| {split} | {name} | "
+                + " | ".join(f"{m['rmse'][s]:.4g}" for s in S)
+                + " | "
+                + " | ".join(f"{m['fit_percent'][s]:.2f}" for s in S)
+                + f" | {_residual_pass(tests, name)} |"
+            )
     return "\n".join(lines)
 
 
@@ -80,21 +95,27 @@ def _uncertainty_section(result, out: Path) -> list[str]:
         return []
     write_json(out / "uncertainty.json", a.document())
     plot_correlation(a.correlation, list(a.names), out / "correlation.png")
-    lines = ["## Uncertainty", "",
-             "Noise level from the residuals: " + ", ".join(f"{k} {v:.3g} {result.units.get(k, '')}".rstrip()
-                                                             for k, v in a.sigma.items())
-             + f". Assessment: {a.evaluations} candidates, {a.elapsed_s:.2f} s"
-             + (f" ({100 * a.elapsed_s / a.search_s:.1f} % of the search)." if a.search_s else "."), "",
-             "| parameter | unit | value | std | 95 % interval | profile 95 % interval | determined | at bound |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "## Uncertainty",
+        "",
+        "Noise level from the residuals: "
+        + ", ".join(f"{k} {v:.3g} {result.units.get(k, '')}".rstrip() for k, v in a.sigma.items())
+        + f". Assessment: {a.evaluations} candidates, {a.elapsed_s:.2f} s"
+        + (f" ({100 * a.elapsed_s / a.search_s:.1f} % of the search)." if a.search_s else "."),
+        "",
+        "| parameter | unit | value | std | 95 % interval | profile 95 % interval | determined | at bound |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     doc = a.document()["parameters"]
     for i, n in enumerate(a.names):
         d = doc[n]
         std = "inf" if d["std"] is None else f"{d['std']:.3g}"
         pci = "-" if d["profile_ci95"] is None else f"[{d['profile_ci95'][0]:.5g}, {d['profile_ci95'][1]:.5g}]"
         det = ("weakly" if a.weak[i] else "yes") if d["determined"] else "no"
-        lines.append(f"| {n} | {a.units[i]} | {d['value']:.6g} | {std} | [{d['ci95'][0]:.5g}, {d['ci95'][1]:.5g}] | "
-                     f"{pci} | {det} | {'yes' if d['at_bound'] else ''} |")
+        lines.append(
+            f"| {n} | {a.units[i]} | {d['value']:.6g} | {std} | [{d['ci95'][0]:.5g}, {d['ci95'][1]:.5g}] | "
+            f"{pci} | {det} | {'yes' if d['at_bound'] else ''} |"
+        )
     lines.append("")
     notes = a.notes()
     if getattr(result, "uncertainty_note", ""):
@@ -112,8 +133,10 @@ def _log_formats(config) -> tuple[dict, object, float]:
     (the first experiment's, for a log given with ``--log``) and p_atm (Pa) of ``config``."""
     if config is None:
         return {}, None, 101_300.0
-    formats = {e.name or e.log.stem: e.format or config.log_format
-               for e in (*config.experiments, *getattr(config, "validation", ()))}
+    formats = {
+        e.name or e.log.stem: e.format or config.log_format
+        for e in (*config.experiments, *getattr(config, "validation", ()))
+    }
     default = config.experiments[0].format or config.log_format
     return formats, default, getattr(config.constants, "p_atm_kPa", 101.3) * 1e3
 
@@ -150,22 +173,36 @@ def _plots(result, out: Path, config=None) -> list[Path]:
     paths = []
     for name, df in result.traces.groupby("log", sort=False):
         shown_df, units = plotted_pressures(result, df, name, config)
-        paths.append(plot_traces(shown_df, list(result.signals), units, out / f"fit_{name}.png",
-                                 title=f"{name}: measured vs simulated"))
+        paths.append(
+            plot_traces(
+                shown_df, list(result.signals), units, out / f"fit_{name}.png", title=f"{name}: measured vs simulated"
+            )
+        )
     return paths
 
 
 def _metrics_table(result) -> str:
     u = result.units
     SIGNALS = result.signals  # noqa: N806 - the report's signal order
-    lines = ["| log | " + " | ".join(f"RMSE {s} [{u[s]}]" for s in SIGNALS) + " | "
-             + " | ".join(f"fit {s} [%]" for s in SIGNALS) + " |",
-             "|---" * (1 + 2 * len(SIGNALS)) + "|"]
+    lines = [
+        "| log | "
+        + " | ".join(f"RMSE {s} [{u[s]}]" for s in SIGNALS)
+        + " | "
+        + " | ".join(f"fit {s} [%]" for s in SIGNALS)
+        + " |",
+        "|---" * (1 + 2 * len(SIGNALS)) + "|",
+    ]
     for name, m in result.metrics["logs"].items():
-        lines.append(f"| {name} | " + " | ".join(f"{m['rmse'][s]:.4g}" for s in SIGNALS) + " | "
-                     + " | ".join(f"{m['fit_percent'][s]:.2f}" for s in SIGNALS) + " |")
-    lines.append("| all (pooled) | " + " | ".join(f"{result.rmse[s]:.4g}" for s in SIGNALS) + " |"
-                 + " |" * len(SIGNALS))
+        lines.append(
+            f"| {name} | "
+            + " | ".join(f"{m['rmse'][s]:.4g}" for s in SIGNALS)
+            + " | "
+            + " | ".join(f"{m['fit_percent'][s]:.2f}" for s in SIGNALS)
+            + " |"
+        )
+    lines.append(
+        "| all (pooled) | " + " | ".join(f"{result.rmse[s]:.4g}" for s in SIGNALS) + " |" + " |" * len(SIGNALS)
+    )
     return "\n".join(lines)
 
 
@@ -181,8 +218,9 @@ def _params_table(result) -> str:
         if bounds:
             lo, hi = bounds[p.name]
             note = " (fixed)" if p.name in fixed else ""
-            lines.append(f"| {p.name} | {p.unit} | {result.params[p.name]:.6g}{note} | {lo:g} | {hi:g} "
-                         f"| {p.default:g} |")
+            lines.append(
+                f"| {p.name} | {p.unit} | {result.params[p.name]:.6g}{note} | {lo:g} | {hi:g} | {p.default:g} |"
+            )
         else:
             lines.append(f"| {p.name} | {p.unit} | {result.params[p.name]:.6g} | {p.default:g} |")
     return "\n".join(lines)
@@ -233,8 +271,11 @@ def write_simulation(result, out_dir, force: bool = False, title: str = "pamid s
     """Write ``params.yaml``, ``metrics.json``, ``traces.parquet``, ``simulated.csv`` (one log) or
     ``simulated_<log>.csv`` (several), fit PNGs and ``summary.md``, as one set."""
     tables = simulated_tables(result, config)
-    return publish_set(prepare_output_dir(out_dir, force),
-                       lambda out: _simulation_files(result, out, tables, title, config), command="simulate")
+    return publish_set(
+        prepare_output_dir(out_dir, force),
+        lambda out: _simulation_files(result, out, tables, title, config),
+        command="simulate",
+    )
 
 
 def _simulation_files(result, out: Path, tables: dict, title: str, config=None) -> None:
@@ -245,24 +286,40 @@ def _simulation_files(result, out: Path, tables: dict, title: str, config=None) 
     write_json(out / "metrics.json", _metrics_document(result))
     write_parquet(out / "traces.parquet", result.traces)
     _plots(result, out, config)
-    text = [f"# {title}", "", f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}", "",
-            f"Fitness (eq. 20): **{_fitness_text(result.fitness)}**", "",
-            "## Parameters", "", _params_table(result), "",
-            "## Fit per log", "", _metrics_table(result), ""]
+    text = [
+        f"# {title}",
+        "",
+        f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}",
+        "",
+        f"Fitness (eq. 20): **{_fitness_text(result.fitness)}**",
+        "",
+        "## Parameters",
+        "",
+        _params_table(result),
+        "",
+        "## Fit per log",
+        "",
+        _metrics_table(result),
+        "",
+    ]
     text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
     write_text(out / "summary.md", "\n".join(text) + "\n")
 
 
 def _step_line(sc: dict) -> list[str]:
-    return [f"Step check: with half the RK4 step ({sc['step_ms'] / 2:g} ms) the fitness is "
-            f"{sc['fitness_half_step']:.6g} ({100 * sc['relative_change']:.3g} % change).", ""]
+    return [
+        f"Step check: with half the RK4 step ({sc['step_ms'] / 2:g} ms) the fitness is "
+        f"{sc['fitness_half_step']:.6g} ({100 * sc['relative_change']:.3g} % change).",
+        "",
+    ]
 
 
 def write_identification(result, out_dir, force: bool = False, config=None) -> Path:
     """Everything of :func:`write_simulation` plus ``history.parquet`` and ``convergence.png``,
     as one set. With the identify ``config``, the fit plots show a gauge log's pressures as gauge."""
-    return publish_set(prepare_output_dir(out_dir, force), lambda out: _identification_files(result, out, config),
-                       command="identify")
+    return publish_set(
+        prepare_output_dir(out_dir, force), lambda out: _identification_files(result, out, config), command="identify"
+    )
 
 
 def _identification_files(result, out: Path, config=None) -> None:
@@ -278,23 +335,43 @@ def _identification_files(result, out: Path, config=None) -> None:
     if val:
         for name, df in val["traces"].groupby("log", sort=False):
             shown_df, units = plotted_pressures(result, df, name, config)
-            plot_traces(shown_df, list(result.signals), units, out / f"fit_{name}.png",
-                        title=f"{name} (validation, not fitted): measured vs simulated")
+            plot_traces(
+                shown_df,
+                list(result.signals),
+                units,
+                out / f"fit_{name}.png",
+                title=f"{name} (validation, not fitted): measured vs simulated",
+            )
     pol = ""
     if result.polish:
-        pol = (f"Polish ({result.polish['method']}): fitness {result.polish['fitness_before']:.6g} -> "
-               f"{result.polish['fitness_after']:.6g} in {result.polish['nfev']} evaluations.")
+        pol = (
+            f"Polish ({result.polish['method']}): fitness {result.polish['fitness_before']:.6g} -> "
+            f"{result.polish['fitness_after']:.6g} in {result.polish['nfev']} evaluations."
+        )
     text = [
-        "# pamid identify", "",
-        f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}, seed {result.seed}", "",
+        "# pamid identify",
+        "",
+        f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}, seed {result.seed}",
+        "",
         f"Fitness (eq. 20): **{result.fitness:.6g}** after {result.generations} generations, "
-        f"{result.evaluations} evaluations, {result.elapsed_s:.1f} s. Stopped: {result.message}. {pol}", "",
+        f"{result.evaluations} evaluations, {result.elapsed_s:.1f} s. Stopped: {result.message}. {pol}",
+        "",
         *(_step_line(result.step_check) if getattr(result, "step_check", None) else []),
-        "## Parameters", "", _params_table(result), "",
-        "## Fit per log", "", _metrics_table(result), "",
-        "## Train / validation", "", _split_table(result), "",
+        "## Parameters",
+        "",
+        _params_table(result),
+        "",
+        "## Fit per log",
+        "",
+        _metrics_table(result),
+        "",
+        "## Train / validation",
+        "",
+        _split_table(result),
+        "",
         *trust,
-        "![convergence](convergence.png)", "",
+        "![convergence](convergence.png)",
+        "",
     ]
     text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
     if val:
@@ -315,8 +392,15 @@ def control_columns(result) -> tuple[list[str], list[list[str]]]:
     rows = []
     for name, m in result.metrics["scenarios"].items():
         cells = [fmt(m.get(key) if sub is None else m.get(key, {}).get(sub)) for _, key, sub in extra]
-        rows.append([name, fmt(m[tracked]["rmse_deg"]), fmt(m[tracked]["max_deg"]), *cells,
-                     f"{100 * m['saturation_fraction']:.1f}"])
+        rows.append(
+            [
+                name,
+                fmt(m[tracked]["rmse_deg"]),
+                fmt(m[tracked]["max_deg"]),
+                *cells,
+                f"{100 * m['saturation_fraction']:.1f}",
+            ]
+        )
     return header, rows
 
 
@@ -331,35 +415,63 @@ def write_control(result, out_dir, force: bool = False, title: str = "pamid cont
     """Write ``gains.yaml``, ``metrics.json``, ``traces.parquet``, one PNG per scenario and
     ``summary.md`` (plus ``history.parquet`` and ``convergence.png`` for a tuning result), as
     one set."""
-    return publish_set(prepare_output_dir(out_dir, force), lambda out: _control_files(result, out, title),
-                       command=title.removeprefix("pamid "))
+    return publish_set(
+        prepare_output_dir(out_dir, force),
+        lambda out: _control_files(result, out, title),
+        command=title.removeprefix("pamid "),
+    )
 
 
 def _control_files(result, out: Path, title: str) -> None:
     from pamid.io.plots import plot_control
 
-    write_yaml(out / "gains.yaml", {"controller": result.controller, "fitness": float(result.cost),
-                                    "gains": {k: float(v) for k, v in result.gains.items()}})
+    write_yaml(
+        out / "gains.yaml",
+        {
+            "controller": result.controller,
+            "fitness": float(result.cost),
+            "gains": {k: float(v) for k, v in result.gains.items()},
+        },
+    )
     write_json(out / "metrics.json", result.metrics)
     write_parquet(out / "traces.parquet", result.traces)
     ad = getattr(result, "adapter", None)
     tracked = getattr(result, "tracked", "theta1")
     for name, df in result.traces.groupby("scenario", sort=False):
         panels = ad.plot_panels(df) if ad is not None and ad.plot_panels is not None else []
-        plot_control(df, out / f"control_{name}.png", title=f"{result.controller}: {name}", tracked=tracked,
-                     command=getattr(ad, "command", "u_cmd"), command_label=getattr(ad, "command_label", "u_cmd [-]"),
-                     panels=panels)
-    text = [f"# {title}", "", f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}", "",
-            f"Controller **{result.controller}**, gains: "
-            + ", ".join(f"{k} = {v:.6g}" for k, v in result.gains.items()) + ".", "",
-            f"Fitness (weighted sum of {tracked} RMSEs, lower is better): **{result.cost:.6g} deg**", ""]
+        plot_control(
+            df,
+            out / f"control_{name}.png",
+            title=f"{result.controller}: {name}",
+            tracked=tracked,
+            command=getattr(ad, "command", "u_cmd"),
+            command_label=getattr(ad, "command_label", "u_cmd [-]"),
+            panels=panels,
+        )
+    text = [
+        f"# {title}",
+        "",
+        f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}",
+        "",
+        f"Controller **{result.controller}**, gains: "
+        + ", ".join(f"{k} = {v:.6g}" for k, v in result.gains.items())
+        + ".",
+        "",
+        f"Fitness (weighted sum of {tracked} RMSEs, lower is better): **{result.cost:.6g} deg**",
+        "",
+    ]
     history = getattr(result, "history", None)
     if history is not None and len(history):
         hist = pd.DataFrame(history)
         write_parquet(out / "history.parquet", hist)
         plot_convergence(hist, out / "convergence.png", title=f"GA convergence (weighted {tracked} RMSE, deg)")
-        text += [f"GA: {result.generations} generations, {result.evaluations} evaluations, "
-                 f"{result.elapsed_s:.1f} s; stopped: {result.message}.", "", "![convergence](convergence.png)", ""]
+        text += [
+            f"GA: {result.generations} generations, {result.evaluations} evaluations, "
+            f"{result.elapsed_s:.1f} s; stopped: {result.message}.",
+            "",
+            "![convergence](convergence.png)",
+            "",
+        ]
     text += ["## Scenarios", "", _control_table(result), ""]
     text += [f"![{n}](control_{n}.png)" for n in result.metrics["scenarios"]]
     write_text(out / "summary.md", "\n".join(text) + "\n")
@@ -368,8 +480,11 @@ def _control_files(result, out: Path, title: str) -> None:
 def write_assessment(assessment, extra: dict, out_dir, config=None, force: bool = False) -> Path:
     """Write what ``pamid assess`` finds: ``uncertainty.json``, ``metrics.json`` (fitness, residual
     tests, validation scores), ``correlation.png``, ``profiles.png`` and ``summary.md``, as one set."""
-    return publish_set(prepare_output_dir(out_dir, force),
-                       lambda out: _assessment_files(assessment, extra, out, config), command="assess")
+    return publish_set(
+        prepare_output_dir(out_dir, force),
+        lambda out: _assessment_files(assessment, extra, out, config),
+        command="assess",
+    )
 
 
 def _assessment_files(assessment, extra: dict, out: Path, config) -> None:
@@ -386,8 +501,18 @@ def _assessment_files(assessment, extra: dict, out: Path, config) -> None:
         doc["validation"] = {k: v for k, v in extra["validation"].items() if k != "traces"}
     write_json(out / "metrics.json", doc)
     tests = extra.get("residual_tests") or {}
-    text = ["# pamid assess", "", f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}", "",
-            f"Fitness (eq. 20): **{_fitness_text(float(extra.get('fitness', float('nan'))))}**", "", *lines,
-            "## Residual tests", "", "| log | residual tests |", "|---|---|"]
+    text = [
+        "# pamid assess",
+        "",
+        f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}",
+        "",
+        f"Fitness (eq. 20): **{_fitness_text(float(extra.get('fitness', float('nan'))))}**",
+        "",
+        *lines,
+        "## Residual tests",
+        "",
+        "| log | residual tests |",
+        "|---|---|",
+    ]
     text += [f"| {n} | {'pass' if t['pass'] else 'fail'} |" for n, t in tests.items()]
     write_text(out / "summary.md", "\n".join(text) + "\n")

@@ -78,8 +78,7 @@ _REFERENCES = ("absolute", "gauge")
 
 
 def _all_units_text() -> str:
-    parts = [f"{q}: {', '.join(repr(u) for u in units)}" for q, units in QUANTITIES.items()
-             if q != "level"]
+    parts = [f"{q}: {', '.join(repr(u) for u in units)}" for q, units in QUANTITIES.items() if q != "level"]
     return "; ".join(parts)
 
 

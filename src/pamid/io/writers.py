@@ -125,8 +125,11 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"cannot create the output directory: {_oserror_text(exc)}",
-                          where=where, hint="check the path and its permissions or choose another --out") from None
+        raise OutputError(
+            f"cannot create the output directory: {_oserror_text(exc)}",
+            where=where,
+            hint="check the path and its permissions or choose another --out",
+        ) from None
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
@@ -135,8 +138,11 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
     try:
         fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666 & ~_UMASK)
     except OSError as exc:
-        raise OutputError(f"cannot create the lock file {LOCK_NAME}: {_oserror_text(exc)}", where=where,
-                          hint="check the folder's permissions or choose another --out") from None
+        raise OutputError(
+            f"cannot create the lock file {LOCK_NAME}: {_oserror_text(exc)}",
+            where=where,
+            hint="check the folder's permissions or choose another --out",
+        ) from None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
@@ -144,8 +150,11 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
         with contextlib.suppress(OSError, ValueError):
             holder = os.read(fd, 200).decode("utf-8", "replace").strip()
         os.close(fd)
-        raise OutputError(f"another pamid process is writing to this folder{f' ({holder})' if holder else ''}",
-                          where=where, hint="wait for it to finish, or give another --out") from None
+        raise OutputError(
+            f"another pamid process is writing to this folder{f' ({holder})' if holder else ''}",
+            where=where,
+            hint="wait for it to finish, or give another --out",
+        ) from None
     with contextlib.suppress(OSError):
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()}, {command}\n".encode(), 0)
@@ -246,8 +255,11 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
         shutil.rmtree(stage, ignore_errors=True)
         stage.mkdir()
     except OSError as exc:
-        raise OutputError(f"cannot create the folder for the results: {_oserror_text(exc)}", where=where,
-                          hint="check that the folder's parent is writable, or choose another --out") from None
+        raise OutputError(
+            f"cannot create the folder for the results: {_oserror_text(exc)}",
+            where=where,
+            hint="check that the folder's parent is writable, or choose another --out",
+        ) from None
     try:
         write(stage)
         files = sorted(p.name for p in stage.iterdir())
@@ -261,8 +273,7 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
             if name in files or name in written_before or name == SET_NAME:
                 continue
             _link_tree(out / name, stage / name)
-        record = {"command": command, "files": files,
-                  "written": _dt.datetime.now().isoformat(timespec="seconds")}
+        record = {"command": command, "files": files, "written": _dt.datetime.now().isoformat(timespec="seconds")}
         with contextlib.suppress(OSError, ValueError, AttributeError):
             record["checkpoint"] = json.loads((stage / "checkpoint" / "checkpoint.json").read_text()).get("npz")
         write_json(stage / SET_NAME, record)
@@ -278,8 +289,11 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
     except BaseException as exc:
         shutil.rmtree(stage, ignore_errors=True)
         if isinstance(exc, OSError) and not isinstance(exc, OutputError):
-            raise OutputError(f"cannot write the results: {_oserror_text(exc)}", where=where,
-                              hint="check free disk space and permissions, or choose another --out") from None
+            raise OutputError(
+                f"cannot write the results: {_oserror_text(exc)}",
+                where=where,
+                hint="check free disk space and permissions, or choose another --out",
+            ) from None
         raise
     _log.info("results written: %d files in %s", len(files), out)
     _log.debug("files of the set in %s: %s", out, ", ".join(files))
@@ -303,34 +317,40 @@ def prepare_output_dir(path: str | os.PathLike[str], force: bool = False) -> Pat
     out = Path(path)
     where = str(out)
     if out.exists() and not out.is_dir():
-        raise OutputError("output path exists and is not a directory", where=where,
-                          hint="choose another --out")
+        raise OutputError("output path exists and is not a directory", where=where, hint="choose another --out")
     if out.is_dir():
         try:
             non_empty = any(p.name not in _OWN for p in out.iterdir())
         except OSError as exc:
-            raise OutputError(f"cannot read the output directory: {_oserror_text(exc)}",
-                              where=where, hint="check its permissions or choose another --out") from None
+            raise OutputError(
+                f"cannot read the output directory: {_oserror_text(exc)}",
+                where=where,
+                hint="check its permissions or choose another --out",
+            ) from None
         if non_empty and not force:
             raise OutputError(
-                "output directory exists and is not empty", where=where,
+                "output directory exists and is not empty",
+                where=where,
                 hint="pass --force to write into it (files are overwritten) or choose another --out",
             )
         if not os.access(out, os.W_OK | os.X_OK):
-            raise OutputError("output directory is not writable", where=where,
-                              hint="check its permissions or choose another --out")
+            raise OutputError(
+                "output directory is not writable", where=where, hint="check its permissions or choose another --out"
+            )
         return out
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"cannot create the output directory: {_oserror_text(exc)}",
-                          where=where, hint="check the path and its permissions or choose another --out") from None
+        raise OutputError(
+            f"cannot create the output directory: {_oserror_text(exc)}",
+            where=where,
+            hint="check the path and its permissions or choose another --out",
+        ) from None
     return out
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str], mode: str = "wb",
-                encoding: str | None = None) -> Iterator[IO[Any]]:
+def atomic_open(path: str | os.PathLike[str], mode: str = "wb", encoding: str | None = None) -> Iterator[IO[Any]]:
     """Open a temporary file next to ``path``; on success it replaces ``path``.
 
     On any exception the temporary file is removed and ``path`` is untouched;
@@ -341,15 +361,20 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "wb",
     target = Path(path)
     where = str(target)
     if target.is_dir():
-        raise OutputError("cannot write the file: a directory of that name exists", where=where,
-                          hint="remove the directory or choose another --out")
+        raise OutputError(
+            "cannot write the file: a directory of that name exists",
+            where=where,
+            hint="remove the directory or choose another --out",
+        )
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
-                                        dir=target.parent)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     except OSError as exc:
-        raise OutputError(f"cannot write the file: {_oserror_text(exc)}", where=where,
-                          hint="check that the directory exists and is writable, or choose another --out") from None
+        raise OutputError(
+            f"cannot write the file: {_oserror_text(exc)}",
+            where=where,
+            hint="check that the directory exists and is writable, or choose another --out",
+        ) from None
     tmp = Path(tmp_name)
     try:
         if "b" in mode:
@@ -366,8 +391,11 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "wb",
         with contextlib.suppress(OSError):
             tmp.unlink()
         if isinstance(exc, OSError) and not isinstance(exc, OutputError):
-            raise OutputError(f"cannot write the file: {_oserror_text(exc)}", where=where,
-                              hint="check free disk space and permissions, or choose another --out") from None
+            raise OutputError(
+                f"cannot write the file: {_oserror_text(exc)}",
+                where=where,
+                hint="check free disk space and permissions, or choose another --out",
+            ) from None
         raise
 
 
@@ -424,8 +452,9 @@ def to_builtin(obj: Any, *, keep_nonfinite: bool = False) -> Any:
     if isinstance(obj, (_dt.datetime, _dt.date, _dt.time)):
         return obj.isoformat()
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_builtin(getattr(obj, f.name), keep_nonfinite=keep_nonfinite)
-                for f in dataclasses.fields(obj)}
+        return {
+            f.name: to_builtin(getattr(obj, f.name), keep_nonfinite=keep_nonfinite) for f in dataclasses.fields(obj)
+        }
     if hasattr(obj, "model_dump") and callable(obj.model_dump):
         return to_builtin(obj.model_dump(), keep_nonfinite=keep_nonfinite)
     if hasattr(obj, "to_dict") and callable(obj.to_dict):  # pandas Series/DataFrame
@@ -459,8 +488,9 @@ def write_yaml(path: str | os.PathLike[str], obj: Any) -> Path:
     """
     import yaml
 
-    text = yaml.safe_dump(to_builtin(obj, keep_nonfinite=True), sort_keys=False,
-                          allow_unicode=True, default_flow_style=False)
+    text = yaml.safe_dump(
+        to_builtin(obj, keep_nonfinite=True), sort_keys=False, allow_unicode=True, default_flow_style=False
+    )
     return write_text(path, text)
 
 

@@ -57,8 +57,11 @@ class BoundedLoader(yaml.SafeLoader):
         self._aliased = self._aliased or self.check_event(yaml.AliasEvent)
         try:
             if self._depth > MAX_CONFIG_DEPTH:
-                raise _Refused(f"the YAML nests more than {MAX_CONFIG_DEPTH} levels deep", self.peek_event().start_mark,
-                               "a config nests a few levels; check for unbalanced brackets")
+                raise _Refused(
+                    f"the YAML nests more than {MAX_CONFIG_DEPTH} levels deep",
+                    self.peek_event().start_mark,
+                    "a config nests a few levels; check for unbalanced brackets",
+                )
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
@@ -75,8 +78,11 @@ class BoundedLoader(yaml.SafeLoader):
             except (yaml.YAMLError, TypeError):
                 k = (key.tag, key.value)
             if k in seen:
-                raise _Refused(f"duplicate key {shown(k)} (first at line {seen[k].start_mark.line + 1})",
-                               key.start_mark, "a key may appear once in a mapping; remove one of them")
+                raise _Refused(
+                    f"duplicate key {shown(k)} (first at line {seen[k].start_mark.line + 1})",
+                    key.start_mark,
+                    "a key may appear once in a mapping; remove one of them",
+                )
             seen[k] = key
         return node
 
@@ -101,20 +107,29 @@ def _check_expanded(root, aliased: bool) -> None:
             open_.discard(key)
             size = 1 + sum(sizes[id(c)] for c in _children(node))
             if size > MAX_CONFIG_VALUES and aliased:
-                raise _Refused(f"the YAML expands to more than {MAX_CONFIG_VALUES:,} values through its aliases "
-                               "(*name repeats everything that &name marks)", node.start_mark,
-                               f"a config holds at most {MAX_CONFIG_VALUES:,} values with its aliases expanded; "
-                               "remove the nested aliases")
+                raise _Refused(
+                    f"the YAML expands to more than {MAX_CONFIG_VALUES:,} values through its aliases "
+                    "(*name repeats everything that &name marks)",
+                    node.start_mark,
+                    f"a config holds at most {MAX_CONFIG_VALUES:,} values with its aliases expanded; "
+                    "remove the nested aliases",
+                )
             if size > MAX_CONFIG_VALUES:
-                raise _Refused(f"the YAML holds more than {MAX_CONFIG_VALUES:,} values", node.start_mark,
-                               "is this the config? long series belong in a log or CSV file")
+                raise _Refused(
+                    f"the YAML holds more than {MAX_CONFIG_VALUES:,} values",
+                    node.start_mark,
+                    "is this the config? long series belong in a log or CSV file",
+                )
             sizes[key] = size
             continue
         if key in sizes:
             continue
         if key in open_:
-            raise _Refused("an alias refers to a list or mapping that contains it (an endless value)",
-                           node.start_mark, "remove the alias")
+            raise _Refused(
+                "an alias refers to a list or mapping that contains it (an endless value)",
+                node.start_mark,
+                "remove the alias",
+            )
         open_.add(key)
         stack.append((node, True))
         stack.extend((c, False) for c in _children(node))
@@ -127,8 +142,11 @@ def _regular_file(p: Path) -> None:
     if kind == "directory":
         raise ConfigError("is a directory, not a config file", where=str(p))
     if kind:
-        raise ConfigError(f"is a {kind}, not a regular file", where=str(p),
-                          hint="give the path of a YAML file; save piped text to a file first")
+        raise ConfigError(
+            f"is a {kind}, not a regular file",
+            where=str(p),
+            hint="give the path of a YAML file; save piped text to a file first",
+        )
 
 
 def read_yaml(path: str | Path) -> Any:
@@ -141,8 +159,11 @@ def read_yaml(path: str | Path) -> Any:
     try:
         size = p.stat().st_size
         if size > MAX_CONFIG_BYTES:
-            raise ConfigError(f"the file is {size:,} bytes; a config is at most {MAX_CONFIG_BYTES:,} bytes",
-                              where=str(p), hint="is this the config? long series belong in a log or CSV file")
+            raise ConfigError(
+                f"the file is {size:,} bytes; a config is at most {MAX_CONFIG_BYTES:,} bytes",
+                where=str(p),
+                hint="is this the config? long series belong in a log or CSV file",
+            )
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read the file: {exc}", where=str(p)) from None
@@ -150,16 +171,18 @@ def read_yaml(path: str | Path) -> Any:
         data = yaml.load(text, Loader=BoundedLoader)
     except _Refused as exc:
         mark = exc.problem_mark
-        raise ConfigError(exc.problem, where=f"{p}:{mark.line + 1}:{mark.column + 1}" if mark else str(p),
-                          hint=exc.hint) from None
+        raise ConfigError(
+            exc.problem, where=f"{p}:{mark.line + 1}:{mark.column + 1}" if mark else str(p), hint=exc.hint
+        ) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         loc = f"{p}:{mark.line + 1}:{mark.column + 1}" if mark else str(p)
         problem = getattr(exc, "problem", None) or str(exc)
         raise ConfigError(f"invalid YAML: {problem}", where=loc, hint="check indentation and colons") from None
     except RecursionError:  # a construct nested beyond the depth check (not expected)
-        raise ConfigError("the YAML nests too deeply", where=str(p),
-                          hint=f"a config nests at most {MAX_CONFIG_DEPTH} levels") from None
+        raise ConfigError(
+            "the YAML nests too deeply", where=str(p), hint=f"a config nests at most {MAX_CONFIG_DEPTH} levels"
+        ) from None
     if data is None:
         raise ConfigError("the config is empty", where=str(p), hint="see configs/quickstart.yaml for an example")
     if not isinstance(data, dict):

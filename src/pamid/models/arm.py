@@ -25,32 +25,100 @@ from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, co
 from pamid.models.ops import clip, col, inlined, maximum, minimum, where
 from pamid.models.vmath import vcos, vexp, vlog, vlog2
 
-__all__ = ["ArmModel", "ARM_PARAMS", "muscle_turns", "muscle_force", "muscle_volume", "valve_psi", "mass_flow",
-           "valve_ends", "valve_psi_pair", "arm_inertia", "arm_dynamics", "arm_derivatives", "arm_state_ok",
-           "arm_prepare", "arm_derivative", "arm_output", "arm_check", "arm_rhs"]
+__all__ = [
+    "ArmModel",
+    "ARM_PARAMS",
+    "muscle_turns",
+    "muscle_force",
+    "muscle_volume",
+    "valve_psi",
+    "mass_flow",
+    "valve_ends",
+    "valve_psi_pair",
+    "arm_inertia",
+    "arm_dynamics",
+    "arm_derivatives",
+    "arm_state_ok",
+    "arm_prepare",
+    "arm_derivative",
+    "arm_output",
+    "arm_check",
+    "arm_rhs",
+]
 
 #: Table 4 of the paper (docs/model.md section 7): name, unit, scale to SI, SI unit, optimum, range.
-ARM_PARAMS = ParamSpec((
-    Param("J_S", "kg mm^2", 1e-6, "kg m^2", 15960.7, 0.0, 30000.0, "theta1 inertia at theta2 = 0 (short)"),
-    Param("J_L", "kg mm^2", 1e-6, "kg m^2", 267077.0, 200000.0, 400000.0, "theta1 inertia at theta2 = 180 deg (long)"),
-    Param("B", "kg mm^2/s", 1e-6, "N m s/rad", 7042.55, 0.0, 10000.0, "viscous friction of the theta1 joint"),
-    Param("L0", "mm", 1e-3, "m", 252.446, 250.0, 255.0, "initial muscle length"),
-    Param("D", "mm", 1e-3, "m", 35.406, 20.0, 40.0, "initial muscle diameter"),
-    Param("b", "mm", 1e-3, "m", 385.02, 250.0, 441.673, "braid thread length"),
-    Param("Cf", "-", 1.0, "-", 0.0889213, 0.0, 1.0, "valve discharge coefficient"),
-    Param("Cr", "-", 1.0, "-", 0.538054, 0.14268, 1.0, "critical pressure ratio of the flow model"),
-    Param("Gain", "-", 1.0, "-", 0.988137, 0.8, 1.2, "valve command gain"),
-))
+ARM_PARAMS = ParamSpec(
+    (
+        Param("J_S", "kg mm^2", 1e-6, "kg m^2", 15960.7, 0.0, 30000.0, "theta1 inertia at theta2 = 0 (short)"),
+        Param(
+            "J_L", "kg mm^2", 1e-6, "kg m^2", 267077.0, 200000.0, 400000.0, "theta1 inertia at theta2 = 180 deg (long)"
+        ),
+        Param("B", "kg mm^2/s", 1e-6, "N m s/rad", 7042.55, 0.0, 10000.0, "viscous friction of the theta1 joint"),
+        Param("L0", "mm", 1e-3, "m", 252.446, 250.0, 255.0, "initial muscle length"),
+        Param("D", "mm", 1e-3, "m", 35.406, 20.0, 40.0, "initial muscle diameter"),
+        Param("b", "mm", 1e-3, "m", 385.02, 250.0, 441.673, "braid thread length"),
+        Param("Cf", "-", 1.0, "-", 0.0889213, 0.0, 1.0, "valve discharge coefficient"),
+        Param("Cr", "-", 1.0, "-", 0.538054, 0.14268, 1.0, "critical pressure ratio of the flow model"),
+        Param("Gain", "-", 1.0, "-", 0.988137, 0.8, 1.2, "valve command gain"),
+    )
+)
 
 #: rows of the packed constants c (K, N): the parameters (SI), the fixed constants and derived
 #: quantities (KN = 1/(4 pi n^2), CFA = Cf A_v, C_CHOKED / C_SUB the flow function's factors,
 #: E1 = (gamma - 1)/gamma, RMIN2 / RSPAN2 of J(theta2), BSQ = b^2)
-ARM_CONSTANTS = Layout.of("ArmRows", (
-    "J_S", "J_L", "B", "L0", "BB", "KN", "CFA", "CR", "GAIN",
-    "PATM", "PS", "GAMMA", "RT", "R", "C_CHOKED", "C_SUB", "E1",
-    "L2", "L3", "RMIN2", "RSPAN2", "PAYLOAD", "BSQ"))
-(J_S, J_L, B, L0, BB, KN, CFA, CR, GAIN, PATM, PS, GAMMA, RT, R, C_CHOKED, C_SUB, E1,
- L2, L3, RMIN2, RSPAN2, PAYLOAD, BSQ) = ARM_CONSTANTS
+ARM_CONSTANTS = Layout.of(
+    "ArmRows",
+    (
+        "J_S",
+        "J_L",
+        "B",
+        "L0",
+        "BB",
+        "KN",
+        "CFA",
+        "CR",
+        "GAIN",
+        "PATM",
+        "PS",
+        "GAMMA",
+        "RT",
+        "R",
+        "C_CHOKED",
+        "C_SUB",
+        "E1",
+        "L2",
+        "L3",
+        "RMIN2",
+        "RSPAN2",
+        "PAYLOAD",
+        "BSQ",
+    ),
+)
+(
+    J_S,
+    J_L,
+    B,
+    L0,
+    BB,
+    KN,
+    CFA,
+    CR,
+    GAIN,
+    PATM,
+    PS,
+    GAMMA,
+    RT,
+    R,
+    C_CHOKED,
+    C_SUB,
+    E1,
+    L2,
+    L3,
+    RMIN2,
+    RSPAN2,
+    PAYLOAD,
+    BSQ,
+) = ARM_CONSTANTS
 N_CONSTS = len(ARM_CONSTANTS)
 
 
@@ -218,6 +286,7 @@ def arm_state_ok(theta, omega, pa, pb, c, w=None):
 
 # ---------------------------------------------------------------- the lane-form kernels
 
+
 @kernel
 def arm_prepare(u, c, w):
     """Once per sample: the held theta2 (rad) becomes 1 / J(theta2) (1/(kg m^2))."""
@@ -316,8 +385,16 @@ class ArmModel(Model):
         js, jl, bv, l0, d, b, cf, cr, gain = th.T
         valid = (
             np.all(np.isfinite(th), axis=1)
-            & (d > 0) & (l0 > 0) & (b > l0 + self.pulley_radius * self.theta1_limit)
-            & (js > 0) & (jl > 0) & (bv >= 0) & (cf >= 0) & (cr > 0) & (cr <= 1) & (gain > 0)
+            & (d > 0)
+            & (l0 > 0)
+            & (b > l0 + self.pulley_radius * self.theta1_limit)
+            & (js > 0)
+            & (jl > 0)
+            & (bv >= 0)
+            & (cf >= 0)
+            & (cr > 0)
+            & (cr <= 1)
+            & (gain > 0)
         )
         safe = np.where(valid[:, None], th, ARM_PARAMS.to_si(ARM_PARAMS.defaults)[None, :])
         js, jl, bv, l0, d, b, cf, cr, gain = safe.T
@@ -362,6 +439,7 @@ arm_rhs, arm_column_output, arm_column_check = column_forms(ArmModel)
 
 # ---------------------------------------------------------------- what the config layer knows of the arm
 
+
 class ArmConstants(BaseModel):
     """Fixed constants of the arm (docs/model.md section 5 and the assumed geometry), user units."""
 
@@ -382,18 +460,26 @@ class ArmConstants(BaseModel):
     @model_validator(mode="after")
     def _supply_above_atm(self) -> ArmConstants:
         if self.p_supply_kPa <= self.p_atm_kPa:
-            raise ValueError(f"p_supply_kPa ({self.p_supply_kPa}) must exceed p_atm_kPa ({self.p_atm_kPa}); "
-                             "the supply pressure is absolute")
+            raise ValueError(
+                f"p_supply_kPa ({self.p_supply_kPa}) must exceed p_atm_kPa ({self.p_atm_kPa}); "
+                "the supply pressure is absolute"
+            )
         return self
 
     def model(self) -> ArmModel:
         """The arm model with these constants (converted to SI)."""
         return ArmModel(
-            p_atm=self.p_atm_kPa * 1e3, p_supply=self.p_supply_kPa * 1e3, gamma=self.gamma,
-            gas_constant=self.R_J_per_kgK, temperature=self.T_K,
-            pulley_radius=self.pulley_radius_mm * 1e-3, valve_area=self.valve_area_mm2 * 1e-6,
-            link2=self.link2_mm * 1e-3, link3=self.link3_mm * 1e-3,
-            theta1_limit=math.radians(self.theta1_limit_deg), payload=self.payload_kg,
+            p_atm=self.p_atm_kPa * 1e3,
+            p_supply=self.p_supply_kPa * 1e3,
+            gamma=self.gamma,
+            gas_constant=self.R_J_per_kgK,
+            temperature=self.T_K,
+            pulley_radius=self.pulley_radius_mm * 1e-3,
+            valve_area=self.valve_area_mm2 * 1e-6,
+            link2=self.link2_mm * 1e-3,
+            link3=self.link3_mm * 1e-3,
+            theta1_limit=math.radians(self.theta1_limit_deg),
+            payload=self.payload_kg,
         )
 
 
@@ -424,11 +510,12 @@ def _arm_experiment(cfg, exp, log, model, margin: float = 20e3):
         k = int(np.argmax(p))
         if p[k] > model.p_supply + margin:
             sc = fmt.signals[sig]
-            raise LogError(f"pressure {p[k] / 1e3:.1f} kPa absolute is above the supply pressure "
-                           f"{model.p_supply / 1e3:g} kPa",
-                           where=f"{log.path}, column {sc.column!r}, time {log.time[k]:g} s",
-                           hint=f"likely absolute values declared as gauge: check signals.{sig}.reference "
-                                "(or constants.p_supply_kPa)")
+            raise LogError(
+                f"pressure {p[k] / 1e3:.1f} kPa absolute is above the supply pressure {model.p_supply / 1e3:g} kPa",
+                where=f"{log.path}, column {sc.column!r}, time {log.time[k]:g} s",
+                hint=f"likely absolute values declared as gauge: check signals.{sig}.reference "
+                "(or constants.p_supply_kPa)",
+            )
     t_len = log.n_samples
     inputs = np.zeros((t_len, 3))
     inputs[:, 0] = log["command"]
@@ -450,7 +537,9 @@ def _descriptor():
     from pamid.models.registry import ModelDescriptor
 
     return ModelDescriptor(
-        name="pam-arm", model_class=ArmModel, constants=ArmConstants,
+        name="pam-arm",
+        model_class=ArmModel,
+        constants=ArmConstants,
         summary="the paper's PAM arm: two antagonistic muscles on one proportional flow valve",
         report_units={"theta1": ("deg", "rad"), "p_left": _PRESSURE_UNITS, "p_right": _PRESSURE_UNITS},
         default_format={
@@ -462,9 +551,15 @@ def _descriptor():
                 "p_right": {"column": "p_right_kPa", "unit": "kPa", "reference": "absolute"},
             },
         },
-        reference_label="paper (Table 4)", signals=_arm_signals, log_signals=_arm_log_signals,
-        experiment=_arm_experiment, synth=_arm_synth, config_keys=("muscles",), experiment_keys=("configuration",),
-        closed_loop=_arm_closed_loop)
+        reference_label="paper (Table 4)",
+        signals=_arm_signals,
+        log_signals=_arm_log_signals,
+        experiment=_arm_experiment,
+        synth=_arm_synth,
+        config_keys=("muscles",),
+        experiment_keys=("configuration",),
+        closed_loop=_arm_closed_loop,
+    )
 
 
 def _arm_closed_loop():

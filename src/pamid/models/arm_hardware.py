@@ -50,7 +50,7 @@ __all__ = ["Hardware", "HardwarePlant", "hardware_closed_loop", "hardware_rhs"]
 
 #: rows of the hardware plant's constants: the two-axis plant's, then the imperfections'
 HARDWARE_CONSTANTS = extend_layout(TWO_AXIS_CONSTANTS, "HardwareRows", ("TAU_V", "DELAY", "T_ARM", "MU_B", "W_S"))
-TAU_V, DELAY, T_ARM, MU_B, W_S = HARDWARE_CONSTANTS[len(TWO_AXIS_CONSTANTS):]
+TAU_V, DELAY, T_ARM, MU_B, W_S = HARDWARE_CONSTANTS[len(TWO_AXIS_CONSTANTS) :]
 N_CONSTS = len(HARDWARE_CONSTANTS)
 
 
@@ -131,7 +131,7 @@ class HardwarePlant(TwoAxisPlant):
         c2, valid = TwoAxisPlant.pack(self, theta_si, active)
         hw = self.hardware
         c = np.empty((N_CONSTS, c2.shape[1]))
-        c[:len(TWO_AXIS_CONSTANTS)] = c2
+        c[: len(TWO_AXIS_CONSTANTS)] = c2
         c[TAU_V] = hw.valve_tau
         # the switch at the step nearest d, a quarter step early so that rounding of the clock
         # never moves it by a step
@@ -166,6 +166,12 @@ def hardware_closed_loop():
     """The arm's closed-loop adapter on :class:`HardwarePlant` (one more memory row: the
     previous command)."""
     if not _ADAPTER:
-        _ADAPTER.append(replace(arm_closed_loop(), name="the two-axis arm with its hardware imperfections",
-                                actuate=hardware_loop_actuate, n_memory=6))
+        _ADAPTER.append(
+            replace(
+                arm_closed_loop(),
+                name="the two-axis arm with its hardware imperfections",
+                actuate=hardware_loop_actuate,
+                n_memory=6,
+            )
+        )
     return _ADAPTER[0]

@@ -45,8 +45,17 @@ import numpy as np
 from pamid.errors import ModelError
 from pamid.models.ops import Inlined
 
-__all__ = ["Param", "ParamSpec", "Model", "Layout", "extend_layout", "kernel", "no_prepare", "as_population",
-           "column_forms"]
+__all__ = [
+    "Param",
+    "ParamSpec",
+    "Model",
+    "Layout",
+    "extend_layout",
+    "kernel",
+    "no_prepare",
+    "as_population",
+    "column_forms",
+]
 
 
 @dataclass(frozen=True)
@@ -98,9 +107,7 @@ class ParamSpec:
             raise ModelError(f"duplicate parameter names in {names}")
         for p in self.params:
             if not p.lower <= p.default <= p.upper:
-                raise ModelError(
-                    f"default {p.default} of {p.name} lies outside its range [{p.lower}, {p.upper}]"
-                )
+                raise ModelError(f"default {p.default} of {p.name} lies outside its range [{p.lower}, {p.upper}]")
 
     def __len__(self) -> int:
         return len(self.params)
@@ -264,8 +271,9 @@ class Model:
         """
         raise NotImplementedError
 
-    def initial_state(self, y0: Mapping[str, float], dy0: Mapping[str, float],
-                      c: np.ndarray) -> np.ndarray:  # pragma: no cover
+    def initial_state(
+        self, y0: Mapping[str, float], dy0: Mapping[str, float], c: np.ndarray
+    ) -> np.ndarray:  # pragma: no cover
         """State ``(S, N)`` at the first sample from measured outputs ``y0`` (SI; it also holds
         the first inputs under their names) and their time derivatives ``dy0`` (SI per
         second; missing entries mean 0)."""
@@ -338,4 +346,3 @@ def as_population(values: np.ndarray | Sequence[float], d: int) -> np.ndarray:
     if arr.ndim != 2 or arr.shape[1] != d:
         raise ModelError(f"expected parameter array of shape (N, {d}), got {arr.shape}")
     return np.ascontiguousarray(arr)
-

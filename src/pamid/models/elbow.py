@@ -47,48 +47,136 @@ from pamid.models.ops import clip, col, inlined, maximum, where
 if TYPE_CHECKING:
     from pamid.control.adapter import ClosedLoopAdapter
 
-__all__ = ["ElbowModel", "ElbowDahlModel", "ELBOW_PARAMS", "tondu_force", "differential_for_torque", "holding_command",
-           "joint_closed_loop", "JointPlantConfig"]
+__all__ = [
+    "ElbowModel",
+    "ElbowDahlModel",
+    "ELBOW_PARAMS",
+    "tondu_force",
+    "differential_for_torque",
+    "holding_command",
+    "joint_closed_loop",
+    "JointPlantConfig",
+]
 
 #: defaults from the authors' simulator (shared/data/laas-elbow/README.md) where given
-ELBOW_PARAMS = ParamSpec((
-    Param("J", "kg m^2", 1.0, "kg m^2", 0.0036, 1e-4, 0.1, "link inertia about the joint"),
-    Param("B", "N m s/rad", 1.0, "N m s/rad", 0.05, 0.0, 5.0, "viscous friction"),
-    Param("Fc", "N m", 1.0, "N m", 0.05, 0.0, 2.0, "Coulomb friction"),
-    Param("mgl", "N m", 1.0, "N m", 3.5, 0.0, 10.0, "gravity torque m g l"),
-    Param("offset", "deg", math.pi / 180, "rad", 0.0, -90.0, 90.0, "angle of the link's hanging rest"),
-    Param("tau", "s", 1.0, "s", 0.1, 0.005, 1.0, "pressure regulator lag"),
-    Param("r0", "mm", 1e-3, "m", 8.5, 4.0, 15.0, "initial muscle radius"),
-    Param("alpha0", "deg", math.pi / 180, "rad", 20.0, 10.0, 40.0, "initial braid angle"),
-    Param("k", "-", 1.0, "-", 1.25, 1.0, 2.0, "Tondu's correction factor (1: Chou-Hannaford)"),
-    Param("eps0", "-", 1.0, "-", 0.15, 0.0, 0.3, "initial contraction ratio at theta = 0"),
-    Param("l0", "mm", 1e-3, "m", 185.0, 100.0, 300.0, "muscle length at rest"),
-    Param("R", "mm", 1e-3, "m", 15.0, 5.0, 40.0, "pulley radius"),
-    Param("theta0", "deg", math.pi / 180, "rad", 0.0, -90.0, 90.0, "angle at which both muscles contract by eps0"),
-    Param("Fp", "N m/bar", 1e-5, "N m/Pa", 0.0, 0.0, 1.0, "Coulomb friction per bar of p1 + p2 (braid friction)"),
-    # options, neutral at their defaults (the model above) and held there unless a config gives
-    # them a range (their default bounds have zero width)
-    Param("Fs", "N m", 1.0, "N m", 0.0, 0.0, 0.0, "static friction above the Coulomb friction (Stribeck)"),
-    Param("ws", "rad/s", 1.0, "rad/s", 0.1, 0.1, 0.1, "Stribeck velocity of the static friction Fs"),
-    Param("rex", "-", 1.0, "-", 1.0, 1.0, 1.0, "exhaust lag / fill lag of the regulator (1: one lag tau)"),
-    Param("dpmax", "bar/s", 1e5, "Pa/s", 0.0, 0.0, 0.0, "regulator rate limit |p'| <= dpmax (0: none)"),
-    Param("deps2", "-", 1.0, "-", 0.0, 0.0, 0.0, "extra contraction of muscle 2 (an asymmetric pair)"),
-    Param("zh", "deg", math.pi / 180, "rad", 1.0, 1.0, 1.0,
-          "pre-sliding angle of the Dahl friction (friction: dahl only)"),
-    Param("Kstop", "N m/rad", 1.0, "N m/rad", 0.0, 0.0, 0.0, "stiffness of a lower joint stop (0: none)"),
-    Param("theta_stop", "deg", math.pi / 180, "rad", 0.0, 0.0, 0.0, "angle of the lower joint stop"),
-    Param("pth", "bar", 1e5, "Pa", 0.0, 0.0, 0.0, "threshold pressure of the muscles: force from p - pth (0: none)"),
-    Param("rexdp", "-", 1.0, "-", 1.0, 1.0, 1.0,
-          "exhaust rate limit / fill rate limit of the regulator (1: one limit dpmax)"),
-))
+ELBOW_PARAMS = ParamSpec(
+    (
+        Param("J", "kg m^2", 1.0, "kg m^2", 0.0036, 1e-4, 0.1, "link inertia about the joint"),
+        Param("B", "N m s/rad", 1.0, "N m s/rad", 0.05, 0.0, 5.0, "viscous friction"),
+        Param("Fc", "N m", 1.0, "N m", 0.05, 0.0, 2.0, "Coulomb friction"),
+        Param("mgl", "N m", 1.0, "N m", 3.5, 0.0, 10.0, "gravity torque m g l"),
+        Param("offset", "deg", math.pi / 180, "rad", 0.0, -90.0, 90.0, "angle of the link's hanging rest"),
+        Param("tau", "s", 1.0, "s", 0.1, 0.005, 1.0, "pressure regulator lag"),
+        Param("r0", "mm", 1e-3, "m", 8.5, 4.0, 15.0, "initial muscle radius"),
+        Param("alpha0", "deg", math.pi / 180, "rad", 20.0, 10.0, 40.0, "initial braid angle"),
+        Param("k", "-", 1.0, "-", 1.25, 1.0, 2.0, "Tondu's correction factor (1: Chou-Hannaford)"),
+        Param("eps0", "-", 1.0, "-", 0.15, 0.0, 0.3, "initial contraction ratio at theta = 0"),
+        Param("l0", "mm", 1e-3, "m", 185.0, 100.0, 300.0, "muscle length at rest"),
+        Param("R", "mm", 1e-3, "m", 15.0, 5.0, 40.0, "pulley radius"),
+        Param("theta0", "deg", math.pi / 180, "rad", 0.0, -90.0, 90.0, "angle at which both muscles contract by eps0"),
+        Param("Fp", "N m/bar", 1e-5, "N m/Pa", 0.0, 0.0, 1.0, "Coulomb friction per bar of p1 + p2 (braid friction)"),
+        # options, neutral at their defaults (the model above) and held there unless a config gives
+        # them a range (their default bounds have zero width)
+        Param("Fs", "N m", 1.0, "N m", 0.0, 0.0, 0.0, "static friction above the Coulomb friction (Stribeck)"),
+        Param("ws", "rad/s", 1.0, "rad/s", 0.1, 0.1, 0.1, "Stribeck velocity of the static friction Fs"),
+        Param("rex", "-", 1.0, "-", 1.0, 1.0, 1.0, "exhaust lag / fill lag of the regulator (1: one lag tau)"),
+        Param("dpmax", "bar/s", 1e5, "Pa/s", 0.0, 0.0, 0.0, "regulator rate limit |p'| <= dpmax (0: none)"),
+        Param("deps2", "-", 1.0, "-", 0.0, 0.0, 0.0, "extra contraction of muscle 2 (an asymmetric pair)"),
+        Param(
+            "zh",
+            "deg",
+            math.pi / 180,
+            "rad",
+            1.0,
+            1.0,
+            1.0,
+            "pre-sliding angle of the Dahl friction (friction: dahl only)",
+        ),
+        Param("Kstop", "N m/rad", 1.0, "N m/rad", 0.0, 0.0, 0.0, "stiffness of a lower joint stop (0: none)"),
+        Param("theta_stop", "deg", math.pi / 180, "rad", 0.0, 0.0, 0.0, "angle of the lower joint stop"),
+        Param(
+            "pth", "bar", 1e5, "Pa", 0.0, 0.0, 0.0, "threshold pressure of the muscles: force from p - pth (0: none)"
+        ),
+        Param(
+            "rexdp",
+            "-",
+            1.0,
+            "-",
+            1.0,
+            1.0,
+            1.0,
+            "exhaust rate limit / fill rate limit of the regulator (1: one limit dpmax)",
+        ),
+    )
+)
 
 #: rows of the packed constants: the 24 parameters (SI, in ELBOW_PARAMS' order), then
 #: a = 3 / tan^2(alpha0), b = 1 / sin^2(alpha0), pi r0^2, omega_c and p_atm
-ELBOW_CONSTANTS = Layout.of("ElbowRows", (
-    "J", "BV", "FC", "MGL", "OFF", "TAU", "R0", "A0", "KT", "EPS0", "L0", "RP", "TH0", "FP", "FS", "WS", "REX",
-    "DPMAX", "DEPS2", "ZH", "KSTOP", "THSTOP", "PTH", "REXDP", "AA", "BB", "AREA", "WC", "PATM"))
-(J, BV, FC, MGL, OFF, TAU, R0, A0, KT, EPS0, L0, RP, TH0, FP, FS, WS, REX, DPMAX, DEPS2, ZH,
- KSTOP, THSTOP, PTH, REXDP, AA, BB, AREA, WC, PATM) = ELBOW_CONSTANTS
+ELBOW_CONSTANTS = Layout.of(
+    "ElbowRows",
+    (
+        "J",
+        "BV",
+        "FC",
+        "MGL",
+        "OFF",
+        "TAU",
+        "R0",
+        "A0",
+        "KT",
+        "EPS0",
+        "L0",
+        "RP",
+        "TH0",
+        "FP",
+        "FS",
+        "WS",
+        "REX",
+        "DPMAX",
+        "DEPS2",
+        "ZH",
+        "KSTOP",
+        "THSTOP",
+        "PTH",
+        "REXDP",
+        "AA",
+        "BB",
+        "AREA",
+        "WC",
+        "PATM",
+    ),
+)
+(
+    J,
+    BV,
+    FC,
+    MGL,
+    OFF,
+    TAU,
+    R0,
+    A0,
+    KT,
+    EPS0,
+    L0,
+    RP,
+    TH0,
+    FP,
+    FS,
+    WS,
+    REX,
+    DPMAX,
+    DEPS2,
+    ZH,
+    KSTOP,
+    THSTOP,
+    PTH,
+    REXDP,
+    AA,
+    BB,
+    AREA,
+    WC,
+    PATM,
+) = ELBOW_CONSTANTS
 N_CONSTS = len(ELBOW_CONSTANTS)
 N_PARAMS = len(ELBOW_PARAMS)
 
@@ -122,8 +210,9 @@ def muscle_torque(theta, p1, p2, c, w=None):
     contractions eps_1,2 = eps0 (+ deps2) +- R (theta - theta0) / l0."""
     e1 = col(c, EPS0, w) + col(c, RP, w) * (theta - col(c, TH0, w)) / col(c, L0, w)
     e2 = col(c, EPS0, w) + col(c, DEPS2, w) - col(c, RP, w) * (theta - col(c, TH0, w)) / col(c, L0, w)
-    return (col(c, RP, w) * (tondu_force(p1, e1, c, w) - tondu_force(p2, e2, c, w))
-            + col(c, KSTOP, w) * maximum(col(c, THSTOP, w) - theta, 0.0))
+    return col(c, RP, w) * (tondu_force(p1, e1, c, w) - tondu_force(p2, e2, c, w)) + col(c, KSTOP, w) * maximum(
+        col(c, THSTOP, w) - theta, 0.0
+    )
 
 
 @kernel
@@ -153,8 +242,11 @@ def elbow_dahl_derivative(x, u, c, dx, w):
     z = x[4, w]
     torque = muscle_torque(theta, x[2, w], x[3, w], c, w)
     vs = omega / c[WS, w]
-    friction = (c[BV, w] * omega + (c[FC, w] + c[FP, w] * (x[2, w] + x[3, w])) * z / c[ZH, w]
-                + c[FS, w] * np.exp(-vs * vs) * np.tanh(omega / c[WC, w]))
+    friction = (
+        c[BV, w] * omega
+        + (c[FC, w] + c[FP, w] * (x[2, w] + x[3, w])) * z / c[ZH, w]
+        + c[FS, w] * np.exp(-vs * vs) * np.tanh(omega / c[WC, w])
+    )
     dx[0, w] = omega
     dx[1, w] = (torque - friction - c[MGL, w] * np.sin(theta + c[OFF, w])) / c[J, w]
     dx[2, w] = regulator(u[0, w] - c[PATM, w], x[2, w], c, w)
@@ -165,8 +257,14 @@ def elbow_dahl_derivative(x, u, c, dx, w):
 @kernel
 def elbow_dahl_check(x, c, w):
     """Finite state within a turn either way, the friction state finite."""
-    return (np.isfinite(x[0, w]) & np.isfinite(x[1, w]) & np.isfinite(x[2, w]) & np.isfinite(x[3, w])
-            & np.isfinite(x[4, w]) & (np.abs(x[0, w]) < 2 * math.pi))
+    return (
+        np.isfinite(x[0, w])
+        & np.isfinite(x[1, w])
+        & np.isfinite(x[2, w])
+        & np.isfinite(x[3, w])
+        & np.isfinite(x[4, w])
+        & (np.abs(x[0, w]) < 2 * math.pi)
+    )
 
 
 @kernel
@@ -178,8 +276,13 @@ def elbow_output(x, c, y, w):
 @kernel
 def elbow_check(x, c, w):
     """Finite state within a turn either way."""
-    return (np.isfinite(x[0, w]) & np.isfinite(x[1, w]) & np.isfinite(x[2, w]) & np.isfinite(x[3, w])
-            & (np.abs(x[0, w]) < 2 * math.pi))
+    return (
+        np.isfinite(x[0, w])
+        & np.isfinite(x[1, w])
+        & np.isfinite(x[2, w])
+        & np.isfinite(x[3, w])
+        & (np.abs(x[0, w]) < 2 * math.pi)
+    )
 
 
 @dataclass(frozen=True)
@@ -216,10 +319,26 @@ class ElbowModel(Model):
         finite, J > 0, tau > 0, l0 > 0, 0 < alpha0 < 90 deg, non-negative frictions, ws > 0,
         rex > 0, dpmax >= 0, zh > 0, Kstop >= 0, pth >= 0, rexdp > 0."""
         th = as_population(theta_si, len(ELBOW_PARAMS))
-        valid = (np.all(np.isfinite(th), axis=1) & (th[:, J] > 0) & (th[:, TAU] > 0) & (th[:, L0] > 0)
-                 & (th[:, A0] > 0) & (th[:, A0] < math.pi / 2) & (th[:, BV] >= 0) & (th[:, FC] >= 0)
-                 & (th[:, FP] >= 0) & (th[:, R0] > 0) & (th[:, FS] >= 0) & (th[:, WS] > 0) & (th[:, REX] > 0)
-                 & (th[:, DPMAX] >= 0) & (th[:, ZH] > 0) & (th[:, KSTOP] >= 0) & (th[:, PTH] >= 0) & (th[:, REXDP] > 0))
+        valid = (
+            np.all(np.isfinite(th), axis=1)
+            & (th[:, J] > 0)
+            & (th[:, TAU] > 0)
+            & (th[:, L0] > 0)
+            & (th[:, A0] > 0)
+            & (th[:, A0] < math.pi / 2)
+            & (th[:, BV] >= 0)
+            & (th[:, FC] >= 0)
+            & (th[:, FP] >= 0)
+            & (th[:, R0] > 0)
+            & (th[:, FS] >= 0)
+            & (th[:, WS] > 0)
+            & (th[:, REX] > 0)
+            & (th[:, DPMAX] >= 0)
+            & (th[:, ZH] > 0)
+            & (th[:, KSTOP] >= 0)
+            & (th[:, PTH] >= 0)
+            & (th[:, REXDP] > 0)
+        )
         safe = np.where(valid[:, None], th, ELBOW_PARAMS.to_si(ELBOW_PARAMS.defaults)[None, :])
         c = np.empty((N_CONSTS, th.shape[0]))
         c[PATM] = self.p_atm
@@ -263,6 +382,7 @@ elbow_dahl_rhs, elbow_dahl_column_output, elbow_dahl_column_check = column_forms
 
 # ---------------------------------------------------------------- what the config layer knows of the joint
 
+
 class JointConstants(BaseModel):
     """Fixed constants of the pressure-regulated joint (``model: pam-joint``), user units."""
 
@@ -270,14 +390,19 @@ class JointConstants(BaseModel):
 
     p_atm_kPa: float = Field(101.3, gt=0, description="atmospheric pressure (kPa), subtracted from absolute commands")
     force_law: Literal["tondu", "chou-hannaford"] = Field(
-        "tondu", description="muscle force law: Tondu's, or Chou-Hannaford's (Tondu's with k = 1)")
-    dead_time_ms: float = Field(0.0, ge=0, description="regulator dead time (ms), applied to the commands, "
-                                                      "rounded to whole samples")
-    coulomb_velocity_rad_s: float = Field(0.1, gt=0, description="velocity scale of the smooth Coulomb "
-                                                                "friction Fc tanh(omega / this) (rad/s)")
+        "tondu", description="muscle force law: Tondu's, or Chou-Hannaford's (Tondu's with k = 1)"
+    )
+    dead_time_ms: float = Field(
+        0.0, ge=0, description="regulator dead time (ms), applied to the commands, rounded to whole samples"
+    )
+    coulomb_velocity_rad_s: float = Field(
+        0.1, gt=0, description="velocity scale of the smooth Coulomb friction Fc tanh(omega / this) (rad/s)"
+    )
     friction: Literal["coulomb", "dahl"] = Field(
-        "coulomb", description="Coulomb friction (Fc + Fp (p1 + p2)) as tanh(omega / omega_c), or as Dahl's "
-                               "friction with pre-sliding angle zh (a fifth state)")
+        "coulomb",
+        description="Coulomb friction (Fc + Fp (p1 + p2)) as tanh(omega / omega_c), or as Dahl's "
+        "friction with pre-sliding angle zh (a fifth state)",
+    )
 
     def model(self) -> ElbowModel:
         """The joint model with these constants (SI)."""
@@ -293,7 +418,7 @@ def _joint_experiment(cfg, exp, log, model):
     inputs, measured, used = by_name(cfg, exp, log, model)
     k = int(round(cfg.constants.dead_time_ms * 1e-3 / log.dt))
     if k > 0:
-        inputs = np.concatenate([np.repeat(inputs[:1], min(k, len(inputs)), axis=0), inputs[:-k]])[:len(inputs)]
+        inputs = np.concatenate([np.repeat(inputs[:1], min(k, len(inputs)), axis=0), inputs[:-k]])[: len(inputs)]
     return np.ascontiguousarray(inputs), measured, used
 
 
@@ -301,8 +426,9 @@ def _joint_check(cfg) -> None:
     if cfg.constants.force_law == "chou-hannaford":
         k = cfg.parameters.get("k")
         if k is not None and (k.fixed not in (None, 1.0) or k.lower is not None or k.upper is not None):
-            raise ValueError("parameters.k: force_law chou-hannaford fixes k at 1; remove the k settings "
-                             "or use force_law: tondu")
+            raise ValueError(
+                "parameters.k: force_law chou-hannaford fixes k at 1; remove the k settings or use force_law: tondu"
+            )
 
 
 def _joint_forced(cfg) -> dict[str, float]:
@@ -317,10 +443,16 @@ def _descriptor():
     from pamid.models.registry import ModelDescriptor
 
     return ModelDescriptor(
-        name="pam-joint", model_class=ElbowModel, constants=JointConstants,
+        name="pam-joint",
+        model_class=ElbowModel,
+        constants=JointConstants,
         summary="a pressure-regulated antagonistic PAM joint (the LAAS-CNRS elbow)",
-        report_units={"theta": ("rad", "deg")}, experiment=_joint_experiment, check_config=_joint_check,
-        forced=_joint_forced, closed_loop=_joint_closed_loop)
+        report_units={"theta": ("rad", "deg")},
+        experiment=_joint_experiment,
+        check_config=_joint_check,
+        forced=_joint_forced,
+        closed_loop=_joint_closed_loop,
+    )
 
 
 DESCRIPTOR = _descriptor()
@@ -354,8 +486,10 @@ def shape_factors(theta, c, w=None):
     e2 = col(c, EPS0, w) + col(c, DEPS2, w) - col(c, RP, w) * (theta - col(c, TH0, w)) / col(c, L0, w)
     g1 = 1.0 - col(c, KT, w) * e1
     g2 = 1.0 - col(c, KT, w) * e2
-    return (maximum(col(c, AA, w) * g1 * g1 - col(c, BB, w), 0.0),
-            maximum(col(c, AA, w) * g2 * g2 - col(c, BB, w), 0.0))
+    return (
+        maximum(col(c, AA, w) * g1 * g1 - col(c, BB, w), 0.0),
+        maximum(col(c, AA, w) * g2 * g2 - col(c, BB, w), 0.0),
+    )
 
 
 @inlined
@@ -379,8 +513,9 @@ def holding_command(theta: float, c: np.ndarray, p0: float, lo: float, hi: float
     from scipy.optimize import brentq
 
     def f(u):
-        return float(muscle_torque(theta, p0 + u * DP_PER_BAR, p0 - u * DP_PER_BAR, c)
-                     - c[MGL] * math.sin(theta + c[OFF]))
+        return float(
+            muscle_torque(theta, p0 + u * DP_PER_BAR, p0 - u * DP_PER_BAR, c) - c[MGL] * math.sin(theta + c[OFF])
+        )
 
     a, b = f(lo), f(hi)
     if not (np.isfinite(a) and np.isfinite(b)) or a * b > 0:
@@ -443,16 +578,22 @@ class JointPlantConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
     parameters: dict[str, float] | Path = Field(
-        default_factory=dict, description="the joint's parameters: a parameter file (params.yaml of pamid identify, "
-                                          "relative to the config's folder) or {name: value} in the model's units; "
-                                          "default: the model's defaults")
-    mismatch_percent: dict[str, float] = Field(default_factory=dict,
-                                               description="plant = nominal * (1 + pct/100); "
-                                                           "the controller keeps the nominal")
-    mean_pressure_bar: float = Field(2.1, gt=0, description="co-contraction: the mean gauge pressure p0 of both "
-                                                            "muscles (bar); the logs hold p1 + p2 = 4.2 bar")
-    regulator_bar: tuple[float, float] = Field((0.0, 4.0), description="the regulators' range, gauge (bar): the "
-                                                                       "commands are clipped to it")
+        default_factory=dict,
+        description="the joint's parameters: a parameter file (params.yaml of pamid identify, "
+        "relative to the config's folder) or {name: value} in the model's units; "
+        "default: the model's defaults",
+    )
+    mismatch_percent: dict[str, float] = Field(
+        default_factory=dict, description="plant = nominal * (1 + pct/100); the controller keeps the nominal"
+    )
+    mean_pressure_bar: float = Field(
+        2.1,
+        gt=0,
+        description="co-contraction: the mean gauge pressure p0 of both muscles (bar); the logs hold p1 + p2 = 4.2 bar",
+    )
+    regulator_bar: tuple[float, float] = Field(
+        (0.0, 4.0), description="the regulators' range, gauge (bar): the commands are clipped to it"
+    )
 
     @field_validator("mismatch_percent")
     @classmethod
@@ -468,8 +609,9 @@ class JointPlantConfig(BaseModel):
     def _range(self) -> JointPlantConfig:
         lo, hi = self.regulator_bar
         if not lo < self.mean_pressure_bar < hi:
-            raise ValueError(f"mean_pressure_bar {self.mean_pressure_bar:g} must lie inside "
-                             f"regulator_bar [{lo:g}, {hi:g}]")
+            raise ValueError(
+                f"mean_pressure_bar {self.mean_pressure_bar:g} must lie inside regulator_bar [{lo:g}, {hi:g}]"
+            )
         return self
 
 
@@ -479,8 +621,11 @@ def _check_names(v: dict) -> dict:
     for name in v:
         if name not in ELBOW_PARAMS.names:
             close = difflib.get_close_matches(name, ELBOW_PARAMS.names, n=1)
-            raise ValueError(f"unknown parameter {name!r}; " + (f"did you mean {close[0]!r}? " if close else "")
-                             + f"known (pam-joint): {', '.join(ELBOW_PARAMS.names)}")
+            raise ValueError(
+                f"unknown parameter {name!r}; "
+                + (f"did you mean {close[0]!r}? " if close else "")
+                + f"known (pam-joint): {', '.join(ELBOW_PARAMS.names)}"
+            )
     return v
 
 
@@ -493,8 +638,11 @@ def joint_scenarios(cfg) -> list:
 
     src = f"{cfg.source}: " if cfg.source else ""
     if cfg.constants.dead_time_ms > 0:
-        raise ConfigError("the closed loop does not model the regulator dead time",
-                          where=f"{src}constants.dead_time_ms", hint="set it to 0")
+        raise ConfigError(
+            "the closed loop does not model the regulator dead time",
+            where=f"{src}constants.dead_time_ms",
+            hint="set it to 0",
+        )
     model = cfg.build_model()
     spec = model.params
     pc = cfg.plant
@@ -511,16 +659,25 @@ def joint_scenarios(cfg) -> list:
         raise ConfigError("the plant parameters are physically invalid", where=f"{src}plant")
     c_ctrl, ok = model.pack(spec.to_si(ctrl_vals)[None, :])
     if not ok[0]:
-        raise ConfigError("the controller's model parameters are physically invalid",
-                          where=f"{src}controller.model_parameters")
+        raise ConfigError(
+            "the controller's model parameters are physically invalid", where=f"{src}controller.model_parameters"
+        )
     c = c_plant[:, 0]
     p0 = pc.mean_pressure_bar * 1e5
     plo, phi = (v * 1e5 for v in pc.regulator_bar)
     hi = 2.0 * min(p0 - plo, phi - p0) / 1e5  # bar of differential pressure: both commands inside the range
     ts, substeps = timing(cfg)
     counts = cfg.sensors.encoder_counts_per_rev
-    prm = np.array([2.0 * math.pi / counts if counts else 0.0, 1.0 if cfg.sensors.velocity == "difference" else 0.0,
-                    p0, DP_PER_BAR, plo, phi])
+    prm = np.array(
+        [
+            2.0 * math.pi / counts if counts else 0.0,
+            1.0 if cfg.sensors.velocity == "difference" else 0.0,
+            p0,
+            DP_PER_BAR,
+            plo,
+            phi,
+        ]
+    )
     ch = np.concatenate([c_ctrl[:, 0], [p0, 1.0 if isinstance(model, ElbowDahlModel) else 0.0]])
     adapter = joint_closed_loop()
     out = []
@@ -533,25 +690,41 @@ def joint_scenarios(cfg) -> list:
             raise ConfigError(exc.what, where=where, hint=exc.hint) from None
         for th in (float(jet[0].min()), float(jet[0].max())):
             if holding_command(th, c, p0, -hi, hi) is None:
-                raise ConfigError(f"the joint cannot be held at {math.degrees(th):.1f} deg with the mean pressure "
-                                  f"{pc.mean_pressure_bar:g} bar inside the regulators' range "
-                                  f"[{pc.regulator_bar[0]:g}, {pc.regulator_bar[1]:g}] bar", where=where,
-                                  hint="change the reference's offset or amplitude (and its unit), "
-                                       "or plant.mean_pressure_bar")
+                raise ConfigError(
+                    f"the joint cannot be held at {math.degrees(th):.1f} deg with the mean pressure "
+                    f"{pc.mean_pressure_bar:g} bar inside the regulators' range "
+                    f"[{pc.regulator_bar[0]:g}, {pc.regulator_bar[1]:g}] bar",
+                    where=where,
+                    hint="change the reference's offset or amplitude (and its unit), or plant.mean_pressure_bar",
+                )
         on = cfg.simulation.start_on_reference
         theta0 = float(jet[0, 0]) if on else 0.0
         hold = holding_command(theta0, c, p0, -hi, hi)
         if hold is None:
-            raise ConfigError(f"the joint cannot be held at its initial angle {math.degrees(theta0):.1f} deg",
-                              where=f"{src}simulation.start_on_reference", hint="start on the reference")
+            raise ConfigError(
+                f"the joint cannot be held at its initial angle {math.degrees(theta0):.1f} deg",
+                where=f"{src}simulation.start_on_reference",
+                hint="start on the reference",
+            )
         x0 = np.zeros(model.n_states)  # at rest on its holding pressures (and no pre-sliding)
         x0[:4] = (theta0, float(jet[1, 0]) if on else 0.0, p0 + hold * DP_PER_BAR, p0 - hold * DP_PER_BAR)
         rng = np.random.default_rng([cfg.seed, index])
         sigma = cfg.sensors.pressure_noise_kPa * 1e3
         noise = rng.normal(0.0, sigma, size=(t.size, 2)) if sigma > 0 else np.zeros((t.size, 2))
-        inp = PlantInputs(adapter=adapter, model_class=type(model), ref=np.ascontiguousarray(jet.T), x0=x0, c_plant=c,
-                          c_ctrl=ch, ts=ts, substeps=substeps, signals=noise, params=prm, command_range=(-hi, hi),
-                          hold=hold)
+        inp = PlantInputs(
+            adapter=adapter,
+            model_class=type(model),
+            ref=np.ascontiguousarray(jet.T),
+            x0=x0,
+            c_plant=c,
+            c_ctrl=ch,
+            ts=ts,
+            substeps=substeps,
+            signals=noise,
+            params=prm,
+            command_range=(-hi, hi),
+            hold=hold,
+        )
         out.append(Scenario(sc.name, t, inp, sc.weight, {}))
     return out
 
@@ -562,12 +735,24 @@ def joint_report(scenario, r) -> tuple[dict, dict]:
     gauge)."""
     tr = r.traces[:, :, 0]
     p1, p2 = tr[:, 4] / 1e5, tr[:, 5] / 1e5
-    entry = {"pressure_bar": {"p1_min": float(np.nanmin(p1)), "p1_max": float(np.nanmax(p1)),
-                              "p2_min": float(np.nanmin(p2)), "p2_max": float(np.nanmax(p2))},
-             "command_variation_bar": float(np.nanmean(np.abs(np.diff(tr[:, 1])))) if len(tr) > 1 else 0.0}
-    cols = {"theta_ref_deg": np.degrees(scenario.inputs.ref[:, 0]), "theta_deg": np.degrees(tr[:, 0]),
-            "dp_cmd_bar": tr[:, 1], "p1_cmd_bar": tr[:, 2] / 1e5, "p2_cmd_bar": tr[:, 3] / 1e5,
-            "p1_bar": p1, "p2_bar": p2}
+    entry = {
+        "pressure_bar": {
+            "p1_min": float(np.nanmin(p1)),
+            "p1_max": float(np.nanmax(p1)),
+            "p2_min": float(np.nanmin(p2)),
+            "p2_max": float(np.nanmax(p2)),
+        },
+        "command_variation_bar": float(np.nanmean(np.abs(np.diff(tr[:, 1])))) if len(tr) > 1 else 0.0,
+    }
+    cols = {
+        "theta_ref_deg": np.degrees(scenario.inputs.ref[:, 0]),
+        "theta_deg": np.degrees(tr[:, 0]),
+        "dp_cmd_bar": tr[:, 1],
+        "p1_cmd_bar": tr[:, 2] / 1e5,
+        "p2_cmd_bar": tr[:, 3] / 1e5,
+        "p1_bar": p1,
+        "p2_bar": p2,
+    }
     return entry, cols
 
 
@@ -575,14 +760,20 @@ def joint_envelope_signals(scenario, frame) -> dict:
     """What a scenario asks of the joint, by the model's names (SI), from its trace columns: the
     angle reference and the regulators' pressure commands as applied (absolute)."""
     p_atm = float(scenario.inputs.c_plant[PATM])
-    return {"theta": np.radians(np.asarray(frame["theta_ref_deg"], dtype=float)),
-            "p1_cmd": np.asarray(frame["p1_cmd_bar"], dtype=float) * 1e5 + p_atm,
-            "p2_cmd": np.asarray(frame["p2_cmd_bar"], dtype=float) * 1e5 + p_atm}
+    return {
+        "theta": np.radians(np.asarray(frame["theta_ref_deg"], dtype=float)),
+        "p1_cmd": np.asarray(frame["p1_cmd_bar"], dtype=float) * 1e5 + p_atm,
+        "p2_cmd": np.asarray(frame["p2_cmd_bar"], dtype=float) * 1e5 + p_atm,
+    }
 
 
 def _joint_panels(df) -> list:
-    return [("pressure [bar gauge]", [("p1_cmd_bar", "p1 command"), ("p1_bar", "p1"), ("p2_cmd_bar", "p2 command"),
-                                      ("p2_bar", "p2")])]
+    return [
+        (
+            "pressure [bar gauge]",
+            [("p1_cmd_bar", "p1 command"), ("p1_bar", "p1"), ("p2_cmd_bar", "p2 command"), ("p2_bar", "p2")],
+        )
+    ]
 
 
 #: the joint's controllers: gains (in the law's order), units, defaults and tuning bounds
@@ -595,16 +786,35 @@ def _joint_controllers():
         # error (times pi/180 per deg with error_unit: deg). The defaults are a stable loop that
         # never saturates on configs/elbow-pid.yaml; the integral gain needs to be large (the
         # holding pressure changes with the angle, by about 2.6 bar from 30 to 70 deg)
-        "pid": ControllerSpec("pid", ("kp", "ki", "kd", "tf"), ("bar/rad", "bar/(rad s)", "bar s/rad", "s"),
-                              (4.0, 16.0, 0.4, 0.01), (0.0, 0.0, 0.0, 0.002), (40.0, 200.0, 5.0, 0.2), laws.pid),
-        "pid-standard": ControllerSpec("pid-standard", ("Kc", "Ti", "Td", "N"), ("bar/rad", "s", "s", "-"),
-                                       (4.0, 0.25, 0.1, 10.0), (0.0, 0.01, 0.0, 2.0), (40.0, 100.0, 0.5, 100.0),
-                                       laws.pid),
+        "pid": ControllerSpec(
+            "pid",
+            ("kp", "ki", "kd", "tf"),
+            ("bar/rad", "bar/(rad s)", "bar s/rad", "s"),
+            (4.0, 16.0, 0.4, 0.01),
+            (0.0, 0.0, 0.0, 0.002),
+            (40.0, 200.0, 5.0, 0.2),
+            laws.pid,
+        ),
+        "pid-standard": ControllerSpec(
+            "pid-standard",
+            ("Kc", "Ti", "Td", "N"),
+            ("bar/rad", "s", "s", "-"),
+            (4.0, 0.25, 0.1, 10.0),
+            (0.0, 0.01, 0.0, 2.0),
+            (40.0, 100.0, 0.5, 100.0),
+            laws.pid,
+        ),
         # sliding mode on s = e' + lambda e with the controller's own joint model (laws.joint_smc);
         # the defaults are a stable loop on configs/elbow-smc.yaml, the bounds wide
-        "smc": ControllerSpec("smc", ("lambda", "G", "phi", "lead"), ("1/s", "rad/s^2", "rad/s", "s"),
-                              (10.0, 20.0, 2.0, 0.15), (0.0, 0.0, 0.0, 0.0), (100.0, 1000.0, 20.0, 0.5),
-                              laws.joint_smc),
+        "smc": ControllerSpec(
+            "smc",
+            ("lambda", "G", "phi", "lead"),
+            ("1/s", "rad/s^2", "rad/s", "s"),
+            (10.0, 20.0, 2.0, 0.15),
+            (0.0, 0.0, 0.0, 0.0),
+            (100.0, 1000.0, 20.0, 0.5),
+            laws.joint_smc,
+        ),
     }
 
 
@@ -617,15 +827,33 @@ def joint_closed_loop():
     if not _JOINT_ADAPTER:
         from pamid.control.adapter import ClosedLoopAdapter
 
-        _JOINT_ADAPTER.append(ClosedLoopAdapter(
-            name="the pressure-regulated joint", tracked="theta", tracked_state=0, n_sensors=4,
-            start=joint_loop_start, measure=joint_loop_measure, sense=joint_loop_sense, actuate=joint_loop_actuate,
-            trace=joint_loop_trace, n_memory=1, n_scratch=1, metric_names=("sse", "max"),
-            trace_rows=("theta", "dp_cmd", "p1_cmd", "p2_cmd", "p1", "p2"),
-            command="dp_cmd_bar", command_unit="bar", command_label="p1 - p2 command [bar]",
-            controllers=_joint_controllers(), default_controller="pid", plant_schema=JointPlantConfig,
-            scenarios=joint_scenarios, report=joint_report, plot_panels=_joint_panels,
-            envelope_signals=joint_envelope_signals,
-            summary_columns=(("command variation [bar]", "command_variation_bar", None),),
-            stability_hint="check the reference's amplitude, offset and unit, and the gains"))
+        _JOINT_ADAPTER.append(
+            ClosedLoopAdapter(
+                name="the pressure-regulated joint",
+                tracked="theta",
+                tracked_state=0,
+                n_sensors=4,
+                start=joint_loop_start,
+                measure=joint_loop_measure,
+                sense=joint_loop_sense,
+                actuate=joint_loop_actuate,
+                trace=joint_loop_trace,
+                n_memory=1,
+                n_scratch=1,
+                metric_names=("sse", "max"),
+                trace_rows=("theta", "dp_cmd", "p1_cmd", "p2_cmd", "p1", "p2"),
+                command="dp_cmd_bar",
+                command_unit="bar",
+                command_label="p1 - p2 command [bar]",
+                controllers=_joint_controllers(),
+                default_controller="pid",
+                plant_schema=JointPlantConfig,
+                scenarios=joint_scenarios,
+                report=joint_report,
+                plot_panels=_joint_panels,
+                envelope_signals=joint_envelope_signals,
+                summary_columns=(("command variation [bar]", "command_variation_bar", None),),
+                stability_hint="check the reference's amplitude, offset and unit, and the gains",
+            )
+        )
     return _JOINT_ADAPTER[0]

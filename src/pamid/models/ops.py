@@ -120,6 +120,7 @@ def _select(typingctx, cond, a, b):
         x = context.cast(builder, x, a, out)
         y = context.cast(builder, y, b, out)
         return builder.select(c, x, y)
+
     return out(cond, a, b), codegen
 
 
@@ -165,11 +166,14 @@ def col(c, k, w):
 @overload(col, inline="always")
 def _col_numba(c, k, w):
     if w is None or isinstance(w, (types.NoneType, types.Omitted)):
+
         def impl(c, k, w):  # pragma: no cover - compiled
             return c[k]
     else:
+
         def impl(c, k, w):  # pragma: no cover - compiled
             return c[k, w]
+
     return impl
 
 
@@ -201,6 +205,7 @@ def _wide_vectors(typingctx):
         # attribute is emitted verbatim in the function's definition
         set.add(builder.function.attributes, f'"prefer-vector-width"="{VECTOR_BITS}"')
         return context.get_dummy_value()
+
     return types.none(), codegen
 
 

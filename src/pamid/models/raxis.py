@@ -60,12 +60,20 @@ from pamid.sim.status import Status
 if TYPE_CHECKING:
     from pamid.control.adapter import ClosedLoopAdapter
 
-__all__ = ["RAxis", "TwoAxisPlant", "arm_inertia_slope", "TwoAxisInputs", "arm_closed_loop", "arm_scenarios",
-           "arm_report"]
+__all__ = [
+    "RAxis",
+    "TwoAxisPlant",
+    "arm_inertia_slope",
+    "TwoAxisInputs",
+    "arm_closed_loop",
+    "arm_scenarios",
+    "arm_report",
+]
 
 #: rows of the two-axis plant's packed constants: the arm's, then the R axis's
-TWO_AXIS_CONSTANTS = extend_layout(ARM_CONSTANTS, "TwoAxisRows", (
-    "TAU2", "R2", "L02", "B2SQ", "KN2", "K2", "PRE2", "J2", "BV2", "PMAX2", "ACTIVE"))
+TWO_AXIS_CONSTANTS = extend_layout(
+    ARM_CONSTANTS, "TwoAxisRows", ("TAU2", "R2", "L02", "B2SQ", "KN2", "K2", "PRE2", "J2", "BV2", "PMAX2", "ACTIVE")
+)
 TAU2, R2, L02, B2SQ, KN2, K2, PRE2, J2, BV2, PMAX2, ACTIVE = TWO_AXIS_CONSTANTS[ARM_K:]
 N_CONSTS = len(TWO_AXIS_CONSTANTS)
 
@@ -112,7 +120,7 @@ class RAxis:
         n = float(muscle_turns(self.L0, self.D, self.b))
         kn = 1.0 / (4 * math.pi * n * n)
         length = self.L0 - self.lever * theta2
-        coef = (3 * length * length - self.b ** 2) * kn
+        coef = (3 * length * length - self.b**2) * kn
         if coef <= 0:
             raise ValueError(f"theta2 = {math.degrees(theta2):.1f} deg is beyond the muscle's contraction")
         return p_atm + (self.stiffness * theta2 + self.preload) / (self.lever * coef)
@@ -184,8 +192,12 @@ def two_axis_output(x, c, y, w):
 @kernel
 def two_axis_check(x, c, w):
     """The arm's check plus a finite, positive R-axis state."""
-    return (arm_state_ok(x[0, w], x[1, w], x[2, w], x[3, w], c, w) & np.isfinite(x[4, w]) & np.isfinite(x[5, w])
-            & (x[6, w] > 0.0))
+    return (
+        arm_state_ok(x[0, w], x[1, w], x[2, w], x[3, w], c, w)
+        & np.isfinite(x[4, w])
+        & np.isfinite(x[5, w])
+        & (x[6, w] > 0.0)
+    )
 
 
 @dataclass(frozen=True)
@@ -216,7 +228,7 @@ class TwoAxisPlant(Model):
         turns = float(muscle_turns(ra.L0, ra.D, ra.b))
         c = np.empty((N_CONSTS, n))
         c[:ARM_K] = c_arm
-        c[TAU2], c[R2], c[L02], c[B2SQ] = ra.tau, ra.lever, ra.L0, ra.b ** 2
+        c[TAU2], c[R2], c[L02], c[B2SQ] = ra.tau, ra.lever, ra.L0, ra.b**2
         c[KN2] = 1.0 / (4.0 * math.pi * turns * turns)
         c[K2], c[PRE2], c[J2], c[BV2] = ra.stiffness, ra.preload, ra.inertia, ra.damping
         c[PMAX2] = ra.p_max_gauge
@@ -233,8 +245,10 @@ class TwoAxisPlant(Model):
         x0[3] = y0["p_b"]
         x0[4] = y0.get("theta2", 0.0)
         x0[5] = dy0.get("theta2", 0.0)
-        x0[6] = y0.get("p2", self.raxis.pressure_for(float(np.mean(x0[4])), self.arm.p_atm)
-                       if np.mean(x0[4]) > 0 else self.arm.p_atm)
+        x0[6] = y0.get(
+            "p2",
+            self.raxis.pressure_for(float(np.mean(x0[4])), self.arm.p_atm) if np.mean(x0[4]) > 0 else self.arm.p_atm,
+        )
         return x0
 
 
@@ -411,9 +425,20 @@ class TwoAxisInputs:
             from pamid.models.arm_hardware import HardwarePlant, hardware_closed_loop
 
             adapter, model_class = hardware_closed_loop(), HardwarePlant
-        return PlantInputs(adapter=adapter, model_class=model_class, ref=ref1, x0=np.asarray(self.x0, float),
-                           c_plant=np.asarray(self.c_plant, float), c_ctrl=np.asarray(self.c_ctrl, float), ts=self.ts,
-                           substeps=self.substeps, signals=sig, params=prm, command_range=(-1.0, 1.0), hold=0.0)
+        return PlantInputs(
+            adapter=adapter,
+            model_class=model_class,
+            ref=ref1,
+            x0=np.asarray(self.x0, float),
+            c_plant=np.asarray(self.c_plant, float),
+            c_ctrl=np.asarray(self.c_ctrl, float),
+            ts=self.ts,
+            substeps=self.substeps,
+            signals=sig,
+            params=prm,
+            command_range=(-1.0, 1.0),
+            hold=0.0,
+        )
 
 
 def _reference(rc, t, l2, l3):
@@ -422,8 +447,15 @@ def _reference(rc, t, l2, l3):
 
     if rc.kind != "circle":
         return reference_jet(rc, t), None, None
-    return refs.circle(t, (rc.centre_mm[0] * 1e-3, rc.centre_mm[1] * 1e-3), rc.radius_mm * 1e-3,
-                       rc.period_s, math.radians(rc.phase_deg), l2, l3)
+    return refs.circle(
+        t,
+        (rc.centre_mm[0] * 1e-3, rc.centre_mm[1] * 1e-3),
+        rc.radius_mm * 1e-3,
+        rc.period_s,
+        math.radians(rc.phase_deg),
+        l2,
+        l3,
+    )
 
 
 def arm_scenarios(cfg) -> list:
@@ -437,9 +469,15 @@ def arm_scenarios(cfg) -> list:
     arm: ArmModel = cfg.constants.model()
     ra = cfg.plant.raxis
     hw = cfg.plant.hardware
-    raxis = RAxis(tau=ra.tau_s, p_max_gauge=ra.p_max_bar * 1e5, lever=ra.lever_mm * 1e-3,
-                  stiffness=ra.stiffness_Nm_per_rad, preload=ra.preload_Nm, inertia=ra.inertia_kgm2,
-                  damping=ra.damping_Nms_per_rad)
+    raxis = RAxis(
+        tau=ra.tau_s,
+        p_max_gauge=ra.p_max_bar * 1e5,
+        lever=ra.lever_mm * 1e-3,
+        stiffness=ra.stiffness_Nm_per_rad,
+        preload=ra.preload_Nm,
+        inertia=ra.inertia_kgm2,
+        damping=ra.damping_Nms_per_rad,
+    )
     given = cfg.plant.parameters
     if not isinstance(given, dict):
         from pamid.api import load_params
@@ -452,8 +490,9 @@ def arm_scenarios(cfg) -> list:
     ctrl_vals = ARM_PARAMS.from_dict(cfg.controller.model_parameters, base=nominal)
     c_ctrl, ok = replace(arm, payload=0.0).pack(ARM_PARAMS.to_si(ctrl_vals)[None, :])
     if not ok[0]:
-        raise ConfigError("the controller's model parameters are physically invalid",
-                          where="controller.model_parameters")
+        raise ConfigError(
+            "the controller's model parameters are physically invalid", where="controller.model_parameters"
+        )
     sim = cfg.simulation
     ts, substeps = timing(cfg)
     t2 = cfg.theta2_controller
@@ -465,8 +504,9 @@ def arm_scenarios(cfg) -> list:
         try:
             ref1, ref2, xy = _reference(sc.reference, t, arm.link2, arm.link3)
         except ConfigError as exc:
-            raise ConfigError(exc.what, where=f"{cfg.source}: scenarios[{index}].reference ({sc.name})",
-                              hint=exc.hint) from None
+            raise ConfigError(
+                exc.what, where=f"{cfg.source}: scenarios[{index}].reference ({sc.name})", hint=exc.hint
+            ) from None
         two_axis = ref2 is not None
         if ref2 is None:
             ref2 = refs.step(t, [], [], initial=math.radians(sc.theta2_deg))
@@ -474,12 +514,23 @@ def arm_scenarios(cfg) -> list:
         if hw.enabled:
             from pamid.models.arm_hardware import Hardware, HardwarePlant
 
-            plant = HardwarePlant(arm=plant.arm, raxis=raxis, hardware=Hardware(
-                valve_tau=hw.valve_tau_ms * 1e-3, delay=hw.response_time_ms * 1e-3, arm_friction=hw.arm_friction_Nm,
-                braid_friction=hw.braid_friction, friction_velocity=math.radians(hw.friction_velocity_deg_s)))
+            plant = HardwarePlant(
+                arm=plant.arm,
+                raxis=raxis,
+                hardware=Hardware(
+                    valve_tau=hw.valve_tau_ms * 1e-3,
+                    delay=hw.response_time_ms * 1e-3,
+                    arm_friction=hw.arm_friction_Nm,
+                    braid_friction=hw.braid_friction,
+                    friction_velocity=math.radians(hw.friction_velocity_deg_s),
+                ),
+            )
             if hw.response_time_ms * 1e-3 >= ts:
-                raise ConfigError(f"the controller's response time {hw.response_time_ms:g} ms must be shorter than "
-                                  f"the sample time {ts * 1e3:g} ms", where="plant.hardware.response_time_ms")
+                raise ConfigError(
+                    f"the controller's response time {hw.response_time_ms:g} ms must be shorter than "
+                    f"the sample time {ts * 1e3:g} ms",
+                    where="plant.hardware.response_time_ms",
+                )
             c_plant, ok = plant.pack(ARM_PARAMS.to_si(plant_vals)[None, :], active=two_axis, step=ts / substeps)
         else:
             c_plant, ok = plant.pack(ARM_PARAMS.to_si(plant_vals)[None, :], active=two_axis)
@@ -489,26 +540,48 @@ def arm_scenarios(cfg) -> list:
         th2_0 = float(ref2[0, 0])
         p2_0 = raxis.pressure_for(th2_0, arm.p_atm) if two_axis else arm.p_atm
         g2 = np.array(g2_base + [(p2_0 - arm.p_atm) / 1e5])  # the theta2 PID starts at the holding pressure
-        x0 = np.array([ref1[0, 0] if on else 0.0, ref1[1, 0] if on else 0.0,
-                       sim.initial_pressure_kPa[0] * 1e3, sim.initial_pressure_kPa[1] * 1e3,
-                       th2_0, ref2[1, 0] if (on and two_axis) else 0.0, p2_0])
+        x0 = np.array(
+            [
+                ref1[0, 0] if on else 0.0,
+                ref1[1, 0] if on else 0.0,
+                sim.initial_pressure_kPa[0] * 1e3,
+                sim.initial_pressure_kPa[1] * 1e3,
+                th2_0,
+                ref2[1, 0] if (on and two_axis) else 0.0,
+                p2_0,
+            ]
+        )
         if hw.enabled:
             x0 = np.concatenate([x0, [0.0, 0.0]])  # the valve at neutral, the clock at the sample
         rng = np.random.default_rng([cfg.seed, index])
-        noise = rng.normal(0.0, cfg.sensors.pressure_noise_kPa * 1e3, size=(t.size, 2)) \
-            if cfg.sensors.pressure_noise_kPa > 0 else None
+        noise = (
+            rng.normal(0.0, cfg.sensors.pressure_noise_kPa * 1e3, size=(t.size, 2))
+            if cfg.sensors.pressure_noise_kPa > 0
+            else None
+        )
         counts = cfg.sensors.encoder_counts_per_rev
         q = 2.0 * math.pi / counts if counts else 0.0
         circ = None
         if sc.reference.kind == "circle":
             rc = sc.reference
             circ = (rc.centre_mm[0] * 1e-3, rc.centre_mm[1] * 1e-3, rc.radius_mm * 1e-3)
-        inp = TwoAxisInputs(ref1=np.ascontiguousarray(ref1.T), ref2=np.ascontiguousarray(ref2.T), x0=x0,
-                            c_plant=c_plant[:, 0], c_ctrl=c_ctrl[:, 0], g2=g2, ts=ts, substeps=substeps,
-                            quantum1=q, quantum2=q if two_axis else 0.0, pressure_noise=noise,
-                            velocity=1 if cfg.sensors.velocity == "difference" else 0,
-                            tau_load=np.full(t.size, sc.tau_load_Nm),
-                            circle=np.array([1.0, *circ, 0.0]) if circ else None, hardware=hw.enabled)
+        inp = TwoAxisInputs(
+            ref1=np.ascontiguousarray(ref1.T),
+            ref2=np.ascontiguousarray(ref2.T),
+            x0=x0,
+            c_plant=c_plant[:, 0],
+            c_ctrl=c_ctrl[:, 0],
+            g2=g2,
+            ts=ts,
+            substeps=substeps,
+            quantum1=q,
+            quantum2=q if two_axis else 0.0,
+            pressure_noise=noise,
+            velocity=1 if cfg.sensors.velocity == "difference" else 0,
+            tau_load=np.full(t.size, sc.tau_load_Nm),
+            circle=np.array([1.0, *circ, 0.0]) if circ else None,
+            hardware=hw.enabled,
+        )
         info = {"two_axis": two_axis, "circle": circ, "xy_ref": xy, "ref2": np.ascontiguousarray(ref2.T)}
         out.append(Scenario(sc.name, t, inp.plant_inputs(), sc.weight, info))
     return out
@@ -522,17 +595,27 @@ def arm_report(scenario, r) -> tuple[dict, dict]:
     m = r.metrics[:, 0]
     entry = {}
     if info["two_axis"]:
-        entry["theta2"] = {"rmse_deg": float(np.degrees(r.rmse("sse2")[0])),
-                           "max_deg": float(np.degrees(m[3])) if ok else math.inf}
+        entry["theta2"] = {
+            "rmse_deg": float(np.degrees(r.rmse("sse2")[0])),
+            "max_deg": float(np.degrees(m[3])) if ok else math.inf,
+        }
     if info["circle"] is not None:
-        entry["contour"] = {"rmse_mm": float(r.rmse("sse_contour")[0] * 1e3),
-                            "max_mm": float(m[5] * 1e3) if ok else math.inf}
+        entry["contour"] = {
+            "rmse_mm": float(r.rmse("sse_contour")[0] * 1e3),
+            "max_mm": float(m[5] * 1e3) if ok else math.inf,
+        }
     tr = r.traces[:, :, 0]
     cols = {
-        "theta1_ref_deg": np.degrees(scenario.inputs.ref[:, 0]), "theta1_deg": np.degrees(tr[:, 0]),
-        "theta2_ref_deg": np.degrees(info["ref2"][:, 0]), "theta2_deg": np.degrees(tr[:, 1]),
-        "u_cmd": tr[:, 2], "p_a_kPa": tr[:, 3] / 1e3, "p_b_kPa": tr[:, 4] / 1e3, "p2_kPa": tr[:, 5] / 1e3,
-        "x_mm": tr[:, 6] * 1e3, "y_mm": tr[:, 7] * 1e3,
+        "theta1_ref_deg": np.degrees(scenario.inputs.ref[:, 0]),
+        "theta1_deg": np.degrees(tr[:, 0]),
+        "theta2_ref_deg": np.degrees(info["ref2"][:, 0]),
+        "theta2_deg": np.degrees(tr[:, 1]),
+        "u_cmd": tr[:, 2],
+        "p_a_kPa": tr[:, 3] / 1e3,
+        "p_b_kPa": tr[:, 4] / 1e3,
+        "p2_kPa": tr[:, 5] / 1e3,
+        "x_mm": tr[:, 6] * 1e3,
+        "y_mm": tr[:, 7] * 1e3,
     }
     if info["xy_ref"] is not None:
         cols["x_ref_mm"] = info["xy_ref"][0] * 1e3
@@ -544,12 +627,14 @@ def arm_envelope_signals(scenario, frame) -> dict:
     """What a scenario asks of the arm, by the model's names (SI), from its trace columns: the
     theta1 reference, the valve command and the theta2 configuration as applied, the load
     torque, the muscle pressures simulated (absolute)."""
-    return {"theta1": np.radians(np.asarray(frame["theta1_ref_deg"], dtype=float)),
-            "u_cmd": np.asarray(frame["u_cmd"], dtype=float),
-            "theta2": np.radians(np.asarray(frame["theta2_deg"], dtype=float)),
-            "tau_load": np.asarray(scenario.inputs.signals[:, SIG_TAU], dtype=float),
-            "p_a": np.asarray(frame["p_a_kPa"], dtype=float) * 1e3,
-            "p_b": np.asarray(frame["p_b_kPa"], dtype=float) * 1e3}
+    return {
+        "theta1": np.radians(np.asarray(frame["theta1_ref_deg"], dtype=float)),
+        "u_cmd": np.asarray(frame["u_cmd"], dtype=float),
+        "theta2": np.radians(np.asarray(frame["theta2_deg"], dtype=float)),
+        "tau_load": np.asarray(scenario.inputs.signals[:, SIG_TAU], dtype=float),
+        "p_a": np.asarray(frame["p_a_kPa"], dtype=float) * 1e3,
+        "p_b": np.asarray(frame["p_b_kPa"], dtype=float) * 1e3,
+    }
 
 
 def _arm_panels(df) -> list:
@@ -570,20 +655,46 @@ def arm_closed_loop():
         from pamid.control.gains import CONTROLLERS
         from pamid.io.control_config import PlantConfig
 
-        _ARM_ADAPTER.append(ClosedLoopAdapter(
-            name="the two-axis arm", tracked="theta1", tracked_state=0, n_sensors=5,
-            start=arm_loop_start, measure=arm_loop_measure, sense=arm_loop_sense, actuate=arm_loop_actuate,
-            trace=arm_loop_trace, n_memory=5, n_scratch=4, metric_names=("sse1", "max1"),
-            extra_metrics=("sse2", "max2", "sse_contour", "max_contour"),
-            trace_rows=("theta1", "theta2", "u_cmd", "p_a", "p_b", "p2", "x", "y"),
-            command="u_cmd", command_unit="-", command_label="u_cmd [-]",
-            controllers=CONTROLLERS, default_controller="hosmc", plant_schema=PlantConfig,
-            config_keys=("theta2_controller", "simulation.initial_pressure_kPa", "scenarios.theta2_deg",
-                         "scenarios.payload_kg", "scenarios.tau_load_Nm"),
-            scenarios=arm_scenarios, report=arm_report, envelope_signals=arm_envelope_signals,
-            summary_columns=(("theta2 RMSE [deg]", "theta2", "rmse_deg"), ("contour RMSE [mm]", "contour", "rmse_mm"),
-                             ("contour max [mm]", "contour", "max_mm")),
-            plot_panels=_arm_panels,
-            stability_hint="check the reference's amplitude and unit, the gains, and that theta1 stays within "
-                           "about +-15 deg"))
+        _ARM_ADAPTER.append(
+            ClosedLoopAdapter(
+                name="the two-axis arm",
+                tracked="theta1",
+                tracked_state=0,
+                n_sensors=5,
+                start=arm_loop_start,
+                measure=arm_loop_measure,
+                sense=arm_loop_sense,
+                actuate=arm_loop_actuate,
+                trace=arm_loop_trace,
+                n_memory=5,
+                n_scratch=4,
+                metric_names=("sse1", "max1"),
+                extra_metrics=("sse2", "max2", "sse_contour", "max_contour"),
+                trace_rows=("theta1", "theta2", "u_cmd", "p_a", "p_b", "p2", "x", "y"),
+                command="u_cmd",
+                command_unit="-",
+                command_label="u_cmd [-]",
+                controllers=CONTROLLERS,
+                default_controller="hosmc",
+                plant_schema=PlantConfig,
+                config_keys=(
+                    "theta2_controller",
+                    "simulation.initial_pressure_kPa",
+                    "scenarios.theta2_deg",
+                    "scenarios.payload_kg",
+                    "scenarios.tau_load_Nm",
+                ),
+                scenarios=arm_scenarios,
+                report=arm_report,
+                envelope_signals=arm_envelope_signals,
+                summary_columns=(
+                    ("theta2 RMSE [deg]", "theta2", "rmse_deg"),
+                    ("contour RMSE [mm]", "contour", "rmse_mm"),
+                    ("contour max [mm]", "contour", "max_mm"),
+                ),
+                plot_panels=_arm_panels,
+                stability_hint="check the reference's amplitude and unit, the gains, and that theta1 stays within "
+                "about +-15 deg",
+            )
+        )
     return _ARM_ADAPTER[0]

@@ -39,8 +39,18 @@ import numpy as np
 from pamid.errors import ModelError
 from pamid.models.base import Model, ParamSpec
 
-__all__ = ["ModelDescriptor", "describe", "builtin", "get", "names", "load_python_model", "resolve",
-           "check_model", "by_name", "ENTRY_POINT_GROUP"]
+__all__ = [
+    "ModelDescriptor",
+    "describe",
+    "builtin",
+    "get",
+    "names",
+    "load_python_model",
+    "resolve",
+    "check_model",
+    "by_name",
+    "ENTRY_POINT_GROUP",
+]
 
 ENTRY_POINT_GROUP = "pamid.models"
 
@@ -175,6 +185,7 @@ def by_name(cfg, exp, log, model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 # ---------------------------------------------------------------- descriptors of plain Model classes
 
+
 def _constants_schema(cls: type) -> type | None:
     """A pydantic schema of a Model dataclass's fields (unknown keys refused), or None."""
     if not dataclasses.is_dataclass(cls):
@@ -199,8 +210,11 @@ def _constants_schema(cls: type) -> type | None:
 def describe(cls: type, name: str | None = None, source: str = "built-in") -> ModelDescriptor:
     """A :class:`ModelDescriptor` for a :class:`Model` subclass that brings none of its own."""
     if not (isinstance(cls, type) and issubclass(cls, Model)):
-        raise ModelError(f"{getattr(cls, '__name__', cls)!r} is not a subclass of pamid.models.base.Model",
-                         where=source, hint="derive the model class from pamid.models.base.Model")
+        raise ModelError(
+            f"{getattr(cls, '__name__', cls)!r} is not a subclass of pamid.models.base.Model",
+            where=source,
+            hint="derive the model class from pamid.models.base.Model",
+        )
     quantities = dict(getattr(cls, "quantities", {}) or {})
     chosen = dict(getattr(cls, "report_units", {}) or {})
     report = {}
@@ -209,9 +223,14 @@ def describe(cls: type, name: str | None = None, source: str = "built-in") -> Mo
         accepted = _QUANTITY_UNITS.get(q, ("1",))
         first = chosen.get(out, accepted[0])
         report[out] = (first,) + tuple(u for u in accepted if u != first)
-    return ModelDescriptor(name=name or cls.name, model_class=cls,
-                           constants=_constants_schema(cls), summary=(cls.__doc__ or "").strip().split("\n")[0],
-                           report_units=report, source=source)
+    return ModelDescriptor(
+        name=name or cls.name,
+        model_class=cls,
+        constants=_constants_schema(cls),
+        summary=(cls.__doc__ or "").strip().split("\n")[0],
+        report_units=report,
+        source=source,
+    )
 
 
 # ---------------------------------------------------------------- the registry
@@ -232,9 +251,11 @@ def builtin() -> dict[str, ModelDescriptor]:
             try:
                 obj = ep.load()
             except Exception as exc:  # an installed plug-in that does not import
-                raise ModelError(f"the model plug-in {ep.name!r} ({ep.value}) does not load: {exc}",
-                                 where=f"entry point group {ENTRY_POINT_GROUP}",
-                                 hint="fix or uninstall the package that provides it") from None
+                raise ModelError(
+                    f"the model plug-in {ep.name!r} ({ep.value}) does not load: {exc}",
+                    where=f"entry point group {ENTRY_POINT_GROUP}",
+                    hint="fix or uninstall the package that provides it",
+                ) from None
             desc = obj if isinstance(obj, ModelDescriptor) else describe(obj, ep.name, f"entry point {ep.value}")
             found[ep.name] = dataclasses.replace(desc, name=ep.name)
         _BUILTIN = found
@@ -253,9 +274,12 @@ def get(name: str) -> ModelDescriptor:
         import difflib
 
         close = difflib.get_close_matches(name, list(found), n=1)
-        raise ModelError(f"unknown model {name!r}", where="model",
-                         hint=(f"did you mean {close[0]!r}? " if close else "")
-                         + f"known models: {', '.join(found)}; or {{python: file.py:ClassName}} for your own")
+        raise ModelError(
+            f"unknown model {name!r}",
+            where="model",
+            hint=(f"did you mean {close[0]!r}? " if close else "")
+            + f"known models: {', '.join(found)}; or {{python: file.py:ClassName}} for your own",
+        )
     return found[name]
 
 
@@ -270,8 +294,11 @@ def load_python_model(spec: str, base: Path | None = None) -> ModelDescriptor:
     class may be a :class:`Model` subclass or a :class:`ModelDescriptor` instance.
     """
     if not isinstance(spec, str) or ":" not in spec:
-        raise ModelError(f"a python model is given as 'path/to/file.py:ClassName', got {spec!r}",
-                         where="model.python", hint="e.g. model: {python: model.py:MuscleBench}")
+        raise ModelError(
+            f"a python model is given as 'path/to/file.py:ClassName', got {spec!r}",
+            where="model.python",
+            hint="e.g. model: {python: model.py:MuscleBench}",
+        )
     path_text, _, attr = spec.rpartition(":")
     path = Path(path_text).expanduser()
     if not path.is_absolute() and base is not None:
@@ -295,18 +322,23 @@ def load_python_model(spec: str, base: Path | None = None) -> ModelDescriptor:
         except Exception as exc:
             del sys.modules[mod_name]
             line = _user_line(exc, path)
-            raise ModelError(f"the model file does not import: {type(exc).__name__}: {exc}",
-                             where=f"{path}{line}", hint="fix the error in the model file") from None
+            raise ModelError(
+                f"the model file does not import: {type(exc).__name__}: {exc}",
+                where=f"{path}{line}",
+                hint="fix the error in the model file",
+            ) from None
     obj = getattr(module, attr, None)
     if obj is None:
         known = [n for n, v in vars(module).items() if isinstance(v, type) and issubclass(v, Model) and v is not Model]
-        raise ModelError(f"no {attr!r} in the model file", where=str(path),
-                         hint=f"model classes there: {', '.join(known) or 'none'}")
+        raise ModelError(
+            f"no {attr!r} in the model file", where=str(path), hint=f"model classes there: {', '.join(known) or 'none'}"
+        )
     if isinstance(obj, ModelDescriptor):
         desc = dataclasses.replace(obj, source=str(path))
     else:
-        desc = describe(obj, getattr(obj, "name", attr) if getattr(obj, "name", "model") != "model" else attr,
-                        source=str(path))
+        desc = describe(
+            obj, getattr(obj, "name", attr) if getattr(obj, "name", "model") != "model" else attr, source=str(path)
+        )
     check_model(desc)
     _LOADED[key] = desc
     return desc
@@ -341,6 +373,7 @@ def _user_line(exc: BaseException, path: Path) -> str:
 
 # ---------------------------------------------------------------- checking a model
 
+
 def _where(desc: ModelDescriptor, fn, exc: BaseException | None = None) -> str:
     """``FILE:LINE: function`` of a model function: the line that raised ``exc`` when it is in
     the function's file, else the function's first line."""
@@ -368,16 +401,20 @@ def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) ->
             raise ModelError(f"{cls.__name__}.{attr} must be a non-empty tuple of names, got {val!r}", where=src)
     for attr in ("derivative", "output", "check"):
         if not callable(getattr(cls, attr, None)):
-            raise ModelError(f"{cls.__name__} has no {attr}(...) kernel", where=src,
-                             hint="see docs/models.md for the lane-form kernels a model provides")
+            raise ModelError(
+                f"{cls.__name__} has no {attr}(...) kernel",
+                where=src,
+                hint="see docs/models.md for the lane-form kernels a model provides",
+            )
     try:
         model = desc.default_model()
         spec = model.params
     except ModelError:
         raise
     except Exception as exc:
-        raise ModelError(f"{cls.__name__} cannot be built with its default constants: {type(exc).__name__}: {exc}",
-                         where=src) from None
+        raise ModelError(
+            f"{cls.__name__} cannot be built with its default constants: {type(exc).__name__}: {exc}", where=src
+        ) from None
     if not isinstance(spec, ParamSpec):
         raise ModelError(f"{cls.__name__}.params must be a ParamSpec, got {type(spec).__name__}", where=src)
     S, U, Y = model.n_states, model.n_inputs, model.n_outputs
@@ -385,53 +422,77 @@ def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) ->
     try:
         c, valid = model.pack(theta)
     except Exception as exc:
-        raise ModelError(f"pack() failed at the default parameters: {type(exc).__name__}: {exc}",
-                         where=_where(desc, type(model).pack, exc)) from None
+        raise ModelError(
+            f"pack() failed at the default parameters: {type(exc).__name__}: {exc}",
+            where=_where(desc, type(model).pack, exc),
+        ) from None
     c = np.asarray(c, dtype=float)
     if c.ndim != 2 or c.shape[1] != 1 or np.shape(valid) != (1,):
-        raise ModelError(f"pack() must return constants (K, N) and validity (N,); for N = 1 it gave "
-                         f"{c.shape} and {np.shape(valid)}", where=_where(desc, type(model).pack))
+        raise ModelError(
+            f"pack() must return constants (K, N) and validity (N,); for N = 1 it gave {c.shape} and {np.shape(valid)}",
+            where=_where(desc, type(model).pack),
+        )
     at_log = y0 is not None
     y0 = dict(y0) if y0 is not None else {name: 0.0 for name in model.inputs + model.outputs}
     try:
         x0 = np.asarray(model.initial_state(y0, {}, c), dtype=float)
     except Exception as exc:
-        raise ModelError(f"initial_state() failed: {type(exc).__name__}: {exc}",
-                         where=_where(desc, type(model).initial_state, exc)) from None
+        raise ModelError(
+            f"initial_state() failed: {type(exc).__name__}: {exc}", where=_where(desc, type(model).initial_state, exc)
+        ) from None
     if x0.shape != (S, 1):
-        raise ModelError(f"initial_state() must return ({S}, N) for the {S} states {', '.join(model.states)}; "
-                         f"for N = 1 it gave {x0.shape}", where=_where(desc, type(model).initial_state))
+        raise ModelError(
+            f"initial_state() must return ({S}, N) for the {S} states {', '.join(model.states)}; "
+            f"for N = 1 it gave {x0.shape}",
+            where=_where(desc, type(model).initial_state),
+        )
     every = slice(None)
     u = np.array([[float(y0.get(name, 0.0))] for name in model.inputs]).reshape(U, 1)
     dx = np.full((S, 1), np.nan)
     y = np.full((Y, 1), np.nan)
-    for fn, args in ((cls.prepare, (u, c, every)), (cls.derivative, (x0.copy(), u, c, dx, every)),
-                     (cls.output, (x0.copy(), c, y, every)), (cls.check, (x0.copy(), c, every))):
+    for fn, args in (
+        (cls.prepare, (u, c, every)),
+        (cls.derivative, (x0.copy(), u, c, dx, every)),
+        (cls.output, (x0.copy(), c, y, every)),
+        (cls.check, (x0.copy(), c, every)),
+    ):
         try:
             with np.errstate(all="ignore"):
                 fn(*args)
         except IndexError as exc:
-            raise ModelError(f"index out of range ({exc}): the blocks are x ({S} states), u ({U} inputs), "
-                             f"c ({c.shape[0]} constants), y ({Y} outputs), indexed [row, w]",
-                             where=_where(desc, fn)) from None
+            raise ModelError(
+                f"index out of range ({exc}): the blocks are x ({S} states), u ({U} inputs), "
+                f"c ({c.shape[0]} constants), y ({Y} outputs), indexed [row, w]",
+                where=_where(desc, fn),
+            ) from None
         except Exception as exc:
-            raise ModelError(f"{type(exc).__name__}: {exc} (called in numpy form, w = slice(None))",
-                             where=_where(desc, fn, exc), hint="use numpy functions and pamid.models.ops helpers "
-                             "(where, maximum, clip) instead of if / min / max") from None
+            raise ModelError(
+                f"{type(exc).__name__}: {exc} (called in numpy form, w = slice(None))",
+                where=_where(desc, fn, exc),
+                hint="use numpy functions and pamid.models.ops helpers "
+                "(where, maximum, clip) instead of if / min / max",
+            ) from None
     if not at_log:
         return
     bad = [model.states[j] for j in range(S) if np.isnan(dx[j, 0])]
     if bad and bool(np.all(valid)):
-        raise ModelError(f"derivative gives NaN (or leaves unwritten) d{', d'.join(bad)}/dt at the default "
-                         "parameters and the first sample of the first log", where=_where(desc, cls.derivative),
-                         hint="write every dx[j, w]; guard divisions and roots that fail at that state")
+        raise ModelError(
+            f"derivative gives NaN (or leaves unwritten) d{', d'.join(bad)}/dt at the default "
+            "parameters and the first sample of the first log",
+            where=_where(desc, cls.derivative),
+            hint="write every dx[j, w]; guard divisions and roots that fail at that state",
+        )
     missing = [model.outputs[j] for j in range(Y) if np.isnan(y[j, 0])]
     if missing:
-        raise ModelError(f"output left {', '.join(missing)} unwritten or NaN", where=_where(desc, cls.output),
-                         hint="write every y[j, w]")
+        raise ModelError(
+            f"output left {', '.join(missing)} unwritten or NaN",
+            where=_where(desc, cls.output),
+            hint="write every y[j, w]",
+        )
 
 
 # ---------------------------------------------------------------- compile errors
+
 
 def _standalone_error(model) -> str | None:
     """numba's error for the first of ``model``'s lane kernels that does not compile on its
@@ -442,8 +503,12 @@ def _standalone_error(model) -> str | None:
     from numba import njit, types
 
     block, lane = types.float64[:, ::1], types.int64
-    signatures = {"derivative": (block, block, block, block, lane), "output": (block, block, block, lane),
-                  "check": (block, block, lane), "prepare": (block, block, lane)}
+    signatures = {
+        "derivative": (block, block, block, block, lane),
+        "output": (block, block, block, lane),
+        "check": (block, block, lane),
+        "prepare": (block, block, lane),
+    }
     for name, sig in signatures.items():
         fn = getattr(type(model), name, None)
         fn = getattr(fn, "py_func", fn)
@@ -477,7 +542,7 @@ def compile_error(exc: BaseException, model) -> ModelError:
         if "site-packages" in full or full.startswith(skip):
             continue
         func = ""
-        for nxt in lines[i + 1:i + 4]:
+        for nxt in lines[i + 1 : i + 4]:
             d = re.search(r"def (\w+)\(", nxt)
             if d:
                 func = d.group(1)
@@ -492,7 +557,9 @@ def compile_error(exc: BaseException, model) -> ModelError:
         first = next((ln.strip() for ln in lines if ln.strip()), type(exc).__name__)
         reason = first
     name = getattr(model, "name", type(model).__name__)
-    return ModelError(f"numba cannot compile the kernels of model {name}: {reason}",
-                      where=where or getattr(type(model), "__module__", ""),
-                      hint="a function called from a kernel needs @kernel (pamid.models.base.kernel); use numpy "
-                           "functions and pamid.models.ops helpers only")
+    return ModelError(
+        f"numba cannot compile the kernels of model {name}: {reason}",
+        where=where or getattr(type(model), "__module__", ""),
+        hint="a function called from a kernel needs @kernel (pamid.models.base.kernel); use numpy "
+        "functions and pamid.models.ops helpers only",
+    )

@@ -28,19 +28,21 @@ from pamid.models.ops import maximum, where
 
 __all__ = ["TanksModel", "TANKS_PARAMS"]
 
-TANKS_PARAMS = ParamSpec((
-    Param("k1", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "upper tank outflow coefficient"),
-    Param("k2", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "inflow of the lower tank from the upper one"),
-    Param("k3", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "lower tank outflow coefficient"),
-    Param("k4", "1/s", 1.0, "1/s", 0.05, 0.001, 0.5, "pump gain"),
-    Param("k5", "-", 1.0, "-", 0.5, 0.0, 1.0, "share of the upper tank's overflow reaching the lower tank"),
-    Param("h1", "V", 1.0, "V", 10.0, 2.0, 20.0, "upper tank level at which it overflows"),
-    Param("h2", "V", 1.0, "V", 10.0, 2.0, 20.0, "lower tank level at which it saturates"),
-    Param("gain", "-", 1.0, "-", 1.0, 0.5, 2.0, "sensor gain"),
-    Param("offset", "V", 1.0, "V", 0.0, -3.0, 3.0, "sensor offset"),
-    Param("x1_0", "V", 1.0, "V", 5.0, 0.0, 15.0, "initial upper level"),
-    Param("x2_0", "V", 1.0, "V", 5.0, 0.0, 15.0, "initial lower level"),
-))
+TANKS_PARAMS = ParamSpec(
+    (
+        Param("k1", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "upper tank outflow coefficient"),
+        Param("k2", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "inflow of the lower tank from the upper one"),
+        Param("k3", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "lower tank outflow coefficient"),
+        Param("k4", "1/s", 1.0, "1/s", 0.05, 0.001, 0.5, "pump gain"),
+        Param("k5", "-", 1.0, "-", 0.5, 0.0, 1.0, "share of the upper tank's overflow reaching the lower tank"),
+        Param("h1", "V", 1.0, "V", 10.0, 2.0, 20.0, "upper tank level at which it overflows"),
+        Param("h2", "V", 1.0, "V", 10.0, 2.0, 20.0, "lower tank level at which it saturates"),
+        Param("gain", "-", 1.0, "-", 1.0, 0.5, 2.0, "sensor gain"),
+        Param("offset", "V", 1.0, "V", 0.0, -3.0, 3.0, "sensor offset"),
+        Param("x1_0", "V", 1.0, "V", 5.0, 0.0, 15.0, "initial upper level"),
+        Param("x2_0", "V", 1.0, "V", 5.0, 0.0, 15.0, "initial lower level"),
+    )
+)
 
 #: rows of the packed constants: the parameters themselves, in TANKS_PARAMS' order
 TANKS_CONSTANTS = Layout.of("TanksRows", ("K1", "K2", "K3", "K4", "K5", "H1", "H2", "GAIN", "OFFSET", "X10", "X20"))
@@ -93,8 +95,15 @@ class TanksModel(Model):
         """Constants ``(11, N)`` (the parameters themselves) and validity: finite, rates >= 0,
         positive tank heights, 0 <= k5 <= 1, non-zero gain."""
         th = as_population(theta_si, len(TANKS_PARAMS))
-        valid = (np.all(np.isfinite(th), axis=1) & np.all(th[:, [K1, K2, K3, K4]] >= 0, axis=1)
-                 & (th[:, K5] >= 0) & (th[:, K5] <= 1) & (th[:, H1] > 0) & (th[:, H2] > 0) & (th[:, GAIN] != 0))
+        valid = (
+            np.all(np.isfinite(th), axis=1)
+            & np.all(th[:, [K1, K2, K3, K4]] >= 0, axis=1)
+            & (th[:, K5] >= 0)
+            & (th[:, K5] <= 1)
+            & (th[:, H1] > 0)
+            & (th[:, H2] > 0)
+            & (th[:, GAIN] != 0)
+        )
         safe = np.where(valid[:, None], th, TANKS_PARAMS.defaults[None, :])
         return np.ascontiguousarray(safe.T), valid
 
@@ -120,9 +129,13 @@ class TanksConstants(BaseModel):
 def _descriptor():
     from pamid.models.registry import ModelDescriptor
 
-    return ModelDescriptor(name="cascaded-tanks", model_class=TanksModel, constants=TanksConstants,
-                           summary="the cascaded tanks benchmark (Schoukens et al. 2016)",
-                           report_units={"y": ("V",)})
+    return ModelDescriptor(
+        name="cascaded-tanks",
+        model_class=TanksModel,
+        constants=TanksConstants,
+        summary="the cascaded tanks benchmark (Schoukens et al. 2016)",
+        report_units={"y": ("V",)},
+    )
 
 
 DESCRIPTOR = _descriptor()

@@ -60,8 +60,10 @@ def bits_float(i):
 @intrinsic
 def _f64_to_i64(typingctx, x):
     if isinstance(x, types.Float) and x.bitwidth == 64:
+
         def codegen(context, builder, signature, args):  # pragma: no cover - compiled
             return builder.bitcast(args[0], ir.IntType(64))
+
         return types.int64(x), codegen
     return None
 
@@ -69,8 +71,10 @@ def _f64_to_i64(typingctx, x):
 @intrinsic
 def _i64_to_f64(typingctx, i):
     if isinstance(i, types.Integer) and i.bitwidth == 64:  # type: ignore[attr-defined]  # set in __init__
+
         def codegen(context, builder, signature, args):  # pragma: no cover - compiled
             return builder.bitcast(args[0], ir.DoubleType())
+
         return types.float64(i), codegen
     return None
 

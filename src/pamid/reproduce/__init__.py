@@ -16,8 +16,9 @@ from pamid.reproduce.report import write_report
 __all__ = ["reproduce", "run_all", "write_report", "QUICK", "FULL", "PAPER"]
 
 
-def reproduce(quick: bool = True, out_dir: str | Path = "reproduce", force: bool = False,
-              log: Callable[[str], None] = print) -> Path:
+def reproduce(
+    quick: bool = True, out_dir: str | Path = "reproduce", force: bool = False, log: Callable[[str], None] = print
+) -> Path:
     """Run the experiments and write the report; returns the output folder."""
     from pamid.io.writers import prepare_output_dir
 

@@ -52,8 +52,14 @@ PAPER: dict[str, Any] = {
     "table7_hosmc": {"lambda": 34.1913, "G": 897.268, "phi": 500.0},
     "table7_pid": {"kp": 200.0, "Ti": 0.03, "Td": 10000.0},
     "table9_smc2": {"C1": 20.0, "C2": 5000.0, "G": 7000.0, "phi": 420.0},
-    "table9_tsmc": {"alpha1": 2.02915, "alpha2": 1.00049, "beta1": 4878.4087, "beta2": 64.267, "phi": 6.227,
-                    "G": 1100.75},
+    "table9_tsmc": {
+        "alpha1": 2.02915,
+        "alpha2": 1.00049,
+        "beta1": 4878.4087,
+        "beta2": 64.267,
+        "phi": 6.227,
+        "G": 1100.75,
+    },
     "theta2_pid": {"kp": 3.0, "ki": 0.12, "kd": 0.04, "tf_s": 0.01, "error_unit": "deg"},
     "payload_kg": 0.91,
 }
@@ -75,8 +81,10 @@ ALONE: dict[str, dict[str, Any]] = {
     "+ joint friction (0.002 N m)": {"hardware": {**_NO_HW, "arm_friction_Nm": 0.002}},
     "+ braid friction (3 %)": {"hardware": {**_NO_HW, "braid_friction": 0.03}},
     "sensors (encoder, difference velocity, noise)": {"sensors": REALISTIC["sensors"]},
-    "all but the braid friction": {"hardware": {"enabled": True, "braid_friction": 0.0},
-                                   "sensors": REALISTIC["sensors"]},
+    "all but the braid friction": {
+        "hardware": {"enabled": True, "braid_friction": 0.0},
+        "sensors": REALISTIC["sensors"],
+    },
 }
 
 
@@ -114,16 +122,34 @@ QUICK = Budget(40, 100, True, 24, 15, 10.0)
 FULL = Budget(500, 200, True, 100, 50, 20.0)
 
 
-def _control_cfg(controller: dict, scenarios: list[dict], plant: str | dict = "nominal", *, sample_ms: float = 10.0,
-                 duration: float = 20.0, seed: int = 0, ga: dict | None = None, step_ms: float = 1.0,
-                 parameters: dict | None = None):
+def _control_cfg(
+    controller: dict,
+    scenarios: list[dict],
+    plant: str | dict = "nominal",
+    *,
+    sample_ms: float = 10.0,
+    duration: float = 20.0,
+    seed: int = 0,
+    ga: dict | None = None,
+    step_ms: float = 1.0,
+    parameters: dict | None = None,
+):
     from pamid.io.control_config import ControlConfig
 
-    data: dict[str, Any] = {"seed": seed, "controller": controller, "scenarios": scenarios,
-            "theta2_controller": PAPER["theta2_pid"],
-            "plant": {"parameters": dict(parameters or {})},
-            "simulation": {"sample_time_ms": sample_ms, "step_ms": step_ms, "duration_s": duration,
-                           "initial_pressure_kPa": [300, 300], "start_on_reference": True}}
+    data: dict[str, Any] = {
+        "seed": seed,
+        "controller": controller,
+        "scenarios": scenarios,
+        "theta2_controller": PAPER["theta2_pid"],
+        "plant": {"parameters": dict(parameters or {})},
+        "simulation": {
+            "sample_time_ms": sample_ms,
+            "step_ms": step_ms,
+            "duration_s": duration,
+            "initial_pressure_kPa": [300, 300],
+            "start_on_reference": True,
+        },
+    }
     if plant == "realistic":
         data["plant"].update(REALISTIC["plant"])
         data["sensors"] = dict(REALISTIC["sensors"])
@@ -136,13 +162,20 @@ def _control_cfg(controller: dict, scenarios: list[dict], plant: str | dict = "n
 
 
 def _sine(name: str, theta2: float, amplitude: float, unit: str, payload: float = 0.0) -> dict:
-    return {"name": name, "theta2_deg": theta2, "payload_kg": payload,
-            "reference": {"kind": "sine", "amplitude": amplitude, "unit": unit, "frequency_hz": 0.1}}
+    return {
+        "name": name,
+        "theta2_deg": theta2,
+        "payload_kg": payload,
+        "reference": {"kind": "sine", "amplitude": amplitude, "unit": unit, "frequency_hz": 0.1},
+    }
 
 
 def _angle(m: dict) -> dict:
-    return {"rmse_deg": m["theta1"]["rmse_deg"], "max_deg": m["theta1"]["max_deg"],
-            "saturation_fraction": m["saturation_fraction"]}
+    return {
+        "rmse_deg": m["theta1"]["rmse_deg"],
+        "max_deg": m["theta1"]["max_deg"],
+        "saturation_fraction": m["saturation_fraction"],
+    }
 
 
 def _run(controller: dict, scen: list[dict], plant: str | dict, **kw) -> dict:
@@ -168,8 +201,13 @@ def table4(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
     from pamid import api
     from pamid.models.arm import ARM_PARAMS
 
-    over = {"ga": {"population": b.identify_population, "generations": b.identify_generations,
-                   "polish": {"enabled": b.identify_polish}}}
+    over = {
+        "ga": {
+            "population": b.identify_population,
+            "generations": b.identify_generations,
+            "polish": {"enabled": b.identify_polish},
+        }
+    }
     with tempfile.TemporaryDirectory(prefix="pamid-reproduce-") as tmp:
         # the quick start's config and logs from the package (an installed pamid has no checkout)
         examples.write("quickstart", tmp)
@@ -179,11 +217,19 @@ def table4(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
     log(f"Table 4: identified in {res.elapsed_s:.0f} s, fitness {res.fitness:.5g} (truth {truth.fitness:.5g})")
     for p in ARM_PARAMS:
         v.put(f"t4.{p.name}", "nominal", res.params[p.name])
-    fit = {name: {"identified": res.metrics["logs"][name]["rmse"], "truth": truth.metrics["logs"][name]["rmse"]}
-           for name in res.metrics["logs"]}
+    fit = {
+        name: {"identified": res.metrics["logs"][name]["rmse"], "truth": truth.metrics["logs"][name]["rmse"]}
+        for name in res.metrics["logs"]
+    }
     ok = all(fit[n]["identified"]["theta1"] <= 1.5 * fit[n]["truth"]["theta1"] for n in fit)
-    return {"fit_rmse": fit, "fitness": res.fitness, "truth_fitness": truth.fitness,
-            "evaluations": res.evaluations, "elapsed_s": res.elapsed_s, "recovers_fit": bool(ok)}
+    return {
+        "fit_rmse": fit,
+        "fitness": res.fitness,
+        "truth_fitness": truth.fitness,
+        "evaluations": res.evaluations,
+        "elapsed_s": res.elapsed_s,
+        "recovers_fit": bool(ok),
+    }
 
 
 def table5(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
@@ -197,8 +243,11 @@ def table5(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
     tuned = api.tune_controller(_control_cfg(ctrl, scen, duration=b.sine_duration_s, seed=5, ga=ga, step_ms=2.0))
     for k, g in tuned.gains.items():
         v.put(f"t5.{k}", "nominal", g)
-    out = {"tuned_gains": tuned.gains, "evaluations": tuned.evaluations,
-           "tuned": {n: _angle(m) for n, m in tuned.metrics["scenarios"].items()}}
+    out = {
+        "tuned_gains": tuned.gains,
+        "evaluations": tuned.evaluations,
+        "tuned": {n: _angle(m) for n, m in tuned.metrics["scenarios"].items()},
+    }
     for plant in PLANTS:
         s = _run({"type": "hosmc", "gains": PAPER["table5_gains"]}, scen, plant, duration=b.sine_duration_s)
         for n in ("short", "long"):
@@ -211,13 +260,20 @@ def table6(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
     """Sampling time 20 vs 10 ms, HOSMC lambda 12.5, G 150, phi 0, +-10 deg sine at theta2 = 0."""
     for plant in PLANTS:
         for ts in (10, 20):
-            s = _run({"type": "hosmc", "gains": PAPER["table6_gains"]}, [_sine("short", 0.0, 10.0, "deg")], plant,
-                     sample_ms=float(ts), duration=b.sine_duration_s)["short"]
+            s = _run(
+                {"type": "hosmc", "gains": PAPER["table6_gains"]},
+                [_sine("short", 0.0, 10.0, "deg")],
+                plant,
+                sample_ms=float(ts),
+                duration=b.sine_duration_s,
+            )["short"]
             v.put(f"t6.{ts}ms.max", plant, s["theta1"]["max_deg"])
             v.put(f"t6.{ts}ms.rmse", plant, s["theta1"]["rmse_deg"])
     r10, r20 = v.data["t6.10ms.rmse"], v.data["t6.20ms.rmse"]
-    log(f"Table 6: RMSE 10/20 ms nominal {r10['nominal']:.4g}/{r20['nominal']:.4g}"
-        f" deg, realistic {r10['realistic']:.4g}/{r20['realistic']:.4g} deg")
+    log(
+        f"Table 6: RMSE 10/20 ms nominal {r10['nominal']:.4g}/{r20['nominal']:.4g}"
+        f" deg, realistic {r10['realistic']:.4g}/{r20['realistic']:.4g} deg"
+    )
     return {}
 
 
@@ -250,9 +306,11 @@ def table8(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
     out: dict = {"tuned": tuned, "runs": {}}
     literal = {"type": "pid-standard", "error_unit": "deg", "gains": {"Kc": 200.0, "Ti": 0.03, "Td": 10000.0, "N": 10}}
     for plant in PLANTS:
-        runs = {"hosmc": _run({"type": "hosmc", "gains": PAPER["table7_hosmc"]}, scen, plant, **kw),
-                "pid": _run({"type": "pid", "gains": pid_gains, "error_unit": "deg"}, scen, plant, **kw),
-                "pid-literal": _run(literal, scen, plant, **kw)}
+        runs = {
+            "hosmc": _run({"type": "hosmc", "gains": PAPER["table7_hosmc"]}, scen, plant, **kw),
+            "pid": _run({"type": "pid", "gains": pid_gains, "error_unit": "deg"}, scen, plant, **kw),
+            "pid-literal": _run(literal, scen, plant, **kw),
+        }
         for kind in ("hosmc", "smc2", "tsmc"):
             runs[f"{kind}-tuned"] = _run({"type": kind, "gains": tuned[kind]["gains"]}, scen, plant, **kw)
         out["runs"][plant] = {k: {n: _angle(m) for n, m in s.items()} for k, s in runs.items()}
@@ -264,8 +322,10 @@ def table8(b: Budget, v: _Values, log: Callable[[str], None]) -> dict:
     for name, alone in ALONE.items():
         s = _run({"type": "hosmc", "gains": PAPER["table7_hosmc"]}, scen, alone, **kw)
         out["alone"][name] = {n: _angle(m) for n, m in s.items()}
-    log(f"Table 8: HOSMC RMSE short nominal {v.data['t8.hosmc.short.rmse']['nominal']:.3g} deg, "
-        f"realistic {v.data['t8.hosmc.short.rmse']['realistic']:.3g} deg")
+    log(
+        f"Table 8: HOSMC RMSE short nominal {v.data['t8.hosmc.short.rmse']['nominal']:.3g} deg, "
+        f"realistic {v.data['t8.hosmc.short.rmse']['realistic']:.3g} deg"
+    )
     return out
 
 
@@ -284,20 +344,25 @@ def circles(b: Budget, pid_gains: dict, v: _Values, log: Callable[[str], None]) 
             v.put(f"t9.theta2.{k}", plant, PAPER["theta2_pid"][key])
     par = PAPER["table7_inertia"]
     circle = {"kind": "circle", "centre_mm": [400, 0], "radius_mm": 100, "period_s": 20}
-    scen = [{"name": "zero-load", "reference": circle},
-            {"name": "payload", "payload_kg": PAPER["payload_kg"], "reference": circle}]
+    scen = [
+        {"name": "zero-load", "reference": circle},
+        {"name": "payload", "payload_kg": PAPER["payload_kg"], "reference": circle},
+    ]
     rot = [_sine("rotation", 180.0, 10.0, "deg", payload=PAPER["payload_kg"])]
-    theta1 = {"hosmc": {"type": "hosmc", "gains": PAPER["table7_hosmc"]},
-              "smc2": {"type": "smc2", "gains": PAPER["table9_smc2"]},
-              "tsmc": {"type": "tsmc", "gains": PAPER["table9_tsmc"]},
-              "pid": {"type": "pid", "gains": pid_gains, "error_unit": "deg"}}
+    theta1 = {
+        "hosmc": {"type": "hosmc", "gains": PAPER["table7_hosmc"]},
+        "smc2": {"type": "smc2", "gains": PAPER["table9_smc2"]},
+        "tsmc": {"type": "tsmc", "gains": PAPER["table9_tsmc"]},
+        "pid": {"type": "pid", "gains": pid_gains, "error_unit": "deg"},
+    }
     out: dict = {"circle": {}, "rotation": {}}
     for plant in PLANTS:
         out["circle"][plant], out["rotation"][plant] = {}, {}
         for name, ctrl in theta1.items():
             s = _run(ctrl, scen, plant, parameters=par)
-            out["circle"][plant][name] = {n: {"theta1": _angle(m), "theta2": m.get("theta2"), "contour": m["contour"]}
-                                          for n, m in s.items()}
+            out["circle"][plant][name] = {
+                n: {"theta1": _angle(m), "theta2": m.get("theta2"), "contour": m["contour"]} for n, m in s.items()
+            }
             if name in ("hosmc", "pid"):
                 for table, n in (("t10", "zero-load"), ("t11", "payload")):
                     c = out["circle"][plant][name][n]
@@ -309,11 +374,16 @@ def circles(b: Budget, pid_gains: dict, v: _Values, log: Callable[[str], None]) 
                 out["rotation"][plant][name] = _angle(r)
                 v.put(f"t12.{name}.max", plant, r["theta1"]["max_deg"])
                 v.put(f"t12.{name}.rmse", plant, r["theta1"]["rmse_deg"])
-        v.put("abstract.contour.max", plant, max(out["circle"][plant]["hosmc"][n]["contour"]["max_mm"]
-                                                 for n in ("zero-load", "payload")))
+        v.put(
+            "abstract.contour.max",
+            plant,
+            max(out["circle"][plant]["hosmc"][n]["contour"]["max_mm"] for n in ("zero-load", "payload")),
+        )
         laws = out["circle"][plant]
-        log(f"Tables 10-12 ({plant}): contour max HOSMC {laws['hosmc']['zero-load']['contour']['max_mm']:.3g}"
-            f" mm, PID {laws['pid']['zero-load']['contour']['max_mm']:.3g} mm")
+        log(
+            f"Tables 10-12 ({plant}): contour max HOSMC {laws['hosmc']['zero-load']['contour']['max_mm']:.3g}"
+            f" mm, PID {laws['pid']['zero-load']['contour']['max_mm']:.3g} mm"
+        )
     return out
 
 
@@ -330,6 +400,7 @@ def judge_trends(values: dict) -> list[dict]:
     """Each trend of the paper, judged on both plants: ``{claim, paper, nominal, realistic}``
     (``paper``: whether the paper's own numbers show it; the plants' entries are booleans). A
     claimed "smaller" or "larger" holds when it is clear, by more than :data:`CLEAR`."""
+
     def val(row_id, plant):
         return values.get(row_id, {}).get(plant) if plant != "paper" else paper_value(row_id)
 
@@ -340,24 +411,43 @@ def judge_trends(values: dict) -> list[dict]:
         return lambda g: abs(g(f"t11.hosmc.{x}.rmse") / g(f"t10.hosmc.{x}.rmse") - 1.0) < 0.2
 
     trends = [
-        ("Table 5: the HOSMC's RMSE is clearly larger at theta2 = 180 deg (long) than at 0 (short)",
-         lambda g: _lt(g("t5.short.rmse"), g("t5.long.rmse"))),
-        ("Table 6: sampling at 20 ms gives clearly larger errors (max and RMSE) than at 10 ms",
-         lambda g: _lt(g("t6.10ms.rmse"), g("t6.20ms.rmse")) and _lt(g("t6.10ms.max"), g("t6.20ms.max"))),
-        ("Table 8: HOSMC tracks clearly better than PID on both axes (RMSE, short and long)",
-         lambda g: _lt(g("t8.hosmc.short.rmse"), g("t8.pid.short.rmse"))
-         and _lt(g("t8.hosmc.long.rmse"), g("t8.pid.long.rmse"))),
-        ("Table 8: the HOSMC's advantage over PID is clearly larger on the long axis (RMSE difference)",
-         lambda g: _lt(g("t8.pid.short.rmse") - g("t8.hosmc.short.rmse"),
-                       g("t8.pid.long.rmse") - g("t8.hosmc.long.rmse"))),
-        ("Table 10: on the circle, theta1 HOSMC gives a clearly smaller theta1 RMSE than theta1 PID",
-         lambda g: _lt(g("t10.hosmc.theta1.rmse"), g("t10.pid.theta1.rmse"))),
-        ("Table 10: on the circle, theta1 HOSMC gives a clearly smaller contour RMSE than theta1 PID",
-         lambda g: _lt(g("t10.hosmc.contour.rmse"), g("t10.pid.contour.rmse"))),
-        ("Table 11: the 0.91 kg payload changes the HOSMC's circle errors by less than 20 % (robustness)",
-         lambda g: within("theta1")(g) and within("contour")(g)),
-        ("Table 12: at theta2 = 180 deg with 0.91 kg, HOSMC beats PID by more than a factor 5 in RMSE",
-         lambda g: _lt(5.0 * g("t12.hosmc.rmse"), g("t12.pid.rmse"))),
+        (
+            "Table 5: the HOSMC's RMSE is clearly larger at theta2 = 180 deg (long) than at 0 (short)",
+            lambda g: _lt(g("t5.short.rmse"), g("t5.long.rmse")),
+        ),
+        (
+            "Table 6: sampling at 20 ms gives clearly larger errors (max and RMSE) than at 10 ms",
+            lambda g: _lt(g("t6.10ms.rmse"), g("t6.20ms.rmse")) and _lt(g("t6.10ms.max"), g("t6.20ms.max")),
+        ),
+        (
+            "Table 8: HOSMC tracks clearly better than PID on both axes (RMSE, short and long)",
+            lambda g: (
+                _lt(g("t8.hosmc.short.rmse"), g("t8.pid.short.rmse"))
+                and _lt(g("t8.hosmc.long.rmse"), g("t8.pid.long.rmse"))
+            ),
+        ),
+        (
+            "Table 8: the HOSMC's advantage over PID is clearly larger on the long axis (RMSE difference)",
+            lambda g: _lt(
+                g("t8.pid.short.rmse") - g("t8.hosmc.short.rmse"), g("t8.pid.long.rmse") - g("t8.hosmc.long.rmse")
+            ),
+        ),
+        (
+            "Table 10: on the circle, theta1 HOSMC gives a clearly smaller theta1 RMSE than theta1 PID",
+            lambda g: _lt(g("t10.hosmc.theta1.rmse"), g("t10.pid.theta1.rmse")),
+        ),
+        (
+            "Table 10: on the circle, theta1 HOSMC gives a clearly smaller contour RMSE than theta1 PID",
+            lambda g: _lt(g("t10.hosmc.contour.rmse"), g("t10.pid.contour.rmse")),
+        ),
+        (
+            "Table 11: the 0.91 kg payload changes the HOSMC's circle errors by less than 20 % (robustness)",
+            lambda g: within("theta1")(g) and within("contour")(g),
+        ),
+        (
+            "Table 12: at theta2 = 180 deg with 0.91 kg, HOSMC beats PID by more than a factor 5 in RMSE",
+            lambda g: _lt(5.0 * g("t12.hosmc.rmse"), g("t12.pid.rmse")),
+        ),
     ]
     return [{"claim": claim, **each(test)} for claim, test in trends]
 

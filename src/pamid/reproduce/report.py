@@ -19,9 +19,11 @@ from pamid.reproduce.experiments import PLANTS, paper_rows
 
 __all__ = ["write_report", "report_tables", "circle_groups", "CITATION"]
 
-CITATION = ("C.-J. Lin, T.-Y. Sie, W.-L. Chu, H.-T. Yau and C.-H. Ding, \"Tracking Control of Pneumatic Artificial "
-            "Muscle-Activated Robot Arm Based on Sliding-Mode Control\", Actuators 2021, 10(3), 66, "
-            "doi:10.3390/act10030066")
+CITATION = (
+    'C.-J. Lin, T.-Y. Sie, W.-L. Chu, H.-T. Yau and C.-H. Ding, "Tracking Control of Pneumatic Artificial '
+    'Muscle-Activated Robot Arm Based on Sliding-Mode Control", Actuators 2021, 10(3), 66, '
+    "doi:10.3390/act10030066"
+)
 
 NOT_RUN = "-"
 
@@ -40,11 +42,11 @@ TABLE_TITLES = {
 
 TABLE_NOTES = {
     4: "pamid identifies from the shipped synthetic logs (made with the Table 4 parameters at both configurations), "
-       "so its truth is the paper's optimum; identification has no closed loop, hence no realistic column.",
+    "so its truth is the paper's optimum; identification has no closed loop, hence no realistic column.",
     5: "The gains: pamid's own GA tuning (nominal plant, the same ranges). "
-       "The RMSEs: Table 5's gains on pamid's plants.",
+    "The RMSEs: Table 5's gains on pamid's plants.",
     7: "Applied as given. The PID gains cannot be read consistently (see 'The PID of Table 7'); the settings rows show "
-       "the literal values, and pamid's PID rows use a GA-tuned parallel PID.",
+    "the literal values, and pamid's PID rows use a GA-tuned parallel PID.",
     9: "Applied as given; theta2's PID is in bar (gauge) of the regulator per deg of error.",
     10: "Contour error: the distance of the end point from the desired circle. theta1 PID: pamid's GA-tuned PID.",
     11: "The paper's Table 11 repeats Table 10's numbers; they are compared as printed.",
@@ -54,61 +56,77 @@ TABLE_NOTES = {
 
 #: one sentence per trend and plant: why it holds or not (keyed by the trend's index and the outcome)
 WHY = {
-    0: {("nominal", True): "the long arm's larger inertia slows the pressure-driven acceleration that the HOSMC must "
-                           "command, and sampling errors grow with it.",
+    0: {
+        ("nominal", True): "the long arm's larger inertia slows the pressure-driven acceleration that the HOSMC must "
+        "command, and sampling errors grow with it.",
         ("nominal", False): "on the exact model the HOSMC's equivalent control cancels J(theta2), so the long arm is "
-                            "not harder; the paper's larger long-arm RMSE needs model error the nominal plant lacks.",
+        "not harder; the paper's larger long-arm RMSE needs model error the nominal plant lacks.",
         ("realistic", True): "friction and the delayed, lagged valve are disturbances whose effect on theta1 grows "
-                             "relative to the muscles' authority as the inertia grows.",
+        "relative to the muscles' authority as the inertia grows.",
         ("realistic", False): "the braid friction, a torque independent of the inertia, decelerates the short arm "
-                              "(J_S) 17 times more than the long one (J_L), so here the short arm is the harder one."},
-    1: {("nominal", True): "the zero-order hold over a longer sample lets the pure-switching HOSMC (phi = 0) drift "
-                           "further between corrections.",
+        "(J_S) 17 times more than the long one (J_L), so here the short arm is the harder one.",
+    },
+    1: {
+        ("nominal", True): "the zero-order hold over a longer sample lets the pure-switching HOSMC (phi = 0) drift "
+        "further between corrections.",
         ("nominal", False): "the nominal plant's model cancellation leaves too little error for the sample time to "
-                            "matter.",
+        "matter.",
         ("realistic", True): "the hold, the 8 ms delay and the encoder's difference velocity all act over a sample, "
-                             "so a longer sample amplifies each.",
+        "so a longer sample amplifies each.",
         ("realistic", False): "the braid friction makes the short arm lose the sine at both sample times (RMSE of "
-                              "degrees), which hides the sampling effect."},
-    2: {("nominal", True): "the HOSMC inverts the exact model, a PID only reacts to the error.",
+        "degrees), which hides the sampling effect.",
+    },
+    2: {
+        ("nominal", True): "the HOSMC inverts the exact model, a PID only reacts to the error.",
         ("nominal", False): "the tuned PID reached the HOSMC's error on these scenarios.",
         ("realistic", True): "the HOSMC's model feedforward and switching term reject the friction that a PID only "
-                             "meets through its error.",
+        "meets through its error.",
         ("realistic", False): "on the short arm the unmodelled braid friction corrupts the HOSMC's model-based "
-                              "acceleration (e'' from the pressures) and its error reaches the PID's; on the long arm "
-                              "the HOSMC still wins."},
-    3: {("nominal", True): "the HOSMC's error is near zero on both axes while the tuned PID's is slightly larger on "
-                           "the heavier long arm.",
+        "acceleration (e'' from the pressures) and its error reaches the PID's; on the long arm "
+        "the HOSMC still wins.",
+    },
+    3: {
+        ("nominal", True): "the HOSMC's error is near zero on both axes while the tuned PID's is slightly larger on "
+        "the heavier long arm.",
         ("nominal", False): "the tuned PID's error barely depends on the inertia, which the valve's authority dwarfs.",
         ("realistic", True): "the HOSMC loses its advantage on the short arm to the braid friction but keeps it on the "
-                             "long arm.",
+        "long arm.",
         ("realistic", False): "the friction torque divided by the smaller J_S disturbs the short arm more, for both "
-                              "controllers."},
-    4: {("nominal", True): "the HOSMC inverts the model, the PID lags the circle's theta1 reference.",
+        "controllers.",
+    },
+    4: {
+        ("nominal", True): "the HOSMC inverts the model, the PID lags the circle's theta1 reference.",
         ("nominal", False): "the PID's theta1 error matched the HOSMC's on the circle.",
         ("realistic", True): "on the circle theta2 keeps the arm between a quarter and two thirds of J_L, where the "
-                             "friction's effect is small and the HOSMC keeps its model advantage.",
-        ("realistic", False): "as in Table 8: the quantised velocity and the delay hurt the HOSMC more."},
-    5: {("nominal", True): "theta2's error is common to both, and the PID's theta1 error of degrees moves the end "
-                           "point off the circle wherever the circle is not tangent to theta1's arc.",
+        "friction's effect is small and the HOSMC keeps its model advantage.",
+        ("realistic", False): "as in Table 8: the quantised velocity and the delay hurt the HOSMC more.",
+    },
+    5: {
+        ("nominal", True): "theta2's error is common to both, and the PID's theta1 error of degrees moves the end "
+        "point off the circle wherever the circle is not tangent to theta1's arc.",
         ("nominal", False): "the contour error is dominated by theta2's PID, common to both, so theta1's controller "
-                            "barely changes it (the paper's own contour RMSE is smaller with PID).",
+        "barely changes it (the paper's own contour RMSE is smaller with PID).",
         ("realistic", True): "as on the nominal plant: the PID's theta1 error of degrees outweighs theta2's common "
-                             "share (the paper measured the opposite order of contour RMSEs).",
+        "share (the paper measured the opposite order of contour RMSEs).",
         ("realistic", False): "the contour error is dominated by theta2's PID, common to both (the paper's own contour "
-                              "RMSE is smaller with PID)."},
-    6: {("nominal", True): "the payload only adds inertia, which the HOSMC's switching term absorbs.",
+        "RMSE is smaller with PID).",
+    },
+    6: {
+        ("nominal", True): "the payload only adds inertia, which the HOSMC's switching term absorbs.",
         ("nominal", False): "the HOSMC's circle errors are of order 1e-4 deg, so the unmodelled payload's small "
-                            "absolute effect is a large fraction of them.",
+        "absolute effect is a large fraction of them.",
         ("realistic", True): "the friction-driven error hardly changes with the payload's extra inertia (0.91 kg at "
-                             "the end point).",
-        ("realistic", False): "the unmodelled payload inertia changes the error by more than a fifth."},
-    7: {("nominal", True): "the PID, tuned without the payload, cannot match the HOSMC's model inversion at the "
-                           "largest inertia.",
+        "the end point).",
+        ("realistic", False): "the unmodelled payload inertia changes the error by more than a fifth.",
+    },
+    7: {
+        ("nominal", True): "the PID, tuned without the payload, cannot match the HOSMC's model inversion at the "
+        "largest inertia.",
         ("nominal", False): "the GA-tuned PID is far better than the paper's PID and stays within a factor 5.",
         ("realistic", True): "at J_L plus the payload the friction barely disturbs the HOSMC, while the PID's lag "
-                             "stays.",
-        ("realistic", False): "the GA-tuned PID is far better than the paper's PID and stays within a factor 5."},
+        "stays.",
+        ("realistic", False): "the GA-tuned PID is far better than the paper's PID and stays within a factor 5.",
+    },
 }
 
 
@@ -138,8 +156,17 @@ def report_tables(m: dict) -> list[tuple[str, str, list[str], list[list[str]]]]:
     """``(title, note, header, rows)`` of every table of the report: one per paper table
     (every row of ``paper_tables.yaml``), then pamid's own extra runs."""
     values = m["values"]
-    header = ["row", "quantity", "unit", "paper", "paper source", "pamid nominal", "nominal / paper",
-              "pamid realistic", "realistic / paper"]
+    header = [
+        "row",
+        "quantity",
+        "unit",
+        "paper",
+        "paper source",
+        "pamid nominal",
+        "nominal / paper",
+        "pamid realistic",
+        "realistic / paper",
+    ]
     tables = []
     order = []
     for r in paper_rows():
@@ -151,29 +178,65 @@ def report_tables(m: dict) -> list[tuple[str, str, list[str], list[list[str]]]]:
             if r["table"] != t:
                 continue
             got = values.get(r["id"], {})
-            rows.append([r["row"], r["quantity"], r["unit"], _f(float(r["value"]), 6), r["source"],
-                         _f(got.get("nominal")), _ratio(got.get("nominal"), float(r["value"])),
-                         _f(got.get("realistic")), _ratio(got.get("realistic"), float(r["value"]))])
+            rows.append(
+                [
+                    r["row"],
+                    r["quantity"],
+                    r["unit"],
+                    _f(float(r["value"]), 6),
+                    r["source"],
+                    _f(got.get("nominal")),
+                    _ratio(got.get("nominal"), float(r["value"])),
+                    _f(got.get("realistic")),
+                    _ratio(got.get("realistic"), float(r["value"])),
+                ]
+            )
         tables.append((TABLE_TITLES[t], TABLE_NOTES.get(t, ""), header, rows))
     t8 = m["table8"]
     rows = []
-    labels = {"hosmc": "HOSMC, Table 7 gains", "pid": "PID, pamid's GA-tuned (the Table 8 PID rows)",
-              "pid-literal": "PID, Table 7 read literally (standard form, valve fraction per deg)",
-              "hosmc-tuned": "HOSMC, GA-tuned", "smc2-tuned": "2-SMC, GA-tuned", "tsmc-tuned": "TSMC, GA-tuned"}
+    labels = {
+        "hosmc": "HOSMC, Table 7 gains",
+        "pid": "PID, pamid's GA-tuned (the Table 8 PID rows)",
+        "pid-literal": "PID, Table 7 read literally (standard form, valve fraction per deg)",
+        "hosmc-tuned": "HOSMC, GA-tuned",
+        "smc2-tuned": "2-SMC, GA-tuned",
+        "tsmc-tuned": "TSMC, GA-tuned",
+    }
     for plant in PLANTS:
         for k, label in labels.items():
             s = t8["runs"][plant][k]
-            rows.append([plant, label, _f(s["short"]["max_deg"]), _f(s["short"]["rmse_deg"]),
-                         _f(s["long"]["max_deg"]), _f(s["long"]["rmse_deg"]),
-                         f"{100 * max(s['short']['saturation_fraction'], s['long']['saturation_fraction']):.0f} %"])
-    gains = "; ".join(f"{k}: " + ", ".join(f"{n} {g:.4g}" for n, g in d["gains"].items())
-                      for k, d in t8["tuned"].items())
-    tables.append(("pamid's own column: the Table 8 scenarios with GA-tuned controllers",
-                   f"Each tuned on the nominal plant with the same GA budget ({m['budget']['tune_population']} x "
-                   f"{m['budget']['tune_generations']}): {gains}. The PID gains are per deg of error, valve fraction "
-                   "of the command.",
-                   ["plant", "controller", "short max [deg]", "short RMSE [deg]", "long max [deg]", "long RMSE [deg]",
-                    "saturated (worst)"], rows))
+            rows.append(
+                [
+                    plant,
+                    label,
+                    _f(s["short"]["max_deg"]),
+                    _f(s["short"]["rmse_deg"]),
+                    _f(s["long"]["max_deg"]),
+                    _f(s["long"]["rmse_deg"]),
+                    f"{100 * max(s['short']['saturation_fraction'], s['long']['saturation_fraction']):.0f} %",
+                ]
+            )
+    gains = "; ".join(
+        f"{k}: " + ", ".join(f"{n} {g:.4g}" for n, g in d["gains"].items()) for k, d in t8["tuned"].items()
+    )
+    tables.append(
+        (
+            "pamid's own column: the Table 8 scenarios with GA-tuned controllers",
+            f"Each tuned on the nominal plant with the same GA budget ({m['budget']['tune_population']} x "
+            f"{m['budget']['tune_generations']}): {gains}. The PID gains are per deg of error, valve fraction "
+            "of the command.",
+            [
+                "plant",
+                "controller",
+                "short max [deg]",
+                "short RMSE [deg]",
+                "long max [deg]",
+                "long RMSE [deg]",
+                "saturated (worst)",
+            ],
+            rows,
+        )
+    )
     alone = t8.get("alone", {})
     if alone:
         base = t8["runs"]
@@ -181,31 +244,75 @@ def report_tables(m: dict) -> list[tuple[str, str, list[str], list[list[str]]]]:
         def sat(runs):
             return f"{100 * max(runs['short']['saturation_fraction'], runs['long']['saturation_fraction']):.0f} %"
 
-        rows = [["nominal", _f(base["nominal"]["hosmc"]["short"]["rmse_deg"]),
-                 _f(base["nominal"]["hosmc"]["long"]["rmse_deg"]), sat(base["nominal"]["hosmc"])]]
+        rows = [
+            [
+                "nominal",
+                _f(base["nominal"]["hosmc"]["short"]["rmse_deg"]),
+                _f(base["nominal"]["hosmc"]["long"]["rmse_deg"]),
+                sat(base["nominal"]["hosmc"]),
+            ]
+        ]
         rows += [[name, _f(r["short"]["rmse_deg"]), _f(r["long"]["rmse_deg"]), sat(r)] for name, r in alone.items()]
-        rows.append(["realistic (all)", _f(base["realistic"]["hosmc"]["short"]["rmse_deg"]),
-                     _f(base["realistic"]["hosmc"]["long"]["rmse_deg"]), sat(base["realistic"]["hosmc"])])
-        tables.append(("The realistic plant's imperfections one at a time (Table 8, HOSMC with Table 7's gains)",
-                       "Paper: 0.11126 deg (short), 0.090299 deg (long). A friction torque does not depend on the "
-                       "inertia, so it decelerates the short arm J_L/J_S = 7.7 times more than the long one, and the "
-                       "HOSMC's model (its e'' from the measured pressures) does not know it.",
-                       ["plant", "short RMSE [deg]", "long RMSE [deg]", "saturated (worst)"], rows))
+        rows.append(
+            [
+                "realistic (all)",
+                _f(base["realistic"]["hosmc"]["short"]["rmse_deg"]),
+                _f(base["realistic"]["hosmc"]["long"]["rmse_deg"]),
+                sat(base["realistic"]["hosmc"]),
+            ]
+        )
+        tables.append(
+            (
+                "The realistic plant's imperfections one at a time (Table 8, HOSMC with Table 7's gains)",
+                "Paper: 0.11126 deg (short), 0.090299 deg (long). A friction torque does not depend on the "
+                "inertia, so it decelerates the short arm J_L/J_S = 7.7 times more than the long one, and the "
+                "HOSMC's model (its e'' from the measured pressures) does not know it.",
+                ["plant", "short RMSE [deg]", "long RMSE [deg]", "saturated (worst)"],
+                rows,
+            )
+        )
     c = m["tables10_12"]["circle"]
     rows = []
     for plant in PLANTS:
-        for k, label in (("smc2", "2-SMC, Table 9 gains"), ("tsmc", "TSMC, Table 9 gains"),
-                         ("hosmc", "HOSMC, Table 9 gains"), ("pid", "PID, GA-tuned")):
+        for k, label in (
+            ("smc2", "2-SMC, Table 9 gains"),
+            ("tsmc", "TSMC, Table 9 gains"),
+            ("hosmc", "HOSMC, Table 9 gains"),
+            ("pid", "PID, GA-tuned"),
+        ):
             for n in ("zero-load", "payload"):
                 e = c[plant][k][n]
                 th2 = e.get("theta2") or {}
-                rows.append([plant, label, n, _f(e["theta1"]["max_deg"]), _f(e["theta1"]["rmse_deg"]),
-                             _f(th2.get("rmse_deg")), _f(e["contour"]["max_mm"]), _f(e["contour"]["rmse_mm"])])
-    tables.append(("The circle with every theta1 controller of Table 9",
-                   "The paper reports circle results for HOSMC and PID only; 2-SMC and TSMC are run with Table 9's "
-                   "gains in pamid's definitions of the two laws (docs/controllers.md).",
-                   ["plant", "theta1 controller", "load", "theta1 max [deg]", "theta1 RMSE [deg]", "theta2 RMSE [deg]",
-                    "contour max [mm]", "contour RMSE [mm]"], rows))
+                rows.append(
+                    [
+                        plant,
+                        label,
+                        n,
+                        _f(e["theta1"]["max_deg"]),
+                        _f(e["theta1"]["rmse_deg"]),
+                        _f(th2.get("rmse_deg")),
+                        _f(e["contour"]["max_mm"]),
+                        _f(e["contour"]["rmse_mm"]),
+                    ]
+                )
+    tables.append(
+        (
+            "The circle with every theta1 controller of Table 9",
+            "The paper reports circle results for HOSMC and PID only; 2-SMC and TSMC are run with Table 9's "
+            "gains in pamid's definitions of the two laws (docs/controllers.md).",
+            [
+                "plant",
+                "theta1 controller",
+                "load",
+                "theta1 max [deg]",
+                "theta1 RMSE [deg]",
+                "theta2 RMSE [deg]",
+                "contour max [mm]",
+                "contour RMSE [mm]",
+            ],
+            rows,
+        )
+    )
     return tables
 
 
@@ -214,9 +321,16 @@ def trends(m: dict) -> list[list[str]]:
     out = []
     for i, t in enumerate(m["trends"]):
         why = WHY.get(i, {})
-        out.append([t["claim"], "show it" if t["paper"] else "do not show it",
-                    _yes(t["nominal"]), why.get(("nominal", t["nominal"]), ""),
-                    _yes(t["realistic"]), why.get(("realistic", t["realistic"]), "")])
+        out.append(
+            [
+                t["claim"],
+                "show it" if t["paper"] else "do not show it",
+                _yes(t["nominal"]),
+                why.get(("nominal", t["nominal"]), ""),
+                _yes(t["realistic"]),
+                why.get(("realistic", t["realistic"]), ""),
+            ]
+        )
     return out
 
 
@@ -230,17 +344,41 @@ def _figures(m: dict, out: Path) -> list[Path]:
     from pamid.reproduce.experiments import paper_value
 
     paths = []
-    ids = ["t6.20ms.rmse", "t6.10ms.rmse", "t8.hosmc.short.rmse", "t8.hosmc.long.rmse", "t8.pid.short.rmse",
-           "t8.pid.long.rmse", "t10.hosmc.theta1.rmse", "t10.pid.theta1.rmse", "t12.hosmc.rmse", "t12.pid.rmse"]
-    labels = ["T6 20 ms", "T6 10 ms", "T8 HOSMC S", "T8 HOSMC L", "T8 PID S", "T8 PID L", "T10 HOSMC", "T10 PID",
-              "T12 HOSMC", "T12 PID"]
+    ids = [
+        "t6.20ms.rmse",
+        "t6.10ms.rmse",
+        "t8.hosmc.short.rmse",
+        "t8.hosmc.long.rmse",
+        "t8.pid.short.rmse",
+        "t8.pid.long.rmse",
+        "t10.hosmc.theta1.rmse",
+        "t10.pid.theta1.rmse",
+        "t12.hosmc.rmse",
+        "t12.pid.rmse",
+    ]
+    labels = [
+        "T6 20 ms",
+        "T6 10 ms",
+        "T8 HOSMC S",
+        "T8 HOSMC L",
+        "T8 PID S",
+        "T8 PID L",
+        "T10 HOSMC",
+        "T10 PID",
+        "T12 HOSMC",
+        "T12 PID",
+    ]
     fig, ax = plt.subplots(figsize=(9, 3.6), constrained_layout=True)
     x = np.arange(len(ids))
     series = [("paper", [paper_value(i) for i in ids])]
     series += [(p, [m["values"][i][p] for i in ids]) for p in PLANTS]
     for j, (name, vals) in enumerate(series):
-        ax.bar(x + (j - 1) * 0.27, [max(v if v is not None and math.isfinite(v) else 1e-7, 1e-7) for v in vals],
-               0.27, label=name)
+        ax.bar(
+            x + (j - 1) * 0.27,
+            [max(v if v is not None and math.isfinite(v) else 1e-7, 1e-7) for v in vals],
+            0.27,
+            label=name,
+        )
     ax.set_yscale("log")
     ax.set_xticks(x, labels, rotation=30, ha="right", fontsize="small")
     ax.set_ylabel("theta1 RMSE [deg]")
@@ -249,14 +387,14 @@ def _figures(m: dict, out: Path) -> list[Path]:
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
     groups = circle_groups(m)
-    fig, grid = plt.subplots(1, len(groups), figsize=(9.5, 3.2), sharey=True, constrained_layout=True,
-                             squeeze=False)
+    fig, grid = plt.subplots(1, len(groups), figsize=(9.5, 3.2), sharey=True, constrained_layout=True, squeeze=False)
     axes = grid[0]
     for ax, (title, labels, series) in zip(axes, groups, strict=True):
         x = np.arange(len(labels))
         for j, (name, vals) in enumerate(series):
-            ax.bar(x + (j - 1) * 0.27, [v if v is not None and math.isfinite(v) else 0.0 for v in vals], 0.27,
-                   label=name)
+            ax.bar(
+                x + (j - 1) * 0.27, [v if v is not None and math.isfinite(v) else 0.0 for v in vals], 0.27, label=name
+            )
         ax.set_xticks(x, labels, fontsize="small")
         ax.set_title(title, loc="left", fontsize="medium")
     axes[0].set_ylabel("contour error [mm]")
@@ -317,9 +455,12 @@ def write_report(m: dict, out_dir: str | Path, force: bool = False) -> Path:
     out = prepare_output_dir(out_dir, force)
     write_json(out / "metrics.json", m)
     figs = _figures(m, out)
-    stamp = (f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}, "
-             + ("--quick budget" if m["quick"] else "full budget") + f", {m['elapsed_s']:.0f} s on "
-             f"{platform.machine()}, {os.cpu_count()} cores; 'clearly' in a trend: by more than 10 %")
+    stamp = (
+        f"pamid {__version__}, {_dt.datetime.now().isoformat(timespec='seconds')}, "
+        + ("--quick budget" if m["quick"] else "full budget")
+        + f", {m['elapsed_s']:.0f} s on "
+        f"{platform.machine()}, {os.cpu_count()} cores; 'clearly' in a trend: by more than 10 %"
+    )
     intro = _intro(m)
     th = ["claim", "the paper's numbers", "nominal", "why", "realistic", "why"]
     md = ["# pamid reproduce: the paper's experiments in simulation", "", stamp, ""]
@@ -331,18 +472,24 @@ def write_report(m: dict, out_dir: str | Path, force: bool = False) -> Path:
         md += ["| " + " | ".join(r) + " |" for r in rows]
     md += ["", "![controllers](controllers.png)", "", "![circle](circle.png)", ""]
     write_text(out / "report.md", "\n".join(md) + "\n")
-    h = ["<!doctype html><html><head><meta charset='utf-8'><title>pamid reproduce</title>",
-         "<style>body{font-family:sans-serif;max-width:70em;margin:2em auto}table{border-collapse:collapse}"
-         "td,th{border:1px solid #bbb;padding:.25em .6em;text-align:right}td:first-child{text-align:left}"
-         "</style></head><body>",
-         "<h1>pamid reproduce: the paper's experiments in simulation</h1>", f"<p>{html.escape(stamp)}</p>"]
+    h = [
+        "<!doctype html><html><head><meta charset='utf-8'><title>pamid reproduce</title>",
+        "<style>body{font-family:sans-serif;max-width:70em;margin:2em auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #bbb;padding:.25em .6em;text-align:right}td:first-child{text-align:left}"
+        "</style></head><body>",
+        "<h1>pamid reproduce: the paper's experiments in simulation</h1>",
+        f"<p>{html.escape(stamp)}</p>",
+    ]
     h += [f"<p>{html.escape(p).replace('**', '')}</p>" for p in intro]
     h.append("<h2>Trends</h2><table><tr>" + "".join(f"<th>{html.escape(x)}</th>" for x in th) + "</tr>")
     h += ["<tr>" + "".join(f"<td>{html.escape(x)}</td>" for x in r) + "</tr>" for r in trends(m)]
     h.append("</table>")
     for title, note, header, rows in report_tables(m):
-        h += [f"<h2>{html.escape(title)}</h2><p>{html.escape(note)}</p><table><tr>"
-              + "".join(f"<th>{html.escape(x)}</th>" for x in header) + "</tr>"]
+        h += [
+            f"<h2>{html.escape(title)}</h2><p>{html.escape(note)}</p><table><tr>"
+            + "".join(f"<th>{html.escape(x)}</th>" for x in header)
+            + "</tr>"
+        ]
         h += ["<tr>" + "".join(f"<td>{html.escape(x)}</td>" for x in r) + "</tr>" for r in rows]
         h.append("</table>")
     for f in figs:

@@ -16,8 +16,15 @@ from pamid.models.base import Model, column_forms
 __all__ = ["dop853_replay"]
 
 
-def dop853_replay(model: Model, c: np.ndarray, x0: np.ndarray, inputs: np.ndarray, dt: float,
-                  rtol: float = 1e-10, atol: np.ndarray | float = 1e-12) -> np.ndarray:
+def dop853_replay(
+    model: Model,
+    c: np.ndarray,
+    x0: np.ndarray,
+    inputs: np.ndarray,
+    dt: float,
+    rtol: float = 1e-10,
+    atol: np.ndarray | float = 1e-12,
+) -> np.ndarray:
     """Outputs ``(T, Y)`` (SI) of one candidate replaying ``inputs`` ``(T, U)`` from ``x0``.
 
     Parameters

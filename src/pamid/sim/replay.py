@@ -32,8 +32,19 @@ from pamid.models.ops import wide_vectors
 from pamid.sim.rk4 import make_rk4, rk4_numpy
 from pamid.sim.status import Status
 
-__all__ = ["ReplayResult", "replay", "advance", "substeps_for", "lane_blocks", "kernel_for", "Status",
-           "STATUS_OK", "STATUS_INVALID", "STATUS_UNSTABLE", "STATUS_STOPPED"]
+__all__ = [
+    "ReplayResult",
+    "replay",
+    "advance",
+    "substeps_for",
+    "lane_blocks",
+    "kernel_for",
+    "Status",
+    "STATUS_OK",
+    "STATUS_INVALID",
+    "STATUS_UNSTABLE",
+    "STATUS_STOPPED",
+]
 
 #: the statuses as plain ints, for the compiled kernels
 STATUS_OK = int(Status.OK)
@@ -74,8 +85,9 @@ class ReplayResult:
 def substeps_for(dt_sample: float, step: float) -> int:
     """Number of RK4 steps per sample so that the internal step is at most ``step`` (s)."""
     if not (step > 0 and math.isfinite(step)):
-        raise SimulationError(f"internal step must be a positive number of seconds, got {step}",
-                              where="simulator.step_ms")
+        raise SimulationError(
+            f"internal step must be a positive number of seconds, got {step}", where="simulator.step_ms"
+        )
     return max(1, int(math.ceil(dt_sample / step - 1e-9)))
 
 
@@ -108,8 +120,7 @@ def lane_blocks(n: int, threads: int) -> tuple[int, int]:
     return queues, min(LANES, 8 * -(-per_queue // 8))
 
 
-def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_inputs: int, n_outputs: int,
-                      key: str):
+def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_inputs: int, n_outputs: int, key: str):
     """The RK4 replay kernel of one model class, from its lane-form kernels.
 
     Candidates are split into ``n_queues`` contiguous queues, one block of ``width`` lanes
@@ -141,8 +152,26 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
     rk4 = make_rk4(derivative, S)
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
-    def kernel(x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail,
-               n_queues, width, cutting, cut_coef, cut_prev, cut_limit):
+    def kernel(
+        x0,
+        u,
+        c,
+        valid,
+        h,
+        substeps,
+        y_meas,
+        record,
+        traces,
+        sse,
+        status,
+        fail,
+        n_queues,
+        width,
+        cutting,
+        cut_coef,
+        cut_prev,
+        cut_limit,
+    ):
         W = width
         n = x0.shape[1]
         t_len = u.shape[0]
@@ -300,8 +329,16 @@ def kernel_for(model: Model):
     cls = type(model)
     kern = _KERNELS.get(cls)
     if kern is None:
-        kern = _make_lane_kernel(cls.derivative, cls.output, cls.check, cls.prepare, model.n_states,
-                                 model.n_inputs, model.n_outputs, model.kernel_key())
+        kern = _make_lane_kernel(
+            cls.derivative,
+            cls.output,
+            cls.check,
+            cls.prepare,
+            model.n_states,
+            model.n_inputs,
+            model.n_outputs,
+            model.kernel_key(),
+        )
         _KERNELS[cls] = kern
     return kern
 
@@ -311,6 +348,7 @@ _kernel_for = kernel_for
 
 
 # --------------------------------------------------------------------------- numpy
+
 
 def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail, stop=None):
     cls = type(model)
@@ -374,10 +412,12 @@ def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, s
     if record:
         bad = ~alive & ~stopped  # unstable: nothing from the failing sample on
         traces[:, :, bad] = np.where(
-            np.arange(t_len)[:, None, None] >= fail[bad][None, None, :], np.nan, traces[:, :, bad])
+            np.arange(t_len)[:, None, None] >= fail[bad][None, None, :], np.nan, traces[:, :, bad]
+        )
         # stopped: the sample at which it stopped is the last one recorded
         traces[:, :, stopped] = np.where(
-            np.arange(t_len)[:, None, None] > fail[stopped][None, None, :], np.nan, traces[:, :, stopped])
+            np.arange(t_len)[:, None, None] > fail[stopped][None, None, :], np.nan, traces[:, :, stopped]
+        )
         traces[:, :, ~valid] = np.nan
 
 
@@ -398,10 +438,21 @@ def advance(model: Model, x: np.ndarray, u: np.ndarray, c: np.ndarray, dt: float
 
 # --------------------------------------------------------------------------- API
 
-def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np.ndarray,
-           dt_sample: float, substeps: int, y_meas: np.ndarray | None = None, *,
-           record: bool = False, backend: Backend = "numba",
-           stop: tuple[np.ndarray, np.ndarray, float | np.ndarray] | None = None) -> ReplayResult:
+
+def replay(
+    model: Model,
+    c: np.ndarray,
+    valid: np.ndarray,
+    x0: np.ndarray,
+    u: np.ndarray,
+    dt_sample: float,
+    substeps: int,
+    y_meas: np.ndarray | None = None,
+    *,
+    record: bool = False,
+    backend: Backend = "numba",
+    stop: tuple[np.ndarray, np.ndarray, float | np.ndarray] | None = None,
+) -> ReplayResult:
     """Replay one log's inputs for every candidate.
 
     Parameters
@@ -476,17 +527,47 @@ def replay(model: Model, c: np.ndarray, valid: np.ndarray, x0: np.ndarray, u: np
         kern = kernel_for(model)
         queues, width = lane_blocks(n, numba.get_num_threads())
         try:
-            kern(x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
-                 queues, width, cutting, coef, prev, limit)
+            kern(
+                x0,
+                u,
+                c,
+                valid,
+                h,
+                int(substeps),
+                y_meas,
+                bool(record),
+                traces,
+                sse,
+                status,
+                fail,
+                queues,
+                width,
+                cutting,
+                coef,
+                prev,
+                limit,
+            )
         except numba.core.errors.NumbaError as exc:  # the model's kernels do not compile
             from pamid.models.registry import compile_error
 
             raise compile_error(exc, model) from None
     elif backend == "numpy":
-        _replay_numpy(model, x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
-                      (coef, prev, limit) if cutting else None)
+        _replay_numpy(
+            model,
+            x0,
+            u,
+            c,
+            valid,
+            h,
+            int(substeps),
+            y_meas,
+            bool(record),
+            traces,
+            sse,
+            status,
+            fail,
+            (coef, prev, limit) if cutting else None,
+        )
     else:
-        raise SimulationError(f"unknown backend {backend!r}", where="simulator.backend",
-                              hint="use 'numba' or 'numpy'")
-    return ReplayResult(sse=sse, n_samples=t_len, status=status, fail_sample=fail,
-                        traces=traces if record else None)
+        raise SimulationError(f"unknown backend {backend!r}", where="simulator.backend", hint="use 'numba' or 'numpy'")
+    return ReplayResult(sse=sse, n_samples=t_len, status=status, fail_sample=fail, traces=traces if record else None)

@@ -28,12 +28,11 @@ def chirp(t, amplitude: float, f0: float, f1: float, offset: float = 0.0):
     t = np.asarray(t, dtype=float)
     tau = t - t[0]
     span = max(tau[-1], 1e-12)
-    phase = 2.0 * np.pi * (f0 * tau + 0.5 * (f1 - f0) * tau ** 2 / span)
+    phase = 2.0 * np.pi * (f0 * tau + 0.5 * (f1 - f0) * tau**2 / span)
     return offset + amplitude * np.sin(phase)
 
 
-def random_steps(t, amplitude: float, hold_s: tuple[float, float], rng: np.random.Generator,
-                 offset: float = 0.0):
+def random_steps(t, amplitude: float, hold_s: tuple[float, float], rng: np.random.Generator, offset: float = 0.0):
     """Piecewise-constant levels uniform in [-amplitude, amplitude], each held for a
     duration uniform in ``hold_s`` (s)."""
     t = np.asarray(t, dtype=float)

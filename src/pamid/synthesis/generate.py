@@ -45,8 +45,11 @@ class Signal:
             return chirp(t, self.amplitude, self.f0, self.f1, self.offset)
         if self.kind == "steps":
             return random_steps(t, self.amplitude, self.hold_s, rng, self.offset)
-        raise ConfigError(f"unknown excitation kind {self.kind!r}", where="excitation.kind",
-                          hint="use multisine, sine, chirp, steps or pid")
+        raise ConfigError(
+            f"unknown excitation kind {self.kind!r}",
+            where="excitation.kind",
+            hint="use multisine, sine, chirp, steps or pid",
+        )
 
 
 @dataclass(frozen=True)
@@ -77,9 +80,21 @@ class SynthRun:
     ok: bool
 
 
-def generate(model: Model, theta_si: np.ndarray, *, theta2: float, duration: float, dt: float,
-             substeps: int, excitation: Signal, pid: PID | None, p0: tuple[float, float],
-             counts_per_rev: int | None, pressure_noise: float, rng: np.random.Generator) -> SynthRun:
+def generate(
+    model: Model,
+    theta_si: np.ndarray,
+    *,
+    theta2: float,
+    duration: float,
+    dt: float,
+    substeps: int,
+    excitation: Signal,
+    pid: PID | None,
+    p0: tuple[float, float],
+    counts_per_rev: int | None,
+    pressure_noise: float,
+    rng: np.random.Generator,
+) -> SynthRun:
     """Simulate one log of the arm.
 
     Parameters
@@ -111,8 +126,11 @@ def generate(model: Model, theta_si: np.ndarray, *, theta2: float, duration: flo
     t = np.arange(n) * dt
     c, valid = model.pack(np.asarray(theta_si, dtype=float)[None, :])
     if not valid[0]:
-        raise ConfigError("the parameter set is physically invalid", where="parameters",
-                          hint="check b > L0 + r * 15 deg, D > 0, J > 0")
+        raise ConfigError(
+            "the parameter set is physically invalid",
+            where="parameters",
+            hint="check b > L0 + r * 15 deg, D > 0, J > 0",
+        )
     wave = excitation.sample(t, rng)
     x = np.array([[0.0], [0.0], [p0[0]], [p0[1]]])
     cmd = np.zeros(n)
@@ -148,6 +166,13 @@ def generate(model: Model, theta_si: np.ndarray, *, theta2: float, duration: flo
                 break
     pa_meas = add_noise(pa, pressure_noise, rng)
     pb_meas = add_noise(pb, pressure_noise, rng)
-    return SynthRun(time=t, command=cmd, reference=wave if pid is not None else None,
-                    theta1_true=th_true, theta1=th_meas, p_a=pa_meas, p_b=pb_meas,
-                    ok=ok)
+    return SynthRun(
+        time=t,
+        command=cmd,
+        reference=wave if pid is not None else None,
+        theta1_true=th_true,
+        theta1=th_meas,
+        p_a=pa_meas,
+        p_b=pb_meas,
+        ok=ok,
+    )

@@ -28,38 +28,58 @@ def open_loop_logs(cfg, model, theta_si: np.ndarray, rng: np.random.Generator, d
     p_atm = getattr(model, "p_atm", 101_300.0)
     for name in tuple(model.inputs) + tuple(model.outputs):
         if name not in fmt.signals:
-            raise ConfigError(f"signal {name!r} of model {model.name} is not mapped", where="format.signals",
-                              hint="map every input and output to a column and unit")
+            raise ConfigError(
+                f"signal {name!r} of model {model.name} is not mapped",
+                where="format.signals",
+                hint="map every input and output to a column and unit",
+            )
     n = int(round(cfg.duration_s / dt)) + 1
     t = np.arange(n) * dt
     c, valid = model.pack(np.asarray(theta_si, dtype=float)[None, :])
     if not bool(valid[0]):
-        raise PamidError("the parameter set is physically invalid for the model", where="parameters",
-                         hint="check the values against the model's validity rules")
+        raise PamidError(
+            "the parameter set is physically invalid for the model",
+            where="parameters",
+            hint="check the values against the model's validity rules",
+        )
     for spec in cfg.logs:
         u = np.empty((n, model.n_inputs))
         waves = cfg.waves(spec)
         for j, name in enumerate(model.inputs):
             if name not in waves:
-                raise ConfigError(f"no waveform for input {name!r} of model {model.name}", where=f"logs.{spec.name}",
-                                  hint=f"give inputs: {{{', '.join(model.inputs)}}} (top level or per log)")
+                raise ConfigError(
+                    f"no waveform for input {name!r} of model {model.name}",
+                    where=f"logs.{spec.name}",
+                    hint=f"give inputs: {{{', '.join(model.inputs)}}} (top level or per log)",
+                )
             w = waves[name]
-            sig = Signal(kind=w.kind, amplitude=w.amplitude, frequencies=tuple(w.frequencies_hz), f0=w.f0_hz,
-                         f1=w.f1_hz, hold_s=tuple(w.hold_s), offset=w.offset)
+            sig = Signal(
+                kind=w.kind,
+                amplitude=w.amplitude,
+                frequencies=tuple(w.frequencies_hz),
+                f0=w.f0_hz,
+                f1=w.f1_hz,
+                hold_s=tuple(w.hold_s),
+                offset=w.offset,
+            )
             raw = sig.sample(t, rng)
             if w.minimum is not None or w.maximum is not None:
-                raw = np.clip(raw, -np.inf if w.minimum is None else w.minimum,
-                              np.inf if w.maximum is None else w.maximum)
+                raw = np.clip(
+                    raw, -np.inf if w.minimum is None else w.minimum, np.inf if w.maximum is None else w.maximum
+                )
             u[:, j] = signal_to_si(raw, fmt.signals[name], p_atm)
         y0 = {name: float(u[0, j]) for j, name in enumerate(model.inputs)}
-        y0.update({name: float(signal_to_si(np.array([v]), fmt.signals[name], p_atm)[0])
-                   for name, v in cfg.initial.items()})
+        y0.update(
+            {name: float(signal_to_si(np.array([v]), fmt.signals[name], p_atm)[0]) for name, v in cfg.initial.items()}
+        )
         x0 = model.initial_state(y0, {}, c)
         r = replay(model, c, valid, x0, u, dt, substeps, record=True)
         if r.status[0] != Status.OK:
-            raise PamidError(f"the synthetic run went {Status(int(r.status[0])).label} "
-                             f"at sample {int(r.fail_sample[0])}",
-                             where=f"logs.{spec.name}", hint="lower the input amplitudes or check the parameters")
+            raise PamidError(
+                f"the synthetic run went {Status(int(r.status[0])).label} at sample {int(r.fail_sample[0])}",
+                where=f"logs.{spec.name}",
+                hint="lower the input amplitudes or check the parameters",
+            )
         assert r.traces is not None  # recorded
         out = {name: u[:, j] for j, name in enumerate(model.inputs)}
         for j, name in enumerate(model.outputs):
