@@ -730,8 +730,10 @@ def assess(
 
         cfg = load_identify_config(config)
         target = out_dir if out_dir is not None else cfg.output_dir.with_name(cfg.output_dir.name + "-assess")
+        if not params.exists():
+            raise PamidError("parameter file not found", where=str(params), hint="check the --params path")
         with _locked(target, "pamid assess"):
-            prepare_output_dir(target, force)
+            prepare_output_dir(target, force or (out_dir is None and _own_set(target, "assess")))
             a, extra = api.assess(cfg, params, profiles=not no_profiles)
             path = write_assessment(a, extra, target, cfg, force=True)
         if json_output:

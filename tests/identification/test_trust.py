@@ -129,6 +129,16 @@ def test_assess_cli_writes_uncertainty_json(root, tmp_path):
     # the metrics: the same fitness as a replay of the same set
     m = json.loads((out / "metrics.json").read_text())
     assert m["fitness"] == pytest.approx(api.simulate(cfg, params).fitness, rel=1e-12)
+    # into its default folder, a second assessment replaces the first one's set; a folder
+    # holding anything else is refused
+    for _ in range(2):
+        res = runner.invoke(app, ["assess", str(cfg), "--params", str(params), "--no-profiles"])
+        assert res.exit_code == 0, res.output
+    default = tmp_path / "out-assess"
+    assert (default / "uncertainty.json").exists()
+    (default / "notes.txt").write_text("mine")
+    res = runner.invoke(app, ["assess", str(cfg), "--params", str(params), "--no-profiles"])
+    assert res.exit_code == 1 and (default / "notes.txt").read_text() == "mine"
 
 
 def test_assess_cli_missing_params_is_one_line(root, tmp_path):
@@ -147,6 +157,7 @@ def test_assess_cli_missing_params_is_one_line(root, tmp_path):
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: ")
     assert "missing.yaml: parameter file not found" in lines[0] and "Traceback" not in res.output
+    assert not (tmp_path / "a").exists()  # refused before anything was made
 
 
 def test_simulate_several_logs_at_once(root, tmp_path):
