@@ -1012,7 +1012,7 @@ def example(
 
 @app.command()
 def reproduce(
-    quick: bool = typer.Option(False, "--quick", help="Small GA budgets (a few minutes; the CI smoke test)."),
+    quick: bool = typer.Option(False, "--quick", help="Small GA budgets (about 15 s once compiled; the CI smoke test)."),
     out_dir: Path = typer.Option(Path("reproduce"), "--out", "-o", help="Output directory."),
     force: bool = ForceOpt,
     json_output: bool = JsonOpt,
