@@ -207,10 +207,22 @@ def test_circle_figure_draws_each_reference_over_its_own_load(tmp_path):
 @pytest.mark.parametrize(
     "command", ["identify", "simulate", "assess", "synth", "control", "tune-controller", "example", "reproduce"]
 )
-def test_every_command_takes_json_and_verbose(command):
+def test_every_command_takes_json_verbose_and_quiet(command):
     res = runner.invoke(app, [command, "--help"], terminal_width=200)
     assert res.exit_code == 0
     assert "--json" in res.output and "--verbose" in res.output and "-v" in res.output
+    assert "--quiet" in res.output
+
+
+def test_example_and_control_quiet_print_only_their_last_line(tmp_path, root):
+    res = runner.invoke(app, ["example", "quickstart", str(tmp_path / "q"), "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert " ".join(res.output.split()) == f"run it: pamid identify {tmp_path / 'q' / 'quickstart.yaml'}"
+    res = runner.invoke(app, ["control", str(root / "configs" / "hosmc-paper.yaml"), "-o", str(tmp_path / "c"), "-q"])
+    assert res.exit_code == 0, res.output
+    text = " ".join(res.output.split())
+    assert text.startswith("fitness (weighted theta1 RMSE)") and text.count("fitness") == 1 and "scenario" not in text
+    assert (tmp_path / "c" / "metrics.json").exists()
 
 
 def test_reproduce_json_is_its_metrics(tmp_path, monkeypatch):

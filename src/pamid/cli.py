@@ -712,6 +712,7 @@ def assess(
     ),
     no_profiles: bool = typer.Option(False, "--no-profiles", help="Only the covariance (no profile likelihoods)."),
     force: bool = ForceOpt,
+    quiet: bool = QuietOpt,
     json_output: bool = JsonOpt,
     verbose: int = VerboseOpt,
 ) -> None:
@@ -750,6 +751,9 @@ def assess(
                     "files": _set_files(path),
                 }
             )
+            return
+        if quiet:
+            out.print(f"results in {escape(str(path))}", highlight=False)
             return
         t = Table(title=f"assessment ({a.evaluations} candidates, {a.elapsed_s:.1f} s)", show_edge=False)
         for col in ("parameter", "value", "std", "95 % interval", "profile 95 %", "determined"):
@@ -857,6 +861,7 @@ def control(
     ),
     out_dir: Path | None = OutOpt,
     force: bool = ForceOpt,
+    quiet: bool = QuietOpt,
     json_output: bool = JsonOpt,
     verbose: int = VerboseOpt,
 ) -> None:
@@ -883,7 +888,8 @@ def control(
         if json_output:
             _emit(_control_doc("control", result, path))
         else:
-            _print_control(result)
+            if not quiet:
+                _print_control(result)
             out.print(
                 f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}",
                 highlight=False,
@@ -967,6 +973,7 @@ def example(
         None, metavar="[DIR]", show_default=False, help="A new or empty folder to write (default: NAME)."
     ),
     list_: bool = typer.Option(False, "--list", help="List the examples and exit."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="Print only the command that runs it."),
     json_output: bool = JsonOpt,
     verbose: int = VerboseOpt,
 ) -> None:
@@ -1005,16 +1012,19 @@ def example(
                 }
             )
             return
-        for p in written:
+        for p in [] if quiet else written:
             out.print(f"wrote {escape(str(p))}", highlight=False)
         out.print(f"run it: pamid {e.command} {escape(str(written[0]))}", highlight=False)
 
 
 @app.command()
 def reproduce(
-    quick: bool = typer.Option(False, "--quick", help="Small GA budgets (about 15 s once compiled; the CI smoke test)."),
+    quick: bool = typer.Option(
+        False, "--quick", help="Small GA budgets (about 15 s once compiled; the CI smoke test)."
+    ),
     out_dir: Path = typer.Option(Path("reproduce"), "--out", "-o", help="Output directory."),
     force: bool = ForceOpt,
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="Print only the report's path."),
     json_output: bool = JsonOpt,
     verbose: int = VerboseOpt,
 ) -> None:
@@ -1032,7 +1042,7 @@ def reproduce(
             quick=quick,
             out_dir=out_dir,
             force=force,
-            log=lambda s: err.print(s, highlight=False, markup=False, soft_wrap=True),
+            log=(lambda s: None) if quiet else (lambda s: err.print(s, highlight=False, markup=False, soft_wrap=True)),
         )
         m = json.loads((path / "metrics.json").read_text())
         if json_output:
@@ -1049,7 +1059,7 @@ def reproduce(
                 }
             )
             return
-        for claim, _paper, nominal, _w1, realistic, _w2 in trends(m):
+        for claim, _paper, nominal, _w1, realistic, _w2 in [] if quiet else trends(m):
             out.print(f"nominal: {nominal:>13}, realistic: {realistic:>13}  {claim}", highlight=False)
         out.print(f"report in {escape(str(path / 'report.md'))} ({m['elapsed_s']:.0f} s)", highlight=False)
 
