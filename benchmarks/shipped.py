@@ -59,6 +59,7 @@ def _synth(name):
 
 JOBS = {
     "quickstart": lambda: _identify("quickstart"),
+    "fast": lambda: _identify("fast"),
     "paper-100": lambda: _identify("paper", ga={"generations": 100}),
     "tune-quick": lambda: _tune("tune-quick"),
     "tune-pid": lambda: _tune("tune-pid"),
