@@ -217,7 +217,8 @@ def test_every_command_takes_json_verbose_and_quiet(command):
 def test_example_and_control_quiet_print_only_their_last_line(tmp_path, root):
     res = runner.invoke(app, ["example", "quickstart", str(tmp_path / "q"), "--quiet"])
     assert res.exit_code == 0, res.output
-    assert " ".join(res.output.split()) == f"run it: pamid identify {tmp_path / 'q' / 'quickstart.yaml'}"
+    # (rich may wrap a long path anywhere: compare without whitespace)
+    assert "".join(res.output.split()) == f"runit:pamididentify{tmp_path / 'q' / 'quickstart.yaml'}".replace(" ", "")
     res = runner.invoke(app, ["control", str(root / "configs" / "hosmc-paper.yaml"), "-o", str(tmp_path / "c"), "-q"])
     assert res.exit_code == 0, res.output
     text = " ".join(res.output.split())
