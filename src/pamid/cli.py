@@ -735,7 +735,8 @@ def assess(
             raise PamidError("parameter file not found", where=str(params), hint="check the --params path")
         with _locked(target, "pamid assess"):
             prepare_output_dir(target, force or (out_dir is None and _own_set(target, "assess")))
-            a, extra = api.assess(cfg, params, profiles=not no_profiles)
+            with _status("assessing (Jacobian" + (")" if no_profiles else ", profiles)"), quiet or json_output):
+                a, extra = api.assess(cfg, params, profiles=not no_profiles)
             path = write_assessment(a, extra, target, cfg, force=True)
         if json_output:
             _emit(
@@ -883,7 +884,8 @@ def control(
         target = out_dir if out_dir is not None else cfg.output_dir
         with _locked(target, "pamid control"):
             prepare_output_dir(target, force)
-            result = api.control(cfg, gains)
+            with _status(f"simulating {len(cfg.scenarios)} scenario(s)", quiet or json_output):
+                result = api.control(cfg, gains)
             path = write_control(result, target, force=True)
         if json_output:
             _emit(_control_doc("control", result, path))
