@@ -456,16 +456,25 @@ def _result_doc(command: str, result, path: Path) -> dict:
         "logs": result.metrics["logs"],
     }
     if command == "identify":
-        doc.update(
-            success=result.success,
-            message=result.message,
-            generations=result.generations,
-            evaluations=result.evaluations,
-            elapsed_s=result.elapsed_s,
-            seed=result.seed,
-            polish=result.polish,
-            step_check=result.step_check,
-        )
+        doc.update(_search_fields(result), polish=result.polish, step_check=result.step_check)
+    return _finish_doc(doc, result, path)
+
+
+def _search_fields(result) -> dict:
+    """What the ``--json`` object of a GA command (identify, tune-controller) adds."""
+    return {
+        "success": result.success,
+        "message": result.message,
+        "generations": result.generations,
+        "evaluations": result.evaluations,
+        "elapsed_s": result.elapsed_s,
+        "seed": result.seed,
+    }
+
+
+def _finish_doc(doc: dict, result, path: Path) -> dict:
+    """A ``--json`` object with the envelope's excursions (where any), the results folder and
+    its files."""
     if getattr(result, "excursions", None):
         doc["envelope_excursions"] = result.excursions
     return {**doc, "results": str(path), "files": _set_files(path)}
@@ -483,15 +492,8 @@ def _control_doc(command: str, result, path: Path) -> dict:
         "scenarios": result.metrics["scenarios"],
     }
     if command == "tune-controller":
-        doc.update(
-            success=result.success,
-            message=result.message,
-            generations=result.generations,
-            evaluations=result.evaluations,
-            elapsed_s=result.elapsed_s,
-            seed=result.seed,
-        )
-    return {**doc, "results": str(path), "files": _set_files(path)}
+        doc.update(_search_fields(result))
+    return _finish_doc(doc, result, path)
 
 
 def _fmt(v: float) -> str:
