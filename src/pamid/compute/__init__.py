@@ -27,7 +27,23 @@ import numpy as np
 
 from pamid.errors import ComputeError
 
+_log = logging.getLogger(__name__)
+
 __all__ = ["Cluster", "open_cluster"]
+
+
+#: times a batch of cancelled tasks is submitted again
+_RETRIES = 3
+
+
+def _cancelled(exc: BaseException) -> bool:
+    """Whether ``exc`` is Dask's word that a task was cancelled (not that it failed)."""
+    import asyncio
+    import concurrent.futures
+
+    return isinstance(exc, (concurrent.futures.CancelledError, asyncio.CancelledError)) or (
+        type(exc).__name__ == "FutureCancelledError"
+    )
 
 
 def _advance_task(objective, options, dim, fixed, group, generations, threads):
@@ -98,6 +114,7 @@ class Cluster:
         # distributed's Client and LocalCluster (imported when entered)
         self.client: Any = None
         self._local: Any = None
+        self._scattered: dict[str, tuple[Any, Any]] = {}  # key -> (the object, its current future)
 
     def __enter__(self) -> Cluster:
         try:
@@ -159,7 +176,34 @@ class Cluster:
     def scatter(self, objective: Any):
         """Send ``objective`` (an object with ``evaluate``) to every worker once; returns its future."""
         _by_value(objective)
-        return self.client.scatter(objective, broadcast=True, hash=False)
+        future = self.client.scatter(objective, broadcast=True, hash=False)
+        self._scattered[str(future.key)] = (objective, future)
+        return future
+
+    def _live(self, objective):
+        """The scattered ``objective``'s future, scattered again if the cluster lost it."""
+        obj, future = self._scattered.get(str(getattr(objective, "key", "")), (None, objective))
+        if obj is not None and future.status != "finished":
+            future = self.client.scatter(obj, broadcast=True, hash=False)
+            self._scattered[str(objective.key)] = (obj, future)
+        return future
+
+    def _tasks(self, fn, objective, argsets: Sequence[tuple]) -> list:
+        """``fn(objective, *args)`` for each ``args``, one task each; their results in order.
+
+        Tasks that the cluster cancelled (a worker lost while the scheduler forgot them or the
+        scattered objective) are submitted again, the objective scattered again where it was
+        lost; a task's result depends only on its arguments, so the results are the same."""
+        for attempt in range(_RETRIES + 1):
+            live = self._live(objective)
+            futures = [self.client.submit(fn, live, *args, pure=False) for args in argsets]
+            try:
+                return self._gather(futures)
+            except Exception as exc:
+                if not _cancelled(exc) or attempt == _RETRIES:
+                    raise
+                _log.info("Dask tasks were cancelled (%s); submitting them again", exc)
+        raise AssertionError("unreachable")  # pragma: no cover
 
     def _gather(self, futures):
         try:
@@ -179,24 +223,8 @@ class Cluster:
         """An executor for :class:`~pamid.ga.islands.IslandSearch`: one task per island."""
 
         def run(groups: Sequence[Sequence], generations: int) -> list[list]:
-            futures = [
-                [
-                    self.client.submit(
-                        _advance_task,
-                        objective,
-                        options,
-                        dim,
-                        dict(fixed),
-                        [isl],
-                        generations,
-                        self.threads,
-                        pure=False,
-                    )
-                    for isl in g
-                ]
-                for g in groups
-            ]
-            flat = self._gather([f for g in futures for f in g])
+            args = [(options, dim, dict(fixed), [isl], generations, self.threads) for g in groups for isl in g]
+            flat = self._tasks(_advance_task, objective, args)
             out, k = [], 0
             for g in groups:
                 out.append([p for r in flat[k : k + len(g)] for p in r])
@@ -213,19 +241,12 @@ class Cluster:
             k = max(1, min(n, self.n_workers()))
             edges = [n * i // k for i in range(k + 1)]
             cut = None if cutoff is None else np.broadcast_to(np.asarray(cutoff, dtype=float), (n,))
-            futures = [
-                self.client.submit(
-                    _evaluate_task,
-                    objective,
-                    genomes[a:b],
-                    None if cut is None else np.array(cut[a:b]),
-                    self.threads,
-                    pure=False,
-                )
+            args = [
+                (genomes[a:b], None if cut is None else np.array(cut[a:b]), self.threads)
                 for a, b in itertools.pairwise(edges)
                 if b > a
             ]
-            return np.concatenate([np.asarray(r, dtype=float) for r in self._gather(futures)])
+            return np.concatenate([np.asarray(r, dtype=float) for r in self._tasks(_evaluate_task, objective, args)])
 
         if takes_cutoff:
             return evaluate
@@ -235,22 +256,11 @@ class Cluster:
         """``polisher(starts, seeds) -> [PolishResult]``: one task per start."""
 
         def run(starts: np.ndarray, seeds: Sequence[int]) -> list:
-            futures = [
-                self.client.submit(
-                    _polish_task,
-                    objective,
-                    np.asarray(x0),
-                    dict(fixed),
-                    method,
-                    maxiter,
-                    loss,
-                    self.threads,
-                    int(sd),
-                    pure=False,
-                )
+            args = [
+                (np.asarray(x0), dict(fixed), method, maxiter, loss, self.threads, int(sd))
                 for x0, sd in zip(starts, seeds, strict=True)
             ]
-            return self._gather(futures)
+            return self._tasks(_polish_task, objective, args)
 
         return run
 
