@@ -16,8 +16,9 @@ arms lighter than the sample's):
    early stop ``ga.cutoff_quantile: 0.5``) and without the early stop, and at 2 ms
    extrapolated from 50 measured generations (a lower bound: the first generations hold
    many invalid or unstable candidates, which cost little);
-5. the closed-loop throughput; peak memory of population runs; whether a second process
-   recompiles (numba cache).
+5. the closed-loop throughput, against the one-axis open loop and against an open-loop
+   replay of the same two-axis plant (the closed loop's own cost); peak memory of
+   population runs; whether a second process recompiles (numba cache).
 """
 
 from __future__ import annotations
@@ -132,8 +133,11 @@ def scipy_baseline(problem, vals, method, **kw):
             x0 = problem._initial_states(e, c)[:, 0]
             t_end = e.time[-1] - e.time[0]
             # the user's rhs is the model: checked against pamid's at the first state
+            model = type(problem.model)
             dx = np.empty((4, 1))
-            type(problem.model).rhs(x0.reshape(4, 1), e.inputs[0], c, dx)
+            u0 = np.array(e.inputs[0], dtype=float).reshape(-1, 1)
+            model.prepare(u0, c, 0)
+            model.derivative(x0.reshape(4, 1), u0, c, dx, 0)
             assert np.allclose(user_rhs(x0, e.inputs[0], col), dx[:, 0], rtol=1e-10, atol=1e-12)
 
             def f(t, x, u=e.inputs, dt=e.dt, col=col):
@@ -210,6 +214,60 @@ def closed_loop(n, rng):
     return best_of(run), steps
 
 
+def closed_vs_open_same_plant(n, rng):
+    """The closed loop's own cost: tune-quick's scenarios in closed loop against an open-loop
+    replay of the same plant (the scenario's plant model and constants in every lane, the
+    commands a well-tuned controller gave held per sample, the same sample time and RK4
+    step), both in candidate-steps per second."""
+    from pamid.api import _tuning_problem
+    from pamid.control.gains import to_internal
+    from pamid.control.loop import run_loop
+    from pamid.io.control_config import load_control_config
+    from pamid.sim.replay import replay
+
+    prob = _tuning_problem(load_control_config(TUNE))
+    gains = np.column_stack([[17.6953, 384.302, 776.93]] * n) * (1 + 0.05 * rng.standard_normal((3, n)))
+    internal = to_internal(prob.spec, gains.T)
+    jobs = []
+    steps = 0
+    for s in prob.scenarios:
+        inp = s.inputs.plant_inputs()
+        rec = run_loop(prob.spec.law, internal[:, :1], s.inputs, record=True)
+        t_len = inp.ref.shape[0]
+        u = np.zeros((t_len, len(inp.model_class.inputs)))
+        u[:, 0] = rec.traces[:, 2, 0]  # the command the controller gave
+        model = inp.model_class()
+        c = np.ascontiguousarray(np.repeat(inp.c_plant[:, None], n, axis=1))
+        x0 = np.ascontiguousarray(np.repeat(inp.x0[:, None], n, axis=1))
+        jobs.append((s.inputs, model, c, x0, u, inp.ts, inp.substeps))
+        steps += n * (t_len - 1) * inp.substeps
+    valid = np.ones(n, dtype=bool)
+
+    def run_closed():
+        for sc, *_ in jobs:
+            run_loop(prob.spec.law, internal, sc)
+
+    def run_open():
+        for _, model, c, x0, u, ts, sub in jobs:
+            r = replay(model, c, valid, x0, u, ts, sub)
+            assert np.all(r.status == 0)
+
+    run_closed()
+    run_open()
+    return steps / best_of(run_open), steps / best_of(run_closed)
+
+
+def cpu_name():
+    """The CPU's model name (``/proc/cpuinfo``; the platform's processor string elsewhere)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def peak_memory(problem, n, rng):
     """Peak bytes allocated (tracemalloc) by one population evaluation of n candidates."""
     vals = population(n, rng)
@@ -249,9 +307,20 @@ def main() -> None:
     problem = build_problem(QUICKSTART)
     n = 500
     vals = population(n, rng)
+    from pamid.sim.layout import host_layout
+
+    layout = host_layout()
     res: dict = {
         "machine": {
-            "cpu": platform.processor() or platform.machine(),
+            "cpu": cpu_name(),
+            "isa": layout.isa,
+            "llvm_cpu": layout.cpu,
+            "layout": {
+                "lanes": layout.lanes,
+                "vector_bits": layout.vector_bits,
+                "vector_lanes": layout.vector_lanes,
+                "source": layout.source,
+            },
             "cores": os.cpu_count(),
             "python": platform.python_version(),
             "numpy": np.__version__,
@@ -368,7 +437,18 @@ def main() -> None:
     rows.append(
         (
             "closed loop (HOSMC, two-axis plant, 2 ms), numba",
-            f"{steps_cl / secs_cl:.3g} cand-steps/s (open loop at 2 ms is {res['closed_over_open']:.2f}x faster)",
+            f"{steps_cl / secs_cl:.3g} cand-steps/s (the one-axis open loop at 2 ms is {res['closed_over_open']:.2f}x"
+            " faster)",
+        )
+    )
+    ol_same, cl_same = closed_vs_open_same_plant(n, np.random.default_rng(3))
+    res["open_loop_two_axis"] = ol_same
+    res["closed_loop_two_axis"] = cl_same
+    res["closed_over_open_same_plant"] = ol_same / cl_same
+    rows.append(
+        (
+            "closed loop vs open loop of the same two-axis plant (10 ms samples, 2 ms steps)",
+            f"{cl_same:.3g} vs {ol_same:.3g} cand-steps/s: the closed loop is {ol_same / cl_same:.2f}x slower",
         )
     )
     mem = {m: peak_memory(problem, m, np.random.default_rng(4)) for m in (500, 2000)}
@@ -387,6 +467,7 @@ def main() -> None:
 
     width = max(len(r[0]) for r in rows)
     print(f"pamid benchmark on {res['machine']['cpu']} ({res['machine']['cores']} cores), numba {numba.__version__}")
+    print(f"  SIMD layout: {layout.describe()}")
     for name, value in rows:
         print(f"  {name:<{width}}  {value}")
     Path(args.out).write_text(json.dumps(res, indent=2))

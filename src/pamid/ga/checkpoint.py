@@ -462,7 +462,7 @@ def load_island_checkpoint(
         raise _damaged("'islands', 'rngs' and 'started' must be lists of one length", jpath)
     for r in rngs + [meta.get("master")]:
         try:
-            np.random.PCG64().state = r
+            np.random.PCG64().state = r  # type: ignore[assignment]  # checked here: that is the point
         except (TypeError, ValueError, KeyError, OverflowError) as exc:
             raise _damaged(f"a generator state is not a PCG64 state ({' '.join(str(exc).split())})", jpath) from None
     try:

@@ -72,7 +72,7 @@ class ControllerConfig(Strict):
         if self.type not in controllers:
             import difflib
 
-            close = difflib.get_close_matches(self.type, list(controllers), n=1)
+            close = difflib.get_close_matches(str(self.type), list(controllers), n=1)
             raise ValueError(
                 f"controller.type: unknown controller type {self.type!r} for model {desc.name}; "
                 + (f"did you mean {close[0]!r}? " if close else "")

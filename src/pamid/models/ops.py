@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic, overload, typeof_impl
 
-__all__ = ["inlined", "Inlined", "where", "clip", "maximum", "minimum", "col", "wide_vectors", "VECTOR_BITS"]
+__all__ = ["inlined", "Inlined", "where", "clip", "maximum", "minimum", "col", "put", "wide_vectors"]
 
 
 class Inlined:
@@ -177,38 +177,28 @@ def _col_numba(c, k, w):
     return impl
 
 
-#: SIMD width (bits) that :func:`wide_vectors` asks LLVM for.
-VECTOR_BITS = 512
+def put(a, k, w, value):
+    """Write ``value`` to row ``k`` of ``a``: ``a[k]`` when ``w`` is None, else ``a[k, w]``
+    (lane ``w`` of a block), the counterpart of :func:`col` for a function's state."""
+    if w is None:
+        a[k] = value
+    else:
+        a[k, w] = value
 
 
-def wide_vectors():
-    """In a compiled function: let LLVM vectorise it with :data:`VECTOR_BITS`-bit vectors
-    (a no-op in Python).
+@overload(put, inline="always")
+def _put_numba(a, k, w, value):
+    if w is None or isinstance(w, (types.NoneType, types.Omitted)):
 
-    LLVM's x86 backend tunes AVX-512 CPUs to prefer 256-bit vectors ("prefer-256-bit") unless a
-    function carries the attribute ``"prefer-vector-width"``; this call adds it to the function
-    it is compiled into (for a ``prange`` body: the outlined loop). On AVX-512 hosts the lane
-    kernels then run 8 candidates per instruction instead of 4 (measured 8-12 % faster here at
-    64 lanes, docs/performance.md); on AVX2-only hosts the attribute changes nothing. Per lane the
-    arithmetic is the same whatever the width (no reassociation, no cross-lane reductions):
-    the paper GA's first 100 generations gave the same fitness to the last bit with 256-bit
-    and 512-bit vectors, and tests/sim/test_replay.py checks that lane position and block
-    width change no bit.
-    """
-    return None
+        def impl(a, k, w, value):  # pragma: no cover - compiled
+            a[k] = value
+    else:
+
+        def impl(a, k, w, value):  # pragma: no cover - compiled
+            a[k, w] = value
+
+    return impl
 
 
-@intrinsic
-def _wide_vectors(typingctx):
-    def codegen(context, builder, signature, args):  # pragma: no cover - compiled
-        # llvmlite's FunctionAttributes accepts only enum attributes through add(); a string
-        # attribute is emitted verbatim in the function's definition
-        set.add(builder.function.attributes, f'"prefer-vector-width"="{VECTOR_BITS}"')
-        return context.get_dummy_value()
-
-    return types.none(), codegen
-
-
-@overload(wide_vectors, inline="always")
-def _wide_vectors_numba():
-    return lambda: _wide_vectors()  # type: ignore[call-arg]  # pragma: no cover - compiled
+# the kernels' vector-width hint lives with the layout it reads (kept importable from here)
+from pamid.sim.layout import wide_vectors  # noqa: E402

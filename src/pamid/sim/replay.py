@@ -28,7 +28,7 @@ from numba import njit, prange
 
 from pamid.errors import SimulationError
 from pamid.models.base import Model
-from pamid.models.ops import wide_vectors
+from pamid.sim.layout import LaidOut, host_layout, wide_vectors
 from pamid.sim.rk4 import make_rk4, rk4_numpy
 from pamid.sim.status import Status
 
@@ -105,9 +105,10 @@ _KERNELS: dict[type, object] = {}
 FASTMATH = frozenset({"contract", "arcp", "nsz", "afn"})
 
 
-#: the most candidates per block of the lane kernel (64 lanes' states and constants fit the
-#: L1 cache; 16 lanes were measured 20 % slower)
-LANES = 64
+#: the most candidates per block of the lane kernel: the host's layout
+#: (:func:`pamid.sim.layout.host_layout`; 64 measured best: their states and constants fit
+#: the L1 cache, 16 lanes were 20 % slower with AVX-512)
+LANES = host_layout().lanes
 
 
 def lane_blocks(n: int, threads: int) -> tuple[int, int]:
@@ -127,8 +128,8 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
     each (``prange`` over the queues; :func:`lane_blocks` picks both). Each sample, every
     lane takes its held inputs (the model's ``prepare`` once per sample), then the block
     advances by :func:`~pamid.sim.rk4.make_rk4`'s RK4 steps, whose stage loops over the lanes
-    LLVM turns into SIMD code (8 lanes per AVX-512 instruction, 4 with AVX2; see
-    :func:`~pamid.models.ops.wide_vectors`), then every lane's ``check`` and ``output`` run in
+    LLVM turns into SIMD code (the host's :func:`~pamid.sim.layout.host_layout`; see
+    :func:`~pamid.sim.layout.wide_vectors`), then every lane's ``check`` and ``output`` run in
     one loop. A lane whose candidate is done (the log's end, a state that fails ``check``,
     or an early stop) takes the next candidate of its queue, each lane at its own sample
     index, so that finished candidates cost nothing; once the queue is empty the running
@@ -149,6 +150,7 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
     U = n_inputs
     Y = n_outputs
     KEY = key
+    WMAX = LANES
     rk4 = make_rk4(derivative, S)
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
@@ -172,14 +174,14 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
         cut_prev,
         cut_limit,
     ):
-        W = width
+        W = WMAX  # the work arrays' row length, a constant: LLVM then sees rows apart
         n = x0.shape[1]
         t_len = u.shape[0]
         n_c = c.shape[0]
         if len(KEY) == 0:  # pragma: no cover - the key only keys the cache
             return
         for b in prange(n_queues):
-            wide_vectors()  # AVX-512 where the CPU has it (same results)
+            wide_vectors()  # the layout's register width (same results)
             q1 = n * (b + 1) // n_queues
             nxt = n * b // n_queues
             if nxt >= q1:
@@ -203,7 +205,7 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
             needs = np.ones(W, dtype=np.bool_)
             ok = np.empty(W, dtype=np.bool_)
             yv = np.empty((Y, W))
-            wa = W  # lanes in use: [0, wa), shrinks once the queue is empty
+            wa = min(width, W)  # lanes in use: [0, wa), shrinks once the queue is empty
             while True:
                 # 1. lanes without a candidate take the queue's next valid one
                 n_active = 0
@@ -321,7 +323,7 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
                             sse[j, i] = acc[j, w]
                         needs[w] = True
 
-    return kernel
+    return LaidOut(kernel)
 
 
 def kernel_for(model: Model):
@@ -337,7 +339,7 @@ def kernel_for(model: Model):
             model.n_states,
             model.n_inputs,
             model.n_outputs,
-            model.kernel_key(),
+            model.kernel_key() + host_layout().key,
         )
         _KERNELS[cls] = kern
     return kern
@@ -526,27 +528,28 @@ def replay(
     if backend == "numba":
         kern = kernel_for(model)
         queues, width = lane_blocks(n, numba.get_num_threads())
+        args = (
+            x0,
+            u,
+            c,
+            valid,
+            h,
+            int(substeps),
+            y_meas,
+            bool(record),
+            traces,
+            sse,
+            status,
+            fail,
+            queues,
+            width,
+            cutting,
+            coef,
+            prev,
+            limit,
+        )
         try:
-            kern(
-                x0,
-                u,
-                c,
-                valid,
-                h,
-                int(substeps),
-                y_meas,
-                bool(record),
-                traces,
-                sse,
-                status,
-                fail,
-                queues,
-                width,
-                cutting,
-                coef,
-                prev,
-                limit,
-            )
+            kern(*args)
         except numba.core.errors.NumbaError as exc:  # the model's kernels do not compile
             from pamid.models.registry import compile_error
 

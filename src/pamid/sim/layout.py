@@ -1,0 +1,274 @@
+"""The SIMD layout of the compiled simulators, chosen for the CPU they run on.
+
+Three numbers decide how the replay kernel (:mod:`pamid.sim.replay`) and the closed loop
+(:mod:`pamid.control.loop`) use a CPU's vector units, and none of them changes a result: a
+lane's arithmetic is the same whatever its position, its block's width or the vector
+width (no reassociation, no reduction across lanes; ``tests/sim/test_layout.py`` and
+``tests/sim/test_replay.py`` check it bit for bit).
+
+``lanes``
+    The most candidates in one block of the lane kernels (64: their states and constants
+    fit a 32-48 KB L1 data cache).
+``vector_bits``
+    The register width LLVM is asked to prefer in the kernels (the function attribute
+    ``"prefer-vector-width"``, :func:`wide_vectors`): LLVM tunes AVX-512 CPUs to prefer
+    256-bit vectors unless told otherwise. ``0`` leaves LLVM's choice.
+``vector_lanes``
+    The vectorisation factor the loop vectoriser is made to use for the kernels' lane
+    loops, in float64 lanes (``0``: LLVM's cost model picks). With AVX2 the cost model picks
+    4 (one 256-bit register); 8, two registers per operation, gives the out-of-order core
+    two independent chains to overlap with the long latencies of the derivative's
+    divisions and square roots. It is LLVM's ``-force-vector-width``, set only while
+    pamid's kernels compile (under numba's compiler lock) and reset afterwards, so the
+    user's other numba functions keep LLVM's defaults.
+
+The table :data:`MEASURED` holds what was measured per instruction set
+(docs/performance.md, "SIMD layout"); a CPU of another kind gets LLVM's defaults. The
+environment variables ``PAMID_LANES``, ``PAMID_VECTOR_BITS`` and ``PAMID_VECTOR_LANES``
+override each number (``benchmarks/layout.py`` measures the candidates on a machine and
+prints the line to set). The layout is part of the kernels' cache key, so a change
+compiles them again instead of loading code built for another layout.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import os
+import sys
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from numba import types
+from numba.extending import intrinsic, overload
+
+from pamid.errors import ConfigError
+
+__all__ = ["Layout", "MEASURED", "host_layout", "layout_for", "isa_of", "compile_for", "LaidOut", "wide_vectors"]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """How the compiled simulators lay candidates out on one CPU (see the module docstring).
+
+    Attributes
+    ----------
+    isa : str
+        ``"avx512"``, ``"avx2"`` or ``"other"`` (the widest x86 vector extension found).
+    cpu : str
+        LLVM's name of the host CPU (``"znver3"``, ``"skylake-avx512"``, ...).
+    lanes : int
+        Most candidates per block (a multiple of 8, 8 to 256).
+    vector_bits : int
+        ``"prefer-vector-width"`` of the kernels in bits (0: not set).
+    vector_lanes : int
+        Forced vectorisation factor in float64 lanes (0: LLVM's cost model).
+    source : str
+        Where the numbers come from: ``"measured"``, ``"default"`` (an instruction set not
+        measured) or the overriding environment variables.
+    """
+
+    isa: str
+    cpu: str
+    lanes: int
+    vector_bits: int
+    vector_lanes: int
+    source: str
+
+    @property
+    def key(self) -> str:
+        """What of the layout changes compiled code (part of the kernels' cache keys)."""
+        return f"lanes{self.lanes}-bits{self.vector_bits}-vf{self.vector_lanes}"
+
+    def describe(self) -> str:
+        """One line: ``avx2 (znver3): 64 lanes a block, 8 float64 lanes a vector operation, ...``."""
+        vf = f"{self.vector_lanes} float64 lanes a vector operation" if self.vector_lanes else "LLVM's vector width"
+        bits = f"prefer {self.vector_bits}-bit registers" if self.vector_bits else "LLVM's preferred registers"
+        return f"{self.isa} ({self.cpu}): {self.lanes} lanes a block, {vf}, {bits} [{self.source}]"
+
+
+#: the layout measured best per instruction set: ``isa -> (lanes, vector_bits, vector_lanes)``.
+#: avx512: 2-core Intel Xeon VM, 512-bit preference 8-12 % faster than 256 at 64 lanes, 16
+#: lanes 20 % slower than 64. avx2: 2-core AMD EPYC (znver3) VM, a forced factor of 8 about
+#: 30 % faster than the cost model's 4, 16 slower than 8, 32 and 128 lanes within the noise
+#: of 64 (docs/performance.md, "SIMD layout").
+MEASURED: dict[str, tuple[int, int, int]] = {
+    "avx512": (64, 512, 0),
+    "avx2": (64, 256, 8),
+}
+
+#: what an instruction set not in :data:`MEASURED` gets: LLVM's own choices, 64 lanes
+DEFAULT: tuple[int, int, int] = (64, 0, 0)
+
+_ENV = {"lanes": "PAMID_LANES", "vector_bits": "PAMID_VECTOR_BITS", "vector_lanes": "PAMID_VECTOR_LANES"}
+_ALLOWED = {
+    "lanes": tuple(range(8, 257, 8)),
+    "vector_bits": (0, 128, 256, 512),
+    "vector_lanes": (0, 1, 2, 4, 8, 16, 32),
+}
+
+
+def isa_of(features: Mapping[str, bool]) -> str:
+    """The widest vector extension among LLVM's host CPU ``features``:
+    ``"avx512"`` (AVX-512 F), ``"avx2"`` or ``"other"``."""
+    if features.get("avx512f"):
+        return "avx512"
+    if features.get("avx2"):
+        return "avx2"
+    return "other"
+
+
+def _parse(name: str, text: str) -> int:
+    env = _ENV[name]
+    allowed = _ALLOWED[name]
+    try:
+        value = int(text.strip())
+    except ValueError:
+        value = None
+    if value not in allowed:
+        shown = "a multiple of 8 from 8 to 256" if name == "lanes" else ", ".join(map(str, allowed))
+        raise ConfigError(
+            f"{env}={text!r} is not a valid {name.replace('_', ' ')}",
+            where=f"environment variable {env}",
+            hint=f"use {shown}, or unset it for the measured layout",
+        )
+    return value
+
+
+def layout_for(features: Mapping[str, bool], cpu: str = "", environ: Mapping[str, str] | None = None) -> Layout:
+    """The layout for a CPU with LLVM feature map ``features`` and name ``cpu``, with the
+    overrides of ``environ`` (``os.environ`` when None)."""
+    environ = os.environ if environ is None else environ
+    isa = isa_of(features)
+    lanes, bits, vf = MEASURED.get(isa, DEFAULT)
+    source = "measured" if isa in MEASURED else "default"
+    chosen = {"lanes": lanes, "vector_bits": bits, "vector_lanes": vf}
+    overridden = []
+    for name, env in _ENV.items():
+        text = environ.get(env)
+        if text is not None and text.strip() != "":
+            chosen[name] = _parse(name, text)
+            overridden.append(env)
+    if overridden:
+        source = "set by " + ", ".join(overridden)
+    return Layout(isa=isa, cpu=cpu or "unknown", source=source, **chosen)
+
+
+@functools.lru_cache(maxsize=1)
+def host_layout() -> Layout:
+    """The layout for this process's CPU (LLVM's host features, the environment read once)."""
+    import llvmlite.binding as llvm
+
+    try:
+        features = dict(llvm.get_host_cpu_features())
+    except RuntimeError:  # LLVM cannot read them on this host
+        features = {}
+    return layout_for(features, llvm.get_host_cpu_name())
+
+
+def compile_for(dispatcher, args, layout: Layout | None = None) -> None:
+    """Compile ``dispatcher`` for the types of ``args`` (or load it from numba's cache) with
+    the layout's forced vectorisation factor, unless that signature is compiled already.
+
+    LLVM's ``-force-vector-width`` is a process-wide option: it is set under numba's compiler
+    lock, so no other compilation sees it, and reset to LLVM's default (0) afterwards.
+    """
+    layout = host_layout() if layout is None else layout
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    if sig in dispatcher.overloads:
+        return
+    import llvmlite.binding as llvm
+    from numba.core.compiler_lock import global_compiler_lock
+
+    with global_compiler_lock, _without_llvm_remarks():
+        llvm.set_option("pamid", f"-force-vector-width={layout.vector_lanes}")
+        try:
+            dispatcher.compile(sig)
+        finally:
+            llvm.set_option("pamid", "-force-vector-width=0")
+
+
+@contextlib.contextmanager
+def _without_llvm_remarks():
+    """Hold back LLVM's ``remark:`` lines from the standard error (file descriptor 2).
+
+    With a forced width LLVM reports every loop it leaves scalar (copies, the lanes' refill)
+    as a ``remark: ... loop not vectorized`` line printed by its C++ diagnostic handler, which
+    llvmlite does not let us replace. Whatever else is written to file descriptor 2
+    meanwhile is written there afterwards, in order.
+    """
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):  # no file descriptor 2 to filter
+        yield
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            try:
+                sys.stderr.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            kept = [line for line in tmp.read().splitlines(keepends=True) if not line.startswith(b"remark: ")]
+            if kept:
+                os.write(2, b"".join(kept))
+
+
+class LaidOut:
+    """A compiled kernel that is always compiled with the host layout: calling it compiles
+    (or loads) the arguments' signature through :func:`compile_for` first, then runs it.
+    Every other attribute is the numba dispatcher's (``stats``, ``signatures``, ...).
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        The kernel, built with the host layout's ``key`` in its cache key.
+    """
+
+    def __init__(self, dispatcher):
+        self.dispatcher = dispatcher
+
+    def __call__(self, *args):
+        compile_for(self.dispatcher, args)
+        return self.dispatcher(*args)
+
+    def __getattr__(self, name):
+        return getattr(self.dispatcher, name)
+
+
+def wide_vectors():
+    """In a compiled function: ask LLVM to vectorise it with the host layout's
+    ``vector_bits``-bit registers (a no-op in Python, and where the layout sets no width).
+
+    LLVM's x86 backend tunes AVX-512 CPUs to prefer 256-bit vectors ("prefer-256-bit") unless a
+    function carries the attribute ``"prefer-vector-width"``; this call adds it to the function
+    it is compiled into (for a ``prange`` body: the outlined loop). On AVX-512 hosts the lane
+    kernels then run 8 candidates per instruction instead of 4 (8-12 % faster at 64 lanes,
+    docs/performance.md). Per lane the arithmetic is the same whatever the width.
+    """
+    return None
+
+
+@intrinsic
+def _wide_vectors(typingctx):
+    def codegen(context, builder, signature, args):  # pragma: no cover - compiled
+        bits = host_layout().vector_bits
+        if bits:
+            # llvmlite's FunctionAttributes accepts only enum attributes through add(); a
+            # string attribute is emitted verbatim in the function's definition
+            set.add(builder.function.attributes, f'"prefer-vector-width"="{bits}"')
+        return context.get_dummy_value()
+
+    return types.none(), codegen
+
+
+@overload(wide_vectors, inline="always")
+def _wide_vectors_numba():
+    return lambda: _wide_vectors()  # type: ignore[call-arg]  # pragma: no cover - compiled
