@@ -175,3 +175,58 @@ def test_hosmc_keeps_the_reaching_law_in_continuous_time(ch):
     ds = (surface(x1, i1, t0 + dt) - s0) / dt
     expected = -g * (math.copysign(1, s0) if abs(s0) > phi else s0 / phi)
     assert ds == pytest.approx(expected, rel=1e-3, abs=1e-3 * g)
+
+
+@pytest.mark.parametrize("name", ["hosmc", "smc2", "pid", "tsmc"])
+def test_the_compiled_law_block_gives_the_python_law_bit_for_bit(ch, name):
+    """The closed loop runs a law for a block of candidates (:func:`make_law_block`): a
+    lane-form law (hosmc, smc2, pid) in one vectorised loop, any other (tsmc) lane by lane.
+    Called from a function compiled with the loop's fast-math flags, as in the loop kernel,
+    the block must still give the Python law's commands and states bit for bit (IEEE
+    arithmetic, flags not inherited), on the alive lanes; lane-form laws are detected."""
+    from numba import njit
+
+    from pamid.control.loop import LANES, is_lane_law, make_law_block
+    from pamid.sim.replay import FASTMATH
+
+    law = getattr(laws, name)
+    assert is_lane_law(law) == (name != "tsmc")
+    block = make_law_block(law, 5)
+    rng = np.random.default_rng(11)
+    w_all = LANES
+    m = w_all - 5  # a last block with spare lanes
+    ys = np.vstack(
+        [
+            rng.normal(0.0, 0.1, w_all),
+            rng.normal(0.0, 0.5, w_all),
+            rng.uniform(2e5, 5e5, w_all),
+            rng.uniform(2e5, 5e5, w_all),
+            rng.uniform(0.0, 3.0, w_all),
+        ]
+    )
+    n_gains = {"hosmc": 3, "smc2": 4, "pid": 5, "tsmc": 6}[name]
+    gs = rng.uniform(0.5, 2.0, (n_gains, w_all)) * {"hosmc": 30.0, "smc2": 20.0, "pid": 1.0, "tsmc": 1.0}[name]
+    if name == "pid":
+        gs[3] = 0.02  # tf (s)
+    st = np.zeros((8, w_all))
+    st[:, ::3] = rng.normal(0.0, 0.01, (8, len(range(0, w_all, 3))))
+    st[3, ::2] = 1.0  # some pid lanes started
+    alive = np.ones(w_all, dtype=bool)
+    alive[[2, 9]] = False
+    chl = np.concatenate([ch, [-1.0, 1.0, 0.0]])
+
+    @njit(fastmath=set(FASTMATH), error_model="numpy")
+    def run(ys, ref, st, gs, ch, ts, m, alive, raws):
+        block(ys, ref, st, gs, ch, ts, m, alive, raws)
+
+    raws = np.full(w_all, np.nan)
+    st_c = st.copy()
+    run(ys, REF, st_c, gs, chl, 0.01, m, alive, raws)
+    for w in range(m):
+        if not alive[w]:
+            continue
+        s_py = st[:, w].copy()
+        u_py = law(ys[:, w].copy(), REF, s_py, gs[:, w].copy(), chl, 0.01)
+        assert np.isfinite(u_py)
+        assert raws[w] == u_py, (name, w)
+        assert np.array_equal(st_c[:, w], s_py), (name, w)

@@ -16,6 +16,16 @@ counts saturation): for the arm the valve command in [-1, 1]. The arm's sliding-
 follow docs/controllers.md section 1: the valve drives pressure rates, so the input appears in the
 jerk, ``theta1''' = f(x) + p(x) u``. :func:`joint_smc` is the pressure-regulated joint's
 (:mod:`pamid.models.elbow`), whose command is a differential pressure (bar).
+
+**Lane form.** A law may also take a last argument ``w``: then ``y``, ``state`` and ``gains``
+are blocks with one column per candidate, read with :func:`~pamid.models.ops.col` and
+written with :func:`~pamid.models.ops.put`, and the law is an :func:`~pamid.models.ops.inlined`
+function. The closed loop then runs it for a whole block of candidates in one loop that
+LLVM vectorises (:mod:`pamid.control.loop`); called without ``w`` it is the scalar law.
+:func:`hosmc`, :func:`smc2` and :func:`pid` are written so; a law with a libm call
+(``**``, ``tanh``, ``exp``, ``sin``: :func:`tsmc`, :func:`joint_smc`) stays scalar, as does
+any ``register_jitable`` law of the user's. Both run with IEEE arithmetic (no fast-math), so
+a lane-form law gives its scalar form's numbers bit for bit.
 """
 
 from __future__ import annotations
@@ -54,19 +64,19 @@ from pamid.models.elbow import (
     J as EL_J,
     differential_for_torque,
 )
-from pamid.models.ops import where
+from pamid.models.ops import col, inlined, put, where
 
 __all__ = ["jerk_model", "hosmc", "smc2", "tsmc", "pid", "sat", "command_limits", "joint_smc", "joint_friction"]
 
 
-@register_jitable
+@inlined
 def sat(s, phi):
     """Boundary-layer switch: sign(s) if |s| > phi, else s / phi (phi = 0: pure sign)."""
     inside = np.abs(s) <= phi
     return where(inside & (phi > 0.0), s / where(phi > 0.0, phi, 1.0), np.sign(s))
 
 
-@register_jitable
+@inlined
 def jerk_model(theta, omega, pa, pb, theta2, ch):
     """The controller's model of docs/controllers.md section 1 at a measured state.
 
@@ -101,41 +111,48 @@ def jerk_model(theta, omega, pa, pb, theta2, ch):
     return acc, f, p_plus, p_minus
 
 
-@register_jitable
+@inlined
 def _invert(v, p_plus, p_minus, ch):
     """u = v / p+ if v >= 0 else v / p-; then u_cmd = u / Gain."""
     u = where(v >= 0.0, v / p_plus, v / p_minus)
     return u / ch[GAIN]
 
 
-@register_jitable
-def hosmc(y, ref, state, gains, ch, ts):
+@inlined
+def hosmc(y, ref, state, gains, ch, ts, w=None):
     """High-order sliding mode (docs/controllers.md section 1). gains = (lambda [1/s], G [rad/s^3], phi).
 
     e = theta1 - theta_d; S = e'' + 3 l e' + 3 l^2 e + l^3 int(e) (rectangular integral,
-    state[0]); v = theta_d''' - f - 3 l e'' - 3 l^2 e' - l^3 e - G sw(S).
+    state[0]); v = theta_d''' - f - 3 l e'' - 3 l^2 e' - l^3 e - G sw(S). Lane form with ``w``.
     """
-    lam = gains[0]
-    acc, f, pp, pm = jerk_model(y[0], y[1], y[2], y[3], y[4], ch)
-    e = y[0] - ref[0]
-    e1 = y[1] - ref[1]
+    lam = col(gains, 0, w)
+    y0 = col(y, 0, w)
+    acc, f, pp, pm = jerk_model(y0, col(y, 1, w), col(y, 2, w), col(y, 3, w), col(y, 4, w), ch)
+    e = y0 - ref[0]
+    e1 = col(y, 1, w) - ref[1]
     e2 = acc - ref[2]
-    state[0] = state[0] + e * ts
-    s = e2 + 3.0 * lam * e1 + 3.0 * lam * lam * e + lam * lam * lam * state[0]
-    v = ref[3] - f - 3.0 * lam * e2 - 3.0 * lam * lam * e1 - lam * lam * lam * e - gains[1] * sat(s, gains[2])
+    integral = col(state, 0, w) + e * ts
+    put(state, 0, w, integral)
+    s = e2 + 3.0 * lam * e1 + 3.0 * lam * lam * e + lam * lam * lam * integral
+    sw = sat(s, col(gains, 2, w))
+    v = ref[3] - f - 3.0 * lam * e2 - 3.0 * lam * lam * e1 - lam * lam * lam * e - col(gains, 1, w) * sw
     return _invert(v, pp, pm, ch)
 
 
-@register_jitable
-def smc2(y, ref, state, gains, ch, ts):
+@inlined
+def smc2(y, ref, state, gains, ch, ts, w=None):
     """Second-order surface S = e'' + C1 e' + C2 e, reaching law -G sat(S/phi).
-    gains = (C1 [1/s], C2 [1/s^2], G [rad/s^3], phi); v = theta_d''' - f - C1 e'' - C2 e' - G sw(S)."""
-    acc, f, pp, pm = jerk_model(y[0], y[1], y[2], y[3], y[4], ch)
-    e = y[0] - ref[0]
-    e1 = y[1] - ref[1]
+    gains = (C1 [1/s], C2 [1/s^2], G [rad/s^3], phi); v = theta_d''' - f - C1 e'' - C2 e' - G sw(S).
+    Lane form with ``w``."""
+    y0 = col(y, 0, w)
+    acc, f, pp, pm = jerk_model(y0, col(y, 1, w), col(y, 2, w), col(y, 3, w), col(y, 4, w), ch)
+    e = y0 - ref[0]
+    e1 = col(y, 1, w) - ref[1]
     e2 = acc - ref[2]
-    s = e2 + gains[0] * e1 + gains[1] * e
-    v = ref[3] - f - gains[0] * e2 - gains[1] * e1 - gains[2] * sat(s, gains[3])
+    c1 = col(gains, 0, w)
+    c2 = col(gains, 1, w)
+    s = e2 + c1 * e1 + c2 * e
+    v = ref[3] - f - c1 * e2 - c2 * e1 - col(gains, 2, w) * sat(s, col(gains, 3, w))
     return _invert(v, pp, pm, ch)
 
 
@@ -172,27 +189,30 @@ def tsmc(y, ref, state, gains, ch, ts):
     return _invert(v, pp, pm, ch)
 
 
-@register_jitable
-def pid_update(error, state, kp, ki, kd, tf, lo, hi, ts):
+@inlined
+def pid_update(error, state, kp, ki, kd, tf, lo, hi, ts, w=None):
     """Parallel PID with a filtered derivative and clamping anti-windup.
 
     ``u = kp e + ki I + kd D``; D is de/dt through a first-order filter of time constant
     ``tf`` (s, backward Euler; ``tf = 0`` is the raw backward difference); I integrates e
     (rectangular) only while the output stays within ``[lo, hi]``. state = (I, D, e_prev,
-    started). Units: those of the gains (output per error unit).
+    started). Units: those of the gains (output per error unit). With ``w``: lane ``w`` of a
+    state block.
     """
-    de = where(state[3] > 0.0, (error - state[2]) / ts, 0.0)
-    state[1] = state[1] + (ts / (tf + ts)) * (de - state[1])
-    state[2] = error
-    state[3] = 1.0
-    trial = state[0] + error * ts
-    u_try = kp * error + ki * trial + kd * state[1]
+    de = where(col(state, 3, w) > 0.0, (error - col(state, 2, w)) / ts, 0.0)
+    d = col(state, 1, w) + (ts / (tf + ts)) * (de - col(state, 1, w))
+    put(state, 1, w, d)
+    put(state, 2, w, error)
+    put(state, 3, w, 1.0)
+    trial = col(state, 0, w) + error * ts
+    u_try = kp * error + ki * trial + kd * d
     ok = (u_try <= hi) & (u_try >= lo)
-    state[0] = where(ok, trial, state[0])
-    return kp * error + ki * state[0] + kd * state[1]
+    integral = where(ok, trial, col(state, 0, w))
+    put(state, 0, w, integral)
+    return kp * error + ki * integral + kd * d
 
 
-@register_jitable
+@inlined
 def command_limits(ch):
     """``(lo, hi, hold)``: the command range and the holding command, the last three rows of
     the controller's constants ``ch`` (appended by the loop; the arm: -1, 1, 0)."""
@@ -200,8 +220,8 @@ def command_limits(ch):
     return ch[n - 3], ch[n - 2], ch[n - 1]
 
 
-@register_jitable
-def pid(y, ref, state, gains, ch, ts):
+@inlined
+def pid(y, ref, state, gains, ch, ts, w=None):
     """PID on the angle error r - y[0] (the measured tracked angle), output in the plant's
     command units (the arm: valve units; the joint: bar of differential pressure).
 
@@ -211,10 +231,11 @@ def pid(y, ref, state, gains, ch, ts):
     holding command (hold / ki, when ki > 0: a bumpless start; the arm's hold is 0).
     """
     lo, hi, hold = command_limits(ch)
-    error = (ref[0] - y[0]) * gains[4]
-    start = (state[3] <= 0.0) & (gains[1] > 0.0)
-    state[0] = where(start, hold / where(gains[1] > 0.0, gains[1], 1.0), state[0])
-    return pid_update(error, state, gains[0], gains[1], gains[2], gains[3], lo, hi, ts)
+    ki = col(gains, 1, w)
+    error = (ref[0] - col(y, 0, w)) * col(gains, 4, w)
+    start = (col(state, 3, w) <= 0.0) & (ki > 0.0)
+    put(state, 0, w, where(start, hold / where(ki > 0.0, ki, 1.0), col(state, 0, w)))
+    return pid_update(error, state, col(gains, 0, w), ki, col(gains, 2, w), col(gains, 3, w), lo, hi, ts, w)
 
 
 @register_jitable

@@ -35,14 +35,16 @@ from numba import njit, prange
 from numba.extending import register_jitable
 
 from pamid.errors import SimulationError
-from pamid.models.ops import wide_vectors
+from pamid.models.ops import Inlined
+from pamid.sim.layout import LaidOut, host_layout, wide_vectors
 from pamid.sim.replay import FASTMATH, STATUS_OK, STATUS_UNSTABLE
 from pamid.sim.rk4 import make_rk4
 
-#: candidates per block of the closed-loop kernel (one block per prange iteration): 64 with
-#: AVX-512 is 10 % faster than 32 at N = 500; a population of 40 then runs one block (one
-#: thread), 9 % slower than with 32 (tune-quick 3.67 vs 3.37 s)
-LANES = 64
+#: candidates per block of the closed-loop kernel (one block per prange iteration): the host
+#: layout's (:func:`pamid.sim.layout.host_layout`); 64 with AVX-512 is 10 % faster than 32 at
+#: N = 500; a population of 40 then runs one block (one thread), 9 % slower than with 32
+#: (tune-quick 3.67 vs 3.37 s)
+LANES = host_layout().lanes
 
 # LoopInputs and METRICS come from the module __getattr__ below
 __all__ = ["PlantInputs", "LoopInputs", "LoopResult", "run_loop", "kernel_for", "make_plant_block", "METRICS"]  # noqa: F822
@@ -196,7 +198,7 @@ def make_plant_block(plant_cls, n_states: int | None = None, n_inputs: int | Non
     prepare = plant_cls.prepare
 
     def plant_block(x_io, uu_io, cc_io, h, substeps):  # pragma: no cover - compiled
-        wide_vectors()  # AVX-512 where the CPU has it (same results): this is its own function
+        wide_vectors()  # the layout's register width (same results): this is its own function
         n_c = cc_io.shape[0]
         x = np.empty((S, W))
         uu = np.empty((U, W))
@@ -220,6 +222,78 @@ def make_plant_block(plant_cls, n_states: int | None = None, n_inputs: int | Non
                 x_io[j, w] = x[j, w]
 
     return register_jitable(fastmath=set(FASTMATH), error_model="numpy", nogil=True)(plant_block)
+
+
+def is_lane_law(law) -> bool:
+    """True where ``law`` is written in lane form (:mod:`pamid.control.laws`): an
+    :func:`~pamid.models.ops.inlined` function whose last, seventh argument is the lane ``w``."""
+    if not isinstance(law, Inlined):
+        return False
+    return len(inspect.signature(law.py_func).parameters) == 7
+
+
+def make_law_block(law, n_sensors: int):
+    """The control law of one block of :data:`LANES` candidates for one sample:
+    ``law_block(ys, ref_k, st, gs, ch, ts, m, alive, raws)`` writes each lane's raw command
+    to ``raws`` from its sensors ``ys`` (Y, W), law state ``st`` (8, W, updated in place) and
+    gains ``gs`` (G, W), the reference jet ``ref_k`` of the sample and the controller's
+    constants ``ch``.
+
+    A lane-form law (:func:`is_lane_law`) runs on every lane in one loop, on local copies of
+    constant shape, which LLVM vectorises; lanes not alive compute numbers nobody reads. Any
+    other law runs lane by lane on 1-D copies, the alive lanes only. Either way the block is a
+    function of its own compiled with IEEE arithmetic (no fast-math flags), as the laws
+    always were: a lane-form law gives the same numbers as its scalar form.
+    """
+    W = LANES
+    Y = int(n_sensors)
+
+    if is_lane_law(law):
+
+        def law_block(ys, ref_k, st, gs, ch, ts, m, alive, raws):  # pragma: no cover - compiled
+            wide_vectors()
+            y = np.empty((Y, W))
+            g = np.empty((gs.shape[0], W))
+            sl = np.empty((8, W))
+            out = np.empty(W)
+            for j in range(Y):
+                for w in range(W):
+                    y[j, w] = ys[j, w]
+            for j in range(gs.shape[0]):
+                for w in range(W):
+                    g[j, w] = gs[j, w]
+            for j in range(8):
+                for w in range(W):
+                    sl[j, w] = st[j, w]
+            for w in range(W):
+                out[w] = law(y, ref_k, sl, g, ch, ts, w)
+            for j in range(8):
+                for w in range(W):
+                    st[j, w] = sl[j, w]
+            for w in range(m):
+                raws[w] = out[w]
+
+    else:
+
+        def law_block(ys, ref_k, st, gs, ch, ts, m, alive, raws):  # pragma: no cover - compiled
+            y = np.empty(Y)
+            g = np.empty(gs.shape[0])
+            stl = np.empty(8)
+            for w in range(m):
+                if not alive[w]:
+                    continue
+                for j in range(Y):
+                    y[j] = ys[j, w]
+                for j in range(gs.shape[0]):
+                    g[j] = gs[j, w]
+                for j in range(8):
+                    stl[j] = st[j, w]
+                raws[w] = law(y, ref_k, stl, g, ch, ts)
+                for j in range(8):
+                    st[j, w] = stl[j]
+
+    # fastmath=False is set, not left out: left out, the kernel's fast-math flags are inherited
+    return register_jitable(fastmath=False, error_model="numpy", nogil=True)(law_block)
 
 
 def _plant_block_for(plant_cls):
@@ -250,6 +324,7 @@ def _make_kernel(law, adapter, plant_cls, key: str):
     NSCR = max(int(adapter.n_scratch), 1)
     TR = int(adapter.tracked_state)
     plant_block = _plant_block_for(plant_cls)
+    law_block = make_law_block(law, Y)
     check = plant_cls.check
     start, measure, sense, actuate, trace = adapter.kernels()
 
@@ -265,7 +340,7 @@ def _make_kernel(law, adapter, plant_cls, key: str):
         lo = ch[ch.shape[0] - 3]
         hi = ch[ch.shape[0] - 2]
         for b in prange((n + W - 1) // W):
-            wide_vectors()  # AVX-512 where the CPU has it (same results)
+            wide_vectors()  # the layout's register width (same results)
             o = b * W
             m = min(W, n - o)
             cc = np.empty((n_c, W))  # the plant's constants, the same in every lane
@@ -288,29 +363,34 @@ def _make_kernel(law, adapter, plant_cls, key: str):
             alive = np.zeros(W, dtype=np.bool_)
             for w in range(m):
                 alive[w] = True
-            g = np.empty(n_g)
-            stl = np.empty(8)
             scr = np.empty(NSCR)
             y = np.zeros(Y)
+            ys = np.zeros((Y, W))  # each lane's sensors
+            raws = np.zeros(W)  # each lane's command before clipping
             for kk in range(t_len):
                 n_alive = 0
+                # 1. metrics and sensors, lane by lane
                 for w in range(m):
                     if not alive[w]:
                         continue
-                    i = o + w
                     # true-state metrics at the sample instant
                     e1 = x[TR, w] - ref[kk, 0]
                     acc[0, w] += e1 * e1
                     acc[1, w] = max(acc[1, w], abs(e1))
                     measure(x, c, w, kk, sig, prm, acc)
                     sense(x, c, w, kk, sig, prm, mem, y, ts)
-                    for j in range(n_g):
-                        g[j] = gs[j, w]
-                    for j in range(8):
-                        stl[j] = st[j, w]
-                    raw = law(y, ref[kk], stl, g, ch, ts)
-                    for j in range(8):
-                        st[j, w] = stl[j]
+                    for j in range(Y):
+                        ys[j, w] = y[j]
+                # 2. the law on the block (vectorised for a lane-form law)
+                law_block(ys, ref[kk], st, gs, ch, ts, m, alive, raws)
+                # 3. clip, count, actuate, lane by lane
+                for w in range(m):
+                    if not alive[w]:
+                        continue
+                    i = o + w
+                    raw = raws[w]
+                    for j in range(Y):
+                        y[j] = ys[j, w]
                     if not np.isfinite(raw):  # the law cannot act (e.g. p(x) = 0 in its model): a failed run
                         alive[w] = False
                         status[i] = STATUS_UNSTABLE
@@ -338,7 +418,7 @@ def _make_kernel(law, adapter, plant_cls, key: str):
                     for r in range(NERR):
                         metrics[r, i] = np.inf
 
-    return kernel
+    return LaidOut(kernel)
 
 
 def kernel_for(law, adapter, plant_cls):
@@ -352,6 +432,7 @@ def kernel_for(law, adapter, plant_cls):
         modules = _model_modules(plant_cls) | {laws_mod, inspect.getmodule(law)}
         modules |= {inspect.getmodule(f) for f in adapter.kernels()}
         extra = inspect.getsource(_make_kernel) + inspect.getsource(make_plant_block)
+        extra += inspect.getsource(make_law_block) + host_layout().key
         try:  # a law defined outside pamid.control.laws: its own source keys the cache too
             extra += inspect.getsource(law)
         except (OSError, TypeError):
