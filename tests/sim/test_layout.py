@@ -150,3 +150,16 @@ def test_llvm_remarks_are_held_back_and_other_output_kept():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ), check=True)
     assert r.stderr.splitlines() == ["kept line", "after"]
+
+
+def test_the_cli_reports_an_invalid_override_in_one_line(tiny_config):
+    env = dict(os.environ, PAMID_VECTOR_LANES="3")
+    r = subprocess.run(
+        [sys.executable, "-m", "pamid", "identify", str(tiny_config), "--quiet"],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert r.returncode == 1
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "PAMID_VECTOR_LANES" in lines[0] and "Traceback" not in r.stderr

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit, prange
@@ -418,7 +418,15 @@ def _make_kernel(law, adapter, plant_cls, key: str):
                     for r in range(NERR):
                         metrics[r, i] = np.inf
 
-    return LaidOut(kernel)
+    return LaidOut(kernel, loop_layout())
+
+
+def loop_layout():
+    """The closed loop's layout: the host's block width and register preference, with LLVM's
+    own vectorisation factor (no forced factor). The two-axis plant's RK4 gave results that
+    differ in the last bits (about 1e-9 Pa) between factors 4 and 8, while LLVM's choices
+    gave the same numbers on AVX2 (factor 4) and AVX-512 (factor 8 in 512-bit registers)."""
+    return replace(host_layout(), vector_lanes=0)
 
 
 def kernel_for(law, adapter, plant_cls):
@@ -432,7 +440,7 @@ def kernel_for(law, adapter, plant_cls):
         modules = _model_modules(plant_cls) | {laws_mod, inspect.getmodule(law)}
         modules |= {inspect.getmodule(f) for f in adapter.kernels()}
         extra = inspect.getsource(_make_kernel) + inspect.getsource(make_plant_block)
-        extra += inspect.getsource(make_law_block) + host_layout().key
+        extra += inspect.getsource(make_law_block) + loop_layout().key
         try:  # a law defined outside pamid.control.laws: its own source keys the cache too
             extra += inspect.getsource(law)
         except (OSError, TypeError):

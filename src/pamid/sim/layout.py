@@ -102,6 +102,11 @@ MEASURED: dict[str, tuple[int, int, int]] = {
 DEFAULT: tuple[int, int, int] = (64, 0, 0)
 
 _ENV = {"lanes": "PAMID_LANES", "vector_bits": "PAMID_VECTOR_BITS", "vector_lanes": "PAMID_VECTOR_LANES"}
+_WHAT = {
+    "lanes": "number of lanes a block",
+    "vector_bits": "register width in bits",
+    "vector_lanes": "vectorisation factor",
+}
 _ALLOWED = {
     "lanes": tuple(range(8, 257, 8)),
     "vector_bits": (0, 128, 256, 512),
@@ -129,7 +134,7 @@ def _parse(name: str, text: str) -> int:
     if value not in allowed:
         shown = "a multiple of 8 from 8 to 256" if name == "lanes" else ", ".join(map(str, allowed))
         raise ConfigError(
-            f"{env}={text!r} is not a valid {name.replace('_', ' ')}",
+            f"{env}={text!r} is not a valid {_WHAT[name]}",
             where=f"environment variable {env}",
             hint=f"use {shown}, or unset it for the measured layout",
         )
@@ -222,21 +227,24 @@ def _without_llvm_remarks():
 
 
 class LaidOut:
-    """A compiled kernel that is always compiled with the host layout: calling it compiles
+    """A compiled kernel that is always compiled with its layout: calling it compiles
     (or loads) the arguments' signature through :func:`compile_for` first, then runs it.
     Every other attribute is the numba dispatcher's (``stats``, ``signatures``, ...).
 
     Parameters
     ----------
     dispatcher : numba dispatcher
-        The kernel, built with the host layout's ``key`` in its cache key.
+        The kernel, built with its layout's ``key`` in its cache key.
+    layout : Layout, optional
+        The layout to compile with (default: :func:`host_layout`).
     """
 
-    def __init__(self, dispatcher):
+    def __init__(self, dispatcher, layout: Layout | None = None):
         self.dispatcher = dispatcher
+        self.layout = layout
 
     def __call__(self, *args):
-        compile_for(self.dispatcher, args)
+        compile_for(self.dispatcher, args, self.layout)
         return self.dispatcher(*args)
 
     def __getattr__(self, name):
