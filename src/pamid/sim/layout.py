@@ -23,7 +23,7 @@ width (no reassociation, no reduction across lanes; ``tests/sim/test_layout.py``
     user's other numba functions keep LLVM's defaults.
 
 The table :data:`MEASURED` holds what was measured per instruction set
-(docs/performance.md, "SIMD layout"); a CPU of another kind gets LLVM's defaults. The
+(docs/performance.md, "On an AVX2 CPU"); a CPU of another kind gets LLVM's defaults. The
 environment variables ``PAMID_LANES``, ``PAMID_VECTOR_BITS`` and ``PAMID_VECTOR_LANES``
 override each number (``benchmarks/layout.py`` measures the candidates on a machine and
 prints the line to set). The layout is part of the kernels' cache key, so a change
@@ -92,7 +92,7 @@ class Layout:
 #: avx512: 2-core Intel Xeon VM, 512-bit preference 8-12 % faster than 256 at 64 lanes, 16
 #: lanes 20 % slower than 64. avx2: 2-core AMD EPYC (znver3) VM, a forced factor of 8 about
 #: 30 % faster than the cost model's 4, 16 slower than 8, 32 and 128 lanes within the noise
-#: of 64 (docs/performance.md, "SIMD layout").
+#: of 64 (docs/performance.md, "On an AVX2 CPU").
 MEASURED: dict[str, tuple[int, int, int]] = {
     "avx512": (64, 512, 0),
     "avx2": (64, 256, 8),
