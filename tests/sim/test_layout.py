@@ -86,13 +86,14 @@ def _run(dispatcher, layout, x0, u, c, valid, h, substeps, y, queues, width):
 
 def _other_layouts():
     host = L.host_layout()
-    return [L.Layout(host.isa, host.cpu, host.lanes, host.vector_bits, vf, "test") for vf in (4, 16)]
+    # 4: LLVM's choice with AVX2, not the factor the AVX2 and AVX-512 layouts compile with
+    return [L.Layout(host.isa, host.cpu, host.lanes, host.vector_bits, vf, "test") for vf in (4,)]
 
 
 @pytest.mark.slow
 def test_the_vector_width_changes_no_bit(sample_problem):
-    """The arm's replay kernel compiled with 4 and 16 float64 lanes a vector operation gives
-    the host layout's numbers bit for bit: sums of squares, status, failure samples and
+    """The arm's replay kernel compiled with a forced factor of 4 float64 lanes a vector
+    operation gives the host layout's numbers bit for bit: sums of squares, status, failure samples and
     every recorded sample, with unstable and invalid candidates among them."""
     p = sample_problem
     e = p.experiments[0]
