@@ -48,7 +48,6 @@ def main() -> None:
         for e, s in zip(problem.experiments, problem.substeps, strict=True)
     ]
     steps = sum(n * (u.shape[0] - 1) * s for _, u, _, s, _ in jobs)
-    cls = type(model)
 
     widths = [int(w) for w in args.lanes.split(",")]
     if max(widths) > R.LANES:
@@ -58,16 +57,7 @@ def main() -> None:
     kernels = {}
     for vf in (int(v) for v in args.vector_lanes.split(",")):
         lay = L.Layout(host.isa, host.cpu, host.lanes, host.vector_bits, vf, "sweep")
-        kern = R._make_lane_kernel(
-            cls.derivative,
-            cls.output,
-            cls.check,
-            cls.prepare,
-            model.n_states,
-            model.n_inputs,
-            model.n_outputs,
-            model.kernel_key() + "layout-sweep" + lay.key,
-        ).dispatcher
+        kern = R.make_kernel(model, "layout-sweep" + lay.key).dispatcher
         kernels[vf] = (kern, lay)
 
     def run(vf, width):
@@ -88,6 +78,9 @@ def main() -> None:
 
     t0 = time.perf_counter()
     ref = run(next(iter(kernels)), widths[0])
+    for vf in kernels:  # compile (or load) every kernel before any timing
+        got = run(vf, widths[0])
+        assert all(np.array_equal(a, b) for a, b in zip(got, ref, strict=True)), vf
     print(f"compiled {len(kernels)} kernels in {time.perf_counter() - t0:.0f} s")
     threads = numba.get_num_threads()
     rates: dict = {}

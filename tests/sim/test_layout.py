@@ -59,17 +59,7 @@ def test_the_host_layout_is_what_the_kernels_use():
 
 
 def _variant_kernel(model, tag):
-    cls = type(model)
-    return R._make_lane_kernel(
-        cls.derivative,
-        cls.output,
-        cls.check,
-        cls.prepare,
-        model.n_states,
-        model.n_inputs,
-        model.n_outputs,
-        model.kernel_key() + "test-variant-" + tag,
-    ).dispatcher
+    return R.make_kernel(model, "test-variant-" + tag).dispatcher
 
 
 def _run(dispatcher, layout, x0, u, c, valid, h, substeps, y, queues, width):

@@ -38,6 +38,7 @@ __all__ = [
     "advance",
     "substeps_for",
     "lane_blocks",
+    "make_kernel",
     "kernel_for",
     "Status",
     "STATUS_OK",
@@ -326,22 +327,28 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
     return LaidOut(kernel)
 
 
+def make_kernel(model: Model, key_suffix: str = "") -> LaidOut:
+    """A new replay kernel of ``model``'s class (not the process's shared one: benchmarks
+    and tests that compile variants); ``key_suffix`` keeps its on-disk cache entry apart."""
+    cls = type(model)
+    return _make_lane_kernel(
+        cls.derivative,
+        cls.output,
+        cls.check,
+        cls.prepare,
+        model.n_states,
+        model.n_inputs,
+        model.n_outputs,
+        model.kernel_key() + host_layout().key + key_suffix,
+    )
+
+
 def kernel_for(model: Model):
     """The compiled replay kernel of ``model``'s class (built once per process, cached on disk)."""
     cls = type(model)
     kern = _KERNELS.get(cls)
     if kern is None:
-        kern = _make_lane_kernel(
-            cls.derivative,
-            cls.output,
-            cls.check,
-            cls.prepare,
-            model.n_states,
-            model.n_inputs,
-            model.n_outputs,
-            model.kernel_key() + host_layout().key,
-        )
-        _KERNELS[cls] = kern
+        kern = _KERNELS[cls] = make_kernel(model)
     return kern
 
 
