@@ -424,7 +424,7 @@ def _make_kernel(law, adapter, plant_cls, key: str):
 def loop_layout():
     """The closed loop's layout: the host's block width and register preference, with LLVM's
     own vectorisation factor (no forced factor). The two-axis plant's RK4 gave results that
-    differ in the last bits (about 1e-9 Pa) between factors 4 and 8, while LLVM's choices
+    differ in the last bits (up to 1.2e-9 absolute in its traces) between factors 4 and 8, while LLVM's choices
     gave the same numbers on AVX2 (factor 4) and AVX-512 (factor 8 in 512-bit registers)."""
     return replace(host_layout(), vector_lanes=0)
 
