@@ -32,13 +32,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import platform
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import yaml
+
+from pamid.sim.layout import cpu_model  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
@@ -55,16 +56,6 @@ PROBLEMS = {
     "elbow": (ROOT / "configs" / "laas-elbow-scratch.yaml", 50.0, True),
 }
 OPTIMISERS = ("islands", "single", "de", "pymoo-ga", "cma-ipop", "islands-cma", "single-cma")
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 class Counted:
@@ -238,7 +229,7 @@ def main() -> None:
     ap.add_argument("--scaling-generations", type=int, default=40)
     ap.add_argument("--out", default=None, help="write the raw results as JSON here")
     args = ap.parse_args()
-    print(f"CPU: {cpu_name()}; {args.evaluations} evaluations per run, {args.seeds} seeds", flush=True)
+    print(f"CPU: {cpu_model()}; {args.evaluations} evaluations per run, {args.seeds} seeds", flush=True)
     if args.scaling:
         scaling(args.scaling, args.scaling_generations)
         return

@@ -38,6 +38,8 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from pamid.sim.layout import cpu_model  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 QUICKSTART = ROOT / "configs" / "quickstart.yaml"
 PAPER = ROOT / "configs" / "paper.yaml"
@@ -257,17 +259,6 @@ def closed_vs_open_same_plant(n, rng):
     return steps / best_of(run_open), steps / best_of(run_closed)
 
 
-def cpu_name():
-    """The CPU's model name (``/proc/cpuinfo``; the platform's processor string elsewhere)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def peak_memory(problem, n, rng):
     """Peak bytes allocated (tracemalloc) by one population evaluation of n candidates."""
     vals = population(n, rng)
@@ -312,7 +303,7 @@ def main() -> None:
     layout = host_layout()
     res: dict = {
         "machine": {
-            "cpu": cpu_name(),
+            "cpu": cpu_model(),
             "isa": layout.isa,
             "llvm_cpu": layout.cpu,
             "layout": {

@@ -16,11 +16,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import platform
 import statistics
 import sys
 import time
 from pathlib import Path
+
+from pamid.sim.layout import cpu_model  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 FAST = ROOT / "configs" / "fast.yaml"
@@ -45,16 +46,6 @@ def _with_ga(cfg, changes: dict):
     for k, v in changes.items():
         ga[k] = {**(ga.get(k) or {}), **v} if isinstance(v, dict) else v
     return cfg.model_copy(update={"ga": type(cfg.ga).model_validate(ga)})
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def run_once(changes: dict, seed: int, target: float) -> dict:
@@ -96,7 +87,7 @@ def main() -> None:
     only = {s for s in args.only.split(",") if s}
     import numba
 
-    print(f"CPU: {_cpu()}; numba threads {numba.get_num_threads()}; target fitness {args.target}", flush=True)
+    print(f"CPU: {cpu_model()}; numba threads {numba.get_num_threads()}; target fitness {args.target}", flush=True)
     run_once({"generations": 2}, 1, args.target)  # compile / load the kernels first
     out = {}
     for name, ov in VARIANTS.items():
@@ -116,7 +107,9 @@ def main() -> None:
         print(line, flush=True)
         out[name] = {"ga_changes": ov, "runs": runs}
     if args.out:
-        Path(args.out).write_text(json.dumps({"cpu": _cpu(), "target": args.target, "variants": out}, indent=1) + "\n")
+        Path(args.out).write_text(
+            json.dumps({"cpu": cpu_model(), "target": args.target, "variants": out}, indent=1) + "\n"
+        )
 
 
 if __name__ == "__main__":

@@ -45,7 +45,17 @@ from numba.extending import intrinsic, overload
 
 from pamid.errors import ConfigError
 
-__all__ = ["Layout", "MEASURED", "host_layout", "layout_for", "isa_of", "compile_for", "LaidOut", "wide_vectors"]
+__all__ = [
+    "Layout",
+    "MEASURED",
+    "host_layout",
+    "layout_for",
+    "isa_of",
+    "compile_for",
+    "LaidOut",
+    "wide_vectors",
+    "cpu_model",
+]
 
 
 @dataclass(frozen=True)
@@ -158,6 +168,21 @@ def layout_for(features: Mapping[str, bool], cpu: str = "", environ: Mapping[str
     if overridden:
         source = "set by " + ", ".join(overridden)
     return Layout(isa=isa, cpu=cpu or "unknown", source=source, **chosen)
+
+
+def cpu_model() -> str:
+    """The CPU's model name as the operating system reports it (``/proc/cpuinfo``'s
+    ``model name``; elsewhere the platform's processor string), for benchmark reports."""
+    import platform
+    from pathlib import Path
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 @functools.lru_cache(maxsize=1)
