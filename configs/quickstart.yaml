@@ -16,7 +16,8 @@ experiments:
 simulator:
   step_ms: 5.0   # the default: within 1.4e-4 rad, 61 Pa of a 0.1 ms reference near this sample's optimum;
                  # candidates with J_S below ~1000 kg mm^2 go unstable (score 0): if your arm may be that light,
-                 # use 2 (docs/model.md section 11). identify checks the result at half the step.
+                 # use 2 (docs/model.md section 11). The result is checked by step doubling and each log's
+                 # step shortened where it must be (simulator.step_check).
   backend: numba
 ga:
   cutoff_quantile: 0.5   # children surely worse than the median stop simulating (docs/ga.md); null: all exact

@@ -150,11 +150,13 @@ def test_tune_controller_and_control_json(tmp_path, root):
     assert doc["fitness"] == json.loads((tmp_path / "c" / "metrics.json").read_text())["fitness"]
 
 
-def test_shell_completion_is_on():
+def test_shell_completion_is_on(monkeypatch):
     res = runner.invoke(app, ["--help"], terminal_width=140)
     assert "--install-completion" in res.output and "--show-completion" in res.output
-    res = runner.invoke(app, ["--show-completion", "bash"])
-    assert res.exit_code == 0 and "_PAMID_COMPLETE=complete_bash" in res.output
+    # the shell named, not detected from the parent processes (which a test worker may not reveal)
+    monkeypatch.setenv("_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION", "1")
+    res = runner.invoke(app, ["--show-completion", "bash"], prog_name="pamid")
+    assert res.exit_code == 0 and "_PAMID_COMPLETE=complete_bash" in res.output, (res.output, res.exception)
     res = runner.invoke(
         app,
         [],

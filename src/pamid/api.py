@@ -26,7 +26,14 @@ from pamid.ga.checkpoint import fingerprint, fingerprint_settings
 from pamid.ga.runner import Progress, inverse_loss, run_search
 from pamid.identification.problem import FitnessSpec, IdentificationProblem
 from pamid.io import units as U
-from pamid.io.config import IdentifyConfig, SynthConfig, load_identify_config, load_synth_config, read_yaml
+from pamid.io.config import (
+    MIN_STEP_MS,
+    IdentifyConfig,
+    SynthConfig,
+    load_identify_config,
+    load_synth_config,
+    read_yaml,
+)
 from pamid.models.arm import ARM_PARAMS
 from pamid.models.base import ParamSpec
 from pamid.sim.status import Status
@@ -80,6 +87,10 @@ class SimulationResult:
         The reported output signals, in report order.
     reference_label : str
         What the model's default parameter values are called in reports.
+    step_check : dict or None
+        The RK4 step of each log and its estimated error (:func:`check_steps`); identify adds
+        the half-step comparison. None with ``simulator.step_check: off``, and for a physically
+        invalid set or one of the worst fitness.
     """
 
     params: dict[str, float]
@@ -93,6 +104,7 @@ class SimulationResult:
     signals: tuple[str, ...] = SIGNALS
     reference_label: str = "default"
     excursions: list | None = None
+    step_check: dict | None = None
 
 
 @dataclass(kw_only=True)
@@ -138,14 +150,15 @@ class IdentificationResult(SimulationResult, GARecord):
     polish : dict or None
         ``{"fitness_before", "fitness_after", "nfev"}`` when the polish ran.
     step_check : dict or None
-        The identified set replayed with half the RK4 step: ``{"step_ms", "fitness",
-        "fitness_half_step", "relative_change"}``. A large change means the parameters make
-        the model stiff for the step (the fit may exploit integration error).
+        The RK4 step of each log (:func:`check_steps`: ``"mode"``, ``"refined"``,
+        ``"tolerance"``, ``"logs"``) and the identified set replayed with half of those steps:
+        ``"step_ms"`` (the largest), ``"fitness"``, ``"fitness_half_step"``,
+        ``"relative_change"``. A large change means the parameters make the model stiff for
+        the step (the fit may exploit integration error).
     """
 
     fixed: dict = field(default_factory=dict)
     polish: dict | None = None
-    step_check: dict | None = None
     uncertainty: Any = None
     uncertainty_note: str = ""
     residual_tests: dict | None = None
@@ -207,6 +220,10 @@ def build_problem(
     problem = IdentificationProblem(
         model, experiments, spec, lower, upper, fixed, step=cfg.simulator.step_ms * 1e-3, backend=cfg.simulator.backend
     )
+    if cfg.simulator.tolerance:  # its signal names, checked before any search
+        from pamid.identification.steps import tolerances
+
+        tolerances(problem, cfg.simulator.tolerance)
     _warn_implausible_sampling(problem, cfg)
     return problem
 
@@ -403,8 +420,14 @@ def identify(
     res, best_x, evaluations, polish_info = run.ga, run.x, run.evaluations, run.polish
     elapsed = run.elapsed_s
     values = problem.decode(best_x[None, :])[0]
+    t_check = time.perf_counter()
+    problem, values, steps = check_steps(cfg, problem, values, refine=True)
+    elapsed += time.perf_counter() - t_check
+    evaluations += steps.get("nfev", 0) if steps else 0
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     step_check = half_step_check(problem, values, fitness)
+    if steps is not None:
+        step_check = {**steps, **(step_check or {})}
     trust = _trust(cfg, problem, values, elapsed, fitness)
     history = pd.DataFrame(res.history)
     return IdentificationResult(
@@ -473,7 +496,7 @@ def _trust(
 
 def validate(config: IdentifyConfig | str | Path, values) -> dict:
     """Score a parameter set (user units, ``(d,)`` or a mapping) on the config's ``validation:``
-    logs: ``{"fitness", "rmse", "logs": {NAME: {...}}, "residual_tests", "traces"}`` (fitness
+    logs: ``{"step_check", "fitness", "rmse", "logs": {NAME: {...}}, "residual_tests", "traces"}`` (fitness
     units; never fitted)."""
     from pamid.identification.diagnostics import residual_tests
 
@@ -489,9 +512,11 @@ def validate(config: IdentifyConfig | str | Path, values) -> dict:
     if isinstance(values, Mapping):
         values = problem.spec.from_dict(dict(values))
     values = np.asarray(values, dtype=float)
+    problem, values, steps = check_steps(vcfg, problem, values)
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     ok = fitness > 0 and math.isfinite(fitness)
     return {
+        "step_check": steps,
         "fitness": fitness,
         "rmse": pooled,
         "logs": metrics["logs"],
@@ -515,7 +540,8 @@ def assess(
     Returns
     -------
     (Assessment, dict)
-        The assessment (user units) and ``{"residual_tests", "validation", "fitness"}``.
+        The assessment (user units) and ``{"step_check", "residual_tests", "validation", "fitness"}``
+        (the step check of :func:`check_steps`, without re-optimisation).
     """
     from pamid.identification.diagnostics import residual_tests
     from pamid.identification.uncertainty import assess as _assess
@@ -535,14 +561,96 @@ def assess(
             where=str(params),
             hint="assess a parameter set identified with this config",
         )
+    problem, values, steps = check_steps(cfg, problem, values)
     a = _assess(problem, values, profiles=profiles, grid=grid or cfg.uncertainty.grid)
     fitness = float(problem.evaluate_params(values[None, :]).fitness[0])
     extra = {
+        "step_check": steps,
         "fitness": fitness,
         "residual_tests": residual_tests(problem, values) if fitness > 0 else None,
         "validation": validate(cfg, values) if cfg.validation else None,
     }
     return a, extra
+
+
+def check_steps(
+    cfg: IdentifyConfig, problem: IdentificationProblem, values: np.ndarray, *, refine: bool = False
+) -> tuple[IdentificationProblem, np.ndarray, dict | None]:
+    """Choose each log's RK4 step for one parameter set by step doubling
+    (:mod:`pamid.identification.steps`), as ``cfg.simulator.step_check`` says.
+
+    Parameters
+    ----------
+    cfg : IdentifyConfig
+        Its ``simulator.step_check`` and ``simulator.tolerance`` (fitness units).
+    problem : IdentificationProblem
+        Its substeps are the largest steps (``simulator.step_ms``).
+    values : ndarray, shape (d,)
+        The parameter set (user units).
+    refine : bool
+        With ``step_check: refine``: when a log's step had to be shortened, re-optimise
+        ``values`` locally at the new steps (the config's polish method, Powell when the polish
+        is off) and choose the steps again for the new values, from ``simulator.step_ms`` as
+        :func:`simulate` does; re-optimise again only while a log needs a still shorter step,
+        at most :data:`REFINE_ROUNDS` times. The set is scored at the steps chosen for it last,
+        so ``simulate`` with the same parameters chooses the same steps.
+
+    Returns
+    -------
+    problem : IdentificationProblem
+        The problem at the chosen steps (the same object when nothing changed).
+    values : ndarray, shape (d,)
+        The parameter set (re-optimised when refined).
+    info : dict or None
+        ``{"mode", "refined", "nfev", "units", "tolerance": {SIGNAL: v}, "logs": {NAME: {"step_ms",
+        "substeps", "error": {SIGNAL: v}, "within"}}}`` (fitness units); None with ``off``.
+    """
+    from pamid.ga.polish import polish
+    from pamid.identification.steps import choose_steps, tolerances
+
+    sim = cfg.simulator
+    if sim.step_check == "off" or not np.all(np.isfinite(values)):
+        return problem, values, None
+    ev = problem.evaluate_params(values[None, :])
+    status = int(ev.status[0])
+    if status == Status.INVALID or (status == Status.OK and float(ev.fitness[0]) <= 0):
+        return problem, values, None  # physically invalid, or the worst fitness though it simulates
+    tol = tolerances(problem, sim.tolerance, values)
+    min_step = MIN_STEP_MS * 1e-3
+    base = problem  # every choice starts from simulator.step_ms, as simulate's does
+    choice = choose_steps(base, values, tol, min_step=min_step)
+    info: dict = {"mode": sim.step_check, "refined": False, "nfev": 0}
+    current = base
+    for rounds in range(REFINE_ROUNDS + 1):
+        if choice.substeps == current.substeps:
+            break
+        finer = any(n > m for n, m in zip(choice.substeps, current.substeps, strict=True))
+        current = base.with_substeps(choice.substeps) if choice.changed else base
+        if not (refine and sim.step_check == "refine") or not finer or rounds == REFINE_ROUNDS:
+            break
+        method = cfg.ga.polish.method if cfg.ga.polish.enabled else "Powell"
+        _log.info("step check: steps %s; re-optimising locally (%s)", choice.describe(current)["logs"], method)
+        start = current.encode(values)[0]
+        res = polish(
+            current.evaluate,
+            start,
+            fixed=current.ga_fixed(),
+            method=method,
+            maxiter=cfg.ga.polish.maxiter,
+            loss=inverse_loss,
+            seed=cfg.seed,
+        )
+        if res.fitness > float(current.evaluate(start[None, :])[0]):
+            values = current.decode(res.x[None, :])[0]
+        info["refined"] = True
+        info["nfev"] += int(res.nfev)
+        choice = choose_steps(base, values, tol, min_step=min_step)
+    info.update(choice.describe(current))
+    return current, values, info
+
+
+#: most local re-optimisations of :func:`check_steps` (each after a shortened step)
+REFINE_ROUNDS = 3
 
 
 def half_step_check(problem: IdentificationProblem, values: np.ndarray, fitness: float) -> dict | None:
@@ -551,17 +659,7 @@ def half_step_check(problem: IdentificationProblem, values: np.ndarray, fitness:
     nothing to compare (a worst-fitness, i.e. invalid or unstable, set)."""
     if not (fitness > 0 and math.isfinite(fitness)):
         return None
-    half = IdentificationProblem(
-        problem.model,
-        problem.experiments,
-        problem.fitness_spec,
-        problem.lower,
-        problem.upper,
-        problem.fixed,
-        step=problem.step,
-        backend=problem.backend,
-    )
-    half.substeps = [2 * s for s in problem.substeps]
+    half = problem.with_substeps([2 * s for s in problem.substeps])
     f2 = float(half.evaluate_params(values[None, :]).fitness[0])
     steps = sorted({e.dt / s * 1e3 for e, s in zip(problem.experiments, problem.substeps, strict=True)})
     return {
@@ -685,6 +783,7 @@ def simulate(
     values = problem.spec.from_dict(dict(given))
     for name, v in cfg.forced().items():
         values[problem.spec.index(name)] = v
+    problem, values, steps = check_steps(cfg, problem, values)
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     excursions = None
     if isinstance(params, (str, Path)):
@@ -704,6 +803,7 @@ def simulate(
         spec=problem.spec,
         signals=_signals(problem),
         excursions=excursions,
+        step_check=steps,
     )
 
 

@@ -455,8 +455,9 @@ def _result_doc(command: str, result, path: Path) -> dict:
         "params": result.params,
         "logs": result.metrics["logs"],
     }
+    doc["step_check"] = result.step_check
     if command == "identify":
-        doc.update(_search_fields(result), polish=result.polish, step_check=result.step_check)
+        doc.update(_search_fields(result), polish=result.polish)
     return _finish_doc(doc, result, path)
 
 
@@ -610,11 +611,14 @@ def identify(
         if not result.success:
             err.print(f"[yellow]warning:[/] the search did not succeed: {escape(result.message)}", soft_wrap=True)
         sc = result.step_check
-        if sc and sc["relative_change"] > 0.01:
+        _warn_steps(sc)
+        _warn_steps((result.validation or {}).get("step_check"))
+        if sc and sc.get("relative_change", 0.0) > 0.01:
             err.print(
                 f"[yellow]warning:[/] the fitness changes by {100 * sc['relative_change']:.3g} % with half the "
                 f"RK4 step ({sc['fitness']:.6g} -> {sc['fitness_half_step']:.6g}): the identified parameters "
-                f"make the model stiff for simulator.step_ms {sc['step_ms']:g}; lower it (or narrow the bounds) "
+                f"make the model stiff for the chosen RK4 step ({sc['step_ms']:g} ms, the longest of the logs); "
+                "lower simulator.tolerance or simulator.step_ms (or narrow the bounds) "
                 "and rerun",
                 highlight=False,
                 soft_wrap=True,
@@ -681,6 +685,7 @@ def simulate(
             )
             out.print(f"fitness {fit}; results in {escape(str(path))}", highlight=False)
         _warn_envelope(result.excursions)
+        _warn_steps(result.step_check)
         bad = {n: m["status"] for n, m in result.metrics["logs"].items() if m["status"] != "ok"}
         if bad:
             err.print(
@@ -690,6 +695,25 @@ def simulate(
                 highlight=False,
                 soft_wrap=True,
             )
+
+
+def _warn_steps(sc) -> None:
+    """One line per log whose RK4 error stays above the tolerance at the shortest step tried."""
+    for name, lg in ((sc or {}).get("logs") or {}).items():
+        if lg["within"]:
+            continue
+        tol = sc.get("tolerance", {})
+        over = ", ".join(f"{s} {v:.3g} > {tol[s]:g}" for s, v in lg["error"].items() if not v <= tol[s])
+        err.print(
+            "[yellow]warning:[/] "
+            + escape(
+                f"log {name}: the RK4 error estimate stays above the tolerance ({over}, fitness units) "
+                f"at {lg['step_ms']:.3g} ms, the shortest step tried; the parameters may make the model stiff "
+                "or unstable: narrow the bounds, or raise simulator.tolerance"
+            ),
+            highlight=False,
+            soft_wrap=True,
+        )
 
 
 def _warn_envelope(excursions) -> None:
@@ -740,11 +764,13 @@ def assess(
             with _status("assessing (Jacobian" + (")" if no_profiles else ", profiles)"), quiet or json_output):
                 a, extra = api.assess(cfg, params, profiles=not no_profiles)
             path = write_assessment(a, extra, target, cfg, force=True)
+        _warn_steps(extra.get("step_check"))
         if json_output:
             _emit(
                 {
                     "command": "assess",
                     "fitness": extra.get("fitness"),
+                    "step_check": extra.get("step_check"),
                     **a.document(),
                     "notes": a.notes(),
                     "residual_tests": extra.get("residual_tests"),

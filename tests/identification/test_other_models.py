@@ -96,6 +96,12 @@ def test_cli_simulate_an_inputs_only_log(tanks_case):
     np.testing.assert_allclose(sim["level_V"], y, atol=1e-6)
     tr = pd.read_parquet(out / "traces.parquet")
     assert tr["y_measured"].isna().all() and len(tr) == 300
+    # nothing measured, no tolerance of the model's own: 1 % of the simulated level's spread
+    import json
+
+    sc = json.loads((out / "metrics.json").read_text())["step_check"]
+    assert sc["tolerance"]["y"] == pytest.approx(0.01 * np.std(sim["level_V"]), rel=1e-3)
+    assert set(sc["logs"]["inputs_only"]["error"]) == {"y"}
     # the simulated file reads back through the same config as a measured log
     sim["pump_V"] = u
     sim.to_csv(d / "roundtrip.csv", index=False)
@@ -110,16 +116,21 @@ def test_identify_writes_a_params_file_for_its_model(tanks_case):
     doc = yaml.safe_load((d / "out" / "params.yaml").read_text())
     assert doc["model"] == "cascaded-tanks" and set(doc["parameters"]) == set(TANKS_PARAMS.names)
     assert doc["units"]["k4"] == "1/s"
-    # the identified set replayed with half the step: a smooth model at 1 s steps barely changes
+    # the identified set replayed with half the step it was scored at (the step check's choice)
     import json
 
     metrics = json.loads((d / "out" / "metrics.json").read_text())
     sc = metrics["step_check"]
-    assert sc["step_ms"] == 1000 and sc["fitness"] == pytest.approx(metrics["fitness"], rel=1e-12)
-    half = api.simulate(d / "tanks.yaml", doc["parameters"], overrides={"simulator": {"step_ms": 500}})
+    step = sc["logs"]["est"]["step_ms"]
+    assert sc["step_ms"] == step <= 1000 and sc["fitness"] == pytest.approx(metrics["fitness"], rel=1e-12)
+    half = api.simulate(
+        d / "tanks.yaml", doc["parameters"], overrides={"simulator": {"step_ms": step / 2, "step_check": "off"}}
+    )
     assert sc["fitness_half_step"] == pytest.approx(half.fitness, rel=1e-9)
     assert sc["relative_change"] == pytest.approx(abs(half.fitness - sc["fitness"]) / sc["fitness"], rel=1e-6)
-    assert "Step check: with half the RK4 step (500 ms)" in (d / "out" / "summary.md").read_text()
+    summary = (d / "out" / "summary.md").read_text()
+    assert f"Step check: with half the RK4 step (at most {step / 2:g} ms)" in summary
+    assert "RK4 step per log, chosen by step doubling" in summary and f"est {step:.4g} ms" in summary
     # a params file of another model is refused, naming both
     with pytest.raises(ConfigError, match="for model 'cascaded-tanks', the config's model is 'pam-arm'"):
         api.load_params(d / "out" / "params.yaml", model="pam-arm")

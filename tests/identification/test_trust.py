@@ -70,7 +70,7 @@ def test_validation_logs_are_never_fitted_and_are_scored(root, tmp_path):
     )
     m = json.loads((out / "metrics.json").read_text())
     val = m["validation"]
-    assert set(val) == {"fitness", "rmse", "logs", "residual_tests"}
+    assert set(val) == {"fitness", "rmse", "logs", "residual_tests", "step_check"}
     held = _tiny(root, tmp_path, None, "held.yaml")
     cfg = yaml.safe_load(held.read_text())
     cfg["experiments"] = v1

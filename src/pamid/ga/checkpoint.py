@@ -248,10 +248,16 @@ GA_RESUMABLE = frozenset(
 )
 
 
+#: simulator settings that act only after the search (the step check of the result)
+SIMULATOR_RESUMABLE = frozenset({"step_check", "tolerance"})
+
+
 def _settings_data(cfg) -> dict:
     data = cfg.model_dump(mode="json", exclude=set(RESUMABLE))
     for k in GA_RESUMABLE:
         data.get("ga", {}).pop(k, None)
+    for k in SIMULATOR_RESUMABLE:
+        data.get("simulator", {}).pop(k, None)
     return data
 
 

@@ -14,6 +14,7 @@ standard deviation of the pooled measurement. Invalid or unstable candidates sco
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -165,6 +166,37 @@ class IdentificationProblem(BoxProblem):
                 where="fitness.variant",
                 hint="use variant: rmse for constant signals",
             )
+
+    def with_substeps(self, substeps: Sequence[int]) -> IdentificationProblem:
+        """A copy of the problem that integrates log ``i`` with ``substeps[i]`` RK4 steps per
+        sample (everything else shared)."""
+        subs = [int(s) for s in substeps]
+        if len(subs) != len(self.experiments) or min(subs) < 1:
+            raise ValueError("one positive number of substeps per log is needed")
+        other = copy.copy(self)
+        other.substeps = subs
+        return other
+
+    def trace(self, i: int, values: np.ndarray, substeps: int) -> tuple[np.ndarray, int]:
+        """Simulated outputs ``(T, Y)`` (SI) of one parameter set ``(d,)`` (user units) on log
+        ``i`` with ``substeps`` RK4 steps per sample, and the replay's status (0 ok)."""
+        e = self.experiments[i]
+        vals = as_population(values, self.dim)[:1]
+        c, valid = self.model.pack(self.spec.to_si(vals))
+        r = replay(
+            self.model,
+            c,
+            valid,
+            self._initial_states(e, c),
+            e.inputs,
+            e.dt,
+            int(substeps),
+            e.measured,
+            record=True,
+            backend=self.backend,
+        )
+        assert r.traces is not None  # recorded
+        return r.traces[:, :, 0], int(r.status[0])
 
     # ---------------------------------------------------------------- evaluation
     def _initial_states(self, e: Experiment, c: np.ndarray) -> np.ndarray:

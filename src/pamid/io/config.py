@@ -296,11 +296,29 @@ class SimulatorConfig(Strict):
     step_ms: float = Field(DEFAULT_STEP_MS, gt=0, le=1000, description="largest internal RK4 step (ms)")
 
     _step = field_validator("step_ms")(classmethod(lambda cls, v: check_step_ms(v)))
+    step_check: Literal["refine", "check", "off"] = Field(
+        "refine",
+        description="per log, halve the step until step doubling puts the reported parameter set's outputs "
+        "within tolerance; refine: then re-optimise locally at those steps; check: only re-score; off: fixed step",
+    )
+    tolerance: dict[str, float] | None = Field(
+        None,
+        description="largest RK4 error per signal, in the fitness units (default: the model's, "
+        "the arm 0.01 deg and 0.5 kPa; else 1 % of the signal's standard deviation)",
+    )
     backend: Literal["numba", "numpy"] = Field("numba", description="compiled (numba) or pure numpy")
     threads: Int | None = Field(None, ge=1, description="numba threads (default: all cores)")
     initial_velocity: Literal["derivative", "zero"] = Field(
         "zero", description="initial omega: 0 (log starts at rest) or the smoothed derivative of the logged angle"
     )
+
+    @field_validator("tolerance")
+    @classmethod
+    def _positive_tolerance(cls, v):
+        for name, x in (v or {}).items():
+            if not (math.isfinite(x) and x > 0):
+                raise ValueError(f"the tolerance of {shown(name)} must be a positive number, got {x!r}")
+        return v
 
 
 class PolishConfig(Strict):

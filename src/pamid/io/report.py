@@ -293,6 +293,7 @@ def _simulation_files(result, out: Path, tables: dict, title: str, config=None) 
         "",
         f"Fitness (eq. 20): **{_fitness_text(result.fitness)}**",
         "",
+        *(_step_line(result.step_check) if getattr(result, "step_check", None) else []),
         "## Parameters",
         "",
         _params_table(result),
@@ -307,11 +308,39 @@ def _simulation_files(result, out: Path, tables: dict, title: str, config=None) 
 
 
 def _step_line(sc: dict) -> list[str]:
-    return [
-        f"Step check: with half the RK4 step ({sc['step_ms'] / 2:g} ms) the fitness is "
-        f"{sc['fitness_half_step']:.6g} ({100 * sc['relative_change']:.3g} % change).",
-        "",
-    ]
+    """summary.md lines of a step check: each log's RK4 step and estimated error, and the
+    half-step comparison (identify)."""
+    lines = []
+    logs = sc.get("logs")
+    if logs:
+        tol = sc.get("tolerance", {})
+        units = sc.get("units", {})
+
+        def amount(s, v, fmt):
+            return f"{s} {v:{fmt}} {units.get(s, '')}".rstrip()
+
+        parts = []
+        for name, lg in logs.items():
+            worst = ", ".join(amount(s, v, ".2g") for s, v in lg["error"].items())
+            flag = "" if lg["within"] else " (over the tolerance)"
+            parts.append(f"{name} {lg['step_ms']:.4g} ms [{worst}]{flag}")
+        how = " The result was re-optimised locally at these steps." if sc.get("refined") else ""
+        lines += [
+            "RK4 step per log, chosen by step doubling (estimated error; tolerance "
+            + ", ".join(amount(s, v, "g") for s, v in tol.items())
+            + "): "
+            + "; ".join(parts)
+            + "."
+            + how,
+            "",
+        ]
+    if "fitness_half_step" in sc:
+        lines += [
+            f"Step check: with half the RK4 step (at most {sc['step_ms'] / 2:g} ms) the fitness is "
+            f"{sc['fitness_half_step']:.6g} ({100 * sc['relative_change']:.3g} % change).",
+            "",
+        ]
+    return lines
 
 
 def write_identification(result, out_dir, force: bool = False, config=None) -> Path:
@@ -497,6 +526,8 @@ def _assessment_files(assessment, extra: dict, out: Path, config) -> None:
     shim = SimpleNamespace(uncertainty=assessment, units=units, uncertainty_note="")
     lines = _uncertainty_section(shim, out)
     doc = {"fitness": extra.get("fitness"), "residual_tests": extra.get("residual_tests")}
+    if extra.get("step_check"):
+        doc["step_check"] = extra["step_check"]
     if extra.get("validation"):
         doc["validation"] = {k: v for k, v in extra["validation"].items() if k != "traces"}
     write_json(out / "metrics.json", doc)
@@ -508,6 +539,7 @@ def _assessment_files(assessment, extra: dict, out: Path, config) -> None:
         "",
         f"Fitness (eq. 20): **{_fitness_text(float(extra.get('fitness', float('nan'))))}**",
         "",
+        *(_step_line(extra["step_check"]) if extra.get("step_check") else []),
         *lines,
         "## Residual tests",
         "",

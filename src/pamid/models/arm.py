@@ -363,6 +363,8 @@ class ArmModel(Model):
     states = ("theta1", "omega", "p_a", "p_b")
     inputs = ("u_cmd", "theta2", "tau_load")
     outputs = ("theta1", "p_a", "p_b")
+    #: 0.01 deg and 0.5 kPa: the encoder's resolution and the pressure sensors' noise, in SI
+    step_tolerance = {"theta1": math.radians(0.01), "p_a": 500.0, "p_b": 500.0}
     prepare = staticmethod(arm_prepare)
     derivative = staticmethod(arm_derivative)
     output = staticmethod(arm_output)

@@ -232,6 +232,10 @@ class Model:
     outputs: ClassVar[tuple[str, ...]] = ()
     #: quantity (of :mod:`pamid.io.units`) of each input and output, checked against the log's units
     quantities: ClassVar[Mapping[str, str]] = {}
+    #: largest RK4 error (SI) each output may carry by default (the step check of
+    #: :mod:`pamid.identification.steps`); an output not named here gets 1 % of the standard
+    #: deviation of its measured signal
+    step_tolerance: ClassVar[Mapping[str, float]] = {}
     derivative: Callable
     output: Callable
     check: Callable

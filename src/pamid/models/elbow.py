@@ -306,6 +306,7 @@ class ElbowModel(Model):
     inputs = ("p1_cmd", "p2_cmd")
     outputs = ("theta",)
     quantities = {"p1_cmd": "pressure", "p2_cmd": "pressure", "theta": "angle"}
+    step_tolerance = {"theta": math.radians(0.01)}  #: 0.01 deg (SI), as the arm's angle
     derivative = staticmethod(elbow_derivative)
     output = staticmethod(elbow_output)
     check = staticmethod(elbow_check)

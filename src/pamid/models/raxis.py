@@ -211,6 +211,14 @@ class TwoAxisPlant(Model):
     states: ClassVar[tuple[str, ...]] = ("theta1", "omega1", "p_a", "p_b", "theta2", "omega2", "p2")
     inputs: ClassVar[tuple[str, ...]] = ("u_cmd", "p2_cmd", "tau_load")
     outputs = ("theta1", "p_a", "p_b", "theta2", "p2")
+    #: 0.01 deg and 0.5 kPa (SI), as the arm's
+    step_tolerance = {
+        "theta1": math.radians(0.01),
+        "p_a": 500.0,
+        "p_b": 500.0,
+        "theta2": math.radians(0.01),
+        "p2": 500.0,
+    }
     derivative = staticmethod(two_axis_derivative)
     output = staticmethod(two_axis_output)
     check = staticmethod(two_axis_check)
