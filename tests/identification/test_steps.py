@@ -230,3 +230,21 @@ def test_the_step_check_settings_do_not_block_a_resume(ringing):
     b = load_identify_config(path, {"simulator": {"step_check": "check", "tolerance": {"theta1": 0.1}}})
     c = load_identify_config(path, {"simulator": {"step_ms": 2.5}})
     assert fingerprint(a, []) == fingerprint(b, []) != fingerprint(c, [])
+
+
+def test_check_mode_shortens_the_step_without_re_optimising(ringing):
+    path, _, _ = ringing
+    seeds = {p.name: {"initial": float(v)} for p, v in zip(ARM_PARAMS, ARM_PARAMS.defaults, strict=True)}
+    over = {
+        "ga": {"population": 16, "generations": 4, "polish": {"enabled": False}},
+        "uncertainty": {"enabled": False},
+        "parameters": seeds,
+    }
+    off = api.identify(path, overrides={**over, "simulator": {"step_check": "off"}})
+    chk = api.identify(path, overrides={**over, "simulator": {"step_check": "check"}})
+    sc = chk.step_check
+    assert sc["mode"] == "check" and sc["refined"] is False and sc["nfev"] == 0
+    assert sc["logs"]["ring"]["step_ms"] < 5.0 and chk.evaluations == off.evaluations
+    assert chk.params == off.params  # the GA's result, only re-scored
+    again = api.simulate(path, chk.params)
+    assert again.step_check["logs"] == sc["logs"] and again.fitness == chk.fitness
