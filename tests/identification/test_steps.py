@@ -75,6 +75,16 @@ def ringing(tmp_path_factory):
     return path, problem, ref
 
 
+def _seeded_at_the_truth():
+    """identify overrides: a tiny GA whose first population holds Table 4, no polish, no uncertainty."""
+    seeds = {p.name: {"initial": float(v)} for p, v in zip(ARM_PARAMS, ARM_PARAMS.defaults, strict=True)}
+    return {
+        "ga": {"population": 16, "generations": 4, "polish": {"enabled": False}},
+        "uncertainty": {"enabled": False},
+        "parameters": seeds,
+    }
+
+
 def _errors(traces, ref):
     """Worst |simulated - DOP853| of theta1 (deg) and of the pressures (kPa)."""
     th = float(np.max(np.abs(traces["theta1_simulated"].to_numpy() - np.degrees(ref[:, 0]))))
@@ -136,13 +146,7 @@ def test_choose_steps_halves_only_what_it_must(ringing):
 
 def test_identify_refines_at_the_shorter_step(ringing):
     path, _, ref = ringing
-    # seeded at the truth: the GA's best rings like the plant did
-    seeds = {p.name: {"initial": float(v)} for p, v in zip(ARM_PARAMS, ARM_PARAMS.defaults, strict=True)}
-    over = {
-        "ga": {"population": 16, "generations": 4, "polish": {"enabled": False}},
-        "uncertainty": {"enabled": False},
-        "parameters": seeds,
-    }
+    over = _seeded_at_the_truth()  # the GA's best rings like the plant did
     plain = api.identify(path, overrides={**over, "simulator": {"step_check": "off"}})
     r = api.identify(path, overrides=over)
     sc = r.step_check
@@ -234,12 +238,7 @@ def test_the_step_check_settings_do_not_block_a_resume(ringing):
 
 def test_check_mode_shortens_the_step_without_re_optimising(ringing):
     path, _, _ = ringing
-    seeds = {p.name: {"initial": float(v)} for p, v in zip(ARM_PARAMS, ARM_PARAMS.defaults, strict=True)}
-    over = {
-        "ga": {"population": 16, "generations": 4, "polish": {"enabled": False}},
-        "uncertainty": {"enabled": False},
-        "parameters": seeds,
-    }
+    over = _seeded_at_the_truth()
     off = api.identify(path, overrides={**over, "simulator": {"step_check": "off"}})
     chk = api.identify(path, overrides={**over, "simulator": {"step_check": "check"}})
     sc = chk.step_check

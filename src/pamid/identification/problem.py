@@ -183,7 +183,13 @@ class IdentificationProblem(BoxProblem):
         e = self.experiments[i]
         vals = as_population(values, self.dim)[:1]
         c, valid = self.model.pack(self.spec.to_si(vals))
-        r = replay(
+        r = self._recorded(e, c, valid, substeps)
+        assert r.traces is not None  # recorded
+        return r.traces[:, :, 0], int(r.status[0])
+
+    def _recorded(self, e: Experiment, c: np.ndarray, valid: np.ndarray, substeps: int):
+        """:func:`~pamid.sim.replay.replay` of log ``e`` for packed constants ``c``, keeping the traces."""
+        return replay(
             self.model,
             c,
             valid,
@@ -195,8 +201,6 @@ class IdentificationProblem(BoxProblem):
             record=True,
             backend=self.backend,
         )
-        assert r.traces is not None  # recorded
-        return r.traces[:, :, 0], int(r.status[0])
 
     # ---------------------------------------------------------------- evaluation
     def _initial_states(self, e: Experiment, c: np.ndarray) -> np.ndarray:
@@ -290,18 +294,7 @@ class IdentificationProblem(BoxProblem):
         status = np.where(valid, STATUS_OK, STATUS_INVALID).astype(np.int8)
         out = []
         for e, sub in zip(self.experiments, self.substeps, strict=True):
-            r = replay(
-                self.model,
-                c,
-                valid,
-                self._initial_states(e, c),
-                e.inputs,
-                e.dt,
-                sub,
-                e.measured,
-                record=True,
-                backend=self.backend,
-            )
+            r = self._recorded(e, c, valid, sub)
             res = (r.traces - e.measured[:, :, None]) * sc[None, :, None]
             res[:, ~e.used, :] = 0.0
             out.append(res)
@@ -324,18 +317,7 @@ class IdentificationProblem(BoxProblem):
         sc = self.fitness_spec.scales
         out = []
         for e, sub in zip(self.experiments, self.substeps, strict=True):
-            r = replay(
-                self.model,
-                c,
-                valid,
-                self._initial_states(e, c),
-                e.inputs,
-                e.dt,
-                sub,
-                e.measured,
-                record=True,
-                backend=self.backend,
-            )
+            r = self._recorded(e, c, valid, sub)
             assert r.traces is not None  # recorded
             sim = r.traces[:, :, 0] * sc
             meas = e.measured * sc
