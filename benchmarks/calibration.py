@@ -1,6 +1,6 @@
 """Calibration of the parameter intervals: do the 95 % intervals contain the truth 95 % of the time?
 
-    python benchmarks/calibration.py [--seeds 20] [--duration 10] [--no-profiles] [--out FILE]
+    python benchmarks/calibration.py [--seeds 20] [--duration 10] [--no-profiles] [--variants ...] [--out FILE]
 
 For each of the seeds, ``configs/synth-sample.yaml`` (the paper's Table 4 parameters, a PID
 closed loop on a multisine reference whose phases the seed draws, the 8000-count encoder,
@@ -11,7 +11,10 @@ pressures, in two variants of the same logs:
 - ``realistic``: noise on every sample, as ``pamid synth`` writes it (the replay then starts
   from a noisy measured pressure: an error of the initial state, which the fit cannot remove);
 - ``exact-start``: the first sample left noise-free (the replay's initial state is the truth),
-  which is the noise model the intervals assume (only the sensor noise separates fit and truth).
+  which is the noise model the intervals assume (only the sensor noise separates fit and truth);
+- ``estimated``: the ``realistic`` logs fitted with ``simulator.initial_state: estimate`` (each
+  log's first-sample values are nuisance parameters of the fit, :mod:`pamid.identification.initial`),
+  started from the measured first samples; the truth of those is the noise-free first sample.
 
 Each variant is fitted with the quick start's mapping at the synthesis's 1 ms step (so the
 model is exact) by :func:`pamid.identification.uncertainty.refine` (Gauss-Newton steps on the
@@ -40,18 +43,18 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 #: the pressure sensors' noise (kPa), as configs/synth-sample.yaml
 NOISE_KPA = 0.5
-VARIANTS = ("realistic", "exact-start")
+VARIANTS = ("realistic", "exact-start", "estimated")
 
 
 def _noisy_logs(clean: list[Path], folder: Path, rng: np.random.Generator) -> dict[str, list[Path]]:
     """The noisy copies of the clean logs (pressure columns + N(0, NOISE_KPA)), per variant."""
     import pandas as pd
 
-    out: dict[str, list[Path]] = {v: [] for v in VARIANTS}
+    out: dict[str, list[Path]] = {v: [] for v in VARIANTS if v != "estimated"}
     for path in clean:
         df = pd.read_csv(path)
         noise = {c: rng.normal(0.0, NOISE_KPA, len(df)) for c in ("p_left_kPa", "p_right_kPa")}
-        for v in VARIANTS:
+        for v in out:
             d = df.copy()
             for c, n in noise.items():
                 n = n.copy()
@@ -64,14 +67,17 @@ def _noisy_logs(clean: list[Path], folder: Path, rng: np.random.Generator) -> di
     return out
 
 
-def run(seeds: int = 20, duration_s: float = 10.0, profiles: bool = True, log=print) -> dict:
+def run(seeds: int = 20, duration_s: float = 10.0, profiles: bool = True, variants=VARIANTS, log=print) -> dict:
     """Fit and assess ``seeds`` synthetic data sets (see the module docstring); the counts."""
     from pamid.api import build_problem, synth
     from pamid.identification.uncertainty import assess, refine
     from pamid.io.config import load_identify_config
 
     cfg = load_identify_config(ROOT / "configs" / "quickstart.yaml", {"simulator": {"step_ms": 1.0}})
-    rows: dict[str, list] = {v: [] for v in VARIANTS}
+    rows: dict[str, list] = {v: [] for v in variants}
+    estimated = cfg.model_copy(
+        update={"simulator": cfg.simulator.model_copy(update={"initial_state": "estimate"})}, deep=True
+    )
     truth = None
     t0 = time.perf_counter()
     for seed in range(seeds):
@@ -82,15 +88,31 @@ def run(seeds: int = 20, duration_s: float = 10.0, profiles: bool = True, log=pr
                 overrides={"seed": 1000 + seed, "duration_s": duration_s, "sensors": {"pressure_noise_kPa": 0.0}},
             )
             noisy = _noisy_logs(clean, Path(d), np.random.default_rng([2026, seed]))
-            for v in VARIANTS:
-                exps = [e.model_copy(update={"log": p}) for e, p in zip(cfg.experiments, noisy[v], strict=True)]
-                problem = build_problem(cfg.model_copy(update={"experiments": exps}))
+            exact = build_problem(
+                cfg.model_copy(
+                    update={
+                        "experiments": [
+                            e.model_copy(update={"log": p})
+                            for e, p in zip(cfg.experiments, noisy["exact-start"], strict=True)
+                        ]
+                    }
+                )
+            )
+            for v in variants:
+                base = estimated if v == "estimated" else cfg
+                logs = noisy["realistic" if v == "estimated" else v]
+                exps = [e.model_copy(update={"log": p}) for e, p in zip(base.experiments, logs, strict=True)]
+                problem = build_problem(base.model_copy(update={"experiments": exps}))
                 truth = problem.spec.defaults if truth is None else truth
+                # the truth of an estimated first sample: the noise-free one (the exact-start log's)
+                sc = problem.fitness_spec.scales
+                true_x0 = [exact.experiments[x.log].measured[0, x.output] * sc[x.output] for x in problem.initial]
+                true_full = np.concatenate([truth, true_x0])
                 t1 = time.perf_counter()
-                est = refine(problem, truth, iterations=20)
+                est = refine(problem, problem.full(truth), iterations=20)
                 fit_s = time.perf_counter() - t1
                 a = assess(problem, est, profiles=profiles)
-                f = problem.evaluate_params(np.array([truth, est])).fitness
+                f = problem.evaluate_params(np.array([true_full, est])).fitness
                 row = {
                     "seed": 1000 + seed,
                     "fitness_truth": float(f[0]),
@@ -101,7 +123,7 @@ def run(seeds: int = 20, duration_s: float = 10.0, profiles: bool = True, log=pr
                     "parameters": {},
                 }
                 for i, n in enumerate(a.names):
-                    t = float(truth[problem.spec.index(n)])
+                    t = float(true_full[problem.names.index(n)])
                     pci = a.profile_ci95[i]
                     row["parameters"][n] = {
                         "value": float(a.values[i]),
@@ -120,7 +142,7 @@ def run(seeds: int = 20, duration_s: float = 10.0, profiles: bool = True, log=pr
                         if p["determined"]
                     )
                 )
-    summary = {v: _summary(rows[v]) for v in VARIANTS}
+    summary = {v: _summary(rows[v]) for v in variants}
     return {
         "seeds": seeds,
         "duration_s": duration_s,
@@ -135,10 +157,13 @@ def run(seeds: int = 20, duration_s: float = 10.0, profiles: bool = True, log=pr
 
 def _summary(rows: list[dict]) -> dict:
     out = {}
-    for n in rows[0]["parameters"]:
+    names = [n for n in rows[0]["parameters"] if "(0)" not in n]  # the model's parameters
+    x0 = [r["parameters"][n] for r in rows for n in r["parameters"] if "(0)" in n and "theta1" not in n]
+    for n in names:
         det = [r["parameters"][n] for r in rows if r["parameters"][n]["determined"]]
         prof = [v["profile_covered"] for v in det if v["profile_covered"] is not None]
         out[n] = {
+            "of": len(rows),
             "determined_in": len(det),
             "covered": int(sum(v["covered"] for v in det)),
             "profile_in": len(prof),
@@ -146,6 +171,17 @@ def _summary(rows: list[dict]) -> dict:
             "z_rms": float(np.sqrt(np.mean([((v["value"] - v["truth"]) / v["std"]) ** 2 for v in det])))
             if det
             else None,
+        }
+    if x0:  # the estimated first-sample pressures, pooled over logs and seeds
+        out["initial pressures"] = {
+            "of": len(x0),
+            "determined_in": int(sum(v["determined"] for v in x0)),
+            "covered": int(sum(v["covered"] for v in x0 if v["determined"])),
+            "profile_in": 0,
+            "profile_covered": 0,
+            "z_rms": float(
+                np.sqrt(np.mean([((v["value"] - v["truth"]) / v["std"]) ** 2 for v in x0 if v["determined"]]))
+            ),
         }
     out["fit"] = {
         "reached_truth": int(sum(r["fitness"] >= r["fitness_truth"] for r in rows)),
@@ -182,9 +218,10 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--duration", type=float, default=10.0, help="log length (s)")
     ap.add_argument("--no-profiles", action="store_true", help="covariance intervals only")
+    ap.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
-    res = run(args.seeds, args.duration, profiles=not args.no_profiles)
+    res = run(args.seeds, args.duration, profiles=not args.no_profiles, variants=tuple(args.variants))
     for v, summary in res["summary"].items():
         print(f"{v}:")
         for n, s in summary.items():
@@ -193,7 +230,7 @@ def main() -> None:
                 continue
             z = "-" if s["z_rms"] is None else f"{s['z_rms']:.2f}"
             print(
-                f"  {n:5s} determined in {s['determined_in']:2d}/{res['seeds']}: covariance interval holds the truth "
+                f"  {n:5s} determined in {s['determined_in']:2d}/{s['of']}: covariance interval holds the truth "
                 f"in {s['covered']:2d}, profile in {s['profile_covered']:2d}/{s['profile_in']:2d}; rms z {z}"
             )
     print(f"{res['elapsed_s']:.0f} s")

@@ -91,6 +91,9 @@ class SimulationResult:
         The RK4 step of each log and its estimated error (:func:`check_steps`); identify adds
         the half-step comparison. None with ``simulator.step_check: off``, and for a physically
         invalid set or one of the worst fitness.
+    initial_state : dict
+        With ``simulator.initial_state: estimate``, the estimated first-sample values
+        ``{LOG: {SIGNAL: value}}`` (fitness units); empty otherwise.
     """
 
     params: dict[str, float]
@@ -105,6 +108,7 @@ class SimulationResult:
     reference_label: str = "default"
     excursions: list | None = None
     step_check: dict | None = None
+    initial_state: dict = field(default_factory=dict)
 
 
 @dataclass(kw_only=True)
@@ -217,15 +221,92 @@ def build_problem(
     weights = np.array([fit.weights[s] for s in names])
     spec = FitnessSpec(signals=names, units=units, scales=scales, weights=weights, variant=fit.variant)
     lower, upper, fixed, _ = cfg.bounds()
+    sim = cfg.simulator
+    initial = []
+    if sim.initial_state == "estimate":
+        from pamid.identification.initial import initial_estimates
+
+        initial = initial_estimates(experiments, spec, sim.initial_signals, sim.initial_range)
     problem = IdentificationProblem(
-        model, experiments, spec, lower, upper, fixed, step=cfg.simulator.step_ms * 1e-3, backend=cfg.simulator.backend
+        model,
+        experiments,
+        spec,
+        lower,
+        upper,
+        fixed,
+        step=sim.step_ms * 1e-3,
+        backend=sim.backend,
+        initial=initial,
     )
+    if initial:
+        _check_initial_state(problem)
     if cfg.simulator.tolerance:  # its signal names, checked before any search
         from pamid.identification.steps import tolerances
 
         tolerances(problem, cfg.simulator.tolerance)
     _warn_implausible_sampling(problem, cfg)
     return problem
+
+
+def _check_initial_state(problem: IdentificationProblem) -> None:
+    """Refuse a model whose ``initial_state`` cannot take one estimated first-sample value per
+    candidate (an array ``(N,)`` in ``y0``), before any search."""
+    vals = np.tile(problem.full((problem.lower + problem.upper)[: problem.n_model] / 2), (2, 1))
+    vals[1, problem.n_model :] = problem.upper[problem.n_model :]
+    c, _ = problem._pack(vals)
+    for i in sorted({x.log for x in problem.initial}):
+        try:
+            x0 = np.asarray(problem._initial_states(i, c, vals), dtype=float)
+            ok = x0.shape == (problem.model.n_states, 2)
+        except Exception:  # a user's model: any failure is the same answer
+            ok = False
+        if not ok:
+            raise ConfigError(
+                f"the model's initial_state() does not take one first-sample value per candidate "
+                f"(log {problem.experiments[i].name})",
+                where="simulator.initial_state",
+                hint="let initial_state() accept arrays (N,) in y0, or set initial_state: measured",
+            )
+
+
+def _complete(
+    cfg: IdentifyConfig, problem: IdentificationProblem, values: np.ndarray, given: Mapping[str, float] | None = None
+) -> np.ndarray:
+    """A whole parameter set of ``problem`` from the model's values ``(d,)`` (user units): the
+    estimated initial values named in ``given`` (report units), the others fitted to the logs
+    with the model's parameters held (a local search from the measured first samples, the
+    polish's method or Powell)."""
+    from pamid.ga.polish import polish
+
+    full = problem.full(values, given)
+    missing = [k for k, x in enumerate(problem.initial) if given is None or x.name not in given]
+    if not missing or not np.all(np.isfinite(full)):
+        return full
+    held = problem.ga_fixed()
+    start = problem.encode(full)[0]
+    free = {problem.n_model + k for k in missing}
+    held.update({i: float(start[i]) for i in range(problem.dim) if i not in free})
+    method = cfg.ga.polish.method if cfg.ga.polish.enabled else "Powell"
+    res = polish(problem.evaluate, start, fixed=held, method=method, loss=inverse_loss, seed=cfg.seed)
+    if res.fitness > float(problem.evaluate(start[None, :])[0]):
+        return problem.decode(res.x[None, :])[0]
+    return full
+
+
+def read_initial_state(path: str | Path) -> dict[str, float]:
+    """The estimated first-sample values of a ``params.yaml`` (``initial_state: {LOG: {SIGNAL:
+    value}}``) by parameter name (``"<log>:<signal>(0)"``, report units); empty when it has none."""
+    from pamid.identification.initial import initial_name
+
+    data = read_yaml(path).get("initial_state") or {}
+    out: dict[str, float] = {}
+    if isinstance(data, Mapping):
+        for log, vals in data.items():
+            if isinstance(vals, Mapping):
+                for sig, v in vals.items():
+                    if isinstance(v, (int, float)) and math.isfinite(v):
+                        out[initial_name(str(log), str(sig))] = float(v)
+    return out
 
 
 #: a sample interval of at least this many seconds and this many RK4 steps looks like milliseconds read as seconds
@@ -398,7 +479,8 @@ def identify(
     _, _, fixed, initial = cfg.bounds()
     seeds = None
     if initial:
-        seeds = problem.encode(problem.spec.from_dict(initial, base=(problem.lower + problem.upper) / 2))
+        mid = ((problem.lower + problem.upper) / 2)[: problem.n_model]
+        seeds = problem.encode(problem.full(problem.spec.from_dict(initial, base=mid)))
 
     def describe(best_x: np.ndarray) -> dict[str, float]:
         ev = problem.evaluate_params(problem.decode(best_x[None, :]))
@@ -431,7 +513,8 @@ def identify(
     trust = _trust(cfg, problem, values, elapsed, fitness)
     history = pd.DataFrame(res.history)
     return IdentificationResult(
-        params=problem.spec.as_dict(values),
+        params=problem.spec.as_dict(problem.model_values(values)),
+        initial_state=problem.initial_values(values),
         fitness=fitness,
         rmse=pooled,
         metrics=metrics,
@@ -511,11 +594,11 @@ def validate(config: IdentifyConfig | str | Path, values) -> dict:
     problem = build_problem(vcfg)
     if isinstance(values, Mapping):
         values = problem.spec.from_dict(dict(values))
-    values = np.asarray(values, dtype=float)
+    values = _complete(vcfg, problem, np.asarray(values, dtype=float).reshape(-1)[: problem.n_model])
     problem, values, steps = check_steps(vcfg, problem, values)
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     ok = fitness > 0 and math.isfinite(fitness)
-    return {
+    out = {
         "step_check": steps,
         "fitness": fitness,
         "rmse": pooled,
@@ -523,6 +606,9 @@ def validate(config: IdentifyConfig | str | Path, values) -> dict:
         "residual_tests": residual_tests(problem, values) if ok else None,
         "traces": traces,
     }
+    if problem.initial:  # estimated on these logs with the model's parameters held
+        out["initial_state"] = problem.initial_values(values)
+    return out
 
 
 def assess(
@@ -553,6 +639,7 @@ def assess(
     values = problem.spec.from_dict(given)
     for name, v in cfg.forced().items():
         values[problem.spec.index(name)] = v
+    values = _complete(cfg, problem, values, read_initial_state(params) if isinstance(params, (str, Path)) else None)
     lo, hi = problem.lower, problem.upper
     out = [n for i, n in enumerate(problem.names) if not lo[i] <= values[i] <= hi[i]]
     if out:
@@ -783,6 +870,7 @@ def simulate(
     values = problem.spec.from_dict(dict(given))
     for name, v in cfg.forced().items():
         values[problem.spec.index(name)] = v
+    values = _complete(cfg, problem, values, read_initial_state(params) if isinstance(params, (str, Path)) else None)
     problem, values, steps = check_steps(cfg, problem, values)
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     excursions = None
@@ -792,7 +880,8 @@ def simulate(
         env = read_envelope(params)
         excursions = envelope_excursions(problem, env) if env is not None else None
     return SimulationResult(
-        params=problem.spec.as_dict(values),
+        params=problem.spec.as_dict(problem.model_values(values)),
+        initial_state=problem.initial_values(values),
         fitness=fitness,
         rmse=pooled,
         metrics=metrics,

@@ -456,6 +456,8 @@ def _result_doc(command: str, result, path: Path) -> dict:
         "logs": result.metrics["logs"],
     }
     doc["step_check"] = result.step_check
+    if result.initial_state:
+        doc["initial_state"] = result.initial_state
     if command == "identify":
         doc.update(_search_fields(result), polish=result.polish)
     return _finish_doc(doc, result, path)
@@ -510,6 +512,14 @@ def _print_summary(result, title: str) -> None:
     for p in result.spec:
         t.add_row(escape(p.name), f"{result.params[p.name]:.6g}", escape(p.unit), f"{p.default:g}")
     out.print(t)
+    if result.initial_state:  # simulator.initial_state: estimate
+        x = Table(title="estimated initial state", show_edge=False)
+        for col in ("log", "signal", "value", "unit"):
+            x.add_column(col, justify="right" if col == "value" else "left")
+        for log, vals in result.initial_state.items():
+            for sig, v in vals.items():
+                x.add_row(escape(log), escape(sig), f"{v:.6g}", escape(result.units.get(sig, "")))
+        out.print(x)
     signals = result.signals
     m = Table(show_edge=False)
     m.add_column("log")

@@ -21,7 +21,6 @@ class LinearProblem(BoxProblem):
         self.X, self.y = X, y
         T = len(y)
         self.model = SimpleNamespace(n_outputs=1, inputs=("u",), outputs=("y",), quantities={})
-        self.spec = SimpleNamespace(__getitem__=None)
         self.spec = _Spec(names)
         self.fitness_spec = SimpleNamespace(
             signals=("y",), units=("-",), scales=np.ones(1), weights=np.ones(1), variant="rmse"
@@ -32,6 +31,9 @@ class LinearProblem(BoxProblem):
         self.experiments = (
             SimpleNamespace(name="toy", measured=y[:, None], used=np.array([True]), inputs=X[:, :1].copy()),
         )
+
+    def unit_of(self, name):
+        return self.spec[name].unit
 
     def residuals(self, values):
         v = np.atleast_2d(values)

@@ -250,6 +250,8 @@ GA_RESUMABLE = frozenset(
 
 #: simulator settings that act only after the search (the step check of the result)
 SIMULATOR_RESUMABLE = frozenset({"step_check", "tolerance"})
+#: simulator settings of the estimated initial state, hashed only when it is estimated
+INITIAL_STATE_KEYS = ("initial_state", "initial_signals", "initial_range")
 
 
 def _settings_data(cfg) -> dict:
@@ -258,6 +260,10 @@ def _settings_data(cfg) -> dict:
         data.get("ga", {}).pop(k, None)
     for k in SIMULATOR_RESUMABLE:
         data.get("simulator", {}).pop(k, None)
+    sim = data.get("simulator", {})
+    if sim.get("initial_state", "measured") == "measured":  # the default: fingerprints as before it existed
+        for k in INITIAL_STATE_KEYS:
+            sim.pop(k, None)
     return data
 
 

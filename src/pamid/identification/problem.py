@@ -27,7 +27,7 @@ from pamid.identification.metrics import fit_percent, rmse
 from pamid.models.base import Model, as_population
 from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_STOPPED, Backend, replay, substeps_for
 
-__all__ = ["Experiment", "FitnessSpec", "IdentificationProblem", "Evaluation"]
+__all__ = ["Experiment", "FitnessSpec", "IdentificationProblem", "Evaluation", "InitialEstimate"]
 
 
 @dataclass(frozen=True)
@@ -86,6 +86,29 @@ class FitnessSpec:
     variant: Literal["rmse", "nrmse"] = "rmse"
 
 
+@dataclass(frozen=True)
+class InitialEstimate:
+    """One log's first-sample value of one output, fitted as a nuisance parameter.
+
+    Attributes
+    ----------
+    log : int
+        Index of the experiment.
+    output : int
+        Index of the model output whose value at the first sample is estimated.
+    name : str
+        Its parameter name, ``"<log>:<signal>(0)"`` (e.g. ``"short:p_left(0)"``).
+    lower, upper : float
+        Its search range (report units of the fitness, e.g. kPa), around the measured first sample.
+    """
+
+    log: int
+    output: int
+    name: str
+    lower: float
+    upper: float
+
+
 @dataclass
 class Evaluation:
     """Fitness and pooled RMSEs of a population.
@@ -127,6 +150,12 @@ class IdentificationProblem(BoxProblem):
         Largest internal RK4 step (s).
     backend : {"numba", "numpy"}
         Simulator backend.
+    initial : sequence of InitialEstimate, optional
+        First-sample values fitted as nuisance parameters (report units); they follow the
+        model's parameters in :attr:`names`, with their own bounds. A parameter set of the
+        problem is then ``(d + len(initial),)``: the model's ``d`` values (user units), then
+        these (report units); a set of only the model's ``d`` values takes the measured first
+        samples (:meth:`full`).
     """
 
     def __init__(
@@ -139,10 +168,17 @@ class IdentificationProblem(BoxProblem):
         fixed: Mapping[str, float] | None = None,
         step: float = 5e-3,
         backend: Backend = "numba",
+        initial: Sequence[InitialEstimate] = (),
     ):
         self.model = model
         self.spec = model.params
-        super().__init__(self.spec.names, lower, upper, fixed, where="parameters")
+        self.initial = tuple(initial)
+        #: number of the model's parameters (the first entries of a parameter set)
+        self.n_model = len(self.spec)
+        names = tuple(self.spec.names) + tuple(x.name for x in self.initial)
+        lower = np.concatenate([np.asarray(lower, dtype=float), [x.lower for x in self.initial]])
+        upper = np.concatenate([np.asarray(upper, dtype=float), [x.upper for x in self.initial]])
+        super().__init__(names, lower, upper, fixed, where="parameters")
         self.experiments = tuple(experiments)
         self.fitness_spec = fitness
         self.step = float(step)
@@ -177,23 +213,74 @@ class IdentificationProblem(BoxProblem):
         other.substeps = subs
         return other
 
+    # ---------------------------------------------------------------- parameter sets
+    def first_samples(self) -> np.ndarray:
+        """The measured first sample of each estimated initial value ``(len(initial),)``
+        (report units): the values a set of only the model's parameters takes."""
+        sc = self.fitness_spec.scales
+        return np.array([self.experiments[x.log].measured[0, x.output] * sc[x.output] for x in self.initial])
+
+    def full(self, values: np.ndarray, initial: Mapping[str, float] | None = None) -> np.ndarray:
+        """A whole parameter set ``(dim,)`` from the model's values ``(d,)`` (user units) and,
+        optionally, estimated initial values by name (report units); initial values not given
+        are the measured first samples. A set already ``(dim,)`` is returned as it is."""
+        values = np.asarray(values, dtype=float).reshape(-1)
+        if values.size == self.dim:
+            return values
+        if values.size != self.n_model:
+            raise ValueError(f"expected {self.n_model} or {self.dim} values, got {values.size}")
+        x0 = self.first_samples()
+        for k, x in enumerate(self.initial):
+            if initial is not None and x.name in initial:
+                x0[k] = float(initial[x.name])
+        return np.concatenate([values, x0])
+
+    def model_values(self, values: np.ndarray) -> np.ndarray:
+        """The model's parameters (user units) of parameter sets ``(..., dim)``: the first ``d`` entries."""
+        return np.asarray(values, dtype=float)[..., : self.n_model]
+
+    def initial_values(self, values: np.ndarray) -> dict[str, dict[str, float]]:
+        """The estimated initial values of one parameter set ``(dim,)`` as ``{log: {signal:
+        value}}`` (report units); empty when none are estimated."""
+        vals = np.asarray(values, dtype=float).reshape(-1)
+        out: dict[str, dict[str, float]] = {}
+        for k, x in enumerate(self.initial):
+            log = self.experiments[x.log].name
+            out.setdefault(log, {})[self.fitness_spec.signals[x.output]] = float(vals[self.n_model + k])
+        return out
+
+    def unit_of(self, name: str) -> str:
+        """The unit of parameter ``name``: the model's user unit, or the fitness's report unit
+        of an estimated initial value."""
+        if name in self.spec.names:
+            return self.spec[name].unit
+        for x in self.initial:
+            if x.name == name:
+                return self.fitness_spec.units[x.output]
+        raise KeyError(name)
+
+    def _pack(self, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Packed constants and validity of parameter sets ``(n, dim)``."""
+        return self.model.pack(self.spec.to_si(vals[:, : self.n_model]))
+
     def trace(self, i: int, values: np.ndarray, substeps: int) -> tuple[np.ndarray, int]:
-        """Simulated outputs ``(T, Y)`` (SI) of one parameter set ``(d,)`` (user units) on log
+        """Simulated outputs ``(T, Y)`` (SI) of one parameter set ``(dim,)`` (user units) on log
         ``i`` with ``substeps`` RK4 steps per sample, and the replay's status (0 ok)."""
-        e = self.experiments[i]
-        vals = as_population(values, self.dim)[:1]
-        c, valid = self.model.pack(self.spec.to_si(vals))
-        r = self._recorded(e, c, valid, substeps)
+        vals = as_population(self.full(values), self.dim)[:1]
+        c, valid = self._pack(vals)
+        r = self._recorded(i, c, valid, substeps, vals)
         assert r.traces is not None  # recorded
         return r.traces[:, :, 0], int(r.status[0])
 
-    def _recorded(self, e: Experiment, c: np.ndarray, valid: np.ndarray, substeps: int):
-        """:func:`~pamid.sim.replay.replay` of log ``e`` for packed constants ``c``, keeping the traces."""
+    def _recorded(self, i: int, c: np.ndarray, valid: np.ndarray, substeps: int, vals: np.ndarray):
+        """:func:`~pamid.sim.replay.replay` of log ``i`` for packed constants ``c`` of parameter
+        sets ``vals`` ``(n, dim)``, keeping the traces."""
+        e = self.experiments[i]
         return replay(
             self.model,
             c,
             valid,
-            self._initial_states(e, c),
+            self._initial_states(i, c, vals),
             e.inputs,
             e.dt,
             int(substeps),
@@ -203,12 +290,25 @@ class IdentificationProblem(BoxProblem):
         )
 
     # ---------------------------------------------------------------- evaluation
-    def _initial_states(self, e: Experiment, c: np.ndarray) -> np.ndarray:
-        """The model's initial state from the first sample: measured outputs, and the first
-        inputs under their own names (for states a log does not measure, e.g. regulated
-        pressures that start at their command)."""
-        y0 = {name: e.inputs[0, j] for j, name in enumerate(self.model.inputs)}
+    def _initial_states(self, log: Experiment | int, c: np.ndarray, vals: np.ndarray | None = None) -> np.ndarray:
+        """The model's initial state ``(S, n)`` on a log (an experiment of the problem or its
+        index) from the first sample: measured outputs, and the first inputs under their own
+        names (for states a log does not measure, e.g. regulated pressures that start at their
+        command); an estimated first-sample value enters as one value per candidate ``(n,)``
+        (SI), taken from the parameter sets ``vals`` ``(n, dim)`` (None: the measured ones)."""
+        i = (
+            log
+            if isinstance(log, (int, np.integer))
+            else next((k for k, x in enumerate(self.experiments) if x is log), -1)
+        )
+        e = self.experiments[i] if isinstance(log, (int, np.integer)) else log
+        y0: dict = {name: e.inputs[0, j] for j, name in enumerate(self.model.inputs)}
         y0.update({name: e.measured[0, j] for j, name in enumerate(self.model.outputs)})
+        sc = self.fitness_spec.scales
+        if vals is not None:
+            for k, x in enumerate(self.initial):
+                if x.log == i:
+                    y0[self.model.outputs[x.output]] = vals[:, self.n_model + k] / sc[x.output]
         return self.model.initial_state(y0, e.dy0, c)
 
     def evaluate_params(self, values: np.ndarray, cutoff: float | None = None) -> Evaluation:
@@ -223,7 +323,7 @@ class IdentificationProblem(BoxProblem):
         """
         vals = as_population(values, self.dim)
         n = vals.shape[0]
-        c, valid = self.model.pack(self.spec.to_si(vals))
+        c, valid = self._pack(vals)
         y = self.model.n_outputs
         sse = np.zeros((y, n))
         status = np.where(valid, STATUS_OK, STATUS_INVALID).astype(np.int8)
@@ -239,18 +339,19 @@ class IdentificationProblem(BoxProblem):
                 limit = np.where(np.isfinite(cf) & (cf > 0), 1.0 / np.where(cf > 0, cf, 1.0), np.inf)
         cut = limit is not None and bool(np.any(limit < np.inf))
         live = np.flatnonzero(valid)  # candidates still running
-        for e, sub in zip(self.experiments, self.substeps, strict=True):
+        for i, (e, sub) in enumerate(zip(self.experiments, self.substeps, strict=True)):
             if live.size == 0:
                 break
             # only the candidates not stopped or flagged on an earlier log, packed together
             # so that the kernel's queues share them out evenly
             cl = c[:, live] if live.size < n else c
+            vl = vals[live] if live.size < n else vals
             stop = (np.where(e.used, coef, 0.0), sse[:, live], limit[live]) if cut and limit is not None else None
             r = replay(
                 self.model,
                 cl,
                 np.ones(live.size, dtype=bool),
-                self._initial_states(e, cl),
+                self._initial_states(i, cl, vl),
                 e.inputs,
                 e.dt,
                 sub,
@@ -289,12 +390,12 @@ class IdentificationProblem(BoxProblem):
             Worst status over the logs (0 ok).
         """
         vals = as_population(values, self.dim)
-        c, valid = self.model.pack(self.spec.to_si(vals))
+        c, valid = self._pack(vals)
         sc = self.fitness_spec.scales
         status = np.where(valid, STATUS_OK, STATUS_INVALID).astype(np.int8)
         out = []
-        for e, sub in zip(self.experiments, self.substeps, strict=True):
-            r = self._recorded(e, c, valid, sub)
+        for i, (e, sub) in enumerate(zip(self.experiments, self.substeps, strict=True)):
+            r = self._recorded(i, c, valid, sub, vals)
             res = (r.traces - e.measured[:, :, None]) * sc[None, :, None]
             res[:, ~e.used, :] = 0.0
             out.append(res)
@@ -312,12 +413,12 @@ class IdentificationProblem(BoxProblem):
             report units, ``used`` (Y,), ``status`` (int), ``rmse`` and ``fit_percent``
             dicts keyed by signal (report units).
         """
-        vals = as_population(values, self.dim)[:1]
-        c, valid = self.model.pack(self.spec.to_si(vals))
+        vals = as_population(self.full(values), self.dim)[:1]
+        c, valid = self._pack(vals)
         sc = self.fitness_spec.scales
         out = []
-        for e, sub in zip(self.experiments, self.substeps, strict=True):
-            r = self._recorded(e, c, valid, sub)
+        for i, (e, sub) in enumerate(zip(self.experiments, self.substeps, strict=True)):
+            r = self._recorded(i, c, valid, sub, vals)
             assert r.traces is not None  # recorded
             sim = r.traces[:, :, 0] * sc
             meas = e.measured * sc

@@ -41,6 +41,8 @@ __all__ = ["Assessment", "assess", "refine", "CHI2_95", "Z95"]
 
 #: the 95 % quantile of chi-square with one degree of freedom (profile threshold)
 CHI2_95 = 3.841458820694124
+#: rounds in which a profile that stays below the threshold is followed outwards (twice as far each)
+EXTEND_ROUNDS = 4
 #: the 97.5 % quantile of the standard normal (95 % two-sided Wald interval)
 Z95 = 1.959963984540054
 #: largest std (unit-cube units) of a direction still called determined: its 95 % interval
@@ -743,7 +745,7 @@ def assess(
         evaluations=fun.evaluations,
         lower=problem.lower[cols].copy(),
         upper=problem.upper[cols].copy(),
-        units=tuple(problem.spec[n].unit for n in names),
+        units=tuple(problem.unit_of(n) for n in names),
     )
 
 
@@ -755,34 +757,61 @@ def _profiles(fun, x0, problem, names, wl, H0, std_g, base_cost, grid, iteration
     half = max(1, grid // 2)
     steps = np.geomspace(1.0, 3.5, half) if half > 1 else np.array([2.0])  # 1 to 3.5 std on each side
     ks = np.concatenate([-steps[::-1], steps])
-    pts: list[np.ndarray] = []
-    masks: list[np.ndarray] = []
-    owners: list[int] = []
-    points: list[float] = []
+
+    def point(i: int, xi: float) -> np.ndarray:
+        """Parameter ``i`` at ``xi``, the others at their conditional optimum of the quadratic
+        model at the optimum (a warm start)."""
+        x = x0.copy()
+        x[cols[i]] = xi
+        dxi = xi - x0[cols[i]]
+        o = [r for r in range(q) if r != i]
+        if o:
+            Hoo = H0[np.ix_(o, o)] + 1e-9 * np.trace(H0) / q * np.eye(len(o))
+            x[cols[o]] = np.clip(x0[cols[o]] - np.linalg.solve(Hoo, H0[o, i] * dxi), 0.0, 1.0)
+        return x
+
+    def run(wanted: list[tuple[int, float]], X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        hold = np.zeros((len(wanted), q), bool)
+        hold[np.arange(len(wanted)), [i for i, _ in wanted]] = True
+        xs, cost, _ = _lm(fun, X, wl, hold, iterations)
+        return xs, cost
+
+    wanted: list[tuple[int, float]] = []
     for i in range(q):
-        span = std_g[i] if np.isfinite(std_g[i]) else 1.0
-        span = min(span, 0.5)
-        for k in ks:
-            xi = float(np.clip(x0[cols[i]] + k * span, 0.0, 1.0))
-            x = x0.copy()
-            x[cols[i]] = xi
-            # warm start: the others' conditional optimum of the quadratic model at the optimum
-            dxi = xi - x0[cols[i]]
-            o = [r for r in range(q) if r != i]
-            if o:
-                Hoo = H0[np.ix_(o, o)] + 1e-9 * np.trace(H0) / q * np.eye(len(o))
-                x[cols[o]] = np.clip(x0[cols[o]] - np.linalg.solve(Hoo, H0[o, i] * dxi), 0.0, 1.0)
-            pts.append(x)
-            mask = np.zeros(q, bool)
-            mask[i] = True
-            masks.append(mask)
-            owners.append(i)
-            points.append(xi)
-    X = np.array(pts)
-    hold = np.array(masks)
-    _, cost, _ = _lm(fun, X, wl, hold, iterations)
-    owner = np.array(owners)
-    offs = np.array(points)
+        span = min(std_g[i] if np.isfinite(std_g[i]) else 1.0, 0.5)
+        wanted += [(i, float(np.clip(x0[cols[i]] + k * span, 0.0, 1.0))) for k in ks]
+    xs, cost = run(wanted, np.array([point(i, xi) for i, xi in wanted]))
+    # a side whose profile stays below the threshold up to its last point, short of the bound,
+    # is followed outwards (twice as far each round, to the bound at most): a cost that is not
+    # quadratic (a plateau, a step) is found where the curvature at the optimum does not reach
+    for _ in range(EXTEND_ROUNDS):
+        ref = min(base_cost, float(np.min(cost[np.isfinite(cost)], initial=np.inf)))
+        more: list[tuple[int, float]] = []
+        starts: list[np.ndarray] = []
+        for i in range(q):
+            own = np.array([k for k, (o, _) in enumerate(wanted) if o == i])
+            offs = np.array([wanted[k][1] for k in own]) - x0[cols[i]]
+            for side in (-1.0, 1.0):
+                on = own[side * offs > 0]
+                if on.size == 0:
+                    continue
+                far = on[np.argmax(np.abs(offs[side * offs > 0]))]
+                reach = wanted[far][1] - x0[cols[i]]
+                below = np.all((cost[on] - ref) / factor[i] < CHI2_95)
+                at_bound = wanted[far][1] <= 1e-12 or wanted[far][1] >= 1 - 1e-12
+                if below and not at_bound:
+                    xi = float(np.clip(x0[cols[i]] + 2.0 * reach, 0.0, 1.0))
+                    more.append((i, xi))
+                    start = xs[far].copy()  # warm start: the others' optimum at the last point
+                    start[cols[i]] = xi
+                    starts.append(start)
+        if not more:
+            break
+        wanted += more
+        xm, cm = run(more, np.array(starts))
+        xs, cost = np.concatenate([xs, xm]), np.concatenate([cost, cm])
+    owner = np.array([i for i, _ in wanted])
+    offs = np.array([xi for _, xi in wanted])
     ref = min(base_cost, float(np.min(cost[np.isfinite(cost)], initial=np.inf)))
     pci = np.full((q, 2), np.nan)
     prof = {}

@@ -311,6 +311,19 @@ class SimulatorConfig(Strict):
     initial_velocity: Literal["derivative", "zero"] = Field(
         "zero", description="initial omega: 0 (log starts at rest) or the smoothed derivative of the logged angle"
     )
+    initial_state: Literal["measured", "estimate"] = Field(
+        "measured",
+        description="each log starts from its first sample (measured), or the first-sample values of "
+        "initial_signals are fitted per log as nuisance parameters (estimate)",
+    )
+    initial_signals: list[str] | None = Field(
+        None, description="signals whose first-sample value is estimated (default: every measured output)"
+    )
+    initial_range: dict[str, float] | None = Field(
+        None,
+        description="half-width of each estimated first-sample value's search around the measured sample, "
+        "fitness units (default: 10 x the log's noise level)",
+    )
 
     @field_validator("tolerance")
     @classmethod

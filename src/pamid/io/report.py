@@ -29,6 +29,8 @@ def params_document(result) -> dict:
         "parameters": {k: float(v) for k, v in result.params.items()},
         "units": {p.name: p.unit for p in result.spec},
     }
+    if getattr(result, "initial_state", None):
+        doc["initial_state"] = result.initial_state
     if getattr(result, "envelope", None):
         doc["envelope"] = result.envelope
     return doc
@@ -43,6 +45,8 @@ def _metrics_document(result) -> dict:
     }
     if getattr(result, "step_check", None):
         doc["step_check"] = result.step_check
+    if getattr(result, "initial_state", None):
+        doc["initial_state"] = result.initial_state
     if getattr(result, "residual_tests", None) is not None:
         doc["residual_tests"] = result.residual_tests
     val = getattr(result, "validation", None)
@@ -226,6 +230,27 @@ def _params_table(result) -> str:
     return "\n".join(lines)
 
 
+def _initial_table(result) -> list[str]:
+    """summary.md lines of the estimated first-sample values (``simulator.initial_state:
+    estimate``), beside each log's measured first sample; none when nothing was estimated."""
+    est = getattr(result, "initial_state", None) or {}
+    if not est:
+        return []
+    first = result.traces.groupby("log", sort=False).head(1).set_index("log")
+    lines = [
+        "## Estimated initial state",
+        "",
+        "| log | signal | unit | estimated | measured first sample |",
+        "|---|---|---|---|---|",
+    ]
+    for log, vals in est.items():
+        for sig, v in vals.items():
+            col = f"{sig}_measured"
+            m = float(first.loc[log, col]) if log in first.index and col in first.columns else float("nan")
+            lines.append(f"| {log} | {sig} | {result.units.get(sig, '')} | {v:.6g} | {m:.6g} |")
+    return [*lines, ""]
+
+
 def _fitness_text(f: float) -> str:
     return "n/a (no measured outputs)" if f != f else f"{f:.6g}"
 
@@ -298,6 +323,7 @@ def _simulation_files(result, out: Path, tables: dict, title: str, config=None) 
         "",
         _params_table(result),
         "",
+        *_initial_table(result),
         "## Fit per log",
         "",
         _metrics_table(result),
@@ -390,6 +416,7 @@ def _identification_files(result, out: Path, config=None) -> None:
         "",
         _params_table(result),
         "",
+        *_initial_table(result),
         "## Fit per log",
         "",
         _metrics_table(result),
