@@ -23,9 +23,10 @@ intervals, whose question is the spread of the optimum around the truth, but a f
 short of the optimum would make the coverage look better than it is, so the fit must reach the
 noise floor (its fitness at least the truth's; both are recorded). Then
 :func:`pamid.identification.uncertainty.assess` gives the covariance and profile intervals.
-Counts, per parameter and over the seeds where it is reported determined, how many intervals
-contain the truth (target: 17 to 20 of 20), and the rms of the z-scores ``(estimate - truth) /
-std`` (1 when the standard deviations are right).
+Counts, per parameter and over the seeds where it is reported determined (an irregular one,
+:attr:`pamid.models.base.Model.irregular`, which is never reported determined: over every
+seed), how many intervals contain the truth (target: 17 to 20 of 20), and the rms of the
+z-scores ``(estimate - truth) / std`` (1 when the standard deviations are right).
 """
 
 from __future__ import annotations
@@ -130,6 +131,7 @@ def run(seeds: int = 20, duration_s: float = 10.0, profiles: bool = True, varian
                         "std": float(a.std[i]),
                         "truth": t,
                         "determined": bool(a.determined[i]),
+                        "regular": n not in a.irregular,
                         "covered": bool(a.ci95[i, 0] <= t <= a.ci95[i, 1]),
                         "profile_covered": (bool(pci[0] <= t <= pci[1]) if np.all(np.isfinite(pci)) else None),
                     }
@@ -160,7 +162,10 @@ def _summary(rows: list[dict]) -> dict:
     names = [n for n in rows[0]["parameters"] if "(0)" not in n]  # the model's parameters
     x0 = [r["parameters"][n] for r in rows for n in r["parameters"] if "(0)" in n and "theta1" not in n]
     for n in names:
-        det = [r["parameters"][n] for r in rows if r["parameters"][n]["determined"]]
+        # an irregular parameter (never reported determined) is counted over every seed
+        det = [
+            r["parameters"][n] for r in rows if r["parameters"][n]["determined"] or not r["parameters"][n]["regular"]
+        ]
         prof = [v["profile_covered"] for v in det if v["profile_covered"] is not None]
         out[n] = {
             "of": len(rows),

@@ -807,7 +807,7 @@ def assess(
                 "inf" if d["std"] is None else f"{d['std']:.3g}",
                 f"[{d['ci95'][0]:.5g}, {d['ci95'][1]:.5g}]",
                 pci,
-                ("weakly" if a.weak[i] else "yes") if d["determined"] else "no",
+                a.status(i),
             )
         out.print(t)
         for note in a.notes():

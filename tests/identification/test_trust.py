@@ -109,7 +109,9 @@ def test_assess_cli_writes_uncertainty_json(root, tmp_path):
     lo, hi, _, _ = api._as_config(cfg).bounds()
     for i, n in enumerate(names):
         d = doc["parameters"][n]
-        assert set(d) == {"value", "std", "ci95", "profile_ci95", "determined", "at_bound"}
+        assert set(d) == {"value", "std", "ci95", "profile_ci95", "determined", "regular", "at_bound"}
+        # Cr sets where the flow function switches: never reported determined (docs/uncertainty.md)
+        assert d["regular"] == (n != "Cr") and (d["regular"] or not d["determined"])
         assert d["value"] == pytest.approx(values[n], rel=1e-12)
         if d["std"] is None:  # along an undetermined direction: the whole search range
             assert d["ci95"] == [lo[i], hi[i]] and not d["determined"]
@@ -126,6 +128,7 @@ def test_assess_cli_writes_uncertainty_json(root, tmp_path):
         "undetermined"
     ]
     assert "only Cf x Gain is determined" in res.output
+    assert "Cr: the valve's flow function switches" in res.output and "irregular" in res.output
     # the metrics: the same fitness as a replay of the same set
     m = json.loads((out / "metrics.json").read_text())
     assert m["fitness"] == pytest.approx(api.simulate(cfg, params).fitness, rel=1e-12)

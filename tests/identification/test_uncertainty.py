@@ -78,7 +78,8 @@ def test_linear_covariance_matches_closed_form():
     np.testing.assert_allclose(a.profile_ci95, a.ci95, rtol=0, atol=0.15 * std.max())
     doc = a.document()
     assert set(doc) == {"parameters", "correlation", "undetermined"}
-    assert set(doc["parameters"]["a"]) == {"value", "std", "ci95", "profile_ci95", "determined", "at_bound"}
+    assert set(doc["parameters"]["a"]) == {"value", "std", "ci95", "profile_ci95", "determined", "regular", "at_bound"}
+    assert all(d["regular"] for d in doc["parameters"].values())  # the toy declares nothing irregular
 
 
 def test_refine_reaches_least_squares():

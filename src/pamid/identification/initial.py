@@ -35,7 +35,8 @@ def noise_std(y: np.ndarray) -> float:
     the noise: for white noise of std ``s`` they have std ``sqrt(6) s``, and their median
     absolute deviation times 1.4826 estimates it whatever a few outliers do. A signal
     quantised more coarsely than its changes from sample to sample (an encoder at rest)
-    reads 0.
+    reads 0, and so does a deviation below 1e-9 of the signal's magnitude (the rounding of
+    a unit conversion).
 
     Parameters
     ----------
@@ -53,6 +54,8 @@ def noise_std(y: np.ndarray) -> float:
         return 0.0
     d2 = np.diff(y, 2)
     mad = float(np.median(np.abs(d2 - np.median(d2))))
+    if mad <= 1e-9 * float(np.max(np.abs(y))):  # rounding of the unit conversion, not noise
+        return 0.0
     return 1.4826 * mad / math.sqrt(6.0)
 
 

@@ -104,6 +104,10 @@ class Assessment:
         User unit of each free parameter.
     search_s : float or None
         The search's time (s), when the assessment ran after identify.
+    irregular : dict
+        ``{name: reason}`` of the parameters in which the model is not smooth
+        (:attr:`~pamid.models.base.Model.irregular`): never reported determined, their
+        intervals are approximate.
     """
 
     names: tuple[str, ...]
@@ -124,6 +128,14 @@ class Assessment:
     upper: np.ndarray | None = None
     units: tuple[str, ...] = ()
     search_s: float | None = None
+    irregular: dict = field(default_factory=dict)
+
+    def status(self, i: int) -> str:
+        """How parameter ``i`` is determined, as the reports write it: ``yes``, ``weakly``,
+        ``no`` or ``irregular`` (a parameter in which the model is not smooth)."""
+        if self.names[i] in self.irregular:
+            return "irregular"
+        return ("weakly" if self.weak[i] else "yes") if self.determined[i] else "no"
 
     def document(self) -> dict:
         """The ``uncertainty.json`` content (user units; JSON ``null`` for non-finite values)."""
@@ -141,6 +153,7 @@ class Assessment:
                 "ci95": [num(self.ci95[i, 0]), num(self.ci95[i, 1])],
                 "profile_ci95": [num(pci[0]), num(pci[1])] if np.all(np.isfinite(pci)) else None,
                 "determined": bool(self.determined[i]),
+                "regular": n not in self.irregular,
                 "at_bound": bool(self.at_bound[i]),
             }
         return {
@@ -152,6 +165,7 @@ class Assessment:
     def notes(self) -> list[str]:
         """One sentence per finding: undetermined directions, weakly determined parameters, bounds."""
         out = [u["description"] for u in self.undetermined]
+        out += [f"{n}: {why}" for n, why in self.irregular.items() if n in self.names]
         for i, n in enumerate(self.names):
             if self.weak[i]:
                 rel = Z95 * self.std[i] / abs(self.values[i])
@@ -703,7 +717,8 @@ def assess(
         [np.maximum(value - Z95 * std, problem.lower[cols]), np.minimum(value + Z95 * std, problem.upper[cols])], axis=1
     )
     ci[~np.isfinite(std)] = np.stack([problem.lower[cols], problem.upper[cols]], axis=1)[~np.isfinite(std)]
-    determined = np.isfinite(std_g) & (Z95 * std_g < 1.0) & ~in_undet
+    irregular = {n: why for n, why in getattr(problem.model, "irregular", {}).items() if n in names}
+    determined = np.isfinite(std_g) & (Z95 * std_g < 1.0) & ~in_undet & ~np.isin(np.array(names), list(irregular))
     with np.errstate(divide="ignore", invalid="ignore"):
         weak = determined & (Z95 * std / np.abs(value) > WEAK_RELATIVE)
     xg = x0[cols]
@@ -746,6 +761,7 @@ def assess(
         lower=problem.lower[cols].copy(),
         upper=problem.upper[cols].copy(),
         units=tuple(problem.unit_of(n) for n in names),
+        irregular=irregular,
     )
 
 

@@ -115,7 +115,7 @@ def _uncertainty_section(result, out: Path) -> list[str]:
         d = doc[n]
         std = "inf" if d["std"] is None else f"{d['std']:.3g}"
         pci = "-" if d["profile_ci95"] is None else f"[{d['profile_ci95'][0]:.5g}, {d['profile_ci95'][1]:.5g}]"
-        det = ("weakly" if a.weak[i] else "yes") if d["determined"] else "no"
+        det = a.status(i)
         lines.append(
             f"| {n} | {a.units[i]} | {d['value']:.6g} | {std} | [{d['ci95'][0]:.5g}, {d['ci95'][1]:.5g}] | "
             f"{pci} | {det} | {'yes' if d['at_bound'] else ''} |"

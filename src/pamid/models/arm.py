@@ -318,6 +318,14 @@ def arm_check(x, c, w):
     return arm_state_ok(x[0, w], x[1, w], x[2, w], x[3, w], c, w)
 
 
+#: why the arm's fitness is not smooth in Cr (:attr:`~pamid.models.base.Model.irregular`)
+CR_IRREGULAR = (
+    "the valve's flow function switches from subsonic to choked at Pd/Pu = Cr, and its two branches "
+    "meet only where Cr is the physical critical ratio 0.528 (docs/model.md section 5), so the fit is "
+    "not smooth in Cr: its intervals are approximate"
+)
+
+
 @dataclass(frozen=True)
 class ArmModel(Model):
     """The theta1 axis of the paper's arm, with its fixed constants (SI).
@@ -365,6 +373,7 @@ class ArmModel(Model):
     outputs = ("theta1", "p_a", "p_b")
     #: 0.01 deg and 0.5 kPa: the encoder's resolution and the pressure sensors' noise, in SI
     step_tolerance = {"theta1": math.radians(0.01), "p_a": 500.0, "p_b": 500.0}
+    irregular = {"Cr": CR_IRREGULAR}
     prepare = staticmethod(arm_prepare)
     derivative = staticmethod(arm_derivative)
     output = staticmethod(arm_output)

@@ -236,6 +236,11 @@ class Model:
     #: :mod:`pamid.identification.steps`); an output not named here gets 1 % of the standard
     #: deviation of its measured signal
     step_tolerance: ClassVar[Mapping[str, float]] = {}
+    #: parameters in which the model's right-hand side is not smooth (a switch whose place the
+    #: parameter sets), with the reason: the fitness is then not quadratic in them near an
+    #: optimum, and the assessment reports their intervals as approximate, not as determined
+    #: (:mod:`pamid.identification.uncertainty`)
+    irregular: ClassVar[Mapping[str, str]] = {}
     derivative: Callable
     output: Callable
     check: Callable

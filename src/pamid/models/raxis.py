@@ -38,6 +38,7 @@ from pamid.control.laws import pid_update
 from pamid.models.arm import (
     ARM_CONSTANTS,
     ARM_PARAMS,
+    CR_IRREGULAR,
     J_L,
     J_S,
     L2,
@@ -219,6 +220,7 @@ class TwoAxisPlant(Model):
         "theta2": math.radians(0.01),
         "p2": 500.0,
     }
+    irregular = {"Cr": CR_IRREGULAR}
     derivative = staticmethod(two_axis_derivative)
     output = staticmethod(two_axis_output)
     check = staticmethod(two_axis_check)
