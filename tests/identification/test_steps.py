@@ -247,3 +247,31 @@ def test_check_mode_shortens_the_step_without_re_optimising(ringing):
     assert chk.params == off.params  # the GA's result, only re-scored
     again = api.simulate(path, chk.params)
     assert again.step_check["logs"] == sc["logs"] and again.fitness == chk.fitness
+
+
+def test_logs_with_different_sample_times_get_their_own_steps(ringing, tmp_path):
+    """The ringing log at 10 ms and a copy decimated to 20 ms in one config: each log's step is
+    chosen as it is for that log alone, and step x substeps is its own sample time."""
+    import pandas as pd
+
+    path, _, _ = ringing
+    cfg = yaml.safe_load(path.read_text())
+    df = pd.read_csv(cfg["experiments"][0]["log"])
+    df.iloc[::2].to_csv(tmp_path / "ring20.csv", index=False)
+    both = {**cfg, "experiments": [*cfg["experiments"], {"name": "ring20", "log": str(tmp_path / "ring20.csv")}]}
+    alone = {**cfg, "experiments": both["experiments"][1:]}
+    paths = []
+    for name, c in (("both", both), ("alone", alone)):
+        paths.append(tmp_path / f"{name}.yaml")
+        paths[-1].write_text(yaml.safe_dump(c))
+    sc = api.simulate(paths[0]).step_check
+    logs = sc["logs"]
+    assert set(logs) == {"ring", "ring20"}
+    for name, dt_ms in (("ring", 10.0), ("ring20", 20.0)):
+        assert logs[name]["step_ms"] * logs[name]["substeps"] == pytest.approx(dt_ms)
+        assert logs[name]["step_ms"] <= 5.0 and logs[name]["within"]
+    single = api.simulate(paths[1]).step_check["logs"]["ring20"]
+    assert logs["ring20"]["substeps"] == single["substeps"]
+    assert logs["ring20"]["error"] == pytest.approx(single["error"], rel=1e-12)
+    # the ringing needs a step shorter than 5 ms on both logs
+    assert logs["ring"]["substeps"] > 2 and logs["ring20"]["substeps"] > 4
