@@ -181,3 +181,21 @@ def test_absolute_pressures_declared_gauge_are_caught(tmp_path, tiny_config):
     res = runner.invoke(app, ["identify", str(p), "--quiet"])
     assert res.exit_code == 1
     assert "above the supply pressure 707 kPa" in res.output and "declared as gauge" in res.output
+
+
+def test_a_pressure_a_little_above_the_supply_is_accepted(tmp_path, tiny_config):
+    """A muscle squeezed by its antagonist rises above the supply (pamid synth's own plants
+    do, by tens of kPa): 40 kPa above is a measurement, half an atmosphere is not."""
+    cfg = yaml.safe_load(tiny_config.read_text())
+    log = pd.read_csv(cfg["experiments"][0]["log"])
+    k = int(log["p_left_kPa"][log["time_s"] <= 3.0].idxmax())
+    for over, code in ((40.0, 0), (60.0, 1)):
+        d = log.copy()
+        d.loc[k, "p_left_kPa"] = 707.0 - 101.3 + over  # gauge: the supply plus `over`
+        path = tmp_path / f"over{int(over)}.csv"
+        d.to_csv(path, index=False)
+        c = {**cfg, "experiments": [{"name": "over", "log": str(path), "window": [0.0, 3.0]}]}
+        p = tmp_path / f"over{int(over)}.yaml"
+        p.write_text(yaml.safe_dump(c))
+        res = runner.invoke(app, ["identify", str(p), "--quiet", "--generations", "1"])
+        assert res.exit_code == code, res.output

@@ -509,13 +509,16 @@ def _arm_log_signals(cfg, model, outputs_optional):
     return ARM_LOG_SIGNALS, ()
 
 
-def _arm_experiment(cfg, exp, log, model, margin: float = 20e3):
+def _arm_experiment(cfg, exp, log, model):
     """Inputs (command, theta2 from the log or the experiment's configuration, no load) and
-    measured (theta1, p_a, p_b) of one log; a pressure above the supply is refused (most
-    likely absolute values declared gauge)."""
+    measured (theta1, p_a, p_b) of one log; a pressure more than half an atmosphere above the
+    supply is refused (most likely absolute values declared gauge, which read one atmosphere
+    high; a muscle squeezed by its antagonist while its valve is nearly closed may rise a
+    little above the supply, and pamid's own model does)."""
     from pamid.errors import LogError
 
     fmt = exp.format or cfg.log_format
+    margin = 0.5 * model.p_atm
     for sig in ("p_left", "p_right"):
         p = log[sig]
         k = int(np.argmax(p))
