@@ -33,15 +33,8 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 #: a fit passes within this factor of the noise floor
 FACTOR = 1.5
-FORMAT = {
-    "time": {"column": "time_s", "unit": "s"},
-    "signals": {
-        "command": {"column": "valve_V", "unit": "V", "neutral": 5, "span": 5, "hold": "zoh"},
-        "theta1": {"column": "theta1_deg", "unit": "deg"},
-        "p_left": {"column": "p_left_kPa", "unit": "kPa", "reference": "gauge"},
-        "p_right": {"column": "p_right_kPa", "unit": "kPa", "reference": "gauge"},
-    },
-}
+#: the column mapping of the synthetic logs (configs/synth-sample.yaml's)
+FORMAT = yaml.safe_load((ROOT / "configs" / "synth-sample.yaml").read_text())["format"]
 
 
 def plants(n: int, seed: int = 2026) -> list[dict[str, float]]:
