@@ -121,10 +121,14 @@ def test_ctrl_c_during_a_checkpoint_write_waits_for_it(small_config, tmp_path, m
         return real(*args, **kwargs)
 
     monkeypatch.setattr(C.np, "savez", savez_interrupted)
-    before = signal.getsignal(signal.SIGINT)
-    with pytest.raises(KeyboardInterrupt):
-        C.save_checkpoint(tmp_path / "d", state, rng_state, "fp")
-    assert signal.getsignal(signal.SIGINT) is before
+    # Python's own handler in place, whatever an earlier test in this process left there
+    outer = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            C.save_checkpoint(tmp_path / "d", state, rng_state, "fp")
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, outer)
     again, _, meta = load_checkpoint(tmp_path / "d", "fp")
     assert meta["generation"] == state.generation
     assert np.array_equal(again.population, state.population)
