@@ -182,14 +182,18 @@ def _model_modules(model_cls):
 
 def make_plant_block(plant_cls, n_states: int | None = None, n_inputs: int | None = None):
     """The plant step of one plant class for one block of :data:`LANES` lanes:
-    ``plant_block(x_io, uu_io, cc_io, h, substeps)`` advances states ``x_io`` (S, W) in place
-    by ``substeps`` RK4 steps (:func:`pamid.sim.rk4.make_rk4`, the replay's integrator) with
-    held inputs ``uu_io`` (U, W) and constants ``cc_io`` (K, W). A numba function compiled into
-    each loop kernel that calls it (as its own function, with the kernels' fast-math flags).
+    ``plant_block(x_io, uu_io, cc, h, substeps)`` advances states ``x_io`` (S, W) in place
+    by ``substeps`` RK4 steps of ``h`` seconds (:func:`pamid.sim.rk4.make_rk4`, the replay's
+    integrator) with held inputs ``uu_io`` (U, W) and constants ``cc`` (K, W), the block's
+    own, filled once per block by the caller and only read here. A numba function compiled
+    into each loop kernel that calls it (as its own function, with the kernels' fast-math
+    flags).
 
-    The work arrays are local with constant shapes, so that LLVM sees they do not alias,
-    and each stage is one loop over the lanes with the plant's derivative inlined: it
-    vectorises.
+    The state, the inputs (which the model's ``prepare`` rewrites) and the RK4 stages are
+    local arrays of constant shape, so that LLVM sees they do not alias, and each stage is
+    one loop over the lanes with the plant's derivative inlined: it vectorises. (With the
+    kernel's arrays passed in their place the closed loop ran 4.4x slower; the constants,
+    only read, cost nothing as they are, and copying them each sample cost 3 %.)
     """
     S = int(len(plant_cls.states) if n_states is None else n_states)
     U = int(len(plant_cls.inputs) if n_inputs is None else n_inputs)
@@ -197,21 +201,16 @@ def make_plant_block(plant_cls, n_states: int | None = None, n_inputs: int | Non
     rk4 = make_rk4(plant_cls.derivative, S)
     prepare = plant_cls.prepare
 
-    def plant_block(x_io, uu_io, cc_io, h, substeps):  # pragma: no cover - compiled
+    def plant_block(x_io, uu_io, cc, h, substeps):  # pragma: no cover - compiled
         wide_vectors()  # the layout's register width (same results): this is its own function
-        n_c = cc_io.shape[0]
         x = np.empty((S, W))
         uu = np.empty((U, W))
-        cc = np.empty((n_c, W))
         for j in range(S):
             for w in range(W):
                 x[j, w] = x_io[j, w]
         for j in range(U):
             for w in range(W):
                 uu[j, w] = uu_io[j, w]
-        for j in range(n_c):
-            for w in range(W):
-                cc[j, w] = cc_io[j, w]
         for w in range(W):
             prepare(uu, cc, w)
         k = np.zeros((4, S, W))
@@ -237,60 +236,32 @@ def make_law_block(law, n_sensors: int):
     ``law_block(ys, ref_k, st, gs, ch, ts, m, alive, raws)`` writes each lane's raw command
     to ``raws`` from its sensors ``ys`` (Y, W), law state ``st`` (8, W, updated in place) and
     gains ``gs`` (G, W), the reference jet ``ref_k`` of the sample and the controller's
-    constants ``ch``.
+    constants ``ch``. The law reads and writes the block's own arrays: nothing is allocated
+    or copied per sample (the gains, filled once per block, are only read).
 
-    A lane-form law (:func:`is_lane_law`) runs on every lane in one loop, on local copies of
-    constant shape, which LLVM vectorises; lanes not alive compute numbers nobody reads. Any
-    other law runs lane by lane on 1-D copies, the alive lanes only. Either way the block is a
-    function of its own compiled with IEEE arithmetic (no fast-math flags), as the laws
-    always were: a lane-form law gives the same numbers as its scalar form.
+    A lane-form law (:func:`is_lane_law`) runs on every lane in one loop, which LLVM
+    vectorises; lanes not alive (and spare lanes ``m`` to ``W``) compute numbers nobody reads.
+    Any other law runs lane by lane on the lane's columns (``ys[:, w]``, ``st[:, w]``,
+    ``gs[:, w]``: views, not copies), the alive lanes only. Either way the block is a function
+    of its own compiled with IEEE arithmetic (no fast-math flags), as the laws always were: a
+    lane-form law gives the same numbers as its scalar form. ``n_sensors`` is the length Y of
+    the sensor vector.
     """
     W = LANES
-    Y = int(n_sensors)
 
     if is_lane_law(law):
 
         def law_block(ys, ref_k, st, gs, ch, ts, m, alive, raws):  # pragma: no cover - compiled
             wide_vectors()
-            y = np.empty((Y, W))
-            g = np.empty((gs.shape[0], W))
-            sl = np.empty((8, W))
-            out = np.empty(W)
-            for j in range(Y):
-                for w in range(W):
-                    y[j, w] = ys[j, w]
-            for j in range(gs.shape[0]):
-                for w in range(W):
-                    g[j, w] = gs[j, w]
-            for j in range(8):
-                for w in range(W):
-                    sl[j, w] = st[j, w]
             for w in range(W):
-                out[w] = law(y, ref_k, sl, g, ch, ts, w)
-            for j in range(8):
-                for w in range(W):
-                    st[j, w] = sl[j, w]
-            for w in range(m):
-                raws[w] = out[w]
+                raws[w] = law(ys, ref_k, st, gs, ch, ts, w)
 
     else:
 
         def law_block(ys, ref_k, st, gs, ch, ts, m, alive, raws):  # pragma: no cover - compiled
-            y = np.empty(Y)
-            g = np.empty(gs.shape[0])
-            stl = np.empty(8)
             for w in range(m):
-                if not alive[w]:
-                    continue
-                for j in range(Y):
-                    y[j] = ys[j, w]
-                for j in range(gs.shape[0]):
-                    g[j] = gs[j, w]
-                for j in range(8):
-                    stl[j] = st[j, w]
-                raws[w] = law(y, ref_k, stl, g, ch, ts)
-                for j in range(8):
-                    st[j, w] = stl[j]
+                if alive[w]:
+                    raws[w] = law(ys[:, w], ref_k, st[:, w], gs[:, w], ch, ts)
 
     # fastmath=False is set, not left out: left out, the kernel's fast-math flags are inherited
     return register_jitable(fastmath=False, error_model="numpy", nogil=True)(law_block)
@@ -421,12 +392,33 @@ def _make_kernel(law, adapter, plant_cls, key: str):
     return LaidOut(kernel, loop_layout())
 
 
+#: the closed loop's interleave count and machine scheduler measured per instruction set:
+#: ``isa -> (vector_interleave, machine_scheduler)`` (:class:`pamid.sim.layout.Layout`).
+#: avx2: 2-core AMD EPYC (znver2) VM, tune-quick's two scenarios at N = 500 on one thread,
+#: best of 3, closed over open loop: 1.52-1.59x with LLVM's choices (factor 4, no
+#: interleaving), 1.15-1.19x interleaving 4 without the scheduler. Measured on the plant
+#: block alone: interleaving 2 1.38-1.44x, 4 with the scheduler 1.46x, 2 without it 1.33x,
+#: 8 without it 1.63x, 4 without it 1.21-1.25x. An instruction set not listed keeps LLVM's
+#: choices.
+LOOP_MEASURED: dict[str, tuple[int, bool]] = {"avx2": (4, False)}
+
+
 def loop_layout():
     """The closed loop's layout: the host's block width and register preference, with LLVM's
-    own vectorisation factor (no forced factor). The two-axis plant's RK4 gave results that
-    differ in the last bits (up to 1.2e-9 absolute in its traces) between factors 4 and 8, while LLVM's choices
-    gave the same numbers on AVX2 (factor 4) and AVX-512 (factor 8 in 512-bit registers)."""
-    return replace(host_layout(), vector_lanes=0)
+    own vectorisation factor (no forced factor), and the interleave count and machine
+    scheduler of :data:`LOOP_MEASURED` for the host's instruction set.
+
+    The two-axis plant's RK4 gave results that differ in the last bits (up to 1.2e-9 absolute
+    in its traces) between factors 4 and 8, while LLVM's choices gave the same numbers on AVX2
+    (factor 4) and AVX-512 (factor 8 in 512-bit registers): with a factor of 8 in 256-bit
+    registers LLVM fuses the other of two products into an FMA (in the arm's
+    ``r (f_b - f_a) - B omega``, for one). Interleaved copies of the factor-4 vector
+    operations keep each lane's operations and give the out-of-order core the independent
+    chains that a factor of 8 gives the replay.
+    """
+    host = host_layout()
+    interleave, scheduler = LOOP_MEASURED.get(host.isa, (0, True))
+    return replace(host, vector_lanes=0, vector_interleave=interleave, machine_scheduler=scheduler)
 
 
 def kernel_for(law, adapter, plant_cls):

@@ -22,6 +22,22 @@ width (no reassociation, no reduction across lanes; ``tests/sim/test_layout.py``
     pamid's kernels compile (under numba's compiler lock) and reset afterwards, so the
     user's other numba functions keep LLVM's defaults.
 
+Two more settings, left at LLVM's defaults by :func:`host_layout` and set by the closed
+loop on the CPUs where they were measured (:func:`pamid.control.loop.loop_layout`):
+
+``vector_interleave``
+    How many vector iterations of a lane loop LLVM interleaves into one
+    (``-force-vector-interleave``; ``0``: LLVM's choice): several independent copies of the
+    same vector operations, which give the out-of-order core independent chains without
+    changing the vector width.
+``machine_scheduler``
+    Whether LLVM's machine instruction scheduler runs (``-enable-misched``; ``True``: its
+    default). With interleaved lane loops it made the closed loop slower on an AVX2 CPU
+    (the numbers in :data:`pamid.control.loop.LOOP_MEASURED`).
+
+Neither changes an operation or its operands, only how many of them one loop iteration
+holds and their order, so a lane's numbers are the same.
+
 The table :data:`MEASURED` holds what was measured per instruction set
 (docs/performance.md, "On an AVX2 CPU"); a CPU of another kind gets LLVM's defaults. The
 environment variables ``PAMID_LANES``, ``PAMID_VECTOR_BITS`` and ``PAMID_VECTOR_LANES``
@@ -77,6 +93,10 @@ class Layout:
     source : str
         Where the numbers come from: ``"measured"``, ``"default"`` (an instruction set not
         measured) or the overriding environment variables.
+    vector_interleave : int
+        Vector iterations of a lane loop interleaved into one (0: LLVM's choice).
+    machine_scheduler : bool
+        Whether LLVM's machine instruction scheduler runs (True: LLVM's default).
     """
 
     isa: str
@@ -85,17 +105,26 @@ class Layout:
     vector_bits: int
     vector_lanes: int
     source: str
+    vector_interleave: int = 0
+    machine_scheduler: bool = True
 
     @property
     def key(self) -> str:
         """What of the layout changes compiled code (part of the kernels' cache keys)."""
-        return f"lanes{self.lanes}-bits{self.vector_bits}-vf{self.vector_lanes}"
+        key = f"lanes{self.lanes}-bits{self.vector_bits}-vf{self.vector_lanes}"
+        if self.vector_interleave:
+            key += f"-ic{self.vector_interleave}"
+        if not self.machine_scheduler:
+            key += "-nomisched"
+        return key
 
     def describe(self) -> str:
         """One line: ``avx2 (znver3): 64 lanes a block, 8 float64 lanes a vector operation, ...``."""
         vf = f"{self.vector_lanes} float64 lanes a vector operation" if self.vector_lanes else "LLVM's vector width"
         bits = f"prefer {self.vector_bits}-bit registers" if self.vector_bits else "LLVM's preferred registers"
-        return f"{self.isa} ({self.cpu}): {self.lanes} lanes a block, {vf}, {bits} [{self.source}]"
+        more = f", {self.vector_interleave} vector iterations interleaved" if self.vector_interleave else ""
+        more += "" if self.machine_scheduler else ", no machine scheduler"
+        return f"{self.isa} ({self.cpu}): {self.lanes} lanes a block, {vf}, {bits}{more} [{self.source}]"
 
 
 #: the layout measured best per instruction set: ``isa -> (lanes, vector_bits, vector_lanes)``.
@@ -167,7 +196,14 @@ def layout_for(features: Mapping[str, bool], cpu: str = "", environ: Mapping[str
             overridden.append(env)
     if overridden:
         source = "set by " + ", ".join(overridden)
-    return Layout(isa=isa, cpu=cpu or "unknown", source=source, **chosen)
+    return Layout(
+        isa=isa,
+        cpu=cpu or "unknown",
+        source=source,
+        lanes=chosen["lanes"],
+        vector_bits=chosen["vector_bits"],
+        vector_lanes=chosen["vector_lanes"],
+    )
 
 
 def cpu_model() -> str:
@@ -199,10 +235,13 @@ def host_layout() -> Layout:
 
 def compile_for(dispatcher, args, layout: Layout | None = None) -> None:
     """Compile ``dispatcher`` for the types of ``args`` (or load it from numba's cache) with
-    the layout's forced vectorisation factor, unless that signature is compiled already.
+    the layout's forced vectorisation factor, interleave count and machine scheduler, unless
+    that signature is compiled already.
 
-    LLVM's ``-force-vector-width`` is a process-wide option: it is set under numba's compiler
-    lock, so no other compilation sees it, and reset to LLVM's default (0) afterwards.
+    LLVM's ``-force-vector-width``, ``-force-vector-interleave`` and ``-enable-misched`` are
+    process-wide options: they are set under numba's compiler lock, so no other compilation
+    sees them, and reset to LLVM's defaults (0, 0 and true) afterwards; the last two only
+    where the layout sets them.
     """
     layout = host_layout() if layout is None else layout
     sig = tuple(dispatcher.typeof_pyval(a) for a in args)
@@ -213,10 +252,18 @@ def compile_for(dispatcher, args, layout: Layout | None = None) -> None:
 
     with global_compiler_lock, _without_llvm_remarks():
         llvm.set_option("pamid", f"-force-vector-width={layout.vector_lanes}")
+        if layout.vector_interleave:
+            llvm.set_option("pamid", f"-force-vector-interleave={layout.vector_interleave}")
+        if not layout.machine_scheduler:
+            llvm.set_option("pamid", "-enable-misched=false")
         try:
             dispatcher.compile(sig)
         finally:
             llvm.set_option("pamid", "-force-vector-width=0")
+            if layout.vector_interleave:
+                llvm.set_option("pamid", "-force-vector-interleave=0")
+            if not layout.machine_scheduler:
+                llvm.set_option("pamid", "-enable-misched=true")
 
 
 @contextlib.contextmanager
