@@ -278,18 +278,30 @@ def _complete(
     polish's method or Powell)."""
     from pamid.ga.polish import polish
 
-    full = problem.full(values, given)
-    missing = [k for k, x in enumerate(problem.initial) if given is None or x.name not in given]
-    if not missing or not np.all(np.isfinite(full)):
+    # a given value outside this problem's range (another log of the same name) is fitted again
+    ok = {
+        x.name: float(given[x.name])
+        for k, x in enumerate(problem.initial)
+        if given is not None and x.name in given and x.lower <= given[x.name] <= x.upper
+    }
+    full = problem.full(values, ok)
+    free = np.array([problem.n_model + k for k, x in enumerate(problem.initial) if x.name not in ok], dtype=int)
+    if free.size == 0 or not np.all(np.isfinite(full)):
         return full
-    held = problem.ga_fixed()
+
+    def evaluate(genomes: np.ndarray) -> np.ndarray:  # the model's values kept exactly as given
+        vals = np.repeat(full[None, :], genomes.shape[0], axis=0)
+        vals[:, free] = problem.decode(genomes)[:, free]
+        return problem.evaluate_params(vals).fitness
+
     start = problem.encode(full)[0]
-    free = {problem.n_model + k for k in missing}
-    held.update({i: float(start[i]) for i in range(problem.dim) if i not in free})
+    held = {i: float(start[i]) for i in range(problem.dim) if i not in set(free.tolist())}
     method = cfg.ga.polish.method if cfg.ga.polish.enabled else "Powell"
-    res = polish(problem.evaluate, start, fixed=held, method=method, loss=inverse_loss, seed=cfg.seed)
-    if res.fitness > float(problem.evaluate(start[None, :])[0]):
-        return problem.decode(res.x[None, :])[0]
+    res = polish(evaluate, start, fixed=held, method=method, loss=inverse_loss, seed=cfg.seed)
+    if res.fitness > float(evaluate(start[None, :])[0]):
+        out = full.copy()
+        out[free] = problem.decode(res.x[None, :])[0, free]
+        return out
     return full
 
 

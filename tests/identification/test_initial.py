@@ -34,7 +34,8 @@ def test_noise_std_reads_white_noise_on_a_smooth_signal_and_zero_on_a_resting_en
     for s in (0.1, 0.5, 2.0):
         est = noise_std(smooth + rng.normal(0, s, t.size))
         assert est == pytest.approx(s, rel=0.1)
-    assert noise_std(np.round(0.001 * t / 0.045) * 0.045) == 0.0  # quantised, slower than one count per sample
+    slow = np.round(0.5 * t / t[-1] / 0.045) * 0.045  # 11 encoder counts over 20 s: quantised,
+    assert np.unique(slow).size > 10 and noise_std(slow) == 0.0  # slower than one count a sample
     assert noise_std(np.array([1.0, 2.0])) == 0.0
 
 
@@ -141,7 +142,7 @@ def test_a_bad_signal_or_range_and_a_model_that_cannot_take_arrays_are_one_line(
         api.build_problem(shifted)
 
 
-def test_the_setting_enters_the_resume_fingerprint_only_when_it_estimates(shifted, quickstart):
+def test_the_setting_enters_the_resume_fingerprint_only_when_it_estimates(quickstart):
     cfg = load_identify_config(quickstart)
     same = load_identify_config(quickstart, {"simulator": {"initial_range": {"p_left": 3}}})
     est = load_identify_config(quickstart, {"simulator": {"initial_state": "estimate"}})
@@ -151,3 +152,27 @@ def test_the_setting_enters_the_resume_fingerprint_only_when_it_estimates(shifte
     logs = [e.log for e in cfg.experiments]
     fps = [fingerprint(c, logs) for c in (cfg, same, est, wider)]
     assert fps[0] == fps[1] and len(set(fps[1:])) == 3
+
+
+def test_completing_a_set_fits_only_the_initial_values(shifted):
+    """The model's values come back bit for bit, even outside the config's box; a given initial
+    value outside this problem's range (another log of the same name) is fitted again."""
+    cfg = load_identify_config(shifted)
+    problem = api.build_problem(cfg)
+    v = problem.spec.defaults.copy()
+    v[problem.spec.index("J_S")] = 1.2 * problem.upper[problem.spec.index("J_S")]
+    full = api._complete(cfg, problem, v)
+    assert np.array_equal(full[: problem.n_model], v)
+    assert not np.array_equal(full[problem.n_model :], problem.first_samples())  # fitted
+    kept = float(problem.first_samples()[1])
+    far = api._complete(cfg, problem, problem.spec.defaults, {"short:p_left(0)": 1e6, "short:p_right(0)": kept})
+    assert problem.lower[-2] <= far[-2] <= problem.upper[-2] and far[-1] == kept
+
+
+def test_validation_log_names_must_be_unique(shifted):
+    cfg = yaml.safe_load(shifted.read_text())
+    cfg["validation"] = [cfg["experiments"][0], cfg["experiments"][0]]
+    with pytest.raises(ValueError, match="validation log names must be unique"):
+        from pamid.io.config import IdentifyConfig
+
+        IdentifyConfig.model_validate({**cfg, "source": shifted})

@@ -306,9 +306,11 @@ class IdentificationProblem(BoxProblem):
         y0.update({name: e.measured[0, j] for j, name in enumerate(self.model.outputs)})
         sc = self.fitness_spec.scales
         if vals is not None:
+            first = self.first_samples()
             for k, x in enumerate(self.initial):
-                if x.log == i:
-                    y0[self.model.outputs[x.output]] = vals[:, self.n_model + k] / sc[x.output]
+                if x.log == i:  # the measured value plus the change (exact where there is none)
+                    change = (vals[:, self.n_model + k] - first[k]) / sc[x.output]
+                    y0[self.model.outputs[x.output]] = e.measured[0, x.output] + change
         return self.model.initial_state(y0, e.dy0, c)
 
     def evaluate_params(self, values: np.ndarray, cutoff: float | None = None) -> Evaluation:

@@ -866,5 +866,5 @@ def _profiles(fun, x0, problem, names, wl, H0, std_g, base_cost, grid, iteration
 def profile_candidates(problem: IdentificationProblem, grid: int = 6, iterations: int = 3) -> int:
     """Candidates the profiles of :func:`assess` replay (to predict their cost)."""
     q = sum(1 for i, n in enumerate(problem.names) if n not in problem.fixed and problem.upper[i] > problem.lower[i])
-    points = q * 2 * max(1, grid // 2)
+    points = q * 2 * max(1, grid // 2) + q * 2 * EXTEND_ROUNDS  # the grid and at most every extension
     return points * (q + 1) * (iterations + 1)

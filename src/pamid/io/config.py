@@ -677,10 +677,11 @@ class IdentifyConfig(ModelSection):
                 val = getattr(pc, key)
                 if val is not None and not lo <= val <= hi:
                     raise ValueError(f"parameters.{name}.{key}: value {val} lies outside its bounds [{lo}, {hi}]")
-        names = [e.name or e.log.stem for e in self.experiments]
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise ValueError(f"experiment names must be unique, {dup[0]!r} appears twice (set 'name:')")
+        for key, logs in (("experiment", self.experiments), ("validation log", self.validation)):
+            names = [e.name or e.log.stem for e in logs]
+            dup = sorted({n for n in names if names.count(n) > 1})
+            if dup:
+                raise ValueError(f"{key} names must be unique, {dup[0]!r} appears twice (set 'name:')")
         return self
 
     def bounds(self):
