@@ -270,13 +270,19 @@ def _check_initial_state(problem: IdentificationProblem) -> None:
 
 
 def _complete(
-    cfg: IdentifyConfig, problem: IdentificationProblem, values: np.ndarray, given: Mapping[str, float] | None = None
+    cfg: IdentifyConfig, problem: IdentificationProblem, values: np.ndarray, given: Mapping | str | Path | None = None
 ) -> np.ndarray:
     """A whole parameter set of ``problem`` from the model's values ``(d,)`` (user units): the
-    estimated initial values named in ``given`` (report units), the others fitted to the logs
-    with the model's parameters held (a local search from the measured first samples, the
-    polish's method or Powell)."""
+    estimated initial values named in ``given`` (report units; a ``params.yaml`` path: its
+    ``initial_state``, :func:`read_initial_state`; any other mapping holds model parameters
+    only), the others fitted to the logs with the model's parameters held (a local search from
+    the measured first samples, the polish's method or Powell)."""
     from pamid.ga.polish import polish
+
+    if isinstance(given, (str, Path)):
+        given = read_initial_state(given)
+    elif given is not None and not any(x.name in given for x in problem.initial):
+        given = None
 
     # a given value outside this problem's range (another log of the same name) is fitted again
     ok = {
@@ -316,7 +322,7 @@ def read_initial_state(path: str | Path) -> dict[str, float]:
         for log, vals in data.items():
             if isinstance(vals, Mapping):
                 for sig, v in vals.items():
-                    if isinstance(v, (int, float)) and math.isfinite(v):
+                    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
                         out[initial_name(str(log), str(sig))] = float(v)
     return out
 
@@ -651,7 +657,7 @@ def assess(
     values = problem.spec.from_dict(given)
     for name, v in cfg.forced().items():
         values[problem.spec.index(name)] = v
-    values = _complete(cfg, problem, values, read_initial_state(params) if isinstance(params, (str, Path)) else None)
+    values = _complete(cfg, problem, values, params)
     lo, hi = problem.lower, problem.upper
     out = [n for i, n in enumerate(problem.names) if not lo[i] <= values[i] <= hi[i]]
     if out:
@@ -882,7 +888,7 @@ def simulate(
     values = problem.spec.from_dict(dict(given))
     for name, v in cfg.forced().items():
         values[problem.spec.index(name)] = v
-    values = _complete(cfg, problem, values, read_initial_state(params) if isinstance(params, (str, Path)) else None)
+    values = _complete(cfg, problem, values, params)
     problem, values, steps = check_steps(cfg, problem, values)
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     excursions = None
