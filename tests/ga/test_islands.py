@@ -162,3 +162,50 @@ def test_a_run_without_any_finite_fitness_ends_with_a_message_not_an_error():
     ).run(lambda st: seen.append(st.best_x.shape))
     assert not res.success and "no individual had a finite fitness" in res.message
     assert res.x.shape == (2,) and seen and all(s == (2,) for s in seen)
+
+
+def creeping(x, cutoff=None):
+    """Maximised: rises by a hair with the first gene only (an island creeping up a poor
+    basin), never enough for a relative tolerance of 1e-3."""
+    return 1.0 + 1e-6 * np.asarray(x)[:, 0]
+
+
+def test_restart_tol_restarts_an_island_that_only_creeps():
+    opt = GAOptions(population=6, generations=60)
+    base = dict(count=3, migration_every=5, migrants=0, restart_after=10)
+    plain = IslandSearch(creeping, 2, opt, IslandOptions(**base), seed=3)
+    plain.run()
+    tol = IslandSearch(creeping, 2, opt, IslandOptions(**base, restart_tol=1e-3), seed=3)
+    tol.run()
+    # the creeping best improves now and then, so the plain rule restarts less often;
+    # with the relative tolerance every island but the holder restarts every 10 generations
+    assert tol.last.restarts > plain.last.restarts
+    assert tol.last.restarts >= 2 * (60 // 10 - 1)
+    # a rise above the tolerance is not stagnation: Rastrigin's islands improve steadily at first
+    fast = IslandSearch(
+        rastrigin, 3, GAOptions(population=20, generations=10), IslandOptions(**base, restart_tol=1e-3), seed=3
+    )
+    fast.run()
+    assert fast.last.restarts == 0
+
+
+def test_restart_tol_is_validated_and_its_trail_survives_a_checkpoint(tmp_path):
+    from pamid.ga.checkpoint import load_island_checkpoint, save_island_checkpoint
+
+    with pytest.raises(OptimizerError, match="restart_tol"):
+        IslandOptions(restart_tol=1.5)
+    with pytest.raises(OptimizerError, match="restart_tol"):
+        IslandOptions(restart_tol=-0.1)
+    opt = GAOptions(population=6, generations=40)
+    isl = IslandOptions(count=3, migration_every=5, migrants=1, restart_after=10, restart_tol=1e-3)
+    whole = IslandSearch(creeping, 2, opt, isl, seed=4)
+    full = whole.run()
+    first = IslandSearch(creeping, 2, GAOptions(population=6, generations=15), isl, seed=4)
+    first.run()
+    assert any(first.last.trail)
+    save_island_checkpoint(tmp_path, first.last, "fp")
+    state, _ = load_island_checkpoint(tmp_path, "fp")
+    assert state.trail == first.last.trail
+    resumed = IslandSearch(creeping, 2, opt, isl, seed=4).run(state=state)
+    assert np.array_equal(resumed.x, full.x) and resumed.fitness == full.fitness
+    assert whole.last.restarts > 0

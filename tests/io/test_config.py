@@ -8,7 +8,7 @@ import textwrap
 import pytest
 
 from pamid.errors import ConfigError
-from pamid.io.config import load_identify_config, load_synth_config
+from pamid.io.config import DEFAULT_SEARCH, load_identify_config, load_synth_config
 
 GOOD = """
 experiments:
@@ -26,8 +26,24 @@ def test_defaults_and_relative_paths(tmp_path):
     cfg = load_identify_config(write(tmp_path, GOOD))
     assert cfg.experiments[0].log == (tmp_path / "sample.csv").resolve()
     assert cfg.output_dir == (tmp_path / "runs/identify").resolve()
-    assert cfg.ga.population == 500 and cfg.ga.generations == 1000
+    # no ga: section: the default search (islands); the operators keep the paper's settings
+    assert cfg.ga.islands is not None and cfg.ga.islands.count == DEFAULT_SEARCH["islands"]["count"]
+    assert cfg.ga.population == DEFAULT_SEARCH["population"] and cfg.ga.polish.enabled
     assert (cfg.ga.pm, cfg.ga.pc, cfg.ga.elite) == (0.4, 0.6, 1)
+    # a ga: section starts from the paper's GA (500 x 1000, one population, no polish)
+    cfg = load_identify_config(write(tmp_path, GOOD + "ga: {pm: 0.4}\n"))
+    assert cfg.ga.population == 500 and cfg.ga.generations == 1000
+    assert cfg.ga.islands is None and not cfg.ga.polish.enabled
+
+
+def test_overrides_apply_on_top_of_the_default_search(tmp_path):
+    cfg = load_identify_config(write(tmp_path, GOOD), {"ga": {"population": 12}})
+    assert cfg.ga.population == 12 and cfg.ga.islands is not None
+    assert cfg.ga.generations == DEFAULT_SEARCH["generations"]
+    from pamid.io.config import IdentifyConfig
+
+    built = IdentifyConfig.model_validate({"experiments": [{"log": "a.csv", "configuration": "short"}]})
+    assert built.ga == load_identify_config(write(tmp_path, GOOD)).ga  # in Python as from a file
     assert cfg.fitness_resolved().units == {"theta1": "deg", "p_left": "kPa", "p_right": "kPa"}
     assert cfg.experiments[0].theta2_rad == 0.0
     m = cfg.constants.model()
@@ -52,7 +68,7 @@ def test_configuration_values(tmp_path):
 
 def test_overrides_merge(tmp_path):
     cfg = load_identify_config(write(tmp_path, GOOD), {"seed": 5, "ga": {"population": 7, "generations": None}})
-    assert cfg.seed == 5 and cfg.ga.population == 7 and cfg.ga.generations == 1000
+    assert cfg.seed == 5 and cfg.ga.population == 7 and cfg.ga.generations == DEFAULT_SEARCH["generations"]
 
 
 @pytest.mark.parametrize(

@@ -260,6 +260,9 @@ def _settings_data(cfg) -> dict:
         data.get("ga", {}).pop(k, None)
     for k in SIMULATOR_RESUMABLE:
         data.get("simulator", {}).pop(k, None)
+    isl = data.get("ga", {}).get("islands")
+    if isinstance(isl, dict) and not isl.get("restart_tol"):  # the default: fingerprints as before it existed
+        isl.pop("restart_tol", None)
     sim = data.get("simulator", {})
     if sim.get("initial_state", "measured") == "measured":  # the default: fingerprints as before it existed
         for k in INITIAL_STATE_KEYS:
@@ -346,6 +349,8 @@ def save_island_checkpoint(
         "started": list(state.started),
         **{k: getattr(state, k) for k in _ISLAND_SCALARS},
     }
+    if any(state.trail):  # only island runs with ga.islands.restart_tol keep one
+        meta["trail"] = [[[int(g), float(f)] for g, f in t] for t in state.trail]
     with held():
         return _save_blob(out, arrays, meta, fingerprint, state.generation, extra, kind="islands")
 
@@ -538,5 +543,19 @@ def load_island_checkpoint(
         stall=int(meta["stall"]),
         elapsed_s=float(meta["elapsed_s"]),
         history=hist(""),
+        trail=_trail(meta.get("trail"), len(islands), jpath),
     )
     return state, meta
+
+
+def _trail(value: Any, n: int, jpath: Path) -> list[list[list]]:
+    """The islands' trails of ``[generation, best]`` from a checkpoint (none kept: empty)."""
+    if value is None:
+        return [[] for _ in range(n)]
+    try:
+        out = [[[int(g), float(f)] for g, f in t] for t in value]
+    except (TypeError, ValueError):
+        raise _damaged(f"'trail' is {shown(value, 60)}", jpath) from None
+    if len(out) != n:
+        raise _damaged(f"'trail' has {len(out)} islands, not {n}", jpath)
+    return out

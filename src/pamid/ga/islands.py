@@ -64,6 +64,12 @@ class IslandOptions:
     restart_after : int or None
         Restart an island whose best has not improved (by more than ``stall_tol``) for
         this many generations; ``None`` never restarts.
+    restart_tol : float
+        With ``restart_tol > 0``, an island is restarted when its best rose by no more than
+        ``restart_tol * |best|`` over the last ``restart_after`` generations (measured at
+        boundaries, so over the boundaries at least ``restart_after`` generations back), so
+        that an island creeping up a poor basin by tiny steps is restarted too; ``0`` keeps
+        the rule above (any improvement counts).
     archive : int
         Distinct best individuals kept over the run (the polish starts from them), ``>= 1``.
     """
@@ -74,6 +80,7 @@ class IslandOptions:
     topology: str = "ring"
     restart_after: int | None = 60
     archive: int = 3
+    restart_tol: float = 0.0
 
     def __post_init__(self) -> None:
         def bad(name: str, what: str) -> OptimizerError:
@@ -94,6 +101,9 @@ class IslandOptions:
             raise bad("restart_after", "an integer >= 1 or null")
         if not is_int(self.archive) or self.archive < 1:
             raise bad("archive", "an integer >= 1")
+        tol = self.restart_tol
+        if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not 0 <= float(tol) < 1:
+            raise bad("restart_tol", "a number in [0, 1)")
 
 
 @dataclass
@@ -128,6 +138,9 @@ class IslandState:
     history : dict of str to list
         The run's statistics per generation (:data:`~pamid.ga.engine.HISTORY_KEYS`) over all
         islands: best so far, mean and std of the finite fitness values.
+    trail : list of list of [int, float]
+        Each island's ``[generation, best]`` at its boundaries since it was last (re)started,
+        the ones ``restart_tol`` needs (empty with ``restart_tol = 0``).
     """
 
     generation: int
@@ -142,6 +155,7 @@ class IslandState:
     stall: int
     elapsed_s: float
     history: dict[str, list] = field(default_factory=lambda: {k: [] for k in HISTORY_KEYS})
+    trail: list[list[list]] = field(default_factory=list)
 
     @property
     def best_fitness(self) -> float:
@@ -401,6 +415,7 @@ class IslandSearch:
             stall=0,
             elapsed_s=elapsed,
             history=hist,
+            trail=[[] for _ in range(self.islands.count)],
         )
 
     def next_boundary(self, generation: int) -> int:
@@ -471,6 +486,7 @@ class IslandSearch:
             stall=stall,
             elapsed_s=state.elapsed_s + float(self.clock() - t0),
             history=hist,
+            trail=[[list(m) for m in t] for t in state.trail],
         )
         if n and generation % self.islands.migration_every == 0:
             self._boundary(new)
@@ -523,20 +539,47 @@ class IslandSearch:
                 )
         if isl.restart_after is not None and k > 1:
             holder = int(np.argmax([s.best_fitness for s in st.islands]))
-            for i, s in enumerate(st.islands):
-                if i == holder or s.stall < isl.restart_after or st.generation - st.started[i] < isl.restart_after:
+            stagnant = self._stagnant(st)
+            for i in range(k):
+                if i == holder or not stagnant[i] or st.generation - st.started[i] < isl.restart_after:
                     continue
                 rng = _generator(st.rngs[i])
                 fresh = self._fresh(i, rng, st.generation, seeds=False)
                 st.islands[i] = _trim(fresh)
                 st.rngs[i] = rng.bit_generator.state
                 st.started[i] = st.generation
+                if st.trail:  # the fresh population's best is its first mark
+                    st.trail[i] = [[int(st.generation), float(st.islands[i].best_fitness)]]
                 st.restarts += 1
                 st.evaluations += fresh.evaluations
                 st.history["evaluations"][-1] = st.evaluations
             st.archive_x, st.archive_f = self._archive(
                 st.archive_x, st.archive_f, [(s.best_x, s.best_fitness) for s in st.islands]
             )
+
+    def _stagnant(self, st: IslandState) -> list[bool]:
+        """Which islands a restart may replace (at a boundary): no improvement above
+        ``stall_tol`` for ``restart_after`` generations, or with ``restart_tol > 0`` a rise of
+        their best of at most ``restart_tol * |best|`` since their boundary ``restart_after``
+        generations back (each island's trail is updated here)."""
+        isl = self.islands
+        assert isl.restart_after is not None
+        if isl.restart_tol <= 0:
+            return [s.stall >= isl.restart_after for s in st.islands]
+        if len(st.trail) != len(st.islands):
+            st.trail = [[] for _ in st.islands]
+        out = []
+        for s, t in zip(st.islands, st.trail, strict=True):
+            best = float(s.best_fitness)
+            t.append([int(st.generation), best])
+            back = [m for m in t if st.generation - m[0] >= isl.restart_after]
+            while len(t) > 1 and st.generation - t[1][0] >= isl.restart_after:
+                t.pop(0)  # the newest mark at least restart_after back stays first
+            if not back or not math.isfinite(best):
+                out.append(not math.isfinite(best) and bool(back))
+                continue
+            out.append(best - back[-1][1] <= isl.restart_tol * abs(best))
+        return out
 
     def stop_reason(self, state: IslandState) -> str | None:
         """Why the run should stop at ``state`` (checked at boundaries and at the last

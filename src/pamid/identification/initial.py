@@ -22,7 +22,7 @@ import numpy as np
 from pamid.errors import ConfigError
 from pamid.identification.problem import Experiment, FitnessSpec, InitialEstimate
 
-__all__ = ["NOISE_MULTIPLE", "noise_std", "initial_estimates", "initial_name"]
+__all__ = ["noise_level", "NOISE_MULTIPLE", "noise_std", "initial_estimates", "initial_name"]
 
 #: default half-width of an initial value's search range, in noise standard deviations
 NOISE_MULTIPLE = 10.0
@@ -57,6 +57,26 @@ def noise_std(y: np.ndarray) -> float:
     if mad <= 1e-9 * float(np.max(np.abs(y))):  # rounding of the unit conversion, not noise
         return 0.0
     return 1.4826 * mad / math.sqrt(6.0)
+
+
+def noise_level(y: np.ndarray) -> float:
+    """The noise level that the ``noise`` fitness divides a signal's RMSE by (its units).
+
+    :func:`noise_std` where it is positive; for a signal quantised more coarsely than its
+    sample-to-sample changes (an encoder), whose second differences are mostly zero, the root
+    mean square of the second differences over ``sqrt(6)`` (the quantisation's spread, in the
+    same measure). 0 for a signal that never changes.
+    """
+    s = noise_std(y)
+    if s > 0:
+        return s
+    y = np.asarray(y, dtype=float)
+    y = y[np.isfinite(y)]
+    if y.size < 3:
+        return 0.0
+    d2 = np.diff(y, 2)
+    rms = float(np.sqrt(np.mean(d2 * d2)))
+    return rms / math.sqrt(6.0) if rms > 1e-9 * float(np.max(np.abs(y))) else 0.0
 
 
 def initial_name(log: str, signal: str) -> str:

@@ -9,7 +9,9 @@ log. The fitness is the paper's eq. 20 (docs/model.md section 10)::
 
 with RMSE_s pooled over all samples of all logs and expressed in the report unit of signal
 s (deg and kPa by default), or with the ``"nrmse"`` variant, RMSE_s divided by the
-standard deviation of the pooled measurement. Invalid or unstable candidates score 0.
+standard deviation of the pooled measurement, or with the ``"noise"`` variant, divided by
+the signal's noise level estimated from the logs (each signal then weighs by how far its
+error is above what the sensor alone explains). Invalid or unstable candidates score 0.
 """
 
 from __future__ import annotations
@@ -75,15 +77,17 @@ class FitnessSpec:
         Factor from SI to the report unit (``180/pi`` for deg, ``1e-3`` for kPa).
     weights : ndarray, shape (Y,)
         Weight of each signal's RMSE in the sum.
-    variant : {"rmse", "nrmse"}
-        Plain RMSE in report units (the paper) or RMSE / std(measured).
+    variant : {"rmse", "nrmse", "noise"}
+        Plain RMSE in report units (the paper), RMSE / std(measured), or RMSE / the noise
+        level estimated from the logs (:func:`~pamid.identification.initial.noise_level`,
+        pooled over the logs as a root mean square weighted by their samples).
     """
 
     signals: tuple[str, ...]
     units: tuple[str, ...]
     scales: np.ndarray
     weights: np.ndarray
-    variant: Literal["rmse", "nrmse"] = "rmse"
+    variant: Literal["rmse", "nrmse", "noise"] = "rmse"
 
 
 @dataclass(frozen=True)
@@ -202,6 +206,16 @@ class IdentificationProblem(BoxProblem):
                 where="fitness.variant",
                 hint="use variant: rmse for constant signals",
             )
+        self._noise = np.array([_pooled_noise(p) if p else np.nan for p in pooled])
+        if fitness.variant == "noise" and np.any(self._used & ~(self._noise > 0)):
+            bad = [fitness.signals[j] for j in range(y) if self._used[j] and not self._noise[j] > 0]
+            raise ConfigError(
+                f"the noise fitness cannot estimate the noise of {', '.join(map(repr, bad))}: it never changes",
+                where="fitness.variant",
+                hint="use variant: rmse, or give that signal weight 0",
+            )
+        #: what each signal's RMSE (report units) is divided by in the fitness (1: none)
+        self._norm = {"rmse": np.ones(y), "nrmse": self._std, "noise": self._noise}[fitness.variant]
 
     def with_substeps(self, substeps: Sequence[int]) -> IdentificationProblem:
         """A copy of the problem that integrates log ``i`` with ``substeps[i]`` RK4 steps per
@@ -332,8 +346,8 @@ class IdentificationProblem(BoxProblem):
         w = np.where(self._used, self.fitness_spec.weights, 0.0)
         # sum_j coef_j sqrt(SSE_j) is the fitness's denominator, SSE in SI
         coef = w * self.fitness_spec.scales / np.sqrt(np.where(self._used, self._n_total, 1.0))
-        if self.fitness_spec.variant == "nrmse":
-            coef = coef / np.where(self._used, self._std, 1.0)  # unused outputs: already 0
+        if self.fitness_spec.variant != "rmse":
+            coef = coef / np.where(self._used, self._norm, 1.0)  # unused outputs: already 0
         limit = None  # the bound on the fitness's denominator, one per candidate
         if cutoff is not None:
             cf = np.broadcast_to(np.asarray(cutoff, dtype=float), (n,))
@@ -369,7 +383,7 @@ class IdentificationProblem(BoxProblem):
         rm = (r_si * self.fitness_spec.scales[:, None]).T  # (n, Y) report units
         scored = (status == STATUS_OK) | (status == STATUS_STOPPED)
         rm[~scored] = np.inf
-        terms = rm if self.fitness_spec.variant == "rmse" else rm / self._std
+        terms = rm if self.fitness_spec.variant == "rmse" else rm / self._norm
         total = np.sum(np.where(w > 0, terms * w, 0.0), axis=1)  # inf where flagged
         fit = 1.0 / np.maximum(total, 1e-12)  # a perfect fit is capped, never inf
         fit[~scored | ~np.isfinite(total)] = 0.0
@@ -440,3 +454,13 @@ class IdentificationProblem(BoxProblem):
                     res["fit_percent"][s] = fit_percent(meas[:, j], sim[:, j])
             out.append(res)
         return out
+
+
+def _pooled_noise(parts: Sequence[np.ndarray]) -> float:
+    """The noise level of one signal over several logs (report units): the root mean square of
+    each log's :func:`~pamid.identification.initial.noise_level`, weighted by its samples."""
+    from pamid.identification.initial import noise_level
+
+    n = np.array([p.size for p in parts], dtype=float)
+    s = np.array([noise_level(p) for p in parts])
+    return float(np.sqrt(np.sum(n * s * s) / np.sum(n))) if np.sum(n) > 0 else 0.0

@@ -357,8 +357,8 @@ def _objective(
             out = out + sse / sigma2[j]
         else:
             k = problem.fitness_spec.weights[j] / math.sqrt(fun.n[j])
-            if problem.fitness_spec.variant == "nrmse":
-                k /= problem._std[j]
+            if problem.fitness_spec.variant != "rmse":
+                k /= problem._norm[j]
             out = out + k * np.sqrt(sse)
     return np.asarray(out, dtype=float)
 
@@ -372,8 +372,8 @@ def _weights(problem: IdentificationProblem, fun: _Residuals, r: dict[int, np.nd
             out[j] = 1.0 / max(sse / rj.size, 1e-300)
         else:
             k = problem.fitness_spec.weights[j] / math.sqrt(fun.n[j])
-            if problem.fitness_spec.variant == "nrmse":
-                k /= problem._std[j]
+            if problem.fitness_spec.variant != "rmse":
+                k /= problem._norm[j]
             out[j] = k / (2.0 * math.sqrt(max(sse, 1e-300)))
     return out
 

@@ -9,6 +9,7 @@ config file's folder. Units are the user's and named in the keys (``step_ms``,
 
 from __future__ import annotations
 
+import copy
 import difflib
 import logging
 import math
@@ -86,6 +87,29 @@ def check_step_ms(v: float) -> float:
 
 #: the largest GA population (individuals per generation)
 MAX_POPULATION = 10_000_000
+
+#: The ``ga:`` section of an identify config that has none: the default search for a fit
+#: from scratch (docs/ga.md, "The default search"). Islands with restarts keep several basins
+#: alive, children surely below the median stop simulating, the run ends once its best has not
+#: improved for ``stall_generations``, and a CMA-ES polish starts from each distinct best of the
+#: archive. Overrides (``--population``, ``--generations``) apply on top of it. Chosen by
+#: ``benchmarks/arm_scratch.py`` on plants spread over Table 4's ranges (docs/performance.md).
+DEFAULT_SEARCH: dict[str, Any] = {
+    "population": 30,
+    "generations": 500,
+    "cutoff_quantile": 0.5,
+    "stall_generations": 150,
+    "islands": {
+        "count": 8,
+        "migration_every": 10,
+        "migrants": 1,
+        "topology": "random",
+        "restart_after": 30,
+        "restart_tol": 1e-3,
+        "archive": 4,
+    },
+    "polish": {"enabled": True, "method": "CMA-ES"},
+}
 #: the most samples of one simulated log or scenario (duration / sample time)
 MAX_SAMPLES = 50_000_000
 
@@ -354,6 +378,13 @@ class IslandsConfig(Strict):
         60, ge=1, description="restart an island whose best did not improve for this many generations (null: never)"
     )
     archive: Int = Field(3, ge=1, le=100, description="distinct bests kept; the polish starts from each")
+    restart_tol: float = Field(
+        0.0,
+        ge=0,
+        lt=1,
+        description="with > 0: also restart an island whose best rose by at most this fraction of itself over "
+        "restart_after generations (0: only one that did not improve at all)",
+    )
 
     def options(self):
         """These settings as :class:`~pamid.ga.islands.IslandOptions`."""
@@ -366,6 +397,7 @@ class IslandsConfig(Strict):
             topology=self.topology,
             restart_after=self.restart_after,
             archive=self.archive,
+            restart_tol=self.restart_tol,
         )
 
 
@@ -470,7 +502,9 @@ class FitnessConfig(Strict):
     against the model by :class:`IdentifyConfig`.
     """
 
-    variant: Literal["rmse", "nrmse"] = Field("rmse", description="RMSE (paper) or RMSE / std(measured)")
+    variant: Literal["rmse", "nrmse", "noise"] = Field(
+        "rmse", description="RMSE (paper), RMSE / std(measured), or RMSE / the noise level estimated from the logs"
+    )
     units: dict[str, str] = Field(default_factory=dict)
     weights: dict[str, float] = Field(default_factory=dict)
 
@@ -595,7 +629,11 @@ class IdentifyConfig(ModelSection):
     parameters: dict[str, ParameterConfig] = Field(default_factory=dict)
     simulator: SimulatorConfig = SimulatorConfig()
     uncertainty: UncertaintyConfig = UncertaintyConfig()
-    ga: GAConfig = GAConfig()
+    ga: GAConfig = Field(
+        default_factory=lambda: GAConfig.model_validate(DEFAULT_SEARCH),
+        description="the search (absent: DEFAULT_SEARCH, islands for a fit from scratch; a section: the paper's GA "
+        "with what it sets)",
+    )
     compute: ComputeConfig | None = Field(None, description="a Dask cluster to run on (null: this process)")
     fitness: FitnessConfig = FitnessConfig()
     muscles: MusclesConfig = MusclesConfig()
@@ -1047,6 +1085,8 @@ def load_identify_config(path: str | Path, overrides: dict | None = None) -> Ide
     p = Path(path)
     raw = read_yaml(p)
     check_kind(raw, "identify", p)
+    if isinstance(raw, dict) and "ga" not in raw:  # the default search, which overrides then change
+        raw = {**raw, "ga": copy.deepcopy(DEFAULT_SEARCH)}
     data = _merge(raw, overrides or {})
     cfg = _validate(IdentifyConfig, data, p)
     base = p.resolve().parent
