@@ -1,7 +1,8 @@
 """The arm identified from scratch with the default settings, on plants unlike the shipped sample.
 
     python benchmarks/arm_scratch.py [--plants 5] [--seeds 3] [--theta2 0 90 180]
-                                     [--population N --generations N] [--out FILE]
+                                     [--population N --generations N] [--step-ms MS]
+                                     [--variant rmse|noise] [--out FILE]
 
 Each plant is a physically valid parameter set drawn inside Table 4's search ranges
 (docs/model.md section 7) by a Latin hypercube with a fixed seed and thinned to the most
@@ -16,7 +17,9 @@ search) and no ``initial:`` values, for each GA seed. A fit passes when the pool
 theta1 and of each pressure is within 1.5 times the noise level, measured as the RMSE of
 the true parameters replayed through the same fitness and step check (the noise floor). The table lists,
 per (plant, seed), the fit's and the truth's RMSEs, pass or fail, and the time per fit;
-``--population`` and ``--generations`` shorten the search (a smoke test, not a result).
+``--population`` and ``--generations`` shorten the search (a smoke test, not a result);
+``--step-ms`` sets ``simulator.step_ms`` and ``--variant`` the fitness (the defaults: 5 ms,
+the paper's ``rmse``).
 """
 
 from __future__ import annotations
@@ -59,7 +62,9 @@ def plants(n: int, seed: int = 2026) -> list[dict[str, float]]:
     return [ARM_PARAMS.as_dict(vals[i]) for i in chosen]
 
 
-def _configs(folder: Path, plant: dict, k: int, theta2: list[float], duration_s: float) -> Path:
+def _configs(
+    folder: Path, plant: dict, k: int, theta2: list[float], duration_s: float, step_ms=None, variant="rmse"
+) -> Path:
     """Synthesise plant ``k``'s logs into ``folder``; the path of its identify config."""
     from pamid.api import synth
 
@@ -83,9 +88,11 @@ def _configs(folder: Path, plant: dict, k: int, theta2: list[float], duration_s:
         "experiments": [
             {"name": lg["name"], "log": str(folder / lg["path"]), "configuration": lg["configuration"]} for lg in logs
         ],
-        "fitness": {"variant": "rmse", "units": {"theta1": "deg", "p_left": "kPa", "p_right": "kPa"}},
+        "fitness": {"variant": variant, "units": {"theta1": "deg", "p_left": "kPa", "p_right": "kPa"}},
         "uncertainty": {"enabled": False},
     }
+    if step_ms is not None:
+        icfg["simulator"] = {"step_ms": float(step_ms)}
     path = folder / f"identify{k}.yaml"
     path.write_text(yaml.safe_dump(icfg))
     return path
@@ -98,6 +105,8 @@ def run(
     duration_s: float = 20.0,
     ga: dict | None = None,
     log=print,
+    step_ms: float | None = None,
+    variant: str = "rmse",
 ) -> dict:
     """Fit every plant with every seed (see the module docstring); the rows and the pass count."""
     from pamid.api import identify, simulate
@@ -112,9 +121,11 @@ def run(
         for k, plant in enumerate(plants(4 * n_plants)):
             if done == n_plants:
                 break
-            cfg = _configs(Path(d), plant, k, list(theta2), duration_s)
+            cfg = _configs(Path(d), plant, k, list(theta2), duration_s, step_ms, variant)
             try:
-                floor = simulate(cfg, plant)  # the truth through the same fitness and step check
+                floor = simulate(
+                    cfg, plant, overrides={"fitness": {"variant": "rmse"}}
+                )  # the truth through the same fitness and step check
             except LogError as exc:  # e.g. a muscle squeezed far above the supply: no rig logs that
                 skipped.append({"plant": k, "truth": plant, "why": exc.what})
                 log(f"plant {k} skipped: {exc.what}")
@@ -152,6 +163,8 @@ def run(
         "theta2_deg": list(theta2),
         "duration_s": duration_s,
         "ga": ga,
+        "step_ms": step_ms,
+        "variant": variant,
         "passed": passed,
         "fits": len(rows),
         "median_s": float(np.median([r["seconds"] for r in rows])) if rows else None,
@@ -169,10 +182,20 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=20.0, help="log length (s)")
     ap.add_argument("--population", type=int, default=None, help="override ga.population (not the default)")
     ap.add_argument("--generations", type=int, default=None, help="override ga.generations (not the default)")
+    ap.add_argument("--step-ms", type=float, default=None, help="simulator.step_ms (default: the config default)")
+    ap.add_argument("--variant", choices=["rmse", "noise"], default="rmse", help="fitness.variant")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     ga = {k: v for k, v in (("population", args.population), ("generations", args.generations)) if v is not None}
-    res = run(args.plants, args.seeds, tuple(args.theta2), args.duration, ga or None)
+    res = run(
+        args.plants,
+        args.seeds,
+        tuple(args.theta2),
+        args.duration,
+        ga or None,
+        step_ms=args.step_ms,
+        variant=args.variant,
+    )
     from pamid.sim.layout import cpu_model
 
     res["cpu"] = cpu_model()

@@ -209,3 +209,29 @@ def test_restart_tol_is_validated_and_its_trail_survives_a_checkpoint(tmp_path):
     resumed = IslandSearch(creeping, 2, opt, isl, seed=4).run(state=state)
     assert np.array_equal(resumed.x, full.x) and resumed.fitness == full.fitness
     assert whole.last.restarts > 0
+
+
+def test_an_identify_config_without_ga_runs_the_default_search(tmp_path, root):
+    """No ga: section: islands, restarts with restart_tol, a CMA-ES polish of the archive;
+    overrides shrink it key by key and keep the rest."""
+    import yaml
+
+    from pamid import api
+    from pamid.io.config import DEFAULT_SEARCH
+
+    cfg = yaml.safe_load((root / "configs" / "quickstart.yaml").read_text())
+    del cfg["ga"]
+    for e in cfg["experiments"]:
+        e["log"] = str(root / "data" / e["log"].split("/")[-1])
+        e["window"] = [0.0, 2.0]
+    cfg["output_dir"] = str(tmp_path / "out")
+    cfg["uncertainty"] = {"enabled": False}
+    path = tmp_path / "noga.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    over = {"ga": {"population": 6, "generations": 10, "islands": {"count": 3}, "polish": {"maxiter": 2}}}
+    res = api.identify(path, overrides=over)
+    assert res.generations == 10 and len(res.history) == 11
+    assert res.polish is not None and res.polish["method"] == "CMA-ES"
+    assert 1 <= res.polish["starts"] <= DEFAULT_SEARCH["islands"]["archive"]
+    # three islands of 6 evaluated at generation 0
+    assert res.history["evaluations"].iloc[0] == 3 * 6

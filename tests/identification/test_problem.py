@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from pamid.errors import ConfigError
+from pamid.identification.initial import noise_level, noise_std
 from pamid.identification.metrics import fit_percent, nrmse, rmse
 from pamid.identification.problem import IdentificationProblem
 from pamid.models.arm import ARM_PARAMS
@@ -64,6 +66,39 @@ def test_units_and_weights_change_the_fitness(sample_problem):
     meas = [np.concatenate([e.measured[:, j] * spec.scales[j] for e in p.experiments]) for j in range(3)]
     expected = 1.0 / sum(base.rmse[0, j] / np.std(meas[j]) for j in range(3))
     assert nr.evaluate_params(v).fitness[0] == pytest.approx(expected, rel=1e-9)
+    # the noise variant: each RMSE over its noise level, the per-log levels pooled by samples
+    nz = IdentificationProblem(p.model, p.experiments, replace(spec, variant="noise"), p.lower, p.upper, step=p.step)
+    levels = []
+    for j in range(3):
+        n = np.array([e.measured.shape[0] for e in p.experiments], float)
+        s2 = np.array([noise_level(e.measured[:, j] * spec.scales[j]) ** 2 for e in p.experiments])
+        levels.append(math.sqrt(np.sum(n * s2) / np.sum(n)))
+    assert all(x > 0 for x in levels)
+    expected = 1.0 / sum(base.rmse[0, j] / levels[j] for j in range(3))
+    assert nz.evaluate_params(v).fitness[0] == pytest.approx(expected, rel=1e-9)
+
+
+def test_noise_level_reads_white_noise_and_the_spread_of_a_quantised_signal():
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 10, 2001)
+    smooth = np.sin(0.5 * t)
+    assert noise_level(smooth + 0.01 * rng.standard_normal(t.size)) == pytest.approx(0.01, rel=0.1)
+    # an encoder of 0.1 counts per sample: the second differences are mostly 0, the median
+    # reads nothing, the spread of the steps still gives a level of a fraction of a count
+    q = 0.01
+    coded = np.round(smooth / q) * q
+    assert noise_std(coded) == 0.0
+    assert 0.02 * q < noise_level(coded) < q
+    assert noise_level(np.full(100, 3.0)) == 0.0
+
+
+def test_the_noise_fitness_refuses_a_signal_that_never_changes(sample_problem):
+    p = sample_problem
+    spec = replace(p.fitness_spec, variant="noise")
+    e = p.experiments[0]
+    flat = replace(e, measured=np.column_stack([e.measured[:, 0], np.full(e.measured.shape[0], 2e5), e.measured[:, 2]]))
+    with pytest.raises(ConfigError, match="p_left"):
+        IdentificationProblem(p.model, (flat,), spec, p.lower, p.upper, step=p.step)
 
 
 def test_invalid_and_unstable_candidates_score_zero_and_do_not_poison(sample_problem):
