@@ -10,6 +10,7 @@ the config (deg and kPa by default), time in seconds. Inside, everything is SI.
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import time
@@ -177,7 +178,10 @@ def _as_config(config: IdentifyConfig | str | Path, overrides: Mapping | None = 
     if isinstance(config, IdentifyConfig):
         if overrides:
             data = config.model_dump(exclude={"source"}, exclude_unset=True)
-            from pamid.io.config import _merge  # local: a private helper of the config module
+            from pamid.io.config import DEFAULT_SEARCH, _merge  # local: a private helper of the config module
+
+            if "ga" not in config.model_fields_set:  # the default search, which the overrides change (as from a file)
+                data["ga"] = copy.deepcopy(DEFAULT_SEARCH)
 
             cfg = IdentifyConfig.model_validate(_merge(data, dict(overrides)))
             cfg.source = config.source

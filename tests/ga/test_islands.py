@@ -181,12 +181,36 @@ def test_restart_tol_restarts_an_island_that_only_creeps():
     # with the relative tolerance every island but the holder restarts every 10 generations
     assert tol.last.restarts > plain.last.restarts
     assert tol.last.restarts >= 2 * (60 // 10 - 1)
-    # a rise above the tolerance is not stagnation: Rastrigin's islands improve steadily at first
-    fast = IslandSearch(
-        rastrigin, 3, GAOptions(population=20, generations=10), IslandOptions(**base, restart_tol=1e-3), seed=3
-    )
-    fast.run()
-    assert fast.last.restarts == 0
+
+    # a rise above the tolerance is not stagnation: on a sphere whose optimum is 0 every
+    # island's best keeps rising by far more than 1e-3 of itself; a tolerance of 0.9 of the
+    # best restarts them
+    def sphere(x, cutoff=None):
+        return -np.sum((np.asarray(x) - 0.3) ** 2, axis=1)
+
+    def restarts(tol):
+        s = IslandSearch(
+            sphere, 3, GAOptions(population=20, generations=40), IslandOptions(**base, restart_tol=tol), seed=3
+        )
+        s.run()
+        return s.last.restarts
+
+    assert restarts(1e-3) == 0
+    assert restarts(0.9) > 0
+
+
+def test_restart_tol_zero_keeps_no_trail_and_saves_none(tmp_path):
+    import json
+
+    from pamid.ga.checkpoint import save_island_checkpoint
+
+    opt = GAOptions(population=6, generations=40)
+    isl = IslandOptions(count=3, migration_every=5, migrants=0, restart_after=10)
+    search = IslandSearch(lambda x: np.zeros(x.shape[0]), 2, opt, isl, seed=3)  # nothing improves
+    search.run()
+    assert search.last.restarts > 0 and not any(search.last.trail)
+    save_island_checkpoint(tmp_path, search.last, "fp")
+    assert "trail" not in json.loads((tmp_path / "checkpoint.json").read_text())
 
 
 def test_restart_tol_is_validated_and_its_trail_survives_a_checkpoint(tmp_path):

@@ -99,6 +99,10 @@ def test_the_noise_fitness_refuses_a_signal_that_never_changes(sample_problem):
     flat = replace(e, measured=np.column_stack([e.measured[:, 0], np.full(e.measured.shape[0], 2e5), e.measured[:, 2]]))
     with pytest.raises(ConfigError, match="p_left"):
         IdentificationProblem(p.model, (flat,), spec, p.lower, p.upper, step=p.step)
+    # weight 0 leaves the signal out: accepted, and the fitness stays finite
+    zero = replace(spec, weights=np.array([1.0, 0.0, 1.0]))
+    ok = IdentificationProblem(p.model, (flat,), zero, p.lower, p.upper, step=p.step)
+    assert np.isfinite(ok.evaluate_params(ARM_PARAMS.defaults[None, :]).fitness).all()
 
 
 def test_invalid_and_unstable_candidates_score_zero_and_do_not_poison(sample_problem):

@@ -44,6 +44,11 @@ def test_overrides_apply_on_top_of_the_default_search(tmp_path):
 
     built = IdentifyConfig.model_validate({"experiments": [{"log": "a.csv", "configuration": "short"}]})
     assert built.ga == load_identify_config(write(tmp_path, GOOD)).ga  # in Python as from a file
+    from pamid.api import _as_config
+
+    over = {"ga": {"population": 12}}
+    assert _as_config(built, over).ga == load_identify_config(write(tmp_path, GOOD), over).ga
+    assert _as_config(built, over).ga.islands is not None
     assert cfg.fitness_resolved().units == {"theta1": "deg", "p_left": "kPa", "p_right": "kPa"}
     assert cfg.experiments[0].theta2_rad == 0.0
     m = cfg.constants.model()

@@ -16,8 +16,10 @@ group in one batch. Everything that couples islands happens at *boundaries*, eve
    :data:`ARCHIVE_DISTANCE` (largest gene difference) from every better member; it keeps
    the ``archive`` best such distinct individuals of the whole run, restarted islands'
    included;
-3. restarts: an island whose best has not improved for ``restart_after`` generations, and
-   that does not hold the run's best, gets a fresh uniform random population;
+3. restarts: an island whose best has not improved for ``restart_after`` generations (with
+   ``restart_tol > 0``: whose best rose by at most that fraction of itself since its mark
+   at least ``restart_after`` generations back), and that does not hold the run's best,
+   gets a fresh uniform random population;
 4. the stop criteria (target, stall, generations, time) of the run's
    :class:`~pamid.ga.engine.GAOptions`.
 
@@ -65,11 +67,13 @@ class IslandOptions:
         Restart an island whose best has not improved (by more than ``stall_tol``) for
         this many generations; ``None`` never restarts.
     restart_tol : float
-        With ``restart_tol > 0``, an island is restarted when its best rose by no more than
-        ``restart_tol * |best|`` over the last ``restart_after`` generations (measured at
-        boundaries, so over the boundaries at least ``restart_after`` generations back), so
-        that an island creeping up a poor basin by tiny steps is restarted too; ``0`` keeps
-        the rule above (any improvement counts).
+        With ``restart_tol > 0`` this rule replaces the one above: an island is restarted
+        when its best rose by no more than ``restart_tol * |best|`` since its mark at the
+        newest boundary at least ``restart_after`` generations back. The marks are the
+        island's best at each boundary after migration (a better migrant counts as a rise),
+        from its first boundary on (a restarted island: from its restart), so that an island
+        creeping up a poor basin by tiny steps is restarted too; ``0`` keeps the rule above
+        (any improvement above ``stall_tol`` counts).
     archive : int
         Distinct best individuals kept over the run (the polish starts from them), ``>= 1``.
     """
@@ -548,7 +552,7 @@ class IslandSearch:
                 st.islands[i] = _trim(fresh)
                 st.rngs[i] = rng.bit_generator.state
                 st.started[i] = st.generation
-                if st.trail:  # the fresh population's best is its first mark
+                if isl.restart_tol > 0:  # the fresh population's best is its first mark
                     st.trail[i] = [[int(st.generation), float(st.islands[i].best_fitness)]]
                 st.restarts += 1
                 st.evaluations += fresh.evaluations
