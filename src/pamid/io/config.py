@@ -89,10 +89,10 @@ def check_step_ms(v: float) -> float:
 MAX_POPULATION = 10_000_000
 
 #: The ``ga:`` section of an identify config that has none: the default search for a fit
-#: from scratch (docs/ga.md, "The default search"). Islands with restarts keep several basins
+#: from scratch (docs/config.md, section ``ga``). Islands with restarts keep several basins
 #: alive, children surely below the median stop simulating, the run ends once its best has not
 #: improved for ``stall_generations``, and a CMA-ES polish starts from each distinct best of the
-#: archive. Overrides (``--population``, ``--generations``) apply on top of it. Chosen by
+#: archive. Overrides (``--population``, ``--generations``) apply on top of it. Measured by
 #: ``benchmarks/arm_scratch.py`` on plants spread over Table 4's ranges (docs/performance.md).
 DEFAULT_SEARCH: dict[str, Any] = {
     "population": 30,
