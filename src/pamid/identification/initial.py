@@ -48,15 +48,22 @@ def noise_std(y: np.ndarray) -> float:
     float
         The estimate (0 for fewer than 3 finite samples).
     """
+    d2, scale = _second_differences(y)
+    if d2.size == 0:
+        return 0.0
+    mad = float(np.median(np.abs(d2 - np.median(d2))))
+    if mad <= 1e-9 * scale:  # rounding of the unit conversion, not noise
+        return 0.0
+    return 1.4826 * mad / math.sqrt(6.0)
+
+
+def _second_differences(y: np.ndarray) -> tuple[np.ndarray, float]:
+    """The second differences of ``y``'s finite samples (empty below 3) and its largest magnitude."""
     y = np.asarray(y, dtype=float)
     y = y[np.isfinite(y)]
     if y.size < 3:
-        return 0.0
-    d2 = np.diff(y, 2)
-    mad = float(np.median(np.abs(d2 - np.median(d2))))
-    if mad <= 1e-9 * float(np.max(np.abs(y))):  # rounding of the unit conversion, not noise
-        return 0.0
-    return 1.4826 * mad / math.sqrt(6.0)
+        return np.empty(0), 0.0
+    return np.diff(y, 2), float(np.max(np.abs(y)))
 
 
 def noise_level(y: np.ndarray) -> float:
@@ -70,13 +77,11 @@ def noise_level(y: np.ndarray) -> float:
     s = noise_std(y)
     if s > 0:
         return s
-    y = np.asarray(y, dtype=float)
-    y = y[np.isfinite(y)]
-    if y.size < 3:
+    d2, scale = _second_differences(y)
+    if d2.size == 0:
         return 0.0
-    d2 = np.diff(y, 2)
     rms = float(np.sqrt(np.mean(d2 * d2)))
-    return rms / math.sqrt(6.0) if rms > 1e-9 * float(np.max(np.abs(y))) else 0.0
+    return rms / math.sqrt(6.0) if rms > 1e-9 * scale else 0.0
 
 
 def initial_name(log: str, signal: str) -> str:

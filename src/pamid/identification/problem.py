@@ -206,17 +206,18 @@ class IdentificationProblem(BoxProblem):
                 where="fitness.variant",
                 hint="use variant: rmse for constant signals",
             )
-        self._noise = np.array([_pooled_noise(p) if p else np.nan for p in pooled])
-        weighed = self._used & (np.asarray(fitness.weights, dtype=float) > 0)
-        if fitness.variant == "noise" and np.any(weighed & ~(self._noise > 0)):
-            bad = [fitness.signals[j] for j in range(y) if weighed[j] and not self._noise[j] > 0]
-            raise ConfigError(
-                f"the noise fitness cannot estimate the noise of {', '.join(map(repr, bad))}: it never changes",
-                where="fitness.variant",
-                hint="use variant: rmse, or give that signal weight 0",
-            )
+        norm = np.ones(y) if fitness.variant == "rmse" else self._std
+        if fitness.variant == "noise":  # estimated only where used: it reads every log once
+            norm = np.array([_pooled_noise(p) if p else np.nan for p in pooled])
+            weighed = self._used & (np.asarray(fitness.weights, dtype=float) > 0)
+            if np.any(weighed & ~(norm > 0)):
+                bad = [fitness.signals[j] for j in range(y) if weighed[j] and not norm[j] > 0]
+                raise ConfigError(
+                    f"the noise fitness cannot estimate the noise of {', '.join(map(repr, bad))}: it never changes",
+                    where="fitness.variant",
+                    hint="use variant: rmse, or give that signal weight 0",
+                )
         #: what each signal's RMSE (report units) is divided by in the fitness (1: none)
-        norm = {"rmse": np.ones(y), "nrmse": self._std, "noise": self._noise}[fitness.variant]
         self._norm = np.where(norm > 0, norm, 1.0)  # a signal of weight 0 may have none
 
     def with_substeps(self, substeps: Sequence[int]) -> IdentificationProblem:
