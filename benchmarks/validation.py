@@ -188,44 +188,41 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "validation.json")
     ap.add_argument("--plots", type=Path, default=None, help="folder for the figures (e.g. docs/img)")
+    ap.add_argument("--only", choices=("elbow", "tanks"), default=None, help="validate one of the two (default: both)")
     args = ap.parse_args(argv)
     if not DATA.is_dir():
         print(f"shared data not found at {DATA}: nothing to validate", file=sys.stderr)
         return 2
-    rows = elbow(args.plots)
-    held = [r for r in rows if not r["used_for_fit"]]
-    print("| run | fit? | window [s] | pamid RMSE [rad] | H(s) RMSE [rad] |")
-    print("|---|---|---|---|---|")
-    for r in rows:
+    # a part not rerun keeps its figures from the file
+    doc = json.loads(args.out.read_text()) if args.out.is_file() else {}
+    if args.only in (None, "elbow"):
+        rows = elbow(args.plots)
+        held = [r for r in rows if not r["used_for_fit"]]
+        print("| run | fit? | window [s] | pamid RMSE [rad] | H(s) RMSE [rad] |")
+        print("|---|---|---|---|---|")
+        for r in rows:
+            print(
+                f"| {r['run']} | {'fit' if r['used_for_fit'] else 'held out'} | {r['window_s'][0]:.1f}-"
+                f"{r['window_s'][1]:.1f} | {r['pamid_rmse_rad']:.4f} | {r['linear_rmse_rad']:.3f} |"
+            )
+        errs = np.array([r["pamid_rmse_rad"] for r in held])
+        med = float(np.median(errs))
+        worst = max(held, key=lambda r: r["pamid_rmse_rad"])
         print(
-            f"| {r['run']} | {'fit' if r['used_for_fit'] else 'held out'} | {r['window_s'][0]:.1f}-"
-            f"{r['window_s'][1]:.1f} | {r['pamid_rmse_rad']:.4f} | {r['linear_rmse_rad']:.3f} |"
+            f"\nheld-out runs: {len(held)}; pamid median {med:.4f} rad, mean {errs.mean():.4f}, "
+            f"{int((errs <= 0.03).sum())} of {len(held)} at or below 0.03 rad, worst {worst['pamid_rmse_rad']:.4f} "
+            f"({worst['run']}); H(s) median {np.median([r['linear_rmse_rad'] for r in held]):.3f} rad"
         )
-    errs = np.array([r["pamid_rmse_rad"] for r in held])
-    med = float(np.median(errs))
-    worst = max(held, key=lambda r: r["pamid_rmse_rad"])
-    print(
-        f"\nheld-out runs: {len(held)}; pamid median {med:.4f} rad, mean {errs.mean():.4f}, "
-        f"{int((errs <= 0.03).sum())} of {len(held)} at or below 0.03 rad, worst {worst['pamid_rmse_rad']:.4f} "
-        f"({worst['run']}); H(s) median {np.median([r['linear_rmse_rad'] for r in held]):.3f} rad"
-    )
-    tk = tanks(args.plots)
-    print(
-        f"\ncascaded tanks: estimation RMSE {tk['estimation_rmse_V']:.4f} V; cross-validation: fit on the "
-        f"first half {tk['cv_fit_half_rmse_V']:.4f} V, second half {tk['cv_second_half_rmse_V']:.4f} V "
-        f"({tk['cv_time_s']:.0f} s)"
-    )
-    args.out.write_text(
-        json.dumps(
-            {
-                "elbow": rows,
-                "elbow_held_out_median_rad": med,
-                "elbow_held_out_mean_rad": float(errs.mean()),
-                "tanks": tk,
-            },
-            indent=1,
+        doc.update({"elbow": rows, "elbow_held_out_median_rad": med, "elbow_held_out_mean_rad": float(errs.mean())})
+    if args.only in (None, "tanks"):
+        tk = tanks(args.plots)
+        print(
+            f"\ncascaded tanks: estimation RMSE {tk['estimation_rmse_V']:.4f} V; cross-validation: fit on the "
+            f"first half {tk['cv_fit_half_rmse_V']:.4f} V, second half {tk['cv_second_half_rmse_V']:.4f} V "
+            f"({tk['cv_time_s']:.0f} s)"
         )
-    )
+        doc["tanks"] = tk
+    args.out.write_text(json.dumps(doc, indent=1))
     print(f"wrote {args.out}")
     return 0
 

@@ -8,6 +8,8 @@
 seed: 1
 output_dir: ../runs/cascaded-tanks
 model: cascaded-tanks
+constants:
+  outflow: power         # outflows k x^a with fitted exponents (Torricelli: a = 0.5); pump: threshold adds u0
 
 format:
   time: {column: time_s, unit: s}
@@ -20,8 +22,8 @@ experiments:
     log: ../../shared/data/cascaded-tanks/estimation.csv
 
 parameters:
-  # levels are only known up to a scale (x -> s x with k1, k2, k3 / sqrt(s), k4 / s and the gain
-  # times s give the same output): hold the sensor gain at 1, the levels are in sensor volts
+  # levels are only known up to a scale (x2 -> s x2 with k2, k3 and the gain rescaled gives the
+  # same output): hold the sensor gain at 1, the levels are in sensor volts
   gain: {fixed: 1.0}
   k1: {lower: 0.005, upper: 0.2}
   k2: {lower: 0.005, upper: 0.2}
@@ -32,18 +34,19 @@ parameters:
   offset: {lower: -3.0, upper: 3.0}
   x1_0: {lower: 0.0, upper: 15.0}
   x2_0: {lower: 0.0, upper: 12.0}
+  a1: {lower: 0.05, upper: 1.0}   # exponent of the upper tank's outflow
+  a3: {lower: 0.05, upper: 1.0}   # exponent of the lower tank's outflow
 
 simulator:
   step_ms: 1000          # 4 RK4 steps per 4 s sample (the levels move over minutes)
 
-ga:
-  population: 400
-  generations: 600
-  pc: 0.9
-  pm: 0.5
-  elite: 2
-  tournament: 3
-  polish: {enabled: true, method: Nelder-Mead, maxiter: 4000}
+ga:                      # from scratch (no initial values): eight islands, restarts, a CMA-ES polish
+  population: 60         # per island
+  generations: 2000
+  cutoff_quantile: 0.5
+  stall_generations: 400
+  islands: {count: 8, migration_every: 10, migrants: 1, topology: random, restart_after: 30, restart_tol: 0.001, archive: 4}
+  polish: {enabled: true, method: CMA-ES}
 
 fitness:
   units: {y: V}

@@ -77,8 +77,8 @@ def test_elbow_held_out_median_meets_the_target():
 
 def test_tanks_params_fit_the_estimation_record():
     res = api.simulate(TANKS, ROOT / "configs" / "cascaded-tanks.params.yaml")
-    assert res.rmse["y"] < 0.3  # V; the best linear model reaches 0.75 V on the test record
-    assert res.metrics["logs"]["estimation"]["fit_percent"]["y"] > 85
+    assert res.rmse["y"] < 0.25  # V; the best linear model reaches 0.75 V on the test record
+    assert res.metrics["logs"]["estimation"]["fit_percent"]["y"] > 88
 
 
 def test_tanks_cli_simulates_the_test_input(tmp_path):

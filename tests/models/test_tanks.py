@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from pamid.ga import GAOptions, GeneticAlgorithm
 from pamid.identification.problem import Experiment, FitnessSpec, IdentificationProblem
-from pamid.models.tanks import TANKS_PARAMS, TanksModel, tanks_rhs
+from pamid.models.tanks import TANKS_PARAMS, TanksModel, TanksOptionsModel, tanks_options_rhs, tanks_rhs
 from pamid.sim.replay import replay
 
 TRUE = TANKS_PARAMS.from_dict(
@@ -120,3 +120,86 @@ def test_ga_fits_a_synthetic_record_through_the_shared_engine():
     best = problem.evaluate_params(problem.decode(pr.x[None, :])).rmse[0, 0]
     assert truth == pytest.approx(0.02, rel=0.15)  # the noise floor (V)
     assert best < 2 * truth  # measured: 0.028 V against the truth's 0.019 V
+
+
+# the options (constants.outflow: power, constants.pump: threshold)
+
+OPT = TanksOptionsModel(outflow="power", pump="threshold")
+TRUE_OPT = OPT.params.from_dict({**dict(zip(TANKS_PARAMS.names, TRUE, strict=True)), "a1": 0.7, "a3": 0.3, "u0": 0.8})
+
+
+def option_rates(x, u, vals, model=OPT):
+    c, valid = model.pack(vals[None, :])
+    assert valid[0]
+    dx = np.empty((2, 1))
+    tanks_options_rhs(np.array(x, dtype=float).reshape(2, 1), np.array([u]), c, dx)
+    return dx[:, 0]
+
+
+def test_option_rates_by_hand():
+    d = option_rates([4.0, 3.0], 2.0, TRUE_OPT)
+    assert d[0] == pytest.approx(0.05 * (2.0 - 0.8) - 0.06 * 4.0**0.7, rel=1e-14)
+    assert d[1] == pytest.approx(0.05 * 4.0**0.7 - 0.04 * 3.0**0.3, rel=1e-14)
+    # below the threshold the pump delivers nothing (not a negative flow)
+    assert option_rates([4.0, 3.0], 0.5, TRUE_OPT)[0] == pytest.approx(-0.06 * 4.0**0.7, rel=1e-14)
+    # overflow and saturation as without the options
+    excess = 0.05 * (10.0 - 0.8) - 0.06 * 8.0**0.7
+    d = option_rates([8.0, 3.0], 10.0, TRUE_OPT)
+    assert d[0] == pytest.approx(0.0, abs=1e-15)
+    assert d[1] == pytest.approx(0.05 * 8.0**0.7 + 0.3 * excess - 0.04 * 3.0**0.3, rel=1e-14)
+    assert option_rates([8.0, 9.0], 10.0, TRUE_OPT)[1] == 0.0
+    # an empty tank has no outflow; a level below empty (an RK4 stage) none either
+    assert option_rates([0.0, 0.0], 0.0, TRUE_OPT).tolist() == [0.0, 0.0]
+    assert option_rates([-0.01, -0.02], 0.0, TRUE_OPT).tolist() == [0.0, 0.0]
+
+
+def test_the_options_at_their_neutral_values_are_the_textbook_model():
+    for outflow, pump in (("power", "linear"), ("torricelli", "threshold")):
+        m = TanksOptionsModel(outflow=outflow, pump=pump)
+        names = m.params.names
+        assert names[: len(TANKS_PARAMS)] == TANKS_PARAMS.names
+        assert ("a1" in names) == (outflow == "power") and ("u0" in names) == (pump == "threshold")
+        neutral = {"a1": 0.5, "a3": 0.5, "u0": 0.0}
+        base = dict(zip(TANKS_PARAMS.names, TRUE, strict=True))
+        vals = m.params.from_dict({**base, **{k: neutral[k] for k in names[11:]}})
+        for x, u in (([4.0, 3.0], 2.0), ([8.0, 3.0], 10.0), ([8.0, 9.0], 10.0), ([0.3, 12.0], 0.4)):
+            assert option_rates(x, u, vals, m).tolist() == rates(x, u, TRUE).tolist()
+
+
+def test_options_select_the_model_and_bad_exponents_are_invalid():
+    from pamid.models.tanks import TanksConstants
+
+    assert type(TanksConstants().model()) is TanksModel
+    m = TanksConstants(outflow="power").model()
+    assert isinstance(m, TanksOptionsModel) and m.params.names[-2:] == ("a1", "a3")
+    with pytest.raises(ValueError):
+        TanksConstants(outflow="laminar")
+    bad = np.tile(TRUE_OPT, (3, 1))
+    bad[0, OPT.params.index("a1")] = 0.0
+    bad[1, OPT.params.index("a3")] = np.nan
+    bad[2, OPT.params.index("u0")] = np.inf
+    _, valid = OPT.pack(bad)
+    assert not valid.any()
+
+
+@pytest.mark.slow
+def test_the_options_replay_matches_scipy():
+    rng = np.random.default_rng(2)
+    # no overflow, no saturation, and the lower tank never empty (x^0.3 is stiff at 0):
+    # x1 stays within 0.18-3.6 V, x2 within 1.5-7.3 V
+    u = _inputs(200, rng)
+    c, valid = OPT.pack(TRUE_OPT[None, :])
+    dt = 4.0
+    r = replay(OPT, c, valid, OPT.initial_state({}, {}, c), u, dt, 8, record=True)
+
+    def f(_t, x, uk):
+        dx = np.empty((2, 1))
+        tanks_options_rhs(x.reshape(2, 1), uk, c, dx)
+        return dx[:, 0]
+
+    x = np.array([4.0, 3.0])
+    ref = [1.1 * x[1] + 0.4]
+    for k in range(u.shape[0] - 1):
+        x = solve_ivp(f, (0, dt), x, method="DOP853", rtol=1e-10, atol=1e-12, args=(u[k],)).y[:, -1]
+        ref.append(1.1 * x[1] + 0.4)
+    assert np.max(np.abs(r.traces[:, 0, 0] - np.array(ref))) < 1e-5  # V

@@ -646,8 +646,9 @@ class IdentifyConfig(ModelSection):
 
     @property
     def spec(self) -> ParamSpec:
-        """The model's parameters (names, user units, default bounds)."""
-        return self.descriptor.params
+        """The parameters of the model with the config's constants (names, user units,
+        default bounds): a model's options may add parameters of their own."""
+        return self.build_model().params
 
     @property
     def log_format(self) -> LogFormat:
@@ -676,7 +677,7 @@ class IdentifyConfig(ModelSection):
         self._desc = desc
         if self.constants is None and desc.constants is not None:
             self.__dict__["constants"] = desc.constants()  # not an assignment: no re-validation
-        spec = desc.params
+        spec = (self.constants.model() if self.constants is not None else desc.default_model()).params
         _check_param_names(self.parameters, spec, desc.name)
         self.fitness.resolved(desc)  # raises for unknown signals or units
         if self.format is None and desc.default_format is None and any(e.format is None for e in self.experiments):
@@ -870,7 +871,8 @@ class SynthConfig(ModelSection):
         if self.constants is None and desc.constants is not None:
             self.__dict__["constants"] = desc.constants()
         if isinstance(self.parameters, dict):
-            _check_param_names(self.parameters, desc.params, desc.name)
+            model = self.constants.model() if self.constants is not None else desc.default_model()
+            _check_param_names(self.parameters, model.params, desc.name)
         if self.format is None:
             if desc.default_format is None:
                 raise ValueError(

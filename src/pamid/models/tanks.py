@@ -14,19 +14,36 @@ unknown initial levels are parameters::
 
 States ``(x1, x2)`` [V], input ``u`` [V], output ``y`` [V], time in s. It plugs into the
 same simulator, fitness and GA as the arm (the model interface of :mod:`pamid.models.base`).
+
+Two options (``constants:`` of a config) relax the textbook physics, each with parameters of
+its own (:class:`TanksOptionsModel`):
+
+- ``outflow: power``: the outflows follow a power of the level instead of Torricelli's
+  square root, ``q_1 = k1 x1^a1``, ``k2 x1^a1`` and ``k3 x2^a3`` (exponents ``a1``, ``a3``;
+  0.5 is Torricelli's law, 1 a laminar outlet);
+- ``pump: threshold``: the pump delivers nothing below a voltage ``u0``,
+  ``q_in = k4 max(u - u0, 0)``.
+
+Both are grey-box freedoms, not a claim about the rig's hydraulics. On the benchmark's
+estimation record the power outflows lower the error of a fit from scratch from 0.26 V to
+0.18-0.21 V (five seeds) and, fitted on the record's first half, the error on its second
+half from 0.45 to 0.245 V; the pump threshold adds nothing measurable to them
+(docs/validation.md section 2).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models.ops import maximum, where
+from pamid.models.vmath import vexp, vlog
 
-__all__ = ["TanksModel", "TANKS_PARAMS"]
+__all__ = ["TanksModel", "TanksOptionsModel", "TANKS_PARAMS", "tanks_option_params"]
 
 TANKS_PARAMS = ParamSpec(
     (
@@ -112,18 +129,117 @@ class TanksModel(Model):
         return np.ascontiguousarray(c[[X10, X20]])
 
 
+#: the options' parameters, in this order after TANKS_PARAMS' (user units = SI)
+_EXPONENTS = (
+    Param("a1", "-", 1.0, "-", 0.5, 0.05, 1.0, "exponent of the upper tank's outflow (0.5: Torricelli)"),
+    Param("a3", "-", 1.0, "-", 0.5, 0.05, 1.0, "exponent of the lower tank's outflow (0.5: Torricelli)"),
+)
+_THRESHOLD = (Param("u0", "V", 1.0, "V", 0.0, -1.0, 3.0, "pump voltage below which it delivers nothing"),)
+
+#: rows of the options model's constants: TANKS_CONSTANTS, then the exponents and the threshold
+A1, A3, U0 = 11, 12, 13
+
+
+def tanks_option_params(outflow: str = "torricelli", pump: str = "linear") -> ParamSpec:
+    """The parameters of the tanks with options: TANKS_PARAMS, then ``a1, a3`` with
+    ``outflow="power"`` and ``u0`` with ``pump="threshold"``."""
+    base = TANKS_PARAMS.params
+    if outflow == "power":  # the outflow coefficients' units follow the exponents
+        units = {"k1": "V^(1-a1)/s", "k2": "V^(1-a1)/s", "k3": "V^(1-a3)/s"}
+        base = tuple(replace(p, unit=units[p.name], si_unit=units[p.name]) if p.name in units else p for p in base)
+    extra = (_EXPONENTS if outflow == "power" else ()) + (_THRESHOLD if pump == "threshold" else ())
+    return ParamSpec(base + extra)
+
+
+@kernel
+def _level_power(x, a):
+    """``x^a`` for a level ``x`` (V) and exponent ``a > 0``: 0 at and below empty, the square
+    root itself for ``a = 0.5``."""
+    pos = maximum(x, 1e-300)
+    return where(x > 0.0, where(a == 0.5, np.sqrt(pos), vexp(a * vlog(pos))), 0.0)
+
+
+@kernel
+def tanks_options_derivative(x, u, c, dx, w):
+    """Lane ``w`` of the levels' rates (V/s) with power-law outflows and a pump threshold."""
+    s1 = _level_power(x[0, w], c[A1, w])
+    s2 = _level_power(x[1, w], c[A3, w])
+    q_in = c[K4, w] * maximum(u[0, w] - c[U0, w], 0.0)
+    net1 = q_in - c[K1, w] * s1
+    overflow = where((x[0, w] >= c[H1, w]) & (net1 > 0.0), net1, 0.0)
+    dx[0, w] = net1 - overflow
+    net2 = c[K2, w] * s1 + c[K5, w] * overflow - c[K3, w] * s2
+    dx[1, w] = where((x[1, w] >= c[H2, w]) & (net2 > 0.0), 0.0, net2)
+
+
+@dataclass(frozen=True)
+class TanksOptionsModel(TanksModel):
+    """The cascaded tanks with the options of ``constants:`` (see the module's docstring).
+
+    Parameters
+    ----------
+    outflow : {"torricelli", "power"}
+        Square-root outflows, or powers ``a1`` (upper tank) and ``a3`` (lower tank) of the
+        levels, fitted as parameters.
+    pump : {"linear", "threshold"}
+        ``q_in = k4 u``, or ``k4 max(u - u0, 0)`` with the threshold ``u0`` (V) a parameter.
+    """
+
+    outflow: str = "torricelli"
+    pump: str = "linear"
+    derivative = staticmethod(tanks_options_derivative)
+
+    @property
+    def params(self) -> ParamSpec:
+        return tanks_option_params(self.outflow, self.pump)
+
+    def pack(self, theta_si: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Constants ``(14, N)``: TANKS_PARAMS' rows, then ``a1, a3, u0`` (0.5, 0.5 and 0 when
+        the options are off); validity as :meth:`TanksModel.pack`, with exponents in (0, 2]."""
+        spec = self.params
+        th = as_population(theta_si, len(spec))
+        c, valid = TanksModel.pack(self, th[:, : len(TANKS_PARAMS)])
+        rows = np.empty((3, th.shape[0]))
+        rows[0] = rows[1] = 0.5
+        rows[2] = 0.0
+        if self.outflow == "power":
+            a = th[:, [spec.index("a1"), spec.index("a3")]]
+            ok = np.all(np.isfinite(a) & (a > 0) & (a <= 2), axis=1)
+            valid = valid & ok
+            rows[:2] = np.where(ok[None, :], a.T, 0.5)
+        if self.pump == "threshold":
+            u0 = th[:, spec.index("u0")]
+            ok = np.isfinite(u0)
+            valid = valid & ok
+            rows[2] = np.where(ok, u0, 0.0)
+        return np.ascontiguousarray(np.vstack([c, rows])), valid
+
+
 #: column forms of the kernels (numpy; tests and references)
 tanks_rhs, tanks_column_output, tanks_column_check = column_forms(TanksModel)
+tanks_options_rhs = column_forms(TanksOptionsModel)[0]
 
 
 class TanksConstants(BaseModel):
-    """The cascaded tanks (``model: cascaded-tanks``) have no fixed constants: every number is a parameter."""
+    """The options of the cascaded tanks (``model: cascaded-tanks``); every number is a
+    parameter."""
 
     model_config = ConfigDict(extra="forbid")
 
+    outflow: Literal["torricelli", "power"] = Field(
+        "torricelli",
+        description="outflows k sqrt(level) (Torricelli), or k level^a with exponents a1 (upper tank) "
+        "and a3 (lower tank) as parameters",
+    )
+    pump: Literal["linear", "threshold"] = Field(
+        "linear", description="pump inflow k4 u, or k4 max(u - u0, 0) with the threshold u0 (V) as a parameter"
+    )
+
     def model(self) -> TanksModel:
-        """The tanks model."""
-        return TanksModel()
+        """The tanks model with these options (the textbook one without any)."""
+        if self.outflow == "torricelli" and self.pump == "linear":
+            return TanksModel()
+        return TanksOptionsModel(outflow=self.outflow, pump=self.pump)
 
 
 def _descriptor():
