@@ -22,8 +22,8 @@ experiments:
     log: ../../shared/data/cascaded-tanks/estimation.csv
 
 parameters:
-  # levels are only known up to a scale (x2 -> s x2 with k2, k3 and the gain rescaled gives the
-  # same output): hold the sensor gain at 1, the levels are in sensor volts
+  # levels are only known up to a scale: hold the sensor gain at 1, and the lower tank's level
+  # is in sensor volts; the upper tank's scale stays free (docs/validation.md section 2)
   gain: {fixed: 1.0}
   k1: {lower: 0.005, upper: 0.2}
   k2: {lower: 0.005, upper: 0.2}
@@ -40,13 +40,13 @@ parameters:
 simulator:
   step_ms: 1000          # 4 RK4 steps per 4 s sample (the levels move over minutes)
 
-ga:                      # from scratch (no initial values): eight islands, restarts, a CMA-ES polish
-  population: 60         # per island
-  generations: 2000
+ga:                      # from scratch (no initial values): the default search with a longer CMA-ES polish
+  population: 30         # per island
+  generations: 500
   cutoff_quantile: 0.5
-  stall_generations: 400
+  stall_generations: 150
   islands: {count: 8, migration_every: 10, migrants: 1, topology: random, restart_after: 30, restart_tol: 0.001, archive: 4}
-  polish: {enabled: true, method: CMA-ES}
+  polish: {enabled: true, method: CMA-ES, maxiter: 1000}   # from each of the 4 archive members
 
 fitness:
   units: {y: V}

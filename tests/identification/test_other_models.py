@@ -273,3 +273,57 @@ def test_joint_friction_constant_selects_the_dahl_model(tmp_path):
     (tmp_path / "d.yaml").write_text(yaml.safe_dump({**base, "constants": {"friction": "dahl"}}))
     m = load_identify_config(tmp_path / "d.yaml").build_model()
     assert isinstance(m, ElbowDahlModel) and m.states[-1] == "z"
+
+
+def test_the_tanks_options_bring_their_parameters_into_a_config(tanks_case):
+    """With ``constants.outflow: power`` a config may bound a1 and a3 (and simulate, identify
+    and the fingerprint know them); without it they are unknown names, in one line."""
+    from pamid.ga.checkpoint import fingerprint, fingerprint_settings
+
+    d, _, _ = tanks_case
+    base = yaml.safe_load((d / "tanks.yaml").read_text())
+    plain = load_identify_config(d / "tanks.yaml")
+    assert plain.spec.names == TANKS_PARAMS.names
+    # the options at their defaults leave the fingerprint as it was before they existed
+    assert fingerprint_settings(plain).get("constants", {}) == {}
+    power = {**base, "constants": {"outflow": "power"}, "parameters": {"a3": {"lower": 0.2, "upper": 0.8}}}
+    (d / "power.yaml").write_text(yaml.safe_dump(power))
+    cfg = load_identify_config(d / "power.yaml")
+    assert cfg.spec.names == (*TANKS_PARAMS.names, "a1", "a3")
+    lower, upper = cfg.bounds()[:2]
+    assert (lower[-2], upper[-2], lower[-1], upper[-1]) == (0.05, 1.0, 0.2, 0.8)
+    assert fingerprint(cfg) != fingerprint(plain)
+    # the textbook truth with a1 = a3 = 0.5 (a params file without them: their defaults) replays the log
+    res = api.simulate(d / "power.yaml", d / "truth.yaml")
+    assert res.rmse["y"] < 1e-5
+    # a name of an option that is off is refused
+    (d / "bad.yaml").write_text(yaml.safe_dump({**base, "parameters": {"a1": {"lower": 0.2, "upper": 0.8}}}))
+    with pytest.raises(ConfigError, match="unknown parameter 'a1'"):
+        load_identify_config(d / "bad.yaml")
+    # synth knows the options' parameters too
+    synth = {
+        "model": "cascaded-tanks",
+        "constants": {"outflow": "power", "pump": "threshold"},
+        "seed": 2,
+        "output_dir": str(d / "synth"),
+        "format": TANKS_FORMAT,
+        "parameters": {**TRUE, "a1": 0.6, "a3": 0.3, "u0": 0.5},
+        "duration_s": 400.0,
+        "sample_time_ms": 4000,
+        "step_ms": 1000,
+        "inputs": {"u": {"kind": "steps", "amplitude": 1.5, "offset": 2.5, "hold_s": [40.0, 80.0]}},
+        "logs": [{"name": "a", "path": "a.csv"}],
+    }
+    (d / "synth.yaml").write_text(yaml.safe_dump(synth))
+    r = runner.invoke(app, ["synth", str(d / "synth.yaml"), "--quiet"])
+    assert r.exit_code == 0, r.output
+    # the log replays through an identify config with the same options and values
+    both = {**base, "constants": synth["constants"], "experiments": [{"log": "synth/a.csv"}]}
+    (d / "both.yaml").write_text(yaml.safe_dump(both))
+    (d / "truth_opt.yaml").write_text(yaml.safe_dump(synth["parameters"]))
+    assert api.simulate(d / "both.yaml", d / "truth_opt.yaml").rmse["y"] < 1e-5
+    assert api.simulate(d / "both.yaml", d / "truth.yaml").rmse["y"] > 0.1  # the textbook model does not
+    no_opts = {k: v for k, v in synth.items() if k != "constants"}
+    (d / "synth_bad.yaml").write_text(yaml.safe_dump(no_opts))
+    r = runner.invoke(app, ["synth", str(d / "synth_bad.yaml"), "--quiet"])
+    assert r.exit_code == 1 and "unknown parameter 'a1'" in r.output

@@ -203,3 +203,15 @@ def test_the_options_replay_matches_scipy():
         x = solve_ivp(f, (0, dt), x, method="DOP853", rtol=1e-10, atol=1e-12, args=(u[k],)).y[:, -1]
         ref.append(1.1 * x[1] + 0.4)
     assert np.max(np.abs(r.traces[:, 0, 0] - np.array(ref))) < 1e-5  # V
+
+
+def test_an_exponent_above_one_at_a_tiny_level_gives_a_tiny_outflow():
+    from pamid.errors import ModelError
+
+    vals = TRUE_OPT.copy()
+    vals[OPT.params.index("a3")] = 2.0
+    for level in (1e-300, 1e-200, 1e-160):
+        d = option_rates([4.0, level], 2.0, vals)
+        assert d[1] == pytest.approx(0.05 * 4.0**0.7, rel=1e-12)  # no outflow to speak of
+    with pytest.raises(ModelError, match="unknown tanks options"):
+        TanksOptionsModel(outflow="Power")

@@ -26,7 +26,7 @@ its own (:class:`TanksOptionsModel`):
 
 Both are grey-box freedoms, not a claim about the rig's hydraulics. On the benchmark's
 estimation record the power outflows lower the error of a fit from scratch from 0.26 V to
-0.18-0.21 V (five seeds) and, fitted on the record's first half, the error on its second
+0.17-0.18 V (five seeds) and, fitted on the record's first half, the error on its second
 half from 0.45 to 0.245 V; the pump threshold adds nothing measurable to them
 (docs/validation.md section 2).
 """
@@ -39,6 +39,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from pamid.errors import ModelError
 from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
 from pamid.models.ops import maximum, where
 from pamid.models.vmath import vexp, vlog
@@ -154,9 +155,10 @@ def tanks_option_params(outflow: str = "torricelli", pump: str = "linear") -> Pa
 @kernel
 def _level_power(x, a):
     """``x^a`` for a level ``x`` (V) and exponent ``a > 0``: 0 at and below empty, the square
-    root itself for ``a = 0.5``."""
+    root itself for ``a = 0.5``; ``a ln x`` is kept within :func:`vexp`'s range (a level of
+    1e-300 V with ``a > 1``)."""
     pos = maximum(x, 1e-300)
-    return where(x > 0.0, where(a == 0.5, np.sqrt(pos), vexp(a * vlog(pos))), 0.0)
+    return where(x > 0.0, where(a == 0.5, np.sqrt(pos), vexp(maximum(a * vlog(pos), -700.0))), 0.0)
 
 
 @kernel
@@ -188,6 +190,13 @@ class TanksOptionsModel(TanksModel):
     outflow: str = "torricelli"
     pump: str = "linear"
     derivative = staticmethod(tanks_options_derivative)
+
+    def __post_init__(self) -> None:
+        if self.outflow not in ("torricelli", "power") or self.pump not in ("linear", "threshold"):
+            raise ModelError(
+                f"unknown tanks options outflow={self.outflow!r}, pump={self.pump!r}",
+                hint="outflow: torricelli or power; pump: linear or threshold",
+            )
 
     @property
     def params(self) -> ParamSpec:
