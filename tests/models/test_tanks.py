@@ -57,18 +57,15 @@ def _inputs(n, rng):
     return u[:, None]
 
 
-@pytest.mark.slow
-def test_replay_matches_scipy_without_overflow():
-    rng = np.random.default_rng(0)
-    u = _inputs(200, rng) * 0.5  # low inputs: no overflow, smooth right-hand side
-    m = TanksModel()
-    c, valid = m.pack(TRUE[None, :])
-    dt = 4.0
-    r = replay(m, c, valid, m.initial_state({}, {}, c), u, dt, 8, record=True)
+def _replay_error(model, rhs, vals, u, dt=4.0):
+    """Largest difference (V) between the compiled replay (8 RK4 substeps a sample) and DOP853
+    at rtol 1e-10 of the column form ``rhs``, from the levels (4, 3) V; output 1.1 x2 + 0.4."""
+    c, valid = model.pack(vals[None, :])
+    r = replay(model, c, valid, model.initial_state({}, {}, c), u, dt, 8, record=True)
 
     def f(_t, x, uk):
         dx = np.empty((2, 1))
-        tanks_rhs(x.reshape(2, 1), uk, c, dx)
+        rhs(x.reshape(2, 1), uk, c, dx)
         return dx[:, 0]
 
     x = np.array([4.0, 3.0])
@@ -76,7 +73,14 @@ def test_replay_matches_scipy_without_overflow():
     for k in range(u.shape[0] - 1):
         x = solve_ivp(f, (0, dt), x, method="DOP853", rtol=1e-10, atol=1e-12, args=(u[k],)).y[:, -1]
         ref.append(1.1 * x[1] + 0.4)
-    assert np.max(np.abs(r.traces[:, 0, 0] - np.array(ref))) < 1e-6  # V
+    return float(np.max(np.abs(r.traces[:, 0, 0] - np.array(ref))))
+
+
+@pytest.mark.slow
+def test_replay_matches_scipy_without_overflow():
+    rng = np.random.default_rng(0)
+    u = _inputs(200, rng) * 0.5  # low inputs: no overflow, smooth right-hand side
+    assert _replay_error(TanksModel(), tanks_rhs, TRUE, u) < 1e-6  # V
 
 
 @pytest.mark.slow
@@ -188,21 +192,7 @@ def test_the_options_replay_matches_scipy():
     # no overflow, no saturation, and the lower tank never empty (x^0.3 is stiff at 0):
     # x1 stays within 0.18-3.6 V, x2 within 1.5-7.3 V
     u = _inputs(200, rng)
-    c, valid = OPT.pack(TRUE_OPT[None, :])
-    dt = 4.0
-    r = replay(OPT, c, valid, OPT.initial_state({}, {}, c), u, dt, 8, record=True)
-
-    def f(_t, x, uk):
-        dx = np.empty((2, 1))
-        tanks_options_rhs(x.reshape(2, 1), uk, c, dx)
-        return dx[:, 0]
-
-    x = np.array([4.0, 3.0])
-    ref = [1.1 * x[1] + 0.4]
-    for k in range(u.shape[0] - 1):
-        x = solve_ivp(f, (0, dt), x, method="DOP853", rtol=1e-10, atol=1e-12, args=(u[k],)).y[:, -1]
-        ref.append(1.1 * x[1] + 0.4)
-    assert np.max(np.abs(r.traces[:, 0, 0] - np.array(ref))) < 1e-5  # V
+    assert _replay_error(OPT, tanks_options_rhs, TRUE_OPT, u) < 1e-5  # V
 
 
 def test_an_exponent_above_one_at_a_tiny_level_gives_a_tiny_outflow():
