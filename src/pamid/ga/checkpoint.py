@@ -267,17 +267,15 @@ def _settings_data(cfg) -> dict:
     if sim.get("initial_state", "measured") == "measured":  # the default: fingerprints as before it existed
         for k in INITIAL_STATE_KEYS:
             sim.pop(k, None)
+    # options a model added after its first release, at their defaults (the constants class's
+    # ``fingerprint_neutral``): left out, so older checkpoints still resume
     consts = data.get("constants")
-    added = CONSTANTS_ADDED.get(cfg.model_name, {}) if isinstance(consts, dict) else {}
-    for k, default in added.items():  # at their defaults: fingerprints as before the options existed
-        if consts.get(k) == default:
-            consts.pop(k)
+    neutral = getattr(cfg.constants, "fingerprint_neutral", None)
+    if isinstance(consts, dict) and isinstance(neutral, dict):
+        for k, default in neutral.items():
+            if consts.get(k) == default:
+                consts.pop(k)
     return data
-
-
-#: model options added after the model's first release, by model, with their defaults: left
-#: out of a fingerprint at those defaults, so older checkpoints still resume
-CONSTANTS_ADDED = {"cascaded-tanks": {"outflow": "torricelli", "pump": "linear"}}
 
 
 def fingerprint_settings(cfg) -> dict[str, Any]:

@@ -677,7 +677,7 @@ class IdentifyConfig(ModelSection):
         self._desc = desc
         if self.constants is None and desc.constants is not None:
             self.__dict__["constants"] = desc.constants()  # not an assignment: no re-validation
-        spec = (self.constants.model() if self.constants is not None else desc.default_model()).params
+        spec = self.build_model().params  # a model's options may add parameters
         _check_param_names(self.parameters, spec, desc.name)
         self.fitness.resolved(desc)  # raises for unknown signals or units
         if self.format is None and desc.default_format is None and any(e.format is None for e in self.experiments):
@@ -871,8 +871,7 @@ class SynthConfig(ModelSection):
         if self.constants is None and desc.constants is not None:
             self.__dict__["constants"] = desc.constants()
         if isinstance(self.parameters, dict):
-            model = self.constants.model() if self.constants is not None else desc.default_model()
-            _check_param_names(self.parameters, model.params, desc.name)
+            _check_param_names(self.parameters, self.build_model().params, desc.name)
         if self.format is None:
             if desc.default_format is None:
                 raise ValueError(
