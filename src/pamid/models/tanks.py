@@ -68,16 +68,23 @@ K1, K2, K3, K4, K5, H1, H2, GAIN, OFFSET, X10, X20 = TANKS_CONSTANTS
 
 
 @kernel
-def tanks_derivative(x, u, c, dx, w):
-    """Lane ``w`` of the levels' rates (V/s)."""
-    s1 = np.sqrt(maximum(x[0, w], 0.0))
-    s2 = np.sqrt(maximum(x[1, w], 0.0))
-    q_in = c[K4, w] * u[0, w]
+def _balance(x, c, dx, w, q_in, s1, s2):
+    """The levels' rates (V/s) of lane ``w`` from the pump's inflow ``q_in`` and the outflow
+    laws ``s1``, ``s2`` of the two levels: the upper tank's overflow at h1 (a share k5 of it
+    reaching the lower tank), the lower tank's saturation at h2."""
     net1 = q_in - c[K1, w] * s1
     overflow = where((x[0, w] >= c[H1, w]) & (net1 > 0.0), net1, 0.0)
     dx[0, w] = net1 - overflow
     net2 = c[K2, w] * s1 + c[K5, w] * overflow - c[K3, w] * s2
     dx[1, w] = where((x[1, w] >= c[H2, w]) & (net2 > 0.0), 0.0, net2)
+
+
+@kernel
+def tanks_derivative(x, u, c, dx, w):
+    """Lane ``w`` of the levels' rates (V/s)."""
+    s1 = np.sqrt(maximum(x[0, w], 0.0))
+    s2 = np.sqrt(maximum(x[1, w], 0.0))
+    _balance(x, c, dx, w, c[K4, w] * u[0, w], s1, s2)
 
 
 @kernel
@@ -166,12 +173,7 @@ def tanks_options_derivative(x, u, c, dx, w):
     """Lane ``w`` of the levels' rates (V/s) with power-law outflows and a pump threshold."""
     s1 = _level_power(x[0, w], c[A1, w])
     s2 = _level_power(x[1, w], c[A3, w])
-    q_in = c[K4, w] * maximum(u[0, w] - c[U0, w], 0.0)
-    net1 = q_in - c[K1, w] * s1
-    overflow = where((x[0, w] >= c[H1, w]) & (net1 > 0.0), net1, 0.0)
-    dx[0, w] = net1 - overflow
-    net2 = c[K2, w] * s1 + c[K5, w] * overflow - c[K3, w] * s2
-    dx[1, w] = where((x[1, w] >= c[H2, w]) & (net2 > 0.0), 0.0, net2)
+    _balance(x, c, dx, w, c[K4, w] * maximum(u[0, w] - c[U0, w], 0.0), s1, s2)
 
 
 @dataclass(frozen=True)
