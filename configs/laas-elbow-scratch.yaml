@@ -1,5 +1,5 @@
 # The LAAS-CNRS McKibben elbow fitted from scratch: configs/laas-elbow.yaml without any initial
-# values, the island model instead of a seeded population.
+# values, CMA-ES with restarts instead of a seeded population.
 # Four real runs of ../shared/data/laas-elbow (not part of this repository; see its README).
 # From the repository root (add --workers 2 or --scheduler tcp://HOST:8786 for a Dask cluster;
 # same result):
@@ -56,16 +56,11 @@ simulator:
   step_ms: 2.5
 
 ga:                      # from scratch: no initial values (see docs/validation.md)
-  population: 40         # per island
-  generations: 2000
-  max_time_s: 1080       # the GA's share of a 20-minute budget on 2 cores
-  pc: 0.9
-  pm: 0.5
-  elite: 2
-  tournament: 3
-  cutoff_quantile: 0.5
-  islands: {count: 4, migration_every: 10, migrants: 2, restart_after: 80, archive: 3}
-  polish: {enabled: true, method: Nelder-Mead, maxiter: 1500}
+  method: cma-es         # CMA-ES with IPOP restarts: the GA's islands stop in a strongly damped basin
+  generations: 100000    # no limit of its own: the time budget ends the search
+  max_time_s: 1080       # the search's share of a 20-minute budget on 2 cores
+  cma: {sigma0: 0.3, restarts: 9, incpopsize: 2}
+  polish: {enabled: true, method: CMA-ES, maxiter: 30}
 
 fitness:
   units: {theta: rad}

@@ -440,7 +440,7 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
         executor = polisher = batch = None
         if cluster is not None:
             objective = cluster.scatter(problem)
-            if islands is not None:
+            if islands is not None and g.method == "ga":
                 executor = cluster.island_executor(objective, g.options(), problem.dim, fixed)
                 batch = cluster.chunk_evaluator(objective, takes_cutoff=g.cutoff_quantile is not None)
             else:
@@ -461,6 +461,8 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
             executor=executor,
             polisher=polisher,
             batch_evaluate=batch,
+            method=g.method,
+            cma=g.cma.options(),
             **kw,
         )
 

@@ -43,6 +43,8 @@ __all__ = [
     "checkpoint_kind",
     "GA_RESUMABLE",
     "fingerprint_settings",
+    "save_cma_checkpoint",
+    "load_cma_checkpoint",
 ]
 
 CHECKPOINT_FORMAT = 1
@@ -260,6 +262,10 @@ def _settings_data(cfg) -> dict:
         data.get("ga", {}).pop(k, None)
     for k in SIMULATOR_RESUMABLE:
         data.get("simulator", {}).pop(k, None)
+    ga = data.get("ga", {})
+    if isinstance(ga, dict) and ga.get("method", "ga") == "ga":  # the default: fingerprints as before it existed
+        ga.pop("method", None)
+        ga.pop("cma", None)
     isl = data.get("ga", {}).get("islands")
     if isinstance(isl, dict) and not isl.get("restart_tol"):  # the default: fingerprints as before it existed
         isl.pop("restart_tol", None)
@@ -420,11 +426,12 @@ def _read_meta(src: Path, kind: str) -> tuple[dict, bytes]:
         )
     found = meta.get("kind", "ga")
     if found != kind:
-        what = {"ga": "a run with one population", "islands": "an island run"}
+        what = {"ga": "a run with one population", "islands": "an island run", "cma-es": "a CMA-ES run"}
         raise CheckpointError(
             f"the checkpoint is of {what.get(found, shown(found))}, not of {what[kind]}",
             where=str(src),
-            hint="resume with the config that started the run (its ga.islands section), or start afresh with --force",
+            hint="resume with the config that started the run (its ga.method and ga.islands), "
+            "or start afresh with --force",
         )
     npz = meta.get("npz")
     if not isinstance(npz, str) or not NPZ_NAME.fullmatch(npz):
@@ -567,3 +574,84 @@ def _trail(value: Any, n: int, jpath: Path) -> list[list[list]]:
     if len(out) != n:
         raise _damaged(f"'trail' has {len(out)} islands, not {n}", jpath)
     return out
+
+
+# --------------------------------------------------------------------------- CMA-ES
+_CMA_SCALARS = {
+    "generation": int,
+    "best_fitness": float,
+    "evaluations": int,
+    "stall": int,
+    "elapsed_s": float,
+    "restart": int,
+}
+
+
+def save_cma_checkpoint(
+    folder: str | os.PathLike, state, fingerprint: str, extra: dict[str, Any] | None = None
+) -> Path:
+    """Write a CMA-ES run's :class:`~pamid.ga.cmaes.CMAState` to ``folder``: the same two
+    files and atomic scheme as :func:`save_checkpoint`. The npz holds every generation's
+    fitness values end to end (``told``) with their counts (``told_sizes``): with the seed,
+    they rebuild the strategy (:mod:`pamid.ga.cmaes`)."""
+    out = Path(folder)
+    sizes = np.array([t.size for t in state.told], dtype=np.int64)
+    told = np.concatenate(state.told) if state.told else np.empty(0)
+    arrays = {"told": told, "told_sizes": sizes, "best_x": state.best_x}
+    arrays.update({f"history_{k}": np.asarray(state.history[k], dtype=float) for k in HISTORY_KEYS})
+    meta = {k: getattr(state, k) for k in _CMA_SCALARS}
+    with held():
+        return _save_blob(out, arrays, meta, fingerprint, state.generation, extra, kind="cma-es")
+
+
+def load_cma_checkpoint(
+    folder: str | os.PathLike, fingerprint: str | None = None, settings: Mapping[str, Any] | None = None
+):
+    """Read a CMA-ES run's checkpoint; returns ``(CMAState, meta)``. Refuses a checkpoint of
+    other settings (with ``fingerprint``) or a damaged one (CheckpointError)."""
+    from pamid.ga.cmaes import CMAState
+
+    src = Path(folder)
+    meta, blob = _read_meta(src, "cma-es")
+    jpath = src / _JSON
+    if fingerprint is not None and meta.get("fingerprint") != fingerprint:
+        raise CheckpointError(
+            f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
+            where=str(src),
+            hint="the config file, its input files and the command-line overrides (--population, "
+            "--seed, ...) make a run's identity; resume with those that started the run, "
+            "or start afresh with --force",
+        )
+    for key, kind in _CMA_SCALARS.items():
+        v = meta.get(key)
+        if not (isinstance(v, kind) or kind is float and isinstance(v, int)) or isinstance(v, bool):
+            raise _damaged(f"{key!r} is {shown(v)}", jpath)
+    try:
+        with np.load(io.BytesIO(blob), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        raise _damaged(f"the npz cannot be read: {' '.join(str(exc).split()) or type(exc).__name__}", src) from None
+    for name in ("told", "told_sizes", "best_x", *(f"history_{k}" for k in HISTORY_KEYS)):
+        if name not in arrays or arrays[name].dtype.kind not in "fiu":
+            raise _damaged(f"the npz has no numeric array {name!r}", src)
+    told, sizes = arrays["told"].astype(float), arrays["told_sizes"].astype(np.int64)
+    if sizes.ndim != 1 or np.any(sizes < 1) or int(sizes.sum()) != told.size or sizes.size != meta["generation"]:
+        raise _damaged("'told' and 'told_sizes' do not agree with each other or with the generation", src)
+    bx = arrays["best_x"].astype(float)
+    if bx.ndim != 1 or not (np.isfinite(bx).all() and (bx >= 0).all() and (bx <= 1).all()):
+        raise _damaged("'best_x' is not a genome in [0, 1]", src)
+    history = {k: arrays[f"history_{k}"].astype(float).tolist() for k in HISTORY_KEYS}
+    for k in ("generation", "evaluations"):
+        history[k] = [int(v) for v in history[k]]
+    state = CMAState(
+        generation=int(meta["generation"]),
+        told=[a.copy() for a in np.split(told, np.cumsum(sizes)[:-1])] if sizes.size else [],
+        best_x=bx.copy(),
+        best_fitness=float(meta["best_fitness"]),
+        evaluations=int(meta["evaluations"]),
+        stall=int(meta["stall"]),
+        elapsed_s=float(meta["elapsed_s"]),
+        restart=int(meta["restart"]),
+        history=history,
+    )
+    return state, meta

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from pamid.ga.cmaes import CMAOptions, CMASearch
 from pamid.ga.engine import GAOptions, GAResult, GeneticAlgorithm
 from pamid.ga.islands import IslandOptions, IslandSearch
 from pamid.ga.polish import polish
@@ -29,6 +30,7 @@ __all__ = [
     "run_search",
     "run_with_checkpoints",
     "run_islands_with_checkpoints",
+    "run_cma_with_checkpoints",
     "inverse_loss",
 ]
 
@@ -215,6 +217,77 @@ def run_islands_with_checkpoints(
         raise
 
 
+def run_cma_with_checkpoints(
+    search: CMASearch,
+    callback,
+    every: int,
+    fp: str,
+    checkpoint_dir: Path | None,
+    resume: Path | None,
+    settings: Mapping[str, Any] | None = None,
+) -> GAResult:
+    """:meth:`CMASearch.run` with checkpoints every ``every`` generations, on Ctrl-C, SIGTERM
+    or SIGHUP (then :class:`~pamid.errors.Interrupted`), and resumption from ``resume``, as
+    :func:`run_with_checkpoints` does for the GA."""
+    from pamid.errors import CheckpointError, Interrupted
+    from pamid.ga.checkpoint import load_cma_checkpoint, save_cma_checkpoint
+    from pamid.interrupts import signal_name, signal_number
+
+    extra = {"settings": dict(settings)} if settings else None
+    last: dict[str, Any] = {"state": None}
+
+    def cb(state) -> bool:
+        # a snapshot: the live state goes on changing during the next generation
+        last["state"] = state.generation, _cma_snapshot(state)
+        if checkpoint_dir is not None and every and state.generation % every == 0:
+            save_cma_checkpoint(checkpoint_dir, state, fp, extra=extra)
+        return callback(state)
+
+    start = None
+    if resume is not None:
+        start, _ = load_cma_checkpoint(resume, fp, settings=settings)
+        if start.generation > search.options.generations:
+            raise CheckpointError(
+                f"the checkpoint is at generation {start.generation}, beyond the run's maximum of "
+                f"{search.options.generations} generations (ga.generations or --generations)",
+                where=str(resume.parent),
+                hint=f"to continue it, give --generations above {start.generation}",
+            )
+        if start.best_x.shape != (search.dim,):
+            raise CheckpointError(
+                f"damaged checkpoint: its best genome has {start.best_x.size} genes, the run has {search.dim}",
+                where=str(resume),
+                hint="start afresh with --force, or restore the checkpoint folder from a backup",
+            )
+        last["state"] = start.generation, start
+    try:
+        return search.run(cb, state=start)
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (pamid.interrupts.Stopped)
+        signum = signal_number(exc)
+        if checkpoint_dir is not None and last["state"] is not None:
+            gen, state = last["state"]
+            save_cma_checkpoint(checkpoint_dir, state, fp, extra=extra)
+            raise Interrupted(
+                f"{signal_name(signum)}: stopped after generation {gen}; checkpoint saved",
+                where=str(checkpoint_dir.parent),
+                hint=f"continue with --resume {checkpoint_dir.parent}",
+                signum=signum,
+            ) from None
+        raise
+
+
+def _cma_snapshot(state):
+    """A copy of a :class:`~pamid.ga.cmaes.CMAState` that later generations do not change."""
+    from dataclasses import replace
+
+    return replace(
+        state,
+        told=list(state.told),
+        best_x=state.best_x.copy(),
+        history={k: list(v) for k, v in state.history.items()},
+    )
+
+
 def run_search(
     evaluate: Callable[[np.ndarray], np.ndarray],
     dim: int,
@@ -239,6 +312,8 @@ def run_search(
     executor: Callable | None = None,
     polisher: Callable | None = None,
     batch_evaluate: Callable | None = None,
+    method: str = "ga",
+    cma: CMAOptions | None = None,
 ) -> SearchResult:
     """Run the GA on ``evaluate`` (maximised over ``[0, 1]^dim``), then polish its best.
 
@@ -287,6 +362,12 @@ def run_search(
     batch_evaluate : callable, optional
         With islands: evaluates their initial and restarted populations (on a cluster, one
         that spreads a batch over the workers); default ``evaluate``.
+    method : {"ga", "cma-es"}
+        The global search: the GA (one population or ``islands``), or CMA-ES with IPOP
+        restarts (:mod:`pamid.ga.cmaes`; ``options`` gives only its termination settings,
+        ``executor`` evaluates its generations).
+    cma : CMAOptions, optional
+        CMA-ES's settings (default :class:`~pamid.ga.cmaes.CMAOptions`).
     """
 
     cache: dict[bytes, dict[str, float]] = {}
@@ -326,17 +407,33 @@ def run_search(
         )
 
     ckdir, rs = Path(checkpoint_dir) if checkpoint_dir else None, Path(resume) if resume else None
+    if method not in ("ga", "cma-es"):
+        from pamid.errors import OptimizerError
+
+        raise OptimizerError(f"unknown search method {method!r}", where="ga.method", hint="use ga or cma-es")
+    if method == "cma-es" and islands is not None:
+        from pamid.errors import OptimizerError
+
+        raise OptimizerError("CMA-ES runs without islands", where="ga.islands", hint="remove ga.islands")
     _log.info(
-        "GA: %d genes, population %d%s, %d generations, seed %d%s",
+        "%s: %d genes, population %d%s, %d generations, seed %d%s",
+        "CMA-ES (IPOP restarts)" if method == "cma-es" else "GA",
         dim,
-        options.population,
+        (cma or CMAOptions()).popsize or 4 + int(3 * math.log(max(2, dim - len(fixed))))
+        if method == "cma-es"
+        else options.population,
         f" on each of {islands.count} islands" if islands is not None else "",
         options.generations,
         seed,
         f", resuming from {rs}" if rs is not None else "",
     )
     starts = None
-    if islands is None:
+    if method == "cma-es":
+        cmaes = CMASearch(
+            executor or evaluate, dim, options, cma or CMAOptions(), seed, fixed=dict(fixed), initial=initial
+        )
+        res = run_cma_with_checkpoints(cmaes, callback, checkpoint_every, fingerprint, ckdir, rs, settings=settings)
+    elif islands is None:
         ga = GeneticAlgorithm(
             executor or evaluate, dim, options, np.random.default_rng(seed), fixed=dict(fixed), initial=initial
         )

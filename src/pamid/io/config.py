@@ -366,6 +366,28 @@ class PolishConfig(Strict):
     maxiter: Int | None = Field(None, ge=1)
 
 
+class CMAConfig(Strict):
+    """CMA-ES with IPOP restarts as the global search (``ga.method: cma-es``, docs/ga.md)."""
+
+    sigma0: float = Field(0.3, gt=0, le=1, description="initial step size, as a fraction of each parameter's range")
+    popsize: Int | None = Field(
+        None, ge=2, le=100_000, description="candidates per generation of the first run (null: 4 + 3 ln n)"
+    )
+    restarts: Int = Field(9, ge=0, le=100, description="restarts from fresh random means")
+    incpopsize: float = Field(2.0, ge=1, le=10, description="population factor at each restart (IPOP)")
+
+    def options(self):
+        """These settings as :class:`~pamid.ga.cmaes.CMAOptions`."""
+        from pamid.ga.cmaes import CMAOptions
+
+        return CMAOptions(
+            sigma0=float(self.sigma0),
+            popsize=self.popsize,
+            restarts=int(self.restarts),
+            incpopsize=float(self.incpopsize),
+        )
+
+
 class IslandsConfig(Strict):
     """The island model (docs/ga.md): several populations of ``ga.population`` each, evolving
     apart, the best migrating every ``migration_every`` generations, stagnant ones restarted."""
@@ -456,6 +478,10 @@ class GAConfig(Strict):
     )
     polish: PolishConfig = PolishConfig()
     islands: IslandsConfig | None = Field(None, description="the island model (null: one population, the paper's GA)")
+    method: Literal["ga", "cma-es"] = Field(
+        "ga", description="the global search: the GA (one population or islands), or CMA-ES with IPOP restarts"
+    )
+    cma: CMAConfig = CMAConfig()
 
     def options(self):
         """These settings as the engine's :class:`~pamid.ga.GAOptions`."""
@@ -487,6 +513,9 @@ class GAConfig(Strict):
 
     @model_validator(mode="after")
     def _sizes(self) -> GAConfig:
+        if self.method == "cma-es":
+            if self.islands is not None:
+                raise ValueError("ga.method cma-es runs one strategy with restarts, not islands: remove ga.islands")
         if self.elite >= self.population:
             raise ValueError(f"elite ({self.elite}) must be smaller than population ({self.population})")
         if self.tournament > self.population:
