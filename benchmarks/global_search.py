@@ -55,6 +55,22 @@ PROBLEMS = {
     "tanks": (ROOT / "configs" / "cascaded-tanks.yaml", 1 / 0.25, True),
     "elbow": (ROOT / "configs" / "laas-elbow-scratch.yaml", 50.0, True),
 }
+#: the GA operators of a problem whose config does not search with the GA (the elbow's
+#: config runs CMA-ES); they were its config's before, chosen for it
+GA_OPERATORS = {"elbow": {"pc": 0.9, "pm": 0.5, "elite": 2, "tournament": 3}}
+#: the island run that ``--scaling elbow`` times (the elbow config's GA before it moved to CMA-ES)
+SCALING_GA = {
+    "elbow": {
+        "method": "ga",
+        "population": 40,
+        "pc": 0.9,
+        "pm": 0.5,
+        "elite": 2,
+        "tournament": 3,
+        "cutoff_quantile": 0.5,
+        "islands": {"count": 4, "migration_every": 10, "migrants": 2, "restart_after": 80, "archive": 3},
+    }
+}
 OPTIMISERS = ("islands", "single", "de", "pymoo-ga", "cma-ipop", "islands-cma", "single-cma")
 
 
@@ -203,7 +219,14 @@ def scaling(problem_name: str, generations: int) -> None:
     from pamid import api
 
     cfg, _, _ = PROBLEMS[problem_name]
-    over = {"ga": {"generations": generations, "max_time_s": None, "polish": {"enabled": False}}}
+    over = {
+        "ga": {
+            **SCALING_GA.get(problem_name, {}),
+            "generations": generations,
+            "max_time_s": None,
+            "polish": {"enabled": False},
+        }
+    }
     times = {}
     results = {}
     for workers in (1, 2):
@@ -240,7 +263,7 @@ def main() -> None:
             print(f"{pname}: skipped (../shared/data is absent)")
             continue
         problem = build_problem(cfg)
-        ga = yaml.safe_load(Path(cfg).read_text()).get("ga", {})
+        ga = {**GA_OPERATORS.get(pname, {}), **(yaml.safe_load(Path(cfg).read_text()).get("ga") or {})}
         from pamid.io.config import GAConfig
 
         gcfg = GAConfig(**{k: v for k, v in ga.items() if k in ("pc", "pm", "elite", "tournament")})

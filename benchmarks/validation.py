@@ -1,6 +1,7 @@
 """Validation on real measurements (../shared/data, not part of the repository).
 
     python benchmarks/validation.py [--out benchmarks/validation.json] [--plots docs/img]
+    python benchmarks/validation.py --params RUN/params.yaml   # score another elbow fit
 
 1. The LAAS elbow: pamid's pressure-regulated joint with configs/laas-elbow.params.yaml,
    simulated from the commands alone on every shared run (window: 2 s before the first
@@ -58,12 +59,12 @@ def linear_model_rmse(time: np.ndarray, dp_bar: np.ndarray, theta: np.ndarray) -
     return float(np.sqrt(np.mean((sim - theta) ** 2))), sim
 
 
-def elbow(plots: Path | None) -> list[dict]:
+def elbow(plots: Path | None, params: Path | None = None) -> list[dict]:
     from pamid import api
     from pamid.io.config import load_identify_config
 
     cfg = load_identify_config(ELBOW_CFG)
-    params = ROOT / "configs" / "laas-elbow.params.yaml"
+    params = params or ROOT / "configs" / "laas-elbow.params.yaml"
     fitted = {e.log.name: e for e in cfg.experiments}
     rows = []
     for path in sorted((DATA / "laas-elbow").glob("*.csv")):
@@ -186,17 +187,28 @@ def tanks(plots: Path | None) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "validation.json")
+    ap.add_argument("--out", type=Path, default=None, help="default benchmarks/validation.json (not with --params)")
+    ap.add_argument(
+        "--params",
+        type=Path,
+        default=None,
+        help="score this params.yaml of the elbow (e.g. a fit from scratch) instead of the committed one; "
+        "implies --only elbow, and writes no JSON unless --out is given",
+    )
     ap.add_argument("--plots", type=Path, default=None, help="folder for the figures (e.g. docs/img)")
     ap.add_argument("--only", choices=("elbow", "tanks"), default=None, help="validate one of the two (default: both)")
     args = ap.parse_args(argv)
+    if args.params is not None:
+        args.only = "elbow"
+    if args.out is None and args.params is None:
+        args.out = ROOT / "benchmarks" / "validation.json"
     if not DATA.is_dir():
         print(f"shared data not found at {DATA}: nothing to validate", file=sys.stderr)
         return 2
     # a part not rerun keeps its figures from the file
-    doc = json.loads(args.out.read_text()) if args.out.is_file() else {}
+    doc = json.loads(args.out.read_text()) if args.out is not None and args.out.is_file() else {}
     if args.only in (None, "elbow"):
-        rows = elbow(args.plots)
+        rows = elbow(args.plots, args.params)
         held = [r for r in rows if not r["used_for_fit"]]
         print("| run | fit? | window [s] | pamid RMSE [rad] | H(s) RMSE [rad] |")
         print("|---|---|---|---|---|")
@@ -222,8 +234,9 @@ def main(argv=None) -> int:
             f"({tk['cv_time_s']:.0f} s)"
         )
         doc["tanks"] = tk
-    args.out.write_text(json.dumps(doc, indent=1))
-    print(f"wrote {args.out}")
+    if args.out is not None:
+        args.out.write_text(json.dumps(doc, indent=1))
+        print(f"wrote {args.out}")
     return 0
 
 

@@ -316,13 +316,15 @@ def _ga_progress(total: int, quiet: bool, describe):
 
 def _progress_lines(total: int, describe, every_s: float = 5.0):
     """The progress of a GA run outside a terminal (a log file, a pipe, CI): whole lines on
-    stderr, never cut to a width: every tenth of the generations, and the polish at most
-    every ``every_s`` seconds."""
+    stderr, never cut to a width: every tenth of the generations (and at least every
+    ``6 every_s`` seconds, for a run that a time budget ends long before its generations),
+    and the polish at most every ``every_s`` seconds."""
     import time
 
     step = max(1, total // 10)
     t0 = time.perf_counter()
     last_polish = [-math.inf]
+    last_line = [t0]
 
     def progress(p) -> bool:
         now = time.perf_counter()
@@ -334,7 +336,8 @@ def _progress_lines(total: int, describe, every_s: float = 5.0):
                     highlight=False,
                     soft_wrap=True,
                 )
-        elif p.generation % step == 0 or p.generation == total:
+        elif p.generation % step == 0 or p.generation == total or now - last_line[0] >= 6 * every_s:
+            last_line[0] = now
             err.print(f"gen {p.generation}/{total}: {describe(p)} ({now - t0:.0f} s)", highlight=False, soft_wrap=True)
         return False
 

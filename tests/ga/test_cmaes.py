@@ -70,6 +70,28 @@ def test_each_generation_is_one_call_and_restarts_grow_the_population():
     assert all(a <= b for a, b in zip(r.history["best"], r.history["best"][1:], strict=False))
 
 
+def test_a_creeping_run_ends_by_restart_tol():
+    """With restart_after 10 and restart_tol 0.5 a run ends once ten generations gain less
+    than half of its best's magnitude; on the sphere each run then ends long before CMA-ES's
+    own criteria would end it."""
+    sizes = []
+
+    def f(x):
+        sizes.append(x.shape[0])
+        return sphere(x) - 1.0  # best near -1: "rose by at most 0.5" is a clear test
+
+    opt = GAOptions(population=2, generations=10**6)
+    CMASearch(f, 3, opt, CMAOptions(popsize=6, restarts=2, restart_after=10, restart_tol=0.5), seed=1).run()
+    runs = [sum(1 for s in sizes if s == n) for n in (6, 12, 24)]
+    # the first ten generations gain more (from a random start), the eleventh less: it ends there
+    assert runs == [11, 11, 11], runs
+    sizes.clear()
+    CMASearch(f, 3, opt, CMAOptions(popsize=6, restarts=2), seed=1).run()
+    assert min(sum(1 for s in sizes if s == n) for n in (6, 12, 24)) > 40
+    with pytest.raises(OptimizerError, match="restart_tol"):
+        CMAOptions(restart_tol=1.0)
+
+
 def _same_history(a, b) -> bool:
     return all(a[k] == b[k] for k in a if k != "elapsed_s")
 
@@ -131,12 +153,18 @@ def test_bad_options_are_refused():
         )
 
 
-@pytest.mark.parametrize("after_restart", [False, True])
-def test_a_resumed_run_is_bit_identical(tmp_path, after_restart):
+@pytest.mark.parametrize(
+    "after_restart, cma",
+    [
+        (False, CMAOptions(popsize=6, restarts=5)),
+        (True, CMAOptions(popsize=6, restarts=5)),
+        (True, CMAOptions(popsize=6, restarts=5, restart_after=10, restart_tol=0.01)),
+    ],
+)
+def test_a_resumed_run_is_bit_identical(tmp_path, after_restart, cma):
     """Stopped (early, or a few generations into the second run), checkpointed and resumed:
     the result of one uninterrupted run, bit for bit."""
     opt = GAOptions(population=2, generations=1500)
-    cma = CMAOptions(popsize=6, restarts=5)
     whole = CMASearch(sphere, 3, opt, cma, seed=5).run()
     sizes = np.diff([0, *whole.history["evaluations"]])
     first_restart = int(np.argmax(sizes > 6))  # generations of the first run

@@ -53,12 +53,20 @@ class CMAOptions:
         Restarts after the first run (each from a fresh random mean).
     incpopsize : float
         Factor on the population at each restart (IPOP; 1: the same population).
+    restart_after : int or None
+        With a value: a run also ends when its best rose by at most ``restart_tol`` times
+        itself over its last ``restart_after`` generations (one creeping towards a poor
+        optimum); None: only CMA-ES's own criteria end a run.
+    restart_tol : float
+        That fraction (0 <= restart_tol < 1).
     """
 
     sigma0: float = 0.3
     popsize: int | None = None
     restarts: int = 9
     incpopsize: float = 2.0
+    restart_after: int | None = None
+    restart_tol: float = 0.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.sigma0, (int, float)) and 0 < float(self.sigma0) <= 1):
@@ -67,6 +75,13 @@ class CMAOptions:
             raise OptimizerError(f"popsize must be an integer >= 2, got {self.popsize!r}", where="ga.cma.popsize")
         if not isinstance(self.restarts, int) or self.restarts < 0:
             raise OptimizerError(f"restarts must be an integer >= 0, got {self.restarts!r}", where="ga.cma.restarts")
+        if self.restart_after is not None and (not isinstance(self.restart_after, int) or self.restart_after < 1):
+            raise OptimizerError(
+                f"restart_after must be an integer >= 1 or None, got {self.restart_after!r}",
+                where="ga.cma.restart_after",
+            )
+        if not (isinstance(self.restart_tol, (int, float)) and 0 <= float(self.restart_tol) < 1):
+            raise OptimizerError(f"restart_tol must be in [0, 1), got {self.restart_tol!r}", where="ga.cma.restart_tol")
         if not (isinstance(self.incpopsize, (int, float)) and 1 <= float(self.incpopsize) <= 10):
             raise OptimizerError(f"incpopsize must be in [1, 10], got {self.incpopsize!r}", where="ga.cma.incpopsize")
 
@@ -207,6 +222,17 @@ class CMASearch:
         g[:, self.free] = np.clip(np.asarray(zs, dtype=float), 0.0, 1.0)
         return g
 
+    def _stagnant(self, trail: list[float]) -> bool:
+        """Whether the current run's best rose by at most ``restart_tol`` of itself over its
+        last ``restart_after`` generations (then it ends and the next one starts)."""
+        k = self.cma.restart_after
+        if k is None or len(trail) <= k:
+            return False
+        now, then = trail[-1], trail[-1 - k]
+        if not math.isfinite(now):
+            return False
+        return now - then <= self.cma.restart_tol * abs(now) if math.isfinite(then) else False
+
     @staticmethod
     def _losses(f: np.ndarray) -> list[float]:
         return [float(-v) if math.isfinite(v) else WORST_LOSS for v in f]
@@ -255,7 +281,8 @@ class CMASearch:
         while message is None:
             es = self._strategy(rng, restart)
             with np.errstate(all="ignore"):
-                while not es.stop():
+                trail: list[float] = []  # this run's best after each of its generations
+                while not es.stop() and not self._stagnant(trail):
                     zs = es.ask()
                     if replay:
                         f = np.asarray(replay.pop(0), dtype=float)
@@ -266,6 +293,7 @@ class CMASearch:
                                 where="ga.resume",
                             )
                         es.tell(zs, self._losses(f))
+                        trail.append(max(trail[-1] if trail else -math.inf, float(np.max(f))))
                         continue
                     message = self._stop_reason(state, elapsed0 + time.perf_counter() - t0)
                     if message is not None:
@@ -278,6 +306,7 @@ class CMASearch:
                         )
                     f = np.where(np.isfinite(out), out, -np.inf)
                     es.tell(zs, self._losses(f))
+                    trail.append(max(trail[-1] if trail else -math.inf, float(np.max(f))))
                     self._record(state, genomes, f, restart, elapsed0 + time.perf_counter() - t0)
                     if callback is not None and callback(state):
                         message = f"callback: the callback requested a stop at generation {state.generation}"

@@ -375,6 +375,12 @@ class CMAConfig(Strict):
     )
     restarts: Int = Field(9, ge=0, le=100, description="restarts from fresh random means")
     incpopsize: float = Field(2.0, ge=1, le=10, description="population factor at each restart (IPOP)")
+    restart_after: Int | None = Field(
+        None,
+        ge=1,
+        description="also end a run whose best rose by at most restart_tol of itself over this many generations",
+    )
+    restart_tol: float = Field(0.0, ge=0, lt=1, description="the fraction of restart_after")
 
     def options(self):
         """These settings as :class:`~pamid.ga.cmaes.CMAOptions`."""
@@ -385,6 +391,8 @@ class CMAConfig(Strict):
             popsize=self.popsize,
             restarts=int(self.restarts),
             incpopsize=float(self.incpopsize),
+            restart_after=self.restart_after,
+            restart_tol=float(self.restart_tol),
         )
 
 
