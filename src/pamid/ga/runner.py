@@ -36,6 +36,9 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
+#: the progress display describes a new best (its errors) at most this often (s)
+DESCRIBE_EVERY_S = 0.5
+
 
 @dataclass
 class Progress:
@@ -371,6 +374,7 @@ def run_search(
     """
 
     cache: dict[bytes, dict[str, float]] = {}
+    described = [-math.inf]
     t_start = time.perf_counter()
 
     def callback(state) -> bool:
@@ -383,15 +387,21 @@ def run_search(
         if progress is None:
             return False
         rmse: dict[str, float] = {}
+        elapsed = time.perf_counter() - t_start
         if describe is not None:
+            # a new best is described at most every DESCRIBE_EVERY_S (each description
+            # simulates it once more; CMA-ES finds a new best almost every generation)
             key = state.best_x.tobytes()
-            if key not in cache:
+            if key not in cache and (not cache or elapsed - described[0] >= DESCRIBE_EVERY_S):
                 cache.clear()
                 cache[key] = describe(state.best_x)
-            rmse = cache[key]
-        elapsed = time.perf_counter() - t_start
+                described[0] = elapsed
+            rmse = cache.get(key) or next(iter(cache.values()))
         gen = state.generation
         eta = elapsed / gen * (options.generations - gen) if gen > 0 else None
+        if options.max_time_s is not None:  # a time budget ends the search first
+            left = max(0.0, options.max_time_s - elapsed)
+            eta = left if eta is None else min(eta, left)
         return bool(
             progress(
                 Progress(
