@@ -129,7 +129,7 @@ def test_a_cluster_gives_the_result_of_this_process(cluster, config):
     yaml_cfg["ga"].pop("islands")
     config.write_text(yaml.safe_dump(yaml_cfg))
     _same(api.identify(config), api.identify(config, overrides={"compute": {"scheduler": cluster["address"]}}))
-    # CMA-ES: each generation split over the workers, the polish on them
+    # CMA-ES: each generation split over the workers (the polish from its best runs here)
     yaml_cfg["ga"].update(method="cma-es", generations=5)
     config.write_text(yaml.safe_dump(yaml_cfg))
     _same(api.identify(config), api.identify(config, overrides={"compute": {"scheduler": cluster["address"]}}))

@@ -143,6 +143,12 @@ def test_bad_options_are_refused():
         CMAOptions(sigma0=0)
     with pytest.raises(OptimizerError, match="incpopsize"):
         CMAOptions(incpopsize=0.5)
+    with pytest.raises(OptimizerError, match="restart_after"):
+        CMAOptions(restart_tol=0.1)
+    with pytest.raises(OptimizerError, match="unit cube"):
+        CMASearch(sphere, 3, GAOptions(population=2), CMAOptions(), 1, initial=np.array([[0.5, 2.0, 0.5]]))
+    with pytest.raises(OptimizerError, match="shape"):
+        CMASearch(sphere, 3, GAOptions(population=2), CMAOptions(), 1, initial=np.array([[0.5, 0.5]]))
     with pytest.raises(OptimizerError, match="2 free genes"):
         CMASearch(sphere, 2, GAOptions(population=2), CMAOptions(), 1, fixed={0: 0.5})
     with pytest.raises(OptimizerError, match="islands"):
@@ -182,15 +188,65 @@ def test_a_resumed_run_is_bit_identical(tmp_path, after_restart, cma):
         run_cma_with_checkpoints(CMASearch(sphere, 3, opt, cma, seed=5), lambda s: False, 1, "other", None, ck)
 
 
+def _rewrite_npz(ck, change):
+    """Apply ``change(arrays)`` to a checkpoint's npz and make its json name the new file."""
+    import hashlib
+    import io
+
+    meta = json.loads((ck / "checkpoint.json").read_text())
+    with np.load(ck / meta["npz"]) as z:
+        arrays = {k: z[k] for k in z.files}
+    change(arrays)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    blob = buf.getvalue()
+    (ck / meta["npz"]).write_bytes(blob)
+    meta["npz_sha256"] = hashlib.sha256(blob).hexdigest()
+    (ck / "checkpoint.json").write_text(json.dumps(meta))
+
+
 def test_a_damaged_checkpoint_is_refused(tmp_path):
     opt = GAOptions(population=2, generations=10)
     ck = tmp_path / "ck"
-    run_cma_with_checkpoints(CMASearch(sphere, 3, opt, CMAOptions(), seed=5), lambda s: False, 5, "fp", ck, None)
+
+    def resume():
+        run_cma_with_checkpoints(CMASearch(sphere, 3, opt, CMAOptions(), seed=5), lambda s: False, 5, "fp", None, ck)
+
+    def write():
+        run_cma_with_checkpoints(CMASearch(sphere, 3, opt, CMAOptions(), seed=5), lambda s: False, 5, "fp", ck, None)
+
+    write()
     meta = json.loads((ck / "checkpoint.json").read_text())
     meta["generation"] = 11
     (ck / "checkpoint.json").write_text(json.dumps(meta))
     with pytest.raises(CheckpointError, match="told"):
-        run_cma_with_checkpoints(CMASearch(sphere, 3, opt, CMAOptions(), seed=5), lambda s: False, 5, "fp", None, ck)
+        resume()
+    write()
+    _rewrite_npz(ck, lambda a: a.update(history_best=a["history_best"][:3]))
+    with pytest.raises(CheckpointError, match="history_best"):
+        resume()
+    # other fitness values in the first generation: the strategy asks for other candidates
+    write()
+    _rewrite_npz(ck, lambda a: a["told"].__setitem__(slice(0, 5), a["told"][0:5][::-1] - 1.0))
+    with pytest.raises(CheckpointError, match="does not replay"):
+        resume()
+
+
+def test_a_cma_signals_file_in_the_working_directory_changes_nothing(tmp_path, monkeypatch):
+    """The cma package reads ``cma_signals.in`` from the working directory unless told not to."""
+    opt = GAOptions(population=2, generations=60)
+    a = CMASearch(rastrigin, 4, opt, CMAOptions(), seed=2).run()
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "cma_signals.in").write_text("{'maxiter': 5}\n")
+    b = CMASearch(rastrigin, 4, opt, CMAOptions(), seed=2).run()
+    assert np.array_equal(a.x, b.x) and a.generations == b.generations == 60
+
+
+def test_the_population_growth_stops_at_its_limit():
+    from pamid.ga.cmaes import MAX_POPSIZE
+
+    s = CMASearch(sphere, 3, GAOptions(population=2), CMAOptions(restarts=100, incpopsize=10), seed=1)
+    assert s.popsize(0) == 7 and s.popsize(1) == 70 and s.popsize(100) == MAX_POPSIZE
 
 
 @pytest.fixture()

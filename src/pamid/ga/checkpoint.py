@@ -250,6 +250,9 @@ GA_RESUMABLE = frozenset(
 )
 
 
+#: the ``ga`` settings that ``method: cma-es`` does not use
+CMA_UNUSED = ("population", "pc", "pm", "elite", "tournament", "cutoff_quantile", "islands")
+
 #: simulator settings that act only after the search (the step check of the result)
 SIMULATOR_RESUMABLE = frozenset({"step_check", "tolerance"})
 #: simulator settings of the estimated initial state, hashed only when it is estimated
@@ -266,6 +269,9 @@ def _settings_data(cfg) -> dict:
     if isinstance(ga, dict) and ga.get("method", "ga") == "ga":  # the default: fingerprints as before it existed
         ga.pop("method", None)
         ga.pop("cma", None)
+    elif isinstance(ga, dict):  # CMA-ES does not use the GA's operators: they do not block a resume
+        for k in CMA_UNUSED:
+            ga.pop(k, None)
     isl = data.get("ga", {}).get("islands")
     if isinstance(isl, dict) and not isl.get("restart_tol"):  # the default: fingerprints as before it existed
         isl.pop("restart_tol", None)
@@ -584,6 +590,7 @@ _CMA_SCALARS = {
     "stall": int,
     "elapsed_s": float,
     "restart": int,
+    "digest": str,
 }
 
 
@@ -635,8 +642,24 @@ def load_cma_checkpoint(
         if name not in arrays or arrays[name].dtype.kind not in "fiu":
             raise _damaged(f"the npz has no numeric array {name!r}", src)
     told, sizes = arrays["told"].astype(float), arrays["told_sizes"].astype(np.int64)
-    if sizes.ndim != 1 or np.any(sizes < 1) or int(sizes.sum()) != told.size or sizes.size != meta["generation"]:
-        raise _damaged("'told' and 'told_sizes' do not agree with each other or with the generation", src)
+    gen = int(meta["generation"])
+    if (
+        told.ndim != 1
+        or sizes.ndim != 1
+        or np.any(sizes < 1)
+        or int(sizes.sum()) != told.size
+        or sizes.size != gen
+        or int(meta["evaluations"]) != told.size
+    ):
+        raise _damaged("'told' and 'told_sizes' do not agree with each other, the generation or the evaluations", src)
+    if np.any(np.isnan(told)) or np.any(told == np.inf):
+        raise _damaged("'told' holds NaN or +inf (a fitness is finite or -inf)", src)
+    for k in HISTORY_KEYS:
+        h = arrays[f"history_{k}"]
+        if h.shape != (gen,):
+            raise _damaged(f"'history_{k}' has shape {h.shape}, not ({gen},)", src)
+        if k in ("generation", "evaluations") and not np.all(np.isfinite(h)):
+            raise _damaged(f"'history_{k}' holds non-finite values", src)
     bx = arrays["best_x"].astype(float)
     if bx.ndim != 1 or not (np.isfinite(bx).all() and (bx >= 0).all() and (bx <= 1).all()):
         raise _damaged("'best_x' is not a genome in [0, 1]", src)
@@ -653,5 +676,6 @@ def load_cma_checkpoint(
         elapsed_s=float(meta["elapsed_s"]),
         restart=int(meta["restart"]),
         history=history,
+        digest=str(meta["digest"]),
     )
     return state, meta

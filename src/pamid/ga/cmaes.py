@@ -21,21 +21,25 @@ again, without simulating, which rebuilds the strategy and the generator bit for
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from pamid.errors import OptimizerError
+from pamid.errors import CheckpointError, OptimizerError
 from pamid.ga.engine import HISTORY_KEYS, GAOptions, GAResult, GAState, _check_fixed
 
 __all__ = ["CMAOptions", "CMAState", "CMASearch"]
 
 #: the loss CMA-ES is told for a candidate without a finite fitness
 WORST_LOSS = 1e300
+#: the largest population a restart grows to (IPOP's growth stops there)
+MAX_POPSIZE = 100_000
 
 
 @dataclass(frozen=True)
@@ -69,11 +73,15 @@ class CMAOptions:
     restart_tol: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.sigma0, (int, float)) and 0 < float(self.sigma0) <= 1):
+        if isinstance(self.sigma0, bool) or not (isinstance(self.sigma0, (int, float)) and 0 < float(self.sigma0) <= 1):
             raise OptimizerError(f"sigma0 must be in (0, 1], got {self.sigma0!r}", where="ga.cma.sigma0")
-        if self.popsize is not None and (not isinstance(self.popsize, int) or self.popsize < 2):
-            raise OptimizerError(f"popsize must be an integer >= 2, got {self.popsize!r}", where="ga.cma.popsize")
-        if not isinstance(self.restarts, int) or self.restarts < 0:
+        if self.popsize is not None and (
+            isinstance(self.popsize, bool) or not isinstance(self.popsize, int) or not 2 <= self.popsize <= MAX_POPSIZE
+        ):
+            raise OptimizerError(
+                f"popsize must be an integer in [2, {MAX_POPSIZE}], got {self.popsize!r}", where="ga.cma.popsize"
+            )
+        if isinstance(self.restarts, bool) or not isinstance(self.restarts, int) or self.restarts < 0:
             raise OptimizerError(f"restarts must be an integer >= 0, got {self.restarts!r}", where="ga.cma.restarts")
         if self.restart_after is not None and (not isinstance(self.restart_after, int) or self.restart_after < 1):
             raise OptimizerError(
@@ -82,6 +90,10 @@ class CMAOptions:
             )
         if not (isinstance(self.restart_tol, (int, float)) and 0 <= float(self.restart_tol) < 1):
             raise OptimizerError(f"restart_tol must be in [0, 1), got {self.restart_tol!r}", where="ga.cma.restart_tol")
+        if self.restart_tol > 0 and self.restart_after is None:
+            raise OptimizerError(
+                "restart_tol needs restart_after (the generations it is measured over)", where="ga.cma.restart_tol"
+            )
         if not (isinstance(self.incpopsize, (int, float)) and 1 <= float(self.incpopsize) <= 10):
             raise OptimizerError(f"incpopsize must be in [1, 10], got {self.incpopsize!r}", where="ga.cma.incpopsize")
 
@@ -108,10 +120,13 @@ class CMAState:
     elapsed_s : float
         Clock time of all generations so far (s).
     restart : int
-        The run the next generation belongs to (0: the first).
+        The run of the last generation (0: the first).
     history : dict of str to list
         One entry per generation under :data:`~pamid.ga.engine.HISTORY_KEYS` (``mean`` and
         ``std`` over the generation's finite fitness values).
+    digest : str
+        SHA-256 of the last generation's candidates: a resumed run checks that its replay
+        asked for the same ones (another ``cma`` or numpy may not).
     """
 
     generation: int
@@ -123,6 +138,7 @@ class CMAState:
     elapsed_s: float
     restart: int = 0
     history: dict[str, list] = field(default_factory=lambda: {k: [] for k in HISTORY_KEYS})
+    digest: str = ""
 
 
 class _Normal:
@@ -179,7 +195,7 @@ class CMASearch:
         self.seed = int(seed)
         self._fixed_idx, self._fixed_val = _check_fixed(fixed, self.dim)
         self.free = np.setdiff1d(np.arange(self.dim), self._fixed_idx)
-        self.initial = None if initial is None else np.clip(np.atleast_2d(np.asarray(initial, float)), 0.0, 1.0)
+        self.initial = None if initial is None else self._check_initial(initial)
         #: the state at the end of the last :meth:`run` (to checkpoint)
         self.last: CMAState | None = None
         if self.free.size < 2:
@@ -189,12 +205,28 @@ class CMASearch:
                 hint="use method: ga for a problem with fewer free parameters",
             )
 
+    def _check_initial(self, initial: np.ndarray) -> np.ndarray:
+        seeds = np.atleast_2d(np.array(initial, dtype=float))
+        if seeds.ndim != 2 or seeds.shape[1] != self.dim or seeds.shape[0] == 0:
+            raise OptimizerError(
+                f"initial must have shape (k, {self.dim}), got {np.shape(initial)}", where="ga.initial"
+            )
+        if not (np.isfinite(seeds).all() and (seeds >= 0).all() and (seeds <= 1).all()):
+            raise OptimizerError(
+                "initial genomes must lie in the unit cube [0, 1]",
+                where="ga.initial",
+                hint="seeds are unit-cube genomes; map physical values to [0, 1] first",
+            )
+        return seeds
+
     # ------------------------------------------------------------------ the strategy
     def popsize(self, restart: int) -> int:
-        """Candidates per generation of run ``restart`` (0: the first)."""
+        """Candidates per generation of run ``restart`` (0: the first), at most
+        :data:`MAX_POPSIZE`."""
         n = self.free.size
         base = self.cma.popsize or 4 + int(3 * math.log(n))
-        return max(2, int(round(base * float(self.cma.incpopsize) ** restart)))
+        grown = base * float(self.cma.incpopsize) ** min(restart, 200)
+        return int(min(MAX_POPSIZE, max(2, round(grown))))
 
     def _strategy(self, rng: np.random.Generator, restart: int):
         import cma
@@ -213,6 +245,7 @@ class CMASearch:
             "verb_disp": 0,
             "tolfun": 1e-11,
             "tolx": 1e-11,
+            "signals_filename": "",  # never read cma_signals.in from the working directory (None means the default)
         }
         return cma.CMAEvolutionStrategy(x0.tolist(), float(self.cma.sigma0), opts)
 
@@ -272,7 +305,8 @@ class CMASearch:
                 elapsed_s=0.0,
             )
             state.best_x[self._fixed_idx] = self._fixed_val
-        replay = list(state.told)
+        replay = deque(state.told)
+        check = state.digest if replay else ""
         restart = 0
         message: str | None = None
         success = True
@@ -285,13 +319,11 @@ class CMASearch:
                 while not es.stop() and not self._stagnant(trail):
                     zs = es.ask()
                     if replay:
-                        f = np.asarray(replay.pop(0), dtype=float)
+                        f = np.asarray(replay.popleft(), dtype=float)
                         if f.shape != (len(zs),):
-                            raise OptimizerError(
-                                f"the checkpoint's generation has {f.size} fitness values, the strategy "
-                                f"asked for {len(zs)}",
-                                where="ga.resume",
-                            )
+                            raise _diverged(f"a generation of {f.size} candidates where the strategy asks {len(zs)}")
+                        if not replay and check and _digest(zs) != check:
+                            raise _diverged("its last generation's candidates differ from the strategy's")
                         es.tell(zs, self._losses(f))
                         trail.append(max(trail[-1] if trail else -math.inf, float(np.max(f))))
                         continue
@@ -305,7 +337,9 @@ class CMASearch:
                             f"evaluate must return {len(zs)} values, got shape {out.shape}", where="ga.evaluate"
                         )
                     f = np.where(np.isfinite(out), out, -np.inf)
+                    digest = _digest(zs)
                     es.tell(zs, self._losses(f))
+                    state.digest = digest
                     trail.append(max(trail[-1] if trail else -math.inf, float(np.max(f))))
                     self._record(state, genomes, f, restart, elapsed0 + time.perf_counter() - t0)
                     if callback is not None and callback(state):
@@ -316,14 +350,10 @@ class CMASearch:
                 restart += 1
                 if restart > self.cma.restarts:
                     if replay:
-                        raise OptimizerError(
-                            "the checkpoint holds more generations than the strategy's runs take",
-                            where="ga.resume",
-                        )
+                        raise _diverged("it holds more generations than the strategy's runs take")
                     message = (
                         f"restarts: the {self.cma.restarts} restarts are used up (at generation {state.generation})"
                     )
-                state.restart = restart
         if not math.isfinite(state.best_fitness):
             success = False
             message = f"{message}; no individual had a finite fitness"
@@ -371,3 +401,16 @@ class CMASearch:
         h["std"].append(float(np.std(fin)) if fin.size else math.nan)
         h["evaluations"].append(int(state.evaluations))
         h["elapsed_s"].append(float(elapsed))
+
+
+def _digest(zs) -> str:
+    """SHA-256 (hex) of one generation's candidates."""
+    return hashlib.sha256(np.ascontiguousarray(np.asarray(zs, dtype=float)).tobytes()).hexdigest()
+
+
+def _diverged(what: str) -> CheckpointError:
+    return CheckpointError(
+        f"the CMA-ES checkpoint does not replay: {what}",
+        where="ga.resume",
+        hint="it was written by another version of pamid, cma or numpy, or is damaged; start afresh with --force",
+    )

@@ -240,8 +240,10 @@ def run_cma_with_checkpoints(
     last: dict[str, Any] = {"state": None}
 
     def cb(state) -> bool:
-        # a snapshot: the live state goes on changing during the next generation
-        last["state"] = state.generation, _cma_snapshot(state)
+        # a snapshot for the checkpoint of an interrupt: the live state goes on changing
+        # during the next generation (none without a checkpoint folder: nothing to write)
+        if checkpoint_dir is not None:
+            last["state"] = state.generation, _cma_snapshot(state)
         if checkpoint_dir is not None and every and state.generation % every == 0:
             save_cma_checkpoint(checkpoint_dir, state, fp, extra=extra)
         return callback(state)

@@ -380,7 +380,15 @@ class CMAConfig(Strict):
         ge=1,
         description="also end a run whose best rose by at most restart_tol of itself over this many generations",
     )
-    restart_tol: float = Field(0.0, ge=0, lt=1, description="the fraction of restart_after")
+    restart_tol: float = Field(
+        0.0, ge=0, lt=1, description="the fraction of its best that a run must gain over restart_after generations"
+    )
+
+    @model_validator(mode="after")
+    def _tol_needs_after(self) -> CMAConfig:
+        if self.restart_tol > 0 and self.restart_after is None:
+            raise ValueError("ga.cma.restart_tol needs ga.cma.restart_after (the generations it is measured over)")
+        return self
 
     def options(self):
         """These settings as :class:`~pamid.ga.cmaes.CMAOptions`."""
