@@ -215,14 +215,7 @@ def load_checkpoint(
     src = Path(folder)
     meta, blob = _read_meta(src, "ga")
     _check_meta(meta, src / _JSON)
-    if fingerprint is not None and meta.get("fingerprint") != fingerprint:
-        raise CheckpointError(
-            f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
-            where=str(src),
-            hint="the config file, its input files and the command-line overrides (--population, "
-            "--seed, ...) make a run's identity; resume with those that started the run, "
-            "or start afresh with --force",
-        )
+    _check_identity(meta, fingerprint, settings, src)
     z = _arrays(blob, src, meta["npz"])
     hist = {k: z[f"history_{k}"].astype(float).tolist() for k in HISTORY_KEYS}
     for k in ("generation", "evaluations"):
@@ -458,6 +451,26 @@ def _read_meta(src: Path, kind: str) -> tuple[dict, bytes]:
     return meta, blob
 
 
+def _check_identity(meta: dict, fingerprint: str | None, settings: Mapping[str, Any] | None, src: Path) -> None:
+    """Refuse a checkpoint of another run (its fingerprint differs), naming what differs."""
+    if fingerprint is not None and meta.get("fingerprint") != fingerprint:
+        raise CheckpointError(
+            f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
+            where=str(src),
+            hint="the config file, its input files and the command-line overrides (--population, "
+            "--seed, ...) make a run's identity; resume with those that started the run, "
+            "or start afresh with --force",
+        )
+
+
+def _check_scalars(meta: dict, kinds: Mapping[str, type], jpath: Path) -> None:
+    """Each scalar of ``kinds`` in checkpoint.json has its type (an int passes for a float)."""
+    for key, kind in kinds.items():
+        v = meta.get(key)
+        if not (isinstance(v, kind) or kind is float and isinstance(v, int)) or isinstance(v, bool):
+            raise _damaged(f"{key!r} is {shown(v)}", jpath)
+
+
 def checkpoint_kind(folder: str | os.PathLike) -> str | None:
     """``"islands"`` for an island run's checkpoint, ``"ga"`` for one population's, None
     when there is no readable checkpoint.json."""
@@ -478,18 +491,8 @@ def load_island_checkpoint(
     src = Path(folder)
     meta, blob = _read_meta(src, "islands")
     jpath = src / _JSON
-    if fingerprint is not None and meta.get("fingerprint") != fingerprint:
-        raise CheckpointError(
-            f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
-            where=str(src),
-            hint="the config file, its input files and the command-line overrides (--population, "
-            "--seed, ...) make a run's identity; resume with those that started the run, "
-            "or start afresh with --force",
-        )
-    for key, kind in _ISLAND_SCALARS.items():
-        v = meta.get(key)
-        if not (isinstance(v, kind) or kind is float and isinstance(v, int)) or isinstance(v, bool):
-            raise _damaged(f"{key!r} is {shown(v)}", jpath)
+    _check_identity(meta, fingerprint, settings, src)
+    _check_scalars(meta, _ISLAND_SCALARS, jpath)
     isl, rngs, started = meta.get("islands"), meta.get("rngs"), meta.get("started")
     if not (
         isinstance(isl, list)
@@ -621,18 +624,8 @@ def load_cma_checkpoint(
     src = Path(folder)
     meta, blob = _read_meta(src, "cma-es")
     jpath = src / _JSON
-    if fingerprint is not None and meta.get("fingerprint") != fingerprint:
-        raise CheckpointError(
-            f"the checkpoint belongs to a different run: {_differences(meta, settings)}",
-            where=str(src),
-            hint="the config file, its input files and the command-line overrides (--population, "
-            "--seed, ...) make a run's identity; resume with those that started the run, "
-            "or start afresh with --force",
-        )
-    for key, kind in _CMA_SCALARS.items():
-        v = meta.get(key)
-        if not (isinstance(v, kind) or kind is float and isinstance(v, int)) or isinstance(v, bool):
-            raise _damaged(f"{key!r} is {shown(v)}", jpath)
+    _check_identity(meta, fingerprint, settings, src)
+    _check_scalars(meta, _CMA_SCALARS, jpath)
     try:
         with np.load(io.BytesIO(blob), allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}

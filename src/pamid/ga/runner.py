@@ -96,9 +96,8 @@ def run_with_checkpoints(
     is kept in the checkpoint, so that resuming with other settings names the ones that differ.
     A checkpoint beyond ``ga.generations`` is refused with a message that says so.
     """
-    from pamid.errors import CheckpointError, Interrupted
+    from pamid.errors import CheckpointError
     from pamid.ga.checkpoint import load_checkpoint, save_checkpoint
-    from pamid.interrupts import signal_name, signal_number
 
     extra = {"settings": dict(settings)} if settings else None
 
@@ -144,15 +143,9 @@ def run_with_checkpoints(
         return ga.run(cb, state=start)
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (pamid.interrupts.Stopped)
         state = last["state"]
-        signum = signal_number(exc)
         if checkpoint_dir is not None and state is not None:
             save_checkpoint(checkpoint_dir, state, last["rng"], fp, extra=extra)
-            raise Interrupted(
-                f"{signal_name(signum)}: stopped after generation {state.generation}; checkpoint saved",
-                where=str(checkpoint_dir.parent),
-                hint=f"continue with --resume {checkpoint_dir.parent}",
-                signum=signum,
-            ) from None
+            raise _interrupted(exc, state.generation, checkpoint_dir) from None
         raise
 
 
@@ -170,9 +163,8 @@ def run_islands_with_checkpoints(
     step that reaches a multiple), on Ctrl-C, SIGTERM or SIGHUP (then
     :class:`~pamid.errors.Interrupted`), and resumption from ``resume``, as
     :func:`run_with_checkpoints` does for one population."""
-    from pamid.errors import CheckpointError, Interrupted
+    from pamid.errors import CheckpointError
     from pamid.ga.checkpoint import load_island_checkpoint, save_island_checkpoint
-    from pamid.interrupts import signal_name, signal_number
 
     extra = {"settings": dict(settings)} if settings else None
     last: dict[str, Any] = {"state": None, "saved": -1}
@@ -187,13 +179,7 @@ def run_islands_with_checkpoints(
     start = None
     if resume is not None:
         start, _ = load_island_checkpoint(resume, fp, settings=settings)
-        if start.generation > search.options.generations:
-            raise CheckpointError(
-                f"the checkpoint is at generation {start.generation}, beyond the run's maximum of "
-                f"{search.options.generations} generations (ga.generations or --generations)",
-                where=str(resume.parent),
-                hint=f"to continue it, give --generations above {start.generation}",
-            )
+        _check_within(start.generation, search.options.generations, resume)
         n, d, k = search.options.population, search.dim, search.islands.count
         shapes = {s.population.shape for s in start.islands}
         if len(start.islands) != k or shapes != {(n, d)}:
@@ -208,15 +194,9 @@ def run_islands_with_checkpoints(
         return search.run(cb, state=start, per_generation=per_generation)
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (pamid.interrupts.Stopped)
         state = last["state"]
-        signum = signal_number(exc)
         if checkpoint_dir is not None and state is not None:
             save_island_checkpoint(checkpoint_dir, state, fp, extra=extra)
-            raise Interrupted(
-                f"{signal_name(signum)}: stopped after generation {state.generation}; checkpoint saved",
-                where=str(checkpoint_dir.parent),
-                hint=f"continue with --resume {checkpoint_dir.parent}",
-                signum=signum,
-            ) from None
+            raise _interrupted(exc, state.generation, checkpoint_dir) from None
         raise
 
 
@@ -232,9 +212,8 @@ def run_cma_with_checkpoints(
     """:meth:`CMASearch.run` with checkpoints every ``every`` generations, on Ctrl-C, SIGTERM
     or SIGHUP (then :class:`~pamid.errors.Interrupted`), and resumption from ``resume``, as
     :func:`run_with_checkpoints` does for the GA."""
-    from pamid.errors import CheckpointError, Interrupted
+    from pamid.errors import CheckpointError
     from pamid.ga.checkpoint import load_cma_checkpoint, save_cma_checkpoint
-    from pamid.interrupts import signal_name, signal_number
 
     extra = {"settings": dict(settings)} if settings else None
     last: dict[str, Any] = {"state": None}
@@ -251,13 +230,7 @@ def run_cma_with_checkpoints(
     start = None
     if resume is not None:
         start, _ = load_cma_checkpoint(resume, fp, settings=settings)
-        if start.generation > search.options.generations:
-            raise CheckpointError(
-                f"the checkpoint is at generation {start.generation}, beyond the run's maximum of "
-                f"{search.options.generations} generations (ga.generations or --generations)",
-                where=str(resume.parent),
-                hint=f"to continue it, give --generations above {start.generation}",
-            )
+        _check_within(start.generation, search.options.generations, resume)
         if start.best_x.shape != (search.dim,):
             raise CheckpointError(
                 f"damaged checkpoint: its best genome has {start.best_x.size} genes, the run has {search.dim}",
@@ -268,17 +241,39 @@ def run_cma_with_checkpoints(
     try:
         return search.run(cb, state=start)
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (pamid.interrupts.Stopped)
-        signum = signal_number(exc)
         if checkpoint_dir is not None and last["state"] is not None:
             gen, state = last["state"]
             save_cma_checkpoint(checkpoint_dir, state, fp, extra=extra)
-            raise Interrupted(
-                f"{signal_name(signum)}: stopped after generation {gen}; checkpoint saved",
-                where=str(checkpoint_dir.parent),
-                hint=f"continue with --resume {checkpoint_dir.parent}",
-                signum=signum,
-            ) from None
+            raise _interrupted(exc, gen, checkpoint_dir) from None
         raise
+
+
+def _interrupted(exc: BaseException, generation: int, checkpoint_dir: Path):
+    """The :class:`~pamid.errors.Interrupted` of a run stopped by a signal after ``generation``,
+    its checkpoint saved in ``checkpoint_dir``."""
+    from pamid.errors import Interrupted
+    from pamid.interrupts import signal_name, signal_number
+
+    signum = signal_number(exc)
+    return Interrupted(
+        f"{signal_name(signum)}: stopped after generation {generation}; checkpoint saved",
+        where=str(checkpoint_dir.parent),
+        hint=f"continue with --resume {checkpoint_dir.parent}",
+        signum=signum,
+    )
+
+
+def _check_within(generation: int, limit: int, resume: Path) -> None:
+    """Refuse to resume a checkpoint beyond the run's generation limit."""
+    from pamid.errors import CheckpointError
+
+    if generation > limit:
+        raise CheckpointError(
+            f"the checkpoint is at generation {generation}, beyond the run's maximum of "
+            f"{limit} generations (ga.generations or --generations)",
+            where=str(resume.parent),
+            hint=f"to continue it, give --generations above {generation}",
+        )
 
 
 def _cma_snapshot(state):
