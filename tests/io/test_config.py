@@ -158,3 +158,15 @@ def test_synth_config(tmp_path):
     assert cfg.parameters == {"Cf": 0.1} and cfg.sensors.encoder_counts_per_rev == 8000
     with pytest.raises(ConfigError, match=r"unknown parameter 'cf'"):
         load_synth_config(write(tmp_path, "logs:\n  - {name: s, path: s.csv}\nparameters: {cf: 0.1}\n"))
+
+
+def test_unquoted_off_and_on_are_read_as_words(tmp_path):
+    # YAML 1.1 reads a bare off/on as a boolean; the word settings take it back as the word
+    text = GOOD + "simulator: {step_check: off}\nuncertainty: {profiles: on}\n"
+    cfg = load_identify_config(write(tmp_path, text))
+    assert cfg.simulator.step_check == "off"
+    assert cfg.uncertainty.profiles == "on"
+    cfg = load_identify_config(write(tmp_path, GOOD + "uncertainty: {profiles: off}\n"))
+    assert cfg.uncertainty.profiles == "off"
+    with pytest.raises(ConfigError, match="step_check"):  # 'on' is not one of its words
+        load_identify_config(write(tmp_path, GOOD + "simulator: {step_check: on}\n"))

@@ -75,6 +75,17 @@ SYNTH_STEP_MS = 2.0  #: a synthetic log's truth simulation, finer than identific
 MIN_STEP_MS = 0.01
 
 
+def yaml_switch(v):
+    """YAML 1.1 reads an unquoted ``off`` / ``on`` (and ``no`` / ``yes``) as a boolean: give a
+    setting whose values are words the word back (False -> 'off', True -> 'on'); anything else
+    unchanged, for the field's own check."""
+    if v is False:
+        return "off"
+    if v is True:
+        return "on"
+    return v
+
+
 def check_step_ms(v: float) -> float:
     """Refuse an RK4 step below :data:`MIN_STEP_MS` ms (a value in seconds given for ms)."""
     if v < MIN_STEP_MS:
@@ -320,6 +331,7 @@ class SimulatorConfig(Strict):
     step_ms: float = Field(DEFAULT_STEP_MS, gt=0, le=1000, description="largest internal RK4 step (ms)")
 
     _step = field_validator("step_ms")(classmethod(lambda cls, v: check_step_ms(v)))
+    _switch = field_validator("step_check", mode="before")(classmethod(lambda cls, v: yaml_switch(v)))
     step_check: Literal["refine", "check", "off"] = Field(
         "refine",
         description="per log, halve the step until step doubling puts the reported parameter set's outputs "
@@ -646,6 +658,7 @@ class UncertaintyConfig(Strict):
     """The parameter uncertainty identify computes after the search (docs/uncertainty.md)."""
 
     enabled: bool = Field(True, description="covariance, intervals and undetermined directions after the search")
+    _switch = field_validator("profiles", mode="before")(classmethod(lambda cls, v: yaml_switch(v)))
     profiles: Literal["auto", "on", "off"] = Field(
         "auto", description="profile likelihoods: 'auto' when they cost at most budget x the search's time"
     )
