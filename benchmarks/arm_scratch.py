@@ -18,8 +18,8 @@ theta1 and of each pressure is within 1.5 times the noise level, measured as the
 the true parameters replayed through the same fitness and step check (the noise floor). The table lists,
 per (plant, seed), the fit's and the truth's RMSEs, pass or fail, and the time per fit;
 ``--population`` and ``--generations`` shorten the search (a smoke test, not a result);
-``--step-ms`` sets ``simulator.step_ms`` and ``--variant`` the fitness (the defaults: 5 ms,
-the paper's ``rmse``).
+``--step-ms`` sets ``simulator.step_ms`` and ``--variant`` the fitness (the defaults: the
+arm's 2.5 ms, the paper's ``rmse``).
 """
 
 from __future__ import annotations
@@ -42,13 +42,14 @@ FORMAT = yaml.safe_load((ROOT / "configs" / "synth-sample.yaml").read_text())["f
 
 def plants(n: int, seed: int = 2026) -> list[dict[str, float]]:
     """``n`` physically valid parameter sets (user units) spread over Table 4's ranges: the
-    valid points of a Latin hypercube of ``50 n``, thinned by greedy maximin distance (in the
-    unit cube) to ``n``, 5 % of each range away from its bounds."""
+    valid points of a Latin hypercube of ``max(50 n, 1000)``, thinned by greedy maximin
+    distance (in the unit cube) to ``n``, 5 % of each range away from its bounds. Up to 20,
+    the first ``k`` plants are the same whatever ``n``."""
     from scipy.stats import qmc
 
     from pamid.models.arm import ARM_PARAMS, ArmModel
 
-    u = 0.05 + 0.9 * qmc.LatinHypercube(d=len(ARM_PARAMS), seed=np.random.default_rng(seed)).random(50 * n)
+    u = 0.05 + 0.9 * qmc.LatinHypercube(d=len(ARM_PARAMS), seed=np.random.default_rng(seed)).random(max(50 * n, 1000))
     lo, hi = ARM_PARAMS.lower, ARM_PARAMS.upper
     vals = lo + u * (hi - lo)
     _, valid = ArmModel().pack(ARM_PARAMS.to_si(vals))
@@ -118,7 +119,7 @@ def run(
     skipped = []
     done = 0
     with tempfile.TemporaryDirectory() as d:
-        for k, plant in enumerate(plants(4 * n_plants)):
+        for k, plant in enumerate(plants(max(4 * n_plants, 20))):
             if done == n_plants:
                 break
             cfg = _configs(Path(d), plant, k, list(theta2), duration_s, step_ms, variant)

@@ -14,7 +14,7 @@ experiments:
   - {name: short, log: ../data/sample_short.csv, configuration: short}
   - {name: long, log: ../data/sample_long.csv, configuration: long}
 simulator:
-  step_ms: 5.0   # the default: within 1.4e-4 rad, 61 Pa of a 0.1 ms reference near this sample's optimum;
+  step_ms: 5.0   # the paper's step (the arm's default is 2.5 ms): within 1.4e-4 rad, 61 Pa of a 0.1 ms reference near this sample's optimum;
                  # candidates with J_S below ~1000 kg mm^2 go unstable (score 0): if your arm may be that light,
                  # use 2 (docs/model.md section 11). The result is checked by step doubling and each log's
                  # step shortened where it must be (simulator.step_check).

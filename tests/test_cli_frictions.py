@@ -82,3 +82,20 @@ def test_fit_plots_label_gauge_pressures_as_gauge(root):
     assert df["p_left_measured"].tolist() == [401.3, 101.3]  # the traces themselves stay absolute
     _, units = plotted_pressures(result, df, "short", None)  # no config: what the model computes
     assert units["p_left"] == "kPa absolute"
+
+
+def test_progress_of_a_time_budget_counts_the_time():
+    from pamid.cli import _done_fraction, _generation_label
+    from pamid.ga.runner import Progress
+
+    def at(gen, elapsed):
+        return Progress(gen, 100000, 1.0, {}, gen * 10, elapsed, None)
+
+    # a time budget that ends the search long before its generations: the time is what counts
+    assert _generation_label(at(50, 30.0), 100000, 60.0).split() == "gen 50 of a 60 s budget".split()
+    assert _done_fraction(at(50, 30.0), 100000, 60.0) == 0.5
+    assert _done_fraction(at(50, 90.0), 100000, 60.0) == 1.0
+    # without one, or when the generations run out first: the generations
+    assert _generation_label(at(50, 30.0), 100000, None).split() == ["gen", "50/100000"]
+    assert _generation_label(at(90, 1.0), 100, 60.0).split() == ["gen", "90/100"]
+    assert _done_fraction(at(90, 1.0), 100, 60.0) == 0.9

@@ -436,10 +436,11 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
     islands = g.islands.options() if g.islands is not None else None
     method = g.polish.method if g.polish.enabled else None
     fixed = problem.ga_fixed()
+    searched = _objective(problem, getattr(g, "objective", "fitness"))
     with open_cluster(cfg.compute) as cluster:
         executor = polisher = batch = None
         if cluster is not None:
-            objective = cluster.scatter(problem)
+            objective = cluster.scatter(searched)
             if islands is not None and g.method == "ga":
                 executor = cluster.island_executor(objective, g.options(), problem.dim, fixed)
                 batch = cluster.chunk_evaluator(objective, takes_cutoff=g.cutoff_quantile is not None)
@@ -448,7 +449,7 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
             if method is not None:
                 polisher = cluster.polisher(objective, fixed, method, g.polish.maxiter, polish_loss)
         return run_search(
-            problem.evaluate,
+            searched.evaluate,
             problem.dim,
             g.options(),
             cfg.seed,
@@ -465,6 +466,20 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
             cma=g.cma.options(),
             **kw,
         )
+
+
+def _objective(problem, objective: str, warn: bool = True):
+    """The problem the search, its polish and the step check's re-optimisation maximise
+    (``ga.objective``): ``problem`` itself, or its copy scored by each signal's RMSE over its
+    noise level (``problem`` when a signal's noise cannot be estimated, with a warning)."""
+    if objective != "noise":
+        return problem
+    noise = problem.noise_weighted()
+    if noise is None:
+        if warn:
+            _log.warning("ga.objective: noise: a signal never changes, so its noise is unknown; using the fitness")
+        return problem
+    return noise
 
 
 # ---------------------------------------------------------------- identify
@@ -742,8 +757,9 @@ def check_steps(
         method = cfg.ga.polish.method if cfg.ga.polish.enabled else "Powell"
         _log.info("step check: steps %s; re-optimising locally (%s)", choice.describe(current)["logs"], method)
         start = current.encode(values)[0]
+        target = _objective(current, getattr(cfg.ga, "objective", "fitness"), warn=False)
         res = polish(
-            current.evaluate,
+            target.evaluate,
             start,
             fixed=current.ga_fixed(),
             method=method,
@@ -751,7 +767,7 @@ def check_steps(
             loss=inverse_loss,
             seed=cfg.seed,
         )
-        if res.fitness > float(current.evaluate(start[None, :])[0]):
+        if res.fitness > float(target.evaluate(start[None, :])[0]):
             values = current.decode(res.x[None, :])[0]
         info["refined"] = True
         info["nfev"] += int(res.nfev)

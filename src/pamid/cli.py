@@ -277,14 +277,29 @@ def _friendly_errors(*, json_output: bool = False, verbose: int = 0):
             signal.signal(signal.SIGINT, previous)
 
 
+def _generation_label(p, total: int, max_time_s: float | None) -> str:
+    """``gen N/TOTAL``, or ``gen N of a T s budget`` when a time budget ends the search first."""
+    if max_time_s is not None and p.elapsed_s / max_time_s > p.generation / total:
+        return f"gen {p.generation:>4} of a {max_time_s:g} s budget"
+    return f"gen {p.generation:>4}/{total}"
+
+
+def _done_fraction(p, total: int, max_time_s: float | None) -> float:
+    """How much of the search's budget is used: of its generations or of its time, the larger."""
+    f = p.generation / total
+    return min(1.0, max(f, p.elapsed_s / max_time_s) if max_time_s is not None else f)
+
+
 @contextmanager
-def _ga_progress(total: int, quiet: bool, describe):
-    """A rich progress bar for a GA run (on stderr); yields the callback, None when quiet."""
+def _ga_progress(total: int, quiet: bool, describe, max_time_s: float | None = None):
+    """A rich progress bar for a GA run (on stderr); yields the callback, None when quiet.
+    With ``max_time_s`` the bar fills with whichever budget, generations or time, ends the
+    search first."""
     if quiet:
         yield None
         return
     if not err.is_terminal:
-        yield _progress_lines(total, describe)
+        yield _progress_lines(total, describe, max_time_s=max_time_s)
         return
     from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
@@ -298,7 +313,7 @@ def _ga_progress(total: int, quiet: bool, describe):
         console=err,
     )
     with bar:
-        task = bar.add_task("ga", total=total, info="", label=f"gen {0:>4}/{total}")
+        task = bar.add_task("ga", total=1000, info="", label=f"gen {0:>4}")
         polish_task: list[TaskID] = []
 
         def progress(p) -> bool:
@@ -308,13 +323,18 @@ def _ga_progress(total: int, quiet: bool, describe):
                     polish_task.append(bar.add_task("polish", total=None, info="", label="polish"))
                 bar.update(polish_task[0], info=f"{p.generation} evaluations, best {p.best_fitness:.5g}")
             else:
-                bar.update(task, completed=p.generation, info=describe(p), label=f"gen {p.generation:>4}/{total}")
+                bar.update(
+                    task,
+                    completed=1000 * _done_fraction(p, total, max_time_s),
+                    info=describe(p),
+                    label=_generation_label(p, total, max_time_s),
+                )
             return False
 
         yield progress
 
 
-def _progress_lines(total: int, describe, every_s: float = 5.0):
+def _progress_lines(total: int, describe, every_s: float = 5.0, max_time_s: float | None = None):
     """The progress of a GA run outside a terminal (a log file, a pipe, CI): whole lines on
     stderr, never cut to a width: every tenth of the generations (and at least every
     ``6 every_s`` seconds, for a run that a time budget ends long before its generations),
@@ -338,7 +358,8 @@ def _progress_lines(total: int, describe, every_s: float = 5.0):
                 )
         elif p.generation % step == 0 or p.generation == total or now - last_line[0] >= 6 * every_s:
             last_line[0] = now
-            err.print(f"gen {p.generation}/{total}: {describe(p)} ({now - t0:.0f} s)", highlight=False, soft_wrap=True)
+            label = " ".join(_generation_label(p, total, max_time_s).split())  # no padding in a line
+            err.print(f"{label}: {describe(p)} ({now - t0:.0f} s)", highlight=False, soft_wrap=True)
         return False
 
     return progress
@@ -606,11 +627,12 @@ def identify(
         }
         cfg = _with_compute(load_identify_config(config, overrides), scheduler, workers)
         with _run_folder(out_dir, cfg.output_dir, resume, force, "pamid identify") as (target, ckpt):
+            best = "best" if cfg.ga.objective == "fitness" else "best over noise"  # ga.objective: its units
 
             def describe(p):
-                return f"best {p.best_fitness:.5g}, RMSE " + ", ".join(f"{k} {v:.4g}" for k, v in p.rmse.items())
+                return f"{best} {p.best_fitness:.5g}, RMSE " + ", ".join(f"{k} {v:.4g}" for k, v in p.rmse.items())
 
-            with _ga_progress(cfg.ga.generations, quiet, describe) as progress:
+            with _ga_progress(cfg.ga.generations, quiet, describe, cfg.ga.max_time_s) as progress:
                 result = api.identify(cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None)
             if not (result.fitness > 0 and math.isfinite(result.fitness)):
                 raise _no_valid_candidate(result, str(config), "0")
@@ -981,7 +1003,9 @@ def tune_controller(
         )
         cfg = _with_compute(cfg, scheduler, workers)
         with _run_folder(out_dir, cfg.output_dir, resume, force, "pamid tune-controller") as (target, ckpt):
-            with _ga_progress(cfg.ga.generations, quiet, lambda p: f"best {p.best_fitness:.5g} deg") as progress:
+            with _ga_progress(
+                cfg.ga.generations, quiet, lambda p: f"best {p.best_fitness:.5g} deg", cfg.ga.max_time_s
+            ) as progress:
                 result = api.tune_controller(
                     cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None
                 )

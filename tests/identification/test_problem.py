@@ -105,6 +105,25 @@ def test_the_noise_fitness_refuses_a_signal_that_never_changes(sample_problem):
     assert np.isfinite(ok.evaluate_params(ARM_PARAMS.defaults[None, :]).fitness).all()
 
 
+def test_noise_weighted_is_the_noise_variant_and_falls_back_on_a_flat_signal(sample_problem):
+    p = sample_problem
+    weighted = p.noise_weighted()
+    nz = IdentificationProblem(
+        p.model, p.experiments, replace(p.fitness_spec, variant="noise"), p.lower, p.upper, step=p.step
+    )
+    v = ARM_PARAMS.defaults[None, :] * np.array([[1.0] * 9, [1.05, 0.97, 1.1, 1, 1, 1, 1.02, 1, 1]])
+    assert np.array_equal(weighted.evaluate_params(v).fitness, nz.evaluate_params(v).fitness)
+    # the problem itself is untouched: its fitness stays the paper's sum of RMSEs
+    ev = p.evaluate_params(v)
+    assert ev.fitness == pytest.approx(1.0 / ev.rmse.sum(axis=1), rel=1e-12)
+    assert nz.noise_weighted() is nz
+    e = p.experiments[0]
+    flat = replace(e, measured=np.column_stack([e.measured[:, 0], np.full(e.measured.shape[0], 2e5), e.measured[:, 2]]))
+    assert (
+        IdentificationProblem(p.model, (flat,), p.fitness_spec, p.lower, p.upper, step=p.step).noise_weighted() is None
+    )
+
+
 def test_invalid_and_unstable_candidates_score_zero_and_do_not_poison(sample_problem):
     p = sample_problem
     good = ARM_PARAMS.defaults

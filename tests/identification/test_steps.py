@@ -38,7 +38,7 @@ ATOL = np.array([1e-12, 1e-10, 1e-4, 1e-4])  # rad, rad/s, Pa, Pa
 @pytest.fixture(scope="module")
 def ringing(tmp_path_factory):
     """A 3 s log of the short arm (Table 4) that starts from 400 / 200 kPa absolute, and an
-    identify config for it with the default simulator settings."""
+    identify config for it with the default simulator settings at a 5 ms step."""
     d = tmp_path_factory.mktemp("ringing")
     synth = {
         "seed": 7,
@@ -65,6 +65,7 @@ def ringing(tmp_path_factory):
         "format": FORMAT,
         "experiments": [{"name": "ring", "log": str(d / "ring.csv"), "configuration": "short"}],
         "fitness": {"variant": "rmse", "units": {"theta1": "deg", "p_left": "kPa", "p_right": "kPa"}},
+        "simulator": {"step_ms": 5},  # the step of the ringing above (the arm's default is 2.5 ms)
     }
     path = d / "ring.yaml"
     path.write_text(yaml.safe_dump(cfg))

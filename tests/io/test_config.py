@@ -170,3 +170,16 @@ def test_unquoted_off_and_on_are_read_as_words(tmp_path):
     assert cfg.uncertainty.profiles == "off"
     with pytest.raises(ConfigError, match="step_check"):  # 'on' is not one of its words
         load_identify_config(write(tmp_path, GOOD + "simulator: {step_check: on}\n"))
+
+
+def test_the_step_defaults_to_the_models(tmp_path):
+    from pamid.io.config import DEFAULT_STEP_MS
+    from pamid.models import registry
+    from pamid.models.arm import ARM_STEP_MS
+
+    cfg = load_identify_config(write(tmp_path, GOOD))
+    assert cfg.simulator.step_ms == ARM_STEP_MS == 2.5  # the arm's: Table 4 holds plants unstable at 5 ms
+    assert load_identify_config(write(tmp_path, GOOD + "simulator: {step_ms: 5}\n")).simulator.step_ms == 5.0
+    assert load_identify_config(write(tmp_path, GOOD), {"simulator": {"step_ms": 4}}).simulator.step_ms == 4.0
+    assert registry.builtin()["pam-joint"].default_step_ms is None  # the others: DEFAULT_STEP_MS
+    assert DEFAULT_STEP_MS == 5.0

@@ -265,6 +265,8 @@ def _settings_data(cfg) -> dict:
     elif isinstance(ga, dict):  # CMA-ES does not use the GA's operators: they do not block a resume
         for k in CMA_UNUSED:
             ga.pop(k, None)
+    if isinstance(ga, dict) and ga.get("objective", "fitness") == "fitness":  # the default: as before it existed
+        ga.pop("objective", None)
     isl = data.get("ga", {}).get("islands")
     if isinstance(isl, dict) and not isl.get("restart_tol"):  # the default: fingerprints as before it existed
         isl.pop("restart_tol", None)

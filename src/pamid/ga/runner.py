@@ -395,6 +395,8 @@ def run_search(
                 described[0] = elapsed
             rmse = cache.get(key) or next(iter(cache.values()))
         gen = state.generation
+        # the search's own clock counts the time before a resume too, as its max_time_s does
+        elapsed = float(getattr(state, "elapsed_s", elapsed))
         eta = elapsed / gen * (options.generations - gen) if gen > 0 else None
         if options.max_time_s is not None:  # a time budget ends the search first
             left = max(0.0, options.max_time_s - elapsed)

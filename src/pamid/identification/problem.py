@@ -17,6 +17,7 @@ error is above what the sensor alone explains). Invalid or unstable candidates s
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -208,10 +209,8 @@ class IdentificationProblem(BoxProblem):
             )
         norm = np.ones(y) if fitness.variant == "rmse" else self._std
         if fitness.variant == "noise":  # estimated only where used: it reads every log once
-            norm = np.array([_pooled_noise(p) if p else np.nan for p in pooled])
-            weighed = self._used & (np.asarray(fitness.weights, dtype=float) > 0)
-            if np.any(weighed & ~(norm > 0)):
-                bad = [fitness.signals[j] for j in range(y) if weighed[j] and not norm[j] > 0]
+            norm, bad = self._noise_levels()
+            if bad:
                 raise ConfigError(
                     f"the noise fitness cannot estimate the noise of {', '.join(map(repr, bad))}: it never changes",
                     where="fitness.variant",
@@ -219,6 +218,36 @@ class IdentificationProblem(BoxProblem):
                 )
         #: what each signal's RMSE (report units) is divided by in the fitness (1: none)
         self._norm = np.where(norm > 0, norm, 1.0)  # a signal of weight 0 may have none
+
+    def _noise_levels(self) -> tuple[np.ndarray, list[str]]:
+        """Each output's noise level pooled over the logs (report units; NaN where unused),
+        and the weighted signals whose noise cannot be estimated (they never change)."""
+        fs = self.fitness_spec
+        y = self.model.n_outputs
+        pooled: list[list[np.ndarray]] = [[] for _ in range(y)]
+        for e in self.experiments:
+            for j in range(y):
+                if e.used[j]:
+                    pooled[j].append(e.measured[:, j] * fs.scales[j])
+        norm = np.array([_pooled_noise(p) if p else np.nan for p in pooled])
+        weighed = self._used & (np.asarray(fs.weights, dtype=float) > 0)
+        bad = [fs.signals[j] for j in range(y) if weighed[j] and not norm[j] > 0]
+        return norm, bad
+
+    def noise_weighted(self) -> IdentificationProblem | None:
+        """A copy whose fitness divides each signal's RMSE by its noise level estimated from
+        the logs (the ``noise`` variant), everything else shared: what ``ga.objective: noise``
+        searches on. None when a weighted signal's noise cannot be estimated (it never
+        changes); the problem itself when its fitness is already the ``noise`` variant."""
+        if self.fitness_spec.variant == "noise":
+            return self
+        norm, bad = self._noise_levels()
+        if bad:
+            return None
+        other = copy.copy(self)
+        other.fitness_spec = dataclasses.replace(self.fitness_spec, variant="noise")
+        other._norm = np.where(norm > 0, norm, 1.0)
+        return other
 
     def with_substeps(self, substeps: Sequence[int]) -> IdentificationProblem:
         """A copy of the problem that integrates log ``i`` with ``substeps[i]`` RK4 steps per

@@ -103,7 +103,9 @@ MAX_POPULATION = 10_000_000
 #: from scratch (docs/config.md, section ``ga``). Islands with restarts keep several basins
 #: alive, children surely below the median stop simulating, the run ends once its best has not
 #: improved for ``stall_generations``, and a CMA-ES polish starts from each distinct best of the
-#: archive. Overrides (``--population``, ``--generations``) apply on top of it. Measured by
+#: archive. The search and the polish maximise the fitness of each signal's RMSE over its noise
+#: level (no signal is ignored; the result is reported in the config's fitness). Overrides
+#: (``--population``, ``--generations``) apply on top of it. Measured by
 #: ``benchmarks/arm_scratch.py`` on plants spread over Table 4's ranges (docs/performance.md).
 DEFAULT_SEARCH: dict[str, Any] = {
     "population": 30,
@@ -120,6 +122,7 @@ DEFAULT_SEARCH: dict[str, Any] = {
         "archive": 4,
     },
     "polish": {"enabled": True, "method": "CMA-ES"},
+    "objective": "noise",
 }
 #: the most samples of one simulated log or scenario (duration / sample time)
 MAX_SAMPLES = 50_000_000
@@ -328,7 +331,12 @@ def _parse_configuration(v):
 class SimulatorConfig(Strict):
     """Integrator settings."""
 
-    step_ms: float = Field(DEFAULT_STEP_MS, gt=0, le=1000, description="largest internal RK4 step (ms)")
+    step_ms: float = Field(
+        DEFAULT_STEP_MS,
+        gt=0,
+        le=1000,
+        description="largest internal RK4 step (ms); default: the model's (the arm 2.5 ms), else 5 ms",
+    )
 
     _step = field_validator("step_ms")(classmethod(lambda cls, v: check_step_ms(v)))
     _switch = field_validator("step_check", mode="before")(classmethod(lambda cls, v: yaml_switch(v)))
@@ -510,6 +518,11 @@ class GAConfig(Strict):
         "ga", description="the global search: the GA (one population or islands), or CMA-ES with IPOP restarts"
     )
     cma: CMAConfig = CMAConfig()
+    objective: Literal["fitness", "noise"] = Field(
+        "fitness",
+        description="what the search and its polish maximise (identify): the fitness, or 1 / the sum of each "
+        "signal's RMSE over its noise level estimated from the logs (the result is reported in the fitness)",
+    )
 
     def options(self):
         """These settings as the engine's :class:`~pamid.ga.GAOptions`."""
@@ -738,6 +751,10 @@ class IdentifyConfig(ModelSection):
         spec = self.build_model().params  # a model's options may add parameters
         _check_param_names(self.parameters, spec, desc.name)
         self.fitness.resolved(desc)  # raises for unknown signals or units
+        if "step_ms" not in self.simulator.model_fields_set and desc.default_step_ms is not None:
+            # the model's own default step (a copy: the section's default instance is shared)
+            step = check_step_ms(float(desc.default_step_ms))
+            self.__dict__["simulator"] = self.simulator.model_copy(update={"step_ms": step})
         if self.format is None and desc.default_format is None and any(e.format is None for e in self.experiments):
             ins = ", ".join(desc.inputs)
             raise ValueError(

@@ -240,6 +240,13 @@ class ControlConfig(Strict):
 
     _desc: Any = PrivateAttr(None)
 
+    @field_validator("ga")
+    @classmethod
+    def _objective(cls, v: GAConfig) -> GAConfig:
+        if v.objective != "fitness":
+            raise ValueError("objective: a tuning cost has no noise level; remove ga.objective")
+        return v
+
     @model_validator(mode="before")
     @classmethod
     def _sections(cls, data, info):

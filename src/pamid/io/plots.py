@@ -192,8 +192,10 @@ def plot_convergence(
     history: pd.DataFrame | Mapping[str, Sequence[float]],
     path: str | os.PathLike[str],
     title: str | None = None,
+    ylabel: str = "fitness",
 ) -> Path:
-    """Plot the best and mean fitness (with a +-std band) against the generation.
+    """Plot the best and mean fitness (with a +-std band) against the generation; ``ylabel``
+    names what the search ranked by.
 
     ``history`` has the columns ``generation``, ``best``, ``mean`` and ``std``
     (``mean``/``std``/``generation`` are optional). Non-finite values (failed
@@ -230,7 +232,7 @@ def plot_convergence(
         ax.set_yscale("log")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("generation")
-    ax.set_ylabel("fitness")
+    ax.set_ylabel(ylabel)
     ax.grid(True, which="both", alpha=0.3)
     if values.size:
         ax.legend(loc="upper right", fontsize="small", frameon=False)

@@ -384,7 +384,9 @@ def _identification_files(result, out: Path, config=None) -> None:
     write_parquet(out / "history.parquet", hist)
     write_parquet(out / "traces.parquet", result.traces)
     _plots(result, out, config)
-    plot_convergence(hist, out / "convergence.png", title="GA convergence")
+    noise = getattr(getattr(config, "ga", None), "objective", "fitness") == "noise"
+    ylabel = "fitness over the noise levels (ga.objective: noise)" if noise else "fitness"
+    plot_convergence(hist, out / "convergence.png", title="GA convergence", ylabel=ylabel)
     trust = _uncertainty_section(result, out)
     val = getattr(result, "validation", None)
     if val:

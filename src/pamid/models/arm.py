@@ -547,6 +547,12 @@ def _arm_synth(cfg, model, theta_si, rng, dt, substeps):
     return arm_logs(cfg, model, theta_si, rng, dt, substeps)
 
 
+#: the arm's identification RK4 step (ms) when a config gives none: plants inside Table 4's
+#: ranges with fast pressure dynamics (a large Cf, small muscles) are unstable at 5 ms
+#: (docs/model.md section 11)
+ARM_STEP_MS = 2.5
+
+
 def _descriptor():
     from pamid.models.registry import ModelDescriptor
 
@@ -570,6 +576,7 @@ def _descriptor():
         log_signals=_arm_log_signals,
         experiment=_arm_experiment,
         synth=_arm_synth,
+        default_step_ms=ARM_STEP_MS,
         config_keys=("muscles",),
         experiment_keys=("configuration",),
         closed_loop=_arm_closed_loop,

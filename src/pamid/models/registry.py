@@ -120,6 +120,9 @@ class ModelDescriptor:
         model cannot be controlled.
     source : str
         Where the model comes from (``"built-in"``, a file path, an entry point).
+    default_step_ms : float, optional
+        The largest internal RK4 step (ms) of an identify config that gives no
+        ``simulator.step_ms`` (default: ``DEFAULT_STEP_MS`` of :mod:`pamid.io.config`, 5 ms).
     """
 
     name: str
@@ -139,6 +142,7 @@ class ModelDescriptor:
     experiment_keys: tuple[str, ...] = ()
     closed_loop: Callable | None = None
     source: str = "built-in"
+    default_step_ms: float | None = None
 
     @property
     def params(self) -> ParamSpec:
