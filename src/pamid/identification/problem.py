@@ -193,14 +193,10 @@ class IdentificationProblem(BoxProblem):
         self.substeps = [substeps_for(e.dt, self.step) for e in self.experiments]
         y = model.n_outputs
         self._n_total = np.zeros(y)
-        pooled: list[list[np.ndarray]] = [[] for _ in range(y)]
         for e in self.experiments:
             self._n_total += e.used * e.measured.shape[0]
-            for j in range(y):
-                if e.used[j]:
-                    pooled[j].append(e.measured[:, j] * fitness.scales[j])
         self._used = self._n_total > 0
-        self._std = np.array([np.std(np.concatenate(p)) if p else np.nan for p in pooled])
+        self._std = np.array([np.std(np.concatenate(p)) if p else np.nan for p in self._pooled()])
         if fitness.variant == "nrmse" and np.any(self._used & ~(self._std > 0)):
             raise ConfigError(
                 "the nrmse fitness needs signals that vary",
@@ -219,19 +215,18 @@ class IdentificationProblem(BoxProblem):
         #: what each signal's RMSE (report units) is divided by in the fitness (1: none)
         self._norm = np.where(norm > 0, norm, 1.0)  # a signal of weight 0 may have none
 
+    def _pooled(self) -> list[list[np.ndarray]]:
+        """Per output, its measured values (report units) in each log that uses it."""
+        sc = self.fitness_spec.scales
+        return [[e.measured[:, j] * sc[j] for e in self.experiments if e.used[j]] for j in range(self.model.n_outputs)]
+
     def _noise_levels(self) -> tuple[np.ndarray, list[str]]:
         """Each output's noise level pooled over the logs (report units; NaN where unused),
         and the weighted signals whose noise cannot be estimated (they never change)."""
         fs = self.fitness_spec
-        y = self.model.n_outputs
-        pooled: list[list[np.ndarray]] = [[] for _ in range(y)]
-        for e in self.experiments:
-            for j in range(y):
-                if e.used[j]:
-                    pooled[j].append(e.measured[:, j] * fs.scales[j])
-        norm = np.array([_pooled_noise(p) if p else np.nan for p in pooled])
+        norm = np.array([_pooled_noise(p) if p else np.nan for p in self._pooled()])
         weighed = self._used & (np.asarray(fs.weights, dtype=float) > 0)
-        bad = [fs.signals[j] for j in range(y) if weighed[j] and not norm[j] > 0]
+        bad = [fs.signals[j] for j in range(len(norm)) if weighed[j] and not norm[j] > 0]
         return norm, bad
 
     def noise_weighted(self) -> IdentificationProblem | None:
