@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import hashlib
 import os
 import sys
 import tempfile
@@ -241,7 +242,8 @@ def compile_for(dispatcher, args, layout: Layout | None = None) -> None:
     LLVM's ``-force-vector-width``, ``-force-vector-interleave`` and ``-enable-misched`` are
     process-wide options: they are set under numba's compiler lock, so no other compilation
     sees them, and reset to LLVM's defaults (0, 0 and true) afterwards; the last two only
-    where the layout sets them.
+    where the layout sets them. Across processes, one signature is compiled by one process at
+    a time (:func:`_compile_lock`): the others then load it from numba's cache.
     """
     layout = host_layout() if layout is None else layout
     sig = tuple(dispatcher.typeof_pyval(a) for a in args)
@@ -250,7 +252,9 @@ def compile_for(dispatcher, args, layout: Layout | None = None) -> None:
     import llvmlite.binding as llvm
     from numba.core.compiler_lock import global_compiler_lock
 
-    with global_compiler_lock, _without_llvm_remarks():
+    with _compile_lock(dispatcher, sig), global_compiler_lock, _without_llvm_remarks():
+        if sig in dispatcher.overloads:  # another thread compiled it meanwhile
+            return
         llvm.set_option("pamid", f"-force-vector-width={layout.vector_lanes}")
         if layout.vector_interleave:
             llvm.set_option("pamid", f"-force-vector-interleave={layout.vector_interleave}")
@@ -264,6 +268,40 @@ def compile_for(dispatcher, args, layout: Layout | None = None) -> None:
                 llvm.set_option("pamid", "-force-vector-interleave=0")
             if not layout.machine_scheduler:
                 llvm.set_option("pamid", "-enable-misched=true")
+
+
+@contextlib.contextmanager
+def _compile_lock(dispatcher, sig):
+    """Hold an exclusive lock on a file next to ``dispatcher``'s numba cache while one
+    signature is compiled, so that processes started together on a fresh install (Dask
+    workers, parallel test processes, several ``pamid`` runs) compile each kernel once: the
+    others wait, then load it from the cache that the first one wrote.
+
+    The lock file is named by numba's own cache key for the signature (the code, its closure
+    and the CPU), so kernels that differ are compiled side by side. Without ``fcntl``
+    (Windows), without a disk cache, or where the cache folder cannot be written, nothing is
+    locked and every process compiles on its own, as numba does.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        yield
+        return
+    try:
+        cache = dispatcher._cache
+        key = cache._index_key(sig, dispatcher.targetctx.codegen())
+        folder = cache.cache_path
+        os.makedirs(folder, exist_ok=True)
+        name = hashlib.sha256(repr(key).encode()).hexdigest()[:24]
+        fd = os.open(os.path.join(folder, f"pamid-compile-{name}.lock"), os.O_RDWR | os.O_CREAT, 0o644)
+    except Exception:  # no disk cache (a NullCache), numba internals changed, a read-only folder
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing releases the lock
 
 
 @contextlib.contextmanager

@@ -1,0 +1,75 @@
+"""Processes started together compile a kernel once: the others load it from numba's cache."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+
+KERNEL = """
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def kernel(x):
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += np.sin(x[i]) * np.cos(x[i]) + np.sqrt(abs(x[i])) + np.exp(-x[i] * x[i])
+    return s
+"""
+
+WORKER = """
+import json, os, sys, time
+from pathlib import Path
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import toy_kernel
+from pamid.sim.layout import compile_for
+
+go = Path(sys.argv[2])
+while not go.exists():  # start together
+    time.sleep(0.001)
+x = np.linspace(0.0, 1.0, 5)
+compile_for(toy_kernel.kernel, (x,))
+st = toy_kernel.kernel.stats
+print(json.dumps({"hits": sum(st.cache_hits.values()), "misses": sum(st.cache_misses.values()),
+                  "value": toy_kernel.kernel(x)}))
+"""
+
+
+def _run_together(tmp_path, n):
+    (tmp_path / "toy_kernel.py").write_text(textwrap.dedent(KERNEL))
+    worker = tmp_path / "worker.py"
+    worker.write_text(textwrap.dedent(WORKER))
+    go = tmp_path / "go"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    procs = [
+        subprocess.Popen(
+            [sys.executable, str(worker), str(tmp_path), str(go)],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(n)
+    ]
+    time.sleep(4.0)  # every process imported numba and waits at the start line
+    go.write_text("go")
+    out = []
+    for p in procs:
+        stdout, stderr = p.communicate(timeout=120)
+        assert p.returncode == 0, stderr
+        out.append(json.loads(stdout.strip().splitlines()[-1]))
+    return out
+
+
+def test_processes_started_together_compile_a_signature_once(tmp_path):
+    runs = _run_together(tmp_path, 3)
+    assert sorted(r["misses"] for r in runs) == [0, 0, 1], runs  # one compiled ...
+    assert sorted(r["hits"] for r in runs) == [0, 1, 1], runs  # ... the others loaded its cache
+    assert len({r["value"] for r in runs}) == 1
+    assert list((tmp_path / "cache").rglob("pamid-compile-*.lock"))
