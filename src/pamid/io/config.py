@@ -121,7 +121,7 @@ DEFAULT_SEARCH: dict[str, Any] = {
         "restart_tol": 1e-3,
         "archive": 4,
     },
-    "polish": {"enabled": True, "method": "CMA-ES"},
+    "polish": {"enabled": True, "method": "CMA-ES", "maxiter": 1500},
     "objective": "noise",
 }
 #: the most samples of one simulated log or scenario (duration / sample time)
