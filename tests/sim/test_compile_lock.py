@@ -31,6 +31,7 @@ import toy_kernel
 from pamid.sim.layout import compile_for
 
 go = Path(sys.argv[2])
+(go.parent / f"ready-{os.getpid()}").write_text("ready")
 while not go.exists():  # start together
     time.sleep(0.001)
 x = np.linspace(0.0, 1.0, 5)
@@ -57,7 +58,10 @@ def _run_together(tmp_path, n):
         )
         for _ in range(n)
     ]
-    time.sleep(4.0)  # every process imported numba and waits at the start line
+    deadline = time.monotonic() + 120
+    while len(list(tmp_path.glob("ready-*"))) < n:  # every process imported numba and waits at the start line
+        assert time.monotonic() < deadline and all(p.poll() is None for p in procs), "a worker did not start"
+        time.sleep(0.01)
     go.write_text("go")
     out = []
     for p in procs:
@@ -73,3 +77,83 @@ def test_processes_started_together_compile_a_signature_once(tmp_path):
     assert sorted(r["hits"] for r in runs) == [0, 1, 1], runs  # ... the others loaded its cache
     assert len({r["value"] for r in runs}) == 1
     assert list((tmp_path / "cache").rglob("pamid-compile-*.lock"))
+
+
+FACTORY = """
+import numpy as np
+from numba import njit
+
+
+def make(k):
+    @njit(cache=True)
+    def kernel(x):
+        s = 0.0
+        for i in range(x.shape[0]):
+            s += np.sin(k * x[i]) + np.sqrt(abs(x[i])) * k
+        return s
+
+    return kernel
+"""
+
+FACTORY_WORKER = """
+import json, os, sys, time
+from pathlib import Path
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import toy_factory
+from pamid.sim.layout import compile_for
+
+k = float(sys.argv[3])
+kern = toy_factory.make(k)
+go = Path(sys.argv[2])
+(go.parent / f"ready-{os.getpid()}").write_text("ready")
+while not go.exists():
+    time.sleep(0.001)
+x = np.linspace(0.0, 1.0, 5)
+compile_for(kern, (x,))
+print(json.dumps({"k": k, "value": kern(x), "expected": kern.py_func(x)}))
+"""
+
+
+def test_kernels_of_one_function_compiled_at_once_are_cached_apart(tmp_path):
+    """Closures of one function share numba's index file: processes that compile different
+    ones at once each save an entry, and a later process loads each kernel for its own
+    closure (a lost entry or a shared data file would give it the other's code)."""
+    (tmp_path / "toy_factory.py").write_text(textwrap.dedent(FACTORY))
+    worker = tmp_path / "worker.py"
+    worker.write_text(textwrap.dedent(FACTORY_WORKER))
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+
+    def together(ks, tag):
+        go = tmp_path / f"go-{tag}"
+        for f in tmp_path.glob("ready-*"):
+            f.unlink()
+        procs = [
+            subprocess.Popen(
+                [sys.executable, str(worker), str(tmp_path), str(go), str(k)],
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            for k in ks
+        ]
+        deadline = time.monotonic() + 120
+        while len(list(tmp_path.glob("ready-*"))) < len(ks):
+            assert time.monotonic() < deadline and all(p.poll() is None for p in procs), "a worker did not start"
+            time.sleep(0.01)
+        go.write_text("go")
+        out = []
+        for p in procs:
+            stdout, stderr = p.communicate(timeout=120)
+            assert p.returncode == 0, stderr
+            out.append(json.loads(stdout.strip().splitlines()[-1]))
+        return out
+
+    ks = (1.0, 2.0, 3.0, 4.0)
+    first = together(ks, "compile")
+    again = together(ks, "load")  # every kernel from the cache now
+    for r in first + again:
+        assert abs(r["value"] - r["expected"]) <= 1e-12 * abs(r["expected"]), r
+    assert len({r["value"] for r in first}) == len(ks)
+    assert len(list((tmp_path / "cache").rglob("*.nbc"))) == len(ks)

@@ -270,6 +270,51 @@ def compile_for(dispatcher, args, layout: Layout | None = None) -> None:
                 llvm.set_option("pamid", "-enable-misched=true")
 
 
+#: lock files this process holds open (closed in a forked child, which must not keep them)
+_HELD_LOCKS: set[int] = set()
+
+
+def _close_held_locks() -> None:  # pragma: no cover - runs in a forked child
+    for fd in list(_HELD_LOCKS):
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _HELD_LOCKS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_close_held_locks)
+
+
+@contextlib.contextmanager
+def _file_lock(path: str):
+    """An exclusive ``flock`` on ``path`` (created if missing) while the block runs; no lock
+    where the file cannot be opened or the file system refuses locks (some NFS, Lustre and
+    FUSE mounts), so that a lock never stops a kernel from compiling."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        yield
+        return
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_CREAT, 0o644)
+    except OSError:
+        yield
+        return
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError:  # the file system has no locks: go on without one
+            pass
+        else:
+            _HELD_LOCKS.add(fd)
+        yield
+    finally:
+        _HELD_LOCKS.discard(fd)
+        os.close(fd)  # closing releases the lock
+
+
 @contextlib.contextmanager
 def _compile_lock(dispatcher, sig):
     """Hold an exclusive lock on a file next to ``dispatcher``'s numba cache while one
@@ -277,31 +322,38 @@ def _compile_lock(dispatcher, sig):
     workers, parallel test processes, several ``pamid`` runs) compile each kernel once: the
     others wait, then load it from the cache that the first one wrote.
 
-    The lock file is named by numba's own cache key for the signature (the code, its closure
-    and the CPU), so kernels that differ are compiled side by side. Without ``fcntl``
-    (Windows), without a disk cache, or where the cache folder cannot be written, nothing is
-    locked and every process compiles on its own, as numba does.
+    The lock file is named by numba's own cache key of the signature (the code, the hash of
+    its closure and the CPU), so kernels that differ (another model, law or layout) compile
+    side by side. They share one numba index file (one per function), which numba updates by
+    reading it, adding an entry and writing it back: so the cache's ``save_overload`` is
+    wrapped to hold a second lock, on the index, while it saves, lest two processes lose an
+    entry or write two kernels to one data file. Nothing is locked without ``fcntl``
+    (Windows), without a disk cache (``cache=False``), or where numba's internals differ
+    from those this was written for (numba 0.6x): every process then compiles on its own,
+    as numba does. The kernel is compiled only once only where numba can cache it and where
+    the processes hash its closure alike.
     """
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - Windows
-        yield
-        return
     try:
         cache = dispatcher._cache
         key = cache._index_key(sig, dispatcher.targetctx.codegen())
         folder = cache.cache_path
+        index = cache._cache_file._index_path
         os.makedirs(folder, exist_ok=True)
-        name = hashlib.sha256(repr(key).encode()).hexdigest()[:24]
-        fd = os.open(os.path.join(folder, f"pamid-compile-{name}.lock"), os.O_RDWR | os.O_CREAT, 0o644)
-    except Exception:  # no disk cache (a NullCache), numba internals changed, a read-only folder
+    except Exception:  # no disk cache (a NullCache), numba internals changed, a folder that cannot be made
         yield
         return
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
+    if not getattr(cache, "_pamid_locked_save", False):
+        save = cache.save_overload
+
+        def locked_save(sig, data, _save=save, _lock=index + ".pamid-lock"):
+            with _file_lock(_lock):
+                _save(sig, data)
+
+        cache.save_overload = locked_save
+        cache._pamid_locked_save = True
+    name = hashlib.sha256(repr(key).encode()).hexdigest()[:24]
+    with _file_lock(os.path.join(folder, f"pamid-compile-{name}.lock")):
         yield
-    finally:
-        os.close(fd)  # closing releases the lock
 
 
 @contextlib.contextmanager
