@@ -436,7 +436,7 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
     islands = g.islands.options() if g.islands is not None else None
     method = g.polish.method if g.polish.enabled else None
     fixed = problem.ga_fixed()
-    searched = _objective(problem, getattr(g, "objective", "fitness"))
+    searched = _objective(problem, g.objective)
     with open_cluster(cfg.compute) as cluster:
         executor = polisher = batch = None
         if cluster is not None:
@@ -757,7 +757,7 @@ def check_steps(
         method = cfg.ga.polish.method if cfg.ga.polish.enabled else "Powell"
         _log.info("step check: steps %s; re-optimising locally (%s)", choice.describe(current)["logs"], method)
         start = current.encode(values)[0]
-        target = _objective(current, getattr(cfg.ga, "objective", "fitness"), warn=False)
+        target = _objective(current, cfg.ga.objective, warn=False)
         res = polish(
             target.evaluate,
             start,
