@@ -42,24 +42,25 @@ print(json.dumps({"hits": sum(st.cache_hits.values()), "misses": sum(st.cache_mi
 """
 
 
-def _run_together(tmp_path, n):
-    (tmp_path / "toy_kernel.py").write_text(textwrap.dedent(KERNEL))
-    worker = tmp_path / "worker.py"
-    worker.write_text(textwrap.dedent(WORKER))
-    go = tmp_path / "go"
+def _together(tmp_path, worker, extra_args, tag="go"):
+    """Start ``worker`` once per entry of ``extra_args``, let them all go at once when every
+    one has imported numba, and return each one's last stdout line as JSON."""
+    go = tmp_path / tag
+    for f in tmp_path.glob("ready-*"):
+        f.unlink()
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     procs = [
         subprocess.Popen(
-            [sys.executable, str(worker), str(tmp_path), str(go)],
+            [sys.executable, str(worker), str(tmp_path), str(go), *args],
             env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
         )
-        for _ in range(n)
+        for args in extra_args
     ]
     deadline = time.monotonic() + 120
-    while len(list(tmp_path.glob("ready-*"))) < n:  # every process imported numba and waits at the start line
+    while len(list(tmp_path.glob("ready-*"))) < len(procs):  # every process waits at the start line
         assert time.monotonic() < deadline and all(p.poll() is None for p in procs), "a worker did not start"
         time.sleep(0.01)
     go.write_text("go")
@@ -69,6 +70,13 @@ def _run_together(tmp_path, n):
         assert p.returncode == 0, stderr
         out.append(json.loads(stdout.strip().splitlines()[-1]))
     return out
+
+
+def _run_together(tmp_path, n):
+    (tmp_path / "toy_kernel.py").write_text(textwrap.dedent(KERNEL))
+    worker = tmp_path / "worker.py"
+    worker.write_text(textwrap.dedent(WORKER))
+    return _together(tmp_path, worker, [()] * n)
 
 
 def test_processes_started_together_compile_a_signature_once(tmp_path):
@@ -122,37 +130,9 @@ def test_kernels_of_one_function_compiled_at_once_are_cached_apart(tmp_path):
     (tmp_path / "toy_factory.py").write_text(textwrap.dedent(FACTORY))
     worker = tmp_path / "worker.py"
     worker.write_text(textwrap.dedent(FACTORY_WORKER))
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-
-    def together(ks, tag):
-        go = tmp_path / f"go-{tag}"
-        for f in tmp_path.glob("ready-*"):
-            f.unlink()
-        procs = [
-            subprocess.Popen(
-                [sys.executable, str(worker), str(tmp_path), str(go), str(k)],
-                env=env,
-                stdout=subprocess.PIPE,
-                stderr=subprocess.PIPE,
-                text=True,
-            )
-            for k in ks
-        ]
-        deadline = time.monotonic() + 120
-        while len(list(tmp_path.glob("ready-*"))) < len(ks):
-            assert time.monotonic() < deadline and all(p.poll() is None for p in procs), "a worker did not start"
-            time.sleep(0.01)
-        go.write_text("go")
-        out = []
-        for p in procs:
-            stdout, stderr = p.communicate(timeout=120)
-            assert p.returncode == 0, stderr
-            out.append(json.loads(stdout.strip().splitlines()[-1]))
-        return out
-
     ks = (1.0, 2.0, 3.0, 4.0)
-    first = together(ks, "compile")
-    again = together(ks, "load")  # every kernel from the cache now
+    first = _together(tmp_path, worker, [(str(k),) for k in ks], "go-compile")
+    again = _together(tmp_path, worker, [(str(k),) for k in ks], "go-load")  # every kernel from the cache now
     for r in first + again:
         assert abs(r["value"] - r["expected"]) <= 1e-12 * abs(r["expected"]), r
     assert len({r["value"] for r in first}) == len(ks)
