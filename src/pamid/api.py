@@ -10,7 +10,6 @@ the config (deg and kPa by default), time in seconds. Inside, everything is SI.
 
 from __future__ import annotations
 
-import copy
 import logging
 import math
 import time
@@ -178,10 +177,10 @@ def _as_config(config: IdentifyConfig | str | Path, overrides: Mapping | None = 
     if isinstance(config, IdentifyConfig):
         if overrides:
             data = config.model_dump(exclude={"source"}, exclude_unset=True)
-            from pamid.io.config import DEFAULT_SEARCH, _merge  # local: a private helper of the config module
+            from pamid.io.config import _merge, default_search  # local: a private helper of the config module
 
             if "ga" not in config.model_fields_set:  # the default search, which the overrides change (as from a file)
-                data["ga"] = copy.deepcopy(DEFAULT_SEARCH)
+                data["ga"] = default_search(overrides.get("ga"))
 
             cfg = IdentifyConfig.model_validate(_merge(data, dict(overrides)))
             cfg.source = config.source
@@ -447,7 +446,9 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
             else:
                 executor = cluster.chunk_evaluator(objective, takes_cutoff=g.cutoff_quantile is not None)
             if method is not None:
-                polisher = cluster.polisher(objective, fixed, method, g.polish.maxiter, polish_loss)
+                polisher = cluster.polisher(
+                    objective, fixed, method, g.polish.maxiter, polish_loss, g.polish.cma_sigma0()
+                )
         return run_search(
             searched.evaluate,
             problem.dim,
@@ -457,6 +458,7 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
             checkpoint_every=g.checkpoint_every,
             polish_method=method,
             polish_maxiter=g.polish.maxiter,
+            polish_sigma0=g.polish.cma_sigma0(),
             polish_loss=polish_loss,
             islands=islands,
             executor=executor,
@@ -766,6 +768,7 @@ def check_steps(
             maxiter=cfg.ga.polish.maxiter,
             loss=inverse_loss,
             seed=cfg.seed,
+            sigma0=cfg.ga.polish.cma_sigma0(),
         )
         if res.fitness > float(target.evaluate(start[None, :])[0]):
             values = current.decode(res.x[None, :])[0]

@@ -164,3 +164,50 @@ def test_cma_polish_keeps_fixed_genes_and_bounds():
     allx = np.concatenate(seen)
     assert np.all((allx >= 0) & (allx <= 1)) and np.all(allx[:, 2] == 0.25)
     assert res.x[0] == pytest.approx(0.0, abs=1e-3) and res.x[1] == pytest.approx(0.3, abs=1e-3)
+
+
+def test_cma_polish_step_sizes_run_in_turn_each_from_the_best_so_far():
+    batches = []
+
+    def fn(x):
+        batches.append(x.copy())
+        return smooth(x)
+
+    x0 = np.array([0.5, 0.5, 0.5, 0.5])
+    res = polish(fn, x0, method="CMA-ES", maxiter=5, sigma0=[0.2, 0.002], seed=1)
+    lam = 4 + int(3 * np.log(4))  # CMA-ES's default population for 4 genes
+    assert [len(b) for b in batches] == [1] + [lam] * 10 and res.nfev == 1 + 10 * lam
+    first = np.concatenate(batches[:6])
+    best = first[int(np.argmax(smooth(first)))]
+    start = batches[6]  # the second run's first generation: around the best so far, at its own scale
+    assert np.abs(start.mean(axis=0) - best).max() < 5 * 0.002
+    assert 0.0005 < start.std(axis=0).mean() < 0.006
+    assert 0.05 < batches[1].std(axis=0).mean() < 0.4  # the first run's at 0.2
+    assert res.fitness >= smooth(first).max()
+    assert "; " in res.message  # why each run stopped
+
+
+def test_cma_polish_one_step_size_is_the_default_run():
+    x0 = np.array([0.3, 0.5, 0.6, 0.5])
+    base = polish(smooth, x0, method="CMA-ES", maxiter=20, seed=5)
+    for sigma0 in (0.1, [0.1]):
+        same = polish(smooth, x0, method="CMA-ES", maxiter=20, seed=5, sigma0=sigma0)
+        assert np.array_equal(same.x, base.x) and same.nfev == base.nfev
+    other = polish(smooth, x0, method="CMA-ES", maxiter=20, seed=5, sigma0=0.05)
+    assert not np.array_equal(other.x, base.x)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"method": "Powell", "sigma0": 0.1}, "polish.sigma0: sigma0 is CMA-ES's step size; method Powell has none"),
+        ({"method": "CMA-ES", "sigma0": 0.0}, "polish.sigma0: sigma0 must be a step size in (0, 1]"),
+        ({"method": "CMA-ES", "sigma0": [0.1, 2.0]}, "polish.sigma0: sigma0 must be a step size in (0, 1]"),
+        ({"method": "CMA-ES", "sigma0": []}, "or a non-empty list of them, got []"),
+        ({"method": "CMA-ES", "sigma0": [True]}, "polish.sigma0: sigma0 must be a step size"),
+    ],
+)
+def test_polish_sigma0_validation(kwargs, message):
+    with pytest.raises(OptimizerError) as err:
+        polish(smooth, np.array([0.5, 0.5, 0.5, 0.5]), **kwargs)
+    assert message in str(err.value)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import textwrap
 
 import pytest
@@ -183,3 +184,42 @@ def test_the_step_defaults_to_the_models(tmp_path):
     assert load_identify_config(write(tmp_path, GOOD), {"simulator": {"step_ms": 4}}).simulator.step_ms == 4.0
     assert registry.builtin()["pam-joint"].default_step_ms is None  # the others: DEFAULT_STEP_MS
     assert DEFAULT_STEP_MS == 5.0
+
+
+def test_polish_sigma0_is_checked_and_fingerprints_as_before_when_absent(tmp_path):
+    from pamid.ga.checkpoint import fingerprint_settings
+
+    cma = GOOD + "ga: {polish: {enabled: true, method: CMA-ES, sigma0: [0.1, 0.01]}}\n"
+    assert load_identify_config(write(tmp_path, cma)).ga.polish.cma_sigma0() == [0.1, 0.01]
+    off = GOOD + "ga: {polish: {enabled: false, method: CMA-ES, sigma0: 0.05}}\n"
+    assert load_identify_config(write(tmp_path, off)).ga.polish.cma_sigma0() is None  # no polish runs
+    for bad, said in [
+        ("{method: Powell, sigma0: 0.1}", "polish.sigma0 is CMA-ES's step size; method Powell has none"),
+        ("{method: CMA-ES, sigma0: 1.5}", "must be a step size in (0, 1]"),
+        ("{method: CMA-ES, sigma0: []}", "non-empty list"),
+    ]:
+        with pytest.raises(ConfigError, match=re.escape(said)):
+            load_identify_config(write(tmp_path, GOOD + f"ga: {{polish: {bad}}}\n"))
+    plain = load_identify_config(write(tmp_path, GOOD + "ga: {polish: {enabled: true, method: CMA-ES}}\n"))
+    assert not any(k.endswith("sigma0") for k in fingerprint_settings(plain))
+    default = load_identify_config(write(tmp_path, GOOD))
+    assert fingerprint_settings(default)["ga.polish.sigma0"] == DEFAULT_SEARCH["polish"]["sigma0"]
+
+
+def test_overrides_of_the_default_search_drop_the_keys_they_make_meaningless(tmp_path):
+    from pamid.api import _as_config
+    from pamid.io.config import IdentifyConfig
+
+    built = IdentifyConfig.model_validate({"experiments": [{"log": "a.csv", "configuration": "short"}]})
+    for over in ({"ga": {"method": "cma-es"}}, {"ga": {"polish": {"method": "Powell"}}}):
+        for cfg in (load_identify_config(write(tmp_path, GOOD), over), _as_config(built, over)):
+            if over["ga"].get("method") == "cma-es":
+                assert cfg.ga.method == "cma-es" and cfg.ga.islands is None
+                assert cfg.ga.polish.sigma0 == DEFAULT_SEARCH["polish"]["sigma0"]
+            else:
+                assert cfg.ga.polish.method == "Powell" and cfg.ga.polish.sigma0 is None
+                assert cfg.ga.islands is not None and cfg.ga.polish.maxiter == DEFAULT_SEARCH["polish"]["maxiter"]
+    # what the user wrote is still checked
+    with pytest.raises(ConfigError, match="not islands: remove ga.islands"):
+        load_identify_config(write(tmp_path, GOOD), {"ga": {"method": "cma-es", "islands": {"count": 2}}})
+    assert "islands" in DEFAULT_SEARCH and "sigma0" in DEFAULT_SEARCH["polish"]  # the default is not changed

@@ -61,13 +61,15 @@ def _evaluate_task(objective, genomes, cutoff, threads):
     return objective.evaluate(genomes, cutoff=cutoff)
 
 
-def _polish_task(objective, x0, fixed, method, maxiter, loss, threads, seed):
+def _polish_task(objective, x0, fixed, method, maxiter, loss, threads, seed, sigma0=None):
     import numba
 
     from pamid.ga.polish import polish
 
     numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
-    return polish(objective.evaluate, x0, fixed=dict(fixed), method=method, maxiter=maxiter, loss=loss, seed=seed)
+    return polish(
+        objective.evaluate, x0, fixed=dict(fixed), method=method, maxiter=maxiter, loss=loss, seed=seed, sigma0=sigma0
+    )
 
 
 def _by_value(obj: Any) -> None:
@@ -252,12 +254,12 @@ class Cluster:
             return evaluate
         return lambda genomes: evaluate(genomes)
 
-    def polisher(self, objective, fixed, method, maxiter, loss) -> Callable:
+    def polisher(self, objective, fixed, method, maxiter, loss, sigma0=None) -> Callable:
         """``polisher(starts, seeds) -> [PolishResult]``: one task per start."""
 
         def run(starts: np.ndarray, seeds: Sequence[int]) -> list:
             args = [
-                (np.asarray(x0), dict(fixed), method, maxiter, loss, self.threads, int(sd))
+                (np.asarray(x0), dict(fixed), method, maxiter, loss, self.threads, int(sd), sigma0)
                 for x0, sd in zip(starts, seeds, strict=True)
             ]
             return self._tasks(_polish_task, objective, args)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -72,6 +72,7 @@ def polish(
     loss: Callable[[float], float] | None = None,
     progress: Callable[[int, float], Any] | None = None,
     seed: int = 0,
+    sigma0: float | Sequence[float] | None = None,
 ) -> PolishResult:
     """Locally optimise a genome in the unit cube, varying only the free genes.
 
@@ -102,11 +103,17 @@ def polish(
     seed : int
         Seed of the ``numpy.random.Generator`` that draws CMA-ES's samples (the scipy
         methods are deterministic).
+    sigma0 : float or sequence of float, optional
+        CMA-ES only: its initial step size as a fraction of the unit cube (default
+        :data:`CMA_SIGMA0`). A sequence runs CMA-ES once per step size, in turn, each run
+        from the best point so far and each with up to ``maxiter`` generations: a coarse
+        step first, then finer ones, which climb a narrow peak that the coarse run walks
+        past.
 
     Notes
     -----
     ``"CMA-ES"`` runs a local CMA-ES (:class:`cma.CMAEvolutionStrategy`, step size
-    :data:`CMA_SIGMA0`, its default population ``4 + 3 ln d``) from ``x0`` inside the cube,
+    ``sigma0``, its default population ``4 + 3 ln d``) from ``x0`` inside the cube,
     evaluating each of its generations in one call of ``evaluate`` (so a vectorised
     simulator fills its lanes); ``maxiter`` counts its generations (default
     :data:`CMA_MAXITER`).
@@ -161,6 +168,9 @@ def polish(
             f"maxiter must be a positive integer or None, got {_fmt(maxiter)}",
             where=f"{where}.maxiter",
         )
+    if sigma0 is not None and method != "CMA-ES":
+        raise OptimizerError(f"sigma0 is CMA-ES's step size; method {method} has none", where=f"{where}.sigma0")
+    sigmas = _sigmas(sigma0, where)
     if loss is None:
 
         def loss(f: float) -> float:  # noqa: E306 - default loss
@@ -206,7 +216,7 @@ def polish(
         return value if math.isfinite(value) else math.inf
 
     if method == "CMA-ES":
-        return _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev)
+        return _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev, sigmas)
 
     # TNC has no iteration limit, only one on function evaluations.
     limit_key = "maxfun" if method == "TNC" else "maxiter"
@@ -235,12 +245,52 @@ def polish(
     )
 
 
-def _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev) -> PolishResult:
+def _sigmas(sigma0: Any, where: str) -> tuple[float, ...]:
+    """``sigma0`` as a non-empty tuple of step sizes in (0, 1] (OptimizerError otherwise)."""
+    if sigma0 is None:
+        return (CMA_SIGMA0,)
+    values = [sigma0] if isinstance(sigma0, numbers.Real) else sigma0
+    try:
+        out = tuple(values)
+    except TypeError:
+        out = ()
+    if not out or any(isinstance(v, bool) or not isinstance(v, numbers.Real) or not 0.0 < float(v) <= 1.0 for v in out):
+        raise OptimizerError(
+            f"sigma0 must be a step size in (0, 1] or a non-empty list of them, got {_fmt(sigma0)}",
+            where=f"{where}.sigma0",
+        )
+    return tuple(float(v) for v in out)
+
+
+def _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev, sigmas) -> PolishResult:
     """The CMA-ES polish: a local CMA-ES from ``x`` over the free genes, whole generations
-    per call of ``evaluate``."""
+    per call of ``evaluate``; one run per step size of ``sigmas``, each from the best so far."""
+    rng = np.random.default_rng(seed)
+    stops: list[str] = []
+    for sigma in sigmas:
+        start = x if len(stops) == 0 else best["x"]
+        stop, nfev = _cma_run(evaluate, start, free_idx, best, maxiter, loss, progress, rng, nfev, sigma)
+        stops.append(stop)
+    improved = best["fitness"] > f0
+    message = (
+        "CMA-ES stopped ("
+        + "; ".join(stops)
+        + ")"
+        + (
+            f"; fitness improved from {f0:.6g} to {best['fitness']:.6g}"
+            if improved
+            else "; no better point than x0 was found"
+        )
+    )
+    return PolishResult(
+        x=np.clip(best["x"], 0.0, 1.0), fitness=float(best["fitness"]), nfev=nfev, success=True, message=message
+    )
+
+
+def _cma_run(evaluate, x, free_idx, best, maxiter, loss, progress, rng, nfev, sigma) -> tuple[str, int]:
+    """One local CMA-ES run of step size ``sigma`` from ``x``: why it stopped, and ``nfev``."""
     import cma
 
-    rng = np.random.default_rng(seed)
     opts = {
         "bounds": [0.0, 1.0],
         "verbose": -9,
@@ -252,7 +302,7 @@ def _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev) -
         "verb_log": 0,
         "verb_disp": 0,
     }
-    es = cma.CMAEvolutionStrategy(x[free_idx].tolist(), CMA_SIGMA0, opts)
+    es = cma.CMAEvolutionStrategy(x[free_idx].tolist(), sigma, opts)
     with np.errstate(all="ignore"):
         while not es.stop():
             zs = es.ask()
@@ -272,13 +322,4 @@ def _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev) -
                 progress(nfev, best["fitness"])
             losses = [float(loss(f)) if math.isfinite(f) else math.inf for f in fit]
             es.tell(zs, [v if math.isfinite(v) else 1e300 for v in losses])
-    improved = best["fitness"] > f0
-    stop = ", ".join(f"{k}" for k in es.stop()) or "done"
-    message = f"CMA-ES stopped ({stop})" + (
-        f"; fitness improved from {f0:.6g} to {best['fitness']:.6g}"
-        if improved
-        else "; no better point than x0 was found"
-    )
-    return PolishResult(
-        x=np.clip(best["x"], 0.0, 1.0), fitness=float(best["fitness"]), nfev=nfev, success=True, message=message
-    )
+    return ", ".join(f"{k}" for k in es.stop()) or "done", nfev

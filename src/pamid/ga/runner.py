@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -307,6 +307,7 @@ def run_search(
     polish_method: str | None = None,
     polish_maxiter: int | None = None,
     polish_loss: Callable[[float], float] | None = None,
+    polish_sigma0: float | Sequence[float] | None = None,
     polish_progress: bool = False,
     islands: IslandOptions | None = None,
     executor: Callable | None = None,
@@ -345,8 +346,9 @@ def run_search(
     settings : mapping, optional
         The fingerprinted settings, kept in the checkpoint to name what differs on a refused
         resume (:func:`pamid.ga.checkpoint.fingerprint_settings`).
-    polish_method, polish_maxiter, polish_loss
-        The local polish (:func:`pamid.ga.polish`); None method: no polish.
+    polish_method, polish_maxiter, polish_loss, polish_sigma0
+        The local polish (:func:`pamid.ga.polish`, its ``method``, ``maxiter``, ``loss`` and
+        ``sigma0``); None method: no polish.
     polish_progress : bool
         Report the polish's evaluations to ``progress`` (phase ``"polish"``).
     islands : IslandOptions, optional
@@ -509,6 +511,7 @@ def run_search(
                     loss=polish_loss,
                     progress=on_polish if polish_progress else None,
                     seed=polish_seed(seed, 0),
+                    sigma0=polish_sigma0,
                 )
             ]
         elif polisher is not None:
@@ -523,6 +526,7 @@ def run_search(
                     maxiter=polish_maxiter,
                     loss=polish_loss,
                     seed=polish_seed(seed, k),
+                    sigma0=polish_sigma0,
                 )
                 for k, x0 in enumerate(starts)
             ]

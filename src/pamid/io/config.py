@@ -15,6 +15,7 @@ import logging
 import math
 import re
 import unicodedata
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
@@ -121,9 +122,26 @@ DEFAULT_SEARCH: dict[str, Any] = {
         "restart_tol": 1e-3,
         "archive": 4,
     },
-    "polish": {"enabled": True, "method": "CMA-ES", "maxiter": 1500},
+    "polish": {"enabled": True, "method": "CMA-ES", "maxiter": 500, "sigma0": [0.1, 0.03, 0.01]},
     "objective": "noise",
 }
+
+
+def default_search(overrides: Any = None) -> dict[str, Any]:
+    """A copy of :data:`DEFAULT_SEARCH` for the ``ga`` overrides ``overrides`` to be merged
+    into, less its keys that those overrides make meaningless: its islands when they choose
+    ``method: cma-es``, its CMA-ES step sizes when they choose another polish method (so
+    that an override never meets an error about a key the user did not write)."""
+    out = copy.deepcopy(DEFAULT_SEARCH)
+    over = overrides if isinstance(overrides, Mapping) else {}
+    if over.get("method") == "cma-es" and over.get("islands") is None:
+        out.pop("islands", None)
+    pol = over.get("polish")
+    if isinstance(pol, Mapping) and pol.get("method") not in (None, "CMA-ES") and pol.get("sigma0") is None:
+        out["polish"].pop("sigma0", None)
+    return out
+
+
 #: the most samples of one simulated log or scenario (duration / sample time)
 MAX_SAMPLES = 50_000_000
 
@@ -384,6 +402,31 @@ class PolishConfig(Strict):
     enabled: bool = False
     method: Literal["Powell", "Nelder-Mead", "L-BFGS-B", "CMA-ES"] = "Powell"
     maxiter: Int | None = Field(None, ge=1)
+    sigma0: float | list[float] | None = Field(
+        None,
+        description="CMA-ES's initial step size, a fraction of each parameter's range (null: 0.1); a list "
+        "runs CMA-ES once per step size, each run from the best so far, each up to maxiter generations",
+    )
+
+    @field_validator("sigma0")
+    @classmethod
+    def _sigma0_range(cls, v):
+        if v is None:
+            return v
+        values = v if isinstance(v, list) else [v]
+        if not values or any(isinstance(x, bool) or not 0.0 < float(x) <= 1.0 for x in values):
+            raise ValueError(f"must be a step size in (0, 1] or a non-empty list of them, got {v!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _sigma0_needs_cma(self) -> PolishConfig:
+        if self.sigma0 is not None and self.method != "CMA-ES":
+            raise ValueError(f"polish.sigma0 is CMA-ES's step size; method {self.method} has none")
+        return self
+
+    def cma_sigma0(self) -> float | list[float] | None:
+        """``sigma0`` where the polish runs CMA-ES, else None (what :func:`pamid.ga.polish` takes)."""
+        return self.sigma0 if self.enabled and self.method == "CMA-ES" else None
 
 
 class CMAConfig(Strict):
@@ -1162,7 +1205,7 @@ def load_identify_config(path: str | Path, overrides: dict | None = None) -> Ide
     raw = read_yaml(p)
     check_kind(raw, "identify", p)
     if isinstance(raw, dict) and "ga" not in raw:  # the default search, which overrides then change
-        raw = {**raw, "ga": copy.deepcopy(DEFAULT_SEARCH)}
+        raw = {**raw, "ga": default_search((overrides or {}).get("ga"))}
     data = _merge(raw, overrides or {})
     cfg = _validate(IdentifyConfig, data, p)
     base = p.resolve().parent
