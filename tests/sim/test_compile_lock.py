@@ -137,3 +137,34 @@ def test_kernels_of_one_function_compiled_at_once_are_cached_apart(tmp_path):
         assert abs(r["value"] - r["expected"]) <= 1e-12 * abs(r["expected"]), r
     assert len({r["value"] for r in first}) == len(ks)
     assert len(list((tmp_path / "cache").rglob("*.nbc"))) == len(ks)
+
+
+def test_a_lock_held_too_long_is_given_up_with_a_warning(tmp_path, caplog):
+    import fcntl
+
+    from pamid.sim.layout import _file_lock
+
+    path = str(tmp_path / "k.lock")
+    holder = os.open(path, os.O_RDONLY | os.O_CREAT, 0o644)
+    fcntl.flock(holder, fcntl.LOCK_EX)  # another open file: conflicts as another process would
+    try:
+        t = time.perf_counter()
+        with caplog.at_level("WARNING", logger="pamid.sim.layout"), _file_lock(path, wait_s=0.3):
+            waited = time.perf_counter() - t
+        assert 0.25 <= waited < 5.0
+        assert "held the compile lock" in caplog.text and "compiling without it" in caplog.text
+    finally:
+        os.close(holder)
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="pamid.sim.layout"), _file_lock(path, wait_s=0.3):
+        # free again: taken at once, so a second open file cannot take it
+        other = os.open(path, os.O_RDONLY)
+        try:
+            try:
+                fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                taken = False
+            except BlockingIOError:
+                taken = True
+        finally:
+            os.close(other)
+    assert taken and not caplog.text

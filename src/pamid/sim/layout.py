@@ -51,9 +51,11 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import logging
 import os
 import sys
 import tempfile
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -61,6 +63,8 @@ from numba import types
 from numba.extending import intrinsic, overload
 
 from pamid.errors import ConfigError
+
+_log = logging.getLogger(__name__)
 
 __all__ = [
     "Layout",
@@ -287,11 +291,17 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_close_held_locks)
 
 
+#: the longest wait for another process's compile lock (s); then this process compiles too
+LOCK_WAIT_S = 900.0
+
+
 @contextlib.contextmanager
-def _file_lock(path: str):
+def _file_lock(path: str, wait_s: float | None = None):
     """An exclusive ``flock`` on ``path`` (created if missing) while the block runs; no lock
     where the file cannot be opened or the file system refuses locks (some NFS, Lustre and
-    FUSE mounts), so that a lock never stops a kernel from compiling."""
+    FUSE mounts), so that a lock never stops a kernel from compiling. A lock still held by
+    another process after ``wait_s`` seconds (default :data:`LOCK_WAIT_S`; a process stopped
+    in a debugger, a hung compile) is given up with a warning, and the block runs without it."""
     try:
         import fcntl
     except ImportError:  # pragma: no cover - Windows
@@ -302,13 +312,25 @@ def _file_lock(path: str):
     except OSError:
         yield
         return
+    deadline = time.monotonic() + (LOCK_WAIT_S if wait_s is None else wait_s)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
-        except OSError:  # the file system has no locks: go on without one
-            pass
-        else:
-            _HELD_LOCKS.add(fd)
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:  # held by another process: wait for it, up to the deadline
+                if time.monotonic() >= deadline:
+                    _log.warning(
+                        "another process has held the compile lock %s for over %.0f s; compiling without it",
+                        path,
+                        LOCK_WAIT_S if wait_s is None else wait_s,
+                    )
+                    break
+                time.sleep(0.05)
+            except OSError:  # the file system has no locks: go on without one
+                break
+            else:
+                _HELD_LOCKS.add(fd)
+                break
         yield
     finally:
         _HELD_LOCKS.discard(fd)
