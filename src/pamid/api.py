@@ -179,11 +179,13 @@ def _as_config(config: IdentifyConfig | str | Path, overrides: Mapping | None = 
             data = config.model_dump(exclude={"source"}, exclude_unset=True)
             from pamid.io.config import _merge, default_search  # local: a private helper of the config module
 
-            if "ga" not in config.model_fields_set:  # the default search, which the overrides change (as from a file)
-                data["ga"] = default_search(overrides.get("ga"))
+            default = "ga" not in config.model_fields_set or config._default_ga
+            if default:  # the default search, which the overrides change (as from a file)
+                data["ga"] = default_search(overrides.get("ga"), data.get("ga"))
 
             cfg = IdentifyConfig.model_validate(_merge(data, dict(overrides)))
             cfg.source = config.source
+            cfg._default_ga = default
             return cfg
         return config
     return load_identify_config(config, dict(overrides) if overrides else None)

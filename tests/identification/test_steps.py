@@ -276,3 +276,22 @@ def test_logs_with_different_sample_times_get_their_own_steps(ringing, tmp_path)
     assert logs["ring20"]["error"] == pytest.approx(single["error"], rel=1e-12)
     # the ringing needs a step shorter than 5 ms on both logs
     assert logs["ring"]["substeps"] > 2 and logs["ring20"]["substeps"] > 4
+
+
+def test_the_re_optimisation_at_the_shorter_step_uses_the_polish_step_sizes(ringing, monkeypatch):
+    import importlib
+
+    polish_module = importlib.import_module("pamid.ga.polish")  # the module (pamid.ga.polish is also its function)
+    seen = []
+    real = polish_module.polish
+
+    def spy(*args, **kwargs):  # check_steps imports polish when it runs: it gets this one
+        seen.append((kwargs.get("method"), kwargs.get("sigma0")))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(polish_module, "polish", spy)
+    path, _, _ = ringing
+    over = _seeded_at_the_truth()
+    over["ga"]["polish"] = {"enabled": True, "method": "CMA-ES", "maxiter": 2, "sigma0": [0.2, 0.05]}
+    r = api.identify(path, overrides=over)
+    assert r.step_check["refined"] and seen and all(s == ("CMA-ES", [0.2, 0.05]) for s in seen)

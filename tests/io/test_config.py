@@ -197,6 +197,8 @@ def test_polish_sigma0_is_checked_and_fingerprints_as_before_when_absent(tmp_pat
         ("{method: Powell, sigma0: 0.1}", "polish.sigma0 is CMA-ES's step size; method Powell has none"),
         ("{method: CMA-ES, sigma0: 1.5}", "must be a step size in (0, 1]"),
         ("{method: CMA-ES, sigma0: []}", "non-empty list"),
+        ("{method: CMA-ES, sigma0: true}", "got true (a yes/no value)"),
+        ("{method: CMA-ES, sigma0: [0.1, true]}", "(a yes/no value)"),
     ]:
         with pytest.raises(ConfigError, match=re.escape(said)):
             load_identify_config(write(tmp_path, GOOD + f"ga: {{polish: {bad}}}\n"))
@@ -211,8 +213,11 @@ def test_overrides_of_the_default_search_drop_the_keys_they_make_meaningless(tmp
     from pamid.io.config import IdentifyConfig
 
     built = IdentifyConfig.model_validate({"experiments": [{"log": "a.csv", "configuration": "short"}]})
+    loaded = load_identify_config(write(tmp_path, GOOD), {"ga": {"population": 12}})
     for over in ({"ga": {"method": "cma-es"}}, {"ga": {"polish": {"method": "Powell"}}}):
-        for cfg in (load_identify_config(write(tmp_path, GOOD), over), _as_config(built, over)):
+        again = _as_config(loaded, over)  # a loaded default search, overridden again
+        assert again.ga.population == 12
+        for cfg in (load_identify_config(write(tmp_path, GOOD), over), _as_config(built, over), again):
             if over["ga"].get("method") == "cma-es":
                 assert cfg.ga.method == "cma-es" and cfg.ga.islands is None
                 assert cfg.ga.polish.sigma0 == DEFAULT_SEARCH["polish"]["sigma0"]

@@ -127,8 +127,9 @@ def polish(
     Raises
     ------
     OptimizerError
-        If ``x0``, ``fixed``, ``method``, ``maxiter`` or ``loss`` are invalid, or
-        ``evaluate`` does not return one value.
+        If ``x0``, ``fixed``, ``method``, ``maxiter``, ``loss`` or ``sigma0`` are invalid
+        (``sigma0`` with another method than CMA-ES), or ``evaluate`` does not return one
+        value.
     """
     from scipy.optimize import minimize
 

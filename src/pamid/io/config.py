@@ -127,18 +127,20 @@ DEFAULT_SEARCH: dict[str, Any] = {
 }
 
 
-def default_search(overrides: Any = None) -> dict[str, Any]:
-    """A copy of :data:`DEFAULT_SEARCH` for the ``ga`` overrides ``overrides`` to be merged
-    into, less its keys that those overrides make meaningless: its islands when they choose
-    ``method: cma-es``, its CMA-ES step sizes when they choose another polish method (so
-    that an override never meets an error about a key the user did not write)."""
-    out = copy.deepcopy(DEFAULT_SEARCH)
+def default_search(overrides: Any = None, base: Mapping | None = None) -> dict[str, Any]:
+    """A copy of :data:`DEFAULT_SEARCH` (or of ``base``, a ``ga`` section made from it) for the
+    ``ga`` overrides ``overrides`` to be merged into, less its keys that those overrides make
+    meaningless: its islands when they choose ``method: cma-es``, its CMA-ES step sizes when
+    they choose another polish method (so that an override never meets an error about a key
+    the user did not write)."""
+    out = copy.deepcopy(dict(DEFAULT_SEARCH if base is None else base))
     over = overrides if isinstance(overrides, Mapping) else {}
     if over.get("method") == "cma-es" and over.get("islands") is None:
         out.pop("islands", None)
     pol = over.get("polish")
     if isinstance(pol, Mapping) and pol.get("method") not in (None, "CMA-ES") and pol.get("sigma0") is None:
-        out["polish"].pop("sigma0", None)
+        if isinstance(out.get("polish"), dict):
+            out["polish"].pop("sigma0", None)
     return out
 
 
@@ -407,6 +409,13 @@ class PolishConfig(Strict):
         description="CMA-ES's initial step size, a fraction of each parameter's range (null: 0.1); a list "
         "runs CMA-ES once per step size, each run from the best so far, each up to maxiter generations",
     )
+
+    @field_validator("sigma0", mode="before")
+    @classmethod
+    def _sigma0_not_bool(cls, v):
+        if isinstance(v, bool) or (isinstance(v, list) and any(isinstance(x, bool) for x in v)):
+            raise ValueError(f"must be a step size in (0, 1] or a list of them, got {str(v).lower()} (a yes/no value)")
+        return v
 
     @field_validator("sigma0")
     @classmethod
@@ -750,6 +759,8 @@ class IdentifyConfig(ModelSection):
     )
     compute: ComputeConfig | None = Field(None, description="a Dask cluster to run on (null: this process)")
     fitness: FitnessConfig = FitnessConfig()
+    #: the ``ga`` section is the default search (the file had none), whatever overrides changed
+    _default_ga: bool = PrivateAttr(False)
     muscles: MusclesConfig = MusclesConfig()
     source: Path | None = Field(None, exclude=True, description="the file the config came from (set by the loader)")
 
@@ -1204,10 +1215,12 @@ def load_identify_config(path: str | Path, overrides: dict | None = None) -> Ide
     p = Path(path)
     raw = read_yaml(p)
     check_kind(raw, "identify", p)
-    if isinstance(raw, dict) and "ga" not in raw:  # the default search, which overrides then change
+    default = isinstance(raw, dict) and "ga" not in raw
+    if default:  # the default search, which overrides then change
         raw = {**raw, "ga": default_search((overrides or {}).get("ga"))}
     data = _merge(raw, overrides or {})
     cfg = _validate(IdentifyConfig, data, p)
+    cfg._default_ga = default
     base = p.resolve().parent
     for e in (*cfg.experiments, *cfg.validation):
         e.log = _resolve(base, e.log)
