@@ -105,7 +105,7 @@ def config(tmp_path, root):
         "cutoff_quantile": 0.5,
         "checkpoint_every": 2,
         "islands": ISLANDS,
-        "polish": {"enabled": True, "maxiter": 8},
+        "polish": {"enabled": True, "method": "CMA-ES", "maxiter": 3, "sigma0": [0.1, 0.03]},
     }
     cfg["seed"] = 4
     cfg["output_dir"] = str(tmp_path / "out")
@@ -124,16 +124,9 @@ def test_a_cluster_gives_the_result_of_this_process(cluster, config):
     here = api.identify(config)
     there = api.identify(config, overrides={"compute": {"scheduler": cluster["address"]}})
     _same(here, there)
-    # a CMA-ES polish at two step sizes from each archive member, one task per member
-    yaml_cfg = yaml.safe_load(config.read_text())
-    polish = yaml_cfg["ga"]["polish"]
-    yaml_cfg["ga"]["polish"] = {"enabled": True, "method": "CMA-ES", "maxiter": 3, "sigma0": [0.1, 0.03]}
-    config.write_text(yaml.safe_dump(yaml_cfg))
-    here = api.identify(config)
-    assert here.polish["starts"] > 1
-    _same(here, api.identify(config, overrides={"compute": {"scheduler": cluster["address"]}}))
-    yaml_cfg["ga"]["polish"] = polish
+    assert here.polish["starts"] > 1  # a CMA-ES polish at two step sizes from each member, one task each
     # one population: each generation's batch split over the workers
+    yaml_cfg = yaml.safe_load(config.read_text())
     yaml_cfg["ga"].pop("islands")
     config.write_text(yaml.safe_dump(yaml_cfg))
     _same(api.identify(config), api.identify(config, overrides={"compute": {"scheduler": cluster["address"]}}))

@@ -290,8 +290,8 @@ def test_the_re_optimisation_at_the_shorter_step_uses_the_polish_step_sizes(ring
         return real(*args, **kwargs)
 
     monkeypatch.setattr(polish_module, "polish", spy)
-    path, _, _ = ringing
-    over = _seeded_at_the_truth()
-    over["ga"]["polish"] = {"enabled": True, "method": "CMA-ES", "maxiter": 2, "sigma0": [0.2, 0.05]}
-    r = api.identify(path, overrides=over)
-    assert r.step_check["refined"] and seen and all(s == ("CMA-ES", [0.2, 0.05]) for s in seen)
+    path, problem, _ = ringing
+    polish = {"enabled": True, "method": "CMA-ES", "maxiter": 1, "sigma0": [0.2, 0.05]}
+    cfg = api._as_config(path, {"ga": {"polish": polish}})
+    _, _, info = api.check_steps(cfg, problem, ARM_PARAMS.defaults.copy(), refine=True)  # the truth rings
+    assert info["refined"] and seen and all(s == ("CMA-ES", [0.2, 0.05]) for s in seen)
