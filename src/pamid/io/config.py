@@ -423,7 +423,7 @@ class PolishConfig(Strict):
         if v is None:
             return v
         values = v if isinstance(v, list) else [v]
-        if not values or any(isinstance(x, bool) or not 0.0 < float(x) <= 1.0 for x in values):
+        if not values or any(not 0.0 < float(x) <= 1.0 for x in values):  # yes/no values: refused before
             raise ValueError(f"must be a step size in (0, 1] or a non-empty list of them, got {v!r}")
         return v
 
