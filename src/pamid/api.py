@@ -430,14 +430,17 @@ def _negate(f: float) -> float:
 def _search(problem, cfg, *, polish_loss=None, **kw):
     """:func:`~pamid.ga.runner.run_search` on ``problem`` with the config's GA, islands and
     compute sections: in this process, or on the Dask cluster of ``cfg.compute`` (the
-    problem sent to every worker once; same result)."""
+    problem sent to every worker once; same result). With ``ga.windows`` the global search
+    runs on the logs cut into windows (:func:`_windows`) and the polish on the whole logs."""
     from pamid.compute import open_cluster
 
     g = cfg.ga
     islands = g.islands.options() if g.islands is not None else None
     method = g.polish.method if g.polish.enabled else None
     fixed = problem.ga_fixed()
-    searched = _objective(problem, g.objective)
+    polished = _objective(problem, g.objective)
+    win = _windows(problem, cfg)
+    searched = polished if win is None else _objective(win, g.objective, warn=False)
     with open_cluster(cfg.compute) as cluster:
         executor = polisher = batch = None
         if cluster is not None:
@@ -449,7 +452,12 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
                 executor = cluster.chunk_evaluator(objective, takes_cutoff=g.cutoff_quantile is not None)
             if method is not None:
                 polisher = cluster.polisher(
-                    objective, fixed, method, g.polish.maxiter, polish_loss, g.polish.cma_sigma0()
+                    objective if win is None else cluster.scatter(polished),
+                    fixed,
+                    method,
+                    g.polish.maxiter,
+                    polish_loss,
+                    g.polish.cma_sigma0(),
                 )
         return run_search(
             searched.evaluate,
@@ -462,6 +470,7 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
             polish_maxiter=g.polish.maxiter,
             polish_sigma0=g.polish.cma_sigma0(),
             polish_loss=polish_loss,
+            polish_evaluate=None if win is None else polished.evaluate,
             islands=islands,
             executor=executor,
             polisher=polisher,
@@ -470,6 +479,32 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
             cma=g.cma.options(),
             **kw,
         )
+
+
+def _windows(problem: IdentificationProblem, cfg: IdentifyConfig) -> IdentificationProblem | None:
+    """The problem on its logs cut into ``ga.windows`` (what the global search maximises),
+    or None for the whole logs. The default search leaves its windows out where they do not
+    apply (a model whose state does not follow from its measured outputs, first samples
+    estimated per log); a ``ga.windows`` the config wrote is then refused."""
+    w = cfg.ga.windows
+    if w is None:
+        return None
+    why = None
+    if not getattr(problem.model, "window_starts", False):
+        why = (
+            f"model {cfg.model_name}'s state at a window's start does not follow from its measured outputs",
+            "remove ga.windows (a model whose state does sets window_starts = True)",
+        )
+    elif problem.initial:
+        why = (
+            "the logs' first samples are estimated (simulator.initial_state: estimate), a window's are not",
+            "remove ga.windows, or set simulator.initial_state: measured",
+        )
+    if why is not None:
+        if cfg.uses_default_search:
+            return None
+        raise ConfigError(f"ga.windows: {why[0]}", where="ga.windows", hint=why[1])
+    return problem.windowed(w.length_s, w.slope_s)
 
 
 def _objective(problem, objective: str, warn: bool = True):

@@ -106,6 +106,7 @@ def config(tmp_path, root):
         "checkpoint_every": 2,
         "islands": ISLANDS,
         "polish": {"enabled": True, "method": "CMA-ES", "maxiter": 3, "sigma0": [0.1, 0.03]},
+        "windows": {"length_s": 0.5},  # the search on windows, the polish on the whole logs
     }
     cfg["seed"] = 4
     cfg["output_dir"] = str(tmp_path / "out")

@@ -211,3 +211,29 @@ def test_polish_sigma0_validation(kwargs, message):
     with pytest.raises(OptimizerError) as err:
         polish(smooth, np.array([0.5, 0.5, 0.5, 0.5]), **kwargs)
     assert message in str(err.value)
+
+
+@pytest.mark.parametrize("islands", [False, True])
+def test_the_search_and_its_polish_may_maximise_different_functions(islands):
+    """``run_search(polish_evaluate=...)``: the GA on one function, the polish from its best
+    (each archive member's, with islands) on another; evaluations of both are counted."""
+    from pamid.ga import GAOptions
+    from pamid.ga.islands import IslandOptions
+    from pamid.ga.runner import run_search
+
+    def near(x):  # the search's: optimum at 0.3 in every gene
+        return -np.sum((x - 0.3) ** 2, axis=1)
+
+    calls = []
+
+    def whole(x):  # the polish's: TARGET
+        calls.append(len(x))
+        return smooth(x)
+
+    opt = GAOptions(population=20, generations=30)
+    isl = IslandOptions(count=2, migration_every=5, archive=2) if islands else None
+    run = run_search(near, 4, opt, 3, fixed={}, polish_method="Powell", polish_evaluate=whole, islands=isl)
+    assert np.allclose(run.ga.x, 0.3, atol=0.1)  # the GA found its own optimum
+    assert np.allclose(run.x, TARGET, atol=2e-3)  # the polish went to the other one
+    assert run.polish["fitness_before"] == run.ga.fitness and run.polish["fitness_after"] == smooth(run.x[None])[0]
+    assert run.polish["nfev"] == sum(calls) and run.evaluations == run.ga.evaluations + sum(calls)

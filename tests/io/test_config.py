@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -228,3 +229,27 @@ def test_overrides_of_the_default_search_drop_the_keys_they_make_meaningless(tmp
     with pytest.raises(ConfigError, match="not islands: remove ga.islands"):
         load_identify_config(write(tmp_path, GOOD), {"ga": {"method": "cma-es", "islands": {"count": 2}}})
     assert "islands" in DEFAULT_SEARCH and "sigma0" in DEFAULT_SEARCH["polish"]  # the default is not changed
+
+
+def test_ga_windows_are_checked_and_fingerprint_as_before_when_absent(tmp_path):
+    from pamid.ga.checkpoint import fingerprint_settings
+    from pamid.io.control_config import load_control_config
+
+    cfg = load_identify_config(write(tmp_path, GOOD + "ga: {windows: {length_s: 2}}\n"))
+    assert (cfg.ga.windows.length_s, cfg.ga.windows.slope_s) == (2.0, 0.05)
+    assert not cfg.uses_default_search
+    for bad, said in [
+        ("{length_s: 0}", "greater than 0"),
+        ("{length_s: 1, slope_s: -1}", "greater than 0"),
+        ("{length: 1}", "length"),
+    ]:
+        with pytest.raises(ConfigError, match=re.escape(said)):
+            load_identify_config(write(tmp_path, GOOD + f"ga: {{windows: {bad}}}\n"))
+    plain = load_identify_config(write(tmp_path, GOOD + "ga: {population: 10}\n"))
+    assert plain.ga.windows is None and not any(k.startswith("ga.windows") for k in fingerprint_settings(plain))
+    default = load_identify_config(write(tmp_path, GOOD))
+    assert default.uses_default_search and default.ga.windows is not None
+    assert fingerprint_settings(default)["ga.windows.length_s"] == DEFAULT_SEARCH["windows"]["length_s"]
+    tune = Path(__file__).parents[2] / "configs" / "tune-quick.yaml"
+    with pytest.raises(ConfigError, match="not cut into windows"):
+        load_control_config(tune, {"ga": {"windows": {"length_s": 1.0}}})

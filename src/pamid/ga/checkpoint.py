@@ -267,6 +267,8 @@ def _settings_data(cfg) -> dict:
             ga.pop(k, None)
     if isinstance(ga, dict) and ga.get("objective", "fitness") == "fitness":  # the default: as before it existed
         ga.pop("objective", None)
+    if isinstance(ga, dict) and ga.get("windows", 0) is None:  # the default: fingerprints as before it existed
+        ga.pop("windows", None)
     pol = data.get("ga", {}).get("polish")
     if isinstance(pol, dict) and pol.get("sigma0") is None:  # the default: fingerprints as before it existed
         pol.pop("sigma0", None)

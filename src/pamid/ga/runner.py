@@ -308,6 +308,7 @@ def run_search(
     polish_maxiter: int | None = None,
     polish_loss: Callable[[float], float] | None = None,
     polish_sigma0: float | Sequence[float] | None = None,
+    polish_evaluate: Callable[[np.ndarray], np.ndarray] | None = None,
     polish_progress: bool = False,
     islands: IslandOptions | None = None,
     executor: Callable | None = None,
@@ -349,6 +350,9 @@ def run_search(
     polish_method, polish_maxiter, polish_loss, polish_sigma0
         The local polish (:func:`pamid.ga.polish`, its ``method``, ``maxiter``, ``loss`` and
         ``sigma0``); None method: no polish.
+    polish_evaluate : callable, optional
+        What the polish maximises, if not ``evaluate`` (the whole logs after a search on
+        windows of them); ``polisher`` then polishes on it too.
     polish_progress : bool
         Report the polish's evaluations to ``progress`` (phase ``"polish"``).
     islands : IslandOptions, optional
@@ -500,10 +504,11 @@ def run_search(
                     )
                 )
 
+        polished = polish_evaluate or evaluate
         if starts is None or len(starts) <= 1:
             prs = [
                 polish(
-                    evaluate,
+                    polished,
                     best_x,
                     fixed=dict(fixed),
                     method=polish_method,
@@ -519,7 +524,7 @@ def run_search(
         else:
             prs = [
                 polish(
-                    evaluate,
+                    polished,
                     x0,
                     fixed=dict(fixed),
                     method=polish_method,

@@ -244,6 +244,36 @@ class IdentificationProblem(BoxProblem):
         other._norm = np.where(norm > 0, norm, 1.0)
         return other
 
+    def windowed(self, length_s: float, slope_s: float) -> IdentificationProblem:
+        """The problem on its logs cut into windows of about ``length_s`` seconds, each window
+        simulated from its own measured first sample (multiple shooting; what ``ga.windows``
+        searches on): :func:`~pamid.identification.experiments.window_experiments`, with the
+        outputs' derivatives at each window's start from a centred fit of ``slope_s`` seconds.
+        The same parameters, bounds, fixed values, fitness, step and backend; each window is
+        integrated with its log's substeps. Not for a problem that estimates first samples
+        (``initial``: they belong to whole logs)."""
+        from pamid.identification.experiments import window_experiments
+
+        if self.initial:
+            raise ConfigError(
+                "the logs cannot be cut into windows while their first samples are estimated",
+                where="ga.windows",
+                hint="remove ga.windows, or set simulator.initial_state: measured",
+            )
+        parts = [window_experiments([e], self.model.outputs, length_s, slope_s) for e in self.experiments]
+        other = IdentificationProblem(
+            self.model,
+            [w for ws in parts for w in ws],
+            self.fitness_spec,
+            self.lower,
+            self.upper,
+            self.fixed,
+            step=self.step,
+            backend=self.backend,
+        )
+        other.substeps = [s for ws, s in zip(parts, self.substeps, strict=True) for _ in ws]
+        return other
+
     def with_substeps(self, substeps: Sequence[int]) -> IdentificationProblem:
         """A copy of the problem that integrates log ``i`` with ``substeps[i]`` RK4 steps per
         sample (everything else shared)."""

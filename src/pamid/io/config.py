@@ -104,8 +104,11 @@ MAX_POPULATION = 10_000_000
 #: from scratch (docs/config.md, section ``ga``). Islands with restarts keep several basins
 #: alive, children surely below the median stop simulating, the run ends once its best has not
 #: improved for ``stall_generations``, and a CMA-ES polish starts from each distinct best of the
-#: archive. The search and the polish maximise the fitness of each signal's RMSE over its noise
-#: level (no signal is ignored; the result is reported in the config's fitness). Overrides
+#: archive. Where the model allows it (:attr:`~pamid.models.base.Model.window_starts`), the
+#: search runs on the logs cut into 1 s windows, each from its measured first sample, and the
+#: polish on the whole logs (elsewhere the windows are left out). The search and the polish
+#: maximise the fitness of each signal's RMSE over its noise level (no signal is ignored; the
+#: result is reported in the config's fitness). Overrides
 #: (``--population``, ``--generations``) apply on top of it. Measured by
 #: ``benchmarks/arm_scratch.py`` on plants spread over Table 4's ranges (docs/performance.md).
 DEFAULT_SEARCH: dict[str, Any] = {
@@ -123,6 +126,7 @@ DEFAULT_SEARCH: dict[str, Any] = {
         "archive": 4,
     },
     "polish": {"enabled": True, "method": "CMA-ES", "maxiter": 500, "sigma0": [0.1, 0.03, 0.01]},
+    "windows": {"length_s": 1.0, "slope_s": 0.05},
     "objective": "noise",
 }
 
@@ -537,6 +541,20 @@ class ComputeConfig(Strict):
         return self
 
 
+class WindowsConfig(Strict):
+    """The global search on the logs cut into windows (multiple shooting, docs/ga.md): each
+    window simulated from its own measured first sample, the polish on the whole logs."""
+
+    length_s: float = Field(1.0, gt=0, le=1e6, description="window length (s)")
+    slope_s: float = Field(
+        0.05,
+        gt=0,
+        le=1e3,
+        description="width of the centred Savitzky-Golay fit that gives the outputs' derivatives "
+        "(the arm's angular velocity) at each window's start (s)",
+    )
+
+
 class GAConfig(Strict):
     """Genetic algorithm settings (defaults: the paper's)."""
 
@@ -570,6 +588,12 @@ class GAConfig(Strict):
         "ga", description="the global search: the GA (one population or islands), or CMA-ES with IPOP restarts"
     )
     cma: CMAConfig = CMAConfig()
+    windows: WindowsConfig | None = Field(
+        None,
+        description="the global search maximises its objective on the logs cut into windows of length_s, "
+        "each from its measured first sample; the polish, the step check and the report use the whole logs "
+        "(identify, models whose state follows from their measured outputs; null: the whole logs)",
+    )
     objective: Literal["fitness", "noise"] = Field(
         "fitness",
         description="what the search and its polish maximise (identify): the fitness, or 1 / the sum of each "
@@ -768,6 +792,12 @@ class IdentifyConfig(ModelSection):
     def model_name(self) -> str:
         """The chosen model's name."""
         return self.descriptor.name
+
+    @property
+    def uses_default_search(self) -> bool:
+        """The ``ga`` section is :data:`DEFAULT_SEARCH` (the config gave none), whatever
+        overrides then changed."""
+        return "ga" not in self.model_fields_set or self._default_ga
 
     @property
     def spec(self) -> ParamSpec:

@@ -245,6 +245,8 @@ class ControlConfig(Strict):
     def _objective(cls, v: GAConfig) -> GAConfig:
         if v.objective != "fitness":
             raise ValueError("objective: a tuning cost has no noise level; remove ga.objective")
+        if v.windows is not None:
+            raise ValueError("windows: a tuning scenario is simulated whole, not cut into windows; remove ga.windows")
         return v
 
     @model_validator(mode="before")

@@ -371,6 +371,8 @@ class ArmModel(Model):
     states = ("theta1", "omega", "p_a", "p_b")
     inputs = ("u_cmd", "theta2", "tau_load")
     outputs = ("theta1", "p_a", "p_b")
+    #: theta1, p_a and p_b are measured, omega is theta1's derivative
+    window_starts = True
     #: 0.01 deg and 0.5 kPa: the encoder's resolution and the pressure sensors' noise, in SI
     step_tolerance = {"theta1": math.radians(0.01), "p_a": 500.0, "p_b": 500.0}
     irregular = {"Cr": CR_IRREGULAR}

@@ -241,6 +241,12 @@ class Model:
     #: optimum, and the assessment reports their intervals as approximate, not as determined
     #: (:mod:`pamid.identification.uncertainty`)
     irregular: ClassVar[Mapping[str, str]] = {}
+    #: the state at any sample follows from the measured outputs there and their time
+    #: derivatives (:meth:`initial_state`), so that a log cut into windows can start each
+    #: window from its own first sample (``ga.windows``, multiple shooting); False where a
+    #: state is neither measured nor the derivative of an output (a regulator's pressure, a
+    #: tank's unmeasured level), which would start each window wrong
+    window_starts: ClassVar[bool] = False
     derivative: Callable
     output: Callable
     check: Callable

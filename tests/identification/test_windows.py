@@ -1,0 +1,145 @@
+"""``ga.windows``: the logs cut into windows that each start from their measured first sample
+(multiple shooting); the global search runs on them, the polish on the whole logs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from pamid import api
+from pamid.errors import ConfigError
+from pamid.identification.experiments import slopes, window_experiments
+from pamid.identification.problem import Experiment, IdentificationProblem
+
+
+def _log(t_len: int, dt: float) -> Experiment:
+    t = np.arange(t_len) * dt
+    y = np.column_stack([t**2, 3.0 * t, np.zeros(t_len)])  # a quadratic, a ramp, an unused output
+    return Experiment(
+        name="run",
+        time=t + 5.0,
+        dt=dt,
+        inputs=np.column_stack([t, -t]),
+        measured=y,
+        used=np.array([True, True, False]),
+        dy0={"a": 7.0},
+    )
+
+
+def test_windows_share_one_sample_and_a_short_tail_joins_the_last():
+    e = _log(11, 0.1)  # samples 0..10, windows of 3 steps: 0-3, 3-6, 6-10 (a tail of 1 step joins)
+    ws = window_experiments([e], ("a", "b", "c"), length_s=0.3, slope_s=0.5)
+    ends = np.array([(w.time[0], w.time[-1]) for w in ws]) - 5.0
+    assert ends == pytest.approx(np.array([(0.0, 0.3), (0.3, 0.6), (0.6, 1.0)]))
+    assert [w.name for w in ws] == ["run@0s", "run@0.3s", "run@0.6s"]
+    for w, (s, end) in zip(ws, [(0, 4), (3, 7), (6, 11)], strict=True):
+        assert np.array_equal(w.measured, e.measured[s:end]) and np.array_equal(w.inputs, e.inputs[s:end])
+        assert w.dt == e.dt and np.array_equal(w.used, e.used)
+    # the first window starts as the log does; the others from the derivatives of the
+    # measured outputs at their first sample (exact for a quadratic and a ramp), none for
+    # the unused one
+    assert ws[0].dy0 == {"a": 7.0}
+    assert ws[1].dy0 == pytest.approx({"a": 2 * 0.3, "b": 3.0}, abs=1e-12)
+    assert ws[2].dy0 == pytest.approx({"a": 2 * 0.6, "b": 3.0}, abs=1e-12)
+
+
+def test_a_tail_of_half_a_window_or_more_is_a_window_of_its_own():
+    ws = window_experiments([_log(9, 0.1)], ("a", "b", "c"), length_s=0.3, slope_s=0.5)  # steps 0-3, 3-6, 6-8
+    assert [len(w.time) for w in ws] == [4, 4, 3]
+    ws = window_experiments([_log(9, 0.1)], ("a", "b", "c"), length_s=10.0, slope_s=0.5)  # one window: the log
+    assert len(ws) == 1 and np.array_equal(ws[0].measured, _log(9, 0.1).measured) and ws[0].dy0 == {"a": 7.0}
+
+
+def test_slopes_are_centred_savitzky_golay_derivatives():
+    t = np.arange(200) * 0.01
+    y = np.sin(2 * np.pi * t)
+    d = slopes(y, 0.01, 0.05)  # 5 samples, degree 2
+    inner = slice(10, -10)
+    assert np.max(np.abs(d[inner] - 2 * np.pi * np.cos(2 * np.pi * t[inner]))) < 0.02 * 2 * np.pi
+    assert np.array_equal(slopes(y[:4], 0.01, 0.05), np.zeros(4))  # too short to fit
+
+
+def _noise_free(problem: IdentificationProblem, values: np.ndarray) -> IdentificationProblem:
+    """``problem`` with its logs' outputs replaced by its simulation at ``values`` (SI)."""
+    sims = problem.simulate(values)
+    sc = problem.fitness_spec.scales
+    ex = [
+        Experiment(e.name, e.time, e.dt, e.inputs, s["simulated"] / sc, e.used, e.dy0)
+        for e, s in zip(problem.experiments, sims, strict=True)
+    ]
+    return IdentificationProblem(
+        problem.model, ex, problem.fitness_spec, problem.lower, problem.upper, step=problem.step
+    )
+
+
+def test_windows_of_a_noise_free_log_start_on_its_trajectory(sample_problem):
+    truth = (sample_problem.lower + sample_problem.upper) / 2
+    clean = _noise_free(sample_problem, truth)
+    win = clean.windowed(1.0, 0.05)
+    assert len(win.experiments) > 2 * len(clean.experiments)
+    assert sum(len(w.time) - 1 for w in win.experiments) == sum(len(e.time) - 1 for e in clean.experiments)
+    # each window restarts from the measured angle and pressures and the fitted velocity: at
+    # the parameters that made the log, its error is below the arm's sensors' resolution
+    # (0.01 deg, 0.5 kPa), and below that of a 10 % error of the inertia
+    other = truth.copy()
+    other[0] *= 1.1
+    ev = win.evaluate_params(np.vstack([truth, other]))
+    assert np.all(ev.rmse[0] < [0.01, 0.5, 0.5]) and np.all(ev.rmse[0] < ev.rmse[1])
+    # one window as long as the log is the log itself
+    whole = clean.windowed(1e3, 0.05)
+    assert np.array_equal(whole.evaluate_params(other[None]).rmse, clean.evaluate_params(other[None]).rmse)
+
+
+def test_windows_refuse_estimated_first_samples(sample_problem):
+    import copy
+
+    p = copy.copy(sample_problem)
+    p.initial = (object(),)
+    with pytest.raises(ConfigError, match="first samples are estimated"):
+        p.windowed(1.0, 0.05)
+
+
+def test_the_search_runs_on_windows_and_the_polish_on_the_whole_logs(tiny_config, monkeypatch):
+    cfg = yaml.safe_load(tiny_config.read_text())
+    cfg["ga"].update(windows={"length_s": 0.5}, polish={"enabled": True, "method": "CMA-ES", "maxiter": 2})
+    cfg["simulator"] = {"step_check": "off"}
+    cfg["uncertainty"] = {"enabled": False}
+    tiny_config.write_text(yaml.safe_dump(cfg))
+    seen = {}
+    real = api.run_search
+
+    def spy(evaluate, *args, **kw):
+        seen["search"] = evaluate.__self__
+        seen["polish"] = kw["polish_evaluate"].__self__
+        return real(evaluate, *args, **kw)
+
+    monkeypatch.setattr(api, "run_search", spy)
+    res = api.identify(tiny_config)
+    logs = [e.name for e in seen["polish"].experiments]
+    assert logs == [e["name"] for e in cfg["experiments"]]  # the whole logs, 3 s each
+    wins = [e.name for e in seen["search"].experiments]
+    assert len(wins) == 6 * len(logs) and wins[1] == f"{logs[0]}@0.5s"
+    assert res.polish["nfev"] > 0
+
+
+def test_windows_without_a_model_that_allows_them(tiny_config, monkeypatch):
+    from pamid.models.arm import ArmModel
+
+    monkeypatch.setattr(ArmModel, "window_starts", False)  # as for a model with an unmeasured state
+    cfg = yaml.safe_load(tiny_config.read_text())
+    cfg.pop("ga")
+    tiny_config.write_text(yaml.safe_dump(cfg))
+    # the default search leaves its windows out
+    default = api._as_config(tiny_config)
+    assert default.uses_default_search and default.ga.windows is not None
+    assert api._windows(api.build_problem(default), default) is None
+    # written in the config, they are refused in one line that says why
+    cfg["ga"] = {"population": 8, "generations": 2, "windows": {"length_s": 1.0}}
+    tiny_config.write_text(yaml.safe_dump(cfg))
+    with pytest.raises(ConfigError, match="does not follow from its measured outputs"):
+        api.identify(tiny_config)
+    monkeypatch.undo()
+    written = api._as_config(tiny_config)
+    assert not written.uses_default_search
+    assert len(api._windows(api.build_problem(written), written).experiments) == 6
