@@ -439,8 +439,7 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
     method = g.polish.method if g.polish.enabled else None
     fixed = problem.ga_fixed()
     polished = _objective(problem, g.objective)
-    win = _windows(problem, cfg)
-    searched = polished if win is None else _objective(win, g.objective, warn=False)
+    searched = _windows(polished, cfg) or polished
     with open_cluster(cfg.compute) as cluster:
         executor = polisher = batch = None
         if cluster is not None:
@@ -452,7 +451,7 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
                 executor = cluster.chunk_evaluator(objective, takes_cutoff=g.cutoff_quantile is not None)
             if method is not None:
                 polisher = cluster.polisher(
-                    objective if win is None else cluster.scatter(polished),
+                    objective if searched is polished else cluster.scatter(polished),
                     fixed,
                     method,
                     g.polish.maxiter,
@@ -470,7 +469,7 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
             polish_maxiter=g.polish.maxiter,
             polish_sigma0=g.polish.cma_sigma0(),
             polish_loss=polish_loss,
-            polish_evaluate=None if win is None else polished.evaluate,
+            polish_evaluate=None if searched is polished else polished.evaluate,
             islands=islands,
             executor=executor,
             polisher=polisher,
@@ -482,10 +481,11 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
 
 
 def _windows(problem: IdentificationProblem, cfg: IdentifyConfig) -> IdentificationProblem | None:
-    """The problem on its logs cut into ``ga.windows`` (what the global search maximises),
-    or None for the whole logs. The default search leaves its windows out where they do not
-    apply (a model whose state does not follow from its measured outputs, first samples
-    estimated per log); a ``ga.windows`` the config wrote is then refused."""
+    """The problem on its logs cut into ``ga.windows`` (what the global search maximises,
+    each signal weighed as on the whole logs), or None for the whole logs. The default search
+    leaves its windows out where they do not apply (a model whose state does not follow from
+    its measured outputs, first samples estimated per log); a ``ga.windows`` the config wrote
+    is then refused."""
     w = cfg.ga.windows
     if w is None:
         return None
@@ -502,9 +502,17 @@ def _windows(problem: IdentificationProblem, cfg: IdentifyConfig) -> Identificat
         )
     if why is not None:
         if cfg.uses_default_search:
+            _log.info("the default search runs on the whole logs: %s", why[0])
             return None
-        raise ConfigError(f"ga.windows: {why[0]}", where="ga.windows", hint=why[1])
-    return problem.windowed(w.length_s, w.slope_s)
+        raise ConfigError(why[0], where="ga.windows", hint=why[1])
+    win = problem.windowed(w.length_s, w.slope_s)
+    _log.info(
+        "the search runs on %d windows of about %g s (the polish on the %d whole logs)",
+        len(win.experiments),
+        w.length_s,
+        len(problem.experiments),
+    )
+    return win
 
 
 def _objective(problem, objective: str, warn: bool = True):

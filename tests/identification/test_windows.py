@@ -91,6 +91,21 @@ def test_windows_of_a_noise_free_log_start_on_its_trajectory(sample_problem):
     assert np.array_equal(whole.evaluate_params(other[None]).rmse, clean.evaluate_params(other[None]).rmse)
 
 
+def test_windows_weigh_each_signal_as_the_whole_logs_do(sample_problem):
+    whole = sample_problem.noise_weighted()
+    win = whole.windowed(1.0, 0.05)
+    assert win.fitness_spec == whole.fitness_spec and np.array_equal(win._norm, whole._norm)
+    # the windows' own estimate would differ (the test can fail)
+    own = IdentificationProblem(
+        whole.model, win.experiments, whole.fitness_spec, whole.lower, whole.upper, step=whole.step
+    )
+    assert not np.allclose(own._norm, whole._norm, rtol=1e-3)
+    # and the windows' objective is 1 / the sum of each pooled RMSE over the whole logs' level
+    x = np.vstack([(whole.lower + whole.upper) / 2, whole.lower * 0.6 + whole.upper * 0.4])
+    ev = win.evaluate_params(x)
+    assert ev.fitness == pytest.approx(1.0 / np.sum(ev.rmse / whole._norm, axis=1), rel=1e-12)
+
+
 def test_windows_refuse_estimated_first_samples(sample_problem):
     import copy
 
@@ -143,3 +158,17 @@ def test_windows_without_a_model_that_allows_them(tiny_config, monkeypatch):
     written = api._as_config(tiny_config)
     assert not written.uses_default_search
     assert len(api._windows(api.build_problem(written), written).experiments) == 6
+
+
+def test_the_default_search_leaves_windows_out_where_first_samples_are_estimated(tiny_config):
+    cfg = yaml.safe_load(tiny_config.read_text())
+    cfg.pop("ga")
+    cfg["simulator"] = {"initial_state": "estimate"}
+    tiny_config.write_text(yaml.safe_dump(cfg))
+    default = api._as_config(tiny_config)
+    assert api._windows(api.build_problem(default), default) is None
+    cfg["ga"] = {"population": 8, "generations": 2, "windows": {"length_s": 1.0}}
+    tiny_config.write_text(yaml.safe_dump(cfg))
+    with pytest.raises(ConfigError, match="first samples are estimated") as err:
+        api.identify(tiny_config)
+    assert not str(err.value).startswith("ga.windows: ga.windows")

@@ -249,9 +249,11 @@ class IdentificationProblem(BoxProblem):
         simulated from its own measured first sample (multiple shooting; what ``ga.windows``
         searches on): :func:`~pamid.identification.experiments.window_experiments`, with the
         outputs' derivatives at each window's start from a centred fit of ``slope_s`` seconds.
-        The same parameters, bounds, fixed values, fitness, step and backend; each window is
-        integrated with its log's substeps. Not for a problem that estimates first samples
-        (``initial``: they belong to whole logs)."""
+        The same parameters, bounds, fixed values, step and backend; each window is integrated
+        with its log's substeps, and scored with the whole logs' normalisation of each signal
+        (its noise level or standard deviation, estimated from the whole logs, so that the
+        windows and the whole logs weigh the signals alike). Not for a problem that estimates
+        first samples (``initial``: they belong to whole logs)."""
         from pamid.identification.experiments import window_experiments
 
         if self.initial:
@@ -264,13 +266,16 @@ class IdentificationProblem(BoxProblem):
         other = IdentificationProblem(
             self.model,
             [w for ws in parts for w in ws],
-            self.fitness_spec,
+            dataclasses.replace(self.fitness_spec, variant="rmse"),  # the normalisation follows
             self.lower,
             self.upper,
             self.fixed,
             step=self.step,
             backend=self.backend,
         )
+        other.fitness_spec = self.fitness_spec
+        other._norm = self._norm.copy()
+        other._std = self._std.copy()
         other.substeps = [s for ws, s in zip(parts, self.substeps, strict=True) for _ in ws]
         return other
 
