@@ -152,7 +152,9 @@ class IdentificationResult(SimulationResult, GARecord):
     fixed : dict
         Parameters held fixed.
     polish : dict or None
-        ``{"fitness_before", "fitness_after", "nfev"}`` when the polish ran.
+        ``{"fitness_before", "fitness_after", "nfev"}`` when the polish ran (and
+        ``"windows"``, their number, when the search ran on windows of the logs: its
+        ``fitness_before`` is on them, ``fitness_after`` on the whole logs).
     step_check : dict or None
         The RK4 step of each log (:func:`check_steps`: ``"mode"``, ``"refined"``,
         ``"tolerance"``, ``"logs"``) and the identified set replayed with half of those steps:
@@ -458,7 +460,7 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
                     polish_loss,
                     g.polish.cma_sigma0(),
                 )
-        return run_search(
+        run = run_search(
             searched.evaluate,
             problem.dim,
             g.options(),
@@ -478,6 +480,9 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
             cma=g.cma.options(),
             **kw,
         )
+    if run.polish is not None and searched is not polished:
+        run.polish["windows"] = len(searched.experiments)  # fitness_before is on them
+    return run
 
 
 def _windows(problem: IdentificationProblem, cfg: IdentifyConfig) -> IdentificationProblem | None:
@@ -489,22 +494,17 @@ def _windows(problem: IdentificationProblem, cfg: IdentifyConfig) -> Identificat
     w = cfg.ga.windows
     if w is None:
         return None
-    why = None
-    if not getattr(problem.model, "window_starts", False):
-        why = (
-            f"model {cfg.model_name}'s state at a window's start does not follow from its measured outputs",
-            "remove ga.windows (a model whose state does sets window_starts = True)",
-        )
-    elif problem.initial:
-        why = (
-            "the logs' first samples are estimated (simulator.initial_state: estimate), a window's are not",
-            "remove ga.windows, or set simulator.initial_state: measured",
-        )
+    why = cfg.windows_refusal()
     if why is not None:
         if cfg.uses_default_search:
             _log.info("the default search runs on the whole logs: %s", why[0])
             return None
         raise ConfigError(why[0], where="ga.windows", hint=why[1])
+    if not cfg.ga.polish.enabled:
+        _log.warning(
+            "ga.windows without a polish: the result is the windows' best, never refined on the whole logs "
+            "(set ga.polish.enabled: true)"
+        )
     win = problem.windowed(w.length_s, w.slope_s)
     _log.info(
         "the search runs on %d windows of about %g s (the polish on the %d whole logs)",

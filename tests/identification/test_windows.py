@@ -135,7 +135,11 @@ def test_the_search_runs_on_windows_and_the_polish_on_the_whole_logs(tiny_config
     assert logs == [e["name"] for e in cfg["experiments"]]  # the whole logs, 3 s each
     wins = [e.name for e in seen["search"].experiments]
     assert len(wins) == 6 * len(logs) and wins[1] == f"{logs[0]}@0.5s"
-    assert res.polish["nfev"] > 0
+    assert res.polish["nfev"] > 0 and res.polish["windows"] == len(wins)
+    from pamid.io.report import write_identification
+
+    summary = (write_identification(res, tiny_config.parent / "report") / "summary.md").read_text()
+    assert f"on {len(wins)} windows -> " in summary and " on the whole logs in " in summary
 
 
 def test_windows_without_a_model_that_allows_them(tiny_config, monkeypatch):
@@ -149,6 +153,10 @@ def test_windows_without_a_model_that_allows_them(tiny_config, monkeypatch):
     default = api._as_config(tiny_config)
     assert default.uses_default_search and default.ga.windows is not None
     assert api._windows(api.build_problem(default), default) is None
+    # nor do they enter its checkpoints' fingerprint: those resume as before windows existed
+    from pamid.ga.checkpoint import fingerprint_settings
+
+    assert not any(k.startswith("ga.windows") for k in fingerprint_settings(default))
     # written in the config, they are refused in one line that says why
     cfg["ga"] = {"population": 8, "generations": 2, "windows": {"length_s": 1.0}}
     tiny_config.write_text(yaml.safe_dump(cfg))
@@ -157,6 +165,7 @@ def test_windows_without_a_model_that_allows_them(tiny_config, monkeypatch):
     monkeypatch.undo()
     written = api._as_config(tiny_config)
     assert not written.uses_default_search
+    assert fingerprint_settings(written)["ga.windows.length_s"] == 1.0
     assert len(api._windows(api.build_problem(written), written).experiments) == 6
 
 

@@ -267,8 +267,11 @@ def _settings_data(cfg) -> dict:
             ga.pop(k, None)
     if isinstance(ga, dict) and ga.get("objective", "fitness") == "fitness":  # the default: as before it existed
         ga.pop("objective", None)
-    if isinstance(ga, dict) and ga.get("windows", 0) is None:  # the default: fingerprints as before it existed
-        ga.pop("windows", None)
+    if isinstance(ga, dict) and "windows" in ga:
+        # none (the default), or the default search's where they do not apply: as before they existed
+        left_out = getattr(cfg, "uses_default_search", False) and cfg.windows_refusal() is not None
+        if ga["windows"] is None or left_out:
+            ga.pop("windows")
     pol = data.get("ga", {}).get("polish")
     if isinstance(pol, dict) and pol.get("sigma0") is None:  # the default: fingerprints as before it existed
         pol.pop("sigma0", None)

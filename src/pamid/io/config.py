@@ -799,6 +799,25 @@ class IdentifyConfig(ModelSection):
         overrides then changed."""
         return "ga" not in self.model_fields_set or self._default_ga
 
+    def windows_refusal(self) -> tuple[str, str] | None:
+        """Why ``ga.windows`` cannot apply to this config, with the fix, or None where it can
+        (or is not set): the model's state must follow from its measured outputs
+        (:attr:`~pamid.models.base.Model.window_starts`), and the first samples must not be
+        estimated per log. The default search then leaves its windows out."""
+        if self.ga.windows is None:
+            return None
+        if not getattr(self.build_model(), "window_starts", False):
+            return (
+                f"model {self.model_name}'s state at a window's start does not follow from its measured outputs",
+                "remove ga.windows (a model whose state does sets window_starts = True)",
+            )
+        if self.simulator.initial_state == "estimate":
+            return (
+                "the logs' first samples are estimated (simulator.initial_state: estimate), a window's are not",
+                "remove ga.windows, or set simulator.initial_state: measured",
+            )
+        return None
+
     @property
     def spec(self) -> ParamSpec:
         """The parameters of the model with the config's constants (names, user units,

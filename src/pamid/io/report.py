@@ -401,9 +401,14 @@ def _identification_files(result, out: Path, config=None) -> None:
             )
     pol = ""
     if result.polish:
+        on = (
+            (f" on {result.polish['windows']} windows", " on the whole logs")
+            if result.polish.get("windows")
+            else ("", "")
+        )
         pol = (
-            f"Polish ({result.polish['method']}): fitness {result.polish['fitness_before']:.6g} -> "
-            f"{result.polish['fitness_after']:.6g} in {result.polish['nfev']} evaluations."
+            f"Polish ({result.polish['method']}): fitness {result.polish['fitness_before']:.6g}{on[0]} -> "
+            f"{result.polish['fitness_after']:.6g}{on[1]} in {result.polish['nfev']} evaluations."
         )
     text = [
         "# pamid identify",
