@@ -9,7 +9,7 @@ import yaml
 
 from pamid import api
 from pamid.errors import ConfigError
-from pamid.identification.experiments import slopes, window_experiments
+from pamid.identification.experiments import initial_slope, slopes, window_experiments
 from pamid.identification.problem import Experiment, IdentificationProblem
 
 
@@ -58,6 +58,9 @@ def test_slopes_are_centred_savitzky_golay_derivatives():
     inner = slice(10, -10)
     assert np.max(np.abs(d[inner] - 2 * np.pi * np.cos(2 * np.pi * t[inner]))) < 0.02 * 2 * np.pi
     assert np.array_equal(slopes(y[:4], 0.01, 0.05), np.zeros(4))  # too short to fit
+    # the first sample's slope of a log (the same fit, one-sided over 0.2 s): exact for a quadratic
+    assert initial_slope(3.0 * t**2 + 0.5 * t, 0.01) == pytest.approx(0.5, abs=1e-9)
+    assert initial_slope(y[:4], 0.01) == 0.0
 
 
 def _noise_free(problem: IdentificationProblem, values: np.ndarray) -> IdentificationProblem:

@@ -22,14 +22,21 @@ from pamid.models.registry import ModelDescriptor, by_name
 __all__ = ["build_experiments", "initial_slope", "check_quantities", "slopes", "window_experiments"]
 
 
+def _fit_samples(n_samples: int, width_s: float, dt: float) -> int:
+    """Samples of a Savitzky-Golay fit of degree 2 over ``width_s`` seconds at sample time
+    ``dt`` (s): odd, at least 5, at most the signal's; 0 where the signal has fewer than 5."""
+    n = min(n_samples, max(5, int(round(width_s / dt)) | 1))
+    if n % 2 == 0:
+        n -= 1
+    return n if n >= 5 else 0
+
+
 def initial_slope(theta: np.ndarray, dt: float) -> float:
     """Smoothed derivative (SI per s) of a signal at the first sample (Savitzky-Golay, 0.2 s)."""
     from scipy.signal import savgol_filter
 
-    n = min(len(theta), max(5, int(round(0.2 / dt)) | 1))
-    if n % 2 == 0:
-        n -= 1
-    if n < 5:
+    n = _fit_samples(len(theta), 0.2, dt)
+    if not n:
         return 0.0
     return float(savgol_filter(theta[:n], n, 2, deriv=1, delta=dt, mode="interp")[0])
 
@@ -40,10 +47,8 @@ def slopes(y: np.ndarray, dt: float, width_s: float) -> np.ndarray:
     within half a width of the ends). Zeros where the signal has fewer than 5 samples."""
     from scipy.signal import savgol_filter
 
-    n = min(len(y), max(5, int(round(width_s / dt)) | 1))
-    if n % 2 == 0:
-        n -= 1
-    if n < 5:
+    n = _fit_samples(len(y), width_s, dt)
+    if not n:
         return np.zeros(len(y))
     return savgol_filter(y, n, 2, deriv=1, delta=dt, mode="interp")
 
