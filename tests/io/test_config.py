@@ -250,6 +250,12 @@ def test_ga_windows_are_checked_and_fingerprint_as_before_when_absent(tmp_path):
     default = load_identify_config(write(tmp_path, GOOD))
     assert default.uses_default_search and default.ga.windows is not None
     assert fingerprint_settings(default)["ga.windows.length_s"] == DEFAULT_SEARCH["windows"]["length_s"]
+    off = load_identify_config(write(tmp_path, GOOD), {"ga": {"windows": False}})  # null would mean "not given"
+    assert off.uses_default_search and off.ga.windows is None and off.ga.islands is not None
+    assert not any(k.startswith("ga.windows") for k in fingerprint_settings(off))
+    on = load_identify_config(write(tmp_path, GOOD + "ga: {windows: true}\n"))
+    assert (on.ga.windows.length_s, on.ga.windows.slope_s) == (1.0, 0.05)
+    assert load_identify_config(write(tmp_path, GOOD + "ga: {windows: false}\n")).ga.windows is None
     tune = Path(__file__).parents[2] / "configs" / "tune-quick.yaml"
     with pytest.raises(ConfigError, match="not cut into windows"):
         load_control_config(tune, {"ga": {"windows": {"length_s": 1.0}}})

@@ -592,8 +592,19 @@ class GAConfig(Strict):
         None,
         description="the global search maximises its objective on the logs cut into windows of length_s, "
         "each from its measured first sample; the polish, the step check and the report use the whole logs "
-        "(identify, models whose state follows from their measured outputs; null: the whole logs)",
+        "(identify, models whose state follows from their measured outputs; null or false: the whole logs)",
     )
+
+    @field_validator("windows", mode="before")
+    @classmethod
+    def _windows_off(cls, v: Any) -> Any:
+        """``windows: false`` switches the windows off, as null does; it is also how an
+        override (where null means "not given") switches off the default search's.
+        ``windows: true`` gives the default windows."""
+        if isinstance(v, bool):
+            return {} if v else None
+        return v
+
     objective: Literal["fitness", "noise"] = Field(
         "fitness",
         description="what the search and its polish maximise (identify): the fitness, or 1 / the sum of each "
