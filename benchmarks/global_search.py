@@ -71,6 +71,9 @@ SCALING_GA = {
         "islands": {"count": 4, "migration_every": 10, "migrants": 2, "restart_after": 80, "archive": 3},
     }
 }
+#: overrides of a problem's config: the elbow's tables (docs/performance.md) were measured
+#: at the 2.5 ms step its config searched at then (it now searches at 5 ms)
+PROBLEM_OVERRIDES = {"elbow": {"simulator": {"step_ms": 2.5}}}
 OPTIMISERS = ("islands", "single", "de", "pymoo-ga", "cma-ipop", "islands-cma", "single-cma")
 
 
@@ -220,12 +223,13 @@ def scaling(problem_name: str, generations: int) -> None:
 
     cfg, _, _ = PROBLEMS[problem_name]
     over = {
+        **PROBLEM_OVERRIDES.get(problem_name, {}),
         "ga": {
             **SCALING_GA.get(problem_name, {}),
             "generations": generations,
             "max_time_s": None,
             "polish": {"enabled": False},
-        }
+        },
     }
     times = {}
     results = {}
@@ -262,7 +266,7 @@ def main() -> None:
         if shared and not (ROOT.parent / "shared" / "data").exists():
             print(f"{pname}: skipped (../shared/data is absent)")
             continue
-        problem = build_problem(cfg)
+        problem = build_problem(cfg, overrides=PROBLEM_OVERRIDES.get(pname))
         ga = {**GA_OPERATORS.get(pname, {}), **(yaml.safe_load(Path(cfg).read_text()).get("ga") or {})}
         from pamid.io.config import GAConfig
 

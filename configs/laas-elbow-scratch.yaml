@@ -53,13 +53,20 @@ parameters:
   pth: {lower: 0.0, upper: 1.5}   # threshold pressure of the muscles (bar)
 
 simulator:
-  step_ms: 2.5
+  step_ms: 5             # the search's RK4 step; the step check then shortens it to 2.5 ms for
+                         # each log where 5 ms is not within 0.01 deg (simulator.step_check: refine)
 
 ga:                      # from scratch: no initial values (see docs/validation.md)
-  method: cma-es         # CMA-ES with IPOP restarts: the GA's islands stop in a strongly damped basin
+  method: cma-es         # CMA-ES with restarts: the GA's islands stop in a strongly damped basin
   generations: 100000    # no limit of its own: the time budget ends the search
   max_time_s: 1080       # the search's share of a 20-minute budget on 2 cores
-  cma: {sigma0: 0.3, restarts: 9, incpopsize: 2}
+  cma:
+    sigma0: 0.3
+    popsize: 16          # fills two blocks of 8 lanes on 2 threads, where 12 leaves a quarter idle
+    restarts: 9
+    incpopsize: 1        # restarts keep the population: more, shorter runs (two basins, 48 and 52.5)
+    restart_after: 250   # a run ends when its best rose by less than 1 % over 250 generations
+    restart_tol: 0.01
   polish: {enabled: true, method: CMA-ES, maxiter: 30}
 
 fitness:
