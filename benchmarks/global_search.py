@@ -222,8 +222,10 @@ def scaling(problem_name: str, generations: int) -> None:
     from pamid import api
 
     cfg, _, _ = PROBLEMS[problem_name]
+    sim = {**PROBLEM_OVERRIDES.get(problem_name, {}).get("simulator", {}), "step_check": "off"}
     over = {
         **PROBLEM_OVERRIDES.get(problem_name, {}),
+        "simulator": sim,  # the island run alone: no step check after it (it runs in the client)
         "ga": {
             **SCALING_GA.get(problem_name, {}),
             "generations": generations,
