@@ -7,7 +7,8 @@ step (5 ms, as in configs/quickstart.yaml and configs/paper.yaml) and at 2 ms (t
 arms lighter than the sample's):
 
 1. open-loop population throughput (candidates x RK4 steps / s) for N = 500, numba on all
-   threads, numba on one thread, numpy;
+   threads (float64, and the float32 replay that screens the GA's generations), numba on one
+   thread, numpy;
 2. the baseline a user would otherwise write, ``scipy.integrate.solve_ivp`` per candidate
    (RK45 with defaults; LSODA with rtol 1e-6) on 10 candidates, extrapolated to 500;
 3. the accuracy of each step against a 0.1 ms RK4 reference over the population;
@@ -64,8 +65,9 @@ def population(n, rng):
     return np.clip(vals, ARM_PARAMS.lower, ARM_PARAMS.upper)
 
 
-def open_loop(problem, vals, backend, samples=None):
-    """Seconds and candidate-steps of replaying both logs for ``vals``."""
+def open_loop(problem, vals, backend, samples=None, precision="float64"):
+    """Seconds and candidate-steps of replaying both logs for ``vals`` (``precision``: the
+    replay's arithmetic; ``"float32"`` is the GA's screening replay)."""
     from pamid.sim.replay import replay
 
     c, valid = problem.model.pack(problem.spec.to_si(vals))
@@ -78,7 +80,7 @@ def open_loop(problem, vals, backend, samples=None):
 
     def run():
         for x0, u, dt, sub, y in jobs:
-            replay(problem.model, c, valid, x0, u, dt, sub, y, backend=backend)
+            replay(problem.model, c, valid, x0, u, dt, sub, y, backend=backend, precision=precision)
 
     run()  # compile / warm up
     return best_of(run, 2 if backend == "numpy" else 3), steps
@@ -330,6 +332,8 @@ def main() -> None:
     res["open_loop_numba_all"] = steps / secs
     secs2, steps2 = open_loop(problem2, vals, "numba")
     res["open_loop_numba_all_2ms"] = steps2 / secs2
+    secs32, _ = open_loop(problem, vals, "numba", precision="float32")
+    res["open_loop_float32_all"] = steps / secs32
     numba.set_num_threads(1)
     secs1, _ = open_loop(problem, vals, "numba")
     numba.set_num_threads(all_threads)
@@ -341,6 +345,10 @@ def main() -> None:
     rows += [
         (f"open loop, numba, {all_threads} threads, {step_ms:g} ms", f"{res['open_loop_numba_all']:.3g} cand-steps/s"),
         (f"open loop, numba, {all_threads} threads, 2 ms", f"{res['open_loop_numba_all_2ms']:.3g} cand-steps/s"),
+        (
+            f"open loop, numba float32 (screening), {all_threads} threads, {step_ms:g} ms",
+            f"{res['open_loop_float32_all']:.3g} cand-steps/s ({secs / secs32:.2f}x float64)",
+        ),
         (f"open loop, numba, 1 thread, {step_ms:g} ms", f"{res['open_loop_numba_1']:.3g} cand-steps/s"),
         (f"open loop, numpy, {step_ms:g} ms", f"{res['open_loop_numpy']:.3g} cand-steps/s"),
     ]

@@ -36,7 +36,13 @@ VARIANTS: dict[str, dict] = {
     "CMA-ES polish": {"polish": {"method": "CMA-ES"}},
     "population 80 (the quick start's)": {"population": 80},
     "population 320": {"population": 320},
-    "islands 4 x 40": {"population": 40, "islands": {"count": 4, "migration_every": 5}},
+    "islands 4 x 40 (no screening)": {
+        "population": 40,
+        "islands": {"count": 4, "migration_every": 5},
+        "screen_generations": 0,
+    },
+    "no float32 screening": {"screen_generations": 0},
+    "float32 screening of 50 generations only": {"screen_generations": 50},
 }
 
 
@@ -88,7 +94,7 @@ def main() -> None:
     import numba
 
     print(f"CPU: {cpu_model()}; numba threads {numba.get_num_threads()}; target fitness {args.target}", flush=True)
-    run_once({"generations": 2}, 1, args.target)  # compile / load the kernels first
+    run_once({"generations": 2, "screen_generations": 1}, 1, args.target)  # compile / load both kernels first
     out = {}
     for name, ov in VARIANTS.items():
         if only and name not in only:

@@ -442,9 +442,20 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
     fixed = problem.ga_fixed()
     polished = _objective(problem, g.objective)
     searched = _windows(polished, cfg) or polished
+    if g.screen_generations and not hasattr(searched, "screening"):
+        raise ConfigError(
+            "ga.screen_generations screens identify's open-loop replays; the closed loop has no float32 form",
+            where="ga.screen_generations",
+            hint="remove ga.screen_generations from this config",
+        )
+    screening = searched.screening() if g.screen_generations else None
     with open_cluster(cfg.compute) as cluster:
-        executor = polisher = batch = None
+        executor = polisher = batch = screen = None
+        if screening is not None:
+            screen = screening.evaluate
         if cluster is not None:
+            if screening is not None:
+                screen = cluster.chunk_evaluator(cluster.scatter(screening), takes_cutoff=g.cutoff_quantile is not None)
             objective = cluster.scatter(searched)
             if islands is not None and g.method == "ga":
                 executor = cluster.island_executor(objective, g.options(), problem.dim, fixed)
@@ -478,6 +489,7 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
             batch_evaluate=batch,
             method=g.method,
             cma=g.cma.options(),
+            screen=screen,
             **kw,
         )
     if run.polish is not None and searched is not polished:

@@ -507,3 +507,68 @@ def test_cutoff_quantile_passes_the_population_quantile():
         GeneticAlgorithm(lambda x: -np.sum(x, axis=1), 4, opts, np.random.default_rng(0))
     with pytest.raises(OptimizerError, match="cutoff_quantile"):
         GAOptions(cutoff_quantile=1.0)
+
+
+# ------------------------------------------------------------------ screening
+
+
+def rounded(x: np.ndarray) -> np.ndarray:
+    """A cheaper stand-in for neg_sphere: its value in float32, then a small bias."""
+    return (neg_sphere(x).astype(np.float32) * np.float32(1.001)).astype(float)
+
+
+def test_screened_generations_report_only_exact_fitness():
+    """While screening, the reported best is always what ``evaluate`` says of the best
+    genome; at generation K the population is ranked exactly and from then on the run is
+    the plain GA; the exact evaluations are one batch of the initial best, at most one
+    genome a generation, then the whole population once."""
+    exact, screen = Recorder(), Recorder(rounded)
+    K = 6
+    opts = small(screen_generations=K, generations=12)
+    ga = GeneticAlgorithm(exact, 4, opts, np.random.default_rng(3), screen=screen)
+    state = ga.init()
+    states = [state]
+    while ga.stop_reason(state) is None:
+        state = ga.step(state)
+        states.append(state)
+    for s in states:
+        assert s.best_fitness == neg_sphere(s.best_x[None, :])[0]
+        assert s.history["best"][-1] == s.best_fitness
+    assert len(screen.batches) == K + 1  # the initial population and generations 1 .. K
+    sizes = [b.shape[0] for b in exact.batches]
+    k = sizes.index(opts.population)  # the ranking at generation K
+    assert all(n == 1 for n in sizes[:k]) and 1 <= k <= K + 1
+    after = states[K]
+    assert np.array_equal(after.fitness, neg_sphere(after.population))
+    assert all(math.isnan(m) for m in states[K - 1].history["mean"][1:K])
+    assert not math.isnan(after.history["mean"][K])
+    assert states[-1].evaluations == exact.rows + screen.rows
+
+
+def test_screening_is_deterministic_and_resumes_bit_for_bit():
+    def run(stop_at=None, resume=None):
+        ga = GeneticAlgorithm(neg_sphere, 3, small(screen_generations=5), np.random.default_rng(11), screen=rounded)
+        if resume is not None:
+            state, rng_state = resume
+            ga.rng.bit_generator.state = rng_state
+        else:
+            state = ga.init()
+        while ga.stop_reason(state) is None and state.generation != stop_at:
+            state = ga.step(state)
+        return state, ga.rng.bit_generator.state
+
+    whole, _ = run()
+    mid = run(stop_at=3)  # in the screening
+    resumed, _ = run(resume=(dataclasses.replace(mid[0]), mid[1]))
+    assert np.array_equal(whole.population, resumed.population)
+    for key in HISTORY_KEYS:
+        if key != "elapsed_s":  # the clock's
+            assert np.array_equal(whole.history[key], resumed.history[key], equal_nan=True), key
+    assert whole.best_fitness == resumed.best_fitness and whole.evaluations == resumed.evaluations
+
+
+def test_screening_needs_a_screen_objective():
+    with pytest.raises(OptimizerError, match="screen_generations"):
+        GeneticAlgorithm(neg_sphere, 3, small(screen_generations=2), np.random.default_rng(1))
+    with pytest.raises(OptimizerError, match="screen_generations"):
+        GAOptions(screen_generations=-1)

@@ -259,3 +259,17 @@ def test_ga_windows_are_checked_and_fingerprint_as_before_when_absent(tmp_path):
     tune = Path(__file__).parents[2] / "configs" / "tune-quick.yaml"
     with pytest.raises(ConfigError, match="not cut into windows"):
         load_control_config(tune, {"ga": {"windows": {"length_s": 1.0}}})
+
+
+def test_screen_generations_is_checked_and_fingerprints_as_before_when_zero(tmp_path):
+    from pamid.ga.checkpoint import fingerprint_settings
+
+    one = "ga: {population: 20, generations: 10, polish: {enabled: false}, islands: null, screen_generations: %s}\n"
+    cfg = load_identify_config(write(tmp_path, GOOD + one % 4))
+    assert cfg.ga.options().screen_generations == 4
+    assert fingerprint_settings(cfg)["ga.screen_generations"] == 4
+    assert not any("screen" in k for k in fingerprint_settings(load_identify_config(write(tmp_path, GOOD + one % 0))))
+    with pytest.raises(ConfigError, match="screen_generations"):
+        load_identify_config(write(tmp_path, GOOD + one % -1))
+    with pytest.raises(ConfigError, match="screens the GA of one population"):
+        load_identify_config(write(tmp_path, GOOD + "ga: {screen_generations: 3, islands: {count: 2}}\n"))

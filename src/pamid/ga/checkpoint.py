@@ -267,6 +267,8 @@ def _settings_data(cfg) -> dict:
             ga.pop(k, None)
     if isinstance(ga, dict) and ga.get("objective", "fitness") == "fitness":  # the default: as before it existed
         ga.pop("objective", None)
+    if isinstance(ga, dict) and not ga.get("screen_generations"):  # the default: as before it existed
+        ga.pop("screen_generations", None)
     if isinstance(ga, dict) and "windows" in ga:
         # none (the default), or the default search's where they do not apply: as before they existed
         left_out = getattr(cfg, "uses_default_search", False) and cfg.windows_refusal() is not None

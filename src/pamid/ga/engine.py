@@ -108,6 +108,15 @@ class GAOptions:
         below ``f``, any value in ``[its fitness, f)`` (an upper bound) instead of the exact
         fitness. Children above ``f``, and so every elite and the best, stay exact; only
         the order among children below ``f`` may change. ``None`` (default) disables it.
+    screen_generations : int
+        Generations ranked by the cheaper ``screen`` objective of
+        :class:`GeneticAlgorithm` (a float32 simulation), ``>= 0``; 0 (default): none. The
+        initial population and the children of generations 1 to ``screen_generations``
+        are evaluated by ``screen``; each generation's best newly evaluated child (and the
+        initial population's best) is evaluated by ``evaluate`` too, so the reported best
+        fitness is always ``evaluate``'s; at generation ``screen_generations`` the whole
+        population is evaluated by ``evaluate`` and the rest of the run is exact. While
+        screening, the history's ``mean`` and ``std`` are NaN.
 
     Raises
     ------
@@ -129,6 +138,7 @@ class GAOptions:
     target_fitness: float | None = None
     max_time_s: float | None = None
     cutoff_quantile: float | None = None
+    screen_generations: int = 0
 
     def __post_init__(self) -> None:
         def fail(name: str, what: str, hint: str | None = None) -> None:
@@ -190,6 +200,9 @@ class GAOptions:
             if not _is_real(self.cutoff_quantile) or not 0.0 < float(self.cutoff_quantile) < 1.0:
                 fail("cutoff_quantile", "a number in (0, 1) or null", "0.5: children below the median may stop early")
             put("cutoff_quantile", float(self.cutoff_quantile))
+        if not _is_int(self.screen_generations) or self.screen_generations < 0:
+            fail("screen_generations", "an integer >= 0", "0 ranks every generation exactly")
+        put("screen_generations", int(self.screen_generations))
 
 
 # --------------------------------------------------------------------------- state
@@ -334,6 +347,10 @@ class GeneticAlgorithm:
         population (fixed genes are overwritten with their fixed values).
     clock : callable, optional
         Returns the time in seconds; default :func:`time.perf_counter`.
+    screen : callable, optional
+        A cheaper approximation of ``evaluate`` (same signature, ``cutoff`` included) that
+        ranks the first ``options.screen_generations`` generations; only ``evaluate``'s
+        values are ever reported (see :class:`GAOptions`).
 
     Raises
     ------
@@ -364,6 +381,7 @@ class GeneticAlgorithm:
         fixed: Mapping[int, float] | None = None,
         initial: np.ndarray | None = None,
         clock: Callable[[], float] = time.perf_counter,
+        screen: Evaluate | None = None,
     ) -> None:
         if not callable(evaluate):
             raise OptimizerError(
@@ -397,7 +415,16 @@ class GeneticAlgorithm:
                 where="ga.cutoff_quantile",
                 hint="remove cutoff_quantile, or give evaluate a cutoff keyword (see GAOptions)",
             )
+        if screen is not None and not callable(screen):
+            raise OptimizerError(f"screen must be callable, got {type(screen).__name__}", where="ga.screen")
+        if options.screen_generations and screen is None:
+            raise OptimizerError(
+                "screen_generations is set but no screen objective is given",
+                where="ga.screen_generations",
+                hint="pass screen=..., or set screen_generations to 0",
+            )
         self._evaluate = evaluate
+        self._screen = screen
         self._dim = int(dim)
         self._options = options
         self._rng = rng
@@ -458,8 +485,15 @@ class GeneticAlgorithm:
         seeds[:, self._fixed_idx] = self._fixed_val
         return seeds
 
-    def _call_evaluate(self, genomes: np.ndarray, cutoff: float | np.ndarray | None = None) -> np.ndarray:
-        out = self._evaluate(genomes) if cutoff is None else self._evaluate(genomes, cutoff=cutoff)
+    def _screening(self, generation: int) -> bool:
+        """Whether the children of ``generation`` (0: the initial population) are screened."""
+        return generation < self._options.screen_generations
+
+    def _call_evaluate(
+        self, genomes: np.ndarray, cutoff: float | np.ndarray | None = None, screened: bool = False
+    ) -> np.ndarray:
+        fn = self._screen if screened and self._screen is not None else self._evaluate
+        out = fn(genomes) if cutoff is None else fn(genomes, cutoff=cutoff)
         try:
             fit = np.asarray(out, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -522,17 +556,22 @@ class GeneticAlgorithm:
         pop[:k] = self._initial
         pop[k:] = self._rng.random((n - k, d))
         pop[:, self._fixed_idx] = self._fixed_val
-        fit = self._call_evaluate(pop.copy())
+        screened = self._screening(0)
+        fit = self._call_evaluate(pop.copy(), screened=screened)
         ib = int(np.argmax(fit))
-        elapsed = float(self._clock() - t0)
-        mean, std = self._stats(fit)
+        mean, std = (math.nan, math.nan) if screened else self._stats(fit)
         best = float(fit[ib])
+        evaluations = n
+        if screened:  # the reported best is the exact fitness of the screened best
+            best = float(self._call_evaluate(pop[ib : ib + 1].copy())[0])
+            evaluations += 1
+        elapsed = float(self._clock() - t0)
         row = {
             "generation": 0,
             "best": best,
             "mean": mean,
             "std": std,
-            "evaluations": n,
+            "evaluations": evaluations,
             "elapsed_s": elapsed,
         }
         return GAState(
@@ -541,7 +580,7 @@ class GeneticAlgorithm:
             fitness=fit,
             best_x=pop[ib].copy(),
             best_fitness=best,
-            evaluations=n,
+            evaluations=evaluations,
             stall=0,
             elapsed_s=elapsed,
             history=self._append_history({}, row),
@@ -576,7 +615,8 @@ class GeneticAlgorithm:
         """
         t0 = self._clock()
         prop = self._propose(state, t0)
-        fit = self._call_evaluate(prop.genomes, prop.cutoff) if prop.genomes.shape[0] else np.empty(0)
+        screened = self._screening(int(state.generation))
+        fit = self._call_evaluate(prop.genomes, prop.cutoff, screened) if prop.genomes.shape[0] else np.empty(0)
         return self._accept(state, prop, fit)
 
     def propose(self, state: GAState) -> Proposal:
@@ -673,6 +713,23 @@ class GeneticAlgorithm:
         new_fit = np.concatenate([fit[elite_idx], child_fit])
         ib = int(np.argmax(new_fit))
         gen_best = float(new_fit[ib])
+        generation = int(state.generation) + 1
+        exact = 0  # evaluations of `evaluate` while screening
+        screened = self._screening(generation - 1)
+        if screened and not self._screening(generation):
+            # the screening ends: the whole population is ranked exactly from here on
+            new_fit = self._call_evaluate(new_pop.copy())
+            exact = new_fit.shape[0]
+            ib = int(np.argmax(new_fit))
+            gen_best = float(new_fit[ib])
+        elif screened:
+            # a newly evaluated child leads: the best is what `evaluate` says of it; an
+            # elite that leads was the previous generation's (already weighed)
+            j = ib - len(elite_idx)
+            gen_best = -math.inf
+            if j >= 0 and new[j]:
+                gen_best = float(self._call_evaluate(new_pop[ib : ib + 1].copy())[0])
+                exact = 1
         best_fitness = float(state.best_fitness)
         best_x = np.array(state.best_x, dtype=float, copy=True)
         stall = int(state.stall) + 1
@@ -682,10 +739,9 @@ class GeneticAlgorithm:
             best_fitness = gen_best
             best_x = new_pop[ib].copy()
 
-        evaluations = int(state.evaluations) + n_new
-        generation = int(state.generation) + 1
+        evaluations = int(state.evaluations) + n_new + exact
         elapsed = float(state.elapsed_s) + float(self._clock() - proposal.t0)
-        mean, std = self._stats(new_fit)
+        mean, std = (math.nan, math.nan) if self._screening(generation) else self._stats(new_fit)
         row = {
             "generation": generation,
             "best": best_fitness,

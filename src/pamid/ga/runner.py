@@ -316,6 +316,7 @@ def run_search(
     batch_evaluate: Callable | None = None,
     method: str = "ga",
     cma: CMAOptions | None = None,
+    screen: Callable | None = None,
 ) -> SearchResult:
     """Run the GA on ``evaluate`` (maximised over ``[0, 1]^dim``), then polish its best.
 
@@ -374,6 +375,10 @@ def run_search(
         ``executor`` evaluates its generations).
     cma : CMAOptions, optional
         CMA-ES's settings (default :class:`~pamid.ga.cmaes.CMAOptions`).
+    screen : callable, optional
+        The cheaper objective that ranks the GA's first ``options.screen_generations``
+        generations (:class:`~pamid.ga.engine.GeneticAlgorithm`'s ``screen``); the GA of one
+        population only.
     """
 
     cache: dict[bytes, dict[str, float]] = {}
@@ -426,6 +431,14 @@ def run_search(
         from pamid.errors import OptimizerError
 
         raise OptimizerError(f"unknown search method {method!r}", where="ga.method", hint="use ga or cma-es")
+    if options.screen_generations and (method == "cma-es" or islands is not None):
+        from pamid.errors import OptimizerError
+
+        raise OptimizerError(
+            "screen_generations screens the GA of one population, not CMA-ES or islands",
+            where="ga.screen_generations",
+            hint="remove ga.screen_generations, or use ga.method: ga without ga.islands",
+        )
     if method == "cma-es" and islands is not None:
         from pamid.errors import OptimizerError
 
@@ -450,7 +463,13 @@ def run_search(
         res = run_cma_with_checkpoints(cmaes, callback, checkpoint_every, fingerprint, ckdir, rs, settings=settings)
     elif islands is None:
         ga = GeneticAlgorithm(
-            executor or evaluate, dim, options, np.random.default_rng(seed), fixed=dict(fixed), initial=initial
+            executor or evaluate,
+            dim,
+            options,
+            np.random.default_rng(seed),
+            fixed=dict(fixed),
+            initial=initial,
+            screen=screen,
         )
         res = run_with_checkpoints(ga, callback, checkpoint_every, fingerprint, ckdir, rs, settings=settings)
     else:

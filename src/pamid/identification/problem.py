@@ -28,7 +28,7 @@ from pamid.errors import ConfigError
 from pamid.ga.box import BoxProblem
 from pamid.identification.metrics import fit_percent, rmse
 from pamid.models.base import Model, as_population
-from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_STOPPED, Backend, replay, substeps_for
+from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_STOPPED, Backend, Precision, replay, substeps_for
 
 __all__ = ["Experiment", "FitnessSpec", "IdentificationProblem", "Evaluation", "InitialEstimate"]
 
@@ -188,6 +188,8 @@ class IdentificationProblem(BoxProblem):
         self.fitness_spec = fitness
         self.step = float(step)
         self.backend = backend
+        #: the replay's arithmetic: "float64", or "float32" on a :meth:`screening` copy
+        self.precision: Precision = "float64"
         if not self.experiments:
             raise ConfigError("no experiments to fit", where="experiments", hint="list at least one log")
         self.substeps = [substeps_for(e.dt, self.step) for e in self.experiments]
@@ -277,6 +279,15 @@ class IdentificationProblem(BoxProblem):
         other._norm = self._norm.copy()
         other._std = self._std.copy()
         other.substeps = [s for ws, s in zip(parts, self.substeps, strict=True) for _ in ws]
+        return other
+
+    def screening(self) -> IdentificationProblem:
+        """A copy that replays in float32 (:mod:`pamid.sim.single`; twice the SIMD lanes),
+        everything else shared: what ``ga.screening`` ranks the GA's first generations with.
+        Its fitness carries float32 rounding (about 4e-4 relative on the shipped sample):
+        never reported. The numpy backend, and a model without float32 kernels, stay float64."""
+        other = copy.copy(self)
+        other.precision = "float32"
         return other
 
     def with_substeps(self, substeps: Sequence[int]) -> IdentificationProblem:
@@ -436,6 +447,7 @@ class IdentificationProblem(BoxProblem):
                 e.measured,
                 backend=self.backend,
                 stop=stop,
+                precision=self.precision,
             )
             sse[:, live] += np.where(e.used[:, None], r.sse, 0.0)
             status[live] = np.maximum(status[live], r.status)

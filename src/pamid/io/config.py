@@ -579,6 +579,15 @@ class GAConfig(Strict):
             "stop simulating and keep an upper bound (identify only; null: every child exact)"
         ),
     )
+    screen_generations: Int = Field(
+        0,
+        ge=0,
+        description=(
+            "the first K generations are ranked by a float32 simulation (about 1.7x the throughput on AVX2), "
+            "each generation's best checked in float64, and the population ranked again in float64 at "
+            "generation K; only float64 numbers are reported (identify, the GA of one population; 0: none)"
+        ),
+    )
     checkpoint_every: Int = Field(
         10, ge=0, description="write a checkpoint every K generations (0: never; Ctrl-C always writes one)"
     )
@@ -627,6 +636,7 @@ class GAConfig(Strict):
             target_fitness=self.target_fitness,
             max_time_s=self.max_time_s,
             cutoff_quantile=self.cutoff_quantile,
+            screen_generations=self.screen_generations,
         )
 
     @field_validator("population")
@@ -644,6 +654,10 @@ class GAConfig(Strict):
         if self.method == "cma-es":
             if self.islands is not None:
                 raise ValueError("ga.method cma-es runs one strategy with restarts, not islands: remove ga.islands")
+        if self.screen_generations and (self.method == "cma-es" or self.islands is not None):
+            raise ValueError(
+                "ga.screen_generations screens the GA of one population: remove it, or ga.islands / ga.method: cma-es"
+            )
         if self.elite >= self.population:
             raise ValueError(f"elite ({self.elite}) must be smaller than population ({self.population})")
         if self.tournament > self.population:

@@ -18,6 +18,7 @@ raises and never touches the other candidates.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -26,7 +27,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from pamid.errors import SimulationError
+from pamid.errors import ModelError, SimulationError
 from pamid.models.base import Model
 from pamid.sim.layout import LaidOut, host_layout, wide_vectors
 from pamid.sim.rk4 import make_rk4, rk4_numpy
@@ -53,7 +54,10 @@ STATUS_INVALID = int(Status.INVALID)
 STATUS_UNSTABLE = int(Status.UNSTABLE)
 STATUS_STOPPED = int(Status.STOPPED)
 
+_log = logging.getLogger(__name__)
+
 Backend = Literal["numba", "numpy"]
+Precision = Literal["float64", "float32"]
 
 
 @dataclass
@@ -94,7 +98,7 @@ def substeps_for(dt_sample: float, step: float) -> int:
 
 # --------------------------------------------------------------------------- numba
 
-_KERNELS: dict[type, object] = {}
+_KERNELS: dict[tuple[type, str], object] = {}
 
 #: LLVM fast-math flags of the compiled kernels: contraction (FMA), reciprocal and
 #: approximate-function rewrites, but never "no NaN / no inf", so that unstable candidates
@@ -122,7 +126,13 @@ def lane_blocks(n: int, threads: int) -> tuple[int, int]:
     return queues, min(LANES, 8 * -(-per_queue // 8))
 
 
-def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_inputs: int, n_outputs: int, key: str):
+def _blocks(n: int) -> tuple[int, int]:
+    return lane_blocks(n, numba.get_num_threads())
+
+
+def _make_lane_kernel(
+    derivative, output, check, prepare, n_states: int, n_inputs: int, n_outputs: int, key: str, dtype=np.float64
+):
     """The RK4 replay kernel of one model class, from its lane-form kernels.
 
     Candidates are split into ``n_queues`` contiguous queues, one block of ``width`` lanes
@@ -138,6 +148,10 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
     candidate's numbers do not depend on its lane, queue or the width (tested bit for bit).
     IEEE division (``error_model="numpy"``) so that a lane that went bad cannot raise.
 
+    ``dtype`` is the type of the states, inputs and constants in the block (``numpy.float32``
+    for the screening kernel of :mod:`pamid.sim.single`, whose model functions must be its
+    float32 copies); the squared errors are summed in float64 either way.
+
     Early stop (``cutting``, with ``cut_limit`` ``(N,)`` one limit per candidate, ``inf`` for
     none): a lane stops once ``sum_j cut_coef[j] * sqrt(cut_prev[j, i] + sse_j) > cut_limit[i]``
     (status STOPPED, its partial sums returned); the sum only grows, so the candidate's final
@@ -152,7 +166,8 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
     Y = n_outputs
     KEY = key
     WMAX = LANES
-    rk4 = make_rk4(derivative, S)
+    DT = dtype
+    rk4 = make_rk4(derivative, S, None if dtype is np.float64 else dtype)
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
     def kernel(
@@ -188,16 +203,16 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
             if nxt >= q1:
                 continue
             # every lane starts on the queue's first candidate's numbers (finite, unread)
-            cc = np.empty((n_c, W))
-            x = np.empty((S, W))
+            cc = np.empty((n_c, W), DT)
+            x = np.empty((S, W), DT)
             for w in range(W):
                 for j in range(n_c):
                     cc[j, w] = c[j, nxt]
                 for j in range(S):
                     x[j, w] = x0[j, nxt]
-            k = np.zeros((4, S, W))
-            xs = np.empty((S, W))
-            v = np.empty((U, W))
+            k = np.zeros((4, S, W), DT)
+            xs = np.empty((S, W), DT)
+            v = np.empty((U, W), DT)
             acc = np.zeros((Y, W))
             cp = np.zeros((Y, W))  # the lane's candidate's cut_prev
             total = np.zeros(W)
@@ -205,7 +220,7 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
             tt = np.zeros(W, dtype=np.int64)
             needs = np.ones(W, dtype=np.bool_)
             ok = np.empty(W, dtype=np.bool_)
-            yv = np.empty((Y, W))
+            yv = np.empty((Y, W), DT)
             wa = min(width, W)  # lanes in use: [0, wa), shrinks once the queue is empty
             while True:
                 # 1. lanes without a candidate take the queue's next valid one
@@ -327,28 +342,52 @@ def _make_lane_kernel(derivative, output, check, prepare, n_states: int, n_input
     return LaidOut(kernel)
 
 
-def make_kernel(model: Model, key_suffix: str = "") -> LaidOut:
+def make_kernel(model: Model, key_suffix: str = "", precision: Precision = "float64") -> LaidOut:
     """A new replay kernel of ``model``'s class (not the process's shared one: benchmarks
-    and tests that compile variants); ``key_suffix`` keeps its on-disk cache entry apart."""
+    and tests that compile variants); ``key_suffix`` keeps its on-disk cache entry apart.
+    ``precision="float32"``: the kernel of the model's float32 copies
+    (:func:`pamid.sim.single.single_precision`; raises :class:`~pamid.errors.ModelError`
+    where they cannot be made)."""
     cls = type(model)
+    fns: tuple = (cls.derivative, cls.output, cls.check, cls.prepare)
+    dtype: type = np.float64
+    if precision == "float32":
+        from pamid.sim.single import single_precision
+
+        memo: dict = {}
+        fns = tuple(single_precision(f, memo) for f in fns)
+        dtype = np.float32
+        key_suffix += "-float32"
     return _make_lane_kernel(
-        cls.derivative,
-        cls.output,
-        cls.check,
-        cls.prepare,
+        fns[0],
+        fns[1],
+        fns[2],
+        fns[3],
         model.n_states,
         model.n_inputs,
         model.n_outputs,
         model.kernel_key() + host_layout().key + key_suffix,
+        dtype,
     )
 
 
-def kernel_for(model: Model):
-    """The compiled replay kernel of ``model``'s class (built once per process, cached on disk)."""
+def kernel_for(model: Model, precision: Precision = "float64"):
+    """The compiled replay kernel of ``model``'s class (built once per process, cached on
+    disk); ``precision="float32"`` gives its screening kernel, or None where the model's
+    kernels have no float32 copy (then float64 is used; logged once)."""
     cls = type(model)
-    kern = _KERNELS.get(cls)
-    if kern is None:
-        kern = _KERNELS[cls] = make_kernel(model)
+    slot = (cls, precision)
+    if slot in _KERNELS:
+        return _KERNELS[slot]
+    if precision == "float32":
+        try:
+            kern = make_kernel(model, precision="float32")
+        except ModelError as exc:
+            _log.warning("no float32 screening kernel for %s (%s): screening in float64", cls.__name__, exc)
+            kern = None
+    else:
+        kern = make_kernel(model)
+    _KERNELS[slot] = kern
     return kern
 
 
@@ -461,6 +500,7 @@ def replay(
     record: bool = False,
     backend: Backend = "numba",
     stop: tuple[np.ndarray, np.ndarray, float | np.ndarray] | None = None,
+    precision: Precision = "float64",
 ) -> ReplayResult:
     """Replay one log's inputs for every candidate.
 
@@ -493,6 +533,12 @@ def replay(
         ``sum_j coef[j] * sqrt(prev[j, i] + sse_j) > limit[i]`` (``sse_j`` its sum so far, SI);
         it gets ``Status.STOPPED``, ``fail_sample`` that sample, and ``sse`` its partial sums
         (a lower bound of the full ones). Both backends stop at the same sample.
+    precision : {"float64", "float32"}
+        ``"float32"``: the numba backend integrates in single precision
+        (:mod:`pamid.sim.single`; twice the SIMD lanes), for screening only: the squared errors
+        are summed in float64 but the trajectories carry float32 rounding (about 4e-4
+        relative in the RMSEs of the shipped sample). A model without float32 kernels, and
+        the numpy backend, run float64.
 
     Returns
     -------
@@ -533,34 +579,27 @@ def replay(
         limit = np.where(np.isnan(limit), np.inf, limit)
     cutting = bool(np.any(limit < np.inf))
     if backend == "numba":
-        kern = kernel_for(model)
-        queues, width = lane_blocks(n, numba.get_num_threads())
-        args = (
-            x0,
-            u,
-            c,
-            valid,
-            h,
-            int(substeps),
-            y_meas,
-            bool(record),
-            traces,
-            sse,
-            status,
-            fail,
-            queues,
-            width,
-            cutting,
-            coef,
-            prev,
-            limit,
-        )
-        try:
-            kern(*args)
-        except numba.core.errors.NumbaError as exc:  # the model's kernels do not compile
-            from pamid.models.registry import compile_error
+        kern = kernel_for(model, precision) if precision == "float32" else None
+        if kern is not None:
+            single = (x0.astype(np.float32), u.astype(np.float32), c.astype(np.float32), np.float32(h))
+            tail = (int(substeps), y_meas, bool(record), traces, sse, status, fail)
+            try:
+                kern(*single[:3], valid, single[3], *tail, *_blocks(n), cutting, coef, prev, limit)
+            except numba.core.errors.NumbaError as exc:  # its float32 copies do not compile
+                _log.warning(
+                    "the float32 kernels of %s do not compile: screening in float64 (%s)", type(model).__name__, exc
+                )
+                _KERNELS[(type(model), "float32")] = kern = None
+        if kern is None:
+            try:
+                kernel_for(model)(
+                    x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
+                    *_blocks(n), cutting, coef, prev, limit,
+                )  # fmt: skip
+            except numba.core.errors.NumbaError as exc:  # the model's kernels do not compile
+                from pamid.models.registry import compile_error
 
-            raise compile_error(exc, model) from None
+                raise compile_error(exc, model) from None
     elif backend == "numpy":
         _replay_numpy(
             model,

@@ -20,7 +20,7 @@ from pamid.models.ops import inlined
 __all__ = ["make_rk4", "rk4_numpy"]
 
 
-def make_rk4(derivative, n_states: int):
+def make_rk4(derivative, n_states: int, dtype=None):
     """The block RK4 step of one model (inlined into the compiled caller).
 
     Parameters
@@ -29,6 +29,10 @@ def make_rk4(derivative, n_states: int):
         The model's lane-form derivative ``derivative(x, u, c, dx, w)`` (SI units).
     n_states : int
         Number of states ``S``.
+    dtype : numpy float type, optional
+        The type of the step's own constants (``0.5``, ``2``, ``6``): ``numpy.float32`` for
+        a single-precision kernel (:mod:`pamid.sim.single`); default Python floats
+        (float64).
 
     Returns
     -------
@@ -40,6 +44,8 @@ def make_rk4(derivative, n_states: int):
         evaluates at ``x + 0 * k[3]``, which keeps the stage loop uniform.
     """
     S = int(n_states)
+    cast = float if dtype is None else dtype
+    ZERO, HALF, TWO, SIX = cast(0.0), cast(0.5), cast(2.0), cast(6.0)
 
     @inlined
     def rk4(x, u, c, h, substeps, n, k, xs):  # pragma: no cover - compiled
@@ -47,7 +53,7 @@ def make_rk4(derivative, n_states: int):
             for st in range(4):
                 # stage st at xs = x + f k[st - 1] (f = 0 first); the derivative loop reads
                 # xs, not k, so LLVM needs no aliasing checks to vectorise it
-                f = 0.0 if st == 0 else (0.5 * h if st < 3 else h)
+                f = ZERO if st == 0 else (HALF * h if st < 3 else h)
                 p = st - 1 if st > 0 else 3
                 for j in range(S):
                     for w in range(n):
@@ -57,7 +63,7 @@ def make_rk4(derivative, n_states: int):
                     derivative(xs, u, c, dx, w)
             for j in range(S):
                 for w in range(n):
-                    x[j, w] += (h / 6.0) * (k[0, j, w] + 2.0 * k[1, j, w] + 2.0 * k[2, j, w] + k[3, j, w])
+                    x[j, w] += (h / SIX) * (k[0, j, w] + TWO * k[1, j, w] + TWO * k[2, j, w] + k[3, j, w])
 
     return rk4
 
