@@ -25,7 +25,7 @@ ga:
   population: 160
   generations: 200
   stall_generations: 25  # stop once 25 generations bring no improvement, then polish
-  screen_generations: 200  # rank the generations by a float32 simulation (about 1.7x the throughput), each new
+  screen_generations: 200  # rank the generations by a float32 simulation (1.6-2.6x the throughput), each new
                            # best checked in float64; only float64 numbers are reported (docs/ga.md)
   polish: {enabled: true, method: Powell}
 fitness:

@@ -583,7 +583,7 @@ class GAConfig(Strict):
         0,
         ge=0,
         description=(
-            "the first K generations are ranked by a float32 simulation (about 1.7x the throughput on AVX2), "
+            "the first K generations are ranked by a float32 simulation (1.6-2.6x the throughput on AVX2), "
             "each generation's best checked in float64, and the population ranked again in float64 at "
             "generation K; only float64 numbers are reported (identify, the GA of one population; 0: none)"
         ),
