@@ -79,16 +79,18 @@ def test_a_float32_replay_is_near_float64_and_the_dop853_reference(sample_proble
     p = sample_problem
     e = p.experiments[0]
     sub = p.substeps[0]
+    t = 600  # the first 6 s of the log: DOP853 at these tolerances takes seconds a second of log
     vals = _near_optimum(40)
     c, valid = p.model.pack(ARM_PARAMS.to_si(vals))
     x0 = p._initial_states(e, c)
-    r64 = R.replay(p.model, c, valid, x0, e.inputs, e.dt, sub, e.measured, record=True)
-    r32 = R.replay(p.model, c, valid, x0, e.inputs, e.dt, sub, e.measured, record=True, precision="float32")
+    u, y_meas = e.inputs[:t], e.measured[:t]
+    r64 = R.replay(p.model, c, valid, x0, u, e.dt, sub, y_meas, record=True)
+    r32 = R.replay(p.model, c, valid, x0, u, e.dt, sub, y_meas, record=True, precision="float32")
     assert np.array_equal(r32.status, r64.status)
     rel = np.abs(np.sqrt(r32.sse / r64.sse) - 1)
     assert 0 < np.max(rel) < 2e-3  # float32 rounding: not float64's numbers, but close
     # candidate 0 against DOP853 at tight tolerances: float32 RK4 within 0.02 deg and 1 kPa
-    ref = dop853_replay(p.model, c[:, :1], x0[:, :1], e.inputs, e.dt, atol=[1e-12, 1e-10, 1e-4, 1e-4])
+    ref = dop853_replay(p.model, c[:, :1], x0[:, :1], u, e.dt, atol=[1e-12, 1e-10, 1e-4, 1e-4])
     y = r32.traces[:, :, 0]
     assert np.degrees(np.max(np.abs(y[:, 0] - ref[:, 0]))) < 0.02
     assert np.max(np.abs(y[:, 1:] - ref[:, 1:])) < 1000.0
