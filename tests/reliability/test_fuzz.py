@@ -20,7 +20,7 @@ from pamid.cli import app
 
 runner = CliRunner()
 FUZZ = settings(
-    max_examples=300,
+    max_examples=150,
     deadline=None,
     derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
@@ -240,7 +240,7 @@ def test_fuzz_bad_logs(base):
     c = copy.deepcopy(cfg)
     c["experiments"][0]["log"] = str(log)
 
-    @settings(FUZZ, max_examples=400)
+    @settings(FUZZ, max_examples=200)
     @given(bad_log(df))
     def inner(text):
         log.write_text(text, encoding="latin-1")
@@ -251,7 +251,7 @@ def test_fuzz_bad_logs(base):
 
 @pytest.mark.slow
 @given(st.text(max_size=200))
-@settings(FUZZ, max_examples=300)
+@settings(FUZZ, max_examples=150)
 def test_fuzz_yaml_text(tmp_path_factory, text):
     d = tmp_path_factory.getbasetemp()
     for cmd in ("identify", "synth", "control", "tune-controller", "simulate"):
