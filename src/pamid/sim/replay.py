@@ -126,10 +126,6 @@ def lane_blocks(n: int, threads: int) -> tuple[int, int]:
     return queues, min(LANES, 8 * -(-per_queue // 8))
 
 
-def _blocks(n: int) -> tuple[int, int]:
-    return lane_blocks(n, numba.get_num_threads())
-
-
 def _make_lane_kernel(
     derivative, output, check, prepare, n_states: int, n_inputs: int, n_outputs: int, key: str, dtype=np.float64
 ):
@@ -580,11 +576,26 @@ def replay(
     cutting = bool(np.any(limit < np.inf))
     if backend == "numba":
         kern = kernel_for(model, precision) if precision == "float32" else None
-        if kern is not None:
-            single = (x0.astype(np.float32), u.astype(np.float32), c.astype(np.float32), np.float32(h))
-            tail = (int(substeps), y_meas, bool(record), traces, sse, status, fail)
+        queues, width = lane_blocks(n, numba.get_num_threads())
+        rest = (
+            int(substeps),
+            y_meas,
+            bool(record),
+            traces,
+            sse,
+            status,
+            fail,
+            queues,
+            width,
+            cutting,
+            coef,
+            prev,
+            limit,
+        )
+        if kern is not None:  # the float32 kernel's blocks: states, inputs, constants and step
+            f32 = np.float32
             try:
-                kern(*single[:3], valid, single[3], *tail, *_blocks(n), cutting, coef, prev, limit)
+                kern(x0.astype(f32), u.astype(f32), c.astype(f32), valid, f32(h), *rest)
             except numba.core.errors.NumbaError as exc:  # its float32 copies do not compile
                 _log.warning(
                     "the float32 kernels of %s do not compile: screening in float64 (%s)", type(model).__name__, exc
@@ -592,10 +603,7 @@ def replay(
                 _KERNELS[(type(model), "float32")] = kern = None
         if kern is None:
             try:
-                kernel_for(model)(
-                    x0, u, c, valid, h, int(substeps), y_meas, bool(record), traces, sse, status, fail,
-                    *_blocks(n), cutting, coef, prev, limit,
-                )  # fmt: skip
+                kernel_for(model)(x0, u, c, valid, h, *rest)
             except numba.core.errors.NumbaError as exc:  # the model's kernels do not compile
                 from pamid.models.registry import compile_error
 
