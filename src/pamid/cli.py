@@ -62,6 +62,12 @@ err = Console(stderr=True, emoji=False)
 ConfigArg = typer.Argument(..., help="YAML experiment config (see docs/config.md).", show_default=False)
 OutOpt = typer.Option(None, "--out", "-o", help="Output directory (default: the config's output_dir).")
 ForceOpt = typer.Option(False, "--force", "-f", help="Write into an existing, non-empty output directory.")
+DefaultsOpt = typer.Option(
+    False,
+    "--defaults",
+    help="The --params file may leave parameters out: they take the model's defaults (without it, a missing "
+    "parameter is an error).",
+)
 # whole numbers are read as text and converted in the command, so that a bad value is one error line
 SeedOpt = typer.Option(
     None, "--seed", metavar="INTEGER", show_default=False, help="Override the config's seed (same seed, same result)."
@@ -365,87 +371,6 @@ def _progress_lines(total: int, describe, every_s: float = 5.0, max_time_s: floa
     return progress
 
 
-def _folder_state(target: Path) -> tuple[str, int | None]:
-    """What an output folder holds: ``("interrupted", generation)`` (a checkpoint that no
-    result set was written after), ``("finished", generation)`` (a result set), or
-    ``("other", None)``."""
-    import json
-
-    from pamid.io.writers import read_set
-
-    ckpt = target / "checkpoint" / "checkpoint.json"
-    meta = None
-    if ckpt.is_file():
-        try:
-            meta = json.loads(ckpt.read_text())
-        except (OSError, ValueError, RecursionError):
-            meta = {}
-        meta = meta if isinstance(meta, dict) else {}
-    gen = meta.get("generation") if meta else None
-    gen = gen if isinstance(gen, int) and not isinstance(gen, bool) else None
-    record = read_set(target)
-    results = record is not None or any((target / n).exists() for n in ("params.yaml", "gains.yaml"))
-    if meta is not None and (not results or record is None or record.get("checkpoint") != meta.get("npz")):
-        return "interrupted", gen
-    if results:
-        return "finished", gen
-    return "other", None
-
-
-@contextmanager
-def _run_folder(out_dir, default, resume, force, command: str):
-    """Output and checkpoint folders of a GA command, locked for the command's duration;
-    refuses early (before the long run) a folder that holds a run or another process."""
-    from pamid.errors import CheckpointError
-    from pamid.io.writers import lock_folder, prepare_output_dir
-
-    if resume is not None:
-        if out_dir is not None and Path(out_dir).resolve() != Path(resume).resolve():
-            raise PamidError(
-                "--out and --resume name different folders",
-                where="--resume",
-                hint="a resumed run writes into the folder it resumes",
-            )
-        target = Path(resume)
-        if not target.is_dir():
-            raise CheckpointError(
-                "no checkpoint found: the folder does not exist",
-                where=str(target),
-                hint="pass the output directory of an interrupted run to --resume",
-            )
-        with lock_folder(target, command):
-            yield target, target / "checkpoint"
-        return
-    target = Path(out_dir) if out_dir is not None else Path(default)
-    with lock_folder(target, command):
-        state, gen = _folder_state(target)
-        at = f" (checkpoint at generation {gen})" if gen is not None else ""
-        if not force and state == "interrupted":
-            raise PamidError(
-                f"the output directory holds an interrupted run{at}",
-                where=str(target),
-                hint=f"continue it with --resume {target}, or pass --force to start afresh",
-            )
-        if not force and state == "finished":
-            raise PamidError(
-                "the output directory holds the results of a finished run",
-                where=str(target),
-                hint="choose another --out, pass --force to replace them, or continue the run with "
-                f"--resume {target} and a larger --generations",
-            )
-        prepare_output_dir(target, force)  # refuse early, before the long run
-        yield target, target / "checkpoint"
-
-
-@contextmanager
-def _locked(target: Path, command: str):
-    """The output folder of a command that is not a GA run, locked for the command's duration."""
-    from pamid.io.writers import lock_folder
-
-    with lock_folder(target, command):
-        yield target
-
-
 def _no_valid_candidate(result, where: str, what: str) -> OptimizerError:
     return OptimizerError(
         f"no candidate was valid: all {result.evaluations:,} evaluations in {result.generations} generations "
@@ -454,18 +379,6 @@ def _no_valid_candidate(result, where: str, what: str) -> OptimizerError:
         hint="every parameter set was invalid or its simulation left the physical range: check the bounds, the "
         "logs' values and units, and the fitness weights",
     )
-
-
-def _own_set(target: Path, command: str) -> bool:
-    """Whether ``target`` holds only a result set that ``command`` wrote (and pamid's lock),
-    which a new run of the command into its default folder replaces."""
-    from pamid.io.writers import LOCK_NAME, SET_NAME, read_set
-
-    record = read_set(target)
-    if not record or record.get("command") != command:
-        return False
-    own = {*record.get("files", []), SET_NAME, LOCK_NAME}
-    return all(p.name in own for p in target.iterdir())
 
 
 def _result_doc(command: str, result, path: Path) -> dict:
@@ -617,6 +530,7 @@ def identify(
         from pamid import api
         from pamid.io.config import load_identify_config
         from pamid.io.report import write_identification
+        from pamid.io.runs import config_inputs, run_folder
 
         overrides = {
             "seed": _whole(seed, "--seed"),
@@ -626,7 +540,16 @@ def identify(
             },
         }
         cfg = _with_compute(load_identify_config(config, overrides), scheduler, workers)
-        with _run_folder(out_dir, cfg.output_dir, resume, force, "pamid identify") as (target, ckpt):
+        with run_folder(
+            out_dir,
+            cfg.output_dir,
+            command="identify",
+            force=force,
+            resume=resume,
+            inputs=config_inputs(cfg),
+            fresh_state=True,
+        ) as run:
+            target, ckpt = run.path, run.checkpoint
             best = "best" if cfg.ga.objective == "fitness" else "best over noise"  # ga.objective: its units
 
             def describe(p):
@@ -636,7 +559,7 @@ def identify(
                 result = api.identify(cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None)
             if not (result.fitness > 0 and math.isfinite(result.fitness)):
                 raise _no_valid_candidate(result, str(config), "0")
-            path = write_identification(result, target, force=True, config=cfg)
+            path = write_identification(result, target, force=True, config=cfg, inputs=run.inputs)
         if json_output:
             _emit(_result_doc("identify", result, path))
         else:
@@ -670,6 +593,7 @@ def simulate(
         help="Parameter file (params.yaml from identify, or name: value); "
         "default: the model's defaults (the arm: Table 4).",
     ),
+    defaults: bool = DefaultsOpt,
     log: list[Path] | None = typer.Option(
         None,
         "--log",
@@ -699,17 +623,19 @@ def simulate(
         from pamid import api
         from pamid.io.config import load_identify_config
         from pamid.io.report import write_simulation
-        from pamid.io.writers import prepare_output_dir
+        from pamid.io.runs import config_inputs, run_folder
 
         cfg = load_identify_config(config)
-        target = out_dir if out_dir is not None else cfg.output_dir.with_name(cfg.output_dir.name + "-simulate")
+        default = cfg.output_dir.with_name(cfg.output_dir.name + "-simulate")
         for one in log or []:
             if not one.exists():
                 raise PamidError("log file not found", where=str(one), hint="check the --log path")
-        with _locked(target, "pamid simulate"):
-            prepare_output_dir(target, force or (out_dir is None and _own_set(target, "simulate")))
-            result = api.simulate(cfg, params, log=log or None)
-            path = write_simulation(result, target, force=True, config=cfg)
+        inputs = config_inputs(cfg, params, *(log or []))
+        with run_folder(
+            out_dir, default, command="simulate", force=force, inputs=inputs, replace_own=out_dir is None
+        ) as run:
+            result = api.simulate(cfg, params, log=log or None, defaults=defaults)
+            path = write_simulation(result, run.path, force=True, config=cfg, inputs=run.inputs)
         if json_output:
             _emit(_result_doc("simulate", result, path))
         else:
@@ -768,6 +694,7 @@ def _warn_envelope(excursions) -> None:
 def assess(
     config: Path = ConfigArg,
     params: Path = typer.Option(..., "--params", "-p", help="Parameter file (params.yaml from identify)."),
+    defaults: bool = DefaultsOpt,
     out_dir: Path | None = typer.Option(
         None, "--out", "-o", help="Output directory (default: the config's output_dir + '-assess')."
     ),
@@ -788,17 +715,19 @@ def assess(
         from pamid import api
         from pamid.io.config import load_identify_config
         from pamid.io.report import write_assessment
-        from pamid.io.writers import prepare_output_dir
+        from pamid.io.runs import config_inputs, run_folder
 
         cfg = load_identify_config(config)
-        target = out_dir if out_dir is not None else cfg.output_dir.with_name(cfg.output_dir.name + "-assess")
+        default = cfg.output_dir.with_name(cfg.output_dir.name + "-assess")
         if not params.exists():
             raise PamidError("parameter file not found", where=str(params), hint="check the --params path")
-        with _locked(target, "pamid assess"):
-            prepare_output_dir(target, force or (out_dir is None and _own_set(target, "assess")))
+        inputs = config_inputs(cfg, params)
+        with run_folder(
+            out_dir, default, command="assess", force=force, inputs=inputs, replace_own=out_dir is None
+        ) as run:
             with _status("assessing (Jacobian" + (")" if no_profiles else ", profiles)"), quiet or json_output):
-                a, extra = api.assess(cfg, params, profiles=not no_profiles)
-            path = write_assessment(a, extra, target, cfg, force=True)
+                a, extra = api.assess(cfg, params, profiles=not no_profiles, defaults=defaults)
+            path = write_assessment(a, extra, run.path, cfg, force=True, inputs=run.inputs)
         _warn_steps(extra.get("step_check"))
         if json_output:
             _emit(
@@ -866,7 +795,9 @@ def synth(
             raise OutputError(
                 "output path exists and is not a directory", where=str(folder), hint="give --out a folder for the logs"
             )
-        with _locked(folder, "pamid synth"):
+        from pamid.io.writers import lock_folder
+
+        with lock_folder(folder, "pamid synth"):
             with _status(f"simulating {len(cfg.logs)} log(s)", quiet):
                 paths = api.synth(cfg, out_dir=out_dir, force=force)
         if json_output:
@@ -941,15 +872,14 @@ def control(
         from pamid import api
         from pamid.io.control_config import load_control_config
         from pamid.io.report import write_control
-        from pamid.io.writers import prepare_output_dir
+        from pamid.io.runs import config_inputs, run_folder
 
         cfg = load_control_config(config)
-        target = out_dir if out_dir is not None else cfg.output_dir
-        with _locked(target, "pamid control"):
-            prepare_output_dir(target, force)
+        inputs = config_inputs(cfg, gains if isinstance(gains, Path) else None)
+        with run_folder(out_dir, cfg.output_dir, command="control", force=force, inputs=inputs) as run:
             with _status(f"simulating {len(cfg.scenarios)} scenario(s)", quiet or json_output):
                 result = api.control(cfg, gains)
-            path = write_control(result, target, force=True)
+            path = write_control(result, run.path, force=True, inputs=run.inputs)
         if json_output:
             _emit(_control_doc("control", result, path))
         else:
@@ -990,6 +920,7 @@ def tune_controller(
         from pamid import api
         from pamid.io.control_config import load_control_config
         from pamid.io.report import write_control
+        from pamid.io.runs import config_inputs, run_folder
 
         cfg = load_control_config(
             config,
@@ -1002,7 +933,16 @@ def tune_controller(
             },
         )
         cfg = _with_compute(cfg, scheduler, workers)
-        with _run_folder(out_dir, cfg.output_dir, resume, force, "pamid tune-controller") as (target, ckpt):
+        with run_folder(
+            out_dir,
+            cfg.output_dir,
+            command="tune-controller",
+            force=force,
+            resume=resume,
+            inputs=config_inputs(cfg),
+            fresh_state=True,
+        ) as run:
+            target, ckpt = run.path, run.checkpoint
             with _ga_progress(
                 cfg.ga.generations, quiet, lambda p: f"best {p.best_fitness:.5g} deg", cfg.ga.max_time_s
             ) as progress:
@@ -1011,7 +951,7 @@ def tune_controller(
                 )
             if not math.isfinite(result.cost):
                 raise _no_valid_candidate(result, str(config), "an unstable or invalid closed loop")
-            path = write_control(result, target, force=True, title="pamid tune-controller")
+            path = write_control(result, target, force=True, title="pamid tune-controller", inputs=run.inputs)
         if json_output:
             _emit(_control_doc("tune-controller", result, path))
         else:

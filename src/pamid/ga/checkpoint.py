@@ -382,7 +382,14 @@ def save_island_checkpoint(
 
 def _save_blob(out: Path, arrays: dict, meta: dict, fingerprint: str, generation: int, extra, kind: str | None) -> Path:
     """Write the npz (a new name), then checkpoint.json naming it (``kind`` only for island
-    runs; a one-population checkpoint has none), then remove older npz files."""
+    runs; a one-population checkpoint has none), then remove older npz files. A checkpoint
+    folder that is a symbolic link is refused: the npz files it removes are only ever its own."""
+    if out.is_symlink():
+        raise CheckpointError(
+            "the checkpoint folder is a symbolic link",
+            where=str(out),
+            hint="checkpoints are written only into a real folder: remove the link or choose another --out",
+        )
     try:
         out.mkdir(parents=True, exist_ok=True)
         buf = io.BytesIO()

@@ -1,8 +1,10 @@
 """Write the results of identify and simulate: YAML, JSON, Parquet, PNG and Markdown.
 
-A command's files are one set (:func:`pamid.io.writers.publish_set`): written into a fresh
-sibling folder and put in place with one atomic exchange, so that the output folder holds
-the old set or the new one, never a mix. Units: parameters in the paper's units, errors in
+A command's files are one set (:func:`pamid.io.writers.publish_set`): written into a staging
+folder inside the output folder and moved into place under a journal, so that the output
+folder holds the old set or the new one, and only pamid's own files are ever replaced
+(:mod:`pamid.io.runs`); ``inputs`` are the run's input files, which are never overwritten.
+Units: parameters in the paper's units, errors in
 the fitness units of the config, time in seconds.
 """
 
@@ -292,7 +294,9 @@ def simulated_tables(result, config=None) -> dict[str, pd.DataFrame]:
     return tables
 
 
-def write_simulation(result, out_dir, force: bool = False, title: str = "pamid simulate", config=None) -> Path:
+def write_simulation(
+    result, out_dir, force: bool = False, title: str = "pamid simulate", config=None, inputs=()
+) -> Path:
     """Write ``params.yaml``, ``metrics.json``, ``traces.parquet``, ``simulated.csv`` (one log) or
     ``simulated_<log>.csv`` (several), fit PNGs and ``summary.md``, as one set."""
     tables = simulated_tables(result, config)
@@ -300,6 +304,7 @@ def write_simulation(result, out_dir, force: bool = False, title: str = "pamid s
         prepare_output_dir(out_dir, force),
         lambda out: _simulation_files(result, out, tables, title, config),
         command="simulate",
+        inputs=inputs,
     )
 
 
@@ -369,11 +374,14 @@ def _step_line(sc: dict) -> list[str]:
     return lines
 
 
-def write_identification(result, out_dir, force: bool = False, config=None) -> Path:
+def write_identification(result, out_dir, force: bool = False, config=None, inputs=()) -> Path:
     """Everything of :func:`write_simulation` plus ``history.parquet`` and ``convergence.png``,
     as one set. With the identify ``config``, the fit plots show a gauge log's pressures as gauge."""
     return publish_set(
-        prepare_output_dir(out_dir, force), lambda out: _identification_files(result, out, config), command="identify"
+        prepare_output_dir(out_dir, force),
+        lambda out: _identification_files(result, out, config),
+        command="identify",
+        inputs=inputs,
     )
 
 
@@ -474,7 +482,7 @@ def _control_table(result) -> str:
     return "\n".join(lines)
 
 
-def write_control(result, out_dir, force: bool = False, title: str = "pamid control") -> Path:
+def write_control(result, out_dir, force: bool = False, title: str = "pamid control", inputs=()) -> Path:
     """Write ``gains.yaml``, ``metrics.json``, ``traces.parquet``, one PNG per scenario and
     ``summary.md`` (plus ``history.parquet`` and ``convergence.png`` for a tuning result), as
     one set."""
@@ -482,6 +490,7 @@ def write_control(result, out_dir, force: bool = False, title: str = "pamid cont
         prepare_output_dir(out_dir, force),
         lambda out: _control_files(result, out, title),
         command=title.removeprefix("pamid "),
+        inputs=inputs,
     )
 
 
@@ -540,13 +549,14 @@ def _control_files(result, out: Path, title: str) -> None:
     write_text(out / "summary.md", "\n".join(text) + "\n")
 
 
-def write_assessment(assessment, extra: dict, out_dir, config=None, force: bool = False) -> Path:
+def write_assessment(assessment, extra: dict, out_dir, config=None, force: bool = False, inputs=()) -> Path:
     """Write what ``pamid assess`` finds: ``uncertainty.json``, ``metrics.json`` (fitness, residual
     tests, validation scores), ``correlation.png``, ``profiles.png`` and ``summary.md``, as one set."""
     return publish_set(
         prepare_output_dir(out_dir, force),
         lambda out: _assessment_files(assessment, extra, out, config),
         command="assess",
+        inputs=inputs,
     )
 
 

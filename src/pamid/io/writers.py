@@ -5,9 +5,16 @@ then :func:`os.replace` s it onto the target, so a reader (or a crash) never see
 half-written file. Any :class:`OSError` becomes an :class:`~pamid.errors.OutputError`
 that names the path.
 
-A command's results are one set (:func:`publish_set`): written into a fresh sibling
-folder, then put in place with one atomic exchange of the two folders, so that a reader
-sees the old set or the new one, never a mix, whenever the process is killed.
+A command's results are one set (:func:`publish_set`), written into a staging folder
+*inside* the output folder and then moved into place file by file, under a journal: the
+set's record (:data:`SET_NAME`) is written into the staging folder first, and from that
+instant the set counts as written; a process killed during the moves leaves the journal
+behind, and the next pamid command in the folder (:func:`recover`, run when it takes the
+lock) finishes them. The output folder itself is never renamed, replaced or copied, so a
+symbolic link to it, a mount point inside it or a process whose working directory it is
+keep working, and nothing is written beside it. A file is replaced or removed only when
+the set record says pamid wrote it and its content is still what pamid wrote (its SHA-256);
+anything else in the folder is the user's and is never touched.
 :func:`lock_folder` holds an OS-level lock (``fcntl.flock``) on ``.pamid.lock`` in the
 output folder while a command writes there; a killed process releases it.
 """
@@ -17,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as _dt
-import glob
 import json
 import logging
 import math
@@ -37,8 +43,15 @@ __all__ = [
     "FolderLock",
     "publish_set",
     "read_set",
+    "recover",
+    "owned_files",
+    "is_own_file",
+    "set_conflicts",
+    "is_own_name",
+    "file_digest",
     "LOCK_NAME",
     "SET_NAME",
+    "STAGE_PREFIX",
     "atomic_open",
     "write_text",
     "write_bytes",
@@ -65,9 +78,16 @@ def _oserror_text(exc: OSError) -> str:
 LOCK_NAME = ".pamid.lock"
 #: the list of a result set's files, written with the set
 SET_NAME = ".pamid-set.json"
-_OWN = frozenset({LOCK_NAME})
-_STAGE = ".pamid-new-"
-_OLD = ".pamid-old-"
+#: the prefix of the staging folder inside an output folder (``.pamid-staging-PID``)
+STAGE_PREFIX = ".pamid-staging-"
+#: version of the :data:`SET_NAME` record written by this pamid
+SET_VERSION = 2
+
+
+def is_own_name(name: str) -> bool:
+    """Whether ``name`` is one of pamid's bookkeeping entries of an output folder (the lock,
+    the set record, a staging folder), never a result and never a user's file."""
+    return name in (LOCK_NAME, SET_NAME) or name.startswith(STAGE_PREFIX)
 
 
 class FolderLock:
@@ -104,9 +124,8 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
     operating system releases it when the process ends, however it ends (a SIGKILL
     included), so a stale lock file never blocks a later run. The holder's process id and
     command are written into the file for the message of a refused second process. Once the
-    lock is held, what a killed process left beside the folder (the sibling folders of
-    :func:`publish_set`) is tidied up. Where ``fcntl`` does not exist (Windows) nothing is
-    locked.
+    lock is held, a result set that a killed process left half moved into place is finished
+    (:func:`recover`). Where ``fcntl`` does not exist (Windows) nothing is locked.
 
     Raises
     ------
@@ -115,15 +134,12 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
     """
     out = Path(path)
     where = str(out)
-    if out.exists() and not out.is_dir():
-        raise OutputError("output path exists and is not a directory", where=where, hint="choose another --out")
-    if not out.exists():  # a kill between the two renames of publish_set's fallback: put the old set back
-        with contextlib.suppress(OSError):
-            for p in sorted(out.parent.glob(f".{glob.escape(out.name)}{_OLD}*")):
-                os.replace(p, out)
-                break
     try:
+        if out.exists() and not out.is_dir():
+            raise OutputError("output path exists and is not a directory", where=where, hint="choose another --out")
         out.mkdir(parents=True, exist_ok=True)
+    except OutputError:
+        raise
     except OSError as exc:
         raise OutputError(
             f"cannot create the output directory: {_oserror_text(exc)}",
@@ -133,10 +149,12 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
+        recover(out)
         return FolderLock(out, None)
     lock = out / LOCK_NAME
     try:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666 & ~_UMASK)
+        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0)
+        fd = os.open(lock, flags, 0o666 & ~_UMASK)
     except OSError as exc:
         raise OutputError(
             f"cannot create the lock file {LOCK_NAME}: {_oserror_text(exc)}",
@@ -158,90 +176,171 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
     with contextlib.suppress(OSError):
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()}, {command}\n".encode(), 0)
-    _tidy(out)
+    recover(out)
     return FolderLock(out, fd)
 
 
-def _tidy(out: Path) -> None:
-    """Under the lock: remove the sibling folders a killed :func:`publish_set` left (a new set
-    not yet in place, or an old one not yet removed)."""
+def recover(folder: str | os.PathLike[str]) -> list[str]:
+    """Finish or drop what a killed :func:`publish_set` left in ``folder``; call it under the
+    folder's lock.
+
+    A staging folder that holds its set record was killed while its files were moved into
+    place: the moves are finished (the new set wins). One without the record was killed
+    before the set was complete: it is removed (the old set stays). Returns the names of the
+    staging folders handled.
+    """
     import shutil
 
-    parent = out.parent
-    with contextlib.suppress(OSError):
-        for p in parent.iterdir():
-            name = p.name
-            if not name.startswith(f".{out.name}{_STAGE}") and not name.startswith(f".{out.name}{_OLD}"):
-                continue
-            shutil.rmtree(p, ignore_errors=True)
-
-
-def _exchange(a: Path, b: Path) -> bool:
-    """Swap the folders ``a`` and ``b`` atomically (Linux ``renameat2(RENAME_EXCHANGE)``);
-    False where the system cannot."""
-    import ctypes
-
+    out = Path(folder)
+    done = []
     try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        fn = libc.renameat2
-    except (OSError, AttributeError):
-        return False
-    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
-    at_fdcwd, rename_exchange = -100, 2
-    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
-        return True
-    errno = ctypes.get_errno()
-    if errno in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: the file system cannot
-        return False
-    raise OSError(errno, os.strerror(errno), str(b))
+        stages = sorted(p for p in out.iterdir() if p.name.startswith(STAGE_PREFIX))
+    except OSError:
+        return done
+    for stage in stages:
+        if stage.is_symlink() or not stage.is_dir():
+            continue  # not a folder pamid made: left alone
+        if (stage / SET_NAME).is_file():
+            with contextlib.suppress(OSError, ValueError):
+                _apply(out, stage)
+                _log.info("finished writing the result set a stopped run left in %s", out)
+        shutil.rmtree(stage, ignore_errors=True)
+        done.append(stage.name)
+    return done
 
 
-def _link_tree(src: Path, dst: Path) -> None:
-    """``dst`` as a copy of ``src`` made of hard links (a plain copy where links fail)."""
-    import shutil
+def file_digest(path: str | os.PathLike[str]) -> str | None:
+    """The SHA-256 of a regular file's content (hex), or None for anything else (a missing
+    path, a folder, a symbolic link, an unreadable file)."""
+    import hashlib
 
-    def link(s: str, d: str) -> None:
-        try:
-            os.link(s, d)
-        except OSError:
-            shutil.copy2(s, d)
-
-    if src.is_dir() and not src.is_symlink():
-        shutil.copytree(src, dst, copy_function=link, symlinks=True)
-    elif src.is_symlink():
-        os.symlink(os.readlink(src), dst)
-    else:
-        link(str(src), str(dst))
+    p = Path(path)
+    try:
+        if p.is_symlink() or not p.is_file():
+            return None
+        h = hashlib.sha256()
+        with open(p, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+        return h.hexdigest()
+    except OSError:
+        return None
 
 
 def read_set(folder: str | os.PathLike[str]) -> dict | None:
-    """The :data:`SET_NAME` record of the result set in ``folder``, or None (no set, or one
-    written by an older pamid)."""
+    """The :data:`SET_NAME` record of the result set in ``folder``, or None (no set)."""
     try:
         data = json.loads((Path(folder) / SET_NAME).read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return None
     return data if isinstance(data, dict) else None
 
 
-def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *, command: str = "") -> Path:
+def owned_files(record: dict | None) -> dict[str, dict]:
+    """The files of an output folder that pamid wrote, from its set record: name ->
+    ``{"command": ..., "sha256": ...}`` (no ``sha256`` in a record of an older pamid, whose
+    files are taken as written)."""
+    if not record:
+        return {}
+    owned = record.get("owned")
+    if isinstance(owned, dict):
+        return {str(k): v for k, v in owned.items() if isinstance(v, dict)}
+    files = record.get("files")
+    command = str(record.get("command", ""))
+    return {str(n): {"command": command} for n in files if isinstance(n, str)} if isinstance(files, list) else {}
+
+
+def is_own_file(path: Path, entry: dict | None) -> bool:
+    """Whether ``path`` is still the file pamid wrote (its set record's ``entry``): a regular
+    file whose SHA-256 is the recorded one. A file changed since, a link or a folder is not."""
+    if entry is None or path.is_symlink() or not path.is_file():
+        return False
+    digest = entry.get("sha256")
+    return digest is None or file_digest(path) == digest
+
+
+def _apply(out: Path, stage: Path) -> None:
+    """Move a committed staging folder's files into ``out`` in a fixed order (sorted names),
+    remove the stale files its record lists, then move the record itself: idempotent, so a
+    kill at any point is finished by running it again."""
+    record = json.loads((stage / SET_NAME).read_text())
+    for name in sorted(record.get("files", [])):
+        src = stage / name
+        if src.exists() or src.is_symlink():
+            os.replace(src, out / name)
+    for name in record.get("remove", []):
+        p = out / name
+        if not p.is_symlink() and p.is_file():
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+    os.replace(stage / SET_NAME, out / SET_NAME)
+    _fsync_dir(out)
+
+
+def _fsync_dir(folder: Path) -> None:
+    with contextlib.suppress(OSError, AttributeError):
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def set_conflicts(folder: str | os.PathLike[str], names, inputs=()) -> list[str]:
+    """The entries of ``folder`` among ``names`` that a new set may not replace: anything
+    pamid did not write, a file changed since pamid wrote it, and the command's own inputs
+    (``inputs``: paths)."""
+    out = Path(folder)
+    owned = owned_files(read_set(out))
+    inside = _inputs_in(out, inputs)
+    bad = []
+    for name in names:
+        p = out / name
+        if not (p.exists() or p.is_symlink()):
+            continue
+        if name in inside or not is_own_file(p, owned.get(name)):
+            bad.append(name)
+    return bad
+
+
+def _inputs_in(out: Path, inputs) -> set[str]:
+    """The names of the ``inputs`` (paths) that are entries of the folder ``out`` itself."""
+    names = set()
+    try:
+        here = out.resolve()
+    except OSError:
+        return names
+    for p in inputs:
+        with contextlib.suppress(OSError, ValueError, TypeError):
+            q = Path(p)
+            if q.parent.resolve() == here:
+                names.add(q.name)
+    return names
+
+
+def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *, command: str = "", inputs=()) -> Path:
     """Write a command's results into ``folder`` as one set.
 
-    ``write(stage)`` writes the files into a fresh sibling folder ``.NAME.pamid-new-PID``.
-    Everything else in ``folder`` that the previous set did not write (the ``checkpoint``
-    folder, the lock file, a user's own files) is carried into the new folder as hard links;
-    the previous set's files that the new set does not write are left out. The list of the
-    set's files goes into ``.pamid-set.json``. The two folders are then exchanged with one
-    atomic rename (Linux ``renameat2``; elsewhere two renames, and a kill between them
-    leaves the old set in the hidden sibling) and the old one is removed; SIGINT, SIGTERM
-    and SIGHUP are held meanwhile. A reader of ``folder`` sees the old set or the new one,
-    never a mix; a process killed or interrupted before the exchange leaves the old set (an
-    interrupt removes the new folder and is raised). Returns ``folder``.
+    ``write(stage)`` writes the files into a fresh staging folder ``FOLDER/.pamid-staging-PID``.
+    The set's record (:data:`SET_NAME`: the command, its files with their SHA-256, the files
+    of other commands' sets kept beside them, the stale files to remove) is then written into
+    the staging folder, and the files are moved into ``folder`` one by one (sorted), the stale
+    files of the previous set of the same command removed, and the record moved last; SIGINT,
+    SIGTERM and SIGHUP are held meanwhile. A process killed during the moves leaves the
+    record in the staging folder, and :func:`recover` finishes them; one killed or
+    interrupted before leaves the old set (an interrupt removes the staging folder and is
+    raised).
+
+    Only files that pamid wrote and that are unchanged since are replaced or removed, and
+    never one of the command's ``inputs`` (paths); a user's file, a changed result file, a
+    link or a folder of the same name as a new result is a conflict: nothing is replaced,
+    the new set is left complete in a visible folder ``FOLDER/pamid-results-TIME`` and the
+    error names both. Returns ``folder``.
 
     Raises
     ------
     OutputError
-        A file cannot be written (the old set is left in place).
+        A file cannot be written (the old set is left in place), or a conflict as above.
     """
     import shutil
 
@@ -249,45 +348,53 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
 
     out = Path(folder)
     where = str(out)
-    stage = out.parent / f".{out.name}{_STAGE}{os.getpid()}"
-    old = out.parent / f".{out.name}{_OLD}{os.getpid()}"
+    stage = out / f"{STAGE_PREFIX}{os.getpid()}"
     try:
-        shutil.rmtree(stage, ignore_errors=True)
+        out.mkdir(parents=True, exist_ok=True)
+        if stage.is_dir() and not stage.is_symlink():
+            shutil.rmtree(stage)
         stage.mkdir()
     except OSError as exc:
         raise OutputError(
             f"cannot create the folder for the results: {_oserror_text(exc)}",
             where=where,
-            hint="check that the folder's parent is writable, or choose another --out",
+            hint="check that the output folder is writable, or choose another --out",
         ) from None
+    committed = False
     try:
         write(stage)
         files = sorted(p.name for p in stage.iterdir())
         previous = read_set(out)
-        written_before = set(previous.get("files", [])) if previous else set()
-        try:
-            existing = sorted(p.name for p in out.iterdir())
-        except FileNotFoundError:
-            existing = []
-        for name in existing:
-            if name in files or name in written_before or name == SET_NAME:
-                continue
-            _link_tree(out / name, stage / name)
-        record = {"command": command, "files": files, "written": _dt.datetime.now().isoformat(timespec="seconds")}
-        with contextlib.suppress(OSError, ValueError, AttributeError):
-            record["checkpoint"] = json.loads((stage / "checkpoint" / "checkpoint.json").read_text()).get("npz")
-        write_json(stage / SET_NAME, record)
+        owned = owned_files(previous)
+        inside = _inputs_in(out, inputs)
+        conflicts = set_conflicts(out, files, inputs)
+        if conflicts:
+            kept = out / f"pamid-results-{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+            write_json(stage / SET_NAME, _record(command, stage, files, {}, []))
+            os.replace(stage, kept)
+            committed = True
+            shown = ", ".join(conflicts[:3]) + (f" and {len(conflicts) - 3} more" if len(conflicts) > 3 else "")
+            raise OutputError(
+                f"{shown} in the output folder is not pamid's to replace (a user's file, a file changed since "
+                f"pamid wrote it, or an input of this run); the results were written to {kept.name}/ inside it",
+                where=where,
+                hint="move or rename those files and the results into place, or choose another --out",
+            )
+        remove = sorted(
+            n
+            for n, e in owned.items()
+            if n not in files and e.get("command") == command and n not in inside and is_own_file(out / n, e)
+        )
+        kept_files = {n: e for n, e in owned.items() if n not in files and n not in remove and is_own_file(out / n, e)}
+        record = _record(command, stage, files, kept_files, remove, checkpoint=out / "checkpoint")
         with held():
-            if not out.exists():
-                os.replace(stage, out)
-            elif _exchange(stage, out):
-                shutil.rmtree(stage, ignore_errors=True)  # now the old set
-            else:
-                os.replace(out, old)
-                os.replace(stage, out)
-                shutil.rmtree(old, ignore_errors=True)
+            write_json(stage / SET_NAME, record)  # the commit point: from here on the new set wins
+            committed = True
+            _apply(out, stage)
+            shutil.rmtree(stage, ignore_errors=True)
     except BaseException as exc:
-        shutil.rmtree(stage, ignore_errors=True)
+        if not committed:
+            shutil.rmtree(stage, ignore_errors=True)
         if isinstance(exc, OSError) and not isinstance(exc, OutputError):
             raise OutputError(
                 f"cannot write the results: {_oserror_text(exc)}",
@@ -300,13 +407,31 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
     return out
 
 
+def _record(command: str, stage: Path, files: list[str], kept: dict, remove: list[str], checkpoint=None) -> dict:
+    """The set record of a staged set (see :func:`publish_set`)."""
+    owned = {n: {"command": command, "sha256": file_digest(stage / n)} for n in files}
+    owned.update({n: kept[n] for n in sorted(kept)})
+    record: dict[str, Any] = {
+        "version": SET_VERSION,
+        "command": command,
+        "files": files,
+        "written": _dt.datetime.now().isoformat(timespec="seconds"),
+        "owned": owned,
+        "remove": remove,
+    }
+    if checkpoint is not None:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            record["checkpoint"] = json.loads((Path(checkpoint) / "checkpoint.json").read_text()).get("npz")
+    return record
+
+
 def prepare_output_dir(path: str | os.PathLike[str], force: bool = False) -> Path:
     """Create the output directory ``path`` and return it.
 
-    An existing empty directory (or one that holds only pamid's :data:`LOCK_NAME`) is used
-    as it is. An existing non-empty directory
-    is refused unless ``force`` is true; with ``force`` it is kept and the files
-    written into it replace the old ones (other files are left alone).
+    An existing empty directory (or one that holds only pamid's bookkeeping,
+    :func:`is_own_name`) is used as it is. An existing non-empty directory is refused unless
+    ``force`` is true; with ``force`` it is kept as it is (what may be replaced in it is
+    :func:`publish_set`'s to decide).
 
     Raises
     ------
@@ -320,7 +445,7 @@ def prepare_output_dir(path: str | os.PathLike[str], force: bool = False) -> Pat
         raise OutputError("output path exists and is not a directory", where=where, hint="choose another --out")
     if out.is_dir():
         try:
-            non_empty = any(p.name not in _OWN for p in out.iterdir())
+            non_empty = any(not is_own_name(p.name) for p in out.iterdir())
         except OSError as exc:
             raise OutputError(
                 f"cannot read the output directory: {_oserror_text(exc)}",

@@ -19,9 +19,11 @@ __all__ = ["reproduce", "run_all", "write_report", "QUICK", "FULL", "PAPER"]
 def reproduce(
     quick: bool = True, out_dir: str | Path = "reproduce", force: bool = False, log: Callable[[str], None] = print
 ) -> Path:
-    """Run the experiments and write the report; returns the output folder."""
-    from pamid.io.writers import prepare_output_dir
+    """Run the experiments and write the report into ``out_dir`` as one result set (the folder
+    is checked before the long run: :mod:`pamid.io.runs`); returns the output folder."""
+    from pamid.io.runs import run_folder
+    from pamid.io.writers import publish_set
 
-    prepare_output_dir(out_dir, force)  # refuse an existing folder before the long run
-    metrics = run_all(quick=quick, log=log)
-    return write_report(metrics, out_dir, force=True)
+    with run_folder(out_dir, command="reproduce", force=force) as run:
+        metrics = run_all(quick=quick, log=log)
+        return publish_set(run.path, lambda stage: write_report(metrics, stage, force=True), command="reproduce")

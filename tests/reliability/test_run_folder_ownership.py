@@ -1,0 +1,368 @@
+"""A run folder pamid owns only in part: it replaces its own files and nothing else.
+
+* ``--force`` replaces the files pamid wrote (and that are unchanged since), never a user's
+  file, a changed result file, one of the run's inputs, a symbolic link's target outside
+  the folder or what is under a mount point inside it.
+* Every refusal comes before the search (the search function is never called) and leaves
+  the folder as it was: no lock file, no staging folder.
+* The folder is never renamed: a symbolic link to it, a mount point at or inside it and a
+  process working in it keep working, and nothing is written beside it.
+* A set killed while it is moved into place is finished by the next command.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pamid import api
+from pamid.io import writers
+from pamid.io.writers import LOCK_NAME, SET_NAME, STAGE_PREFIX, lock_folder, publish_set, read_set, write_text
+
+from .hostile import invoke, one_error_line, small_config, write
+
+
+def _config(tmp_path: Path, root: Path, out: Path | None = None, **extra) -> Path:
+    cfg = small_config(root, tmp_path)
+    cfg["ga"] = {"population": 4, "generations": 1, "polish": {"enabled": False}}
+    if out is not None:
+        cfg["output_dir"] = str(out)
+    cfg.update(extra)
+    return write(tmp_path, cfg)
+
+
+def _listing(folder: Path) -> dict[str, tuple]:
+    """Every entry below ``folder`` (not following links): kind, size, inode and content hash."""
+    seen = {}
+    for dirpath, dirnames, filenames in os.walk(folder):
+        for name in dirnames + filenames:
+            p = Path(dirpath) / name
+            st = p.lstat()
+            seen[str(p.relative_to(folder))] = (
+                p.is_symlink(),
+                p.is_dir(),
+                st.st_size,
+                st.st_ino,
+                writers.file_digest(p),
+            )
+    return seen
+
+
+@pytest.fixture()
+def no_search(monkeypatch):
+    """Fail the test if a command reaches its search or simulation."""
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the command ran its search: the refusal should have come first")
+
+    for name in ("identify", "simulate", "assess", "tune_controller", "control"):
+        monkeypatch.setattr(api, name, refuse)
+
+
+@pytest.fixture()
+def finished(tmp_path, root) -> tuple[Path, Path]:
+    """A config and the folder of its finished identify run."""
+    out = tmp_path / "run"
+    cfg = _config(tmp_path, root, out)
+    res = invoke("identify", cfg, "--out", out, "--quiet")
+    assert res.exit_code == 0, res.output
+    return cfg, out
+
+
+def test_assess_force_keeps_the_parameter_file_it_reads_and_the_identify_set(finished):
+    """``assess --params OUT/params.yaml --out OUT --force``: the parameter file, the history,
+    the traces and the fit plots of the identify run stay, unchanged."""
+    cfg, out = finished
+    before = _listing(out)
+    res = invoke("assess", cfg, "--params", out / "params.yaml", "--out", out, "--force", "--no-profiles", "--quiet")
+    assert res.exit_code == 0, res.output
+    after = _listing(out)
+    for name in ("params.yaml", "history.parquet", "traces.parquet", "convergence.png", "fit_short.png"):
+        assert after.get(name) == before[name], name
+    assert (out / "uncertainty.json").is_file()
+    record = read_set(out)
+    assert record["command"] == "assess" and "params.yaml" in record["owned"]
+    assert record["owned"]["params.yaml"]["command"] == "identify"
+
+
+def test_simulate_force_over_an_identify_folder_keeps_what_it_does_not_write(finished):
+    cfg, out = finished
+    before = _listing(out)
+    res = invoke("simulate", cfg, "--params", out / "params.yaml", "--out", out, "--force", "--quiet")
+    line = one_error_line(res.output, res.exit_code)  # params.yaml is an input that simulate would overwrite
+    assert "params.yaml" in line and "input" in line
+    assert _listing(out) == before
+    params = out.parent / "p.yaml"
+    params.write_bytes((out / "params.yaml").read_bytes())
+    res = invoke("simulate", cfg, "--params", params, "--out", out, "--force", "--quiet")
+    assert res.exit_code == 0, res.output
+    after = _listing(out)
+    assert after["history.parquet"] == before["history.parquet"]
+    assert after["convergence.png"] == before["convergence.png"]
+    assert (out / "simulated.csv").is_file()
+
+
+def test_force_leaves_a_users_own_files_alone(tmp_path, root, no_search):
+    """A folder holding the user's own ``summary.md`` and ``params.yaml`` (no record that pamid
+    wrote them): ``--force`` is refused before the search, naming them, and nothing changes."""
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "summary.md").write_text("my notes\n")
+    (out / "params.yaml").write_text("J_S: 1\n")
+    before = _listing(out)
+    res = invoke("identify", _config(tmp_path, root), "--out", out, "--force", "--quiet")
+    line = one_error_line(res.output, res.exit_code)
+    assert "params.yaml" in line and "summary.md" in line and "not pamid's" in line
+    assert _listing(out) == before  # no lock file either
+
+
+def test_force_refuses_a_result_file_changed_since_pamid_wrote_it(finished, no_search):
+    cfg, out = finished
+    (out / "summary.md").write_text("my own words\n")
+    before = _listing(out)
+    res = invoke("identify", cfg, "--out", out, "--force", "--quiet")
+    line = one_error_line(res.output, res.exit_code)
+    assert "summary.md" in line and "changed" in line
+    assert _listing(out) == before
+
+
+def test_force_keeps_a_users_file_and_its_inode(finished):
+    """A user's own file beside the results is left as it is (same inode, same content: never
+    copied, linked or rewritten), and a result file is replaced by a new one."""
+    cfg, out = finished
+    (out / "notes.txt").write_text("mine\n")
+    ino = (out / "notes.txt").stat().st_ino
+    res = invoke("identify", cfg, "--out", out, "--force", "--quiet", "--seed", 9)
+    assert res.exit_code == 0, res.output
+    assert (out / "notes.txt").stat().st_ino == ino and (out / "notes.txt").read_text() == "mine\n"
+    assert "notes.txt" not in read_set(out)["owned"]
+    assert not [p for p in out.iterdir() if p.name.startswith(STAGE_PREFIX)]
+
+
+def test_a_symlinked_checkpoint_folder_is_refused_and_its_target_untouched(tmp_path, root, no_search):
+    other = tmp_path / "other-run" / "checkpoint"
+    other.mkdir(parents=True)
+    (other / "checkpoint-000001-abc.npz").write_bytes(b"x" * 10)
+    (other / "checkpoint.json").write_text('{"generation": 1}')
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "checkpoint").symlink_to(other)
+    before = _listing(other)
+    res = invoke("identify", _config(tmp_path, root), "--out", out, "--force", "--quiet")
+    line = one_error_line(res.output, res.exit_code)
+    assert "checkpoint" in line and "symbolic link" in line
+    assert _listing(other) == before
+
+
+@pytest.mark.parametrize("command", ["identify", "simulate"])
+def test_a_log_inside_out_that_the_results_would_overwrite_is_refused_first(tmp_path, root, no_search, command):
+    out = tmp_path / "out"
+    out.mkdir()
+    cfg = small_config(root, tmp_path)
+    name = "traces.parquet" if command == "identify" else "simulated.csv"
+    import pandas as pd
+
+    frame = pd.read_csv(cfg["experiments"][0]["log"])
+    log = out / name
+    if name.endswith(".parquet"):
+        frame.to_parquet(log)
+    else:
+        frame.to_csv(log, index=False)
+    before = _listing(out)
+    if command == "identify":
+        cfg["experiments"][0]["log"] = str(log)
+        res = invoke("identify", write(tmp_path, cfg), "--out", out, "--force", "--quiet")
+    else:
+        res = invoke("simulate", write(tmp_path, cfg), "--log", log, "--out", out, "--force", "--quiet")
+    line = one_error_line(res.output, res.exit_code)
+    assert name in line and "input" in line
+    assert _listing(out) == before
+
+
+def test_a_symlinked_out_gets_the_results_in_its_target(tmp_path, root):
+    target = tmp_path / "real"
+    target.mkdir()
+    (target / "notes.txt").write_text("mine\n")
+    link = tmp_path / "link"
+    link.symlink_to(target)
+    cfg = _config(tmp_path, root)
+    res = invoke("identify", cfg, "--out", link, "--force", "--quiet")
+    assert res.exit_code == 0, res.output
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert (target / "params.yaml").is_file() and (target / "notes.txt").read_text() == "mine\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["real", "link", "c.yaml", "log.csv"])
+
+
+def test_out_dot_dotdot_and_sub_dotdot_work(tmp_path, root, monkeypatch):
+    """``--out .`` in an empty working folder, ``--out ..`` and ``--out proj/sub/..`` (with
+    ``--force``: they hold the working folder): the results land there, nothing else moves."""
+    cfg = _config(tmp_path, root)
+    work = tmp_path / "proj" / "sub"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    res = invoke("identify", cfg, "--out", ".", "--quiet")
+    assert res.exit_code == 0, res.output
+    assert (work / "params.yaml").is_file()
+    res = invoke("identify", cfg, "--out", "..", "--force", "--quiet")
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "proj" / "params.yaml").is_file() and (work / "params.yaml").is_file()
+    monkeypatch.chdir(tmp_path)
+    res = invoke("identify", cfg, "--out", "proj/sub/..", "--force", "--quiet", "--seed", 3)
+    assert res.exit_code == 0, res.output
+    assert read_set(tmp_path / "proj")["command"] == "identify"
+    assert not [p for p in tmp_path.rglob(".*pamid-new*")]
+
+
+@contextlib.contextmanager
+def _tmpfs(where: Path):
+    where.mkdir(parents=True, exist_ok=True)
+    try:
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "pamid-test", str(where)], capture_output=True)
+    except OSError as exc:
+        pytest.skip(f"cannot mount a tmpfs here: {exc}")
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
+    try:
+        yield where
+    finally:
+        subprocess.run(["umount", "-l", str(where)], capture_output=True)
+
+
+def test_a_mount_inside_out_is_untouched_and_out_may_be_a_mount_point(tmp_path, root):
+    cfg = _config(tmp_path, root)
+    out = tmp_path / "run"
+    with _tmpfs(out / "data") as mnt:
+        (mnt / "keep.txt").write_text("on the mount\n")
+        before = _listing(mnt)
+        for seed in (1, 2):
+            res = invoke("identify", cfg, "--out", out, "--force", "--quiet", "--seed", seed)
+            assert res.exit_code == 0, res.output
+        assert _listing(mnt) == before
+    with _tmpfs(tmp_path / "mnt") as mnt:
+        for seed in (1, 2):
+            res = invoke("identify", cfg, "--out", mnt, "--force", "--quiet", "--seed", seed)
+            assert res.exit_code == 0, res.output
+        assert (mnt / "params.yaml").is_file()
+
+
+_APPENDER = """
+import os, sys, time
+os.chdir(sys.argv[1])
+n = 0
+end = time.time() + float(sys.argv[2])
+while time.time() < end:
+    with open("app.log", "a") as fh:
+        fh.write(f"line {n}\\n")
+    n += 1
+    time.sleep(0.002)
+print(n)
+"""
+
+
+def test_a_process_appending_in_the_folder_loses_no_line(finished):
+    """Another process that appends to a log by a relative path (its working folder is the
+    output folder) during a ``--force`` rerun: every line it wrote is in the file."""
+    cfg, out = finished
+    proc = subprocess.Popen([sys.executable, "-c", _APPENDER, str(out), "6"], stdout=subprocess.PIPE, text=True)
+    time.sleep(0.3)
+    res = invoke("identify", cfg, "--out", out, "--force", "--quiet", "--seed", 5)
+    written = int(proc.communicate(timeout=60)[0])
+    assert res.exit_code == 0, res.output
+    lines = (out / "app.log").read_text().splitlines()
+    assert len(lines) == written and lines[-1] == f"line {written - 1}"
+
+
+def test_a_refused_run_creates_no_lock_file(tmp_path, root, no_search):
+    """A non-empty folder without ``--force`` is refused and left without a ``.pamid.lock``;
+    so is ``/`` (where a lock file must not appear)."""
+    out = tmp_path / "full"
+    out.mkdir()
+    (out / "x.txt").write_text("x")
+    cfg = _config(tmp_path, root)
+    res = invoke("identify", cfg, "--out", out, "--quiet")
+    assert "--force" in one_error_line(res.output, res.exit_code)
+    assert sorted(p.name for p in out.iterdir()) == ["x.txt"]
+    had_lock = Path("/", LOCK_NAME).exists()
+    res = invoke("identify", cfg, "--out", "/", "--quiet")
+    one_error_line(res.output, res.exit_code)
+    assert Path("/", LOCK_NAME).exists() == had_lock
+
+
+def test_an_overlong_name_and_a_file_in_the_way_are_one_line_before_the_search(tmp_path, root, no_search):
+    cfg = _config(tmp_path, root)
+    res = invoke("identify", cfg, "--out", tmp_path / ("x" * 300), "--quiet")
+    assert "longer than" in one_error_line(res.output, res.exit_code)
+    (tmp_path / "afile").write_text("x")
+    res = invoke("identify", cfg, "--out", tmp_path / "afile" / "sub", "--quiet")
+    one_error_line(res.output, res.exit_code)
+    res = invoke("identify", cfg, "--out", tmp_path / "afile", "--quiet")
+    assert "not a directory" in one_error_line(res.output, res.exit_code)
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes anywhere: no permission test")
+def test_an_unwritable_folder_is_refused_before_the_search(tmp_path, root, no_search):  # pragma: no cover - non-root
+    locked = tmp_path / "ro"
+    locked.mkdir()
+    locked.chmod(0o555)
+    try:
+        res = invoke("identify", _config(tmp_path, root), "--out", locked / "out", "--quiet")
+        one_error_line(res.output, res.exit_code)
+    finally:
+        locked.chmod(0o755)
+
+
+def _three(d: Path, tag: str) -> None:
+    for name in ("a.txt", "b.txt", "c.txt"):
+        write_text(d / name, tag)
+
+
+@pytest.mark.parametrize("moves", [0, 1, 2, 3])
+def test_a_set_killed_while_moved_into_place_is_finished_by_the_next_command(tmp_path, monkeypatch, moves):
+    """A kill (here: an exception no handler catches) after ``moves`` of the new set's files
+    are in place leaves the journal; the next lock of the folder finishes the set."""
+    out = tmp_path / "run"
+    publish_set(out, lambda d: _three(d, "old"), command="t")
+    real = os.replace
+    count = {"n": 0}
+
+    class Killed(BaseException):
+        pass
+
+    def dying(src, dst):
+        if Path(src).parent.name.startswith(STAGE_PREFIX) and Path(dst).parent == out:
+            if count["n"] == moves:
+                raise Killed
+            count["n"] += 1
+        return real(src, dst)
+
+    monkeypatch.setattr(writers.os, "replace", dying)
+    with pytest.raises(Killed):
+        publish_set(out, lambda d: _three(d, "new"), command="t")
+    monkeypatch.setattr(writers.os, "replace", real)
+    assert [p for p in out.iterdir() if p.name.startswith(STAGE_PREFIX)]  # the journal is there
+    with lock_folder(out):
+        pass
+    assert [(out / n).read_text() for n in ("a.txt", "b.txt", "c.txt")] == ["new"] * 3
+    assert read_set(out)["files"] == ["a.txt", "b.txt", "c.txt"]
+    assert not [p for p in out.iterdir() if p.name.startswith(STAGE_PREFIX)]
+    assert sorted(p.name for p in out.iterdir()) == sorted([LOCK_NAME, SET_NAME, "a.txt", "b.txt", "c.txt"])
+
+
+def test_a_users_file_that_appears_during_the_run_keeps_the_results_aside(tmp_path):
+    """A file of a result's name that is not pamid's when the set is written: nothing is
+    replaced, the new set is kept whole in a visible folder, one error names both."""
+    out = tmp_path / "run"
+    publish_set(out, lambda d: _three(d, "old"), command="t")
+    (out / "b.txt").write_text("the user's now")
+    with pytest.raises(writers.OutputError, match="b.txt") as info:
+        publish_set(out, lambda d: _three(d, "new"), command="t")
+    aside = [p for p in out.iterdir() if p.name.startswith("pamid-results-")]
+    assert len(aside) == 1 and aside[0].name in str(info.value)
+    assert [(aside[0] / n).read_text() for n in ("a.txt", "b.txt", "c.txt")] == ["new"] * 3
+    assert (out / "a.txt").read_text() == "old" and (out / "b.txt").read_text() == "the user's now"
