@@ -61,7 +61,13 @@ err = Console(stderr=True, emoji=False)
 
 ConfigArg = typer.Argument(..., help="YAML experiment config (see docs/config.md).", show_default=False)
 OutOpt = typer.Option(None, "--out", "-o", help="Output directory (default: the config's output_dir).")
-ForceOpt = typer.Option(False, "--force", "-f", help="Write into an existing, non-empty output directory.")
+ForceOpt = typer.Option(
+    False,
+    "--force",
+    "-f",
+    help="Replace pamid's earlier results in a non-empty output directory (files pamid did not write are left "
+    "alone, and a run that would replace one is refused).",
+)
 DefaultsOpt = typer.Option(
     False,
     "--defaults",
@@ -480,7 +486,9 @@ def _read_first(config: Path) -> None:
 
 
 def _with_compute(cfg, scheduler: str | None, workers: str | None):
-    """The config with its ``compute`` section replaced by ``--scheduler`` / ``--workers``."""
+    """The config with its ``compute`` section's cluster replaced by ``--scheduler`` /
+    ``--workers``; the section's other settings (timeouts, ``tls``, ``threads_per_worker``)
+    are kept. The address is checked here, before a log is read."""
     if scheduler is None and workers is None:
         return cfg
     from pydantic import ValidationError
@@ -494,8 +502,11 @@ def _with_compute(cfg, scheduler: str | None, workers: str | None):
             hint="--scheduler uses a running cluster, --workers starts a local one",
         )
     n = _whole(workers, "--workers")
+    kept = cfg.compute.model_dump(exclude={"scheduler", "workers"}) if cfg.compute is not None else {}
+    if scheduler is None:
+        kept.pop("tls", None)  # certificates are for a tls:// scheduler, not a local cluster
     try:
-        compute = ComputeConfig(scheduler=scheduler, workers=n)
+        compute = ComputeConfig(**kept, scheduler=scheduler, workers=n)
     except ValidationError as exc:
         raise PamidError(
             exc.errors()[0]["msg"].removeprefix("Value error, "),

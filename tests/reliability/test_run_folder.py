@@ -1,7 +1,8 @@
 """A run folder is one set, locked while a command writes it; signals stop a run cleanly.
 
-* A ``--force`` rerun killed (SIGKILL) at any instant leaves the old set or the new one,
-  never a mix; Ctrl-C while the results are written leaves no result file of the new run.
+* A ``--force`` rerun killed (SIGKILL) at any instant leaves the old set or the new one
+  (a set killed while moved into place is finished by the next command), never a mix;
+  Ctrl-C while the results are written leaves no result file of the new run.
 * A second process that writes the same folder is refused in one line while the first
   holds its lock; a killed holder releases it.
 * SIGTERM and SIGHUP stop a run like Ctrl-C: a checkpoint, one line, exit 143 / 129.
@@ -23,7 +24,7 @@ import pytest
 import yaml
 
 from pamid.io import report
-from pamid.io.writers import LOCK_NAME, publish_set, read_set, write_text
+from pamid.io.writers import LOCK_NAME, SET_NAME, STAGE_PREFIX, lock_folder, publish_set, read_set, write_text
 
 from .hostile import invoke, one_error_line, small_config, write
 
@@ -57,8 +58,15 @@ def _config(tmp_path: Path, root: Path, **ga) -> Path:
 
 
 def _whole_set(out: Path) -> str:
-    """The seed of the one run whose set ``out`` holds; fails on a mix or a partial set."""
-    names = {p.name for p in out.iterdir()}
+    """The seed of the one run whose set ``out`` holds; fails on a mix or a partial set.
+
+    A run killed while its set was moved into place leaves the set's record in its staging
+    folder: the next command in the folder finishes the moves first (here: taking the
+    folder's lock, as every command does)."""
+    if any((p / SET_NAME).is_file() for p in out.glob(f"{STAGE_PREFIX}*")):
+        with lock_folder(out):
+            pass
+    names = {p.name for p in out.iterdir() if not p.name.startswith(STAGE_PREFIX)}
     assert not [n for n in names if n.endswith(".tmp")], names
     missing = [n for n in RESULTS if n not in names]
     assert not missing, f"a partial set: {sorted(names)}"
@@ -76,9 +84,10 @@ def _whole_set(out: Path) -> str:
 
 @pytest.mark.slow
 def test_sigkill_during_a_force_rerun_leaves_one_whole_set(tmp_path, root):
-    """12 ``--force`` reruns (seeds alternating), each SIGKILLed at a random instant (half of
+    """20 ``--force`` reruns (seeds alternating), each SIGKILLed at a random instant (half of
     them once the new set is being written); after each the folder holds all the files of
-    one run (the old or the new), and no sibling folder survives the next run."""
+    one run (the old or the new), nothing is ever written beside the folder, and no staging
+    folder survives the next run."""
     cfg = _config(tmp_path, root)
     out = tmp_path / "out"
     first = subprocess.run(
@@ -103,7 +112,7 @@ def test_sigkill_during_a_force_rerun_leaves_one_whole_set(tmp_path, root):
     assert _whole_set(out) == "2"
     rng = random.Random(17)
     seen = {"old": 0, "new": 0}
-    for i in range(12):
+    for i in range(20):
         seed = str(3 + i)
         before = _whole_set(out)
         proc = subprocess.Popen(
@@ -114,17 +123,18 @@ def test_sigkill_during_a_force_rerun_leaves_one_whole_set(tmp_path, root):
         )
         if i % 2:  # while the new set is written: once its sibling folder appears
             deadline = time.time() + 120
-            while time.time() < deadline and proc.poll() is None and not list(tmp_path.glob(".out.pamid-new-*")):
+            while time.time() < deadline and proc.poll() is None and not list(out.glob(f"{STAGE_PREFIX}*")):
                 time.sleep(0.005)
             time.sleep(rng.uniform(0, 0.5))
         else:
             time.sleep(rng.uniform(0.3, duration))
         proc.kill()
         proc.wait()
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml", "log.csv", "out"]
         now = _whole_set(out)
         assert now in (before, seed)
         seen["old" if now == before else "new"] += 1
-    print(f"12 SIGKILLs: old set {seen['old']}, new set {seen['new']} (a whole run {duration:.1f} s)")
+    print(f"20 SIGKILLs: old set {seen['old']}, new set {seen['new']} (a whole run {duration:.1f} s)")
     again = subprocess.run(
         _pamid("identify", cfg, "--out", out, "--quiet", "--force", "--seed", 1),
         env=_env(),
@@ -134,7 +144,7 @@ def test_sigkill_during_a_force_rerun_leaves_one_whole_set(tmp_path, root):
     )
     assert again.returncode == 0, again.stderr
     assert _whole_set(out) == "1"
-    assert not [p for p in tmp_path.iterdir() if ".pamid-" in p.name]  # the killed runs' siblings are tidied
+    assert not [p for p in tmp_path.rglob("*") if STAGE_PREFIX in p.name]  # the killed runs' staging is tidied
 
 
 def test_a_set_is_replaced_whole_or_not_at_all(tmp_path):
@@ -158,6 +168,7 @@ def test_a_set_is_replaced_whole_or_not_at_all(tmp_path):
             publish_set(out, half)
         assert (out / "a.txt").read_text() == "old" and (out / "b.txt").read_text() == "old"
         assert not [p for p in tmp_path.iterdir() if p.name != "run"]
+        assert not [p for p in out.iterdir() if p.name.startswith(STAGE_PREFIX)]
     publish_set(out, lambda d: write_text(d / "a.txt", "new"))
     assert (out / "a.txt").read_text() == "new"
     assert not (out / "b.txt").exists()  # the old set's, not written by the new one
