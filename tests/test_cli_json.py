@@ -175,7 +175,7 @@ def test_simulate_twice_into_its_default_folder(tiny_config, tmp_path):
     before = json.loads((folder / "metrics.json").read_text())["fitness"]
     params = tmp_path / "p.yaml"
     params.write_text("J_S: 17000\n")
-    second = runner.invoke(app, ["simulate", str(tiny_config), "-p", str(params), "--json"])
+    second = runner.invoke(app, ["simulate", str(tiny_config), "-p", str(params), "--defaults", "--json"])
     assert second.exit_code == 0, second.output
     doc = _one_object(second.stdout)
     assert doc["results"] == str(folder) and doc["params"]["J_S"] == 17000

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pamid.errors import ConfigError, PamidError, shown
+from pamid.errors import ConfigError, ModelError, PamidError, shown
 from pamid.ga.checkpoint import fingerprint, fingerprint_settings
 from pamid.ga.runner import Progress, inverse_loss, run_search
 from pamid.identification.problem import FitnessSpec, IdentificationProblem
@@ -53,6 +53,7 @@ __all__ = [
     "load_gains",
     "synth",
     "load_params",
+    "check_physical",
     "Progress",
 ]
 
@@ -716,10 +717,15 @@ def assess(
     overrides: Mapping | None = None,
     profiles: bool = True,
     grid: int | None = None,
+    defaults: bool = False,
 ):
     """The uncertainty of a parameter set on the config's training logs (see
     :func:`pamid.identification.uncertainty.assess`), with the residual tests and, when the
     config has them, the validation scores.
+
+    ``params`` is read as :func:`simulate` reads it (``defaults``: a parameter file may leave
+    parameters out, which take the model's defaults); every value must lie in the config's
+    search range.
 
     Returns
     -------
@@ -733,10 +739,11 @@ def assess(
     cfg = _as_config(config, overrides)
     _set_threads(cfg)
     problem = build_problem(cfg)
-    given = load_params(params, problem.spec, cfg.model_name) if isinstance(params, (str, Path)) else dict(params)
+    given, _ = _given_params(cfg, problem, params, defaults)
     values = problem.spec.from_dict(given)
     for name, v in cfg.forced().items():
         values[problem.spec.index(name)] = v
+    _refuse_invalid(cfg, problem, values, str(params) if isinstance(params, (str, Path)) else "parameters")
     values = _complete(cfg, problem, values, params)
     lo, hi = problem.lower, problem.upper
     out = [n for i, n in enumerate(problem.names) if not lo[i] <= values[i] <= hi[i]]
@@ -860,12 +867,37 @@ def half_step_check(problem: IdentificationProblem, values: np.ndarray, fitness:
 # ---------------------------------------------------------------- simulate
 
 
-def _read_named_values(path: str | Path, key: str, known, what: str) -> dict[str, float]:
-    """``{name: float}`` from a YAML file's ``key`` section (or the whole file when it has none);
-    names must be in ``known`` (None: any); one-line ConfigError otherwise."""
-    import difflib
+def _number(value, name: str, where: str) -> float:
+    """``value`` (a YAML scalar, or ``{value: x}``) as a finite float; one-line ConfigError
+    for a boolean, an integer too large for a float, a non-number or a non-finite value."""
+    if isinstance(value, dict):
+        value = value.get("value")
+    if isinstance(value, bool):
+        raise ConfigError(
+            f"value of {name} must be a number, got the boolean {value!r}",
+            where=where,
+            hint="YAML reads true, false, yes, no, on and off as booleans; give a number",
+        )
+    try:
+        out = float(value)
+    except OverflowError:
+        raise ConfigError(
+            f"value of {name} is too large for a float (the largest is about 1.8e308)",
+            where=where,
+        ) from None
+    except (TypeError, ValueError):
+        raise ConfigError(f"value of {name} must be a number, got {shown(value)}", where=where) from None
+    if not math.isfinite(out):
+        raise ConfigError(f"value of {name} must be finite, got {shown(value)}", where=where)
+    return out
 
-    data = read_yaml(path)
+
+def _read_named_values(path: str | Path, key: str, known, what: str, data: dict | None = None) -> dict[str, float]:
+    """``{name: float}`` from a YAML file's ``key`` section (or the whole file when it has none);
+    names must be in ``known`` (None: any); one-line ConfigError otherwise (``data``: the file's
+    content when already read)."""
+    data = read_yaml(path) if data is None else data
+    inside = key in data
     values = data.get(key, data)
     if not isinstance(values, dict):
         raise ConfigError(f"expected a mapping of {what} names to values", where=f"{path}: {key}")
@@ -873,41 +905,249 @@ def _read_named_values(path: str | Path, key: str, known, what: str) -> dict[str
     for name, v in values.items():
         name = str(name)
         if known is not None and name not in known:
-            close = difflib.get_close_matches(name, list(known), n=1)
-            raise ConfigError(
-                f"unknown {what} {shown(name)}",
-                where=f"{path}: {key}",
-                hint=(f"did you mean {close[0]!r}? " if close else "") + f"known: {', '.join(known)}",
-            )
-        if isinstance(v, dict):
-            v = v.get("value")
-        try:
-            out[name] = float(v)
-        except (TypeError, ValueError):
-            raise ConfigError(f"value of {name} must be a number, got {shown(v)}", where=f"{path}: {key}") from None
-        if not math.isfinite(out[name]):
-            raise ConfigError(f"value of {name} must be finite, got {v!r}", where=f"{path}: {key}")
+            raise _unknown(name, known, what, f"{path}: {key}")
+        out[name] = _number(v, name, f"{path}: {key}.{name}" if inside else f"{path}: {name}")
     return out
 
 
-def load_params(path: str | Path, spec: ParamSpec = ARM_PARAMS, model: str | None = None) -> dict[str, float]:
+def _unknown(name: str, known, what: str, where: str) -> ConfigError:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return ConfigError(
+        f"unknown {what} {shown(name)}",
+        where=where,
+        hint=(f"did you mean {close[0]!r}? " if close else "") + f"known: {', '.join(known)}",
+    )
+
+
+#: spellings of the dimensionless unit that name the same unit
+_DIMENSIONLESS = ("-", "1")
+
+
+def _unit_factor(declared: str, expected: str) -> float | None:
+    """The factor from ``declared`` to ``expected`` (1 when they are the same unit), or None
+    when :mod:`pamid.io.units` does not convert between them."""
+    if declared == expected or (declared in _DIMENSIONLESS and expected in _DIMENSIONLESS):
+        return 1.0
+    if not (U.is_unit(declared) and U.is_unit(expected)) or U.quantity_of(declared) != U.quantity_of(expected):
+        return None
+    return U.factor(declared) / U.factor(expected)
+
+
+def _declared_units(path: str | Path, data: dict, spec: ParamSpec) -> dict[str, float]:
+    """Per parameter whose ``units:`` entry is not the model's unit, the factor that converts its
+    value to the model's unit; one-line ConfigError for a unit that cannot be converted."""
+    declared = data.get("units")
+    if declared is None:
+        return {}
+    if not isinstance(declared, dict):
+        raise ConfigError(
+            f"expected a mapping of parameter names to units, got {shown(declared)}",
+            where=f"{path}: units",
+            hint="e.g. units: {J_S: kg mm^2}; or leave units out: the values are then in the model's units",
+        )
+    out = {}
+    for name, unit in declared.items():
+        name = str(name)
+        if name not in spec.names:
+            raise _unknown(name, spec.names, "parameter", f"{path}: units")
+        expected = spec[name].unit
+        if not isinstance(unit, str):
+            raise ConfigError(f"the unit of {name} must be a string, got {shown(unit)}", where=f"{path}: units.{name}")
+        f = _unit_factor(unit, expected)
+        if f is None:
+            raise ConfigError(
+                f"{name} is declared in {shown(unit)}, the model's unit is {expected!r}, and pamid does not "
+                "convert between them",
+                where=f"{path}: units.{name}",
+                hint=f"give {name} in {expected!r}"
+                + (
+                    f", or in one of {', '.join(U.accepted_units(U.quantity_of(expected)))}"
+                    if U.is_unit(expected)
+                    else "; pamid converts only units of lengths, angles, pressures, times and voltages"
+                ),
+            )
+        if f != 1.0:
+            out[name] = f
+    return out
+
+
+def check_physical(spec: ParamSpec, values: Mapping[str, float], where: str = "parameters.") -> None:
+    """Refuse parameter values (user units) outside the physical validity their model declares
+    (:attr:`~pamid.models.base.Param.minimum` and :attr:`~pamid.models.base.Param.maximum`).
+
+    Parameters
+    ----------
+    spec : ParamSpec
+        The model's parameters.
+    values : mapping of str to float
+        Values by name, in the model's user units; names not in ``spec`` are not checked.
+    where : str
+        Where the values come from, for the message: the parameter's name is appended to it
+        (``"FILE: parameters."``).
+
+    Raises
+    ------
+    ModelError
+        Naming the first parameter outside its validity, its value and the limit.
+    """
+    for p in spec:
+        v = values.get(p.name)
+        if v is not None and p.outside_limits(float(v)):
+            unit = f" {p.unit}" if p.unit not in _DIMENSIONLESS else ""
+            raise ModelError(
+                f"{p.name} = {float(v):g}{unit} lies outside the model's physical validity: "
+                f"{p.name} must be {p.limits_text()}",
+                where=f"{where}{p.name}",
+                hint=f"the search range of {p.name} is [{p.lower:g}, {p.upper:g}]{unit}",
+            )
+
+
+#: the hint of a parameter file that lacks some of the model's parameters (``--params``)
+MISSING_HINT = (
+    "give every parameter of the model, as a params.yaml of pamid identify does, or pass --defaults to fill "
+    "the missing ones from the model's defaults; in the API: load_params(..., defaults=True)"
+)
+#: the same for a parameter file named in a config (synth, control)
+MISSING_HINT_CONFIG = (
+    "give every parameter of the model in the file, as a params.yaml of pamid identify does, or give the "
+    "config's parameters: as a mapping {name: value}, where names not given take the model's defaults"
+)
+
+
+def load_params(
+    path: str | Path,
+    spec: ParamSpec = ARM_PARAMS,
+    model: str | None = None,
+    *,
+    defaults: bool = False,
+    missing_hint: str = MISSING_HINT,
+) -> dict[str, float]:
     """Read a parameter file: a ``params.yaml`` written by identify (``parameters:`` key)
     or a plain mapping ``{name: value}`` in the model's user units (default: the arm's).
 
-    A ``params.yaml`` names its model; when ``model`` is given it must match.
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    spec : ParamSpec
+        The model's parameters: their names, user units and physical validity.
+    model : str, optional
+        The config's model: a ``params.yaml`` names its model, which must match.
+    defaults : bool
+        Fill the parameters the file does not give from the model's defaults. Without it a
+        missing parameter is an error.
+    missing_hint : str
+        The hint of the error for missing parameters (what fills them where the file is read).
+
+    Returns
+    -------
+    dict of str to float
+        Every parameter of ``spec``, in its order, in the model's user units.
+
+    Raises
+    ------
+    ConfigError
+        The file is missing, names another model or an unknown parameter, a value is not a
+        finite number (a boolean, an integer too large for a float), a parameter is missing
+        (without ``defaults``), or ``units:`` declares a unit that cannot be converted to the
+        model's.
+    ModelError
+        A value lies outside the physical validity its parameter declares.
+
+    Notes
+    -----
+    A ``params.yaml``'s ``units:`` entry that is not the model's unit is honoured: a value in
+    a unit :mod:`pamid.io.units` converts to the model's (``m`` for a length in ``mm``) is
+    converted, any other is refused naming the parameter, the declared and the model's unit.
     """
     if not Path(path).exists():
         raise ConfigError("parameter file not found", where=str(path), hint="check the --params path")
+    data = read_yaml(path)
+    document = isinstance(data.get("parameters"), dict)
     if model is not None:
-        data = read_yaml(path)
-        named = data.get("model") if isinstance(data.get("parameters"), dict) else None
+        named = data.get("model") if document else None
         if named is not None and named != model:
             raise ConfigError(
                 f"the parameter file is for model {named!r}, the config's model is {model!r}",
                 where=f"{path}: model",
                 hint="pass the params.yaml identified with this config",
             )
-    return _read_named_values(path, "parameters", spec.names, "parameter")
+    given = _read_named_values(path, "parameters", spec.names, "parameter", data)
+    if document:
+        for name, f in _declared_units(path, data, spec).items():
+            if name in given:
+                given[name] *= f
+    missing = [n for n in spec.names if n not in given]
+    if missing and not defaults:
+        raise ConfigError(
+            f"missing {len(missing)} of the model's {len(spec)} parameters: {', '.join(missing)}",
+            where=str(path),
+            hint=missing_hint,
+        )
+    check_physical(spec, given, f"{path}: parameters." if document else f"{path}: ")
+    return spec.as_dict(spec.from_dict(given))
+
+
+def _signal_names(cfg, problem: IdentificationProblem) -> set[str]:
+    """The names an envelope may give ranges for: the model's inputs and outputs, and the
+    report names of its outputs (the config's and the model's defaults)."""
+    desc = cfg.descriptor
+    return {*problem.model.inputs, *problem.model.outputs, *problem.fitness_spec.signals, *desc.report_units}
+
+
+def _given_params(cfg, problem: IdentificationProblem, params, defaults: bool) -> tuple[dict, dict | None]:
+    """The parameter values ``params`` gives (user units; a file read by :func:`load_params`, a
+    mapping checked against the physical validity of its parameters) and the file's checked
+    envelope (None for a mapping or a file without one)."""
+    from pamid.identification.diagnostics import read_envelope
+
+    if params is None:
+        return {}, None
+    if isinstance(params, (str, Path)):
+        given = load_params(params, problem.spec, cfg.model_name, defaults=defaults)
+        return given, read_envelope(params, _signal_names(cfg, problem))
+    given = dict(params)
+    for name in given:
+        problem.spec.index(name)  # an unknown name: ModelError naming the known ones
+    check_physical(problem.spec, {k: float(v) for k, v in given.items()})
+    return given, None
+
+
+def _refuse_invalid(cfg, problem: IdentificationProblem, values: np.ndarray, where: str) -> None:
+    """A one-line ModelError when the model's :meth:`~pamid.models.base.Model.pack` refuses the
+    parameter set ``values`` (user units): a rule between parameters, beyond the physical
+    validity each declares (the arm's braid longer than its muscle)."""
+    _, valid = problem.model.pack(problem.spec.to_si(np.asarray(values, dtype=float)[None, : problem.n_model]))
+    if not bool(np.all(valid)):
+        raise ModelError(
+            f"the parameter set lies outside the physical validity of model {cfg.model_name}: "
+            f"{type(problem.model).__name__}.pack refuses it",
+            where=where,
+            hint="every given value lies within its own limits, so a rule between parameters fails, or a value "
+            f"the config forces; {type(problem.model).__name__}.pack documents the model's rules",
+        )
+
+
+def _warn_outside_range(problem: IdentificationProblem, values: np.ndarray, names, where: str) -> None:
+    """One :class:`~pamid.errors.PamidWarning` naming the parameters of ``names`` whose values
+    (user units) lie outside the config's search range."""
+    import warnings
+
+    from pamid.errors import PamidWarning
+
+    out = []
+    for i, p in enumerate(problem.spec):
+        lo, hi, v = float(problem.lower[i]), float(problem.upper[i]), float(values[i])
+        if p.name in names and not lo <= v <= hi:
+            unit = f" {p.unit}" if p.unit not in _DIMENSIONLESS else ""
+            out.append(f"{p.name} = {v:g}{unit} (range [{lo:g}, {hi:g}])")
+    if out:
+        warnings.warn(
+            PamidWarning(f"{where}: outside the config's search range (simulated as given): {'; '.join(out)}"),
+            stacklevel=3,
+        )
 
 
 def simulate(
@@ -916,6 +1156,7 @@ def simulate(
     *,
     overrides: Mapping | None = None,
     log: str | Path | list | tuple | None = None,
+    defaults: bool = False,
 ) -> SimulationResult:
     """Replay the config's logs with one parameter set through the fitness's code path.
 
@@ -924,8 +1165,9 @@ def simulate(
     config : IdentifyConfig or path
         The experiment config (its model, constants and column mapping).
     params : mapping, path or None
-        Parameter values in the model's user units, the path of a parameter file, or None for
-        the model's defaults (the arm: the paper's Table 4); names not given take the default.
+        Parameter values in the model's user units, the path of a parameter file
+        (:func:`load_params`: every parameter, unless ``defaults``), or None for the model's
+        defaults (the arm: the paper's Table 4); names a mapping does not give take the default.
     overrides : mapping, optional
         Nested values merged over the config.
     log : path or list of paths, optional
@@ -933,11 +1175,21 @@ def simulate(
         mapping (and the first experiment's ``format`` and ``resample``). For models other
         than the arm the measured outputs may be absent: the result then holds only the
         simulated outputs (NaN measured values, NaN fitness).
+    defaults : bool
+        A parameter file may leave parameters out: they take the model's defaults.
+
+    Raises
+    ------
+    ModelError
+        A value outside the physical validity of its parameter, or a set the model's
+        :meth:`~pamid.models.base.Model.pack` refuses.
 
     Notes
     -----
     When ``params`` is a ``params.yaml`` with an ``envelope``, ``result.excursions`` lists where
     the logs leave it (:func:`pamid.identification.diagnostics.envelope_excursions`); empty inside.
+    Given values outside the config's search range are replayed, with a
+    :class:`~pamid.errors.PamidWarning` naming them.
     """
     cfg = _as_config(config, overrides)
     if log is not None:
@@ -961,24 +1213,22 @@ def simulate(
                 "`resample: true` there to resample it onto a uniform grid, or fix the logger",
             ) from None
         raise
-    if params is None:
-        given: Mapping[str, float] = {}
-    elif isinstance(params, (str, Path)):
-        given = load_params(params, problem.spec, cfg.model_name)
-    else:
-        given = params
-    values = problem.spec.from_dict(dict(given))
-    for name, v in cfg.forced().items():
+    given, env = _given_params(cfg, problem, params, defaults)
+    values = problem.spec.from_dict(given)
+    forced = cfg.forced()
+    for name, v in forced.items():
         values[problem.spec.index(name)] = v
+    where = f"{params}" if isinstance(params, (str, Path)) else "parameters"
+    _refuse_invalid(cfg, problem, values, where)
+    _warn_outside_range(problem, values, [n for n in given if n not in forced], where)
     values = _complete(cfg, problem, values, params)
     problem, values, steps = check_steps(cfg, problem, values)
     fitness, pooled, metrics, traces = _replay_report(problem, values)
     excursions = None
-    if isinstance(params, (str, Path)):
-        from pamid.identification.diagnostics import envelope_excursions, read_envelope
+    if env is not None:
+        from pamid.identification.diagnostics import envelope_excursions
 
-        env = read_envelope(params)
-        excursions = envelope_excursions(problem, env) if env is not None else None
+        excursions = envelope_excursions(problem, env)
     return SimulationResult(
         params=problem.spec.as_dict(problem.model_values(values)),
         initial_state=problem.initial_values(values),
@@ -1023,7 +1273,10 @@ def synth(
     desc = cfg.descriptor
     model = cfg.build_model()
     spec = model.params
-    given = load_params(cfg.parameters, spec, desc.name) if isinstance(cfg.parameters, Path) else dict(cfg.parameters)
+    if isinstance(cfg.parameters, Path):
+        given = load_params(cfg.parameters, spec, desc.name, missing_hint=MISSING_HINT_CONFIG)
+    else:
+        given = dict(cfg.parameters)
     theta_si = spec.to_si(spec.from_dict(given))
     rng = np.random.default_rng(cfg.seed)
     dt = cfg.sample_time_ms * 1e-3
@@ -1132,7 +1385,8 @@ def _control_excursions(cfg, problem, traces: pd.DataFrame) -> list | None:
     hook = cfg.adapter.envelope_signals
     if not isinstance(params, Path) or hook is None:
         return None
-    env = read_envelope(params)
+    desc = cfg.descriptor
+    env = read_envelope(params, {*desc.inputs, *desc.outputs, *desc.report_units})
     if env is None:
         return None
     out: list = []

@@ -293,8 +293,8 @@ def test_the_tanks_options_bring_their_parameters_into_a_config(tanks_case):
     lower, upper = cfg.bounds()[:2]
     assert (lower[-2], upper[-2], lower[-1], upper[-1]) == (0.05, 1.0, 0.2, 0.8)
     assert fingerprint(cfg) != fingerprint(plain)
-    # the textbook truth with a1 = a3 = 0.5 (a params file without them: their defaults) replays the log
-    res = api.simulate(d / "power.yaml", d / "truth.yaml")
+    # the textbook truth with a1 = a3 = 0.5 (a params file without them, filled with their defaults) replays the log
+    res = api.simulate(d / "power.yaml", d / "truth.yaml", defaults=True)
     assert res.rmse["y"] < 1e-5
     # a name of an option that is off is refused
     (d / "bad.yaml").write_text(yaml.safe_dump({**base, "parameters": {"a1": {"lower": 0.2, "upper": 0.8}}}))
@@ -322,7 +322,7 @@ def test_the_tanks_options_bring_their_parameters_into_a_config(tanks_case):
     (d / "both.yaml").write_text(yaml.safe_dump(both))
     (d / "truth_opt.yaml").write_text(yaml.safe_dump(synth["parameters"]))
     assert api.simulate(d / "both.yaml", d / "truth_opt.yaml").rmse["y"] < 1e-5
-    assert api.simulate(d / "both.yaml", d / "truth.yaml").rmse["y"] > 0.1  # the textbook model does not
+    assert api.simulate(d / "both.yaml", d / "truth.yaml", defaults=True).rmse["y"] > 0.1  # the textbook model does not
     no_opts = {k: v for k, v in synth.items() if k != "constants"}
     (d / "synth_bad.yaml").write_text(yaml.safe_dump(no_opts))
     r = runner.invoke(app, ["synth", str(d / "synth_bad.yaml"), "--quiet"])

@@ -19,10 +19,12 @@ and by how much for the logs of an identification problem (``pamid simulate``),
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from typing import Any
 
 import numpy as np
 
+from pamid.errors import ConfigError, shown
 from pamid.identification.problem import IdentificationProblem
 from pamid.identification.uncertainty import autocorrelation
 from pamid.io import units as U
@@ -230,12 +232,95 @@ def envelope_excursions(problem: IdentificationProblem, envelope: dict) -> list[
     return out
 
 
-def read_envelope(path) -> dict | None:
-    """The ``envelope`` of a ``params.yaml`` (None when the file has none)."""
+#: the keys of an envelope (:func:`training_envelope`)
+ENVELOPE_KEYS = ("inputs", "outputs", "units", "model_names")
+
+
+def read_envelope(path, known: Collection[str] | None = None) -> dict | None:
+    """The ``envelope`` of a ``params.yaml``, checked (None when the file has none).
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``params.yaml``.
+    known : collection of str, optional
+        The signal names the envelope may give ranges for (the model's inputs, outputs and
+        report names); a name that ``model_names`` maps to a known one is known too. None:
+        any name.
+
+    Returns
+    -------
+    dict or None
+        ``{"inputs", "outputs", "units", "model_names"}`` as in the file (ranges in the units of
+        ``units``).
+
+    Raises
+    ------
+    ConfigError
+        One line for a section that is not a mapping, an unknown key or signal, a range that
+        is not ``[lo, hi]`` of two finite numbers with ``lo <= hi``, or a unit that is not a
+        string pamid knows (or ``SI``).
+    """
     from pamid.io.config import read_yaml
 
     env = read_yaml(path).get("envelope")
-    return env if isinstance(env, dict) else None
+    if env is None:
+        return None
+    where = f"{path}: envelope"
+    if not isinstance(env, dict):
+        raise ConfigError(
+            f"expected a mapping of {', '.join(ENVELOPE_KEYS)}, got {shown(env)}",
+            where=where,
+            hint="pamid identify writes the envelope of its training logs; remove the section or restore it",
+        )
+    for key in env:
+        if key not in ENVELOPE_KEYS:
+            raise ConfigError(f"unknown key {shown(key)}", where=where, hint=f"known: {', '.join(ENVELOPE_KEYS)}")
+    sections = {}
+    for key in ENVELOPE_KEYS:
+        sec = env.get(key)
+        if sec is None:
+            sec = {}
+        if not isinstance(sec, dict):
+            raise ConfigError(f"expected a mapping of signal names, got {shown(sec)}", where=f"{where}.{key}")
+        sections[key] = sec
+    for key in ("units", "model_names"):
+        for name, v in sections[key].items():
+            if not isinstance(v, str):
+                raise ConfigError(f"expected a string, got {shown(v)}", where=f"{where}.{key}.{name}")
+    for name, unit in sections["units"].items():
+        if unit not in ("", "SI") and not U.is_unit(unit):
+            raise ConfigError(
+                f"unknown unit {shown(unit)}",
+                where=f"{where}.units.{name}",
+                hint=f"SI (the model's own unit) or one of {', '.join(U.accepted_units())}",
+            )
+    aliases = sections["model_names"]
+    for key in ("inputs", "outputs"):
+        for name, rng in sections[key].items():
+            at = f"{where}.{key}.{name}"
+            if known is not None and name not in known and aliases.get(name) not in known:
+                raise ConfigError(
+                    f"unknown signal {shown(name)}",
+                    where=at,
+                    hint=f"the model's signals: {', '.join(sorted(known))}; "
+                    "was the file identified with another model or config?",
+                )
+            if not (
+                isinstance(rng, list)
+                and len(rng) == 2
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in rng)
+            ):
+                raise ConfigError(f"a range must be [lo, hi], two numbers, got {shown(rng)}", where=at)
+            try:
+                lo, hi = float(rng[0]), float(rng[1])
+            except OverflowError:
+                raise ConfigError(f"a range must be [lo, hi] of finite numbers, got {shown(rng)}", where=at) from None
+            if not (math.isfinite(lo) and math.isfinite(hi)):
+                raise ConfigError(f"a range must be [lo, hi] of finite numbers, got {shown(rng)}", where=at)
+            if lo > hi:
+                raise ConfigError(f"a range [lo, hi] must have lo <= hi, got {shown(rng)}", where=at)
+    return env
 
 
 def excursion_text(x: dict) -> str:

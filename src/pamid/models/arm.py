@@ -21,7 +21,17 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from pamid.models import kinematics
-from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
+from pamid.models.base import (
+    NON_NEGATIVE,
+    POSITIVE,
+    Layout,
+    Model,
+    Param,
+    ParamSpec,
+    as_population,
+    column_forms,
+    kernel,
+)
 from pamid.models.ops import clip, col, inlined, maximum, minimum, where
 from pamid.models.vmath import vcos, vexp, vlog, vlog2
 
@@ -49,17 +59,49 @@ __all__ = [
 #: Table 4 of the paper (docs/model.md section 7): name, unit, scale to SI, SI unit, optimum, range.
 ARM_PARAMS = ParamSpec(
     (
-        Param("J_S", "kg mm^2", 1e-6, "kg m^2", 15960.7, 0.0, 30000.0, "theta1 inertia at theta2 = 0 (short)"),
         Param(
-            "J_L", "kg mm^2", 1e-6, "kg m^2", 267077.0, 200000.0, 400000.0, "theta1 inertia at theta2 = 180 deg (long)"
+            "J_S", "kg mm^2", 1e-6, "kg m^2", 15960.7, 0.0, 30000.0, "theta1 inertia at theta2 = 0 (short)", **POSITIVE
         ),
-        Param("B", "kg mm^2/s", 1e-6, "N m s/rad", 7042.55, 0.0, 10000.0, "viscous friction of the theta1 joint"),
-        Param("L0", "mm", 1e-3, "m", 252.446, 250.0, 255.0, "initial muscle length"),
-        Param("D", "mm", 1e-3, "m", 35.406, 20.0, 40.0, "initial muscle diameter"),
-        Param("b", "mm", 1e-3, "m", 385.02, 250.0, 441.673, "braid thread length"),
-        Param("Cf", "-", 1.0, "-", 0.0889213, 0.0, 1.0, "valve discharge coefficient"),
-        Param("Cr", "-", 1.0, "-", 0.538054, 0.14268, 1.0, "critical pressure ratio of the flow model"),
-        Param("Gain", "-", 1.0, "-", 0.988137, 0.8, 1.2, "valve command gain"),
+        Param(
+            "J_L",
+            "kg mm^2",
+            1e-6,
+            "kg m^2",
+            267077.0,
+            200000.0,
+            400000.0,
+            "theta1 inertia at theta2 = 180 deg (long)",
+            **POSITIVE,
+        ),
+        Param(
+            "B",
+            "kg mm^2/s",
+            1e-6,
+            "N m s/rad",
+            7042.55,
+            0.0,
+            10000.0,
+            "viscous friction of the theta1 joint",
+            **NON_NEGATIVE,
+        ),
+        Param("L0", "mm", 1e-3, "m", 252.446, 250.0, 255.0, "initial muscle length", **POSITIVE),
+        Param("D", "mm", 1e-3, "m", 35.406, 20.0, 40.0, "initial muscle diameter", **POSITIVE),
+        # and b > L0 + r theta1_limit, a rule of two parameters that ArmModel.pack applies
+        Param("b", "mm", 1e-3, "m", 385.02, 250.0, 441.673, "braid thread length", **POSITIVE),
+        Param("Cf", "-", 1.0, "-", 0.0889213, 0.0, 1.0, "valve discharge coefficient", **NON_NEGATIVE),
+        Param(
+            "Cr",
+            "-",
+            1.0,
+            "-",
+            0.538054,
+            0.14268,
+            1.0,
+            "critical pressure ratio of the flow model",
+            **POSITIVE,
+            maximum=1.0,
+        ),
+        Param("Gain", "-", 1.0, "-", 0.988137, 0.8, 1.2, "valve command gain", **POSITIVE),
     )
 )
 

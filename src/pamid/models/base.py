@@ -48,6 +48,8 @@ from pamid.models.ops import Inlined
 __all__ = [
     "Param",
     "ParamSpec",
+    "POSITIVE",
+    "NON_NEGATIVE",
     "Model",
     "Layout",
     "extend_layout",
@@ -79,6 +81,13 @@ class Param:
         Default search range, in ``unit``.
     description : str
         One line for reports and docs.
+    minimum, maximum : float, optional
+        The physical validity, in ``unit``: outside it the model is meaningless (a negative
+        inertia) and :meth:`Model.pack` refuses the set; None: no limit on that side. A
+        parameter file with a value outside is refused naming the limit; the search range
+        (``lower``, ``upper``) is only where the search looks.
+    minimum_open, maximum_open : bool
+        Whether the limit itself is outside (``J_S > 0``) rather than inside (``B >= 0``).
     """
 
     name: str
@@ -89,6 +98,34 @@ class Param:
     lower: float
     upper: float
     description: str = ""
+    minimum: float | None = None
+    maximum: float | None = None
+    minimum_open: bool = False
+    maximum_open: bool = False
+
+    def limits_text(self) -> str:
+        """The physical validity as text (``> 0``, ``>= 0 and <= 1``); empty without one."""
+        parts = []
+        if self.minimum is not None:
+            parts.append(f"{'>' if self.minimum_open else '>='} {self.minimum:g}")
+        if self.maximum is not None:
+            parts.append(f"{'<' if self.maximum_open else '<='} {self.maximum:g}")
+        return " and ".join(parts)
+
+    def outside_limits(self, value: float) -> bool:
+        """True when ``value`` (``unit``) lies outside the declared physical validity (a NaN too)."""
+        if value != value:
+            return True
+        lo, hi = self.minimum, self.maximum
+        if lo is not None and (value <= lo if self.minimum_open else value < lo):
+            return True
+        return hi is not None and (value >= hi if self.maximum_open else value > hi)
+
+
+#: keyword arguments of :class:`Param` for a parameter that must be > 0 (an inertia, a length)
+POSITIVE = {"minimum": 0.0, "minimum_open": True}
+#: keyword arguments of :class:`Param` for a parameter that must be >= 0 (a friction)
+NON_NEGATIVE = {"minimum": 0.0}
 
 
 @dataclass(frozen=True)
@@ -108,6 +145,10 @@ class ParamSpec:
         for p in self.params:
             if not p.lower <= p.default <= p.upper:
                 raise ModelError(f"default {p.default} of {p.name} lies outside its range [{p.lower}, {p.upper}]")
+            if p.outside_limits(p.default):
+                raise ModelError(
+                    f"default {p.default} of {p.name} lies outside its physical validity {p.limits_text()}"
+                )
 
     def __len__(self) -> int:
         return len(self.params)

@@ -41,7 +41,17 @@ from typing import TYPE_CHECKING, ClassVar, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
+from pamid.models.base import (
+    NON_NEGATIVE,
+    POSITIVE,
+    Layout,
+    Model,
+    Param,
+    ParamSpec,
+    as_population,
+    column_forms,
+    kernel,
+)
 from pamid.models.ops import clip, col, inlined, maximum, where
 
 if TYPE_CHECKING:
@@ -61,26 +71,63 @@ __all__ = [
 #: defaults from the authors' simulator (shared/data/laas-elbow/README.md) where given
 ELBOW_PARAMS = ParamSpec(
     (
-        Param("J", "kg m^2", 1.0, "kg m^2", 0.0036, 1e-4, 0.1, "link inertia about the joint"),
-        Param("B", "N m s/rad", 1.0, "N m s/rad", 0.05, 0.0, 5.0, "viscous friction"),
-        Param("Fc", "N m", 1.0, "N m", 0.05, 0.0, 2.0, "Coulomb friction"),
+        Param("J", "kg m^2", 1.0, "kg m^2", 0.0036, 1e-4, 0.1, "link inertia about the joint", **POSITIVE),
+        Param("B", "N m s/rad", 1.0, "N m s/rad", 0.05, 0.0, 5.0, "viscous friction", **NON_NEGATIVE),
+        Param("Fc", "N m", 1.0, "N m", 0.05, 0.0, 2.0, "Coulomb friction", **NON_NEGATIVE),
         Param("mgl", "N m", 1.0, "N m", 3.5, 0.0, 10.0, "gravity torque m g l"),
         Param("offset", "deg", math.pi / 180, "rad", 0.0, -90.0, 90.0, "angle of the link's hanging rest"),
-        Param("tau", "s", 1.0, "s", 0.1, 0.005, 1.0, "pressure regulator lag"),
-        Param("r0", "mm", 1e-3, "m", 8.5, 4.0, 15.0, "initial muscle radius"),
-        Param("alpha0", "deg", math.pi / 180, "rad", 20.0, 10.0, 40.0, "initial braid angle"),
+        Param("tau", "s", 1.0, "s", 0.1, 0.005, 1.0, "pressure regulator lag", **POSITIVE),
+        Param("r0", "mm", 1e-3, "m", 8.5, 4.0, 15.0, "initial muscle radius", **POSITIVE),
+        Param(
+            "alpha0",
+            "deg",
+            math.pi / 180,
+            "rad",
+            20.0,
+            10.0,
+            40.0,
+            "initial braid angle",
+            minimum=0.0,
+            minimum_open=True,
+            maximum=90.0,
+            maximum_open=True,
+        ),
         Param("k", "-", 1.0, "-", 1.25, 1.0, 2.0, "Tondu's correction factor (1: Chou-Hannaford)"),
         Param("eps0", "-", 1.0, "-", 0.15, 0.0, 0.3, "initial contraction ratio at theta = 0"),
-        Param("l0", "mm", 1e-3, "m", 185.0, 100.0, 300.0, "muscle length at rest"),
+        Param("l0", "mm", 1e-3, "m", 185.0, 100.0, 300.0, "muscle length at rest", **POSITIVE),
         Param("R", "mm", 1e-3, "m", 15.0, 5.0, 40.0, "pulley radius"),
         Param("theta0", "deg", math.pi / 180, "rad", 0.0, -90.0, 90.0, "angle at which both muscles contract by eps0"),
-        Param("Fp", "N m/bar", 1e-5, "N m/Pa", 0.0, 0.0, 1.0, "Coulomb friction per bar of p1 + p2 (braid friction)"),
+        Param(
+            "Fp",
+            "N m/bar",
+            1e-5,
+            "N m/Pa",
+            0.0,
+            0.0,
+            1.0,
+            "Coulomb friction per bar of p1 + p2 (braid friction)",
+            **NON_NEGATIVE,
+        ),
         # options, neutral at their defaults (the model above) and held there unless a config gives
         # them a range (their default bounds have zero width)
-        Param("Fs", "N m", 1.0, "N m", 0.0, 0.0, 0.0, "static friction above the Coulomb friction (Stribeck)"),
-        Param("ws", "rad/s", 1.0, "rad/s", 0.1, 0.1, 0.1, "Stribeck velocity of the static friction Fs"),
-        Param("rex", "-", 1.0, "-", 1.0, 1.0, 1.0, "exhaust lag / fill lag of the regulator (1: one lag tau)"),
-        Param("dpmax", "bar/s", 1e5, "Pa/s", 0.0, 0.0, 0.0, "regulator rate limit |p'| <= dpmax (0: none)"),
+        Param(
+            "Fs",
+            "N m",
+            1.0,
+            "N m",
+            0.0,
+            0.0,
+            0.0,
+            "static friction above the Coulomb friction (Stribeck)",
+            **NON_NEGATIVE,
+        ),
+        Param("ws", "rad/s", 1.0, "rad/s", 0.1, 0.1, 0.1, "Stribeck velocity of the static friction Fs", **POSITIVE),
+        Param(
+            "rex", "-", 1.0, "-", 1.0, 1.0, 1.0, "exhaust lag / fill lag of the regulator (1: one lag tau)", **POSITIVE
+        ),
+        Param(
+            "dpmax", "bar/s", 1e5, "Pa/s", 0.0, 0.0, 0.0, "regulator rate limit |p'| <= dpmax (0: none)", **NON_NEGATIVE
+        ),
         Param("deps2", "-", 1.0, "-", 0.0, 0.0, 0.0, "extra contraction of muscle 2 (an asymmetric pair)"),
         Param(
             "zh",
@@ -91,11 +138,30 @@ ELBOW_PARAMS = ParamSpec(
             1.0,
             1.0,
             "pre-sliding angle of the Dahl friction (friction: dahl only)",
+            **POSITIVE,
         ),
-        Param("Kstop", "N m/rad", 1.0, "N m/rad", 0.0, 0.0, 0.0, "stiffness of a lower joint stop (0: none)"),
+        Param(
+            "Kstop",
+            "N m/rad",
+            1.0,
+            "N m/rad",
+            0.0,
+            0.0,
+            0.0,
+            "stiffness of a lower joint stop (0: none)",
+            **NON_NEGATIVE,
+        ),
         Param("theta_stop", "deg", math.pi / 180, "rad", 0.0, 0.0, 0.0, "angle of the lower joint stop"),
         Param(
-            "pth", "bar", 1e5, "Pa", 0.0, 0.0, 0.0, "threshold pressure of the muscles: force from p - pth (0: none)"
+            "pth",
+            "bar",
+            1e5,
+            "Pa",
+            0.0,
+            0.0,
+            0.0,
+            "threshold pressure of the muscles: force from p - pth (0: none)",
+            **NON_NEGATIVE,
         ),
         Param(
             "rexdp",
@@ -106,6 +172,7 @@ ELBOW_PARAMS = ParamSpec(
             1.0,
             1.0,
             "exhaust rate limit / fill rate limit of the regulator (1: one limit dpmax)",
+            **POSITIVE,
         ),
     )
 )
@@ -632,7 +699,7 @@ def _check_names(v: dict) -> dict:
 
 def joint_scenarios(cfg) -> list:
     """The prepared runs of a joint control config (:class:`~pamid.control.problem.Scenario`)."""
-    from pamid.api import load_params
+    from pamid.api import MISSING_HINT_CONFIG, load_params
     from pamid.control.loop import PlantInputs
     from pamid.control.problem import Scenario, reference_jet, scenario_time, timing
     from pamid.errors import ConfigError
@@ -647,7 +714,10 @@ def joint_scenarios(cfg) -> list:
     model = cfg.build_model()
     spec = model.params
     pc = cfg.plant
-    given = load_params(pc.parameters, spec, "pam-joint") if isinstance(pc.parameters, Path) else dict(pc.parameters)
+    if isinstance(pc.parameters, Path):
+        given = load_params(pc.parameters, spec, "pam-joint", missing_hint=MISSING_HINT_CONFIG)
+    else:
+        given = dict(pc.parameters)
     nominal = spec.from_dict(given)
     for name, v in cfg.forced().items():
         nominal[spec.index(name)] = v

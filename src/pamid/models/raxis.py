@@ -490,9 +490,9 @@ def arm_scenarios(cfg) -> list:
     )
     given = cfg.plant.parameters
     if not isinstance(given, dict):
-        from pamid.api import load_params
+        from pamid.api import MISSING_HINT_CONFIG, load_params
 
-        given = load_params(given, ARM_PARAMS, "pam-arm")
+        given = load_params(given, ARM_PARAMS, "pam-arm", missing_hint=MISSING_HINT_CONFIG)
     nominal = ARM_PARAMS.from_dict(given)
     plant_vals = nominal.copy()
     for name, pct in cfg.plant.mismatch_percent.items():

@@ -254,7 +254,9 @@ def builtin() -> dict[str, ModelDescriptor]:
                 continue
             try:
                 obj = ep.load()
-            except Exception as exc:  # an installed plug-in that does not import
+            except KeyboardInterrupt:
+                raise
+            except BaseException as exc:  # an installed plug-in that does not import (or exits at import)
                 raise ModelError(
                     f"the model plug-in {ep.name!r} ({ep.value}) does not load: {exc}",
                     where=f"entry point group {ENTRY_POINT_GROUP}",
@@ -323,13 +325,20 @@ def load_python_model(spec: str, base: Path | None = None) -> ModelDescriptor:
         sys.modules[mod_name] = module
         try:
             sp.loader.exec_module(module)
-        except Exception as exc:
+        except KeyboardInterrupt:  # Ctrl-C, SIGTERM or SIGHUP while importing: an interrupt, not an error
+            del sys.modules[mod_name]
+            raise
+        except BaseException as exc:  # an error, or sys.exit() or another BaseException at import
             del sys.modules[mod_name]
             line = _user_line(exc, path)
+            exited = isinstance(exc, SystemExit)
             raise ModelError(
-                f"the model file does not import: {type(exc).__name__}: {exc}",
+                f"the model file does not import: {type(exc).__name__}"
+                + (f" (it calls sys.exit({exc.code!r}) at import)" if exited else f": {exc}"),
                 where=f"{path}{line}",
-                hint="fix the error in the model file",
+                hint="a model file is imported, not run: put its script code under if __name__ == '__main__':"
+                if exited
+                else "fix the error in the model file",
             ) from None
     obj = getattr(module, attr, None)
     if obj is None:

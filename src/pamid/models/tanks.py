@@ -40,7 +40,17 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from pamid.errors import ModelError
-from pamid.models.base import Layout, Model, Param, ParamSpec, as_population, column_forms, kernel
+from pamid.models.base import (
+    NON_NEGATIVE,
+    POSITIVE,
+    Layout,
+    Model,
+    Param,
+    ParamSpec,
+    as_population,
+    column_forms,
+    kernel,
+)
 from pamid.models.ops import maximum, where
 from pamid.models.vmath import vexp, vlog
 
@@ -48,13 +58,34 @@ __all__ = ["TanksModel", "TanksOptionsModel", "TANKS_PARAMS", "tanks_option_para
 
 TANKS_PARAMS = ParamSpec(
     (
-        Param("k1", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "upper tank outflow coefficient"),
-        Param("k2", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "inflow of the lower tank from the upper one"),
-        Param("k3", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "lower tank outflow coefficient"),
-        Param("k4", "1/s", 1.0, "1/s", 0.05, 0.001, 0.5, "pump gain"),
-        Param("k5", "-", 1.0, "-", 0.5, 0.0, 1.0, "share of the upper tank's overflow reaching the lower tank"),
-        Param("h1", "V", 1.0, "V", 10.0, 2.0, 20.0, "upper tank level at which it overflows"),
-        Param("h2", "V", 1.0, "V", 10.0, 2.0, 20.0, "lower tank level at which it saturates"),
+        Param("k1", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "upper tank outflow coefficient", **NON_NEGATIVE),
+        Param(
+            "k2",
+            "V^0.5/s",
+            1.0,
+            "V^0.5/s",
+            0.05,
+            0.001,
+            0.5,
+            "inflow of the lower tank from the upper one",
+            **NON_NEGATIVE,
+        ),
+        Param("k3", "V^0.5/s", 1.0, "V^0.5/s", 0.05, 0.001, 0.5, "lower tank outflow coefficient", **NON_NEGATIVE),
+        Param("k4", "1/s", 1.0, "1/s", 0.05, 0.001, 0.5, "pump gain", **NON_NEGATIVE),
+        Param(
+            "k5",
+            "-",
+            1.0,
+            "-",
+            0.5,
+            0.0,
+            1.0,
+            "share of the upper tank's overflow reaching the lower tank",
+            **NON_NEGATIVE,
+            maximum=1.0,
+        ),
+        Param("h1", "V", 1.0, "V", 10.0, 2.0, 20.0, "upper tank level at which it overflows", **POSITIVE),
+        Param("h2", "V", 1.0, "V", 10.0, 2.0, 20.0, "lower tank level at which it saturates", **POSITIVE),
         Param("gain", "-", 1.0, "-", 1.0, 0.5, 2.0, "sensor gain"),
         Param("offset", "V", 1.0, "V", 0.0, -3.0, 3.0, "sensor offset"),
         Param("x1_0", "V", 1.0, "V", 5.0, 0.0, 15.0, "initial upper level"),
@@ -139,8 +170,30 @@ class TanksModel(Model):
 
 #: the options' parameters, in this order after TANKS_PARAMS' (user units = SI)
 _EXPONENTS = (
-    Param("a1", "-", 1.0, "-", 0.5, 0.05, 1.0, "exponent of the upper tank's outflow (0.5: Torricelli)"),
-    Param("a3", "-", 1.0, "-", 0.5, 0.05, 1.0, "exponent of the lower tank's outflow (0.5: Torricelli)"),
+    Param(
+        "a1",
+        "-",
+        1.0,
+        "-",
+        0.5,
+        0.05,
+        1.0,
+        "exponent of the upper tank's outflow (0.5: Torricelli)",
+        **POSITIVE,
+        maximum=2.0,
+    ),
+    Param(
+        "a3",
+        "-",
+        1.0,
+        "-",
+        0.5,
+        0.05,
+        1.0,
+        "exponent of the lower tank's outflow (0.5: Torricelli)",
+        **POSITIVE,
+        maximum=2.0,
+    ),
 )
 _THRESHOLD = (Param("u0", "V", 1.0, "V", 0.0, -1.0, 3.0, "pump voltage below which it delivers nothing"),)
 
