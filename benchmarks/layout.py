@@ -70,7 +70,7 @@ def main() -> None:
             sse = np.zeros((y.shape[1], n))
             status, fail = np.zeros(n, np.int8), np.full(n, -1, np.int64)
             a = (x0, u, c, valid, h, s, y, False, np.full((1, y.shape[1], 1), np.nan), sse, status, fail, queues, w)
-            a += (False, np.zeros(y.shape[1]), np.zeros((y.shape[1], n)), np.full(n, np.inf))
+            a += (False, np.zeros(y.shape[1]), np.zeros((y.shape[1], n)), np.full(n, np.inf), np.zeros(1, np.int64))
             L.compile_for(kern, a, lay)
             kern(*a)
             sums.append(sse)

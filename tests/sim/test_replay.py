@@ -168,6 +168,7 @@ def test_lane_kernel_equals_the_numpy_backend(sample_problem, queues, width):
                 np.zeros(3),
                 np.zeros((3, n)),
                 np.full(n, np.inf),
+                np.zeros(1, np.int64),
             )
         else:
             R._replay_numpy(
@@ -229,6 +230,7 @@ def test_lane_layout_changes_no_bit(sample_problem):
             coef,
             prev,
             lim,
+            np.zeros(1, np.int64),
         )
         return sse, status, fail
 

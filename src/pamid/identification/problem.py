@@ -192,7 +192,7 @@ class IdentificationProblem(BoxProblem):
         self.precision: Precision = "float64"
         if not self.experiments:
             raise ConfigError("no experiments to fit", where="experiments", hint="list at least one log")
-        self.substeps = [substeps_for(e.dt, self.step) for e in self.experiments]
+        self.substeps = [substeps_for(e.dt, self.step, where=f"log {e.name}") for e in self.experiments]
         y = model.n_outputs
         self._n_total = np.zeros(y)
         for e in self.experiments:

@@ -38,6 +38,8 @@ __all__ = [
     "replay",
     "advance",
     "substeps_for",
+    "MAX_SUBSTEPS",
+    "interruptible",
     "lane_blocks",
     "make_kernel",
     "kernel_for",
@@ -87,13 +89,45 @@ class ReplayResult:
     traces: np.ndarray | None
 
 
-def substeps_for(dt_sample: float, step: float) -> int:
-    """Number of RK4 steps per sample so that the internal step is at most ``step`` (s)."""
+#: the most RK4 steps per sample interval: a log sampled so slowly (or a step so short) that
+#: one sample needs more is refused (it would run for minutes per candidate)
+MAX_SUBSTEPS = 100_000
+
+
+def substeps_for(dt_sample: float, step: float, where: str = "simulator.step_ms") -> int:
+    """Number of RK4 steps per sample so that the internal step is at most ``step`` (s).
+
+    Parameters
+    ----------
+    dt_sample : float
+        The sample interval (s).
+    step : float
+        The longest internal step (s).
+    where : str
+        What the error names (a log, the config key).
+
+    Raises
+    ------
+    SimulationError
+        ``step`` is not a positive number, or one sample interval would need more than
+        :data:`MAX_SUBSTEPS` steps.
+    """
     if not (step > 0 and math.isfinite(step)):
         raise SimulationError(
             f"internal step must be a positive number of seconds, got {step}", where="simulator.step_ms"
         )
-    return max(1, int(math.ceil(dt_sample / step - 1e-9)))
+    if not (dt_sample >= 0 and math.isfinite(dt_sample)):
+        raise SimulationError(f"the sample interval must be a finite number of seconds, got {dt_sample}", where=where)
+    n = dt_sample / step - 1e-9
+    if n > MAX_SUBSTEPS:
+        raise SimulationError(
+            f"a sample interval of {dt_sample:.6g} s at an RK4 step of at most {1e3 * step:.6g} ms needs "
+            f"{math.ceil(n):,} steps per sample, more than the {MAX_SUBSTEPS:,} pamid integrates",
+            where=where,
+            hint="check the log's time column and its unit (ms read as s?), resample the log, or raise "
+            "simulator.step_ms",
+        )
+    return max(1, int(math.ceil(n)))
 
 
 # --------------------------------------------------------------------------- numba
@@ -185,6 +219,7 @@ def _make_lane_kernel(
         cut_coef,
         cut_prev,
         cut_limit,
+        halt,
     ):
         W = WMAX  # the work arrays' row length, a constant: LLVM then sees rows apart
         n = x0.shape[1]
@@ -219,6 +254,8 @@ def _make_lane_kernel(
             yv = np.empty((Y, W), DT)
             wa = min(width, W)  # lanes in use: [0, wa), shrinks once the queue is empty
             while True:
+                if halt[0] != 0:  # a signal reached the caller: stop within one sample
+                    break
                 # 1. lanes without a candidate take the queue's next valid one
                 n_active = 0
                 for w in range(wa):
@@ -336,6 +373,44 @@ def _make_lane_kernel(
                         needs[w] = True
 
     return LaidOut(kernel)
+
+
+#: lane-steps (candidates x samples x RK4 steps per sample) above which a kernel call runs in
+#: a helper thread, so that a signal reaches the main thread while it runs (about 0.1 s)
+OFFLOAD_WORK = 2_000_000
+
+
+def interruptible(call, halt: np.ndarray, work: int = OFFLOAD_WORK):
+    """Run a compiled kernel ``call()`` so that Ctrl-C, SIGTERM or SIGHUP stop it within one
+    sample: in a helper thread while the main thread waits, and on a signal's exception the
+    kernel's ``halt`` flag ``(1,)`` is set, the kernel returns at its next sample, and the
+    exception is raised. A short call (``work`` under :data:`OFFLOAD_WORK`) or one outside the
+    main thread (where no signal is handled) runs directly. The numbers do not depend on the
+    thread: the kernel is the same."""
+    import threading
+
+    if work < OFFLOAD_WORK or threading.current_thread() is not threading.main_thread():
+        return call()
+    box: dict = {}
+
+    def target():
+        try:
+            box["value"] = call()
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+            box["error"] = exc
+
+    helper = threading.Thread(target=target, name="pamid-kernel", daemon=True)
+    helper.start()
+    try:
+        while helper.is_alive():
+            helper.join(0.05)
+    except BaseException:
+        halt[0] = 1
+        helper.join()
+        raise
+    if "error" in box:
+        raise box["error"]
+    return box.get("value")
 
 
 def make_kernel(model: Model, key_suffix: str = "", precision: Precision = "float64") -> LaidOut:
@@ -577,6 +652,7 @@ def replay(
     if backend == "numba":
         kern = kernel_for(model, precision) if precision == "float32" else None
         queues, width = lane_blocks(n, numba.get_num_threads())
+        halt = np.zeros(1, dtype=np.int64)
         rest = (
             int(substeps),
             y_meas,
@@ -591,11 +667,14 @@ def replay(
             coef,
             prev,
             limit,
+            halt,
         )
+        work = n * t_len * int(substeps)
         if kern is not None:  # the float32 kernel's blocks: states, inputs, constants and step
             f32 = np.float32
             try:
-                kern(x0.astype(f32), u.astype(f32), c.astype(f32), valid, f32(h), *rest)
+                blocks = (x0.astype(f32), u.astype(f32), c.astype(f32), valid, f32(h))
+                interruptible(lambda: kern(*blocks, *rest), halt, work)
             except numba.core.errors.NumbaError as exc:  # its float32 copies do not compile
                 _log.warning(
                     "the float32 kernels of %s do not compile: screening in float64 (%s)", type(model).__name__, exc
@@ -603,7 +682,8 @@ def replay(
                 _KERNELS[(type(model), "float32")] = kern = None
         if kern is None:
             try:
-                kernel_for(model)(x0, u, c, valid, h, *rest)
+                kern64 = kernel_for(model)
+                interruptible(lambda: kern64(x0, u, c, valid, h, *rest), halt, work)
             except numba.core.errors.NumbaError as exc:  # the model's kernels do not compile
                 from pamid.models.registry import compile_error
 
