@@ -572,7 +572,10 @@ def identify(
     -------
     IdentificationResult
     """
+    from pamid.compute import check_scheduler
+
     cfg = _as_config(config, overrides)
+    check_scheduler(cfg.compute)  # a bad or silent scheduler is refused before the logs are read
     _set_threads(cfg)
     problem = build_problem(cfg)
     _, _, fixed, initial = cfg.bounds()
@@ -1459,7 +1462,10 @@ def tune_controller(
 
     ``progress``, ``checkpoint_dir`` and ``resume`` work as in :func:`identify`.
     """
+    from pamid.compute import check_scheduler
+
     cfg = _as_control_config(config, overrides)
+    check_scheduler(cfg.compute)  # a bad or silent scheduler is refused before the scenarios are built
     problem = _tuning_problem(cfg)
     from pamid.control.gains import default_values
 

@@ -23,6 +23,9 @@ class _Client:
     def __init__(self, cancel, error=None):
         self.cancel, self.error, self.submitted, self.scattered = cancel, error, [], 0
 
+    def scheduler_info(self, n_workers=-1):
+        return {"workers": {"w0": {}}}  # one worker connected
+
     def scatter(self, obj, broadcast, hash):
         self.scattered += 1
         return _Future(f"obj-{self.scattered}")

@@ -13,7 +13,6 @@ import copy
 import difflib
 import logging
 import math
-import re
 import unicodedata
 from collections.abc import Mapping
 from pathlib import Path
@@ -26,6 +25,7 @@ from pydantic import (
     Field,
     PrivateAttr,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -515,11 +515,58 @@ class IslandsConfig(Strict):
         )
 
 
+class TLSConfig(Strict):
+    """The certificates of a ``tls://`` scheduler (docs/config.md): the certificate authority
+    that signed the scheduler's certificate, and this client's certificate and key. Relative
+    paths resolve against the config file's folder; each file must exist."""
+
+    ca_file: Path = Field(description="PEM file of the certificate authority that signed the scheduler's certificate")
+    cert: Path = Field(description="PEM file of this client's certificate")
+    key: Path | None = Field(None, description="PEM file of this client's private key (null: it is in cert)")
+
+    @field_validator("ca_file", "cert", "key")
+    @classmethod
+    def _readable(cls, v: Path | None, info: ValidationInfo) -> Path | None:
+        if v is None:
+            return v
+        base = (info.context or {}).get("base")
+        p = _expand(Path(v))
+        if not p.is_absolute() and base is not None:
+            p = (Path(base) / p).resolve()
+        if not p.is_file():
+            raise ValueError(
+                f"{shown(str(v))} is not a file: give the PEM file's path (relative paths resolve against "
+                "the config file's folder)"
+            )
+        return p
+
+    @model_validator(mode="after")
+    def _loads(self) -> TLSConfig:
+        """The files load as a certificate authority and a certificate with its key (an
+        encrypted key is refused: it would ask for its passphrase on the terminal)."""
+        import ssl
+
+        try:
+            ctx = ssl.create_default_context(ssl.Purpose.SERVER_AUTH, cafile=str(self.ca_file))
+        except (ssl.SSLError, OSError, ValueError) as exc:
+            raise ValueError(f"ca_file {shown(str(self.ca_file))} is not a PEM certificate: {exc}") from None
+        try:
+            ctx.load_cert_chain(str(self.cert), None if self.key is None else str(self.key), password=lambda: b"")
+        except (ssl.SSLError, OSError, ValueError) as exc:
+            raise ValueError(
+                f"cert {shown(str(self.cert))} and key {shown(str(self.key))} do not load as a PEM certificate and "
+                f"its unencrypted private key: {exc}"
+            ) from None
+        return self
+
+
 class ComputeConfig(Strict):
     """Where the search runs (docs/config.md): a Dask cluster, or in this process when the
     section is absent. The result does not depend on it."""
 
-    scheduler: str | None = Field(None, description="address of a running Dask scheduler, tcp://HOST:8786")
+    scheduler: str | None = Field(
+        None, description="address of a running Dask scheduler, tcp://HOST:8786 or tls://HOST:8786"
+    )
     workers: Int | None = Field(
         None,
         ge=1,
@@ -527,7 +574,23 @@ class ComputeConfig(Strict):
         description="start a local Dask cluster of this many worker processes (and close it at the end)",
     )
     threads_per_worker: Int = Field(1, ge=1, le=256, description="numba threads of each worker's task")
-    connect_timeout_s: float = Field(20.0, gt=0, le=3600, description="how long to wait for the scheduler")
+    connect_timeout_s: float = Field(
+        20.0, gt=0, le=3600, description="how long to wait for the scheduler to answer (connect and handshake, s)"
+    )
+    worker_timeout_s: float = Field(
+        60.0,
+        gt=0,
+        le=86400,
+        description="how long a run waits for a worker, at the start and after losing every worker (s)",
+    )
+    tls: TLSConfig | None = Field(None, description="certificates of a tls:// scheduler")
+
+    @field_validator("scheduler")
+    @classmethod
+    def _address(cls, v: str | None) -> str | None:
+        from pamid.compute.address import check_address
+
+        return None if v is None else check_address(v)
 
     @model_validator(mode="after")
     def _one(self) -> ComputeConfig:
@@ -536,8 +599,17 @@ class ComputeConfig(Strict):
                 "give either scheduler: tcp://HOST:PORT (a running cluster) or workers: N "
                 "(a local cluster), not both and not neither"
             )
-        if self.scheduler is not None and not re.fullmatch(r"(tcp|tls|inproc|ucx)://[^\s]+", self.scheduler):
-            raise ValueError(f"scheduler must be an address like tcp://HOST:8786, got {self.scheduler!r}")
+        tls = self.scheduler is not None and self.scheduler.startswith("tls://")
+        if tls and self.tls is None:
+            raise ValueError(
+                "a tls:// scheduler needs certificates: add compute.tls: {ca_file: CA.pem, cert: CLIENT.pem, "
+                "key: CLIENT.key} to the config, or give the scheduler's tcp:// address"
+            )
+        if self.tls is not None and not tls:
+            raise ValueError(
+                "compute.tls holds the certificates of a tls:// scheduler: give its tls://HOST:PORT address "
+                "or remove compute.tls"
+            )
         return self
 
 
