@@ -37,7 +37,7 @@ from numba.extending import register_jitable
 from pamid.errors import SimulationError
 from pamid.models.ops import Inlined
 from pamid.sim.layout import LaidOut, host_layout, wide_vectors
-from pamid.sim.replay import FASTMATH, STATUS_OK, STATUS_UNSTABLE
+from pamid.sim.replay import FASTMATH, STATUS_OK, STATUS_UNSTABLE, interruptible
 from pamid.sim.rk4 import make_rk4
 
 #: candidates per block of the closed-loop kernel (one block per prange iteration): the host
@@ -300,7 +300,7 @@ def _make_kernel(law, adapter, plant_cls, key: str):
     start, measure, sense, actuate, trace = adapter.kernels()
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
-    def kernel(gains, ref, x0, c, ch, ts, substeps, sig, prm, record, metrics, status, traces):
+    def kernel(gains, ref, x0, c, ch, ts, substeps, sig, prm, record, metrics, status, traces, halt):
         n = gains.shape[1]
         n_g = gains.shape[0]
         t_len = ref.shape[0]
@@ -339,6 +339,8 @@ def _make_kernel(law, adapter, plant_cls, key: str):
             ys = np.zeros((Y, W))  # each lane's sensors
             raws = np.zeros(W)  # each lane's command before clipping
             for kk in range(t_len):
+                if halt[0] != 0:  # a signal reached the caller: stop within one sample
+                    break
                 n_alive = 0
                 # 1. metrics and sensors, lane by lane
                 for w in range(m):
@@ -474,7 +476,8 @@ def run_loop(law, gains: np.ndarray, inp, record: bool = False) -> LoopResult:
         raise SimulationError(
             f"the scenario's signals must have shape ({t_len}, n), one row per sample; got {sig.shape}"
         )
-    kernel_for(law, ad, inp.model_class)(
+    halt = np.zeros(1, dtype=np.int64)
+    args = (
         gains,
         np.ascontiguousarray(inp.ref, float),
         np.ascontiguousarray(inp.x0, float),
@@ -488,7 +491,10 @@ def run_loop(law, gains: np.ndarray, inp, record: bool = False) -> LoopResult:
         metrics,
         status,
         traces,
+        halt,
     )
+    kern = kernel_for(law, ad, inp.model_class)
+    interruptible(lambda: kern(*args), halt, n * t_len * int(inp.substeps))
     return LoopResult(
         metrics=metrics, n_samples=t_len, status=status, traces=traces if record else None, names=ad.metrics
     )
