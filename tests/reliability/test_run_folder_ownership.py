@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import subprocess
 import sys
@@ -351,7 +352,7 @@ def test_a_set_killed_while_moved_into_place_is_finished_by_the_next_command(tmp
     assert [(out / n).read_text() for n in ("a.txt", "b.txt", "c.txt")] == ["new"] * 3
     assert read_set(out)["files"] == ["a.txt", "b.txt", "c.txt"]
     assert not [p for p in out.iterdir() if p.name.startswith(STAGE_PREFIX)]
-    assert sorted(p.name for p in out.iterdir()) == sorted([LOCK_NAME, SET_NAME, "a.txt", "b.txt", "c.txt"])
+    assert sorted(p.name for p in out.iterdir()) == sorted([SET_NAME, "a.txt", "b.txt", "c.txt"])  # no lock left
 
 
 def test_a_users_file_that_appears_during_the_run_keeps_the_results_aside(tmp_path):
@@ -366,3 +367,48 @@ def test_a_users_file_that_appears_during_the_run_keeps_the_results_aside(tmp_pa
     assert len(aside) == 1 and aside[0].name in str(info.value)
     assert [(aside[0] / n).read_text() for n in ("a.txt", "b.txt", "c.txt")] == ["new"] * 3
     assert (out / "a.txt").read_text() == "old" and (out / "b.txt").read_text() == "the user's now"
+
+
+def test_a_planted_staging_folder_cannot_move_or_remove_what_is_not_pamids(tmp_path):
+    """A ``.pamid-staging-*`` folder with a crafted record (names with ``..``, absolute paths,
+    a user's file to remove or to overwrite): the next lock moves and removes nothing outside
+    pamid's own files, inside the folder or beside it."""
+    out = tmp_path / "run"
+    publish_set(out, lambda d: _three(d, "old"), command="t")
+    (out / "mine.txt").write_text("the user's")
+    (tmp_path / "outside.txt").write_text("beside the folder")
+    stage = out / f"{STAGE_PREFIX}999"
+    stage.mkdir()
+    (stage / "mine.txt").write_text("overwritten?")
+    (stage / "evil").write_text("moved out?")
+    record = {
+        "files": ["mine.txt", "../evil", "/tmp/evil", "a.txt"],
+        "remove": [["../outside.txt", writers.file_digest(tmp_path / "outside.txt")], ["mine.txt", "0" * 64]],
+        "owned": {},
+    }
+    (stage / "a.txt").write_text("new")
+    (stage / SET_NAME).write_text(json.dumps(record))
+    before = (tmp_path / "outside.txt").read_text()
+    with lock_folder(out):
+        pass
+    assert (out / "mine.txt").read_text() == "the user's"
+    assert (tmp_path / "outside.txt").read_text() == before
+    assert not (tmp_path / "evil").exists() and not Path("/tmp/evil").exists()
+    assert (out / "a.txt").read_text() == "new"  # pamid's own file: the roll-forward's to replace
+    assert not stage.exists()
+
+
+def test_a_run_refused_after_the_lock_leaves_no_folder_it_created(tmp_path, root):
+    """A parameter file refused once the folder is locked: the folder the run created is gone
+    again (nothing but the lock was in it); an existing folder stays."""
+    cfg = _config(tmp_path, root)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("J_S: yes\n")
+    out = tmp_path / "new" / "sub"
+    res = invoke("simulate", cfg, "--params", bad, "--out", out, "--quiet")
+    one_error_line(res.output, res.exit_code)
+    assert not out.exists()
+    out.mkdir(parents=True)
+    res = invoke("simulate", cfg, "--params", bad, "--out", out, "--quiet")
+    one_error_line(res.output, res.exit_code)
+    assert out.is_dir() and not list(out.iterdir())  # as it was: no lock file either

@@ -451,6 +451,21 @@ def run_folder(
     target = check_out_path(out_dir if out_dir is not None else default)  # type: ignore[arg-type]
     opts = {"force": force, "inputs": ins, "fresh_state": fresh_state, "replace_own": replace_own}
     _check(target, command, **opts)  # before the lock: a refused folder is left as it was
-    with lock_folder(target, label):
-        _check(target, command, **opts)  # again, now that no other pamid process can change it
-        yield RunFolder(target, target / "checkpoint", command, ins)
+    created = not target.exists()
+    ok = False
+    with lock_folder(target, label) as lock:
+        try:
+            _check(target, command, **opts)  # again, now that no other pamid process can change it
+            yield RunFolder(target, target / "checkpoint", command, ins)
+            ok = True
+        finally:
+            if not ok and created:
+                _remove_if_unused(target, lock)
+
+
+def _remove_if_unused(target: Path, lock) -> None:
+    """Remove the folder a failed run created, where nothing but the lock file is in it (a run
+    refused on its inputs or interrupted before its first checkpoint leaves no empty folder)."""
+    lock.release()  # removes the lock file it created
+    with contextlib.suppress(OSError):
+        target.rmdir()  # only where empty

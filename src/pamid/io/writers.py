@@ -99,13 +99,18 @@ class FolderLock:
         The locked folder.
     """
 
-    def __init__(self, folder: Path, fd: int | None):
+    def __init__(self, folder: Path, fd: int | None, created: bool = False):
         self.folder = folder
         self._fd = fd
+        self._created = created
 
     def release(self) -> None:
-        """Release the lock (closing the file; the file itself stays)."""
+        """Release the lock: the lock file is removed where this lock created it (a folder is
+        left as it was found), then closed."""
         if self._fd is not None:
+            if self._created:
+                with contextlib.suppress(OSError):
+                    os.unlink(self.folder / LOCK_NAME)
             with contextlib.suppress(OSError):
                 os.close(self._fd)
             self._fd = None
@@ -123,7 +128,8 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
     The lock is an exclusive, non-blocking ``fcntl.flock`` on ``path/.pamid.lock``: the
     operating system releases it when the process ends, however it ends (a SIGKILL
     included), so a stale lock file never blocks a later run. The holder's process id and
-    command are written into the file for the message of a refused second process. Once the
+    command are written into the file for the message of a refused second process, and the
+    file is removed on release where this lock created it. Once the
     lock is held, a result set that a killed process left half moved into place is finished
     (:func:`recover`). Where ``fcntl`` does not exist (Windows) nothing is locked.
 
@@ -152,32 +158,53 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
         recover(out)
         return FolderLock(out, None)
     lock = out / LOCK_NAME
-    try:
-        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0)
-        fd = os.open(lock, flags, 0o666 & ~_UMASK)
-    except OSError as exc:
-        raise OutputError(
-            f"cannot create the lock file {LOCK_NAME}: {_oserror_text(exc)}",
-            where=where,
-            hint="check the folder's permissions or choose another --out",
-        ) from None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        holder = ""
-        with contextlib.suppress(OSError, ValueError):
-            holder = os.read(fd, 200).decode("utf-8", "replace").strip()
-        os.close(fd)
-        raise OutputError(
-            f"another pamid process is writing to this folder{f' ({holder})' if holder else ''}",
-            where=where,
-            hint="wait for it to finish, or give another --out",
-        ) from None
+    for _ in range(20):  # a holder that removes the file as it releases it: open it afresh
+        fd, created = _open_lock(lock, where)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = ""
+            with contextlib.suppress(OSError, ValueError):
+                holder = os.read(fd, 200).decode("utf-8", "replace").strip()
+            os.close(fd)
+            raise OutputError(
+                f"another pamid process is writing to this folder{f' ({holder})' if holder else ''}",
+                where=where,
+                hint="wait for it to finish, or give another --out",
+            ) from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(lock, follow_symlinks=False).st_ino
+        except OSError:
+            same = False
+        if same:
+            break
+        os.close(fd)  # locked a file its holder had removed: the lock is the new file's
+    else:  # pragma: no cover - twenty holders in a row
+        raise OutputError("cannot lock the folder", where=where, hint="retry, or give another --out")
     with contextlib.suppress(OSError):
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()}, {command}\n".encode(), 0)
     recover(out)
-    return FolderLock(out, fd)
+    return FolderLock(out, fd, created)
+
+
+def _open_lock(lock: Path, where: str) -> tuple[int, bool]:
+    """Open (or create) the lock file, never through a symbolic link; whether it was created."""
+    flags = os.O_RDWR | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        for _ in range(20):
+            try:
+                return os.open(lock, flags | os.O_CREAT | os.O_EXCL, 0o666 & ~_UMASK), True
+            except FileExistsError:
+                with contextlib.suppress(FileNotFoundError):  # removed meanwhile: create it
+                    return os.open(lock, flags), False
+        raise OSError(0, "the lock file keeps disappearing")
+    except OSError as exc:
+        raise OutputError(
+            f"cannot create the lock file {LOCK_NAME}: {_oserror_text(exc)}",
+            where=where,
+            hint="check the folder's permissions (and that .pamid.lock is a plain file), or choose another --out",
+        ) from None
 
 
 def recover(folder: str | os.PathLike[str]) -> list[str]:
@@ -236,6 +263,19 @@ def read_set(folder: str | os.PathLike[str]) -> dict | None:
     return data if isinstance(data, dict) else None
 
 
+def _plain(name: object) -> bool:
+    """Whether ``name`` is a plain entry name of a folder (no separator, not ``.``/``..``, no
+    NUL): the only names a set record may list, whoever wrote the record."""
+    return (
+        isinstance(name, str)
+        and name not in ("", ".", "..")
+        and "/" not in name
+        and "\\" not in name
+        and "\0" not in name
+        and (os.altsep is None or os.altsep not in name)
+    )
+
+
 def owned_files(record: dict | None) -> dict[str, dict]:
     """The files of an output folder that pamid wrote, from its set record: name ->
     ``{"command": ..., "sha256": ...}`` (no ``sha256`` in a record of an older pamid, whose
@@ -244,10 +284,10 @@ def owned_files(record: dict | None) -> dict[str, dict]:
         return {}
     owned = record.get("owned")
     if isinstance(owned, dict):
-        return {str(k): v for k, v in owned.items() if isinstance(v, dict)}
+        return {k: v for k, v in owned.items() if _plain(k) and isinstance(v, dict)}
     files = record.get("files")
     command = str(record.get("command", ""))
-    return {str(n): {"command": command} for n in files if isinstance(n, str)} if isinstance(files, list) else {}
+    return {n: {"command": command} for n in files if _plain(n)} if isinstance(files, list) else {}
 
 
 def is_own_file(path: Path, entry: dict | None) -> bool:
@@ -264,13 +304,23 @@ def _apply(out: Path, stage: Path) -> None:
     remove the stale files its record lists, then move the record itself: idempotent, so a
     kill at any point is finished by running it again."""
     record = json.loads((stage / SET_NAME).read_text())
-    for name in sorted(record.get("files", [])):
-        src = stage / name
-        if src.exists() or src.is_symlink():
-            os.replace(src, out / name)
-    for name in record.get("remove", []):
-        p = out / name
-        if not p.is_symlink() and p.is_file():
+    if not isinstance(record, dict):
+        raise ValueError("a set record that is not a mapping")
+    files, remove = record.get("files"), record.get("remove")
+    before = owned_files(read_set(out))  # the old set's record: it is moved last
+    for name in sorted(n for n in (files if isinstance(files, list) else []) if _plain(n)):
+        src, dst = stage / name, out / name
+        if not src.is_file() or src.is_symlink():  # only the files pamid staged there
+            continue
+        if (dst.exists() or dst.is_symlink()) and not is_own_file(dst, before.get(name)):
+            _log.warning("not replacing %s: it is not a file pamid wrote", dst)
+            continue
+        os.replace(src, dst)
+    for entry in remove if isinstance(remove, list) else []:
+        if not (isinstance(entry, list) and len(entry) == 2 and _plain(entry[0])):
+            continue
+        p = out / entry[0]
+        if file_digest(p) == entry[1]:  # still the very file pamid wrote
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
     os.replace(stage / SET_NAME, out / SET_NAME)
@@ -386,7 +436,8 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
             if n not in files and e.get("command") == command and n not in inside and is_own_file(out / n, e)
         )
         kept_files = {n: e for n, e in owned.items() if n not in files and n not in remove and is_own_file(out / n, e)}
-        record = _record(command, stage, files, kept_files, remove, checkpoint=out / "checkpoint")
+        digests = [[n, file_digest(out / n)] for n in remove]
+        record = _record(command, stage, files, kept_files, digests, checkpoint=out / "checkpoint")
         with held():
             write_json(stage / SET_NAME, record)  # the commit point: from here on the new set wins
             committed = True
@@ -407,7 +458,7 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
     return out
 
 
-def _record(command: str, stage: Path, files: list[str], kept: dict, remove: list[str], checkpoint=None) -> dict:
+def _record(command: str, stage: Path, files: list[str], kept: dict, remove: list, checkpoint=None) -> dict:
     """The set record of a staged set (see :func:`publish_set`)."""
     owned = {n: {"command": command, "sha256": file_digest(stage / n)} for n in files}
     owned.update({n: kept[n] for n in sorted(kept)})
