@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -441,6 +442,11 @@ def _search(problem, cfg, *, polish_loss=None, **kw):
     islands = g.islands.options() if g.islands is not None else None
     method = g.polish.method if g.polish.enabled else None
     fixed = problem.ga_fixed()
+    if g.method == "ga":  # the population's memory, before it is allocated
+        from pamid.ga.budget import check_population
+
+        signals = len(getattr(getattr(problem, "fitness_spec", None), "signals", ()) or (1,))
+        check_population(g.population * (g.islands.count if g.islands is not None else 1), problem.dim, signals)
     polished = _objective(problem, g.objective)
     searched = _windows(polished, cfg) or polished
     if g.screen_generations and not hasattr(searched, "screening"):
@@ -1290,9 +1296,19 @@ def synth(
             "output path exists and is not a directory", where=str(out), hint="give --out a folder for the logs"
         )
     targets = [lg.path if lg.path.is_absolute() else out / lg.path for lg in cfg.logs]
+    from pamid.io.writers import owned_files, read_set
+
     for path in targets:
         if path.exists() and not force:
             raise OutputError("file exists", where=str(path), hint="pass --force to overwrite")
+        entry = owned_files(read_set(path.parent)).get(path.name)
+        if entry is not None and os.path.lexists(path):  # another command's result, not a log
+            raise OutputError(
+                f"is a result of pamid {entry.get('command') or 'a command'} in its run folder; synth does not "
+                "overwrite results",
+                where=str(path),
+                hint="give the log another path or name",
+            )
     make = open_loop_logs if cfg.open_loop else desc.synth
     assert make is not None and cfg.format is not None  # the config's validation: a generator, a format
     p_atm = getattr(model, "p_atm", 101_300.0)

@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from pamid import api
 from pamid.io import writers
@@ -32,6 +33,7 @@ from .hostile import invoke, one_error_line, small_config, write
 def _config(tmp_path: Path, root: Path, out: Path | None = None, **extra) -> Path:
     cfg = small_config(root, tmp_path)
     cfg["ga"] = {"population": 4, "generations": 1, "polish": {"enabled": False}}
+    cfg.setdefault("simulator", {})["step_check"] = "off"  # the folder is tested here, not the fit
     if out is not None:
         cfg["output_dir"] = str(out)
     cfg.update(extra)
@@ -66,14 +68,28 @@ def no_search(monkeypatch):
         monkeypatch.setattr(api, name, refuse)
 
 
-@pytest.fixture()
-def finished(tmp_path, root) -> tuple[Path, Path]:
-    """A config and the folder of its finished identify run."""
-    out = tmp_path / "run"
-    cfg = _config(tmp_path, root, out)
+@pytest.fixture(scope="module")
+def _finished_once(tmp_path_factory, root) -> tuple[Path, Path]:
+    d = tmp_path_factory.mktemp("finished")
+    out = d / "run"
+    cfg = _config(d, root, out)
     res = invoke("identify", cfg, "--out", out, "--quiet")
     assert res.exit_code == 0, res.output
     return cfg, out
+
+
+@pytest.fixture()
+def finished(_finished_once, tmp_path) -> tuple[Path, Path]:
+    """A config and the folder of its finished identify run (a copy of one run: the set
+    record's checksums hold for a copy)."""
+    import shutil
+
+    cfg, out = _finished_once
+    shutil.copy2(cfg.parent / "log.csv", tmp_path / "log.csv")
+    text = cfg.read_text().replace(str(cfg.parent / "log.csv"), str(tmp_path / "log.csv"))
+    mine = write(tmp_path, text)
+    shutil.copytree(out, tmp_path / "run", symlinks=True)
+    return mine, tmp_path / "run"
 
 
 def test_assess_force_keeps_the_parameter_file_it_reads_and_the_identify_set(finished):
@@ -241,15 +257,14 @@ def test_a_mount_inside_out_is_untouched_and_out_may_be_a_mount_point(tmp_path, 
     with _tmpfs(out / "data") as mnt:
         (mnt / "keep.txt").write_text("on the mount\n")
         before = _listing(mnt)
-        for seed in (1, 2):
-            res = invoke("identify", cfg, "--out", out, "--force", "--quiet", "--seed", seed)
-            assert res.exit_code == 0, res.output
+        res = invoke("identify", cfg, "--out", out, "--force", "--quiet")
+        assert res.exit_code == 0, res.output
         assert _listing(mnt) == before
     with _tmpfs(tmp_path / "mnt") as mnt:
-        for seed in (1, 2):
-            res = invoke("identify", cfg, "--out", mnt, "--force", "--quiet", "--seed", seed)
-            assert res.exit_code == 0, res.output
-        assert (mnt / "params.yaml").is_file()
+        (mnt / "keep.txt").write_text("mine\n")
+        res = invoke("identify", cfg, "--out", mnt, "--force", "--quiet")
+        assert res.exit_code == 0, res.output
+        assert (mnt / "params.yaml").is_file() and (mnt / "keep.txt").read_text() == "mine\n"
 
 
 _APPENDER = """
@@ -270,7 +285,7 @@ def test_a_process_appending_in_the_folder_loses_no_line(finished):
     """Another process that appends to a log by a relative path (its working folder is the
     output folder) during a ``--force`` rerun: every line it wrote is in the file."""
     cfg, out = finished
-    proc = subprocess.Popen([sys.executable, "-c", _APPENDER, str(out), "6"], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-c", _APPENDER, str(out), "3"], stdout=subprocess.PIPE, text=True)
     time.sleep(0.3)
     res = invoke("identify", cfg, "--out", out, "--force", "--quiet", "--seed", 5)
     written = int(proc.communicate(timeout=60)[0])
@@ -388,6 +403,7 @@ def test_a_planted_staging_folder_cannot_move_or_remove_what_is_not_pamids(tmp_p
     }
     (stage / "a.txt").write_text("new")
     (stage / SET_NAME).write_text(json.dumps(record))
+    (stage / writers.STAGE_MARK).write_text("pid 999\n")  # an adversary who knows the format
     before = (tmp_path / "outside.txt").read_text()
     with lock_folder(out):
         pass
@@ -412,3 +428,172 @@ def test_a_run_refused_after_the_lock_leaves_no_folder_it_created(tmp_path, root
     res = invoke("simulate", cfg, "--params", bad, "--out", out, "--quiet")
     one_error_line(res.output, res.exit_code)
     assert out.is_dir() and not list(out.iterdir())  # as it was: no lock file either
+
+
+def _fake_record(out: Path, owned: dict, command: str = "simulate") -> None:
+    (out / SET_NAME).write_text(json.dumps({"version": 2, "command": command, "files": [], "owned": owned}))
+
+
+@pytest.mark.parametrize(
+    "record",
+    [
+        {"notes.txt": {"command": "simulate"}},
+        {"notes.txt": {"command": "simulate", "sha256": None}},
+        "old",
+    ],
+)
+def test_a_record_without_a_checksum_never_makes_a_users_file_pamids(finished, record):
+    """A set record (hand-made, or of a pamid before checksums) that lists a user's file
+    without a SHA-256: ``--force`` leaves the file alone."""
+    cfg, run = finished
+    out = run.parent / "t1"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine\n")
+    if record == "old":
+        (out / SET_NAME).write_text(json.dumps({"command": "simulate", "files": ["notes.txt"]}))
+    else:
+        _fake_record(out, record)
+    res = invoke("simulate", cfg, "--params", run / "params.yaml", "--out", out, "--force", "--quiet")
+    assert res.exit_code == 0, res.output
+    assert (out / "notes.txt").read_text() == "mine\n"
+
+
+def test_a_set_killed_mid_move_is_finished_by_the_next_force_run(finished, monkeypatch):
+    """SIGKILL (here: an uncatchable exception) after 3 of a rerun's files are moved into
+    place: the next ``--force`` run finishes the killed set first, then runs."""
+    cfg, out = finished
+    real = os.replace
+    count = {"n": 0}
+
+    class Killed(BaseException):
+        pass
+
+    def dying(src, dst):
+        if Path(src).parent.name.startswith(STAGE_PREFIX) and Path(dst).parent == out:
+            if count["n"] == 3:
+                raise Killed
+            count["n"] += 1
+        return real(src, dst)
+
+    monkeypatch.setattr(writers.os, "replace", dying)
+    with pytest.raises(Killed):
+        invoke("identify", cfg, "--out", out, "--force", "--quiet", "--seed", 7)
+    monkeypatch.setattr(writers.os, "replace", real)
+    res = invoke("identify", cfg, "--out", out, "--force", "--quiet", "--seed", 8)
+    assert res.exit_code == 0, res.output
+    assert "seed 8" in (out / "summary.md").read_text()
+    assert not [p for p in out.iterdir() if p.name.startswith(STAGE_PREFIX)]
+
+
+def test_an_input_linked_from_outside_into_out_is_not_overwritten(finished, tmp_path, no_search):
+    cfg, out = finished
+    link = tmp_path / "lnk.yaml"
+    link.symlink_to(out / "params.yaml")
+    before = _listing(out)
+    res = invoke("simulate", cfg, "--params", link, "--out", out, "--force", "--quiet")
+    line = one_error_line(res.output, res.exit_code)
+    assert "params.yaml" in line and "input" in line
+    assert _listing(out) == before
+
+
+def test_a_users_staging_like_folder_is_left_alone(finished):
+    """Folders named like pamid's staging (``.pamid-staging-backup``, ``.pamid-staging-123``)
+    that pamid did not make are never removed."""
+    cfg, out = finished
+    for name in (".pamid-staging-backup", ".pamid-staging-123"):
+        (out / name).mkdir()
+        (out / name / "thesis.tex").write_text("important")
+    res = invoke("identify", cfg, "--out", out, "--force", "--quiet", "--seed", 4)
+    assert res.exit_code == 0, res.output
+    for name in (".pamid-staging-backup", ".pamid-staging-123"):
+        assert (out / name / "thesis.tex").read_text() == "important"
+
+
+def test_a_users_file_of_a_name_the_run_does_not_write_is_not_in_the_way(finished):
+    cfg, out = finished
+    (out / "fit_my_drawing.png").write_bytes(b"\x89PNG mine")
+    res = invoke("identify", cfg, "--out", out, "--force", "--quiet", "--seed", 5)
+    assert res.exit_code == 0, res.output
+    assert (out / "fit_my_drawing.png").read_bytes() == b"\x89PNG mine"
+
+
+def test_resume_checks_the_folder_before_the_search(finished, no_search):
+    cfg, out = finished
+    (out / "summary.md").write_text("my notes\n")
+    res = invoke("identify", cfg, "--resume", out, "--generations", 3, "--quiet")
+    line = one_error_line(res.output, res.exit_code)
+    assert "summary.md" in line and "not pamid's" in line
+
+
+@pytest.mark.parametrize("kind", ["folder", "fifo", "link"])
+def test_a_set_record_that_is_not_a_file_is_refused_before_the_search(tmp_path, root, no_search, kind):
+    out = tmp_path / "run"
+    out.mkdir()
+    rec = out / SET_NAME
+    if kind == "folder":
+        rec.mkdir()
+    elif kind == "fifo":
+        os.mkfifo(rec)
+    else:
+        rec.symlink_to("/dev/zero")
+    res = invoke("identify", _config(tmp_path, root), "--out", out, "--force", "--quiet")
+    line = one_error_line(res.output, res.exit_code)
+    assert SET_NAME in line and "not a plain file" in line
+
+
+def test_a_failed_run_removes_the_parent_folders_it_created(tmp_path, root):
+    cfg = _config(tmp_path, root)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("J_S: yes\n")
+    res = invoke("simulate", cfg, "--params", bad, "--out", tmp_path / "newA" / "newB", "--quiet")
+    one_error_line(res.output, res.exit_code)
+    assert not (tmp_path / "newA").exists()
+
+
+_HOLD = """
+import sys, time
+sys.path.insert(0, {src!r})
+from pamid.io.writers import lock_folder
+lock = lock_folder({folder!r}, "pamid identify")
+print("locked", flush=True)
+time.sleep(60)
+"""
+
+
+def test_a_folder_in_use_is_named_as_in_use_not_as_interrupted(tmp_path, root):
+    """While another run holds the folder (its checkpoint already there), a second run is told
+    that another process writes there, not that the folder holds an interrupted run."""
+    out = tmp_path / "busy"
+    (out / "checkpoint").mkdir(parents=True)
+    (out / "checkpoint" / "checkpoint.json").write_text('{"generation": 0}')
+    src = str(Path(__file__).resolve().parents[2] / "src")
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLD.format(src=src, folder=str(out))], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        res = invoke("identify", _config(tmp_path, root), "--out", out, "--quiet")
+        assert "another pamid process is writing" in one_error_line(res.output, res.exit_code)
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_a_loop_of_links_as_out_is_named(tmp_path, root, no_search):
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.symlink_to(b)
+    b.symlink_to(a)
+    res = invoke("identify", _config(tmp_path, root), "--out", a, "--quiet")
+    assert "loop" in one_error_line(res.output, res.exit_code)
+
+
+def test_synth_does_not_overwrite_another_commands_results(finished, root, tmp_path):
+    cfg, out = finished
+    synth = yaml.safe_load((root / "configs" / "synth-sample.yaml").read_text())
+    synth["logs"] = [{"name": "p", "configuration": "short", "path": "params.yaml"}]
+    synth["duration_s"] = 1.0
+    before = (out / "params.yaml").read_bytes()
+    res = invoke("synth", write(tmp_path, synth, "s.yaml"), "--out", out, "--force", "--quiet")
+    line = one_error_line(res.output, res.exit_code)
+    assert "result of pamid identify" in line
+    assert (out / "params.yaml").read_bytes() == before

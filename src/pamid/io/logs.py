@@ -55,6 +55,35 @@ __all__ = [
 TEXT_SUFFIXES = (".csv", ".txt")
 PARQUET_SUFFIXES = (".parquet", ".pq")
 
+
+def _limit(name: str, default: int) -> int:
+    """A reader's cap: ``default``, or the environment variable ``name`` (a positive integer)."""
+    import os
+
+    raw = os.environ.get(name)
+    if raw is None or not raw.strip():
+        return default
+    try:
+        value = int(raw.strip().replace("_", ""))
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise LogError(
+            f"{name} must be a positive whole number, got {raw!r}", where=name, hint=f"unset it (default {default:,})"
+        )
+    return value
+
+
+#: the most data rows a log may have (``PAMID_MAX_LOG_ROWS``): a longer one is refused before
+#: it is parsed (about 0.5 KiB of memory per row goes into an identify run, docs/logs.md)
+MAX_ROWS = 5_000_000
+#: the most columns a log may have (``PAMID_MAX_LOG_COLUMNS``)
+MAX_COLUMNS = 10_000
+#: the longest header row of a text log, in bytes (``PAMID_MAX_HEADER_BYTES``)
+MAX_HEADER_BYTES = 1 << 20
+#: rows parsed at a time: only the mapped columns of each chunk are kept
+_CHUNK_ROWS = 250_000
+
 _log = logging.getLogger(__name__)
 
 #: an absolute pressure may lie this far below p_atm (sensor noise) before it is an error.
@@ -317,7 +346,59 @@ def _sniff_separator(first_line: str) -> tuple[str, str]:
     return r"\s+", "whitespace"
 
 
-def _read_text(path: Path) -> pd.DataFrame:
+def _header_line(path: Path, where: str) -> bytes:
+    """The file's first non-blank line (bytes), read in blocks: refused when it is longer than
+    :data:`MAX_HEADER_BYTES` before more of it is read."""
+    cap = _limit("PAMID_MAX_HEADER_BYTES", MAX_HEADER_BYTES)
+    got = b""
+    with open(path, "rb") as fh:
+        while True:
+            block = fh.read(65536)
+            got += block
+            stripped = got.lstrip(b"\r\n \t\xef\xbb\xbf")
+            cut = stripped.find(b"\n")
+            if cut >= 0:
+                return stripped[:cut]
+            if len(stripped) > cap:
+                raise LogError(
+                    f"the header row is longer than {cap:,} bytes (no line break in the first {len(got):,} bytes)",
+                    where=where,
+                    hint="a log's first row names its columns; check the file, or raise PAMID_MAX_HEADER_BYTES",
+                )
+            if not block:
+                return stripped
+
+
+def _count_rows(path: Path, where: str, cap: int) -> None:
+    """Refuse a text log of more than ``cap`` data rows, counted by line breaks in blocks
+    (bounded memory) before anything is parsed; a file too small to hold that many rows is
+    not read."""
+    if path.stat().st_size <= 4 * cap:  # the shortest row, "1,2\n", is 4 bytes
+        return
+    lines = 0
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 22), b""):
+            lines += block.count(b"\n")
+            if lines - 1 > cap:
+                raise LogError(
+                    f"the log has more than {cap:,} data rows",
+                    where=where,
+                    hint="cut the log to the part to fit (or resample it), or raise PAMID_MAX_LOG_ROWS "
+                    "(docs/logs.md: the memory a long log takes)",
+                )
+
+
+def _too_many_columns(n: int, where: str) -> None:
+    cap = _limit("PAMID_MAX_LOG_COLUMNS", MAX_COLUMNS)
+    if n > cap:
+        raise LogError(
+            f"the log has {n:,} columns, more than {cap:,}",
+            where=where,
+            hint="keep the columns the config maps (or raise PAMID_MAX_LOG_COLUMNS)",
+        )
+
+
+def _read_text(path: Path, columns: Sequence[str] | None = None) -> pd.DataFrame:
     where = str(path)
     try:
         with open(path, "rb") as fh:
@@ -341,7 +422,7 @@ def _read_text(path: Path) -> pd.DataFrame:
             hint="give a .csv/.txt table with a header row, or a Parquet file with the .parquet suffix",
         )
     try:
-        text_head = head.decode("utf-8-sig")
+        head.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         if exc.start < len(head) - 4:  # not just a multi-byte character cut at 64 KiB
             raise LogError(
@@ -349,22 +430,27 @@ def _read_text(path: Path) -> pd.DataFrame:
                 where=where,
                 hint="save the table as UTF-8 CSV",
             ) from None
-        text_head = head[: exc.start].decode("utf-8-sig")
-    first = next((ln for ln in text_head.splitlines() if ln.strip()), "")
+    header = _header_line(path, where)
+    first = header.decode("utf-8-sig", "replace")
     sep, sep_name = _sniff_separator(first)
+    _too_many_columns(len(re.split(r"\s+", first.strip()) if sep == r"\s+" else first.split(sep)), where)
+    _count_rows(path, where, _limit("PAMID_MAX_LOG_ROWS", MAX_ROWS))
     try:
         with warnings.catch_warnings():
             # with index_col=False pandas only warns (and drops data) when the data
             # rows have more fields than the header; that is an error here
             warnings.simplefilter("error", pd.errors.ParserWarning)
-            df = pd.read_csv(
+            reader = pd.read_csv(
                 path,
                 sep=sep,
                 encoding="utf-8-sig",
                 skip_blank_lines=False,
                 skipinitialspace=True,
                 index_col=False,
+                chunksize=_CHUNK_ROWS,
             )
+            with reader:
+                df = _gather(reader, columns)
     except pd.errors.ParserWarning:
         raise LogError(
             "the data rows have more fields than the header row",
@@ -403,7 +489,13 @@ def _read_text(path: Path) -> pd.DataFrame:
             where=where,
             hint="give a table with one header row and one sample per row",
         ) from None
-    df.columns = _header_names(path, sep, [str(c).strip() for c in df.columns])
+    names = _header_names(path, sep, [str(c).strip() for c in df.attrs.get("all_columns", df.columns)])
+    if columns is not None:  # the kept columns' names, as the header spells them
+        kept = [names[i] for i in df.attrs["kept"]]
+        df.columns = kept
+        df.attrs["all_columns"] = names
+    else:
+        df.columns = names
     # blank lines at the end of the file are not samples
     if len(df):
         filled = df.notna().any(axis=1).to_numpy()
@@ -411,6 +503,35 @@ def _read_text(path: Path) -> pd.DataFrame:
         if last < len(df):
             df = df.iloc[:last]
     return df
+
+
+def _gather(reader, columns: Sequence[str] | None) -> pd.DataFrame:
+    """The chunks of a ``read_csv`` reader as one frame: every column, or (``columns`` given)
+    only those whose header name is among ``columns`` (each chunk is parsed whole, so a
+    garbled row is found wherever it is, and only the kept columns stay in memory)."""
+    parts = []
+    keep: list[int] | None = None
+    names: list[str] = []
+    for chunk in reader:
+        if columns is not None:
+            if keep is None:
+                names = [str(c) for c in chunk.columns]
+                wanted = set(columns)
+                keep = [i for i, c in enumerate(names) if c.strip() in wanted or _unmangled(c) in wanted]
+            chunk = chunk.iloc[:, keep]
+        parts.append(chunk)
+    if not parts:
+        raise pd.errors.EmptyDataError("no rows")
+    df = pd.concat(parts, ignore_index=True, copy=False) if len(parts) > 1 else parts[0]
+    if columns is not None:
+        df.attrs["all_columns"] = names
+        df.attrs["kept"] = keep
+    return df
+
+
+def _unmangled(name: str) -> str:
+    """A column name without the ``.1`` pandas appends to a repeated one."""
+    return re.sub(r"\.\d+$", "", name.strip())
 
 
 def _header_names(path: Path, sep: str, names: list[str]) -> list[str]:
@@ -439,10 +560,32 @@ def _header_names(path: Path, sep: str, names: list[str]) -> list[str]:
     return [h if h in repeated else n for h, n in zip(header, names, strict=True)]
 
 
-def _read_parquet(path: Path) -> pd.DataFrame:
+def _read_parquet(path: Path, columns: Sequence[str] | None = None) -> pd.DataFrame:
     where = str(path)
+    all_columns = None
     try:
-        df = pd.read_parquet(path)
+        import pyarrow.parquet as pq
+
+        meta = pq.ParquetFile(path).metadata
+        schema = [str(n) for n in meta.schema.to_arrow_schema().names]
+        _too_many_columns(len(schema), where)
+        cap = _limit("PAMID_MAX_LOG_ROWS", MAX_ROWS)
+        if meta.num_rows > cap:
+            raise LogError(
+                f"the log has {meta.num_rows:,} data rows, more than {cap:,}",
+                where=where,
+                hint="cut the log to the part to fit (or resample it), or raise PAMID_MAX_LOG_ROWS "
+                "(docs/logs.md: the memory a long log takes)",
+            )
+        if columns is not None:
+            all_columns = [n.strip() for n in schema if not n.startswith("__index_level_")]
+            wanted = [n for n in schema if n.strip() in set(columns)]
+    except LogError:
+        raise
+    except Exception:  # a damaged file: the read below names what is wrong
+        columns = None
+    try:
+        df = pd.read_parquet(path, columns=wanted) if columns is not None else pd.read_parquet(path)
     except (OSError, ValueError, ImportError) as exc:
         raise LogError(
             f"cannot read the file as Parquet: {' '.join(str(exc).split())}",
@@ -458,12 +601,20 @@ def _read_parquet(path: Path) -> pd.DataFrame:
     if not isinstance(df.index, pd.RangeIndex):
         df = df.reset_index()
     df.columns = [str(c).strip() for c in df.columns]
+    if all_columns is not None:
+        df.attrs["all_columns"] = sorted(set(all_columns) | set(df.columns), key=[*all_columns, *df.columns].index)
     return df
 
 
-def read_table(path: str | Path) -> pd.DataFrame:
+def read_table(path: str | Path, columns: Sequence[str] | None = None) -> pd.DataFrame:
     """Read a log table: ``.csv``/``.txt`` (comma, semicolon, tab or whitespace
     separated, one header row, UTF-8) or ``.parquet``/``.pq``.
+
+    ``columns``: keep only these columns (the others are parsed, chunk by chunk, and
+    dropped: memory grows with the kept columns only); the names of all the file's columns
+    are in ``df.attrs["all_columns"]``. Logs of more than :data:`MAX_ROWS` rows or
+    :data:`MAX_COLUMNS` columns, or with a header row longer than :data:`MAX_HEADER_BYTES`,
+    are refused before they are parsed.
 
     Raises
     ------
@@ -491,9 +642,9 @@ def read_table(path: str | Path) -> pd.DataFrame:
         )
     suffix = path.suffix.lower()
     if suffix in TEXT_SUFFIXES:
-        return _read_text(path)
+        return _read_text(path, columns)
     if suffix in PARQUET_SUFFIXES:
-        return _read_parquet(path)
+        return _read_parquet(path, columns)
     raise LogError(
         f"unsupported log file type {path.suffix or '(no suffix)'!r}",
         where=where,
@@ -575,7 +726,7 @@ def _finite(values: np.ndarray, column: str, role: str, where: str, rows: _Rows,
 
 
 def _missing_columns(df: pd.DataFrame, fmt: LogFormat, where: str) -> None:
-    present = [str(c) for c in df.columns]
+    present = [str(c) for c in df.attrs.get("all_columns", df.columns)]
     wanted: list[tuple[str, str]] = [(fmt.time.column, "time.column")]
     wanted += [(spec.column, f"signals.{name}.column") for name, spec in fmt.signals.items()]
     missing = [(col, key) for col, key in wanted if col not in present]
@@ -768,7 +919,7 @@ def load_log(
         if problem:
             raise LogError(problem[0], where=f"{where}, signal {sig!r}", hint=problem[1])
 
-    df = read_table(path)
+    df = read_table(path, columns=[fmt.time.column, *(spec.column for spec in fmt.signals.values())])
     rows = _Rows(parquet=path.suffix.lower() in PARQUET_SUFFIXES)
     absent = [s for s in optional if s in fmt.signals and fmt.signals[s].column not in df.columns]
     if absent:

@@ -37,6 +37,7 @@ are unaffected.
 from __future__ import annotations
 
 import contextlib
+import errno
 import fnmatch
 import json
 import os
@@ -47,6 +48,10 @@ from pathlib import Path
 
 from pamid.errors import CheckpointError, OutputError, PamidError
 from pamid.io.writers import (
+    LOCK_NAME,
+    SET_NAME,
+    STAGE_MARK,
+    inputs_in,
     is_own_file,
     is_own_name,
     lock_folder,
@@ -54,7 +59,16 @@ from pamid.io.writers import (
     read_set,
 )
 
-__all__ = ["OUTPUTS", "RunFolder", "run_folder", "folder_state", "own_set", "check_out_path", "config_inputs"]
+__all__ = [
+    "OUTPUTS",
+    "RunFolder",
+    "run_folder",
+    "folder_state",
+    "own_set",
+    "check_out_path",
+    "config_inputs",
+    "planned_outputs",
+]
 
 #: the names (shell patterns) each command may write into its output folder
 OUTPUTS: dict[str, tuple[str, ...]] = {
@@ -149,6 +163,15 @@ def check_out_path(path: str | os.PathLike[str]) -> Path:
         )
     try:
         if out.is_symlink() and not out.exists():
+            try:
+                os.stat(out)
+            except OSError as exc:
+                if exc.errno == errno.ELOOP:
+                    raise OutputError(
+                        "the output folder is a loop of symbolic links",
+                        where=where,
+                        hint="point the link at a folder, or choose another --out",
+                    ) from None
             raise OutputError(
                 "the output folder is a symbolic link to nothing",
                 where=where,
@@ -165,6 +188,25 @@ def check_out_path(path: str | os.PathLike[str]) -> Path:
             hint="check the path and its permissions, or choose another --out",
         ) from None
     return out
+
+
+def planned_outputs(command: str, cfg=None, logs: Iterable[str | os.PathLike[str]] = ()) -> tuple[str, ...]:
+    """The names ``command`` will write for ``cfg``: its fixed names, and the plots named
+    after the config's logs (``fit_<log>.png``, ``simulated_<log>.csv``: the experiments and
+    validation logs, or the ``logs`` given on the command line) or scenarios
+    (``control_<scenario>.png``). A user's file of another name is never in the way."""
+    fixed = tuple(n for n in OUTPUTS.get(command, ()) if "*" not in n)
+    if cfg is None or command not in ("identify", "simulate", "control", "tune-controller"):
+        return OUTPUTS.get(command, ())
+    if command in ("control", "tune-controller"):
+        return fixed + tuple(f"control_{sc.name}.png" for sc in getattr(cfg, "scenarios", ()) or ())
+    names = [e.name for key in ("experiments", "validation") for e in getattr(cfg, key, None) or ()]
+    stems = [Path(p).stem for p in logs]
+    names += stems + [f"{st}-{i + 1}" for i, st in enumerate(stems)]
+    extra = [f"fit_{n}.png" for n in names]
+    if command == "simulate":
+        extra += [f"simulated_{n}.csv" for n in names]
+    return fixed + tuple(extra)
 
 
 def config_inputs(cfg, *extra: str | os.PathLike[str] | None) -> list[Path]:
@@ -266,20 +308,30 @@ def _check(
     inputs: tuple[Path, ...],
     fresh_state: bool,
     replace_own: bool,
+    outputs: tuple[str, ...],
+    locked: bool,
 ) -> bool:
     """The checks of :func:`run_folder` on the folder as it is now; returns whether an
     existing set may be replaced (``--force``, or the command's own set in its default
     folder). Creates nothing."""
-    patterns = OUTPUTS.get(command, ())
+    patterns = outputs or OUTPUTS.get(command, ())
     exists = target.is_dir()
+    if exists:
+        if not locked:
+            _not_held(target)
+        for name in (SET_NAME, LOCK_NAME):
+            p = target / name
+            if (p.exists() or p.is_symlink()) and (p.is_symlink() or not p.is_file()):
+                raise OutputError(
+                    f"the output folder's {name} is not a plain file (pamid keeps its bookkeeping there)",
+                    where=str(p),
+                    hint="remove or rename it, or choose another --out",
+                )
     if exists and replace_own and not force and own_set(target, command):
         force = True
     # an input that the results would overwrite: refused whatever --force says
     if exists:
-        here = target.resolve()
-        clash = sorted(
-            p.name for p in inputs if _parent_is(p, here) and _matches(p.name, patterns) and (target / p.name).exists()
-        )
+        clash = sorted(n for n in inputs_in(target, inputs) if _matches(n, patterns) and os.path.lexists(target / n))
         if clash:
             raise OutputError(
                 f"{_names(clash)}, an input of this run, is in the output folder where the results would overwrite it",
@@ -311,16 +363,24 @@ def _check(
                 hint="pass --force to replace pamid's earlier results in it (a user's own files are left alone), "
                 "or choose another --out",
             )
-        owned = owned_files(read_set(target))
+        record = read_set(target)
+        owned = owned_files(record)
         theirs = [
             p.name
             for p in entries
             if not is_own_name(p.name) and _matches(p.name, patterns) and not is_own_file(p, owned.get(p.name))
         ]
         if theirs:
+            old = record is not None and not isinstance(record.get("owned"), dict)
             raise OutputError(
                 f"{_names(theirs)} in the output folder {'is' if len(theirs) == 1 else 'are'} not pamid's to "
-                "replace (no record says pamid wrote it, or it was changed since)",
+                "replace ("
+                + (
+                    "written by an older pamid, whose record keeps no checksums"
+                    if old
+                    else "no record says pamid wrote it, or it was changed since"
+                )
+                + ")",
                 where=str(target),
                 hint="--force replaces only pamid's own results: move those files away, or choose another --out",
             )
@@ -348,6 +408,50 @@ def _check(
             )
     _check_space(target, inputs)
     return force
+
+
+def _not_held(target: Path) -> None:
+    """Refuse, before anything else is said of it, a folder whose lock another process holds
+    (tried without creating the lock file, and released at once)."""
+    lock = target / LOCK_NAME
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return
+    try:
+        fd = os.open(lock, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError:
+        return  # no lock file (or not one to open): nobody holds it
+    try:
+        import stat
+
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = ""
+            with contextlib.suppress(OSError, ValueError):
+                holder = os.read(fd, 200).decode("utf-8", "replace").strip()
+            raise OutputError(
+                f"another pamid process is writing to this folder{f' ({holder})' if holder else ''}",
+                where=str(target),
+                hint="wait for it to finish, or give another --out",
+            ) from None
+    finally:
+        os.close(fd)
+
+
+def _pending(target: Path) -> bool:
+    """Whether a killed run left a set half moved into place (a staging folder with its
+    record): the lock's recovery must finish it before the folder is judged."""
+    with contextlib.suppress(OSError):
+        return any(
+            is_own_name(p.name) and (p / SET_NAME).is_file() and (p / STAGE_MARK).is_file()
+            for p in target.iterdir()
+            if p.name.startswith(".pamid-staging-")
+        )
+    return False
 
 
 def _parent_is(p: Path, here: Path) -> bool:
@@ -383,6 +487,7 @@ def run_folder(
     force: bool = False,
     resume: str | os.PathLike[str] | None = None,
     inputs: Iterable[str | os.PathLike[str]] = (),
+    outputs: Iterable[str] = (),
     fresh_state: bool = False,
     replace_own: bool = False,
 ) -> Iterator[RunFolder]:
@@ -396,13 +501,17 @@ def run_folder(
         The config's folder for the command.
     command : str
         The command (``"identify"``, ``"simulate"``, ``"assess"``, ``"control"``,
-        ``"tune-controller"``, ``"reproduce"``): what it may write (:data:`OUTPUTS`).
+        ``"tune-controller"``, ``"reproduce"``).
     force : bool
         ``--force``: replace pamid's earlier results in the folder (never a user's file).
     resume : path, optional
-        ``--resume``: the folder of an interrupted run, to continue.
+        ``--resume``: the folder of an interrupted run, to continue (checked as with
+        ``force``: its results will replace pamid's own).
     inputs : paths
         The run's input files: never overwritten (a run that would is refused).
+    outputs : names
+        The names the run will write (:func:`planned_outputs`; default: the command's
+        patterns in :data:`OUTPUTS`): a user's file of one of these names is in the way.
     fresh_state : bool
         Refuse (without ``force``) a folder that holds an interrupted or a finished GA run,
         saying how to resume or replace it.
@@ -422,6 +531,7 @@ def run_folder(
     """
     ins = tuple(Path(p) for p in inputs)
     label = f"pamid {command}"
+    opts = {"inputs": ins, "replace_own": replace_own, "outputs": tuple(outputs)}
     if resume is not None:
         if out_dir is not None and Path(out_dir).resolve() != Path(resume).resolve():
             raise PamidError(
@@ -436,36 +546,36 @@ def run_folder(
                 where=str(target),
                 hint="pass the output directory of an interrupted run to --resume",
             )
-        ckpt = target / "checkpoint"
-        if ckpt.is_symlink():
-            raise OutputError(
-                "the output folder's checkpoint is a symbolic link",
-                where=str(ckpt),
-                hint="pamid resumes only from a real checkpoint folder inside the run's folder",
-            )
-        with lock_folder(target, label):
-            yield RunFolder(target, ckpt, command, ins)
-        return
-    if out_dir is None and default is None:
-        raise OutputError("no output folder", where="--out", hint="give --out")
-    target = check_out_path(out_dir if out_dir is not None else default)  # type: ignore[arg-type]
-    opts = {"force": force, "inputs": ins, "fresh_state": fresh_state, "replace_own": replace_own}
-    _check(target, command, **opts)  # before the lock: a refused folder is left as it was
-    created = not target.exists()
+        opts.update(force=True, fresh_state=False)
+    else:
+        if out_dir is None and default is None:
+            raise OutputError("no output folder", where="--out", hint="give --out")
+        target = check_out_path(out_dir if out_dir is not None else default)  # type: ignore[arg-type]
+        opts.update(force=force, fresh_state=fresh_state)
+    if not (target.is_dir() and _pending(target)):
+        _check(target, command, locked=False, **opts)  # before the lock: a refused folder is left as it was
+    base = _existing_ancestor(target)
     ok = False
-    with lock_folder(target, label) as lock:
+    with lock_folder(target, label) as lock:  # finishes a set that a killed run left half moved
         try:
-            _check(target, command, **opts)  # again, now that no other pamid process can change it
+            _check(target, command, locked=True, **opts)  # again, now that no other pamid process can change it
             yield RunFolder(target, target / "checkpoint", command, ins)
             ok = True
         finally:
-            if not ok and created:
-                _remove_if_unused(target, lock)
+            if not ok:
+                _remove_if_unused(target, base, lock)
 
 
-def _remove_if_unused(target: Path, lock) -> None:
-    """Remove the folder a failed run created, where nothing but the lock file is in it (a run
-    refused on its inputs or interrupted before its first checkpoint leaves no empty folder)."""
+def _remove_if_unused(target: Path, base: Path, lock) -> None:
+    """Remove the folders a failed run created (from ``target`` up to ``base``, the folder that
+    existed), where nothing but the lock file is in them: a run refused on its inputs or
+    interrupted before its first checkpoint leaves no empty folder behind."""
     lock.release()  # removes the lock file it created
-    with contextlib.suppress(OSError):
-        target.rmdir()  # only where empty
+    p = Path(os.path.abspath(target))
+    stop = Path(os.path.abspath(base))
+    while p != stop and stop in p.parents:
+        try:
+            p.rmdir()  # only where empty
+        except OSError:
+            return
+        p = p.parent

@@ -28,6 +28,7 @@ import json
 import logging
 import math
 import os
+import re
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path, PurePath
@@ -80,6 +81,11 @@ LOCK_NAME = ".pamid.lock"
 SET_NAME = ".pamid-set.json"
 #: the prefix of the staging folder inside an output folder (``.pamid-staging-PID``)
 STAGE_PREFIX = ".pamid-staging-"
+#: the marker file pamid writes first into each staging folder it makes
+STAGE_MARK = ".pamid-stage"
+_STAGE_NAME = re.compile(r"\.pamid-staging-\d+")
+#: the largest set record read (bytes): a bigger one is not pamid's
+_MAX_RECORD = 16 << 20
 #: version of the :data:`SET_NAME` record written by this pamid
 SET_VERSION = 2
 
@@ -87,7 +93,7 @@ SET_VERSION = 2
 def is_own_name(name: str) -> bool:
     """Whether ``name`` is one of pamid's bookkeeping entries of an output folder (the lock,
     the set record, a staging folder), never a result and never a user's file."""
-    return name in (LOCK_NAME, SET_NAME) or name.startswith(STAGE_PREFIX)
+    return name in (LOCK_NAME, SET_NAME) or _STAGE_NAME.fullmatch(name) is not None
 
 
 class FolderLock:
@@ -221,11 +227,11 @@ def recover(folder: str | os.PathLike[str]) -> list[str]:
     out = Path(folder)
     done = []
     try:
-        stages = sorted(p for p in out.iterdir() if p.name.startswith(STAGE_PREFIX))
+        stages = sorted(p for p in out.iterdir() if _STAGE_NAME.fullmatch(p.name))
     except OSError:
         return done
     for stage in stages:
-        if stage.is_symlink() or not stage.is_dir():
+        if stage.is_symlink() or not stage.is_dir() or not _regular(stage / STAGE_MARK):
             continue  # not a folder pamid made: left alone
         if (stage / SET_NAME).is_file():
             with contextlib.suppress(OSError, ValueError):
@@ -254,10 +260,24 @@ def file_digest(path: str | os.PathLike[str]) -> str | None:
         return None
 
 
-def read_set(folder: str | os.PathLike[str]) -> dict | None:
-    """The :data:`SET_NAME` record of the result set in ``folder``, or None (no set)."""
+def _regular(path: Path) -> bool:
+    """Whether ``path`` is a regular file itself (not a link, a folder, a FIFO or a device)."""
+    import stat
+
     try:
-        data = json.loads((Path(folder) / SET_NAME).read_text())
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def read_set(folder: str | os.PathLike[str]) -> dict | None:
+    """The :data:`SET_NAME` record of the result set in ``folder``, or None (no set, or an
+    entry of that name that is not a regular file of at most 16 MiB: never pamid's)."""
+    path = Path(folder) / SET_NAME
+    try:
+        if not _regular(path) or path.stat().st_size > _MAX_RECORD:
+            return None
+        data = json.loads(path.read_text())
     except (OSError, ValueError, RecursionError):
         return None
     return data if isinstance(data, dict) else None
@@ -292,11 +312,13 @@ def owned_files(record: dict | None) -> dict[str, dict]:
 
 def is_own_file(path: Path, entry: dict | None) -> bool:
     """Whether ``path`` is still the file pamid wrote (its set record's ``entry``): a regular
-    file whose SHA-256 is the recorded one. A file changed since, a link or a folder is not."""
-    if entry is None or path.is_symlink() or not path.is_file():
+    file whose SHA-256 is the recorded one. A file changed since, a link, a folder, and a
+    file whose record has no SHA-256 (a folder written by a pamid of before 2026-12-25, or a
+    record not written by pamid) are not."""
+    digest = entry.get("sha256") if entry is not None else None
+    if not isinstance(digest, str) or not _regular(path):
         return False
-    digest = entry.get("sha256")
-    return digest is None or file_digest(path) == digest
+    return file_digest(path) == digest
 
 
 def _apply(out: Path, stage: Path) -> None:
@@ -342,7 +364,7 @@ def set_conflicts(folder: str | os.PathLike[str], names, inputs=()) -> list[str]
     (``inputs``: paths)."""
     out = Path(folder)
     owned = owned_files(read_set(out))
-    inside = _inputs_in(out, inputs)
+    inside = inputs_in(out, inputs)
     bad = []
     for name in names:
         p = out / name
@@ -353,7 +375,7 @@ def set_conflicts(folder: str | os.PathLike[str], names, inputs=()) -> list[str]
     return bad
 
 
-def _inputs_in(out: Path, inputs) -> set[str]:
+def inputs_in(out: Path, inputs) -> set[str]:
     """The names of the ``inputs`` (paths) that are entries of the folder ``out`` itself."""
     names = set()
     try:
@@ -363,8 +385,11 @@ def _inputs_in(out: Path, inputs) -> set[str]:
     for p in inputs:
         with contextlib.suppress(OSError, ValueError, TypeError):
             q = Path(p)
-            if q.parent.resolve() == here:
+            if q.parent.resolve() == here:  # the path as given (a link in the folder)
                 names.add(q.name)
+            r = q.resolve()
+            if r.parent == here:  # the file it is (a link from elsewhere into the folder)
+                names.add(r.name)
     return names
 
 
@@ -401,9 +426,10 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
     stage = out / f"{STAGE_PREFIX}{os.getpid()}"
     try:
         out.mkdir(parents=True, exist_ok=True)
-        if stage.is_dir() and not stage.is_symlink():
-            shutil.rmtree(stage)
+        if stage.is_dir() and not stage.is_symlink() and _regular(stage / STAGE_MARK):
+            shutil.rmtree(stage)  # this process id's own, from a killed run
         stage.mkdir()
+        write_text(stage / STAGE_MARK, f"pid {os.getpid()}\n")
     except OSError as exc:
         raise OutputError(
             f"cannot create the folder for the results: {_oserror_text(exc)}",
@@ -413,14 +439,15 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
     committed = False
     try:
         write(stage)
-        files = sorted(p.name for p in stage.iterdir())
+        files = sorted(p.name for p in stage.iterdir() if p.name != STAGE_MARK)
         previous = read_set(out)
         owned = owned_files(previous)
-        inside = _inputs_in(out, inputs)
+        inside = inputs_in(out, inputs)
         conflicts = set_conflicts(out, files, inputs)
         if conflicts:
             kept = out / f"pamid-results-{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
             write_json(stage / SET_NAME, _record(command, stage, files, {}, []))
+            (stage / STAGE_MARK).unlink()
             os.replace(stage, kept)
             committed = True
             shown = ", ".join(conflicts[:3]) + (f" and {len(conflicts) - 3} more" if len(conflicts) > 3 else "")
@@ -436,7 +463,7 @@ def publish_set(folder: str | os.PathLike[str], write: Callable[[Path], Any], *,
             if n not in files and e.get("command") == command and n not in inside and is_own_file(out / n, e)
         )
         kept_files = {n: e for n, e in owned.items() if n not in files and n not in remove and is_own_file(out / n, e)}
-        digests = [[n, file_digest(out / n)] for n in remove]
+        digests = [[n, owned[n]["sha256"]] for n in remove]
         record = _record(command, stage, files, kept_files, digests, checkpoint=out / "checkpoint")
         with held():
             write_json(stage / SET_NAME, record)  # the commit point: from here on the new set wins
