@@ -75,8 +75,8 @@ def _limit(name: str, default: int) -> int:
 
 
 #: the most data rows a log may have (``PAMID_MAX_LOG_ROWS``): a longer one is refused before
-#: it is parsed (about 0.5 KiB of memory per row goes into an identify run, docs/logs.md)
-MAX_ROWS = 5_000_000
+#: it is parsed (an identify run takes about 6 KiB of memory per row of its logs, docs/logs.md)
+MAX_ROWS = 2_000_000
 #: the most columns a log may have (``PAMID_MAX_LOG_COLUMNS``)
 MAX_COLUMNS = 10_000
 #: the longest header row of a text log, in bytes (``PAMID_MAX_HEADER_BYTES``)
