@@ -39,6 +39,11 @@ if _launched_as_program() and _signal.getsignal(_signal.SIGINT) is _signal.defau
     # the first line of pamid that runs: from here a Ctrl-C prints no traceback
     _signal.signal(_signal.SIGINT, _early_interrupt)
 
+if _launched_as_program():  # before numpy, numba and matplotlib load: their settings and caches
+    from pamid.environment import prepare as _prepare
+
+    _prepare()
+
 __version__ = "0.1.0"
 
 from pamid.errors import PamidError  # noqa: E402

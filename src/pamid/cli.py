@@ -8,6 +8,7 @@ Each command parses its options, calls one library function and prints. Any
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -240,9 +241,14 @@ def _friendly_errors(*, json_output: bool = False, verbose: int = 0):
     """
     import threading
 
+    from pamid.errors import one_line_text
+
     def fail(line: str, code: int) -> typer.Exit:
         if json_output:
-            _emit({"error": line, "exit_code": code})
+            try:
+                _emit({"error": line, "exit_code": code})
+            except OSError:  # stdout cannot be written (a full disk, a closed pipe): the line is on stderr
+                _quiet_streams()
         return typer.Exit(code)
 
     main = threading.current_thread() is threading.main_thread()
@@ -254,11 +260,15 @@ def _friendly_errors(*, json_output: bool = False, verbose: int = 0):
 
             def show(message, category, filename, lineno, file=None, line=None):
                 if issubclass(category, PamidWarning):
-                    err.print(f"[yellow]warning:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
+                    text = escape(one_line_text(str(message)))
+                    err.print(f"[yellow]warning:[/] {text}", highlight=False, soft_wrap=True)
                 else:
                     shown_before(message, category, filename, lineno, file, line)
 
             warnings.showwarning = show
+            from pamid.environment import check as check_environment
+
+            check_environment()  # before numba and matplotlib load (NUMBA_*, MPLBACKEND, ulimit -v, caches)
             yield
     except Interrupted as exc:
         err.print(f"[bold yellow]interrupted:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
@@ -276,17 +286,46 @@ def _friendly_errors(*, json_output: bool = False, verbose: int = 0):
         raise fail(f"interrupted ({signal_name(signum)}); no result files were written", exit_code(signum)) from None
     except typer.Exit:
         raise
+    except BrokenPipeError:  # stdout or stderr is a pipe whose reader has gone (`pamid ... | head`)
+        _quiet_streams()
+        raise typer.Exit(1) from None  # quietly, as rich does for its own writes
+    except MemoryError as exc:  # an allocation the machine (or ulimit -v) refused
+        said = one_line_text(str(exc)) if str(exc) else "an allocation failed"
+        line = (
+            f"out of memory: {said} (lower ga.population, the number of islands or workers, or the logs' "
+            "length; or free memory)"
+        )
+        err.print(f"[bold red]error:[/] {escape(line)}", highlight=False, soft_wrap=True)
+        raise fail(f"error: {line}", 1) from None
     except Exception as exc:  # a bug, not a user mistake: still one line
+        said = one_line_text(f"{type(exc).__name__}: {exc}")
         err.print(
-            f"[bold red]internal error:[/] {escape(f'{type(exc).__name__}: {exc}')} "
-            "(please report this with your config)",
+            f"[bold red]internal error:[/] {escape(said)} (please report this with your config)",
             highlight=False,
             soft_wrap=True,
         )
-        raise fail(f"internal error: {type(exc).__name__}: {exc}", 1) from None
+        raise fail(f"internal error: {said}", 1) from None
     finally:
         if main and previous is not None:
             signal.signal(signal.SIGINT, previous)
+
+
+def _quiet_streams() -> None:
+    """Point stdout and stderr at the null device: a pipe whose reader has gone takes no more
+    writes, and Python's flush at exit finds nothing to complain about."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            fd = stream.fileno()
+        except (AttributeError, OSError, ValueError):  # not a file (a test's capture)
+            continue
+        try:
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, fd)
+            os.close(null)
+        except OSError:  # pragma: no cover - no null device
+            pass
 
 
 def _generation_label(p, total: int, max_time_s: float | None) -> str:
@@ -1082,8 +1121,47 @@ def reproduce(
         out.print(f"report in {escape(str(path / 'report.md'))} ({m['elapsed_s']:.0f} s)", highlight=False)
 
 
+def _usage_line(exc: Exception) -> str:
+    """A usage error of typer (an unknown option, a missing argument, a bad value) as one
+    ``error:`` line that names the command's ``--help``."""
+    from pamid.errors import one_line_text
+
+    message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+    ctx = getattr(exc, "ctx", None)
+    path = getattr(ctx, "command_path", None) or "pamid"
+    return f"error: {one_line_text(message)} (see {one_line_text(path)} --help)"
+
+
 def main() -> None:  # pragma: no cover - console script entry
-    app()
+    """The ``pamid`` command. typer's usage errors are one ``error:`` line and exit code 2
+    (typer would draw a box of several lines), like the commands' own errors."""
+    from pamid.environment import prepare
+
+    prepare()
+    try:
+        code = app(standalone_mode=False)
+    except typer.Abort:  # end of input at a prompt
+        err.print("[bold red]interrupted[/]", highlight=False, soft_wrap=True)
+        code = 130
+    except typer.TyperException as exc:  # typer's click exceptions: usage errors and bad values
+        ctx = getattr(exc, "ctx", None)
+        if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:  # `pamid` alone: its help
+            out.print(ctx.get_help(), highlight=False, markup=False)
+            code = 0
+        else:
+            err.print(escape(_usage_line(exc)), highlight=False, soft_wrap=True)
+            code = getattr(exc, "exit_code", 2)
+    except BrokenPipeError:  # --help or --version into a pipe whose reader has gone
+        _quiet_streams()
+        code = 1
+    except OSError as exc:  # stdout or stderr cannot be written (a full disk): say it where it can be seen
+        import os
+
+        with contextlib.suppress(OSError):
+            os.write(2, f"error: cannot write the output: {exc.strerror or exc}\n".encode(errors="replace"))
+        _quiet_streams()
+        code = 1
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":  # pragma: no cover

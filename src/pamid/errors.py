@@ -13,6 +13,8 @@ import reprlib
 
 __all__ = [
     "shown",
+    "escape_controls",
+    "one_line_text",
     "PamidError",
     "ConfigError",
     "LogError",
@@ -54,6 +56,30 @@ def _cut(text: str) -> str:
     return text if len(text) <= PART_CHARS else text[: PART_CHARS - 3] + "..."
 
 
+def _escaped(char: str) -> str:
+    code = ord(char)
+    return {"\n": "\\n", "\r": "\\r", "\t": "\\t"}.get(char) or (
+        f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}" if code < 0x10000 else f"\\U{code:08x}"
+    )
+
+
+def escape_controls(text: str) -> str:
+    """``text`` with every control character (newlines, carriage returns, escape sequences,
+    the Unicode line and paragraph separators, bidirectional overrides) written as its
+    Python escape (``\\n``, ``\\x1b``, ``\\u2028``), so that a user's value shown in a
+    message can neither start a line of its own nor restyle the terminal."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() or c == " " else _escaped(c) for c in text)
+
+
+def one_line_text(text: str) -> str:
+    """``text`` as one line: runs of spaces, tabs and newlines made one space, other
+    control characters escaped (:func:`escape_controls`), at most :data:`PART_CHARS`
+    characters."""
+    return _cut(escape_controls(" ".join(str(text)[: 2 * PART_CHARS].split())))
+
+
 class PamidError(Exception):
     """Base class of every error pamid raises on purpose.
 
@@ -74,13 +100,14 @@ class PamidError(Exception):
         super().__init__(self.one_line())
 
     def one_line(self) -> str:
-        """The message as one line: ``where: what (hint)``."""
-        text = _cut(" ".join(str(self.what)[: 2 * PART_CHARS].split()))
+        """The message as one line: ``where: what (hint)``. Whitespace in what and hint is one
+        space; control characters anywhere (a newline in a path given as ``where``) are
+        escaped, so a message never prints a second line."""
+        text = one_line_text(self.what)
         if self.where:
-            text = f"{_cut(str(self.where))}: {text}"
+            text = f"{_cut(escape_controls(str(self.where)[: 2 * PART_CHARS]))}: {text}"
         if self.hint:
-            hint = _cut(" ".join(str(self.hint)[: 2 * PART_CHARS].split()))
-            text = f"{text} ({hint})"
+            text = f"{text} ({one_line_text(self.hint)})"
         return text
 
 

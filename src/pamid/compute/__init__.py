@@ -218,6 +218,33 @@ def _reach(address: str, timeout: float) -> None:
             raise ComputeError(f"cannot reach the Dask scheduler: {_said(exc)}", where=where, hint=hint) from None
 
 
+#: open files a local cluster needs: this process's, and each worker's sockets and pipes
+FILES_BASE, FILES_PER_WORKER = 64, 32
+
+
+def _enough_files(workers: int) -> None:
+    """Raise the open-file limit (``ulimit -n``) to what a local cluster of ``workers`` needs,
+    up to the hard limit; a :class:`ComputeError` where the hard limit is below it."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - Windows
+        return
+    need = FILES_BASE + FILES_PER_WORKER * int(workers)
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft == resource.RLIM_INFINITY or soft >= need:
+        return
+    if hard == resource.RLIM_INFINITY or hard >= need:
+        with contextlib.suppress(ValueError, OSError):
+            resource.setrlimit(resource.RLIMIT_NOFILE, (need, hard))
+            return
+    raise ComputeError(
+        f"the open-file limit (ulimit -n) is {soft}, below the {need} that a local Dask cluster of "
+        f"{workers} worker(s) needs (its sockets and pipes)",
+        where="compute.workers",
+        hint=f"raise it (ulimit -n {max(need, 1024)}) or run without --workers",
+    )
+
+
 def _in_thread(fn: Callable[[], Any], timeout: float) -> Any:
     """``fn()`` run in a daemon thread (its own event loop, whatever runs in this one); a
     :class:`TimeoutError` if it has not returned within ``timeout`` seconds."""
@@ -367,6 +394,7 @@ class Cluster:
             logging.getLogger(name).setLevel(logging.CRITICAL)
         try:
             if self.workers is not None:
+                _enough_files(self.workers)
                 self._local = LocalCluster(
                     n_workers=self.workers,
                     threads_per_worker=1,
@@ -381,8 +409,16 @@ class Cluster:
         except ComputeError:
             self.close()
             raise
-        except (OSError, TimeoutError) as exc:
+        except (RuntimeError, OSError, TimeoutError) as exc:
             self.close()
+            if self.workers is not None:
+                raise ComputeError(
+                    f"the local Dask cluster of {self.workers} worker(s) did not start: {_said(exc)}",
+                    where="compute.workers",
+                    hint="check the open-file limit (ulimit -n) and the memory, or run without --workers",
+                ) from None
+            if isinstance(exc, RuntimeError):
+                raise
             raise ComputeError(
                 f"cannot reach the Dask scheduler: {_said(exc)}",
                 where=self._where,

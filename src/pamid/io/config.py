@@ -61,6 +61,8 @@ __all__ = [
     "DEFAULT_STEP_MS",
     "SYNTH_STEP_MS",
     "MAX_POPULATION",
+    "MAX_GENERATIONS",
+    "WORKERS_PER_CPU",
     "MAX_SAMPLES",
     "Int",
     "check_name",
@@ -99,6 +101,33 @@ def check_step_ms(v: float) -> float:
 
 #: the largest GA population (individuals per generation)
 MAX_POPULATION = 10_000_000
+#: the most generations a search may be given (and the largest generation count of any key:
+#: stall, screening, checkpoint, migration and restart periods); a run meant to end on its
+#: time budget (ga.max_time_s) can still be given this many
+MAX_GENERATIONS = 1_000_000_000
+#: the most local Dask worker processes per CPU core (compute.workers, --workers)
+WORKERS_PER_CPU = 4
+
+
+def _max_workers() -> int:
+    import os
+
+    return WORKERS_PER_CPU * (os.cpu_count() or 1)
+
+
+def _not_null_folder(v: Any) -> Any:
+    """Refuse a null output folder in words: ``output_dir: ~`` and ``output_dir:`` are null in
+    YAML, not the home folder."""
+    if v is None:
+        raise ValueError(
+            "output_dir is empty (null): in YAML `~` and a missing value are null, not the home folder; "
+            "give a folder, e.g. output_dir: runs/identify, or quote a path in the home folder: '~/runs'"
+        )
+    return v
+
+
+#: an output folder: a path, never null
+OutputDir = Annotated[Path, BeforeValidator(_not_null_folder)]
 
 #: The ``ga:`` section of an identify config that has none: the default search for a fit
 #: from scratch (docs/config.md, section ``ga``). Islands with restarts keep several basins
@@ -454,6 +483,7 @@ class CMAConfig(Strict):
     restart_after: Int | None = Field(
         None,
         ge=1,
+        le=MAX_GENERATIONS,
         description="also end a run whose best rose by at most restart_tol of itself over this many generations",
     )
     restart_tol: float = Field(
@@ -485,11 +515,16 @@ class IslandsConfig(Strict):
     apart, the best migrating every ``migration_every`` generations, stagnant ones restarted."""
 
     count: Int = Field(4, ge=1, le=1024, description="islands (each of ga.population individuals)")
-    migration_every: Int = Field(10, ge=1, description="generations between migrations (and restarts, stop checks)")
+    migration_every: Int = Field(
+        10, ge=1, le=MAX_GENERATIONS, description="generations between migrations (and restarts, stop checks)"
+    )
     migrants: Int = Field(2, ge=0, description="best individuals each island sends per migration")
     topology: Literal["ring", "random"] = Field("ring", description="to the next island, or to a random other one")
     restart_after: Int | None = Field(
-        60, ge=1, description="restart an island whose best did not improve for this many generations (null: never)"
+        60,
+        ge=1,
+        le=MAX_GENERATIONS,
+        description="restart an island whose best did not improve for this many generations (null: never)",
     )
     archive: Int = Field(3, ge=1, le=100, description="distinct bests kept; the polish starts from each")
     restart_tol: float = Field(
@@ -585,6 +620,20 @@ class ComputeConfig(Strict):
     )
     tls: TLSConfig | None = Field(None, description="certificates of a tls:// scheduler")
 
+    @field_validator("workers")
+    @classmethod
+    def _workers_bound(cls, v: int | None) -> int | None:
+        if v is not None and v > _max_workers():
+            import os
+
+            raise ValueError(
+                f"{v} local workers is more than {WORKERS_PER_CPU} per CPU core ({_max_workers()} on this "
+                f"machine's {os.cpu_count() or 1} cores): each worker is a process with its own memory, and more "
+                "than the cores only slows the run; for more, start workers on other machines and give "
+                "their scheduler"
+            )
+        return v
+
     @field_validator("scheduler")
     @classmethod
     def _address(cls, v: str | None) -> str | None:
@@ -631,13 +680,15 @@ class GAConfig(Strict):
     """Genetic algorithm settings (defaults: the paper's)."""
 
     population: Int = Field(500, ge=2, description=f"individuals per generation (at most {MAX_POPULATION:,})")
-    generations: Int = Field(1000, ge=1, description="maximum generations")
+    generations: Int = Field(
+        1000, ge=1, le=MAX_GENERATIONS, description=f"maximum generations (at most {MAX_GENERATIONS:,})"
+    )
     pc: float = Field(0.6, ge=0, le=1, description="crossover probability")
     pm: float = Field(0.4, ge=0, le=1, description="mutation probability per child")
     elite: Int = Field(1, ge=0, description="elites copied unchanged")
     tournament: Int = Field(2, ge=1, description="tournament size")
     stall_generations: Int | None = Field(
-        None, ge=1, description="stop after this many generations without improvement"
+        None, ge=1, le=MAX_GENERATIONS, description="stop after this many generations without improvement"
     )
     stall_tol: float = Field(0.0, ge=0, description="improvement that resets the stall counter")
     target_fitness: float | None = Field(None, description="stop when the best fitness reaches this")
@@ -654,6 +705,7 @@ class GAConfig(Strict):
     screen_generations: Int = Field(
         0,
         ge=0,
+        le=MAX_GENERATIONS,
         description=(
             "the first K generations are ranked by a float32 simulation (1.6-2.6x the throughput on AVX2), "
             "each generation's best checked in float64, and the population ranked again in float64 at "
@@ -661,7 +713,10 @@ class GAConfig(Strict):
         ),
     )
     checkpoint_every: Int = Field(
-        10, ge=0, description="write a checkpoint every K generations (0: never; Ctrl-C always writes one)"
+        10,
+        ge=0,
+        le=MAX_GENERATIONS,
+        description="write a checkpoint every K generations (0: never; Ctrl-C always writes one)",
     )
     polish: PolishConfig = PolishConfig()
     islands: IslandsConfig | None = Field(None, description="the island model (null: one population, the paper's GA)")
@@ -856,7 +911,7 @@ class IdentifyConfig(ModelSection):
     """A complete ``pamid identify`` experiment (see docs/config.md)."""
 
     seed: Int = Field(0, ge=0, description="seed of the numpy Generator (>= 0): same seed, same result")
-    output_dir: Path = Field(Path("runs/identify"), description="where results go (relative to the config)")
+    output_dir: OutputDir = Field(Path("runs/identify"), description="where results go (relative to the config)")
     model: ModelRef = Field(
         "pam-arm",
         description="the plant: a registered model's name (pam-arm, pam-joint, cascaded-tanks, or one "
@@ -1125,7 +1180,7 @@ class SynthConfig(ModelSection):
     format: LogFormat | None = None
     muscles: MusclesConfig = MusclesConfig()
     logs: list[SynthLogConfig] = Field(min_length=1)
-    output_dir: Path = Path(".")
+    output_dir: OutputDir = Path(".")
     source: Path | None = Field(None, exclude=True)
 
     @property

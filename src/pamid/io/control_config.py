@@ -26,6 +26,7 @@ from pamid.io.config import (
     GAConfig,
     Int,
     ModelRef,
+    OutputDir,
     Strict,
     _base_of,
     _check_model_name,
@@ -223,7 +224,7 @@ class ControlConfig(Strict):
     """A ``pamid control`` / ``pamid tune-controller`` config."""
 
     seed: Int = Field(0, ge=0)
-    output_dir: Path = Path("runs/control")
+    output_dir: OutputDir = Path("runs/control")
     model: ModelRef = Field(
         "pam-arm", description="the plant: a registered model with a closed-loop adapter (pam-arm, pam-joint)"
     )
