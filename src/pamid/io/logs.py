@@ -522,7 +522,7 @@ def _gather(reader, columns: Sequence[str] | None) -> pd.DataFrame:
         parts.append(chunk)
     if not parts:
         raise pd.errors.EmptyDataError("no rows")
-    df = pd.concat(parts, ignore_index=True, copy=False) if len(parts) > 1 else parts[0]
+    df = pd.concat(parts, ignore_index=True) if len(parts) > 1 else parts[0]
     if columns is not None:
         df.attrs["all_columns"] = names
         df.attrs["kept"] = keep
@@ -564,7 +564,7 @@ def _read_parquet(path: Path, columns: Sequence[str] | None = None) -> pd.DataFr
     where = str(path)
     all_columns = None
     try:
-        import pyarrow.parquet as pq
+        import pyarrow.parquet as pq  # type: ignore[import-untyped]
 
         meta = pq.ParquetFile(path).metadata
         schema = [str(n) for n in meta.schema.to_arrow_schema().names]

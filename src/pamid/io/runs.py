@@ -45,6 +45,7 @@ import shutil
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from pamid.errors import CheckpointError, OutputError, PamidError
 from pamid.io.writers import (
@@ -531,7 +532,7 @@ def run_folder(
     """
     ins = tuple(Path(p) for p in inputs)
     label = f"pamid {command}"
-    opts = {"inputs": ins, "replace_own": replace_own, "outputs": tuple(outputs)}
+    opts: dict[str, Any] = {"inputs": ins, "replace_own": replace_own, "outputs": tuple(outputs)}
     if resume is not None:
         if out_dir is not None and Path(out_dir).resolve() != Path(resume).resolve():
             raise PamidError(

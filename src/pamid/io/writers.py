@@ -225,7 +225,7 @@ def recover(folder: str | os.PathLike[str]) -> list[str]:
     import shutil
 
     out = Path(folder)
-    done = []
+    done: list[str] = []
     try:
         stages = sorted(p for p in out.iterdir() if _STAGE_NAME.fullmatch(p.name))
     except OSError:
@@ -377,7 +377,7 @@ def set_conflicts(folder: str | os.PathLike[str], names, inputs=()) -> list[str]
 
 def inputs_in(out: Path, inputs) -> set[str]:
     """The names of the ``inputs`` (paths) that are entries of the folder ``out`` itself."""
-    names = set()
+    names: set[str] = set()
     try:
         here = out.resolve()
     except OSError:

@@ -38,7 +38,7 @@ import inspect
 from collections import namedtuple
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -123,9 +123,9 @@ class Param:
 
 
 #: keyword arguments of :class:`Param` for a parameter that must be > 0 (an inertia, a length)
-POSITIVE = {"minimum": 0.0, "minimum_open": True}
+POSITIVE: dict[str, Any] = {"minimum": 0.0, "minimum_open": True}
 #: keyword arguments of :class:`Param` for a parameter that must be >= 0 (a friction)
-NON_NEGATIVE = {"minimum": 0.0}
+NON_NEGATIVE: dict[str, Any] = {"minimum": 0.0}
 
 
 @dataclass(frozen=True)

@@ -334,7 +334,7 @@ def load_python_model(spec: str, base: Path | None = None) -> ModelDescriptor:
             exited = isinstance(exc, SystemExit)
             raise ModelError(
                 f"the model file does not import: {type(exc).__name__}"
-                + (f" (it calls sys.exit({exc.code!r}) at import)" if exited else f": {exc}"),
+                + (f" (it calls sys.exit({getattr(exc, 'code', None)!r}) at import)" if exited else f": {exc}"),
                 where=f"{path}{line}",
                 hint="a model file is imported, not run: put its script code under if __name__ == '__main__':"
                 if exited
