@@ -580,7 +580,7 @@ def identify(
         from pamid import api
         from pamid.io.config import load_identify_config
         from pamid.io.report import write_identification
-        from pamid.io.runs import config_inputs, run_folder
+        from pamid.io.runs import config_inputs, planned_outputs, run_folder
 
         overrides = {
             "seed": _whole(seed, "--seed"),
@@ -597,6 +597,7 @@ def identify(
             force=force,
             resume=resume,
             inputs=config_inputs(cfg),
+            outputs=planned_outputs("identify", cfg),
             fresh_state=True,
         ) as run:
             target, ckpt = run.path, run.checkpoint
@@ -673,7 +674,7 @@ def simulate(
         from pamid import api
         from pamid.io.config import load_identify_config
         from pamid.io.report import write_simulation
-        from pamid.io.runs import config_inputs, run_folder
+        from pamid.io.runs import config_inputs, planned_outputs, run_folder
 
         cfg = load_identify_config(config)
         default = cfg.output_dir.with_name(cfg.output_dir.name + "-simulate")
@@ -682,7 +683,13 @@ def simulate(
                 raise PamidError("log file not found", where=str(one), hint="check the --log path")
         inputs = config_inputs(cfg, params, *(log or []))
         with run_folder(
-            out_dir, default, command="simulate", force=force, inputs=inputs, replace_own=out_dir is None
+            out_dir,
+            default,
+            command="simulate",
+            force=force,
+            inputs=inputs,
+            outputs=planned_outputs("simulate", cfg, log or []),
+            replace_own=out_dir is None,
         ) as run:
             result = api.simulate(cfg, params, log=log or None, defaults=defaults)
             path = write_simulation(result, run.path, force=True, config=cfg, inputs=run.inputs)
@@ -922,11 +929,18 @@ def control(
         from pamid import api
         from pamid.io.control_config import load_control_config
         from pamid.io.report import write_control
-        from pamid.io.runs import config_inputs, run_folder
+        from pamid.io.runs import config_inputs, planned_outputs, run_folder
 
         cfg = load_control_config(config)
         inputs = config_inputs(cfg, gains if isinstance(gains, Path) else None)
-        with run_folder(out_dir, cfg.output_dir, command="control", force=force, inputs=inputs) as run:
+        with run_folder(
+            out_dir,
+            cfg.output_dir,
+            command="control",
+            force=force,
+            inputs=inputs,
+            outputs=planned_outputs("control", cfg),
+        ) as run:
             with _status(f"simulating {len(cfg.scenarios)} scenario(s)", quiet or json_output):
                 result = api.control(cfg, gains)
             path = write_control(result, run.path, force=True, inputs=run.inputs)
@@ -970,7 +984,7 @@ def tune_controller(
         from pamid import api
         from pamid.io.control_config import load_control_config
         from pamid.io.report import write_control
-        from pamid.io.runs import config_inputs, run_folder
+        from pamid.io.runs import config_inputs, planned_outputs, run_folder
 
         cfg = load_control_config(
             config,
@@ -990,6 +1004,7 @@ def tune_controller(
             force=force,
             resume=resume,
             inputs=config_inputs(cfg),
+            outputs=planned_outputs("tune-controller", cfg),
             fresh_state=True,
         ) as run:
             target, ckpt = run.path, run.checkpoint
