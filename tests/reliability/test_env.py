@@ -263,9 +263,9 @@ def test_the_population_estimate_covers_a_measured_run():
         ("--workers", str(4 * (os.cpu_count() or 1) + 1), ("per CPU core", "256")),
     ],
 )
-def test_huge_counts_are_one_line(cfg, option, value, words):
-    r = invoke("identify", cfg, "--quiet", option, value)
-    line = one_error_line(r.output, r.exit_code)
+def test_huge_counts_are_one_line(cfg, tmp_path, option, value, words):
+    r = _pamid("identify", cfg, "--quiet", "-o", tmp_path / "o", option, value)  # in a subprocess: bounded in time
+    line = _one_line(r, option.removeprefix("--")[:6])
     assert any(w in line for w in words), line
 
 
