@@ -616,7 +616,7 @@ def identify(
         else:
             if not quiet:
                 _print_summary(result, f"identified in {result.elapsed_s:.1f} s ({result.message})")
-            out.print(f"fitness {result.fitness:.6g}; results in {escape(str(path))}", highlight=False)
+            out.print(f"fitness {result.fitness:.6g}; results in {escape(str(path))}", highlight=False, soft_wrap=True)
         if not result.success:
             err.print(f"[yellow]warning:[/] the search did not succeed: {escape(result.message)}", soft_wrap=True)
         sc = result.step_check
@@ -701,7 +701,7 @@ def simulate(
             fit = (
                 "n/a (no measured outputs in the log)" if result.fitness != result.fitness else f"{result.fitness:.6g}"
             )
-            out.print(f"fitness {fit}; results in {escape(str(path))}", highlight=False)
+            out.print(f"fitness {fit}; results in {escape(str(path))}", highlight=False, soft_wrap=True)
         _warn_envelope(result.excursions)
         _warn_steps(result.step_check)
         bad = {n: m["status"] for n, m in result.metrics["logs"].items() if m["status"] != "ok"}
@@ -803,7 +803,7 @@ def assess(
             )
             return
         if quiet:
-            out.print(f"results in {escape(str(path))}", highlight=False)
+            out.print(f"results in {escape(str(path))}", highlight=False, soft_wrap=True)
             return
         t = Table(title=f"assessment ({a.evaluations} candidates, {a.elapsed_s:.1f} s)", show_edge=False)
         for col in ("parameter", "value", "std", "95 % interval", "profile 95 %", "determined"):
@@ -823,7 +823,7 @@ def assess(
         out.print(t)
         for note in a.notes():
             out.print(f"- {escape(note)}", highlight=False)
-        out.print(f"results in {escape(str(path))}", highlight=False)
+        out.print(f"results in {escape(str(path))}", highlight=False, soft_wrap=True)
 
 
 @app.command()
@@ -952,6 +952,7 @@ def control(
             out.print(
                 f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}",
                 highlight=False,
+                soft_wrap=True,
             )
         _warn_envelope(result.excursions)
         _warn_unstable(result)
@@ -1025,6 +1026,7 @@ def tune_controller(
             out.print(
                 f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}",
                 highlight=False,
+                soft_wrap=True,
             )
         _warn_envelope(result.excursions)
         _warn_unstable(result)
@@ -1133,7 +1135,9 @@ def reproduce(
             return
         for claim, _paper, nominal, _w1, realistic, _w2 in [] if quiet else trends(m):
             out.print(f"nominal: {nominal:>13}, realistic: {realistic:>13}  {claim}", highlight=False)
-        out.print(f"report in {escape(str(path / 'report.md'))} ({m['elapsed_s']:.0f} s)", highlight=False)
+        out.print(
+            f"report in {escape(str(path / 'report.md'))} ({m['elapsed_s']:.0f} s)", highlight=False, soft_wrap=True
+        )
 
 
 def _usage_line(exc: Exception) -> str:
