@@ -438,15 +438,16 @@ class Cluster:
         import time
 
         security = _security(self.tls)
+        address = str(self.scheduler)  # set: a client is opened only on a running scheduler
         deadline = time.monotonic() + self.timeout
         box: dict[str, Any] = {}
         abandoned = threading.Event()
 
         def connect() -> None:
             try:
-                _probe(self.scheduler, self.timeout, security)
+                _probe(address, self.timeout, security)
                 left = max(0.5, deadline - time.monotonic())
-                client = client_type(self.scheduler, timeout=left, security=security)
+                client = client_type(address, timeout=left, security=security)
                 if abandoned.is_set():  # too late: the caller has given up on it
                     with contextlib.suppress(Exception):
                         client.close()
@@ -460,7 +461,7 @@ class Cluster:
         thread.join(self.timeout + 2.0)
         if thread.is_alive():
             abandoned.set()
-            raise _no_answer(self.scheduler, self.timeout)
+            raise _no_answer(address, self.timeout)
         if "error" in box:
             raise box["error"]
         return box["client"]
