@@ -397,7 +397,7 @@ def test_a_planted_staging_folder_cannot_move_or_remove_what_is_not_pamids(tmp_p
     (stage / "mine.txt").write_text("overwritten?")
     (stage / "evil").write_text("moved out?")
     record = {
-        "files": ["mine.txt", "../evil", "/tmp/evil", "a.txt"],
+        "files": ["mine.txt", "../evil", str(tmp_path / "abs-evil"), "a.txt"],
         "remove": [["../outside.txt", writers.file_digest(tmp_path / "outside.txt")], ["mine.txt", "0" * 64]],
         "owned": {},
     }
@@ -409,7 +409,7 @@ def test_a_planted_staging_folder_cannot_move_or_remove_what_is_not_pamids(tmp_p
         pass
     assert (out / "mine.txt").read_text() == "the user's"
     assert (tmp_path / "outside.txt").read_text() == before
-    assert not (tmp_path / "evil").exists() and not Path("/tmp/evil").exists()
+    assert not (tmp_path / "evil").exists() and not (tmp_path / "abs-evil").exists()
     assert (out / "a.txt").read_text() == "new"  # pamid's own file: the roll-forward's to replace
     assert not stage.exists()
 
