@@ -28,6 +28,7 @@ from pamid.io import writers
 from pamid.io.writers import LOCK_NAME, SET_NAME, STAGE_PREFIX, lock_folder, publish_set, read_set, write_text
 
 from .hostile import invoke, one_error_line, small_config, write
+from .test_run_folder import _HOLDER, SRC
 
 
 def _config(tmp_path: Path, root: Path, out: Path | None = None, **extra) -> Path:
@@ -550,25 +551,14 @@ def test_a_failed_run_removes_the_parent_folders_it_created(tmp_path, root):
     assert not (tmp_path / "newA").exists()
 
 
-_HOLD = """
-import sys, time
-sys.path.insert(0, {src!r})
-from pamid.io.writers import lock_folder
-lock = lock_folder({folder!r}, "pamid identify")
-print("locked", flush=True)
-time.sleep(60)
-"""
-
-
 def test_a_folder_in_use_is_named_as_in_use_not_as_interrupted(tmp_path, root):
     """While another run holds the folder (its checkpoint already there), a second run is told
     that another process writes there, not that the folder holds an interrupted run."""
     out = tmp_path / "busy"
     (out / "checkpoint").mkdir(parents=True)
     (out / "checkpoint" / "checkpoint.json").write_text('{"generation": 0}')
-    src = str(Path(__file__).resolve().parents[2] / "src")
     holder = subprocess.Popen(
-        [sys.executable, "-c", _HOLD.format(src=src, folder=str(out))], stdout=subprocess.PIPE, text=True
+        [sys.executable, "-c", _HOLDER.format(src=SRC, folder=str(out))], stdout=subprocess.PIPE, text=True
     )
     try:
         assert holder.stdout.readline().strip() == "locked"

@@ -58,6 +58,7 @@ from pamid.io.writers import (
     lock_folder,
     owned_files,
     read_set,
+    refuse_if_held,
 )
 
 __all__ = [
@@ -319,7 +320,7 @@ def _check(
     exists = target.is_dir()
     if exists:
         if not locked:
-            _not_held(target)
+            refuse_if_held(target)
         for name in (SET_NAME, LOCK_NAME):
             p = target / name
             if (p.exists() or p.is_symlink()) and (p.is_symlink() or not p.is_file()):
@@ -409,38 +410,6 @@ def _check(
             )
     _check_space(target, inputs)
     return force
-
-
-def _not_held(target: Path) -> None:
-    """Refuse, before anything else is said of it, a folder whose lock another process holds
-    (tried without creating the lock file, and released at once)."""
-    lock = target / LOCK_NAME
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX
-        return
-    try:
-        fd = os.open(lock, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
-    except OSError:
-        return  # no lock file (or not one to open): nobody holds it
-    try:
-        import stat
-
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            return
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            holder = ""
-            with contextlib.suppress(OSError, ValueError):
-                holder = os.read(fd, 200).decode("utf-8", "replace").strip()
-            raise OutputError(
-                f"another pamid process is writing to this folder{f' ({holder})' if holder else ''}",
-                where=str(target),
-                hint="wait for it to finish, or give another --out",
-            ) from None
-    finally:
-        os.close(fd)
 
 
 def _pending(target: Path) -> bool:

@@ -49,6 +49,7 @@ __all__ = [
     "is_own_file",
     "set_conflicts",
     "is_own_name",
+    "refuse_if_held",
     "file_digest",
     "LOCK_NAME",
     "SET_NAME",
@@ -169,15 +170,9 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            holder = ""
-            with contextlib.suppress(OSError, ValueError):
-                holder = os.read(fd, 200).decode("utf-8", "replace").strip()
+            error = _held(fd, where)
             os.close(fd)
-            raise OutputError(
-                f"another pamid process is writing to this folder{f' ({holder})' if holder else ''}",
-                where=where,
-                hint="wait for it to finish, or give another --out",
-            ) from None
+            raise error from None
         try:
             same = os.fstat(fd).st_ino == os.stat(lock, follow_symlinks=False).st_ino
         except OSError:
@@ -192,6 +187,47 @@ def lock_folder(path: str | os.PathLike[str], command: str = "pamid") -> FolderL
         os.pwrite(fd, f"pid {os.getpid()}, {command}\n".encode(), 0)
     recover(out)
     return FolderLock(out, fd, created)
+
+
+def _held(fd: int, where: str) -> OutputError:
+    """The error of a folder whose lock (open as ``fd``) another process holds, naming it."""
+    holder = ""
+    with contextlib.suppress(OSError, ValueError):
+        holder = os.pread(fd, 200, 0).decode("utf-8", "replace").strip()
+    return OutputError(
+        f"another pamid process is writing to this folder{f' ({holder})' if holder else ''}",
+        where=where,
+        hint="wait for it to finish, or give another --out",
+    )
+
+
+def refuse_if_held(folder: str | os.PathLike[str]) -> None:
+    """Raise the error of :func:`lock_folder` where another process holds ``folder``'s lock;
+    nothing is created (the lock file is opened only if it exists, and let go at once).
+
+    Raises
+    ------
+    OutputError
+        Another process holds the folder.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return
+    lock = Path(folder) / LOCK_NAME
+    try:
+        fd = os.open(lock, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError:
+        return  # no lock file (or not one to open): nobody holds it
+    try:
+        if not _regular(lock):
+            return
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise _held(fd, str(folder)) from None
+    finally:
+        os.close(fd)
 
 
 def _open_lock(lock: Path, where: str) -> tuple[int, bool]:
