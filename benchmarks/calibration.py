@@ -71,8 +71,8 @@ def _noisy_logs(clean: list[Path], folder: Path, rng: np.random.Generator) -> di
 def run(seeds: int = 20, duration_s: float = 10.0, profiles: bool = True, variants=VARIANTS, log=print) -> dict:
     """Fit and assess ``seeds`` synthetic data sets (see the module docstring); the counts."""
     from pamid.api import build_problem, synth
+    from pamid.config import load_identify_config
     from pamid.identification.uncertainty import assess, refine
-    from pamid.io.config import load_identify_config
 
     cfg = load_identify_config(ROOT / "configs" / "quickstart.yaml", {"simulator": {"step_ms": 1.0}})
     rows: dict[str, list] = {v: [] for v in variants}

@@ -29,7 +29,7 @@ PARAMS = ROOT / "configs" / "laas-elbow.params.yaml"
 
 def run(profiles: bool = True) -> dict:
     from pamid import api
-    from pamid.io.config import load_identify_config
+    from pamid.config import load_identify_config
 
     cfg = load_identify_config(ELBOW_CFG)
     fitted = {e.log.name for e in cfg.experiments}

@@ -270,7 +270,7 @@ def main() -> None:
             continue
         problem = build_problem(cfg, overrides=PROBLEM_OVERRIDES.get(pname))
         ga = {**GA_OPERATORS.get(pname, {}), **(yaml.safe_load(Path(cfg).read_text()).get("ga") or {})}
-        from pamid.io.config import GAConfig
+        from pamid.config import GAConfig
 
         gcfg = GAConfig(**{k: v for k, v in ga.items() if k in ("pc", "pm", "elite", "tournament")})
         problem.evaluate(np.full((1, problem.dim), 0.5))  # compile outside the timings

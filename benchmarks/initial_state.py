@@ -32,8 +32,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 def main() -> None:
     import calibration as C
     from pamid.api import build_problem, synth
+    from pamid.config import load_identify_config
     from pamid.identification import uncertainty as U
-    from pamid.io.config import load_identify_config
     from pamid.sim.layout import cpu_model
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -188,7 +188,7 @@ def paper_budget(generations, exact=False, **overrides):
     with the GA only (no polish, no checkpoints); ``overrides`` per config section;
     ``exact`` turns the config's early stop off."""
     from pamid import api
-    from pamid.io.config import load_identify_config
+    from pamid.config import load_identify_config
 
     ov = {"ga": {"generations": generations, "checkpoint_every": 0, "polish": {"enabled": False}}, **overrides}
     cfg = load_identify_config(PAPER, ov)
@@ -201,9 +201,9 @@ def paper_budget(generations, exact=False, **overrides):
 
 def closed_loop(n, rng):
     from pamid.api import _tuning_problem
+    from pamid.config.control import load_control_config
     from pamid.control.gains import to_internal
     from pamid.control.loop import run_loop
-    from pamid.io.control_config import load_control_config
 
     prob = _tuning_problem(load_control_config(TUNE))
     gains = np.column_stack([[17.6953, 384.302, 776.93]] * n) * (1 + 0.05 * rng.standard_normal((3, n)))
@@ -224,9 +224,9 @@ def closed_vs_open_same_plant(n, rng):
     commands a well-tuned controller gave held per sample, the same sample time and RK4
     step), both in candidate-steps per second."""
     from pamid.api import _tuning_problem
+    from pamid.config.control import load_control_config
     from pamid.control.gains import to_internal
     from pamid.control.loop import run_loop
-    from pamid.io.control_config import load_control_config
     from pamid.sim.replay import replay
 
     prob = _tuning_problem(load_control_config(TUNE))
@@ -383,7 +383,7 @@ def main() -> None:
     g_id = ga_generation(problem, n, np.random.default_rng(1))
     res["ga_generation_identify_s"] = g_id
     from pamid.api import _tuning_problem
-    from pamid.io.control_config import load_control_config
+    from pamid.config.control import load_control_config
 
     tprob = _tuning_problem(load_control_config(TUNE))
     tprob.evaluate(np.full((2, 3), 0.5))

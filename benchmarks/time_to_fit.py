@@ -58,7 +58,7 @@ def run_once(changes: dict, seed: int, target: float) -> dict:
     """One fit of configs/fast.yaml with ``changes`` to its ``ga:`` section; returns the seconds
     to the target (None if not reached), the final fitness and the run's seconds."""
     import pamid
-    from pamid.io.config import load_identify_config
+    from pamid.config import load_identify_config
 
     cfg = _with_ga(load_identify_config(FAST), changes).model_copy(update={"seed": seed})
 

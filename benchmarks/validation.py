@@ -61,7 +61,7 @@ def linear_model_rmse(time: np.ndarray, dp_bar: np.ndarray, theta: np.ndarray) -
 
 def elbow(plots: Path | None, params: Path | None = None) -> list[dict]:
     from pamid import api
-    from pamid.io.config import load_identify_config
+    from pamid.config import load_identify_config
 
     cfg = load_identify_config(ELBOW_CFG)
     params = params or ROOT / "configs" / "laas-elbow.params.yaml"
@@ -128,7 +128,7 @@ def _plot_elbow(path, t, meas, sim, lin, name, e_pamid, e_lin):
 
 def tanks(plots: Path | None) -> dict:
     from pamid import api
-    from pamid.io.config import load_identify_config
+    from pamid.config import load_identify_config
 
     cfg = load_identify_config(TANKS_CFG)
     params = ROOT / "configs" / "cascaded-tanks.params.yaml"

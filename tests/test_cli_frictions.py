@@ -56,7 +56,7 @@ def test_progress_outside_a_terminal_is_whole_lines_and_simulate_quiet(tiny_conf
 
 
 def test_fit_plots_label_gauge_pressures_as_gauge(root):
-    from pamid.io.config import load_identify_config
+    from pamid.config import load_identify_config
     from pamid.io.report import plotted_pressures
 
     cfg = load_identify_config(root / "configs" / "quickstart.yaml")

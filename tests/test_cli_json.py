@@ -44,7 +44,7 @@ def test_identify_json_is_the_run_folders_numbers_and_vv_logs_on_stderr(tiny_con
     assert all((out / f).is_file() for f in doc["files"])
     err = res.stderr
     for line in (
-        f"INFO pamid.io.config: config {tiny_config.resolve()}: identify, model pam-arm, 2 experiment(s)",
+        f"INFO pamid.config: config {tiny_config.resolve()}: identify, model pam-arm, 2 experiment(s)",
         "INFO pamid.io.logs: log short (",
         "301 samples",
         "INFO pamid.api: simulator: numba backend",

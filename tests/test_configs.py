@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from pamid.io.config import load_identify_config, load_synth_config
-from pamid.io.control_config import load_control_config
+from pamid.config import load_identify_config, load_synth_config
+from pamid.config.control import load_control_config
 from tests.conftest import ROOT
 
 CONFIGS = sorted(p for p in (ROOT / "configs").glob("*.yaml") if not p.name.endswith(".params.yaml"))

@@ -45,8 +45,8 @@ def test_packaged_logs_are_the_repository_logs(root):
 
 
 def test_write_every_example_loads(tmp_path):
-    from pamid.io.config import load_identify_config
-    from pamid.io.control_config import load_control_config
+    from pamid.config import load_identify_config
+    from pamid.config.control import load_control_config
 
     for name in examples.names():
         folder = tmp_path / name

@@ -44,8 +44,7 @@ if _launched_as_program():  # before numpy, numba and matplotlib load: their set
 
     _prepare()
 
-__version__ = "0.1.0"
-
+from pamid._version import __version__  # noqa: E402
 from pamid.errors import PamidError  # noqa: E402
 
 __all__ = ["identify", "simulate", "synth", "load_config", "PamidError", "__version__"]
@@ -67,7 +66,7 @@ def __getattr__(name):  # lazy: importing pamid stays cheap (no numba compile, n
 
         return getattr(api, name)
     if name == "load_config":
-        from pamid.io.config import load_config
+        from pamid.config import load_config
 
         return load_config
     raise AttributeError(f"module 'pamid' has no attribute {name!r}")

@@ -147,7 +147,7 @@ def _whole(value: str | None, option: str) -> int | None:
 
 def _version(value: bool) -> None:
     if value:
-        from pamid import __version__
+        from pamid._version import __version__
 
         out.print(f"pamid {__version__}", highlight=False)
         raise typer.Exit()
@@ -532,7 +532,7 @@ def _with_compute(cfg, scheduler: str | None, workers: str | None):
         return cfg
     from pydantic import ValidationError
 
-    from pamid.io.config import ComputeConfig
+    from pamid.config import ComputeConfig
 
     if scheduler is not None and workers is not None:
         raise PamidError(
@@ -578,7 +578,7 @@ def identify(
     with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
-        from pamid.io.config import load_identify_config
+        from pamid.config import load_identify_config
         from pamid.io.report import write_identification
         from pamid.io.runs import config_inputs, planned_outputs, run_folder
 
@@ -672,7 +672,7 @@ def simulate(
     with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
-        from pamid.io.config import load_identify_config
+        from pamid.config import load_identify_config
         from pamid.io.report import write_simulation
         from pamid.io.runs import config_inputs, planned_outputs, run_folder
 
@@ -770,7 +770,7 @@ def assess(
     with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
-        from pamid.io.config import load_identify_config
+        from pamid.config import load_identify_config
         from pamid.io.report import write_assessment
         from pamid.io.runs import config_inputs, run_folder
 
@@ -844,7 +844,7 @@ def synth(
     with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
-        from pamid.io.config import load_synth_config
+        from pamid.config import load_synth_config
 
         cfg = load_synth_config(config, {"seed": _whole(seed, "--seed")})
         folder = Path(out_dir) if out_dir is not None else cfg.output_dir
@@ -927,7 +927,7 @@ def control(
     with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
-        from pamid.io.control_config import load_control_config
+        from pamid.config.control import load_control_config
         from pamid.io.report import write_control
         from pamid.io.runs import config_inputs, planned_outputs, run_folder
 
@@ -983,7 +983,7 @@ def tune_controller(
     with _friendly_errors(json_output=json_output, verbose=verbose):
         _read_first(config)
         from pamid import api
-        from pamid.io.control_config import load_control_config
+        from pamid.config.control import load_control_config
         from pamid.io.report import write_control
         from pamid.io.runs import config_inputs, planned_outputs, run_folder
 

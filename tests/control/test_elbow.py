@@ -23,10 +23,11 @@ from typer.testing import CliRunner
 
 from pamid import api
 from pamid.cli import app
+from pamid.config.control import load_control_config
 from pamid.control import laws
 from pamid.control.loop import run_loop
+from pamid.control.plants import elbow as JP
 from pamid.control.problem import build_scenarios
-from pamid.io.control_config import load_control_config
 from pamid.models import elbow as E
 from pamid.models.elbow import ELBOW_PARAMS, ElbowDahlModel, elbow_dahl_rhs
 from pamid.sim.replay import replay
@@ -73,7 +74,7 @@ def _held_inputs(inp):
     """The absolute pressure commands (T, 2) of the schedule, as the adapter makes them."""
     k = np.arange(inp.ref.shape[0])
     u = np.where(k < N_FIRST, U_FIRST, U_AFTER)
-    p0, patm = inp.params[E.JP0], inp.c_plant[E.PATM]
+    p0, patm = inp.params[JP.JP0], inp.c_plant[E.PATM]
     return np.column_stack([patm + p0 + u * E.DP_PER_BAR, patm + p0 - u * E.DP_PER_BAR])
 
 
@@ -207,7 +208,7 @@ def test_joint_smc_by_hand(ch, params):
     assert u2 == pytest.approx(d2 + lead * (r2 - r1) / ts, rel=1e-12)
     # the smooth Coulomb friction when the controller's model has no Dahl state
     smooth = ch.copy()
-    smooth[E.CTRL_DAHL] = 0.0
+    smooth[laws.EL_DAHL] = 0.0
     f = (p["Fc"] + 2 * p["Fp"] * p0 + p["Fs"] * math.exp(-((0.25 / p["ws"]) ** 2))) * math.tanh(0.25 / wc)
     assert laws.joint_friction(0.25, 0.0, smooth) == pytest.approx(f, rel=1e-12)
 
@@ -239,7 +240,7 @@ def test_pid_on_the_joint_by_hand(ch):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["elbow-pid", "elbow-smc"])
 def test_tuned_gains_beat_the_defaults(tmp_path, root, name):
-    from pamid.models.elbow import joint_closed_loop
+    from pamid.control.plants.elbow import joint_closed_loop
 
     cfg = yaml.safe_load((root / "configs" / f"{name}.yaml").read_text())
     spec = joint_closed_loop().controllers[cfg["controller"]["type"]]

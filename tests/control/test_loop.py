@@ -56,9 +56,9 @@ def circle_cfg(tmp_path, root):
 
 
 def test_vectorised_loop_equals_per_candidate_runs(circle_cfg):
+    from pamid.config.control import load_control_config
     from pamid.control.gains import spec_for, to_internal
     from pamid.control.problem import build_scenarios
-    from pamid.io.control_config import load_control_config
 
     scen = build_scenarios(load_control_config(circle_cfg))[0]
     rng = np.random.default_rng(4)

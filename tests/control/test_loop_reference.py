@@ -18,7 +18,7 @@ loops' tiny theta2 difference to flip it, and that the command saturates at both
 the regulator's range (the plant's clip).
 
 The reference is scipy's DOP853 (rtol 1e-10) on a plain re-statement of the two-axis
-model (docs/model.md sections 2-5 and pamid.models.raxis) whose constants come from the public
+model (docs/model.md sections 2-5 and pamid.control.plants.arm) whose constants come from the public
 dataclasses and parameter table, not from the packed rows, so a packing or kernel error
 cannot cancel out; a first test checks it against pamid's own column right-hand side.
 Starting from p_a = 350, p_b = 250 kPa, both valve ports pass from choked to subsonic
@@ -60,10 +60,11 @@ import pytest
 from numba.extending import register_jitable
 from scipy.integrate import solve_ivp
 
-from pamid.control.loop import LoopInputs, run_loop
+from pamid.control.loop import run_loop
+from pamid.control.plants.arm import TwoAxisInputs
+from pamid.control.plants.two_axis import RAxis, TwoAxisPlant, two_axis_rhs
 from pamid.control.references import step
 from pamid.models.arm import ARM_PARAMS, ArmModel
-from pamid.models.raxis import RAxis, TwoAxisPlant, two_axis_rhs
 
 TS = 0.01  # s
 N_SAMPLES = 201  # 2 s
@@ -206,7 +207,7 @@ def pid2(error, s, ts, hi):
 
 
 def scenario(substeps):
-    """The plant, its constants, LoopInputs and the theta1 schedule's gains."""
+    """The plant, its constants, TwoAxisInputs and the theta1 schedule's gains."""
     theta = ARM_PARAMS.to_si(ARM_PARAMS.defaults)[None, :]
     plant = TwoAxisPlant()
     c_plant, ok = plant.pack(theta, active=True)
@@ -217,7 +218,7 @@ def scenario(substeps):
     p2_0 = plant.raxis.pressure_for(TH2_FROM, plant.arm.p_atm)  # at rest on its holding pressure
     x0 = np.array([0.0, 0.0, P_A0, P_B0, TH2_FROM, 0.0, p2_0])
     g2 = np.array([*G2_PID, (p2_0 - plant.arm.p_atm) / 1e5])
-    inp = LoopInputs(
+    inp = TwoAxisInputs(
         ref1=np.zeros((N_SAMPLES, 4)),
         ref2=np.ascontiguousarray(ref2),
         x0=x0,

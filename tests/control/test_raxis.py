@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from pamid.control import laws
-from pamid.control.loop import LoopInputs, run_loop
+from pamid.control.loop import run_loop
+from pamid.control.plants.arm import TwoAxisInputs
+from pamid.control.plants.two_axis import RAxis, TwoAxisPlant
 from pamid.control.references import step
 from pamid.models.arm import ARM_PARAMS, ArmModel
-from pamid.models.raxis import RAxis, TwoAxisPlant
 
 
 def theta2_step(start_deg, end_deg, duration=8.0, ts=0.01):
@@ -23,7 +24,7 @@ def theta2_step(start_deg, end_deg, duration=8.0, ts=0.01):
     ref1 = np.zeros((t.size, 4))
     ref2 = step(t, [1.0], [math.radians(end_deg)], initial=math.radians(start_deg)).T.copy()
     x0 = np.array([0.0, 0.0, 300e3, 300e3, math.radians(start_deg), 0.0, RAxis().pressure_for(math.radians(start_deg))])
-    inp = LoopInputs(
+    inp = TwoAxisInputs(
         ref1=ref1,
         ref2=ref2,
         x0=x0,

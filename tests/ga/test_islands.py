@@ -241,7 +241,7 @@ def test_an_identify_config_without_ga_runs_the_default_search(tmp_path, root):
     import yaml
 
     from pamid import api
-    from pamid.io.config import DEFAULT_SEARCH
+    from pamid.config.search import DEFAULT_SEARCH
 
     cfg = yaml.safe_load((root / "configs" / "quickstart.yaml").read_text())
     del cfg["ga"]

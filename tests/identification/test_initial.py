@@ -17,10 +17,10 @@ from typer.testing import CliRunner
 
 from pamid import api
 from pamid.cli import app
+from pamid.config import load_identify_config
 from pamid.errors import ConfigError
 from pamid.ga.checkpoint import fingerprint
 from pamid.identification.initial import NOISE_MULTIPLE, initial_estimates, noise_std
-from pamid.io.config import load_identify_config
 
 runner = CliRunner()
 TRUE_P0_KPA = 300.0  # absolute, both muscles (configs/synth-sample.yaml)
@@ -173,6 +173,6 @@ def test_validation_log_names_must_be_unique(shifted):
     cfg = yaml.safe_load(shifted.read_text())
     cfg["validation"] = [cfg["experiments"][0], cfg["experiments"][0]]
     with pytest.raises(ValueError, match="validation log names must be unique"):
-        from pamid.io.config import IdentifyConfig
+        from pamid.config import IdentifyConfig
 
         IdentifyConfig.model_validate({**cfg, "source": shifted})

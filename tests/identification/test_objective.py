@@ -7,8 +7,8 @@ import pytest
 import yaml
 
 from pamid import api
+from pamid.config.control import load_control_config
 from pamid.errors import ConfigError
-from pamid.io.control_config import load_control_config
 
 
 def _with(path, **ga):

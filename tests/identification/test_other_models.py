@@ -11,8 +11,8 @@ from typer.testing import CliRunner
 
 from pamid import api
 from pamid.cli import app
+from pamid.config import load_identify_config
 from pamid.errors import ConfigError, PamidError
-from pamid.io.config import load_identify_config
 from pamid.models.tanks import TANKS_PARAMS, TanksModel
 from pamid.sim.replay import replay
 

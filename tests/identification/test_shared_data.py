@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from pamid import api
 from pamid.cli import app
-from pamid.io.config import load_identify_config
+from pamid.config import load_identify_config
 
 from ..conftest import ROOT, SHARED_DATA
 

@@ -227,8 +227,8 @@ def test_a_tolerance_typo_is_refused_before_any_search(ringing):
 
 
 def test_the_step_check_settings_do_not_block_a_resume(ringing):
+    from pamid.config import load_identify_config
     from pamid.ga.checkpoint import fingerprint
-    from pamid.io.config import load_identify_config
 
     path, _, _ = ringing
     a = load_identify_config(path)

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import pytest
 
+from pamid.config import load_identify_config, load_synth_config
+from pamid.config.search import DEFAULT_SEARCH
 from pamid.errors import ConfigError
-from pamid.io.config import DEFAULT_SEARCH, load_identify_config, load_synth_config
 
 GOOD = """
 experiments:
@@ -42,7 +43,7 @@ def test_overrides_apply_on_top_of_the_default_search(tmp_path):
     cfg = load_identify_config(write(tmp_path, GOOD), {"ga": {"population": 12}})
     assert cfg.ga.population == 12 and cfg.ga.islands is not None
     assert cfg.ga.generations == DEFAULT_SEARCH["generations"]
-    from pamid.io.config import IdentifyConfig
+    from pamid.config import IdentifyConfig
 
     built = IdentifyConfig.model_validate({"experiments": [{"log": "a.csv", "configuration": "short"}]})
     assert built.ga == load_identify_config(write(tmp_path, GOOD)).ga  # in Python as from a file
@@ -175,7 +176,7 @@ def test_unquoted_off_and_on_are_read_as_words(tmp_path):
 
 
 def test_the_step_defaults_to_the_models(tmp_path):
-    from pamid.io.config import DEFAULT_STEP_MS
+    from pamid.config import DEFAULT_STEP_MS
     from pamid.models import registry
     from pamid.models.arm import ARM_STEP_MS
 
@@ -211,7 +212,7 @@ def test_polish_sigma0_is_checked_and_fingerprints_as_before_when_absent(tmp_pat
 
 def test_overrides_of_the_default_search_drop_the_keys_they_make_meaningless(tmp_path):
     from pamid.api import _as_config
-    from pamid.io.config import IdentifyConfig
+    from pamid.config import IdentifyConfig
 
     built = IdentifyConfig.model_validate({"experiments": [{"log": "a.csv", "configuration": "short"}]})
     loaded = load_identify_config(write(tmp_path, GOOD), {"ga": {"population": 12}})
@@ -232,8 +233,8 @@ def test_overrides_of_the_default_search_drop_the_keys_they_make_meaningless(tmp
 
 
 def test_ga_windows_are_checked_and_fingerprint_as_before_when_absent(tmp_path):
+    from pamid.config.control import load_control_config
     from pamid.ga.checkpoint import fingerprint_settings
-    from pamid.io.control_config import load_control_config
 
     cfg = load_identify_config(write(tmp_path, GOOD + "ga: {windows: {length_s: 2}}\n"))
     assert (cfg.ga.windows.length_s, cfg.ga.windows.slope_s) == (2.0, 0.05)

@@ -15,9 +15,9 @@ import pytest
 import yaml
 from hypothesis import given, settings, strategies as st
 
+from pamid.config import load_identify_config, load_synth_config
+from pamid.config.control import load_control_config
 from pamid.errors import ConfigError, LogError
-from pamid.io.config import load_identify_config, load_synth_config
-from pamid.io.control_config import load_control_config
 from pamid.io.logs import load_log
 
 from .hostile import HOSTILE, invoke, one_error_line, small_config, write

@@ -11,10 +11,10 @@ import yaml
 from hypothesis import given, strategies as st
 
 from pamid import api
+from pamid.config import load_identify_config, load_synth_config
+from pamid.config.control import load_control_config
 from pamid.errors import CheckpointError, ConfigError
 from pamid.ga import load_checkpoint
-from pamid.io.config import load_identify_config, load_synth_config
-from pamid.io.control_config import load_control_config
 
 from .hostile import HOSTILE, invoke, one_error_line, small_config, write
 

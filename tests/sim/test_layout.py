@@ -111,7 +111,7 @@ def test_a_seven_state_model_replays_as_the_numpy_backend():
     backend's numbers to rounding. (Its lane loops had stayed scalar, 6x slower, while the
     work arrays' row length was known only at run time; benchmarks/run.py measures the
     speed.)"""
-    from pamid.models.raxis import TwoAxisPlant
+    from pamid.control.plants.two_axis import TwoAxisPlant
 
     model = TwoAxisPlant()
     n, t_len = 256, 300

@@ -51,12 +51,11 @@ from pamid.models.arm import (
 )
 from pamid.models.elbow import (
     BV as EL_BV,
-    CTRL_DAHL as EL_DAHL,
-    CTRL_P0 as EL_P0,
     FC as EL_FC,
     FP as EL_FP,
     FS as EL_FS,
     MGL as EL_MGL,
+    N_CONSTS as EL_N,
     OFF as EL_OFF,
     WC as EL_WC,
     WS as EL_WS,
@@ -65,6 +64,10 @@ from pamid.models.elbow import (
     differential_for_torque,
 )
 from pamid.models.ops import col, inlined, put, where
+
+#: rows of the joint controller's constants after the packed model's: the mean pressure p0 (Pa
+#: gauge) and 1 for Dahl's friction (``constants.friction: dahl``), 0 for the smooth Coulomb friction
+EL_P0, EL_DAHL = EL_N, EL_N + 1
 
 __all__ = ["jerk_model", "hosmc", "smc2", "tsmc", "pid", "sat", "command_limits", "joint_smc", "joint_friction"]
 

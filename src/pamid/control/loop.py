@@ -46,25 +46,10 @@ from pamid.sim.rk4 import make_rk4
 #: (tune-quick 3.67 vs 3.37 s)
 LANES = host_layout().lanes
 
-# LoopInputs and METRICS come from the module __getattr__ below
-__all__ = ["PlantInputs", "LoopInputs", "LoopResult", "run_loop", "kernel_for", "make_plant_block", "METRICS"]  # noqa: F822
+__all__ = ["PlantInputs", "LoopResult", "run_loop", "kernel_for", "make_plant_block"]
 
 _KERNELS: dict = {}
 _PLANT_BLOCKS: dict = {}
-
-
-def __getattr__(name):
-    """``LoopInputs`` and ``METRICS``: the two-axis arm's scenario inputs and metric rows
-    (:mod:`pamid.models.raxis`), kept under their former names."""
-    if name == "LoopInputs":
-        from pamid.models.raxis import TwoAxisInputs
-
-        return TwoAxisInputs
-    if name == "METRICS":
-        from pamid.models.raxis import arm_closed_loop
-
-        return arm_closed_loop().metrics
-    raise AttributeError(name)
 
 
 @dataclass
@@ -455,7 +440,7 @@ def run_loop(law, gains: np.ndarray, inp, record: bool = False) -> LoopResult:
         One column per candidate, in the law's gain order and internal units.
     inp : PlantInputs
         The scenario (or an object with a ``plant_inputs()`` method, such as the two-axis
-        arm's :class:`~pamid.models.raxis.TwoAxisInputs`).
+        arm's :class:`~pamid.control.plants.arm.TwoAxisInputs`).
     record : bool
         Keep traces (T x R x N).
     """

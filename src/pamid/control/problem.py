@@ -72,7 +72,7 @@ def reference_jet(rc, t) -> np.ndarray:
 
 
 def build_scenarios(cfg) -> list[Scenario]:
-    """Prepare every scenario of a :class:`~pamid.io.control_config.ControlConfig` (the
+    """Prepare every scenario of a :class:`~pamid.config.control.ControlConfig` (the
     plant's adapter does it)."""
     return list(cfg.adapter.scenarios(cfg))
 

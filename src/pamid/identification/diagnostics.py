@@ -261,7 +261,7 @@ def read_envelope(path, known: Collection[str] | None = None) -> dict | None:
         is not ``[lo, hi]`` of two finite numbers with ``lo <= hi``, or a unit that is not a
         string pamid knows (or ``SI``).
     """
-    from pamid.io.config import read_yaml
+    from pamid.io.yamlfile import read_yaml
 
     env = read_yaml(path).get("envelope")
     if env is None:

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from pamid.errors import ConfigError
-from pamid.identification.problem import Experiment
+from pamid.identification.data import Experiment
 from pamid.io import units as U
 from pamid.io.logs import load_log
 from pamid.models.base import Model

@@ -20,7 +20,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from pamid.errors import ConfigError
-from pamid.identification.problem import Experiment, FitnessSpec, InitialEstimate
+from pamid.identification.data import Experiment, FitnessSpec, InitialEstimate
 
 __all__ = ["noise_level", "NOISE_MULTIPLE", "noise_std", "initial_estimates", "initial_name"]
 

@@ -19,99 +19,20 @@ from __future__ import annotations
 import copy
 import dataclasses
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass
 
 import numpy as np
 
 from pamid.errors import ConfigError
 from pamid.ga.box import BoxProblem
+from pamid.identification.data import Experiment, FitnessSpec, InitialEstimate
+from pamid.identification.experiments import window_experiments
+from pamid.identification.initial import noise_level
 from pamid.identification.metrics import fit_percent, rmse
 from pamid.models.base import Model, as_population
 from pamid.sim.replay import STATUS_INVALID, STATUS_OK, STATUS_STOPPED, Backend, Precision, replay, substeps_for
 
 __all__ = ["Experiment", "FitnessSpec", "IdentificationProblem", "Evaluation", "InitialEstimate"]
-
-
-@dataclass(frozen=True)
-class Experiment:
-    """One log prepared for the simulator (SI units).
-
-    Attributes
-    ----------
-    name : str
-        Log name used in reports.
-    time : ndarray, shape (T,)
-        Sample instants (s), uniform.
-    dt : float
-        Sample time (s).
-    inputs : ndarray, shape (T, U)
-        Model inputs at each sample, in the model's input order (SI / normalised).
-    measured : ndarray, shape (T, Y)
-        Measured outputs in the model's output order (SI); columns not measured hold 0.
-    used : ndarray of bool, shape (Y,)
-        Which outputs are measured and enter the fitness.
-    dy0 : mapping
-        Derivatives (SI per s) of outputs at the first sample, for the initial state.
-    """
-
-    name: str
-    time: np.ndarray
-    dt: float
-    inputs: np.ndarray
-    measured: np.ndarray
-    used: np.ndarray
-    dy0: Mapping[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class FitnessSpec:
-    """How errors turn into a fitness.
-
-    Attributes
-    ----------
-    signals : tuple of str
-        Report name of each model output (e.g. ``("theta1", "p_left", "p_right")``).
-    units : tuple of str
-        Report unit of each output (e.g. ``("deg", "kPa", "kPa")``).
-    scales : ndarray, shape (Y,)
-        Factor from SI to the report unit (``180/pi`` for deg, ``1e-3`` for kPa).
-    weights : ndarray, shape (Y,)
-        Weight of each signal's RMSE in the sum.
-    variant : {"rmse", "nrmse", "noise"}
-        Plain RMSE in report units (the paper), RMSE / std(measured), or RMSE / the noise
-        level estimated from the logs (:func:`~pamid.identification.initial.noise_level`,
-        pooled over the logs as a root mean square weighted by their samples).
-    """
-
-    signals: tuple[str, ...]
-    units: tuple[str, ...]
-    scales: np.ndarray
-    weights: np.ndarray
-    variant: Literal["rmse", "nrmse", "noise"] = "rmse"
-
-
-@dataclass(frozen=True)
-class InitialEstimate:
-    """One log's first-sample value of one output, fitted as a nuisance parameter.
-
-    Attributes
-    ----------
-    log : int
-        Index of the experiment.
-    output : int
-        Index of the model output whose value at the first sample is estimated.
-    name : str
-        Its parameter name, ``"<log>:<signal>(0)"`` (e.g. ``"short:p_left(0)"``).
-    lower, upper : float
-        Its search range (report units of the fitness, e.g. kPa), around the measured first sample.
-    """
-
-    log: int
-    output: int
-    name: str
-    lower: float
-    upper: float
 
 
 @dataclass
@@ -256,8 +177,6 @@ class IdentificationProblem(BoxProblem):
         (its noise level or standard deviation, estimated from the whole logs, so that the
         windows and the whole logs weigh the signals alike). Not for a problem that estimates
         first samples (``initial``: they belong to whole logs)."""
-        from pamid.identification.experiments import window_experiments
-
         if self.initial:
             raise ConfigError(
                 "the logs cannot be cut into windows while their first samples are estimated",
@@ -533,8 +452,6 @@ class IdentificationProblem(BoxProblem):
 def _pooled_noise(parts: Sequence[np.ndarray]) -> float:
     """The noise level of one signal over several logs (report units): the root mean square of
     each log's :func:`~pamid.identification.initial.noise_level`, weighted by its samples."""
-    from pamid.identification.initial import noise_level
-
     n = np.array([p.size for p in parts], dtype=float)
     s = np.array([noise_level(p) for p in parts])
     return float(np.sqrt(np.sum(n * s * s) / np.sum(n))) if np.sum(n) > 0 else 0.0

@@ -11,7 +11,7 @@ identified one, or the one given to ``simulate``):
 2. the error of the ``n``-step trace is estimated as ``16/15 max_t |y_n(t) - y_2n(t)|``
    per output (RK4's error falls as ``h^4``: Richardson's estimate);
 3. while an output's estimate exceeds its tolerance, double ``n`` (at most
-   :data:`MAX_HALVINGS` times, and never below :data:`~pamid.io.config.MIN_STEP_MS`).
+   :data:`MAX_HALVINGS` times, and never below :data:`~pamid.config.MIN_STEP_MS`).
 
 A replay that fails (unstable, non-finite) at ``n`` steps counts as an infinite error.
 Tolerances are in SI: the model's :attr:`~pamid.models.base.Model.step_tolerance` (the arm:

@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -128,6 +129,8 @@ class Assessment:
     upper: np.ndarray | None = None
     units: tuple[str, ...] = ()
     search_s: float | None = None
+    #: the profile's 95 % threshold (chi-square, 1 degree of freedom)
+    threshold: ClassVar[float] = CHI2_95
     irregular: dict = field(default_factory=dict)
 
     def status(self, i: int) -> str:

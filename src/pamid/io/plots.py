@@ -144,8 +144,7 @@ def plot_correlation(matrix, names: Sequence[str], path: str | os.PathLike[str],
 def plot_profiles(assessment, path: str | os.PathLike[str]) -> Path:
     """The profile of each free parameter (rise above the minimum, chi-square units) with the
     95 % threshold and the value."""
-    from pamid.identification.uncertainty import CHI2_95
-
+    CHI2_95 = assessment.threshold
     names = list(assessment.profiles)
     cols = min(3, max(1, len(names)))
     rows = (len(names) + cols - 1) // cols

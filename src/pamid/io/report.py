@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from pamid import __version__
+from pamid._version import __version__
 from pamid.io.plots import plot_convergence, plot_traces
 from pamid.io.writers import prepare_output_dir, publish_set, write_json, write_parquet, write_text, write_yaml
 

@@ -584,13 +584,6 @@ def _arm_experiment(cfg, exp, log, model):
     return inputs, measured, np.ones(3, dtype=bool)
 
 
-def _arm_synth(cfg, model, theta_si, rng, dt, substeps):
-    """The arm's synthetic logs (:func:`pamid.synthesis.arm.arm_logs`)."""
-    from pamid.synthesis.arm import arm_logs
-
-    return arm_logs(cfg, model, theta_si, rng, dt, substeps)
-
-
 #: the arm's identification RK4 step (ms) when a config gives none: plants inside Table 4's
 #: ranges with fast pressure dynamics (a large Cf, small muscles) are unstable at 5 ms
 #: (docs/model.md section 11)
@@ -598,7 +591,7 @@ ARM_STEP_MS = 2.5
 
 
 def _descriptor():
-    from pamid.models.registry import ModelDescriptor
+    from pamid.models.descriptor import ModelDescriptor
 
     return ModelDescriptor(
         name="pam-arm",
@@ -619,19 +612,10 @@ def _descriptor():
         signals=_arm_signals,
         log_signals=_arm_log_signals,
         experiment=_arm_experiment,
-        synth=_arm_synth,
         default_step_ms=ARM_STEP_MS,
         config_keys=("muscles",),
         experiment_keys=("configuration",),
-        closed_loop=_arm_closed_loop,
     )
-
-
-def _arm_closed_loop():
-    """The arm in closed loop: the two-axis plant of :mod:`pamid.models.raxis` (its adapter)."""
-    from pamid.models.raxis import arm_closed_loop
-
-    return arm_closed_loop()
 
 
 DESCRIPTOR = _descriptor()

@@ -164,6 +164,20 @@ class ParamSpec:
         """Parameter names in order."""
         return tuple(p.name for p in self.params)
 
+    def check_names(self, values: Mapping[str, Any], model: str) -> Mapping[str, Any]:
+        """``values`` if every key is a parameter name; ValueError naming the closest known one
+        and all of ``model``'s otherwise (for a config validator)."""
+        import difflib
+
+        for name in values:
+            if name not in self.names:
+                close = difflib.get_close_matches(name, self.names, n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise ValueError(
+                    f"parameters: unknown parameter {name!r}; {hint}known ({model}): {', '.join(self.names)}"
+                )
+        return values
+
     def index(self, name: str) -> int:
         """Position of parameter ``name``; raises :class:`ModelError` naming the known ones."""
         for i, p in enumerate(self.params):
@@ -336,13 +350,14 @@ class Model:
         raise NotImplementedError
 
     def kernel_key(self) -> str:
-        """A hash of the source of the kernels, so compiled caches follow code edits."""
+        """A hash of the source of the kernels (the model's modules and the kernel helpers of
+        :mod:`pamid.models.ops` and :mod:`pamid.models.vmath`), so compiled caches follow code
+        edits; the simulator adds its own integrator's source."""
         from pamid.models import ops, vmath
-        from pamid.sim import rk4
 
         h = hashlib.sha256()
         fns = (type(self).derivative, type(self).output, type(self).check, type(self).prepare)
-        modules = {inspect.getmodule(fn) for fn in fns} | {ops, vmath, rk4}
+        modules = {inspect.getmodule(fn) for fn in fns} | {ops, vmath}
         for mod in sorted((m for m in modules if m is not None), key=lambda m: m.__name__):
             try:
                 h.update(inspect.getsource(mod).encode())

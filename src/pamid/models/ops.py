@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic, overload, typeof_impl
 
-__all__ = ["inlined", "Inlined", "where", "clip", "maximum", "minimum", "col", "put", "wide_vectors"]
+__all__ = ["inlined", "Inlined", "where", "clip", "maximum", "minimum", "col", "put"]
 
 
 class Inlined:
@@ -198,7 +198,3 @@ def _put_numba(a, k, w, value):
             a[k, w] = value
 
     return impl
-
-
-# the kernels' vector-width hint lives with the layout it reads (kept importable from here)
-from pamid.sim.layout import wide_vectors  # noqa: E402

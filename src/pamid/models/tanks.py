@@ -310,7 +310,7 @@ class TanksConstants(BaseModel):
 
 
 def _descriptor():
-    from pamid.models.registry import ModelDescriptor
+    from pamid.models.descriptor import ModelDescriptor
 
     return ModelDescriptor(
         name="cascaded-tanks",

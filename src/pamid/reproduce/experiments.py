@@ -9,7 +9,7 @@ plants:
 - **nominal**: the model of docs/model.md with the Lagrangian two-axis coupling, exact sensors;
 - **realistic**: the same with the imperfections the paper's section 3.1.2 names (friction
   of the arm and of the braid, valve dynamics, the 8 ms controller response time;
-  :mod:`pamid.models.arm_hardware`) and the sensors of its Table 1 (8000-count encoder,
+  :mod:`pamid.control.plants.arm_hardware`) and the sensors of its Table 1 (8000-count encoder,
   velocity by difference, pressure noise), controlled with the gains tuned on the nominal
   model.
 
@@ -134,7 +134,7 @@ def _control_cfg(
     step_ms: float = 1.0,
     parameters: dict | None = None,
 ):
-    from pamid.io.control_config import ControlConfig
+    from pamid.config.control import ControlConfig
 
     data: dict[str, Any] = {
         "seed": seed,

@@ -13,7 +13,7 @@ import os
 import platform
 from pathlib import Path
 
-from pamid import __version__
+from pamid._version import __version__
 from pamid.io.writers import prepare_output_dir, write_json, write_text
 from pamid.reproduce.experiments import PLANTS, paper_rows
 

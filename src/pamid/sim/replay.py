@@ -437,9 +437,19 @@ def make_kernel(model: Model, key_suffix: str = "", precision: Precision = "floa
         model.n_states,
         model.n_inputs,
         model.n_outputs,
-        model.kernel_key() + host_layout().key + key_suffix,
+        model.kernel_key() + _integrator_key() + host_layout().key + key_suffix,
         dtype,
     )
+
+
+def _integrator_key() -> str:
+    """A hash of the integrator's source (:mod:`pamid.sim.rk4`), part of a kernel's cache key."""
+    import hashlib
+    import inspect
+
+    from pamid.sim import rk4
+
+    return hashlib.sha256(inspect.getsource(rk4).encode()).hexdigest()[:8]
 
 
 def kernel_for(model: Model, precision: Precision = "float64"):

@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 
+from pamid.control.plants.arm_hardware import Hardware, HardwarePlant, hardware_rhs
+from pamid.control.plants.two_axis import TwoAxisPlant, two_axis_rhs
 from pamid.models.arm import ARM_PARAMS, muscle_turns
-from pamid.models.arm_hardware import Hardware, HardwarePlant, hardware_rhs
-from pamid.models.raxis import TwoAxisPlant, two_axis_rhs
 
 THETA = ARM_PARAMS.to_si(ARM_PARAMS.defaults)
 

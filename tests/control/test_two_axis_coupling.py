@@ -14,8 +14,8 @@ from dataclasses import replace
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from pamid.control.plants.two_axis import TwoAxisPlant, raxis_derivatives, two_axis_rhs
 from pamid.models.arm import ARM_PARAMS, ArmModel, arm_derivatives
-from pamid.models.raxis import TwoAxisPlant, raxis_derivatives, two_axis_rhs
 
 THETA = ARM_PARAMS.to_si(ARM_PARAMS.defaults)
 ARM = replace(ArmModel(), payload=0.91)

@@ -3,7 +3,7 @@ friction of the arm and of the muscles' braid, the valve's dynamics and the cont
 response time. The sensors' imperfections (encoder resolution, pressure noise, velocity by
 difference of the encoder angle) are the closed loop's ``sensors`` (docs/controllers.md).
 
-On top of :class:`~pamid.models.raxis.TwoAxisPlant` (its Lagrangian coupling included):
+On top of :class:`~pamid.control.plants.arm.TwoAxisPlant` (its Lagrangian coupling included):
 
 - **controller response time** d: the command computed at sample k reaches the valve d
   after the sample instant; until then the previous command acts (a dead time inside the
@@ -23,30 +23,28 @@ tau_load, u_prev)``. SI inside.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pamid.models.arm import BSQ, KN, L0, PATM, R, arm_dynamics, arm_inertia, muscle_force
-from pamid.models.base import column_forms, extend_layout, kernel
-from pamid.models.ops import col, inlined, where
-from pamid.models.raxis import (
+from pamid.control.plants.two_axis import (
     ACTIVE,
     J2,
     TWO_AXIS_CONSTANTS,
     TwoAxisPlant,
-    arm_closed_loop,
     arm_inertia_slope,
-    arm_loop_actuate,
     raxis_derivatives,
     two_axis_check,
 )
+from pamid.models.arm import BSQ, KN, L0, PATM, R, arm_dynamics, arm_inertia, muscle_force
+from pamid.models.base import column_forms, extend_layout, kernel
+from pamid.models.ops import col, inlined, where
 
 if TYPE_CHECKING:
-    from pamid.control.adapter import ClosedLoopAdapter
+    pass
 
-__all__ = ["Hardware", "HardwarePlant", "hardware_closed_loop", "hardware_rhs"]
+__all__ = ["Hardware", "HardwarePlant", "hardware_rhs"]
 
 #: rows of the hardware plant's constants: the two-axis plant's, then the imperfections'
 HARDWARE_CONSTANTS = extend_layout(TWO_AXIS_CONSTANTS, "HardwareRows", ("TAU_V", "DELAY", "T_ARM", "MU_B", "W_S"))
@@ -147,31 +145,3 @@ class HardwarePlant(TwoAxisPlant):
 
 #: column form of the derivative (numpy; tests)
 hardware_rhs = column_forms(HardwarePlant)[0]
-
-
-@kernel
-def hardware_loop_actuate(u, y, x, c, w, kk, sig, prm, mem, scr, uu, ts):
-    """The arm's inputs (:func:`~pamid.models.raxis.arm_loop_actuate`), the previous command
-    (memory row 5) for the response time, and the clock reset to the sample instant."""
-    arm_loop_actuate(u, y, x, c, w, kk, sig, prm, mem, scr, uu, ts)
-    uu[3, w] = mem[5, w]
-    mem[5, w] = u
-    x[8, w] = 0.0
-
-
-_ADAPTER: list[ClosedLoopAdapter] = []  # the adapter, built on first use
-
-
-def hardware_closed_loop():
-    """The arm's closed-loop adapter on :class:`HardwarePlant` (one more memory row: the
-    previous command)."""
-    if not _ADAPTER:
-        _ADAPTER.append(
-            replace(
-                arm_closed_loop(),
-                name="the two-axis arm with its hardware imperfections",
-                actuate=hardware_loop_actuate,
-                n_memory=6,
-            )
-        )
-    return _ADAPTER[0]

@@ -2,7 +2,7 @@
 
 Units are in the key names or stated per key: angles of references in ``unit`` (rad or
 deg), times in s or ms, pressures in kPa, lengths in mm. Unknown keys are errors, like the
-identify config (:mod:`pamid.io.config`, whose loader and messages this reuses).
+identify config (:mod:`pamid.config`, whose loader and messages this reuses).
 
 The plant is a registered model (``model:``, default ``pam-arm``) that has a closed-loop
 adapter (:class:`~pamid.control.adapter.ClosedLoopAdapter`, named by its descriptor): its
@@ -20,33 +20,16 @@ from typing import Any, Literal
 
 from pydantic import Field, PrivateAttr, ValidationError, field_validator, model_validator
 
+from pamid.config import ComputeConfig, GAConfig, Int, Strict, check_name, check_samples, descriptor_of, read_yaml
+from pamid.config.common import OutputDir, check_step_ms
+from pamid.config.loading import _merge, _resolve, _validate, check_kind
+from pamid.config.messages import _validation_message
+from pamid.config.model import ModelRef, _base_of, _check_model_name, _check_param_names, _constants_for, _model_ref
+from pamid.control.plants import adapter_for
 from pamid.errors import PamidError
-from pamid.io.config import (
-    ComputeConfig,
-    GAConfig,
-    Int,
-    ModelRef,
-    OutputDir,
-    Strict,
-    _base_of,
-    _check_model_name,
-    _check_param_names,
-    _constants_for,
-    _merge,
-    _model_ref,
-    _resolve,
-    _validate,
-    _validation_message,
-    check_kind,
-    check_name,
-    check_samples,
-    check_step_ms,
-    descriptor_of,
-    read_yaml,
-)
 from pamid.models import registry
 
-__all__ = ["ControlConfig", "load_control_config", "ScenarioConfig", "ReferenceConfig", "PlantConfig"]
+__all__ = ["ControlConfig", "load_control_config", "ScenarioConfig", "ReferenceConfig"]
 
 _log = logging.getLogger(__name__)
 
@@ -104,48 +87,6 @@ class Theta2PIDConfig(Strict):
     kd: float = 0.04
     tf_s: float = Field(0.01, ge=0)
     error_unit: Literal["rad", "deg"] = "deg"
-
-
-class RAxisConfig(Strict):
-    """The assumed theta2 axis (docs/controllers.md)."""
-
-    tau_s: float = Field(0.1, gt=0, description="pressure regulator lag (s)")
-    p_max_bar: float = Field(10.0, gt=0, description="regulator range, gauge (bar)")
-    lever_mm: float = Field(7.6, gt=0)
-    stiffness_Nm_per_rad: float = Field(0.2, ge=0)
-    preload_Nm: float = Field(0.05)
-    inertia_kgm2: float = Field(0.02, gt=0)
-    damping_Nms_per_rad: float = Field(2.5, ge=0)
-
-
-class HardwareConfig(Strict):
-    """The arm's hardware imperfections (:mod:`pamid.models.arm_hardware`; the defaults' sources
-    are in docs/controllers.md). Off by default: the nominal plant."""
-
-    enabled: bool = Field(False, description="simulate the imperfections below")
-    valve_tau_ms: float = Field(1.6, gt=0, description="valve spool lag (ms): a 100 Hz corner")
-    response_time_ms: float = Field(8.0, ge=0, description="controller response time (ms), the paper's 8 ms")
-    arm_friction_Nm: float = Field(0.002, ge=0, description="Coulomb torque of the theta1 bearings (N m)")
-    braid_friction: float = Field(0.03, ge=0, lt=1, description="braid friction, fraction of each muscle's force")
-    friction_velocity_deg_s: float = Field(0.5, gt=0, description="smoothing velocity of the Coulomb friction")
-
-
-class PlantConfig(Strict):
-    """The simulated arm (``model: pam-arm``): parameters (paper units), mismatch against the
-    controller's model, the assumed theta2 axis, the hardware imperfections."""
-
-    parameters: dict[str, float] | Path = Field(
-        default_factory=dict,
-        description="a parameter file (params.yaml of pamid identify, relative to the config's "
-        "folder) or {name: value} in paper units; default: Table 4",
-    )
-    mismatch_percent: dict[str, float] = Field(default_factory=dict, description="plant = nominal * (1 + pct/100)")
-    raxis: RAxisConfig = RAxisConfig()
-    hardware: HardwareConfig = HardwareConfig()
-
-    _p = field_validator("parameters", "mismatch_percent")(
-        classmethod(lambda cls, v: _check_param_names(v) if isinstance(v, dict) else v)
-    )
 
 
 class ReferenceConfig(Strict):
@@ -314,7 +255,7 @@ class ControlConfig(Strict):
         self.controller.check_for(adapter.controllers, adapter.default_controller, desc)
         owners: dict[str, list[str]] = {}  # plant-only keys and the plants they belong to
         for d in registry.builtin().values():
-            if d.closed_loop is not None:
+            if adapter_for(d) is not None:
                 for k in _adapter_of(d).config_keys:
                     owners.setdefault(k, []).append(d.name)
         for key in sorted(set(owners) - set(adapter.config_keys)):
@@ -344,14 +285,15 @@ class ControlConfig(Strict):
 
 def _adapter_of(desc):
     """The closed-loop adapter of a model descriptor; ValueError when it has none."""
-    if desc.closed_loop is None:
-        controllable = [d.name for d in registry.builtin().values() if d.closed_loop is not None]
+    make = adapter_for(desc)
+    if make is None:
+        controllable = [d.name for d in registry.builtin().values() if adapter_for(d) is not None]
         raise ValueError(
             f"model: {desc.name} cannot be controlled: it has no closed-loop adapter (models with one: "
             f"{', '.join(controllable)}; see docs/controllers.md)"
         )
     try:
-        return desc.closed_loop()
+        return make()
     except PamidError as exc:
         raise ValueError(f"model: the closed-loop adapter of {desc.name} does not load: {exc.what}") from None
 
