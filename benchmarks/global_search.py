@@ -47,7 +47,7 @@ sys.path.insert(0, str(ROOT / "src"))
 from pamid.api import build_problem  # noqa: E402
 from pamid.ga import GAOptions  # noqa: E402
 from pamid.ga.islands import IslandOptions  # noqa: E402
-from pamid.ga.runner import run_search  # noqa: E402
+from pamid.ga.search import Objective, Optimizer, Polish, Search  # noqa: E402
 
 #: config, target fitness, and whether it needs ../shared/data
 PROBLEMS = {
@@ -146,18 +146,16 @@ def run_one(name: str, problem, budget: int, seed: int, population: int, ga) -> 
         def stop(p):
             return p.phase == "ga" and obj.n >= ga_budget
 
-        run_search(
-            evaluate,
-            problem.dim,
-            opts,
-            seed,
-            fixed=obj.fixed,
-            islands=isl,
-            progress=stop,
-            polish_method="CMA-ES" if hybrid else None,
-            polish_maxiter=max(1, (budget - ga_budget) // (starts * lam)),
-            polish_loss=lambda f: 1 / f if f > 0 else math.inf,
-        )
+        polish = None
+        if hybrid:
+            polish = Polish(
+                "CMA-ES",
+                maxiter=max(1, (budget - ga_budget) // (starts * lam)),
+                loss=lambda f: 1 / f if f > 0 else math.inf,
+            )
+        Search(
+            Optimizer.of("ga", opts, isl), Objective(evaluate, problem.dim, obj.fixed), polish=polish, progress=stop
+        ).run(seed)
     elif name == "de":
         from scipy.optimize import differential_evolution
 

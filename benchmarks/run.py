@@ -200,10 +200,10 @@ def paper_budget(generations, exact=False, **overrides):
 
 
 def closed_loop(n, rng):
-    from pamid.api import _tuning_problem
     from pamid.config.control import load_control_config
     from pamid.control.gains import to_internal
     from pamid.control.loop import run_loop
+    from pamid.pipeline.control import _tuning_problem
 
     prob = _tuning_problem(load_control_config(TUNE))
     gains = np.column_stack([[17.6953, 384.302, 776.93]] * n) * (1 + 0.05 * rng.standard_normal((3, n)))
@@ -223,10 +223,10 @@ def closed_vs_open_same_plant(n, rng):
     replay of the same plant (the scenario's plant model and constants in every lane, the
     commands a well-tuned controller gave held per sample, the same sample time and RK4
     step), both in candidate-steps per second."""
-    from pamid.api import _tuning_problem
     from pamid.config.control import load_control_config
     from pamid.control.gains import to_internal
     from pamid.control.loop import run_loop
+    from pamid.pipeline.control import _tuning_problem
     from pamid.sim.replay import replay
 
     prob = _tuning_problem(load_control_config(TUNE))
@@ -382,8 +382,8 @@ def main() -> None:
     # 4. GA generations and the paper's budget
     g_id = ga_generation(problem, n, np.random.default_rng(1))
     res["ga_generation_identify_s"] = g_id
-    from pamid.api import _tuning_problem
     from pamid.config.control import load_control_config
+    from pamid.pipeline.control import _tuning_problem
 
     tprob = _tuning_problem(load_control_config(TUNE))
     tprob.evaluate(np.full((2, 3), 0.5))

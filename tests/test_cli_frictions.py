@@ -86,7 +86,7 @@ def test_fit_plots_label_gauge_pressures_as_gauge(root):
 
 def test_progress_of_a_time_budget_counts_the_time():
     from pamid.cli import _done_fraction, _generation_label
-    from pamid.ga.runner import Progress
+    from pamid.ga.search import Progress
 
     def at(gen, elapsed):
         return Progress(gen, 100000, 1.0, {}, gen * 10, elapsed, None)

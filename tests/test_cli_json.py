@@ -47,10 +47,10 @@ def test_identify_json_is_the_run_folders_numbers_and_vv_logs_on_stderr(tiny_con
         f"INFO pamid.config: config {tiny_config.resolve()}: identify, model pam-arm, 2 experiment(s)",
         "INFO pamid.io.logs: log short (",
         "301 samples",
-        "INFO pamid.api: simulator: numba backend",
-        "INFO pamid.ga.runner: GA: 9 genes, population 8, 3 generations, seed 3",
+        "INFO pamid.pipeline: simulator: numba backend",
+        "INFO pamid.ga.search: GA: 9 genes, population 8, 3 generations, seed 3",
         "INFO pamid.ga.checkpoint: checkpoint at generation 0 written: ",
-        "DEBUG pamid.ga.runner: generation 3: best ",
+        "DEBUG pamid.ga.search: generation 3: best ",
         "INFO pamid.io.writers: results written: ",
     ):
         assert line in err, (line, err)

@@ -96,7 +96,8 @@ def test_cli_example(tmp_path, monkeypatch):
 
 
 def test_version_is_single_sourced(root):
-    """The version is one attribute, pamid.__version__; pyproject.toml reads it from there."""
+    """The version is one attribute, pamid._version.__version__ (pamid.__version__ is it);
+    pyproject.toml reads it from there."""
     import re
 
     import pamid
@@ -106,6 +107,9 @@ def test_version_is_single_sourced(root):
     if not pyproject.is_file():
         pytest.skip("not a checkout")
     text = pyproject.read_text()
-    assert 'dynamic = ["version"]' in text and 'version = { attr = "pamid.__version__" }' in text
+    assert 'dynamic = ["version"]' in text and 'version = { attr = "pamid._version.__version__" }' in text
+    from pamid import _version
+
+    assert pamid.__version__ is _version.__version__
     project = text.split("[project]", 1)[1].split("\n[", 1)[0]
     assert not re.search(r"^version\s*=", project, flags=re.M)  # no second version in [project]

@@ -101,8 +101,8 @@ def test_synth_identify_recovers_truth(bench):
 def test_config_naming_a_model_file_loads_from_any_working_directory(tmp_path, monkeypatch):
     """The model file is found against the config's folder, also when the config is loaded
     from elsewhere, validated again (an assignment) or merged with overrides."""
-    from pamid.api import _as_config
     from pamid.config import load_identify_config
+    from pamid.pipeline.problem import _as_config
 
     monkeypatch.chdir(tmp_path)
     cfg = load_identify_config(EXAMPLE / "identify.yaml")

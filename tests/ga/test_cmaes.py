@@ -15,7 +15,7 @@ from pamid import api
 from pamid.errors import CheckpointError, ConfigError, OptimizerError
 from pamid.ga import GAOptions
 from pamid.ga.cmaes import CMAOptions, CMASearch
-from pamid.ga.runner import run_cma_with_checkpoints, run_search
+from pamid.ga.search import Checkpointer, Objective, Optimizer, Search
 
 CENTRE = np.array([0.3, 0.7, 0.45, 0.2, 0.6])
 
@@ -154,9 +154,7 @@ def test_bad_options_are_refused():
     with pytest.raises(OptimizerError, match="islands"):
         from pamid.ga.islands import IslandOptions
 
-        run_search(
-            sphere, 3, GAOptions(population=4, generations=2), 1, fixed={}, islands=IslandOptions(), method="cma-es"
-        )
+        Optimizer.of("cma-es", GAOptions(population=4, generations=2), islands=IslandOptions())
 
 
 @pytest.mark.parametrize(
@@ -177,15 +175,20 @@ def test_a_resumed_run_is_bit_identical(tmp_path, after_restart, cma):
     assert first_restart > 0
     stop_at = first_restart + 3 if after_restart else 3
     ck = tmp_path / "ck"
-    first = CMASearch(sphere, 3, opt, cma, seed=5)
-    part = run_cma_with_checkpoints(first, lambda s: s.generation >= stop_at, 1, "fp", ck, None)
-    assert part.generations == stop_at and first.last.restart == int(after_restart)
-    again = run_cma_with_checkpoints(CMASearch(sphere, 3, opt, cma, seed=5), lambda s: False, 1, "fp", ck, ck)
+    first = _cma(opt, cma, Checkpointer(ck, 1, "fp"), progress=lambda p: p.generation >= stop_at)
+    part = first.run(5).ga
+    assert part.generations == stop_at and first.engine.last.restart == int(after_restart)
+    again = _cma(opt, cma, Checkpointer(ck, 1, "fp", resume=ck)).run(5).ga
     assert np.array_equal(again.x, whole.x) and again.fitness == whole.fitness
     assert _same_history(again.history, whole.history) and again.evaluations == whole.evaluations
     # another run's checkpoint is refused
     with pytest.raises(CheckpointError, match="different run"):
-        run_cma_with_checkpoints(CMASearch(sphere, 3, opt, cma, seed=5), lambda s: False, 1, "other", None, ck)
+        _cma(opt, cma, Checkpointer(None, 1, "other", resume=ck)).run(5)
+
+
+def _cma(opt, cma, checkpointer, progress=None):
+    """A CMA-ES :class:`~pamid.ga.search.Search` of the sphere in 3 genes."""
+    return Search(Optimizer("cma-es", opt, cma=cma), Objective(sphere, 3), checkpointer=checkpointer, progress=progress)
 
 
 def _rewrite_npz(ck, change):
@@ -210,10 +213,10 @@ def test_a_damaged_checkpoint_is_refused(tmp_path):
     ck = tmp_path / "ck"
 
     def resume():
-        run_cma_with_checkpoints(CMASearch(sphere, 3, opt, CMAOptions(), seed=5), lambda s: False, 5, "fp", None, ck)
+        _cma(opt, CMAOptions(), Checkpointer(None, 5, "fp", resume=ck)).run(5)
 
     def write():
-        run_cma_with_checkpoints(CMASearch(sphere, 3, opt, CMAOptions(), seed=5), lambda s: False, 5, "fp", ck, None)
+        _cma(opt, CMAOptions(), Checkpointer(ck, 5, "fp")).run(5)
 
     write()
     meta = json.loads((ck / "checkpoint.json").read_text())

@@ -215,11 +215,11 @@ def test_polish_sigma0_validation(kwargs, message):
 
 @pytest.mark.parametrize("islands", [False, True])
 def test_the_search_and_its_polish_may_maximise_different_functions(islands):
-    """``run_search(polish_evaluate=...)``: the GA on one function, the polish from its best
+    """``Polish(evaluate=...)``: the GA on one function, the polish from its best
     (each archive member's, with islands) on another; evaluations of both are counted."""
     from pamid.ga import GAOptions
     from pamid.ga.islands import IslandOptions
-    from pamid.ga.runner import run_search
+    from pamid.ga.search import Objective, Optimizer, Polish, Search
 
     def near(x):  # the search's: optimum at 0.3 in every gene
         return -np.sum((x - 0.3) ** 2, axis=1)
@@ -232,7 +232,8 @@ def test_the_search_and_its_polish_may_maximise_different_functions(islands):
 
     opt = GAOptions(population=20, generations=30)
     isl = IslandOptions(count=2, migration_every=5, archive=2) if islands else None
-    run = run_search(near, 4, opt, 3, fixed={}, polish_method="Powell", polish_evaluate=whole, islands=isl)
+    search = Search(Optimizer.of("ga", opt, isl), Objective(near, 4), polish=Polish("Powell", evaluate=whole))
+    run = search.run(3)
     assert np.allclose(run.ga.x, 0.3, atol=0.1)  # the GA found its own optimum
     assert np.allclose(run.x, TARGET, atol=2e-3)  # the polish went to the other one
     assert run.polish["fitness_before"] == run.ga.fitness and run.polish["fitness_after"] == smooth(run.x[None])[0]

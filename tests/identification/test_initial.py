@@ -21,6 +21,7 @@ from pamid.config import load_identify_config
 from pamid.errors import ConfigError
 from pamid.ga.checkpoint import fingerprint
 from pamid.identification.initial import NOISE_MULTIPLE, initial_estimates, noise_std
+from pamid.pipeline import problem as problem_mod
 
 runner = CliRunner()
 TRUE_P0_KPA = 300.0  # absolute, both muscles (configs/synth-sample.yaml)
@@ -103,7 +104,7 @@ def test_the_fit_recovers_the_true_first_sample_and_the_fitness_of_the_truth(shi
     cfg = load_identify_config(shifted)
     problem = api.build_problem(cfg)
     truth = problem.spec.defaults
-    full = api._complete(cfg, problem, truth)
+    full = problem_mod._complete(cfg, problem, truth)
     assert abs(full[-2] - TRUE_P0_KPA) < 1.0 < abs(problem.first_samples()[0] - TRUE_P0_KPA)
     assert abs(full[-1] - TRUE_P0_KPA) < 1.5
     f = problem.evaluate_params(np.array([full, problem.full(truth)])).fitness
@@ -161,11 +162,11 @@ def test_completing_a_set_fits_only_the_initial_values(shifted):
     problem = api.build_problem(cfg)
     v = problem.spec.defaults.copy()
     v[problem.spec.index("J_S")] = 1.2 * problem.upper[problem.spec.index("J_S")]
-    full = api._complete(cfg, problem, v)
+    full = problem_mod._complete(cfg, problem, v)
     assert np.array_equal(full[: problem.n_model], v)
     assert not np.array_equal(full[problem.n_model :], problem.first_samples())  # fitted
     kept = float(problem.first_samples()[1])
-    far = api._complete(cfg, problem, problem.spec.defaults, {"short:p_left(0)": 1e6, "short:p_right(0)": kept})
+    far = problem_mod._complete(cfg, problem, problem.spec.defaults, {"short:p_left(0)": 1e6, "short:p_right(0)": kept})
     assert problem.lower[-2] <= far[-2] <= problem.upper[-2] and far[-1] == kept
 
 

@@ -20,6 +20,7 @@ from pamid.errors import ConfigError
 from pamid.identification.steps import choose_steps, log_error, tolerances
 from pamid.io.report import _step_line
 from pamid.models.arm import ARM_PARAMS
+from pamid.pipeline import problem as problem_mod
 from pamid.sim.reference import dop853_replay
 
 runner = CliRunner()
@@ -292,6 +293,6 @@ def test_the_re_optimisation_at_the_shorter_step_uses_the_polish_step_sizes(ring
     monkeypatch.setattr(polish_module, "polish", spy)
     path, problem, _ = ringing
     polish = {"enabled": True, "method": "CMA-ES", "maxiter": 1, "sigma0": [0.2, 0.05]}
-    cfg = api._as_config(path, {"ga": {"polish": polish}})
+    cfg = problem_mod._as_config(path, {"ga": {"polish": polish}})
     _, _, info = api.check_steps(cfg, problem, ARM_PARAMS.defaults.copy(), refine=True)  # the truth rings
     assert info["refined"] and seen and all(s == ("CMA-ES", [0.2, 0.05]) for s in seen)

@@ -20,6 +20,7 @@ from pamid import api
 from pamid.cli import app
 from pamid.io.report import write_identification
 from pamid.models.arm import ARM_PARAMS
+from pamid.pipeline import problem as problem_mod
 
 runner = CliRunner()
 
@@ -66,7 +67,7 @@ def test_validation_logs_are_never_fitted_and_are_scored(root, tmp_path):
     assert plain.validation is None and set(r2.validation["logs"]) == {"held", "other"}
     # scored: the same numbers as replaying the held-out window with the identified set
     out = write_identification(
-        r1, tmp_path / "run", force=True, config=api._as_config(_tiny(root, tmp_path, v1, "b.yaml"))
+        r1, tmp_path / "run", force=True, config=problem_mod._as_config(_tiny(root, tmp_path, v1, "b.yaml"))
     )
     m = json.loads((out / "metrics.json").read_text())
     val = m["validation"]
@@ -106,7 +107,7 @@ def test_assess_cli_writes_uncertainty_json(root, tmp_path):
     assert set(doc) == {"parameters", "correlation", "undetermined"}
     names = list(doc["parameters"])
     assert names == list(ARM_PARAMS.names)  # every parameter is free in the quick start
-    lo, hi, _, _ = api._as_config(cfg).bounds()
+    lo, hi, _, _ = problem_mod._as_config(cfg).bounds()
     for i, n in enumerate(names):
         d = doc["parameters"][n]
         assert set(d) == {"value", "std", "ci95", "profile_ci95", "determined", "regular", "at_bound"}

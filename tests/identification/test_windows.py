@@ -11,6 +11,7 @@ from pamid import api
 from pamid.errors import ConfigError
 from pamid.identification.experiments import initial_slope, slopes, window_experiments
 from pamid.identification.problem import Experiment, IdentificationProblem
+from pamid.pipeline import problem as problem_mod, search as search_mod
 
 
 def _log(t_len: int, dt: float) -> Experiment:
@@ -125,14 +126,14 @@ def test_the_search_runs_on_windows_and_the_polish_on_the_whole_logs(tiny_config
     cfg["uncertainty"] = {"enabled": False}
     tiny_config.write_text(yaml.safe_dump(cfg))
     seen = {}
-    real = api.run_search
+    real = search_mod.run_search
 
     def spy(evaluate, *args, **kw):
         seen["search"] = evaluate.__self__
         seen["polish"] = kw["polish_evaluate"].__self__
         return real(evaluate, *args, **kw)
 
-    monkeypatch.setattr(api, "run_search", spy)
+    monkeypatch.setattr(search_mod, "run_search", spy)
     res = api.identify(tiny_config)
     logs = [e.name for e in seen["polish"].experiments]
     assert logs == [e["name"] for e in cfg["experiments"]]  # the whole logs, 3 s each
@@ -153,9 +154,9 @@ def test_windows_without_a_model_that_allows_them(tiny_config, monkeypatch):
     cfg.pop("ga")
     tiny_config.write_text(yaml.safe_dump(cfg))
     # the default search leaves its windows out
-    default = api._as_config(tiny_config)
+    default = problem_mod._as_config(tiny_config)
     assert default.uses_default_search and default.ga.windows is not None
-    assert api._windows(api.build_problem(default), default) is None
+    assert problem_mod._windows(api.build_problem(default), default) is None
     # nor do they enter its checkpoints' fingerprint: those resume as before windows existed
     from pamid.ga.checkpoint import fingerprint_settings
 
@@ -166,10 +167,10 @@ def test_windows_without_a_model_that_allows_them(tiny_config, monkeypatch):
     with pytest.raises(ConfigError, match="does not follow from its measured outputs"):
         api.identify(tiny_config)
     monkeypatch.undo()
-    written = api._as_config(tiny_config)
+    written = problem_mod._as_config(tiny_config)
     assert not written.uses_default_search
     assert fingerprint_settings(written)["ga.windows.length_s"] == 1.0
-    assert len(api._windows(api.build_problem(written), written).experiments) == 6
+    assert len(problem_mod._windows(api.build_problem(written), written).experiments) == 6
 
 
 def test_the_default_search_leaves_windows_out_where_first_samples_are_estimated(tiny_config):
@@ -177,8 +178,8 @@ def test_the_default_search_leaves_windows_out_where_first_samples_are_estimated
     cfg.pop("ga")
     cfg["simulator"] = {"initial_state": "estimate"}
     tiny_config.write_text(yaml.safe_dump(cfg))
-    default = api._as_config(tiny_config)
-    assert api._windows(api.build_problem(default), default) is None
+    default = problem_mod._as_config(tiny_config)
+    assert problem_mod._windows(api.build_problem(default), default) is None
     cfg["ga"] = {"population": 8, "generations": 2, "windows": {"length_s": 1.0}}
     tiny_config.write_text(yaml.safe_dump(cfg))
     with pytest.raises(ConfigError, match="first samples are estimated") as err:

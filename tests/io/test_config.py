@@ -47,7 +47,7 @@ def test_overrides_apply_on_top_of_the_default_search(tmp_path):
 
     built = IdentifyConfig.model_validate({"experiments": [{"log": "a.csv", "configuration": "short"}]})
     assert built.ga == load_identify_config(write(tmp_path, GOOD)).ga  # in Python as from a file
-    from pamid.api import _as_config
+    from pamid.pipeline.problem import _as_config
 
     over = {"ga": {"population": 12}}
     assert _as_config(built, over).ga == load_identify_config(write(tmp_path, GOOD), over).ga
@@ -211,8 +211,8 @@ def test_polish_sigma0_is_checked_and_fingerprints_as_before_when_absent(tmp_pat
 
 
 def test_overrides_of_the_default_search_drop_the_keys_they_make_meaningless(tmp_path):
-    from pamid.api import _as_config
     from pamid.config import IdentifyConfig
+    from pamid.pipeline.problem import _as_config
 
     built = IdentifyConfig.model_validate({"experiments": [{"log": "a.csv", "configuration": "short"}]})
     loaded = load_identify_config(write(tmp_path, GOOD), {"ga": {"population": 12}})

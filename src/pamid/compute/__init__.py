@@ -625,6 +625,35 @@ class Cluster:
 
         return run
 
+    def executor(self, searched, polished, optimizer, dim, fixed, polish, *, screening=None, takes_cutoff=False):
+        """The :class:`~pamid.ga.search.Executor` of a search on this cluster: ``searched`` (and
+        ``polished`` where the polish's objective differs, and ``screening``) sent to every
+        worker once; the islands one task per island and their restarts spread over the
+        workers, a population's batches one chunk per worker, the archive's polishes one task
+        per start."""
+        from pamid.ga.search import Executor
+
+        screen = None
+        if screening is not None:
+            screen = self.chunk_evaluator(self.scatter(screening), takes_cutoff=takes_cutoff)
+        objective = self.scatter(searched)
+        evaluate = islands = batch = polisher = None
+        if optimizer.method == "islands":
+            islands = self.island_executor(objective, optimizer.options, dim, fixed)
+            batch = self.chunk_evaluator(objective, takes_cutoff=takes_cutoff)
+        else:
+            evaluate = self.chunk_evaluator(objective, takes_cutoff=takes_cutoff)
+        if polish is not None:
+            polisher = self.polisher(
+                objective if searched is polished else self.scatter(polished),
+                fixed,
+                polish.method,
+                polish.maxiter,
+                polish.loss,
+                polish.sigma0,
+            )
+        return Executor(evaluate=evaluate, islands=islands, batch=batch, polish=polisher, screen=screen)
+
 
 def open_cluster(compute) -> Cluster | contextlib.nullcontext:
     """A :class:`Cluster` for a config's ``compute`` section, or a null context for None."""

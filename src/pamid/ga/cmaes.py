@@ -33,6 +33,7 @@ import numpy as np
 
 from pamid.errors import CheckpointError, OptimizerError
 from pamid.ga.engine import HISTORY_KEYS, GAOptions, GAResult, GAState, _check_fixed
+from pamid.ga.termination import Termination
 
 __all__ = ["CMAOptions", "CMAState", "CMASearch"]
 
@@ -271,19 +272,7 @@ class CMASearch:
         return [float(-v) if math.isfinite(v) else WORST_LOSS for v in f]
 
     def _stop_reason(self, state: CMAState, elapsed: float) -> str | None:
-        opt = self.options
-        if opt.target_fitness is not None and state.best_fitness >= opt.target_fitness:
-            return f"target: best fitness {state.best_fitness:.6g} reached {opt.target_fitness:.6g}"
-        if state.generation >= opt.generations:
-            return f"generations: reached the maximum of {opt.generations} generations"
-        if opt.max_time_s is not None and elapsed >= opt.max_time_s:
-            return f"time: the budget of {opt.max_time_s:.6g} s is spent (at generation {state.generation})"
-        if opt.stall_generations is not None and state.stall >= opt.stall_generations:
-            return (
-                f"stall: best fitness did not improve by more than {opt.stall_tol:.6g} "
-                f"for {state.stall} generations (at generation {state.generation})"
-            )
-        return None
+        return Termination(self.options).reason(state.generation, state.best_fitness, elapsed, state.stall)
 
     # ------------------------------------------------------------------ the run
     def run(self, callback: Callable[[CMAState], Any] | None = None, *, state: CMAState | None = None) -> GAResult:

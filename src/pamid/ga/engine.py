@@ -28,6 +28,7 @@ import numpy as np
 
 from pamid.errors import OptimizerError
 from pamid.ga.operators import polynomial_mutation, sbx_crossover, tournament_select
+from pamid.ga.termination import Termination
 
 __all__ = ["GAOptions", "GAState", "GAResult", "GeneticAlgorithm", "HISTORY_KEYS", "Proposal"]
 
@@ -779,25 +780,7 @@ class GeneticAlgorithm:
             A one-line message starting with ``target:``, ``generations:``,
             ``time:`` or ``stall:``; ``None`` if no criterion is met.
         """
-        opt = self._options
-        if opt.target_fitness is not None and state.best_fitness >= opt.target_fitness:
-            return (
-                f"target: best fitness {state.best_fitness:.6g} reached the target "
-                f"{opt.target_fitness:.6g} at generation {state.generation}"
-            )
-        if state.generation >= opt.generations:
-            return f"generations: reached the maximum of {opt.generations} generations"
-        if opt.max_time_s is not None and state.elapsed_s >= opt.max_time_s:
-            return (
-                f"time: wall-clock budget of {opt.max_time_s:.6g} s used up "
-                f"({state.elapsed_s:.6g} s) at generation {state.generation}"
-            )
-        if opt.stall_generations is not None and state.stall >= opt.stall_generations:
-            return (
-                f"stall: best fitness did not improve by more than {opt.stall_tol:.6g} "
-                f"for {state.stall} generations (at generation {state.generation})"
-            )
-        return None
+        return Termination(self._options).reason(state.generation, state.best_fitness, state.elapsed_s, state.stall)
 
     def run(
         self,

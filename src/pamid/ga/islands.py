@@ -41,6 +41,7 @@ import numpy as np
 
 from pamid.errors import OptimizerError
 from pamid.ga.engine import HISTORY_KEYS, GAOptions, GAResult, GAState, GeneticAlgorithm, _takes_cutoff
+from pamid.ga.termination import Termination
 
 __all__ = ["IslandOptions", "IslandState", "IslandSearch", "advance", "ARCHIVE_DISTANCE", "TOPOLOGIES"]
 
@@ -590,24 +591,9 @@ class IslandSearch:
         generation only, so that it does not depend on how the islands were run), or None."""
         opt = self.options
         at_boundary = state.generation % self.islands.migration_every == 0 or state.generation >= opt.generations
-        if opt.target_fitness is not None and at_boundary and state.best_fitness >= opt.target_fitness:
-            return (
-                f"target: best fitness {state.best_fitness:.6g} reached the target {opt.target_fitness:.6g} "
-                f"at generation {state.generation}"
-            )
-        if state.generation >= opt.generations:
-            return f"generations: reached the maximum of {opt.generations} generations"
-        if opt.max_time_s is not None and state.elapsed_s >= opt.max_time_s:
-            return (
-                f"time: wall-clock budget of {opt.max_time_s:.6g} s used up ({state.elapsed_s:.6g} s) "
-                f"at generation {state.generation}"
-            )
-        if opt.stall_generations is not None and at_boundary and state.stall >= opt.stall_generations:
-            return (
-                f"stall: best fitness did not improve by more than {opt.stall_tol:.6g} for {state.stall} "
-                f"generations (at generation {state.generation})"
-            )
-        return None
+        return Termination(opt).reason(
+            state.generation, state.best_fitness, state.elapsed_s, state.stall, settled=at_boundary
+        )
 
     def run(
         self,
