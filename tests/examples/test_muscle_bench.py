@@ -44,7 +44,7 @@ def test_model_loads_and_checks():
     assert set(desc.constants.model_fields) == {"L0_mm", "p_atm_kPa", "g_m_s2", "k_stop_N_mm", "v_coulomb_mm_s"}
     assert desc.params.names == ("m", "c", "Fc", "tau", "b", "n")
     model = desc.default_model()
-    assert model.p_atm == pytest.approx(101_300.0)
+    assert model.p_atm == pytest.approx(101_300.0) and model.L0 == pytest.approx(0.2)
     # the truth is valid, and the synth start (no x given) is the static equilibrium
     truth = yaml.safe_load((EXAMPLE / "truth.params.yaml").read_text())["parameters"]
     spec = model.params
@@ -54,6 +54,7 @@ def test_model_loads_and_checks():
     dx = x0 * math.nan
     type(model).derivative(x0, np.array([[401_300.0]]), c, dx, slice(None))
     assert 0.0 < x0[0, 0] < model.L0 - truth["b"] * 1e-3 / math.sqrt(3.0)  # lifted, not beyond full contraction
+    assert x0[2, 0] == 401_300.0 and x0[1, 0] == 0.0
     assert abs(dx[1, 0]) < 1e-9 and dx[0, 0] == 0.0 and dx[2, 0] == 0.0
     # a braid too short to reach the rest length is invalid
     bad = spec.from_dict({**truth, "b": 190.0})
@@ -61,17 +62,60 @@ def test_model_loads_and_checks():
 
 
 def test_broken_copy_names_file_and_function(tmp_path):
+    """An equation function that returns too few derivatives: one line naming the file, the
+    line and the function, at load time."""
     src = (EXAMPLE / "model.py").read_text()
-    line = "    dx[2, w] = (u[0, w] - p) * c[INV_TAU, w]\n"
+    line = "(u.p_cmd - x.p) / p.tau)\n"
     assert line in src
     broken = tmp_path / "broken_model.py"
-    broken.write_text(src.replace(line, line.replace("dx[2, w]", "dx[5, w]")))
+    broken.write_text(src.replace(", " + line, ")\n"))
     with pytest.raises(ModelError) as info:
         load_python_model(f"{broken}:MuscleBench")
     msg = info.value.one_line()
     assert "\n" not in msg
-    assert str(broken) in msg and "bench_derivative" in msg
-    assert "index" in msg and "3 states" in msg
+    assert str(broken) in msg and "MuscleBench.rhs" in msg
+    assert "returns 2 values for 3 states" in msg
+    line_no = int(msg.split(f"{broken}:")[1].split(":")[0])
+    assert "return (x.v" in broken.read_text().splitlines()[line_no - 1]
+
+
+def test_an_unknown_state_is_named_with_its_line(tmp_path):
+    src = (EXAMPLE / "model.py").read_text().replace("friction = p.c * x.v", "friction = p.c * x.velocity", 1)
+    broken = tmp_path / "typo_model.py"
+    broken.write_text(src)
+    with pytest.raises(ModelError) as info:
+        load_python_model(f"{broken}:MuscleBench")
+    msg = info.value.one_line()
+    assert "x.velocity: no such state" in msg and "known: x, v, p" in msg
+    line_no = int(msg.split(f"{broken}:")[1].split(":")[0])
+    assert "x.velocity" in broken.read_text().splitlines()[line_no - 1]
+
+
+def test_the_generated_kernels_match_the_equations(tmp_path):
+    """The generated lane kernels give the equations' own numbers (an independent numpy
+    transcription of the docstring's equations), on a population of states."""
+    model = load_python_model(f"{EXAMPLE / 'model.py'}:MuscleBench").default_model()
+    truth = yaml.safe_load((EXAMPLE / "truth.params.yaml").read_text())["parameters"]
+    spec = model.params
+    th = spec.to_si(spec.from_dict(truth))
+    c, valid = model.pack(np.repeat(th[None, :], 3, axis=0))
+    assert valid.all()
+    x = np.array([[0.01, -0.002, 0.05], [0.1, -0.3, 0.0], [3.0e5, 2.2e5, 4.5e5]])
+    u = np.array([[3.5e5, 2.0e5, 4.2e5]])
+    dx = np.empty_like(x)
+    type(model).derivative(x, u, c, dx, slice(None))
+    m, cv, fc, tau, b, n = th
+    length = 0.2 - x[0]
+    force = np.maximum(x[2] - 101_300.0, 0) * np.maximum(3 * length**2 - b**2, 0) / (4 * math.pi * n**2)
+    acc = (force + 1e5 * np.maximum(-x[0], 0) - m * 9.81 - cv * x[1] - fc * np.tanh(x[1] / 5e-3)) / m
+    assert np.allclose(dx[0], x[1], rtol=1e-15) and np.allclose(dx[1], acc, rtol=1e-12)
+    assert np.allclose(dx[2], (u[0] - x[2]) / tau, rtol=1e-15)
+    y = np.empty((2, 3))
+    type(model).output(x, c, y, slice(None))
+    assert np.array_equal(y, x[[0, 2]])
+    assert list(type(model).check(x, c, slice(None))) == [True, True, True]
+    x[2, 1] = -1.0
+    assert list(type(model).check(x, c, slice(None))) == [True, False, True]
 
 
 @pytest.mark.slow
@@ -97,6 +141,29 @@ def test_synth_identify_recovers_truth(bench):
     at_truth = json.loads((bench / "runs" / "truth" / "metrics.json").read_text())["fitness"]
     assert math.isfinite(at_truth) and 0.9 < at_truth <= found["fitness"] * (1 + 1e-9)
 
+    # the first samples estimated per log (simulator.initial_state: estimate): the model's
+    # start takes the per-candidate arrays; a short polish from the truth keeps the fit and
+    # puts each log's first x and p within a few noise levels of the measured ones
+    from pamid import api
+
+    truth_si = {k: float(v) for k, v in truth.items()}
+    est = api.identify(
+        "identify.yaml",
+        overrides={
+            "simulator": {"initial_state": "estimate", "initial_signals": ["x", "p"]},
+            "parameters": {k: {"initial": v} for k, v in truth_si.items() if k != "m"},
+            "ga": {"population": 8, "generations": 2, "polish": {"enabled": True, "maxiter": 200}},
+            "output_dir": "runs/estimate",
+        },
+    )
+    assert math.isfinite(est.fitness) and est.fitness > 0.9 * at_truth
+    first = np.loadtxt(bench / "logs" / "steps.csv", delimiter=",", skiprows=1, max_rows=1)
+    header = (bench / "logs" / "steps.csv").read_text().splitlines()[0].split(",")
+    x_first, p_first = first[header.index("x_mm")], first[header.index("p_kPa")]
+    start = est.initial_state["steps"]
+    # fitness units: mm and kPa absolute (the log's pressures are gauge)
+    assert abs(start["x"] - x_first) < 0.5 and abs(start["p"] - (p_first + 101.3)) < 5.0, start
+
 
 def test_config_naming_a_model_file_loads_from_any_working_directory(tmp_path, monkeypatch):
     """The model file is found against the config's folder, also when the config is loaded
@@ -118,12 +185,8 @@ def test_a_kernel_numba_cannot_compile_is_one_line_naming_the_file_and_function(
     from pamid.sim.replay import replay
 
     src = (EXAMPLE / "model.py").read_text()
-    assert "    stop = c[KSTOP, w] * maximum(-pos, 0.0)\n" in src
-    src = src.replace(
-        "    stop = c[KSTOP, w] * maximum(-pos, 0.0)\n",
-        "    stop = c[KSTOP, w] * maximum(-pos, 0.0) + undecorated(pos)\n",
-        1,
-    )
+    assert "        friction = p.c * x.v + " in src
+    src = src.replace("        friction = p.c * x.v + ", "        friction = undecorated(x.x) + p.c * x.v + ", 1)
     src += "\n\ndef undecorated(z):\n    return 0.0 * z\n"
     path = tmp_path / "uncompilable.py"
     path.write_text(src)
@@ -134,7 +197,7 @@ def test_a_kernel_numba_cannot_compile_is_one_line_naming_the_file_and_function(
     with pytest.raises(ModelError) as info:
         replay(model, c, valid, x0, np.full((20, 1), 300_000.0), 0.01, 2)
     msg = str(info.value)
-    assert "\n" not in msg and f"{path}:" in msg and ": bench_derivative" in msg
+    assert "\n" not in msg and f"{path}:" in msg and ": rhs" in msg
     assert "Untyped global name 'undecorated'" in msg
-    line = int(msg.split(f"{path}:")[1].split(":")[0])
-    assert "undecorated(pos)" in path.read_text().splitlines()[line - 1]
+    line = int(msg.split(f"{path}:")[1].split(":")[0])  # the user's own line, not generated code's
+    assert "undecorated(x.x)" in path.read_text().splitlines()[line - 1]

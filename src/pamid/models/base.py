@@ -302,6 +302,9 @@ class Model:
     #: state is neither measured nor the derivative of an output (a regulator's pressure, a
     #: tank's unmeasured level), which would start each window wrong
     window_starts: ClassVar[bool] = False
+    #: the output kernel reads the inputs of the same sample: ``output(x, u, c, y, w)``
+    #: (a measured command, a voltage) instead of ``output(x, c, y, w)``
+    output_inputs: ClassVar[bool] = False
     derivative: Callable
     output: Callable
     check: Callable
@@ -394,11 +397,14 @@ def column_forms(model_cls):
         model_cls.derivative(xx, uu, cc, out, every)
         dx[...] = out.reshape(np.shape(dx))
 
-    def output(x, c, y):
+    def output(x, c, y, u=None):
         xx = _rows(x, len(model_cls.states))
         cc = _rows(c, np.asarray(c).shape[0], xx.shape[1])
         out = np.empty((len(model_cls.outputs), xx.shape[1]))
-        model_cls.output(xx, cc, out, every)
+        if model_cls.output_inputs:
+            model_cls.output(xx, _rows(u, len(model_cls.inputs), xx.shape[1]), cc, out, every)
+        else:
+            model_cls.output(xx, cc, out, every)
         y[...] = out.reshape(np.shape(y))
 
     def check(x, c):

@@ -197,6 +197,9 @@ def load_python_model(spec: str, base: Path | None = None) -> ModelDescriptor:
         except KeyboardInterrupt:  # Ctrl-C, SIGTERM or SIGHUP while importing: an interrupt, not an error
             del sys.modules[mod_name]
             raise
+        except ModelError:  # a model written as equations that pamid cannot turn into kernels
+            del sys.modules[mod_name]
+            raise
         except BaseException as exc:  # an error, or sys.exit() or another BaseException at import
             del sys.modules[mod_name]
             line = _user_line(exc, path)
@@ -335,7 +338,7 @@ def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) ->
     for fn, args in (
         (cls.prepare, (u, c, every)),
         (cls.derivative, (x0.copy(), u, c, dx, every)),
-        (cls.output, (x0.copy(), c, y, every)),
+        (cls.output, (x0.copy(), u, c, y, every) if cls.output_inputs else (x0.copy(), c, y, every)),
         (cls.check, (x0.copy(), c, every)),
     ):
         try:

@@ -53,13 +53,13 @@ def dop853_replay(
     x = np.asarray(x0, dtype=float)[:, 0].copy()
     out = np.empty((inputs.shape[0], y))
     yk = np.empty((y, 1))
-    output(x.reshape(s, 1), c, yk)
+    output(x.reshape(s, 1), c, yk, inputs[0])
     out[0] = yk[:, 0]
     for k in range(inputs.shape[0] - 1):
         sol = solve_ivp(f, (0.0, dt), x, method="DOP853", rtol=rtol, atol=atol, args=(inputs[k],))
         if not sol.success:
             raise SimulationError(f"DOP853 failed at sample {k}: {sol.message}")
         x = sol.y[:, -1]
-        output(x.reshape(s, 1), c, yk)
+        output(x.reshape(s, 1), c, yk, inputs[k + 1])
         out[k + 1] = yk[:, 0]
     return out

@@ -29,6 +29,7 @@ from numba import njit, prange
 
 from pamid.errors import ModelError, SimulationError
 from pamid.models.base import Model
+from pamid.models.ops import inlined
 from pamid.sim.layout import LaidOut, host_layout, wide_vectors
 from pamid.sim.rk4 import make_rk4, rk4_numpy
 from pamid.sim.status import Status
@@ -161,7 +162,16 @@ def lane_blocks(n: int, threads: int) -> tuple[int, int]:
 
 
 def _make_lane_kernel(
-    derivative, output, check, prepare, n_states: int, n_inputs: int, n_outputs: int, key: str, dtype=np.float64
+    derivative,
+    output,
+    check,
+    prepare,
+    n_states: int,
+    n_inputs: int,
+    n_outputs: int,
+    key: str,
+    dtype=np.float64,
+    output_inputs: bool = False,
 ):
     """The RK4 replay kernel of one model class, from its lane-form kernels.
 
@@ -190,6 +200,9 @@ def _make_lane_kernel(
     The closure captures only module-level functions (pickled by reference), the inlined
     RK4 step and numbers, so numba can cache it on disk; ``key`` (a hash of the model's
     source) makes edits invalidate it.
+
+    ``output_inputs``: the model's ``output(x, u, c, y, w)`` reads the inputs of the same
+    sample (:attr:`~pamid.models.base.Model.output_inputs`); otherwise ``output(x, c, y, w)``.
     """
     S = n_states
     U = n_inputs
@@ -198,6 +211,7 @@ def _make_lane_kernel(
     WMAX = LANES
     DT = dtype
     rk4 = make_rk4(derivative, S, None if dtype is np.float64 else dtype)
+    out_at = _output_at(output, U, output_inputs)
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
     def kernel(
@@ -244,6 +258,7 @@ def _make_lane_kernel(
             k = np.zeros((4, S, W), DT)
             xs = np.empty((S, W), DT)
             v = np.empty((U, W), DT)
+            vo = np.empty((U, W), DT)  # the inputs at a sample, for outputs that read them
             acc = np.zeros((Y, W))
             cp = np.zeros((Y, W))  # the lane's candidate's cut_prev
             total = np.zeros(W)
@@ -272,7 +287,7 @@ def _make_lane_kernel(
                         for j in range(S):
                             x[j, w] = x0[j, i]
                             k[3, j, w] = 0.0
-                        output(x, cc, yv, w)
+                        out_at(x, u, 0, vo, cc, yv, w)
                         for j in range(Y):
                             e = yv[j, w] - y_meas[0, j]
                             acc[j, w] = e * e
@@ -327,7 +342,7 @@ def _make_lane_kernel(
                 # lane: compare with the log, finish or go on
                 for w in range(wa):
                     ok[w] = check(x, cc, w)
-                    output(x, cc, yv, w)
+                    out_at(x, u, min(tt[w] + 1, t_len - 1), vo, cc, yv, w)
                 for w in range(wa):
                     i = cand[w]
                     if i < 0:
@@ -373,6 +388,37 @@ def _make_lane_kernel(
                         needs[w] = True
 
     return LaidOut(kernel)
+
+
+def _output_at(output, n_inputs: int, output_inputs: bool):
+    """``out_at(x, u, t, vo, c, y, w)``: lane ``w``'s outputs at sample ``t`` of the inputs
+    ``u`` ``(T, U)`` (copied to the work array ``vo``), for a model whose outputs read the
+    inputs; the plain ``output(x, c, y, w)`` otherwise (the same code once inlined)."""
+    U = n_inputs
+    if output_inputs:
+
+        @inlined
+        def out_at(x, u, t, vo, c, y, w):  # pragma: no cover - compiled
+            for j in range(U):
+                vo[j, w] = u[t, j]
+            output(x, vo, c, y, w)
+
+        return out_at
+
+    @inlined
+    def out_at_state(x, u, t, vo, c, y, w):  # pragma: no cover - compiled
+        output(x, c, y, w)
+
+    return out_at_state
+
+
+def outputs(model_cls, x, u, c, y, w) -> None:
+    """The model's outputs into ``y`` from the state ``x`` and, where they read them
+    (:attr:`~pamid.models.base.Model.output_inputs`), the inputs ``u`` of the same sample."""
+    if model_cls.output_inputs:
+        model_cls.output(x, u, c, y, w)
+    else:
+        model_cls.output(x, c, y, w)
 
 
 #: lane-steps (candidates x samples x RK4 steps per sample) above which a kernel call runs in
@@ -439,6 +485,7 @@ def make_kernel(model: Model, key_suffix: str = "", precision: Precision = "floa
         model.n_outputs,
         model.kernel_key() + _integrator_key() + host_layout().key + key_suffix,
         dtype,
+        bool(type(model).output_inputs),
     )
 
 
@@ -499,7 +546,7 @@ def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, s
     safe_x = x.copy()
     y = np.empty((Y, n))
     acc = np.zeros((Y, n))
-    cls.output(x, cc, y, every)
+    outputs(cls, x, np.repeat(u[0][:, None], n, axis=1), cc, y, every)
     acc += (y - y_meas[0][:, None]) ** 2
     if record:
         traces[0] = y
@@ -519,7 +566,7 @@ def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, s
             dead = ~alive
             if dead.any():
                 x[:, dead] = safe_x[:, dead]
-            cls.output(x, cc, y, every)
+            outputs(cls, x, np.repeat(u[k + 1][:, None], n, axis=1), cc, y, every)
             acc += (y - y_meas[k + 1][:, None]) ** 2
             if record:
                 traces[k + 1] = y

@@ -239,7 +239,8 @@ def single_precision(fn: Callable, _memo: dict | None = None) -> Inlined:
     if py.__closure__:
         raise ModelError(f"{py.__qualname__} is a closure: no float32 copy is made of it")
     try:
-        src = textwrap.dedent(inspect.getsource(py))
+        # a kernel generated from a model's equations (pamid.models.equations) carries its source
+        src = getattr(py, "__pamid_source__", None) or textwrap.dedent(inspect.getsource(py))
     except (OSError, TypeError) as exc:
         raise ModelError(f"the source of {py.__qualname__} cannot be read ({exc})") from None
     tree = ast.parse(src)
