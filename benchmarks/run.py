@@ -289,7 +289,7 @@ def second_process():
     return out
 
 
-def main() -> None:
+def main() -> None:  # noqa: PLR0915 - one script: every benchmark in the order it prints them
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
     ap.add_argument("--quick", action="store_true", help="smaller budgets (a smoke test, not for reporting)")

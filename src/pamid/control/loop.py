@@ -260,7 +260,7 @@ def _plant_block_for(plant_cls):
     return blk
 
 
-def _make_kernel(law, adapter, plant_cls, key: str):
+def _make_kernel(law, adapter, plant_cls, key: str):  # noqa: C901, PLR0915 - builds the one compiled loop below
     """The closed-loop kernel of one law on one plant, candidates in blocks of :data:`LANES`.
 
     Per sample, each lane's sensors and control law run as scalar code (the laws branch);
@@ -285,7 +285,9 @@ def _make_kernel(law, adapter, plant_cls, key: str):
     start, measure, sense, actuate, trace = adapter.kernels()
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
-    def kernel(gains, ref, x0, c, ch, ts, substeps, sig, prm, record, metrics, status, traces, halt):
+    def kernel(  # noqa: C901, PLR0912, PLR0913, PLR0915 - one compiled loop: numba inlines the model into one function
+        gains, ref, x0, c, ch, ts, substeps, sig, prm, record, metrics, status, traces, halt
+    ):
         n = gains.shape[1]
         n_g = gains.shape[0]
         t_len = ref.shape[0]

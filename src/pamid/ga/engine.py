@@ -142,12 +142,18 @@ class GAOptions:
     screen_generations: int = 0
 
     def __post_init__(self) -> None:
-        def fail(name: str, what: str, hint: str | None = None) -> None:
-            raise OptimizerError(f"must be {what}, got {_fmt(getattr(self, name))}", where=f"ga.{name}", hint=hint)
+        self._check_operators()
+        self._check_termination()
 
-        def put(name: str, value: object) -> None:
-            object.__setattr__(self, name, value)
+    def _fail(self, name: str, what: str, hint: str | None = None) -> None:
+        raise OptimizerError(f"must be {what}, got {_fmt(getattr(self, name))}", where=f"ga.{name}", hint=hint)
 
+    def _put(self, name: str, value: object) -> None:
+        object.__setattr__(self, name, value)
+
+    def _check_operators(self) -> None:
+        """Population, operators and their rates (ValueError-like one-line errors)."""
+        fail, put = self._fail, self._put
         if not _is_int(self.population) or self.population < 2:
             fail("population", "an integer >= 2", "the paper uses 500")
         put("population", int(self.population))
@@ -182,6 +188,10 @@ class GAOptions:
             if not _is_real(self.gene_rate) or not 0.0 < float(self.gene_rate) <= 1.0:
                 fail("gene_rate", "a number in (0, 1] or null", "null means 1/(free genes)")
             put("gene_rate", float(self.gene_rate))
+
+    def _check_termination(self) -> None:
+        """The stop criteria, the early cut and the screening."""
+        fail, put = self._fail, self._put
         if self.stall_generations is not None:
             if not _is_int(self.stall_generations) or self.stall_generations < 1:
                 fail("stall_generations", "an integer >= 1 or null", "null disables it")

@@ -62,7 +62,7 @@ def _fmt(value: object) -> str:
     return repr(value)
 
 
-def polish(
+def polish(  # noqa: C901 - one dispatch over scipy's methods and CMA-ES, each a few lines
     evaluate: Callable[[np.ndarray], Any],
     x0: np.ndarray,
     *,

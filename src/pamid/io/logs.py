@@ -830,7 +830,7 @@ def _clip_below(
     return np.where(low, p_atm, values)
 
 
-def load_log(
+def load_log(  # noqa: C901, PLR0912, PLR0915 - the loader's checks in the order the docs list them (docs/logs.md)
     path: str | Path,
     fmt: LogFormat | Mapping[str, Any],
     *,

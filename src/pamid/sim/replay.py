@@ -161,7 +161,7 @@ def lane_blocks(n: int, threads: int) -> tuple[int, int]:
     return queues, min(LANES, 8 * -(-per_queue // 8))
 
 
-def _make_lane_kernel(
+def _make_lane_kernel(  # noqa: C901, PLR0913, PLR0915 - builds the one compiled loop below
     derivative,
     output,
     check,
@@ -214,7 +214,7 @@ def _make_lane_kernel(
     out_at = _output_at(output, U, output_inputs)
 
     @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
-    def kernel(
+    def kernel(  # noqa: C901, PLR0912, PLR0913, PLR0915 - one compiled loop: numba inlines the model into one function
         x0,
         u,
         c,
@@ -526,7 +526,9 @@ _kernel_for = kernel_for
 # --------------------------------------------------------------------------- numpy
 
 
-def _replay_numpy(model, x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail, stop=None):
+def _replay_numpy(  # noqa: PLR0913 - the compiled kernel's arguments, for its numpy twin
+    model, x0, u, c, valid, h, substeps, y_meas, record, traces, sse, status, fail, stop=None
+):
     cls = type(model)
     every = slice(None)
     n = x0.shape[1]
