@@ -26,28 +26,6 @@ from rich.table import Table
 from pamid.errors import ConfigError, Interrupted, OptimizerError, OutputError, PamidError, PamidWarning, shown
 from pamid.interrupts import exit_code, signal_name, signal_number, stop_signals
 
-
-def _flags_without_type() -> None:
-    """``--help`` lists flags (``--quiet``, ``--force``, ``--help``) without a ``<bool>`` type: a
-    flag takes no value. (typer 0.2x prints the type of every option; older versions print
-    nothing for flags, and this leaves them as they are.)"""
-    from typer.core import TyperOption
-
-    shown_type = getattr(TyperOption, "display_type_rich", None)
-    if shown_type is None or getattr(shown_type, "_pamid", False):
-        return
-
-    def display_type_rich(self, ctx):
-        if getattr(self, "is_flag", False) and not getattr(self, "count", False):
-            return None
-        return shown_type(self, ctx)
-
-    display_type_rich._pamid = True  # type: ignore[attr-defined]
-    TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]
-
-
-_flags_without_type()
-
 app = typer.Typer(
     name="pamid",
     help="Identify the physics of a PAM-actuated robot arm from logged traces, and tune its "
@@ -55,6 +33,9 @@ app = typer.Typer(
     add_completion=True,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    # click's own help layout: a flag (--quiet, --force, --help) is listed without a type, an
+    # option with a value with its metavar (typer's rich layout prints <bool> for flags)
+    rich_markup_mode=None,
 )
 
 out = Console(emoji=False)  # user text is shown as typed: no markup, no :emoji: codes

@@ -61,6 +61,8 @@ from pamid.models.ops import Inlined
 __all__ = ["Equations", "Named"]
 
 _ids = itertools.count()
+#: where each packed number is first read in a model's equations, for the message of a missing one
+_FIRST_USE: dict[tuple[int, str], str] = {}
 
 
 class Named:
@@ -127,6 +129,7 @@ class _Names(ast.NodeTransformer):
                 )
             if target == "c":
                 row = self.rows.setdefault(name, len(self.rows))
+                _FIRST_USE.setdefault((id(self.rows), name), self.where(node))
             elif name in index:
                 row = index[name]
             else:
@@ -253,8 +256,8 @@ def _layout(model: Equations) -> dict[str, int]:
     missing = [name for name in rows if name not in given]
     if missing:
         raise ModelError(
-            f"{type(model).__name__}: the equations read p.{missing[0]}, which is no parameter, constant "
-            "or derived value",
+            f"p.{missing[0]} is no parameter, constant or derived value",
+            where=type(model)._first_use.get(missing[0]) or type(model).__name__,
             hint=f"parameters: {', '.join(spec.names)}; return {missing[0]!r} from derived()",
         )
     for name in given:
@@ -282,7 +285,7 @@ class Equations(Model):
     rates: ClassVar[Mapping[str, str]] = {}
     #: the packed constants' rows, by name (generated)
     rows: ClassVar[Mapping[str, int]] = {}
-    _generated: ClassVar[bool] = False
+    _first_use: ClassVar[Mapping[str, str]] = {}
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
@@ -301,6 +304,7 @@ class Equations(Model):
         cls.check = staticmethod(check)  # type: ignore[assignment]
         cls.output_inputs = output_inputs
         cls.rows = dict(rows)
+        cls._first_use = {name: _FIRST_USE.pop((id(rows), name), "") for name in rows}
 
     # ---------------------------------------------------------------- what a subclass may override
     @property

@@ -306,6 +306,10 @@ def check_model(desc: ModelDescriptor, y0: Mapping[str, float] | None = None) ->
     theta = spec.to_si(spec.defaults)[None, :]
     try:
         c, valid = model.pack(theta)
+    except ModelError as exc:
+        if exc.where:  # it names the model's own line (a model written as equations)
+            raise
+        raise ModelError(f"pack() failed at the default parameters: {exc.what}", where=_where(desc, cls.pack)) from None
     except Exception as exc:
         raise ModelError(
             f"pack() failed at the default parameters: {type(exc).__name__}: {exc}",
