@@ -284,8 +284,8 @@ def test_the_tanks_options_bring_their_parameters_into_a_config(tanks_case):
     base = yaml.safe_load((d / "tanks.yaml").read_text())
     plain = load_identify_config(d / "tanks.yaml")
     assert plain.spec.names == TANKS_PARAMS.names
-    # the options at their defaults leave the fingerprint as it was before they existed
-    assert fingerprint_settings(plain).get("constants", {}) == {}
+    # the options at their defaults are hashed as such
+    assert fingerprint_settings(plain)["constants.outflow"] == "torricelli"
     power = {**base, "constants": {"outflow": "power"}, "parameters": {"a3": {"lower": 0.2, "upper": 0.8}}}
     (d / "power.yaml").write_text(yaml.safe_dump(power))
     cfg = load_identify_config(d / "power.yaml")

@@ -126,14 +126,14 @@ def test_the_search_runs_on_windows_and_the_polish_on_the_whole_logs(tiny_config
     cfg["uncertainty"] = {"enabled": False}
     tiny_config.write_text(yaml.safe_dump(cfg))
     seen = {}
-    real = search_mod.run_search
+    real = search_mod.Search
 
-    def spy(evaluate, *args, **kw):
-        seen["search"] = evaluate.__self__
-        seen["polish"] = kw["polish_evaluate"].__self__
-        return real(evaluate, *args, **kw)
+    def spy(optimizer, problem, *args, **kw):
+        seen["search"] = problem.evaluate.__self__
+        seen["polish"] = kw["polish"].evaluate.__self__
+        return real(optimizer, problem, *args, **kw)
 
-    monkeypatch.setattr(search_mod, "run_search", spy)
+    monkeypatch.setattr(search_mod, "Search", spy)
     res = api.identify(tiny_config)
     logs = [e.name for e in seen["polish"].experiments]
     assert logs == [e["name"] for e in cfg["experiments"]]  # the whole logs, 3 s each
@@ -157,10 +157,10 @@ def test_windows_without_a_model_that_allows_them(tiny_config, monkeypatch):
     default = problem_mod._as_config(tiny_config)
     assert default.uses_default_search and default.ga.windows is not None
     assert problem_mod._windows(api.build_problem(default), default) is None
-    # nor do they enter its checkpoints' fingerprint: those resume as before windows existed
+    # and its checkpoints' fingerprint hashes no windows, as the run uses none
     from pamid.ga.checkpoint import fingerprint_settings
 
-    assert not any(k.startswith("ga.windows") for k in fingerprint_settings(default))
+    assert fingerprint_settings(default)["ga.windows"] is None
     # written in the config, they are refused in one line that says why
     cfg["ga"] = {"population": 8, "generations": 2, "windows": {"length_s": 1.0}}
     tiny_config.write_text(yaml.safe_dump(cfg))

@@ -188,7 +188,7 @@ def test_the_step_defaults_to_the_models(tmp_path):
     assert DEFAULT_STEP_MS == 5.0
 
 
-def test_polish_sigma0_is_checked_and_fingerprints_as_before_when_absent(tmp_path):
+def test_polish_sigma0_is_checked_and_enters_the_fingerprint(tmp_path):
     from pamid.ga.checkpoint import fingerprint_settings
 
     cma = GOOD + "ga: {polish: {enabled: true, method: CMA-ES, sigma0: [0.1, 0.01]}}\n"
@@ -205,7 +205,7 @@ def test_polish_sigma0_is_checked_and_fingerprints_as_before_when_absent(tmp_pat
         with pytest.raises(ConfigError, match=re.escape(said)):
             load_identify_config(write(tmp_path, GOOD + f"ga: {{polish: {bad}}}\n"))
     plain = load_identify_config(write(tmp_path, GOOD + "ga: {polish: {enabled: true, method: CMA-ES}}\n"))
-    assert not any(k.endswith("sigma0") for k in fingerprint_settings(plain))
+    assert fingerprint_settings(plain)["ga.polish.sigma0"] is None
     default = load_identify_config(write(tmp_path, GOOD))
     assert fingerprint_settings(default)["ga.polish.sigma0"] == DEFAULT_SEARCH["polish"]["sigma0"]
 
@@ -232,7 +232,7 @@ def test_overrides_of_the_default_search_drop_the_keys_they_make_meaningless(tmp
     assert "islands" in DEFAULT_SEARCH and "sigma0" in DEFAULT_SEARCH["polish"]  # the default is not changed
 
 
-def test_ga_windows_are_checked_and_fingerprint_as_before_when_absent(tmp_path):
+def test_ga_windows_are_checked_and_enter_the_fingerprint(tmp_path):
     from pamid.config.control import load_control_config
     from pamid.ga.checkpoint import fingerprint_settings
 
@@ -247,13 +247,13 @@ def test_ga_windows_are_checked_and_fingerprint_as_before_when_absent(tmp_path):
         with pytest.raises(ConfigError, match=re.escape(said)):
             load_identify_config(write(tmp_path, GOOD + f"ga: {{windows: {bad}}}\n"))
     plain = load_identify_config(write(tmp_path, GOOD + "ga: {population: 10}\n"))
-    assert plain.ga.windows is None and not any(k.startswith("ga.windows") for k in fingerprint_settings(plain))
+    assert plain.ga.windows is None and fingerprint_settings(plain)["ga.windows"] is None
     default = load_identify_config(write(tmp_path, GOOD))
     assert default.uses_default_search and default.ga.windows is not None
     assert fingerprint_settings(default)["ga.windows.length_s"] == DEFAULT_SEARCH["windows"]["length_s"]
     off = load_identify_config(write(tmp_path, GOOD), {"ga": {"windows": False}})  # null would mean "not given"
     assert off.uses_default_search and off.ga.windows is None and off.ga.islands is not None
-    assert not any(k.startswith("ga.windows") for k in fingerprint_settings(off))
+    assert fingerprint_settings(off)["ga.windows"] is None
     on = load_identify_config(write(tmp_path, GOOD + "ga: {windows: true}\n"))
     assert (on.ga.windows.length_s, on.ga.windows.slope_s) == (1.0, 0.05)
     assert load_identify_config(write(tmp_path, GOOD + "ga: {windows: false}\n")).ga.windows is None
@@ -262,14 +262,14 @@ def test_ga_windows_are_checked_and_fingerprint_as_before_when_absent(tmp_path):
         load_control_config(tune, {"ga": {"windows": {"length_s": 1.0}}})
 
 
-def test_screen_generations_is_checked_and_fingerprints_as_before_when_zero(tmp_path):
+def test_screen_generations_is_checked_and_enters_the_fingerprint(tmp_path):
     from pamid.ga.checkpoint import fingerprint_settings
 
     one = "ga: {population: 20, generations: 10, polish: {enabled: false}, islands: null, screen_generations: %s}\n"
     cfg = load_identify_config(write(tmp_path, GOOD + one % 4))
     assert cfg.ga.options().screen_generations == 4
     assert fingerprint_settings(cfg)["ga.screen_generations"] == 4
-    assert not any("screen" in k for k in fingerprint_settings(load_identify_config(write(tmp_path, GOOD + one % 0))))
+    assert fingerprint_settings(load_identify_config(write(tmp_path, GOOD + one % 0)))["ga.screen_generations"] == 0
     with pytest.raises(ConfigError, match="screen_generations"):
         load_identify_config(write(tmp_path, GOOD + one % -1))
     with pytest.raises(ConfigError, match="screens the GA of one population"):

@@ -47,7 +47,9 @@ __all__ = [
     "load_cma_checkpoint",
 ]
 
-CHECKPOINT_FORMAT = 1
+#: 2: the fingerprint hashes every setting the run uses (format 1 left out settings at their
+#: defaults that pamid had added since the format began)
+CHECKPOINT_FORMAT = 2
 _JSON = "checkpoint.json"
 
 _log = logging.getLogger(__name__)
@@ -253,45 +255,29 @@ INITIAL_STATE_KEYS = ("initial_state", "initial_signals", "initial_range")
 
 
 def _settings_data(cfg) -> dict:
+    """The settings a run's result depends on: the whole config, less what a resumed run may
+    change (:data:`RESUMABLE`, :data:`GA_RESUMABLE`, :data:`SIMULATOR_RESUMABLE`) and what the
+    run does not use (the GA's operators under CMA-ES, the initial-state estimate's settings
+    when the first samples are measured). A new setting changes every fingerprint; the
+    checkpoint format (:data:`CHECKPOINT_FORMAT`) says which settings a checkpoint hashed."""
     data = cfg.model_dump(mode="json", exclude=set(RESUMABLE))
+    ga = data.get("ga", {})
     for k in GA_RESUMABLE:
-        data.get("ga", {}).pop(k, None)
+        ga.pop(k, None)
     for k in SIMULATOR_RESUMABLE:
         data.get("simulator", {}).pop(k, None)
-    ga = data.get("ga", {})
-    if isinstance(ga, dict) and ga.get("method", "ga") == "ga":  # the default: fingerprints as before it existed
-        ga.pop("method", None)
-        ga.pop("cma", None)
-    elif isinstance(ga, dict):  # CMA-ES does not use the GA's operators: they do not block a resume
+    if isinstance(ga, dict) and ga.get("method", "ga") != "ga":  # CMA-ES uses no GA operator
         for k in CMA_UNUSED:
             ga.pop(k, None)
-    if isinstance(ga, dict) and ga.get("objective", "fitness") == "fitness":  # the default: as before it existed
-        ga.pop("objective", None)
-    if isinstance(ga, dict) and not ga.get("screen_generations"):  # the default: as before it existed
-        ga.pop("screen_generations", None)
-    if isinstance(ga, dict) and "windows" in ga:
-        # none (the default), or the default search's where they do not apply: as before they existed
-        left_out = getattr(cfg, "uses_default_search", False) and cfg.windows_refusal() is not None
-        if ga["windows"] is None or left_out:
-            ga.pop("windows")
-    pol = data.get("ga", {}).get("polish")
-    if isinstance(pol, dict) and pol.get("sigma0") is None:  # the default: fingerprints as before it existed
-        pol.pop("sigma0", None)
-    isl = data.get("ga", {}).get("islands")
-    if isinstance(isl, dict) and not isl.get("restart_tol"):  # the default: fingerprints as before it existed
-        isl.pop("restart_tol", None)
+    if isinstance(ga, dict) and ga.get("windows") is not None:
+        # the default search's windows where the model cannot use them: the run has none
+        if getattr(cfg, "uses_default_search", False) and cfg.windows_refusal() is not None:
+            ga["windows"] = None
     sim = data.get("simulator", {})
-    if sim.get("initial_state", "measured") == "measured":  # the default: fingerprints as before it existed
+    if sim.get("initial_state", "measured") == "measured":
         for k in INITIAL_STATE_KEYS:
-            sim.pop(k, None)
-    # options a model added after its first release, at their defaults (the constants class's
-    # ``fingerprint_neutral``): left out, so older checkpoints still resume
-    consts = data.get("constants")
-    neutral = getattr(cfg.constants, "fingerprint_neutral", None)
-    if isinstance(consts, dict) and isinstance(neutral, dict):
-        for k, default in neutral.items():
-            if consts.get(k) == default:
-                consts.pop(k)
+            if k != "initial_state":
+                sim.pop(k, None)
     return data
 
 

@@ -34,7 +34,7 @@ half from 0.45 to 0.245 V; the pump threshold adds nothing measurable to them
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import ClassVar, Literal
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -289,9 +289,6 @@ class TanksConstants(BaseModel):
     parameter."""
 
     model_config = ConfigDict(extra="forbid")
-
-    #: options at these values leave a run's resume fingerprint as before they existed
-    fingerprint_neutral: ClassVar[dict[str, str]] = {"outflow": "torricelli", "pump": "linear"}
 
     outflow: Literal["torricelli", "power"] = Field(
         "torricelli",
