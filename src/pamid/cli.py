@@ -9,6 +9,7 @@ Each command parses its options, calls one library function and prints. Any
 from __future__ import annotations
 
 import contextlib
+import inspect
 import json
 import logging
 import math
@@ -16,6 +17,7 @@ import signal
 import sys
 import warnings
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import typer
@@ -535,8 +537,7 @@ def _with_compute(cfg, scheduler: str | None, workers: str | None):
     return cfg.model_copy(update={"compute": compute})
 
 
-@app.command()
-def identify(
+def _searching(
     config: Path = ConfigArg,
     out_dir: Path | None = OutOpt,
     seed: str | None = SeedOpt,
@@ -550,49 +551,101 @@ def identify(
     json_output: bool = JsonOpt,
     verbose: int = VerboseOpt,
 ) -> None:
+    """The options of a command that runs a search (identify, tune-controller)."""
+
+
+def _search_command(name: str):
+    """Register ``run(opts)`` as the command ``name`` with the options of :func:`_searching`
+    (one option set for every command that runs a search); the command's help is ``run``'s
+    docstring."""
+
+    def register(run):
+        def command(**kw) -> None:
+            run(SearchOptions(**kw))
+
+        command.__signature__ = inspect.signature(_searching, eval_str=True)  # type: ignore[attr-defined]  # typer reads it
+        command.__doc__, command.__name__ = run.__doc__, run.__name__
+        app.command(name)(command)
+        return run
+
+    return register
+
+
+@contextlib.contextmanager
+def _search_folder(command: str, o: SearchOptions, cfg):
+    """The run folder of a search, checked before it (:func:`pamid.io.runs.run_folder`)."""
+    from pamid.io.runs import config_inputs, planned_outputs, run_folder
+
+    with run_folder(
+        o.out_dir,
+        cfg.output_dir,
+        command=command,
+        force=o.force,
+        resume=o.resume,
+        inputs=config_inputs(cfg),
+        outputs=planned_outputs(command, cfg),
+        fresh_state=True,
+    ) as run:
+        yield run
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """What the command line gave a command that runs a search."""
+
+    config: Path
+    out_dir: Path | None
+    seed: str | None
+    population: str | None
+    generations: str | None
+    quiet: bool
+    force: bool
+    resume: Path | None
+    scheduler: str | None
+    workers: str | None
+    json_output: bool
+    verbose: int
+
+    def overrides(self) -> dict:
+        """``--seed``, ``--population`` and ``--generations`` as config overrides."""
+        return {
+            "seed": _whole(self.seed, "--seed"),
+            "ga": {
+                "population": _whole(self.population, "--population"),
+                "generations": _whole(self.generations, "--generations"),
+            },
+        }
+
+
+@_search_command("identify")
+def identify(o: SearchOptions) -> None:
     """Identify the model's parameters (the arm's, or the config's model) from its logs with the GA.
 
     Writes params.yaml, metrics.json, history.parquet, traces.parquet, fit_<log>.png,
     convergence.png and summary.md to the output directory.
     """
-    quiet = quiet or json_output
-    with _friendly_errors(json_output=json_output, verbose=verbose):
-        _read_first(config)
+    quiet = o.quiet or o.json_output
+    with _friendly_errors(json_output=o.json_output, verbose=o.verbose):
+        _read_first(o.config)
         from pamid import api
         from pamid.config import load_identify_config
         from pamid.io.report import write_identification
-        from pamid.io.runs import config_inputs, planned_outputs, run_folder
 
-        overrides = {
-            "seed": _whole(seed, "--seed"),
-            "ga": {
-                "population": _whole(population, "--population"),
-                "generations": _whole(generations, "--generations"),
-            },
-        }
-        cfg = _with_compute(load_identify_config(config, overrides), scheduler, workers)
-        with run_folder(
-            out_dir,
-            cfg.output_dir,
-            command="identify",
-            force=force,
-            resume=resume,
-            inputs=config_inputs(cfg),
-            outputs=planned_outputs("identify", cfg),
-            fresh_state=True,
-        ) as run:
-            target, ckpt = run.path, run.checkpoint
-            best = "best" if cfg.ga.objective == "fitness" else "best over noise"  # ga.objective: its units
+        cfg = _with_compute(load_identify_config(o.config, o.overrides()), o.scheduler, o.workers)
+        best = "best" if cfg.ga.objective == "fitness" else "best over noise"  # ga.objective: its units
 
-            def describe(p):
-                return f"{best} {p.best_fitness:.5g}, RMSE " + ", ".join(f"{k} {v:.4g}" for k, v in p.rmse.items())
+        def describe(p):
+            return f"{best} {p.best_fitness:.5g}, RMSE " + ", ".join(f"{k} {v:.4g}" for k, v in p.rmse.items())
 
+        with _search_folder("identify", o, cfg) as run:
             with _ga_progress(cfg.ga.generations, quiet, describe, cfg.ga.max_time_s) as progress:
-                result = api.identify(cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None)
+                result = api.identify(
+                    cfg, progress=progress, checkpoint_dir=run.checkpoint, resume=run.checkpoint if o.resume else None
+                )
             if not (result.fitness > 0 and math.isfinite(result.fitness)):
-                raise _no_valid_candidate(result, str(config), "0")
-            path = write_identification(result, target, force=True, config=cfg, inputs=run.inputs)
-        if json_output:
+                raise _no_valid_candidate(result, str(o.config), "0")
+            path = write_identification(result, run.path, force=True, config=cfg, inputs=run.inputs)
+        if o.json_output:
             _emit(_result_doc("identify", result, path))
         else:
             if not quiet:
@@ -939,67 +992,33 @@ def control(
         _warn_unstable(result)
 
 
-@app.command("tune-controller")
-def tune_controller(
-    config: Path = ConfigArg,
-    out_dir: Path | None = OutOpt,
-    seed: str | None = SeedOpt,
-    population: str | None = PopulationOpt,
-    generations: str | None = GenerationsOpt,
-    quiet: bool = QuietOpt,
-    force: bool = ForceOpt,
-    resume: Path | None = ResumeOpt,
-    scheduler: str | None = SchedulerOpt,
-    workers: str | None = WorkersOpt,
-    json_output: bool = JsonOpt,
-    verbose: int = VerboseOpt,
-) -> None:
+@_search_command("tune-controller")
+def tune_controller(o: SearchOptions) -> None:
     """Tune the config's controller gains with the GA in closed-loop simulation.
 
     The fitness is the weighted sum of the scenarios' RMSEs of the tracked angle (deg, lower
     is better).
     Writes gains.yaml, metrics.json, history.parquet, traces.parquet, plots and summary.md.
     """
-    quiet = quiet or json_output
-    with _friendly_errors(json_output=json_output, verbose=verbose):
-        _read_first(config)
+    quiet = o.quiet or o.json_output
+    with _friendly_errors(json_output=o.json_output, verbose=o.verbose):
+        _read_first(o.config)
         from pamid import api
         from pamid.config.control import load_control_config
         from pamid.io.report import write_control
-        from pamid.io.runs import config_inputs, planned_outputs, run_folder
 
-        cfg = load_control_config(
-            config,
-            {
-                "seed": _whole(seed, "--seed"),
-                "ga": {
-                    "population": _whole(population, "--population"),
-                    "generations": _whole(generations, "--generations"),
-                },
-            },
-        )
-        cfg = _with_compute(cfg, scheduler, workers)
-        with run_folder(
-            out_dir,
-            cfg.output_dir,
-            command="tune-controller",
-            force=force,
-            resume=resume,
-            inputs=config_inputs(cfg),
-            outputs=planned_outputs("tune-controller", cfg),
-            fresh_state=True,
-        ) as run:
-            target, ckpt = run.path, run.checkpoint
+        cfg = _with_compute(load_control_config(o.config, o.overrides()), o.scheduler, o.workers)
+        with _search_folder("tune-controller", o, cfg) as run:
             with _ga_progress(
                 cfg.ga.generations, quiet, lambda p: f"best {p.best_fitness:.5g} deg", cfg.ga.max_time_s
             ) as progress:
                 result = api.tune_controller(
-                    cfg, progress=progress, checkpoint_dir=ckpt, resume=ckpt if resume else None
+                    cfg, progress=progress, checkpoint_dir=run.checkpoint, resume=run.checkpoint if o.resume else None
                 )
             if not math.isfinite(result.cost):
-                raise _no_valid_candidate(result, str(config), "an unstable or invalid closed loop")
-            path = write_control(result, target, force=True, title="pamid tune-controller", inputs=run.inputs)
-        if json_output:
+                raise _no_valid_candidate(result, str(o.config), "an unstable or invalid closed loop")
+            path = write_control(result, run.path, force=True, title="pamid tune-controller", inputs=run.inputs)
+        if o.json_output:
             _emit(_control_doc("tune-controller", result, path))
         else:
             if not quiet:
