@@ -23,13 +23,18 @@ HOSTILE = settings(
 
 
 def small_config(root: Path, d: Path, rows: int = 200) -> dict:
-    """The quickstart on the first ``rows`` rows of the short sample, GA 4 x 1, output in ``d/out``."""
+    """The quickstart on the first ``rows`` rows of the short sample, GA 4 x 1, the step
+    checked but not refined, output in ``d/out``."""
     cfg = yaml.safe_load((root / "configs" / "quickstart.yaml").read_text())
     log = d / "log.csv"
     if not log.exists():
         pd.read_csv(root / "data" / "sample_short.csv").iloc[:rows].to_csv(log, index=False)
     cfg["experiments"] = [{"name": "short", "log": str(log), "configuration": "short"}]
     cfg["ga"] = {"population": 4, "generations": 1}
+    # step doubling still checks the result's step, without the local re-optimisation that
+    # "refine" starts when a step is shortened (about 2500 replays, 15 s of every run here;
+    # refine itself is tested in tests/identification/test_steps.py)
+    cfg["simulator"] = {**cfg.get("simulator", {}), "step_check": "check"}
     cfg["output_dir"] = str(d / "out")
     return copy.deepcopy(cfg)
 
