@@ -19,6 +19,9 @@ from pamid.errors import CheckpointError
 from pamid.ga import load_checkpoint
 
 HISTORY = ["generation", "best", "mean", "std", "evaluations"]  # elapsed_s is wall-clock
+#: enough generations that a kill or Ctrl-C a moment after the first checkpoints lands in the
+#: GA: about 2 s of search after generation 5 on 2 busy cores (400 took 14 CPU-s a run)
+GENERATIONS = 150
 
 
 @pytest.fixture()
@@ -27,8 +30,7 @@ def small_config(tmp_path, root):
     for e in cfg["experiments"]:
         e["log"] = str(root / "data" / e["log"].split("/")[-1])
         e["window"] = [0.0, 4.0]
-    # enough generations that a kill or Ctrl-C a moment after the first checkpoint lands in the GA
-    cfg["ga"] = {"population": 16, "generations": 400, "checkpoint_every": 1}
+    cfg["ga"] = {"population": 16, "generations": GENERATIONS, "checkpoint_every": 1}
     cfg["seed"] = 9
     p = tmp_path / "run.yaml"
     p.write_text(yaml.safe_dump(cfg))
@@ -64,7 +66,7 @@ def test_sigkill_then_resume_is_bit_identical(small_config, tmp_path):
     assert proc.poll() is None, f"the run ended before it could be killed: {proc.communicate()[1]}"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert 5 <= gen < 400
+    assert 5 <= gen < GENERATIONS
     assert not (out / "params.yaml").exists()
     res = subprocess.run(_pamid("identify", small_config, "--resume", out, "--quiet"), capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
@@ -73,7 +75,7 @@ def test_sigkill_then_resume_is_bit_identical(small_config, tmp_path):
     params = yaml.safe_load((out / "params.yaml").read_text())["parameters"]
     assert params == ref.params  # bit-identical floats
     state, _, meta = load_checkpoint(out / "checkpoint")
-    assert meta["generation"] == 400
+    assert meta["generation"] == GENERATIONS
 
 
 def test_checkpoint_of_another_config_is_refused(small_config, tmp_path):
