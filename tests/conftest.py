@@ -1,4 +1,4 @@
-"""Shared fixtures: paths of the shipped sample and configs."""
+"""Shared fixtures: paths of the shipped sample and configs; the order the test files run in."""
 
 from __future__ import annotations
 
@@ -8,6 +8,45 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"
+
+#: the longest test files with a cold numba cache (2-core AMD EPYC, ``-n 2 --dist loadfile``),
+#: longest first; they run before every other file, so that the two workers finish together
+#: (xdist's default order, by number of tests, ran the long files of few tests last). Files
+#: that compile the same kernel are kept apart at the start, where both workers begin at
+#: once: one would wait for the other's compile lock. Only the order changes: every test runs.
+SLOW_FILES = (
+    "reliability/test_run_folder.py",  # pamid subprocesses (the arm's replay kernel)
+    "control/test_loop.py",  # the closed-loop kernels of every controller type
+    "reliability/test_env.py",  # pamid subprocesses, one compile into a temporary cache
+    "control/test_elbow.py",  # the elbow's replay and closed-loop kernels
+    "sim/test_layout.py",  # a second vector width, the two-axis plant's replay kernel
+    "sim/test_replay.py",  # DOP853 on the whole sample
+    "test_cli_json.py",
+    "test_reproduce.py",  # the realistic plant's closed-loop kernels
+    "compute/test_dask.py",
+    "sim/test_single.py",  # the float32 kernel
+    "identification/test_other_models.py",  # the tanks' kernels
+    "reliability/test_run_folder_ownership.py",
+    "reliability/test_fuzz.py",
+    "reliability/test_resume.py",
+    "ga/test_cmaes.py",
+    "examples/test_muscle_bench.py",  # a user model's kernel
+    "identification/test_steps.py",
+    "reliability/test_determinism.py",
+    "models/test_elbow.py",
+    "control/test_laws.py",
+)
+
+
+def pytest_configure(config):
+    # xdist (-n 2 --dist loadfile) would reorder the files by their number of tests
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {f"tests/{name}": i for i, name in enumerate(SLOW_FILES)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::", 1)[0], len(rank)))  # stable
 
 
 @pytest.fixture(scope="session")
