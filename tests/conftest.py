@@ -15,14 +15,14 @@ SHARED_DATA = ROOT.parent / "shared" / "data"
 #: that compile the same kernel are kept apart at the start, where both workers begin at
 #: once: one would wait for the other's compile lock. Only the order changes: every test runs.
 SLOW_FILES = (
-    "reliability/test_run_folder.py",  # pamid subprocesses (the arm's replay kernel)
-    "control/test_loop.py",  # the closed-loop kernels of every controller type
-    "reliability/test_env.py",  # pamid subprocesses, one compile into a temporary cache
+    "test_reproduce.py",  # the nominal and realistic plants' closed-loop kernels
     "control/test_elbow.py",  # the elbow's replay and closed-loop kernels
+    "reliability/test_run_folder.py",  # pamid subprocesses (the arm's replay kernel)
+    "reliability/test_env.py",  # pamid subprocesses, one compile into a temporary cache
     "sim/test_layout.py",  # a second vector width, the two-axis plant's replay kernel
     "sim/test_replay.py",  # DOP853 on the whole sample
+    "control/test_loop.py",  # every controller type (most kernels loaded, made by test_reproduce)
     "test_cli_json.py",
-    "test_reproduce.py",  # the realistic plant's closed-loop kernels
     "compute/test_dask.py",
     "sim/test_single.py",  # the float32 kernel
     "identification/test_other_models.py",  # the tanks' kernels
