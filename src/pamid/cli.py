@@ -456,6 +456,7 @@ def _control_doc(command: str, result, path: Path) -> dict:
         "controller": result.controller,
         "fitness": result.cost,
         "tracked": result.tracked,
+        "unit": result.unit,
         "gains": result.gains,
         "scenarios": result.metrics["scenarios"],
     }
@@ -953,7 +954,7 @@ def control(
 ) -> None:
     """Run one controller in closed loop on the config's scenarios (the arm, or the config's model).
 
-    Prints per scenario the tracked angle's RMSE and max error (deg), the saturated samples,
+    Prints per scenario the tracked state's RMSE and max error (deg for an angle), the saturated samples,
     and what the plant adds (the arm: theta2 for two-axis runs, the contour error (mm) for
     circles); writes gains.yaml, metrics.json, traces.parquet, control_<scenario>.png and
     summary.md.
@@ -984,7 +985,8 @@ def control(
             if not quiet:
                 _print_control(result)
             out.print(
-                f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}",
+                f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} {result.unit}; "
+                f"results in {escape(str(path))}",
                 highlight=False,
                 soft_wrap=True,
             )
@@ -996,8 +998,8 @@ def control(
 def tune_controller(o: SearchOptions) -> None:
     """Tune the config's controller gains with the GA in closed-loop simulation.
 
-    The fitness is the weighted sum of the scenarios' RMSEs of the tracked angle (deg, lower
-    is better).
+    The fitness is the weighted sum of the scenarios' RMSEs of the tracked state (its report
+    unit: deg for an angle; lower is better).
     Writes gains.yaml, metrics.json, history.parquet, traces.parquet, plots and summary.md.
     """
     quiet = o.quiet or o.json_output
@@ -1010,7 +1012,10 @@ def tune_controller(o: SearchOptions) -> None:
         cfg = _with_compute(load_control_config(o.config, o.overrides()), o.scheduler, o.workers)
         with _search_folder("tune-controller", o, cfg) as run:
             with _ga_progress(
-                cfg.ga.generations, quiet, lambda p: f"best {p.best_fitness:.5g} deg", cfg.ga.max_time_s
+                cfg.ga.generations,
+                quiet,
+                lambda p, u=cfg.adapter.tracked_unit: f"best {p.best_fitness:.5g} {u}",
+                cfg.ga.max_time_s,
             ) as progress:
                 result = api.tune_controller(
                     cfg, progress=progress, checkpoint_dir=run.checkpoint, resume=run.checkpoint if o.resume else None
@@ -1024,7 +1029,8 @@ def tune_controller(o: SearchOptions) -> None:
             if not quiet:
                 _print_control(result)
             out.print(
-                f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} deg; results in {escape(str(path))}",
+                f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} {result.unit}; "
+                f"results in {escape(str(path))}",
                 highlight=False,
                 soft_wrap=True,
             )

@@ -93,7 +93,9 @@ class ReferenceConfig(Strict):
     """A theta1 reference (or a circle for both axes)."""
 
     kind: Literal["sine", "multisine", "step", "csv", "circle"] = "sine"
-    unit: Literal["rad", "deg"] = "rad"
+    unit: str = Field(
+        "rad", description="unit of the values: rad or deg for an angle; a model's tracked output's unit (mm...)"
+    )
     amplitude: float = 0.22
     frequency_hz: float = Field(0.1, gt=0)
     offset: float = 0.0
@@ -119,6 +121,17 @@ class ReferenceConfig(Strict):
         if self.kind == "csv" and self.file is None:
             raise ValueError("a csv reference needs file")
         return self
+
+    @field_validator("unit")
+    @classmethod
+    def _unit(cls, v: str) -> str:
+        from pamid.io.units import is_unit
+
+        if not is_unit(v):
+            raise ValueError(
+                f"unknown unit {v!r}; use rad or deg for an angle, or the tracked output's unit (mm, kPa...)"
+            )
+        return v
 
     @property
     def scale(self) -> float:
@@ -229,7 +242,7 @@ class ControlConfig(Strict):
     @property
     def adapter(self):
         """The plant's :class:`~pamid.control.adapter.ClosedLoopAdapter`."""
-        return _adapter_of(self.descriptor)
+        return _adapter_of(self.descriptor, self.plant)
 
     @property
     def model_name(self) -> str:
@@ -252,7 +265,17 @@ class ControlConfig(Strict):
             self.__dict__["constants"] = desc.constants()  # not an assignment: no re-validation
         if self.plant is None:
             self.__dict__["plant"] = adapter.plant_schema()
+        adapter = _adapter_of(desc, self.plant)
         self.controller.check_for(adapter.controllers, adapter.default_controller, desc)
+        if adapter.error_unit is not None and "error_unit" in self.controller.model_fields_set:
+            raise ValueError(
+                f"controller.error_unit: the PID's error of {desc.name} is in its tracked output's unit "
+                f"({adapter.tracked_unit}); remove error_unit"
+            )
+        if adapter.error_unit is None:
+            for i, sc in enumerate(self.scenarios):
+                if sc.reference.unit not in ("rad", "deg"):
+                    raise ValueError(f"scenarios[{i}].reference.unit: {sc.reference.unit!r}: use rad or deg")
         owners: dict[str, list[str]] = {}  # plant-only keys and the plants they belong to
         for d in registry.builtin().values():
             if adapter_for(d) is not None:
@@ -283,17 +306,17 @@ class ControlConfig(Strict):
         return self
 
 
-def _adapter_of(desc):
-    """The closed-loop adapter of a model descriptor; ValueError when it has none."""
+def _adapter_of(desc, plant=None):
+    """The closed-loop adapter of a model descriptor (for the config's ``plant`` section);
+    ValueError when it has none."""
     make = adapter_for(desc)
     if make is None:
-        controllable = [d.name for d in registry.builtin().values() if adapter_for(d) is not None]
         raise ValueError(
-            f"model: {desc.name} cannot be controlled: it has no closed-loop adapter (models with one: "
-            f"{', '.join(controllable)}; see docs/controllers.md)"
+            f"model: {desc.name} cannot be controlled: it has no closed-loop adapter, and no input a "
+            "controller may drive with an output that is a state (see docs/controllers.md)"
         )
     try:
-        return make()
+        return make(plant) if getattr(make, "per_plant", False) else make()
     except PamidError as exc:
         raise ValueError(f"model: the closed-loop adapter of {desc.name} does not load: {exc.what}") from None
 

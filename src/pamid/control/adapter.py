@@ -56,7 +56,14 @@ class ClosedLoopAdapter:
     tracked : str
         Report name of the tracked angle (``"theta1"``); reports give it in deg.
     tracked_state : int
-        Row of the plant state that is tracked (rad).
+        Row of the plant state that is tracked (SI).
+    tracked_unit : str
+        Report unit of the tracked state (``"deg"`` for an angle; a unit of
+        :mod:`pamid.io.units`): the RMSE, the cost and the trace columns
+        (``{tracked}_ref_{unit}``, ``{tracked}_{unit}``) are in it.
+    error_unit : str, optional
+        Unit of a PID's error: None for the controller config's ``error_unit`` (rad or deg),
+        else this unit (the gains are then per this unit).
     n_sensors : int
         Length of the sensor vector ``y``; ``y[0]`` should be the measured tracked angle
         (rad) and ``y[1]`` its rate (rad/s), which the PID and model-free laws use.
@@ -120,6 +127,8 @@ class ClosedLoopAdapter:
     scenarios: Callable
     report: Callable
     tracked_state: int = 0
+    tracked_unit: str = "deg"
+    error_unit: str | None = None
     n_memory: int = 1
     n_scratch: int = 1
     metric_names: tuple[str, str] = ("sse", "max")
@@ -137,6 +146,16 @@ class ClosedLoopAdapter:
     def metrics(self) -> tuple[str, ...]:
         """Names of every metric row, in the kernel's order."""
         return tuple(self.metric_names) + tuple(self.extra_metrics) + ("effort", "saturated")
+
+    def to_report(self, values):
+        """Tracked-state values (SI) in :attr:`tracked_unit`."""
+        import numpy as np
+
+        if self.tracked_unit == "deg":
+            return np.degrees(values)
+        from pamid.io.units import from_si
+
+        return from_si(values, self.tracked_unit)
 
     def kernels(self) -> tuple[Callable, ...]:
         """The lane kernels, in the order the loop compiles them."""

@@ -112,7 +112,8 @@ def default_values(spec: ControllerSpec, error_unit: str = "rad"):
 def to_internal(spec: ControllerSpec, values: np.ndarray, error_unit: str = "rad") -> np.ndarray:
     """User gains ``(N, G)`` to the law's internal array ``(G', N)`` (C-contiguous).
 
-    PID laws get a fifth row, the error scale (1 for rad, 180/pi for deg); the standard
+    PID laws get a fifth row, the error scale (1 for rad, 180/pi for deg, 1 / factor to SI
+    for another unit: 1000 for mm); the standard
     form Kc (e + 1/Ti int e + Td de/dt), derivative filter Td/N, becomes kp = Kc,
     ki = Kc/Ti, kd = Kc Td, tf = Td/N.
     """
@@ -121,6 +122,11 @@ def to_internal(spec: ControllerSpec, values: np.ndarray, error_unit: str = "rad
         kc, ti, td, nf = v.T
         v = np.stack([kc, kc / ti, kc * td, np.where(td > 0, td / nf, 0.0)], axis=1)
     if spec.name in ("pid", "pid-standard"):
-        scale = 180.0 / math.pi if error_unit == "deg" else 1.0
+        if error_unit in ("rad", "deg"):
+            scale = 180.0 / math.pi if error_unit == "deg" else 1.0
+        else:
+            from pamid.io.units import to_si
+
+            scale = 1.0 / float(to_si([1.0], error_unit)[0])
         v = np.concatenate([v, np.full((v.shape[0], 1), scale)], axis=1)
     return np.ascontiguousarray(v.T)

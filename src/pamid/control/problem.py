@@ -1,7 +1,7 @@
 """Closed-loop scenarios and the controller-tuning problem (the same GA as identify).
 
-The tuning cost is the weighted sum over scenarios of the tracked angle's RMSE in degrees
-(the paper's criterion); the GA maximises its negative. An unstable run costs ``inf``.
+The tuning cost is the weighted sum over scenarios of the tracked state's RMSE in its report
+unit (an angle's in degrees: the paper's criterion); the GA maximises its negative. An unstable run costs ``inf``.
 The plant-specific parts (how a config's scenarios become kernel inputs, what a report
 adds) come from the plant's :class:`~pamid.control.adapter.ClosedLoopAdapter`.
 """
@@ -53,8 +53,10 @@ def scenario_time(cfg, sc) -> np.ndarray:
     return np.arange(int(round(duration / ts)) + 1) * ts
 
 
-def reference_jet(rc, t) -> np.ndarray:
-    """The jet ``(4, T)`` (rad) of a single-angle reference (sine, multisine, step, csv)."""
+def reference_jet(rc, t, scale: float | None = None) -> np.ndarray:
+    """The jet ``(4, T)`` (SI: rad for an angle) of a single-signal reference (sine, multisine,
+    step, csv); ``scale`` is the factor to SI of its values (default: the angle unit's)."""
+    rc = rc if scale is None else _Scaled(rc, scale)
     if rc.kind == "sine":
         return refs.sine(t, rc.amplitude * rc.scale, rc.frequency_hz, rc.offset * rc.scale)
     if rc.kind == "multisine":
@@ -62,13 +64,23 @@ def reference_jet(rc, t) -> np.ndarray:
     if rc.kind == "step":
         return refs.step(t, rc.times_s, [v * rc.scale for v in rc.levels], rc.offset * rc.scale, rc.rise_s)
     if rc.kind == "csv":
-        tr, vr = refs.load_csv(rc.file, rc.time_column, rc.value_column, rc.unit)
+        tr, vr = refs.load_csv(rc.file, rc.time_column, rc.value_column, rc.unit, scale)
         return refs.from_samples(t, tr, vr)
     raise ConfigError(
         f"a {rc.kind} reference needs a plant with two axes",
         where="reference",
         hint="use a sine, multisine, step or csv reference",
     )
+
+
+class _Scaled:
+    """A reference config read with another factor to SI."""
+
+    def __init__(self, rc, scale: float) -> None:
+        self._rc, self.scale = rc, scale
+
+    def __getattr__(self, name: str):
+        return getattr(self._rc, name)
 
 
 def build_scenarios(cfg) -> list[Scenario]:
@@ -90,15 +102,16 @@ class TuningProblem(BoxProblem):
         Gain bounds (user units).
     fixed : dict
         Gains held at a value.
-    error_unit : {"rad", "deg"}
-        PID error unit.
+    error_unit : str
+        PID error unit (rad or deg; a plant whose adapter fixes the error unit uses its own).
     """
 
     def __init__(self, spec: ControllerSpec, scenarios, lower, upper, fixed=None, error_unit="rad"):
         super().__init__(spec.gains, lower, upper, fixed, where="controller")
         self.spec = spec
         self.scenarios = list(scenarios)
-        self.error_unit = error_unit
+        ad = self.scenarios[0].inputs.adapter if self.scenarios else None
+        self.error_unit = getattr(ad, "error_unit", None) or error_unit
 
     @property
     def adapter(self):
@@ -106,11 +119,12 @@ class TuningProblem(BoxProblem):
         return self.scenarios[0].inputs.adapter
 
     def cost(self, values) -> tuple[np.ndarray, np.ndarray]:
-        """Weighted sum of the tracked angle's RMSEs (deg) ``(n,)`` and per-scenario RMSEs ``(n, S)``."""
+        """Weighted sum of the tracked state's RMSEs (its report unit: deg for an angle) ``(n,)``
+        and per-scenario RMSEs ``(n, S)``."""
         internal = to_internal(self.spec, values, self.error_unit)
         per = np.empty((internal.shape[1], len(self.scenarios)))
         for j, s in enumerate(self.scenarios):
-            per[:, j] = np.degrees(run_loop(self.spec.law, internal, s.inputs).rmse())
+            per[:, j] = self.adapter.to_report(run_loop(self.spec.law, internal, s.inputs).rmse())
         w = np.array([s.weight for s in self.scenarios])
         return np.sum(np.where(w > 0, per * w, 0.0), axis=1), per
 
@@ -130,10 +144,11 @@ class TuningProblem(BoxProblem):
             r = run_loop(self.spec.law, internal, s.inputs, record=True)
             m = r.metrics[:, 0]
             ok = r.status[0] == Status.OK
-            rm1 = float(np.degrees(r.rmse()[0]))
+            rm1 = float(ad.to_report(r.rmse()[0]))
             total += s.weight * rm1 if s.weight > 0 else 0.0
+            unit = ad.tracked_unit
             entry = {
-                ad.tracked: {"rmse_deg": rm1, "max_deg": float(np.degrees(m[1])) if ok else math.inf},
+                ad.tracked: {f"rmse_{unit}": rm1, f"max_{unit}": float(ad.to_report(m[1])) if ok else math.inf},
                 "saturation_fraction": float(r.saturation_fraction[0]),
                 "control_effort": float(r.effort[0]),
                 "stable": bool(ok),

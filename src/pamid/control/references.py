@@ -102,8 +102,9 @@ def from_samples(t, t_ref: np.ndarray, values: np.ndarray) -> np.ndarray:
     return jet
 
 
-def load_csv(path: str | Path, time_column: str, value_column: str, unit: str = "rad"):
-    """Read a reference from a CSV: time (s) and angle (``unit``: rad or deg)."""
+def load_csv(path: str | Path, time_column: str, value_column: str, unit: str = "rad", scale: float | None = None):
+    """Read a reference from a CSV: time (s) and angle (``unit``: rad or deg), or any value
+    times ``scale`` (its unit's factor to SI) where ``scale`` is given."""
     import pandas as pd
 
     from pamid.io.files import special_kind
@@ -129,7 +130,8 @@ def load_csv(path: str | Path, time_column: str, value_column: str, unit: str = 
     for col in (time_column, value_column):
         if col not in df.columns:
             raise ConfigError(f"column {col!r} not found; columns: {', '.join(map(str, df.columns))}", where=str(p))
-    scale = math.pi / 180.0 if unit == "deg" else 1.0
+    if scale is None:
+        scale = math.pi / 180.0 if unit == "deg" else 1.0
     return df[time_column].to_numpy(float), df[value_column].to_numpy(float) * scale
 
 

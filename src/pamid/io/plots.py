@@ -246,6 +246,7 @@ def plot_control(
     title: str | None = None,
     *,
     tracked: str = "theta1",
+    unit: str = "deg",
     command: str = "u_cmd",
     command_label: str = "u_cmd [-]",
     panels: Sequence[tuple[str, Sequence[tuple[str, str]]]] = (),
@@ -254,29 +255,31 @@ def plot_control(
     command, the plant's extra panels (the arm: theta2 when it moves; the joint: the pressures),
     and the end-effector path against a desired circle when the frame has one.
 
-    ``df`` holds the columns written by ``pamid control``: ``time_s``, ``{tracked}_ref_deg``,
-    ``{tracked}_deg``, ``command``, each panel's columns, and for a path ``x_ref_mm``,
+    ``df`` holds the columns written by ``pamid control``: ``time_s``, ``{tracked}_ref_{unit}``,
+    ``{tracked}_{unit}`` (``unit``: the tracked state's report unit, deg for an angle),
+    ``command``, each panel's columns, and for a path ``x_ref_mm``,
     ``y_ref_mm``, ``x_mm``, ``y_mm``. ``panels`` is ``[(ylabel, [(column, label), ...]), ...]``
     (the first line of a panel black, the others coloured and dashed). Returns ``path``.
     """
     t = np.asarray(df["time_s"], dtype=float)
-    circle = "x_ref_mm" in df.columns
+    path_columns = ("x_ref_mm", "y_ref_mm", "x_mm", "y_mm")
+    circle = all(c in df.columns for c in path_columns) and f"{tracked}_{unit}" not in path_columns
     panels = list(panels)
     rows = 3 + len(panels)
     fig = _new_figure(12 if circle else 9, 2.2 * rows)
     fig.set_layout_engine("constrained")
     gs = fig.add_gridspec(rows, 2 if circle else 1, width_ratios=[2, 1] if circle else None)
     axes = [fig.add_subplot(gs[i, 0]) for i in range(rows)]
-    ref, ang = f"{tracked}_ref_deg", f"{tracked}_deg"
+    ref, ang = f"{tracked}_ref_{unit}", f"{tracked}_{unit}"
     e = np.asarray(df[ang]) - np.asarray(df[ref])
     axes[0].plot(t, df[ref], color="black", lw=1.0, label="reference")
     axes[0].plot(t, df[ang], color="tab:red", lw=1.0, ls="--", label=tracked)
-    axes[0].set_ylabel(f"{tracked} [deg]")
+    axes[0].set_ylabel(f"{tracked} [{unit}]")
     axes[0].legend(loc="upper right", fontsize=8, frameon=False)
     axes[1].plot(t, e, color="tab:blue", lw=0.8)
-    axes[1].set_ylabel("error [deg]")
+    axes[1].set_ylabel(f"error [{unit}]")
     axes[1].set_title(
-        f"{tracked} RMSE {np.sqrt(np.nanmean(e**2)):.4g} deg, max {np.nanmax(np.abs(e)):.4g} deg",
+        f"{tracked} RMSE {np.sqrt(np.nanmean(e**2)):.4g} {unit}, max {np.nanmax(np.abs(e)):.4g} {unit}",
         fontsize=9,
         loc="left",
     )

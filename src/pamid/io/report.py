@@ -454,8 +454,15 @@ def control_columns(result) -> tuple[list[str], list[list[str]]]:
     """The per-scenario table of a control result: header and rows of text (the tracked
     angle's RMSE and max, the plant adapter's columns, the saturated percentage)."""
     tracked = getattr(result, "tracked", "theta1")
+    unit = getattr(result, "unit", "deg")
     extra = getattr(getattr(result, "adapter", None), "summary_columns", ())
-    header = ["scenario", f"{tracked} RMSE [deg]", f"{tracked} max [deg]", *(h for h, _, _ in extra), "saturated [%]"]
+    header = [
+        "scenario",
+        f"{tracked} RMSE [{unit}]",
+        f"{tracked} max [{unit}]",
+        *(h for h, _, _ in extra),
+        "saturated [%]",
+    ]
 
     def fmt(v):
         return "-" if v is None else f"{v:.4g}"
@@ -466,8 +473,8 @@ def control_columns(result) -> tuple[list[str], list[list[str]]]:
         rows.append(
             [
                 name,
-                fmt(m[tracked]["rmse_deg"]),
-                fmt(m[tracked]["max_deg"]),
+                fmt(m[tracked][f"rmse_{unit}"]),
+                fmt(m[tracked][f"max_{unit}"]),
                 *cells,
                 f"{100 * m['saturation_fraction']:.1f}",
             ]
@@ -509,6 +516,7 @@ def _control_files(result, out: Path, title: str) -> None:
     write_parquet(out / "traces.parquet", result.traces)
     ad = getattr(result, "adapter", None)
     tracked = getattr(result, "tracked", "theta1")
+    unit = getattr(result, "unit", "deg")
     for name, df in result.traces.groupby("scenario", sort=False):
         panels = ad.plot_panels(df) if ad is not None and ad.plot_panels is not None else []
         plot_control(
@@ -516,6 +524,7 @@ def _control_files(result, out: Path, title: str) -> None:
             out / f"control_{name}.png",
             title=f"{result.controller}: {name}",
             tracked=tracked,
+            unit=unit,
             command=getattr(ad, "command", "u_cmd"),
             command_label=getattr(ad, "command_label", "u_cmd [-]"),
             panels=panels,
@@ -529,14 +538,14 @@ def _control_files(result, out: Path, title: str) -> None:
         + ", ".join(f"{k} = {v:.6g}" for k, v in result.gains.items())
         + ".",
         "",
-        f"Fitness (weighted sum of {tracked} RMSEs, lower is better): **{result.cost:.6g} deg**",
+        f"Fitness (weighted sum of {tracked} RMSEs, lower is better): **{result.cost:.6g} {unit}**",
         "",
     ]
     history = getattr(result, "history", None)
     if history is not None and len(history):
         hist = pd.DataFrame(history)
         write_parquet(out / "history.parquet", hist)
-        plot_convergence(hist, out / "convergence.png", title=f"GA convergence (weighted {tracked} RMSE, deg)")
+        plot_convergence(hist, out / "convergence.png", title=f"GA convergence (weighted {tracked} RMSE, {unit})")
         text += [
             f"GA: {result.generations} generations, {result.evaluations} evaluations, "
             f"{result.elapsed_s:.1f} s; stopped: {result.message}.",

@@ -138,16 +138,17 @@ class ControlResult:
     gains : dict
         Gain values (user units).
     cost : float
-        Weighted sum over scenarios of the tracked angle's RMSE (deg); lower is better.
+        Weighted sum over scenarios of the tracked state's RMSE (in :attr:`unit`: deg for an
+        angle); lower is better.
     metrics : dict
-        ``{"fitness": cost, "scenarios": {NAME: {TRACKED: {"rmse_deg", "max_deg"}, "saturation_fraction",
+        ``{"fitness": cost, "scenarios": {NAME: {TRACKED: {"rmse_UNIT", "max_UNIT"}, "saturation_fraction",
         "control_effort", "stable", ...}}}``; the arm adds ``theta2`` and ``contour``
         (``{"rmse_mm", "max_mm"}``) where they apply.
     traces : DataFrame
         Per scenario and sample: the plant adapter's columns (the arm: references, angles (deg),
         command, pressures (kPa), x, y (mm); the joint: angles, command and pressures (bar)).
     tracked : str
-        Report name of the tracked angle (``theta1``, ``theta``).
+        Report name of the tracked state (``theta1``, ``theta``, a model's output).
     adapter : ClosedLoopAdapter
         The plant's closed-loop adapter (for reports and plots).
     excursions : list of dict or None
@@ -165,6 +166,11 @@ class ControlResult:
     tracked: str = "theta1"
     adapter: Any = field(default=None, repr=False)
     excursions: list | None = None
+
+    @property
+    def unit(self) -> str:
+        """Report unit of the tracked state (``"deg"`` for an angle)."""
+        return getattr(self.adapter, "tracked_unit", "deg")
 
 
 @dataclass

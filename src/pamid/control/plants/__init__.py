@@ -4,7 +4,8 @@ A plant module holds one model's closed-loop adapter
 (:class:`~pamid.control.adapter.ClosedLoopAdapter`): the plant integrated in closed loop,
 how a law's command becomes its inputs, its sensors, controllers and the ``plant:`` schema of
 a control config. :func:`adapter_for` finds a model's adapter: a built-in one by the model's
-name, else the one a plug-in model's descriptor brings (``ModelDescriptor.closed_loop``).
+name, else the one a plug-in model's descriptor brings (``ModelDescriptor.closed_loop``), else
+the generic one of :mod:`~pamid.control.plants.generic`.
 """
 
 from __future__ import annotations
@@ -34,7 +35,15 @@ BUILTIN: dict[str, Callable] = {"pam-arm": _arm, "pam-joint": _joint}
 
 def adapter_for(desc: ModelDescriptor) -> Callable | None:
     """The function that builds ``desc``'s closed-loop adapter, or None: the model cannot be
-    controlled."""
+    controlled. A model without an adapter of its own gets the generic one
+    (:mod:`pamid.control.plants.generic`: a PID drives one input to track one state) when it
+    has an actuated input and a sensed output that is a state; that function takes the config's
+    ``plant`` section (its attribute ``per_plant`` is True)."""
     if desc.source == "built-in" and desc.name in BUILTIN:
         return BUILTIN[desc.name]
-    return desc.closed_loop
+    if desc.closed_loop is not None:
+        return desc.closed_loop
+    from pamid.control.plants.generic import controllable, generic_closed_loop
+
+    actuated, trackable = controllable(desc.model_class)
+    return generic_closed_loop(desc) if actuated and trackable else None
