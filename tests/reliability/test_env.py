@@ -146,8 +146,8 @@ def _unshare_ro() -> list[str]:
 @pytest.mark.slow
 def test_a_read_only_install_and_home_with_a_cold_cache_compile_into_a_temporary_cache(cfg, tmp_path, root):
     """The installation's source folder and the home folder mounted read-only (in a private
-    mount namespace), no user cache: the kernels compile into a temporary folder, said once,
-    and the run succeeds; nothing is left behind."""
+    mount namespace), no user cache: the replay kernel compiles into a temporary folder, said
+    once, and the run succeeds; nothing is left behind."""
     unshare = _unshare_ro()
     home, tmp = tmp_path / "home", tmp_path / "tmp"
     home.mkdir()
@@ -155,7 +155,7 @@ def test_a_read_only_install_and_home_with_a_cold_cache_compile_into_a_temporary
     src = Path(__import__("pamid").__file__).resolve().parent
     script = (
         f"mount --bind -o ro {src} {src} && mount --bind -o ro {home} {home} && "
-        f"exec {sys.executable} -m pamid identify {cfg} --quiet -o {tmp_path / 'o'}"
+        f"exec {sys.executable} -m pamid simulate {cfg} --quiet -o {tmp_path / 'o'}"
     )
     env = _env({"HOME": str(home), "TMPDIR": str(tmp), "XDG_CACHE_HOME": None, "NUMBA_CACHE_DIR": None})
     env.pop("MPLCONFIGDIR", None)

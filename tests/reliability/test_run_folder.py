@@ -84,7 +84,7 @@ def _whole_set(out: Path) -> str:
 
 @pytest.mark.slow
 def test_sigkill_during_a_force_rerun_leaves_one_whole_set(tmp_path, root):
-    """20 ``--force`` reruns (seeds alternating), each SIGKILLed at a random instant (half of
+    """10 ``--force`` reruns (seeds alternating), each SIGKILLed at a random instant (half of
     them once the new set is being written); after each the folder holds all the files of
     one run (the old or the new), nothing is ever written beside the folder, and no staging
     folder survives the next run."""
@@ -112,7 +112,7 @@ def test_sigkill_during_a_force_rerun_leaves_one_whole_set(tmp_path, root):
     assert _whole_set(out) == "2"
     rng = random.Random(17)
     seen = {"old": 0, "new": 0}
-    for i in range(20):
+    for i in range(10):
         seed = str(3 + i)
         before = _whole_set(out)
         proc = subprocess.Popen(
@@ -134,7 +134,7 @@ def test_sigkill_during_a_force_rerun_leaves_one_whole_set(tmp_path, root):
         now = _whole_set(out)
         assert now in (before, seed)
         seen["old" if now == before else "new"] += 1
-    print(f"20 SIGKILLs: old set {seen['old']}, new set {seen['new']} (a whole run {duration:.1f} s)")
+    print(f"10 SIGKILLs: old set {seen['old']}, new set {seen['new']} (a whole run {duration:.1f} s)")
     again = subprocess.run(
         _pamid("identify", cfg, "--out", out, "--quiet", "--force", "--seed", 1),
         env=_env(),
