@@ -1,32 +1,42 @@
-"""The ``pamid`` command line: a thin typer layer over :mod:`pamid.api`.
-
-Each command parses its options, calls one library function and prints. Any
-:class:`~pamid.errors.PamidError` becomes one line on stderr and exit code 1. With
-``--json`` a command prints one JSON object on stdout instead of its tables and lines;
-``-v`` (``-vv``) shows the library's logging on stderr.
-"""
+"""The ``pamid`` commands (typer): each parses its options, calls one function of
+:mod:`pamid.api` and prints through :mod:`pamid.cli.console`, inside
+:func:`pamid.cli.errors._friendly_errors` (one line and exit code 1 for any error)."""
 
 from __future__ import annotations
 
 import contextlib
 import inspect
 import json
-import logging
 import math
-import signal
 import sys
-import warnings
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from pamid.errors import ConfigError, Interrupted, OptimizerError, OutputError, PamidError, PamidWarning, shown
-from pamid.interrupts import exit_code, signal_name, signal_number, stop_signals
+from pamid.cli.console import (
+    _control_doc,
+    _emit,
+    _ga_progress,
+    _no_valid_candidate,
+    _print_control,
+    _print_examples,
+    _print_summary,
+    _quiet_streams,
+    _result_doc,
+    _set_files,
+    _status,
+    _usage_line,
+    _warn_envelope,
+    _warn_steps,
+    _warn_unstable,
+    err,
+    out,
+)
+from pamid.cli.errors import _friendly_errors, _logging, _whole
+from pamid.errors import OutputError, PamidError
 
 app = typer.Typer(
     name="pamid",
@@ -40,11 +50,13 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 
-out = Console(emoji=False)  # user text is shown as typed: no markup, no :emoji: codes
-err = Console(stderr=True, emoji=False)
 
 ConfigArg = typer.Argument(..., help="YAML experiment config (see docs/config.md).", show_default=False)
+
+
 OutOpt = typer.Option(None, "--out", "-o", help="Output directory (default: the config's output_dir).")
+
+
 ForceOpt = typer.Option(
     False,
     "--force",
@@ -52,22 +64,32 @@ ForceOpt = typer.Option(
     help="Replace pamid's earlier results in a non-empty output directory (files pamid did not write are left "
     "alone, and a run that would replace one is refused).",
 )
+
+
 DefaultsOpt = typer.Option(
     False,
     "--defaults",
     help="The --params file may leave parameters out: they take the model's defaults (without it, a missing "
     "parameter is an error).",
 )
+
+
 # whole numbers are read as text and converted in the command, so that a bad value is one error line
 SeedOpt = typer.Option(
     None, "--seed", metavar="INTEGER", show_default=False, help="Override the config's seed (same seed, same result)."
 )
+
+
 PopulationOpt = typer.Option(
     None, "--population", metavar="INTEGER", show_default=False, help="Override ga.population."
 )
+
+
 GenerationsOpt = typer.Option(
     None, "--generations", metavar="INTEGER", show_default=False, help="Override ga.generations."
 )
+
+
 SchedulerOpt = typer.Option(
     None,
     "--scheduler",
@@ -76,6 +98,8 @@ SchedulerOpt = typer.Option(
     help="Run the search on the Dask cluster of this scheduler (tcp://HOST:8786); "
     "replaces the config's compute section. Same result as in this process.",
 )
+
+
 WorkersOpt = typer.Option(
     None,
     "--workers",
@@ -84,13 +108,19 @@ WorkersOpt = typer.Option(
     help="Run the search on a local Dask cluster of this many worker processes; replaces "
     "the config's compute section. Same result as in this process.",
 )
+
+
 ResumeOpt = typer.Option(
     None,
     "--resume",
     help="Continue an interrupted run from the checkpoint in its output "
     "directory DIR (same config); results go to DIR.",
 )
+
+
 QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress display; print only the result line.")
+
+
 JsonOpt = typer.Option(
     False,
     "--json",
@@ -98,6 +128,8 @@ JsonOpt = typer.Option(
     "progress, no tables); warnings stay on stderr; an error is also "
     '{"error": ...} on stdout.',
 )
+
+
 VerboseOpt = typer.Option(
     0,
     "--verbose",
@@ -107,25 +139,6 @@ VerboseOpt = typer.Option(
     metavar="",
     help="Log what pamid does on stderr: -v for INFO, -vv for DEBUG.",
 )
-
-
-def _whole(value: str | None, option: str) -> int | None:
-    """An option's whole number: digits, or a whole number in scientific notation (1e6); else
-    one error line. The config's validation then checks its range."""
-    if value is None:
-        return None
-    text = value.strip()
-    try:
-        return int(text)
-    except ValueError:
-        pass
-    try:
-        number = float(text)
-    except ValueError:
-        number = math.nan
-    if math.isfinite(number) and number.is_integer():
-        return int(number)
-    raise ConfigError(f"{shown(value)} is not a whole number", where=option, hint=f"e.g. {option} 500")
 
 
 def _version(value: bool) -> None:
@@ -149,355 +162,6 @@ def _main(
     docs/controllers.md."""
     if verbose:  # logging for the whole invocation, the command included
         ctx.with_resource(_logging(verbose))
-
-
-class _StderrHandler(logging.Handler):
-    """Log records as plain lines on the stderr of the moment (user text is never markup);
-    ``verbose`` is the ``-v`` count it was set up for."""
-
-    verbose = 0
-
-    def emit(self, record: logging.LogRecord) -> None:
-        try:
-            sys.stderr.write(self.format(record) + "\n")
-            sys.stderr.flush()
-        except Exception:  # logging must never break a command
-            self.handleError(record)
-
-
-@contextmanager
-def _logging(verbose: int):
-    """Python logging of the ``pamid`` logger on stderr while a command runs: INFO for one
-    ``-v``, DEBUG for two or more (those given before the command and after it add up);
-    nothing is configured without ``-v``."""
-    if verbose <= 0:
-        yield
-        return
-    logger = logging.getLogger("pamid")
-    handler = next((h for h in logger.handlers if isinstance(h, _StderrHandler)), None)
-    added = handler is None
-    if handler is None:
-        handler = _StderrHandler()
-        handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
-        logger.addHandler(handler)
-    level, before = logger.level, handler.verbose
-    handler.verbose = before + verbose
-    logger.setLevel(logging.INFO if handler.verbose == 1 else logging.DEBUG)
-    try:
-        yield
-    finally:
-        handler.verbose = before
-        logger.setLevel(level)
-        if added:
-            logger.removeHandler(handler)
-
-
-def _emit(doc: dict) -> None:
-    """One JSON object on stdout, on one line (non-finite numbers as null)."""
-    from pamid.io.writers import to_builtin
-
-    typer.echo(json.dumps(to_builtin(doc), allow_nan=False))
-
-
-def _set_files(path: Path) -> list[str]:
-    """The files of the result set in ``path``, as its record lists them."""
-    from pamid.io.writers import read_set
-
-    record = read_set(path) or {}
-    return list(record.get("files", []))
-
-
-@contextmanager
-def _friendly_errors(*, json_output: bool = False, verbose: int = 0):
-    """Run a command: a PamidError is one line and exit code 1; Ctrl-C, SIGTERM and SIGHUP
-    are one line and exit code 128 + the signal (130, 143, 129); numpy's floating-point
-    warnings (an overflow in an invalid candidate) are not printed (results are unchanged:
-    a warning changes no number).
-
-    Parameters
-    ----------
-    json_output : bool
-        ``--json``: an error or an interrupt is also one object ``{"error": LINE,
-        "exit_code": CODE}`` on stdout (the line is still printed on stderr).
-    verbose : int
-        The command's ``-v`` count (added to the one before the command): log on stderr.
-    """
-    import threading
-
-    from pamid.errors import one_line_text
-
-    def fail(line: str, code: int) -> typer.Exit:
-        if json_output:
-            try:
-                _emit({"error": line, "exit_code": code})
-            except OSError:  # stdout cannot be written (a full disk, a closed pipe): the line is on stderr
-                _quiet_streams()
-        return typer.Exit(code)
-
-    main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler) if main else None
-    try:
-        with warnings.catch_warnings(), stop_signals(), _logging(verbose):
-            warnings.filterwarnings("ignore", message=r".*encountered in", category=RuntimeWarning)
-            shown_before = warnings.showwarning
-
-            def show(message, category, filename, lineno, file=None, line=None):
-                if issubclass(category, PamidWarning):
-                    text = escape(one_line_text(str(message)))
-                    err.print(f"[yellow]warning:[/] {text}", highlight=False, soft_wrap=True)
-                else:
-                    shown_before(message, category, filename, lineno, file, line)
-
-            warnings.showwarning = show
-            from pamid.environment import check as check_environment
-
-            check_environment()  # before numba and matplotlib load (NUMBA_*, MPLBACKEND, ulimit -v, caches)
-            yield
-    except Interrupted as exc:
-        err.print(f"[bold yellow]interrupted:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
-        raise fail(f"interrupted: {exc.one_line()}", exit_code(exc.signum)) from None
-    except PamidError as exc:
-        err.print(f"[bold red]error:[/] {escape(exc.one_line())}", highlight=False, soft_wrap=True)
-        raise fail(f"error: {exc.one_line()}", 1) from None
-    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP outside the GA (no checkpoint to save)
-        signum = signal_number(exc)
-        err.print(
-            f"[bold red]interrupted[/] ({escape(signal_name(signum))}); no result files were written",
-            highlight=False,
-            soft_wrap=True,
-        )
-        raise fail(f"interrupted ({signal_name(signum)}); no result files were written", exit_code(signum)) from None
-    except typer.Exit:
-        raise
-    except BrokenPipeError:  # stdout or stderr is a pipe whose reader has gone (`pamid ... | head`)
-        _quiet_streams()
-        raise typer.Exit(1) from None  # quietly, as rich does for its own writes
-    except MemoryError as exc:  # an allocation the machine (or ulimit -v) refused
-        said = one_line_text(str(exc)) if str(exc) else "an allocation failed"
-        line = (
-            f"out of memory: {said} (lower ga.population, the number of islands or workers, or the logs' "
-            "length; or free memory)"
-        )
-        err.print(f"[bold red]error:[/] {escape(line)}", highlight=False, soft_wrap=True)
-        raise fail(f"error: {line}", 1) from None
-    except Exception as exc:  # a bug, not a user mistake: still one line
-        said = one_line_text(f"{type(exc).__name__}: {exc}")
-        err.print(
-            f"[bold red]internal error:[/] {escape(said)} (please report this with your config)",
-            highlight=False,
-            soft_wrap=True,
-        )
-        raise fail(f"internal error: {said}", 1) from None
-    finally:
-        if main and previous is not None:
-            signal.signal(signal.SIGINT, previous)
-
-
-def _quiet_streams() -> None:
-    """Point stdout and stderr at the null device: a pipe whose reader has gone takes no more
-    writes, and Python's flush at exit finds nothing to complain about."""
-    import os
-
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            fd = stream.fileno()
-        except (AttributeError, OSError, ValueError):  # not a file (a test's capture)
-            continue
-        try:
-            null = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(null, fd)
-            os.close(null)
-        except OSError:  # pragma: no cover - no null device
-            pass
-
-
-def _generation_label(p, total: int, max_time_s: float | None) -> str:
-    """``gen N/TOTAL``, or ``gen N of a T s budget`` when a time budget ends the search first."""
-    if max_time_s is not None and p.elapsed_s / max_time_s > p.generation / total:
-        return f"gen {p.generation:>4} of a {max_time_s:g} s budget"
-    return f"gen {p.generation:>4}/{total}"
-
-
-def _done_fraction(p, total: int, max_time_s: float | None) -> float:
-    """How much of the search's budget is used: of its generations or of its time, the larger."""
-    f = p.generation / total
-    return min(1.0, max(f, p.elapsed_s / max_time_s) if max_time_s is not None else f)
-
-
-@contextmanager
-def _ga_progress(total: int, quiet: bool, describe, max_time_s: float | None = None):
-    """A rich progress bar for a GA run (on stderr); yields the callback, None when quiet.
-    With ``max_time_s`` the bar fills with whichever budget, generations or time, ends the
-    search first."""
-    if quiet:
-        yield None
-        return
-    if not err.is_terminal:
-        yield _progress_lines(total, describe, max_time_s=max_time_s)
-        return
-    from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
-    bar = Progress(
-        TextColumn("[bold]{task.fields[label]}"),
-        BarColumn(),
-        TextColumn("{task.fields[info]}"),
-        TimeElapsedColumn(),
-        TextColumn("ETA"),
-        TimeRemainingColumn(),
-        console=err,
-    )
-    with bar:
-        task = bar.add_task("ga", total=1000, info="", label=f"gen {0:>4}")
-        polish_task: list[TaskID] = []
-
-        def progress(p) -> bool:
-            if getattr(p, "phase", "ga") == "polish":
-                # a task of its own: the GA's is complete, its clock stopped
-                if not polish_task:
-                    polish_task.append(bar.add_task("polish", total=None, info="", label="polish"))
-                bar.update(polish_task[0], info=f"{p.generation} evaluations, best {p.best_fitness:.5g}")
-            else:
-                bar.update(
-                    task,
-                    completed=1000 * _done_fraction(p, total, max_time_s),
-                    info=describe(p),
-                    label=_generation_label(p, total, max_time_s),
-                )
-            return False
-
-        yield progress
-
-
-def _progress_lines(total: int, describe, every_s: float = 5.0, max_time_s: float | None = None):
-    """The progress of a GA run outside a terminal (a log file, a pipe, CI): whole lines on
-    stderr, never cut to a width: every tenth of the generations (and at least every
-    ``6 every_s`` seconds, for a run that a time budget ends long before its generations),
-    and the polish at most every ``every_s`` seconds."""
-    import time
-
-    step = max(1, total // 10)
-    t0 = time.perf_counter()
-    last_polish = [-math.inf]
-    last_line = [t0]
-
-    def progress(p) -> bool:
-        now = time.perf_counter()
-        if getattr(p, "phase", "ga") == "polish":
-            if now - last_polish[0] >= every_s:
-                last_polish[0] = now
-                err.print(
-                    f"polish: {p.generation} evaluations, best {p.best_fitness:.5g} ({now - t0:.0f} s)",
-                    highlight=False,
-                    soft_wrap=True,
-                )
-        elif p.generation % step == 0 or p.generation == total or now - last_line[0] >= 6 * every_s:
-            last_line[0] = now
-            label = " ".join(_generation_label(p, total, max_time_s).split())  # no padding in a line
-            err.print(f"{label}: {describe(p)} ({now - t0:.0f} s)", highlight=False, soft_wrap=True)
-        return False
-
-    return progress
-
-
-def _no_valid_candidate(result, where: str, what: str) -> OptimizerError:
-    return OptimizerError(
-        f"no candidate was valid: all {result.evaluations:,} evaluations in {result.generations} generations "
-        f"scored the worst fitness ({what}); nothing was identified and no result files were written",
-        where=where,
-        hint="every parameter set was invalid or its simulation left the physical range: check the bounds, the "
-        "logs' values and units, and the fitness weights",
-    )
-
-
-def _result_doc(command: str, result, path: Path) -> dict:
-    """The ``--json`` object of identify and simulate: the numbers of the tables and of the
-    result line (those of metrics.json and params.yaml), the results folder and its files."""
-    doc = {
-        "command": command,
-        "fitness": result.fitness,
-        "units": result.units,
-        "rmse": result.rmse,
-        "params": result.params,
-        "logs": result.metrics["logs"],
-    }
-    doc["step_check"] = result.step_check
-    if result.initial_state:
-        doc["initial_state"] = result.initial_state
-    if command == "identify":
-        doc.update(_search_fields(result), polish=result.polish)
-    return _finish_doc(doc, result, path)
-
-
-def _search_fields(result) -> dict:
-    """What the ``--json`` object of a GA command (identify, tune-controller) adds."""
-    return {
-        "success": result.success,
-        "message": result.message,
-        "generations": result.generations,
-        "evaluations": result.evaluations,
-        "elapsed_s": result.elapsed_s,
-        "seed": result.seed,
-    }
-
-
-def _finish_doc(doc: dict, result, path: Path) -> dict:
-    """A ``--json`` object with the envelope's excursions (where any), the results folder and
-    its files."""
-    if getattr(result, "excursions", None):
-        doc["envelope_excursions"] = result.excursions
-    return {**doc, "results": str(path), "files": _set_files(path)}
-
-
-def _control_doc(command: str, result, path: Path) -> dict:
-    """The ``--json`` object of control and tune-controller (the numbers of metrics.json and
-    gains.yaml, the results folder and its files)."""
-    doc = {
-        "command": command,
-        "controller": result.controller,
-        "fitness": result.cost,
-        "tracked": result.tracked,
-        "unit": result.unit,
-        "gains": result.gains,
-        "scenarios": result.metrics["scenarios"],
-    }
-    if command == "tune-controller":
-        doc.update(_search_fields(result))
-    return _finish_doc(doc, result, path)
-
-
-def _fmt(v: float) -> str:
-    return f"{v:.4g}"
-
-
-def _print_summary(result, title: str) -> None:
-    t = Table(title=title, show_edge=False)
-    t.add_column("parameter")
-    t.add_column("value", justify="right")
-    t.add_column("unit")
-    t.add_column(result.reference_label.split(" (")[0], justify="right")
-    for p in result.spec:
-        t.add_row(escape(p.name), f"{result.params[p.name]:.6g}", escape(p.unit), f"{p.default:g}")
-    out.print(t)
-    if result.initial_state:  # simulator.initial_state: estimate
-        x = Table(title="estimated initial state", show_edge=False)
-        for col in ("log", "signal", "value", "unit"):
-            x.add_column(col, justify="right" if col == "value" else "left")
-        for log, vals in result.initial_state.items():
-            for sig, v in vals.items():
-                x.add_row(escape(log), escape(sig), f"{v:.6g}", escape(result.units.get(sig, "")))
-        out.print(x)
-    signals = result.signals
-    m = Table(show_edge=False)
-    m.add_column("log")
-    for s in signals:
-        m.add_column(escape(f"RMSE {s} [{result.units[s]}]"), justify="right")
-    for s in signals:
-        m.add_column(escape(f"fit {s} [%]"), justify="right")
-    for name, lm in result.metrics["logs"].items():
-        m.add_row(
-            escape(name), *(_fmt(lm["rmse"][s]) for s in signals), *(f"{lm['fit_percent'][s]:.2f}" for s in signals)
-        )
-    out.print(m)
 
 
 def _read_first(config: Path) -> None:
@@ -750,38 +414,6 @@ def simulate(
             )
 
 
-def _warn_steps(sc) -> None:
-    """One line per log whose RK4 error stays above the tolerance at the shortest step tried."""
-    for name, lg in ((sc or {}).get("logs") or {}).items():
-        if lg["within"]:
-            continue
-        tol = sc.get("tolerance", {})
-        over = ", ".join(f"{s} {v:.3g} > {tol[s]:g}" for s, v in lg["error"].items() if not v <= tol[s])
-        err.print(
-            "[yellow]warning:[/] "
-            + escape(
-                f"log {name}: the RK4 error estimate stays above the tolerance ({over}, fitness units) "
-                f"at {lg['step_ms']:.3g} ms, the shortest step tried; the parameters may make the model stiff "
-                "or unstable: narrow the bounds, or raise simulator.tolerance"
-            ),
-            highlight=False,
-            soft_wrap=True,
-        )
-
-
-def _warn_envelope(excursions) -> None:
-    """One line when a log or scenario leaves the training data's envelope; nothing inside."""
-    if excursions:
-        from pamid.identification.diagnostics import excursion_text
-
-        err.print(
-            "[yellow]warning:[/] outside the training envelope (extrapolation): "
-            + escape("; ".join(excursion_text(x) for x in excursions)),
-            highlight=False,
-            soft_wrap=True,
-        )
-
-
 @app.command()
 def assess(
     config: Path = ConfigArg,
@@ -899,44 +531,6 @@ def synth(
             out.print(f"wrote {escape(str(p))}", highlight=False)
 
 
-@contextmanager
-def _status(text: str, quiet: bool):
-    """A spinner with ``text`` on stderr while a block runs, in a terminal and unless quiet."""
-    if quiet or not err.is_terminal:
-        yield
-        return
-    with err.status(escape(text) + " ..."):
-        yield
-
-
-def _print_control(result) -> None:
-    from pamid.io.report import control_columns
-
-    t = Table(
-        title=f"{result.controller}: " + ", ".join(f"{k} {v:.5g}" for k, v in result.gains.items()), show_edge=False
-    )
-    header, rows = control_columns(result)
-    for col in header:
-        t.add_column(escape(col), justify="left" if col == "scenario" else "right")
-    for row in rows:
-        t.add_row(escape(row[0]), *row[1:])
-    out.print(t)
-
-
-def _warn_unstable(result) -> None:
-    bad = [n for n, m in result.metrics["scenarios"].items() if not m.get("stable", True)]
-    if bad:
-        hint = (
-            getattr(result.adapter, "stability_hint", "") or "check the reference's amplitude and unit, and the gains"
-        )
-        err.print(
-            f"[yellow]warning:[/] unstable closed loop in scenario(s) {escape(', '.join(bad))}: "
-            f"the plant left its physical range ({escape(hint)})",
-            highlight=False,
-            soft_wrap=True,
-        )
-
-
 @app.command()
 def control(
     config: Path = ConfigArg,
@@ -1036,14 +630,6 @@ def tune_controller(o: SearchOptions) -> None:
             )
         _warn_envelope(result.excursions)
         _warn_unstable(result)
-
-
-def _print_examples() -> None:
-    from pamid.examples import EXAMPLES, names
-
-    for n in names():
-        e = EXAMPLES[n]
-        out.print(f"{n:<12} pamid {e.command}: {e.summary}", highlight=False, soft_wrap=True)
 
 
 @app.command()
@@ -1146,17 +732,6 @@ def reproduce(
         )
 
 
-def _usage_line(exc: Exception) -> str:
-    """A usage error of typer (an unknown option, a missing argument, a bad value) as one
-    ``error:`` line that names the command's ``--help``."""
-    from pamid.errors import one_line_text
-
-    message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
-    ctx = getattr(exc, "ctx", None)
-    path = getattr(ctx, "command_path", None) or "pamid"
-    return f"error: {one_line_text(message)} (see {one_line_text(path)} --help)"
-
-
 def main() -> None:  # pragma: no cover - console script entry
     """The ``pamid`` command. typer's usage errors are one ``error:`` line and exit code 2
     (typer would draw a box of several lines), like the commands' own errors."""
@@ -1187,7 +762,3 @@ def main() -> None:  # pragma: no cover - console script entry
         _quiet_streams()
         code = 1
     sys.exit(code if isinstance(code, int) else 0)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()
