@@ -63,7 +63,8 @@ def residual_tests(problem: IdentificationProblem, values, lags: int = 25) -> di
         ``{LOG: {"pass": bool, "band": b, "signals": {SIGNAL: {"autocorrelation": [rho_1..],
         "whiteness_pass": bool, "cross_correlation": {INPUT: [...]}, "independence_pass": bool}}}}``.
     """
-    from scipy.stats import chi2
+    # chi2.ppf(q, k) is 2 gammaincinv(k / 2, q), the same number, without importing scipy.stats (1.2 s)
+    from scipy.special import gammaincinv
 
     res, _ = problem.residuals(np.asarray(values, dtype=float)[None, :])
     out = {}
@@ -95,9 +96,9 @@ def residual_tests(problem: IdentificationProblem, values, lags: int = 25) -> di
                     q_cross[name] = float(T * np.sum(c**2))
             sig[s] = {
                 "autocorrelation": rho.tolist(),
-                "whiteness_pass": bool(q_white <= chi2.ppf(0.99, L)),
+                "whiteness_pass": bool(q_white <= 2.0 * gammaincinv(L / 2, 0.99)),
                 "cross_correlation": cross,
-                "independence_pass": bool(all(v <= chi2.ppf(0.99, L + 1) for v in q_cross.values())),
+                "independence_pass": bool(all(v <= 2.0 * gammaincinv((L + 1) / 2, 0.99) for v in q_cross.values())),
             }
         ok = all(v["whiteness_pass"] and v["independence_pass"] for v in sig.values())
         out[e.name] = {"pass": bool(ok), "band": band, "signals": sig}
