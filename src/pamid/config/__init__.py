@@ -31,7 +31,6 @@ from pamid.config.identify import (
     ExperimentConfig,
     FitnessConfig,
     IdentifyConfig,
-    MusclesConfig,
     ParameterConfig,
     SimulatorConfig,
 )
@@ -39,6 +38,7 @@ from pamid.config.loading import load_config, load_identify_config, load_synth_c
 from pamid.config.model import ConstantsConfig, PythonModel, descriptor_of
 from pamid.config.search import ComputeConfig, GAConfig, PolishConfig
 from pamid.config.synth import SynthConfig
+from pamid.models.arm import MusclesConfig  # the arm's (it declares its own config keys)
 
 __all__ = [
     "ConstantsConfig",

@@ -12,6 +12,10 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationError,
+    model_serializer,
 )
 
 from pamid.errors import ConfigError, shown
@@ -125,6 +129,77 @@ class Strict(BaseModel):
     """Base of every config section: unknown keys are errors, values are checked on assignment."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class Extensible(Strict):
+    """A config section that a model may extend with keys of its own.
+
+    A model declares them as data (:attr:`~pamid.models.descriptor.ModelDescriptor.extensions`,
+    a closed-loop adapter's ``extensions``): a pydantic schema per section. The section's
+    parent splits them off before the section is validated (:func:`split_extension`) and
+    keeps them, validated, in ``extension``; they read as the section's own attributes
+    (``cfg.muscles``, ``experiment.theta2_rad``) and are dumped with it.
+    """
+
+    extension: Any = Field(None, exclude=True, repr=False)
+
+    def __getattr__(self, name: str) -> Any:
+        ext = object.__getattribute__(self, "__dict__").get("extension")
+        if (
+            ext is not None
+            and not name.startswith("_")
+            and (name in type(ext).model_fields or hasattr(type(ext), name))
+        ):
+            return getattr(ext, name)
+        return super().__getattr__(name)  # type: ignore[misc]
+
+    @model_serializer(mode="wrap")
+    def _with_extension(self, handler: SerializerFunctionWrapHandler, info) -> Any:
+        data = handler(self)
+        ext = self.__dict__.get("extension")
+        if ext is not None and isinstance(data, dict):
+            data.update(ext.model_dump(mode=info.mode, exclude_unset=info.exclude_unset))
+        return data
+
+
+def split_extension(
+    data: Any, schema: type[BaseModel] | None, where: str, model: str, owners: dict[str, list[str]]
+) -> Any:
+    """``data`` (a section's raw mapping) with the model's own keys split off and validated by
+    ``schema`` into ``extension``: ValueError ``WHERE.KEY: ...`` for a bad value, and for a key
+    that another model declares here (``owners``: key -> models) ``applies to model X only``."""
+    if not isinstance(data, dict) or isinstance(data.get("extension"), BaseModel):
+        return data
+    if data.get("extension") is not None:  # None: a section re-validated on assignment
+        raise ValueError(f"{where}extension: unknown key")
+    own_keys = set(schema.model_fields) if schema is not None else set()
+    for key in data:
+        if key not in own_keys and key in owners and model not in owners[key]:
+            raise ValueError(f"{where}{key}: applies to model {' / '.join(owners[key])} only, not {model}; remove it")
+    if schema is None:
+        return data
+    from pamid.config.messages import _validation_message
+
+    own = {k: v for k, v in data.items() if k in own_keys}
+    if "extension" in data and not own:  # re-validated on assignment: it had none
+        return data
+    try:
+        ext = schema.model_validate(own)
+    except ValidationError as exc:
+        at, msg = _validation_message(exc)
+        raise ValueError(f"{where}{at}: {msg}" if at else f"{where.rstrip('.')}: {msg}") from None
+    return {**{k: v for k, v in data.items() if k not in own_keys}, "extension": ext}
+
+
+def extension_owners(section: str, models) -> dict[str, list[str]]:
+    """``{key: [model names]}`` of the keys the ``models`` (descriptors, or objects with an
+    ``extensions`` mapping and a ``name``) add to ``section``."""
+    owners: dict[str, list[str]] = {}
+    for d in models:
+        schema = (getattr(d, "extensions", None) or {}).get(section)
+        for key in getattr(schema, "model_fields", {}):
+            owners.setdefault(key, []).append(d.name)
+    return owners
 
 
 def _expand(p: Path) -> Path:

@@ -8,7 +8,8 @@ The plant is a registered model (``model:``, default ``pam-arm``) that has a clo
 adapter (:class:`~pamid.control.adapter.ClosedLoopAdapter`, named by its descriptor): its
 ``constants:`` are validated with the model's constants schema (the identify config's), its
 ``plant:`` section with the adapter's schema, and the controller types are the adapter's.
-Keys that apply to one plant only (the arm's ``theta2_controller``...) are refused for others.
+Keys that one plant adds (the arm's ``theta2_controller``...: its adapter's ``extensions``) are
+refused for others.
 """
 
 from __future__ import annotations
@@ -16,12 +17,12 @@ from __future__ import annotations
 import logging
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from pydantic import Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from pamid.config import ComputeConfig, GAConfig, Int, Strict, check_name, check_samples, descriptor_of, read_yaml
-from pamid.config.common import OutputDir, check_step_ms
+from pamid.config.common import Extensible, OutputDir, check_step_ms, extension_owners, split_extension
 from pamid.config.loading import _merge, _resolve, _validate, check_kind
 from pamid.config.messages import _validation_message
 from pamid.config.model import ModelRef, _base_of, _check_model_name, _check_param_names, _constants_for, _model_ref
@@ -79,16 +80,6 @@ class ControllerConfig(Strict):
             raise ValueError(f"controller.model_{exc}") from None
 
 
-class Theta2PIDConfig(Strict):
-    """PID of the theta2 axis: pressure command (bar gauge) per error unit (paper: P 3, I 0.12, D 0.04)."""
-
-    kp: float = 3.0
-    ki: float = 0.12
-    kd: float = 0.04
-    tf_s: float = Field(0.01, ge=0)
-    error_unit: Literal["rad", "deg"] = "deg"
-
-
 class ReferenceConfig(Strict):
     """A theta1 reference (or a circle for both axes)."""
 
@@ -138,8 +129,11 @@ class ReferenceConfig(Strict):
         return math.pi / 180.0 if self.unit == "deg" else 1.0
 
 
-class ScenarioConfig(Strict):
-    """One closed-loop run (``theta2_deg``, ``payload_kg`` and ``tau_load_Nm``: the arm only)."""
+class ScenarioConfig(Extensible):
+    """One closed-loop run (a plant may add keys of its own: the arm's ``theta2_deg``,
+    ``payload_kg``, ``tau_load_Nm``)."""
+
+    extension_section: ClassVar[str] = "control.scenarios"
 
     name: str = Field(
         description="name in reports and file names (control_NAME.png); no '/', '\\' or control characters"
@@ -147,22 +141,20 @@ class ScenarioConfig(Strict):
     reference: ReferenceConfig = ReferenceConfig()
 
     _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
-    theta2_deg: float = Field(0.0, ge=0, le=180, description="fixed theta2 for single-axis runs (deg)")
-    payload_kg: float = Field(0.0, ge=0, description="point mass at the end effector (plant only)")
-    tau_load_Nm: float = Field(0.0, description="constant external torque on theta1")
     duration_s: float | None = Field(None, gt=0)
     weight: float = Field(1.0, ge=0, description="weight of this scenario's angle RMSE in the tuning fitness")
 
 
-class SimulationConfig(Strict):
-    """Closed-loop timing and initial state."""
+class SimulationConfig(Extensible):
+    """Closed-loop timing and initial state (a plant may add keys: the arm's ``initial_pressure_kPa``)."""
+
+    extension_section: ClassVar[str] = "control.simulation"
 
     sample_time_ms: float = Field(10.0, gt=0, description="controller sample time Ts (ms)")
     step_ms: float = Field(1.0, gt=0, description="largest internal RK4 step (ms)")
 
     _step = field_validator("step_ms")(classmethod(lambda cls, v: check_step_ms(v)))
     duration_s: float = Field(20.0, gt=0)
-    initial_pressure_kPa: tuple[float, float] = Field((300.0, 300.0), description="absolute, muscles a and b (the arm)")
     start_on_reference: bool = Field(True, description="start at the reference's angle and velocity")
 
 
@@ -174,8 +166,11 @@ class ControlSensorsConfig(Strict):
     velocity: Literal["exact", "difference"] = "exact"
 
 
-class ControlConfig(Strict):
-    """A ``pamid control`` / ``pamid tune-controller`` config."""
+class ControlConfig(Extensible):
+    """A ``pamid control`` / ``pamid tune-controller`` config (a plant may add keys of its own:
+    the arm's ``theta2_controller``)."""
+
+    extension_section: ClassVar[str] = "control"
 
     seed: Int = Field(0, ge=0)
     output_dir: OutputDir = Path("runs/control")
@@ -185,7 +180,6 @@ class ControlConfig(Strict):
     constants: Any = Field(None, description="fixed constants of the model (its identify config's schema)")
     plant: Any = Field(None, description="the simulated plant (schema of the model's closed-loop adapter)")
     controller: ControllerConfig = ControllerConfig()
-    theta2_controller: Theta2PIDConfig = Theta2PIDConfig()
     simulation: SimulationConfig = SimulationConfig()
     sensors: ControlSensorsConfig = ControlSensorsConfig()
     scenarios: list[ScenarioConfig] = Field(min_length=1)
@@ -216,6 +210,7 @@ class ControlConfig(Strict):
             return data  # the model field reports the problem
         desc = descriptor_of(ref, _base_of(info))
         adapter = _adapter_of(desc)
+        data = _split_plant_keys(data, adapter, desc.name)
         given = data.get("plant")
         if isinstance(given, adapter.plant_schema):
             return data
@@ -276,25 +271,6 @@ class ControlConfig(Strict):
             for i, sc in enumerate(self.scenarios):
                 if sc.reference.unit not in ("rad", "deg"):
                     raise ValueError(f"scenarios[{i}].reference.unit: {sc.reference.unit!r}: use rad or deg")
-        owners: dict[str, list[str]] = {}  # plant-only keys and the plants they belong to
-        for d in registry.builtin().values():
-            if adapter_for(d) is not None:
-                for k in _adapter_of(d).config_keys:
-                    owners.setdefault(k, []).append(d.name)
-        for key in sorted(set(owners) - set(adapter.config_keys)):
-            section, _, sub = key.partition(".")
-            where = None
-            if not sub:
-                where = key if section in self.model_fields_set else None
-            elif section == "scenarios":
-                hit = [i for i, sc in enumerate(self.scenarios) if sub in sc.model_fields_set]
-                where = f"scenarios[{hit[0]}].{sub}" if hit else None
-            elif sub in getattr(self, section).model_fields_set:
-                where = key
-            if where:
-                raise ValueError(
-                    f"{where}: applies to model {' / '.join(owners[key])} only, not {desc.name}; remove it"
-                )
         check_samples(self.simulation.duration_s, self.simulation.sample_time_ms, "simulation.duration_s")
         for i, sc in enumerate(self.scenarios):
             if sc.duration_s is not None:
@@ -304,6 +280,36 @@ class ControlConfig(Strict):
         if dup:
             raise ValueError(f"scenario names must be unique, {dup[0]!r} appears twice")
         return self
+
+
+def _split_plant_keys(data: dict, adapter, model: str) -> dict:
+    """The plant's own keys of the config, its ``simulation`` and each scenario split off
+    (:func:`~pamid.config.common.split_extension`, the adapter's ``extensions``); a key that
+    another built-in plant declares is refused naming it."""
+    plants = []
+    for d in registry.builtin().values():
+        make = adapter_for(d)
+        if make is not None and not getattr(make, "per_plant", False):
+            plants.append(_Named(d.name, make().extensions))
+    ext = adapter.extensions or {}
+    out = split_extension(data, ext.get("control"), "", model, extension_owners("control", plants))
+    sim = out.get("simulation")
+    if isinstance(sim, dict) or (sim is None and ext.get("control.simulation") is not None):
+        owners = extension_owners("control.simulation", plants)
+        out["simulation"] = split_extension(sim or {}, ext.get("control.simulation"), "simulation.", model, owners)
+    items = out.get("scenarios")
+    if isinstance(items, list):
+        owners = extension_owners("control.scenarios", plants)
+        out["scenarios"] = [
+            split_extension(it, ext.get("control.scenarios"), f"scenarios[{i}].", model, owners)
+            for i, it in enumerate(items)
+        ]
+    return out
+
+
+class _Named:
+    def __init__(self, name: str, extensions) -> None:
+        self.name, self.extensions = name, extensions
 
 
 def _adapter_of(desc, plant=None):

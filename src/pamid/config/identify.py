@@ -5,7 +5,7 @@ from __future__ import annotations
 import difflib
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from pydantic import (
     Field,
@@ -14,14 +14,22 @@ from pydantic import (
     model_validator,
 )
 
-from pamid.config.common import DEFAULT_STEP_MS, Int, OutputDir, Strict, check_name, check_step_ms, yaml_switch
-from pamid.config.model import ModelRef, ModelSection, _base_of, _check_param_names, descriptor_of
+from pamid.config.common import (
+    DEFAULT_STEP_MS,
+    Extensible,
+    Int,
+    OutputDir,
+    Strict,
+    check_name,
+    check_step_ms,
+    yaml_switch,
+)
+from pamid.config.model import ModelRef, ModelSection, _base_of, _check_param_names, _extensions_for, descriptor_of
 from pamid.config.search import DEFAULT_SEARCH, ComputeConfig, GAConfig
 from pamid.errors import ConfigError, shown
 from pamid.io.logs import LogFormat
 
 # --------------------------------------------------------------------------- loading
-from pamid.models import registry
 from pamid.models.base import ParamSpec
 from pamid.models.registry import ModelDescriptor
 
@@ -42,11 +50,10 @@ class ParameterConfig(Strict):
         return v
 
 
-Configuration = Literal["short", "long"] | float
+class ExperimentConfig(Extensible):
+    """One log to fit (a model may add keys of its own: the arm's ``configuration``)."""
 
-
-class ExperimentConfig(Strict):
-    """One log to fit."""
+    extension_section: ClassVar[str] = "identify.experiments"
 
     name: str | None = Field(
         None, description="name in reports and file names (default: the file stem); no '/', '\\' or control characters"
@@ -54,17 +61,9 @@ class ExperimentConfig(Strict):
     log: Path = Field(description="CSV or Parquet file, relative to the config's folder")
 
     _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
-    configuration: Configuration = Field(
-        "short", description="'short' (theta2 = 0), 'long' (theta2 = 180 deg) or theta2 in deg"
-    )
     window: tuple[float, float] | None = Field(None, description="[start, end] time window (s)")
     resample: bool = Field(False, description="resample a non-uniform log onto a uniform grid")
     format: LogFormat | None = Field(None, description="column mapping for this log (default: the top-level format)")
-
-    @field_validator("configuration", mode="before")
-    @classmethod
-    def _configuration(cls, v):
-        return _parse_configuration(v)
 
     @field_validator("window")
     @classmethod
@@ -72,31 +71,6 @@ class ExperimentConfig(Strict):
         if v is not None and not v[0] < v[1]:
             raise ValueError(f"window start must be before its end, got {list(v)}")
         return v
-
-    @property
-    def theta2_rad(self) -> float:
-        """theta2 of the configuration (rad)."""
-        if self.configuration == "short":
-            return 0.0
-        if self.configuration == "long":
-            return math.pi
-        return math.radians(float(self.configuration))
-
-
-def _parse_configuration(v):
-    if isinstance(v, str) and v.strip().lower() in ("short", "long"):
-        return v.strip().lower()
-    if isinstance(v, (int, float)) and not isinstance(v, bool):
-        try:
-            angle = float(v)
-        except OverflowError:  # an integer beyond a float's range
-            angle = math.inf
-        if math.isfinite(angle) and 0 <= angle <= 180:
-            return angle
-    raise ValueError(
-        f"configuration must be 'short' (theta2 = 0), 'long' (theta2 = 180 deg) or a theta2 "
-        f"angle in deg between 0 and 180, got {shown(v)}"
-    )
 
 
 class SimulatorConfig(Strict):
@@ -196,16 +170,6 @@ class FitnessConfig(Strict):
         return FitnessConfig(variant=self.variant, units=units, weights=weights)
 
 
-class MusclesConfig(Strict):
-    """Which model muscle each logged pressure belongs to (right = the other one)."""
-
-    left: Literal["a", "b"] = Field("a", description="muscle of p_left ('a' lengthens with theta1)")
-
-    @property
-    def right(self) -> str:
-        return "b" if self.left == "a" else "a"
-
-
 class UncertaintyConfig(Strict):
     """The parameter uncertainty identify computes after the search (docs/uncertainty.md)."""
 
@@ -218,8 +182,11 @@ class UncertaintyConfig(Strict):
     grid: Int = Field(6, ge=2, le=40, description="profile points per parameter")
 
 
-class IdentifyConfig(ModelSection):
-    """A complete ``pamid identify`` experiment (see docs/config.md)."""
+class IdentifyConfig(ModelSection, Extensible):
+    """A complete ``pamid identify`` experiment (see docs/config.md); a model may add keys of
+    its own (the arm's ``muscles``)."""
+
+    extension_section: ClassVar[str] = "identify"
 
     seed: Int = Field(0, ge=0, description="seed of the numpy Generator (>= 0): same seed, same result")
     output_dir: OutputDir = Field(Path("runs/identify"), description="where results go (relative to the config)")
@@ -248,7 +215,6 @@ class IdentifyConfig(ModelSection):
     fitness: FitnessConfig = FitnessConfig()
     #: the ``ga`` section is the default search (the file had none), whatever overrides changed
     _default_ga: bool = PrivateAttr(False)
-    muscles: MusclesConfig = MusclesConfig()
     source: Path | None = Field(None, exclude=True, description="the file the config came from (set by the loader)")
 
     @property
@@ -308,6 +274,14 @@ class IdentifyConfig(ModelSection):
         """Parameter values that the model's options fix (user units)."""
         return dict(self.descriptor.forced(self)) if self.descriptor.forced is not None else {}
 
+    @model_validator(mode="before")
+    @classmethod
+    def _extensions(cls, data, info):
+        """The model's own keys of the config and of each log (:func:`split_extension`)."""
+        return _extensions_for(
+            data, info, "identify", {"experiments": "identify.experiments", "validation": "identify.experiments"}
+        )
+
     @model_validator(mode="after")
     def _bounds(self, info) -> IdentifyConfig:
         desc = descriptor_of(self.model, _base_of(info) or (self.source.parent if self.source else None))
@@ -326,22 +300,6 @@ class IdentifyConfig(ModelSection):
             raise ValueError(
                 f"format: model {desc.name} needs a column mapping of its signals: the inputs {ins} "
                 f"and the measured outputs ({', '.join(desc.outputs)}); see docs/config.md"
-            )
-        own = [
-            f"experiments[{i}].{key}"
-            for i, e in enumerate(self.experiments)
-            for key in ("configuration",)
-            if key in e.model_fields_set and key not in desc.experiment_keys
-        ]
-        own += [key for key in ("muscles",) if key in self.model_fields_set and key not in desc.config_keys]
-        if own:
-            owners = [
-                d.name
-                for d in registry.builtin().values()
-                if own[0].rsplit(".", 1)[-1] in d.experiment_keys + d.config_keys
-            ]
-            raise ValueError(
-                f"{own[0]}: applies to model {' / '.join(owners) or 'none'} only, not {desc.name}; remove it"
             )
         if desc.check_config is not None:
             desc.check_config(self)

@@ -37,9 +37,20 @@ def _validate(schema: type[BaseModel], data: dict, path: Path):
     except ValidationError as exc:
         where, msg = _validation_message(exc)
         raise ConfigError(
-            msg, where=f"{path}: {where}" if where else str(path), hint=_suggest_key(exc, schema)
+            msg, where=f"{path}: {where}" if where else str(path), hint=_suggest_key(exc, schema, _extensions(data))
         ) from None
     return cfg
+
+
+def _extensions(data) -> dict:
+    """The extensions of the model a raw config names ({} where it names none that loads)."""
+    from pamid.config.model import _model_ref, descriptor_of
+
+    ref = _model_ref(data.get("model", "pam-arm")) if isinstance(data, dict) else None
+    try:
+        return dict(descriptor_of(ref).extensions or {}) if ref is not None else {}
+    except Exception:  # the model's own error is reported
+        return {}
 
 
 def _resolve(base: Path, p: Path) -> Path:

@@ -77,7 +77,9 @@ def _is_container(ann: Any) -> bool:
     return any(_is_container(a) for a in getattr(ann, "__args__", ()) if a is not type(None))
 
 
-def _suggest_key(exc: ValidationError, schema: type[BaseModel]) -> str | None:
+def _suggest_key(exc: ValidationError, schema: type[BaseModel], extensions=None) -> str | None:
+    """``did you mean ...? allowed: ...`` for an unknown key, the keys the config's model adds
+    to the section included (``extensions``: its :attr:`ModelDescriptor.extensions`)."""
     first = exc.errors(include_url=False)[0]
     if first["type"] != "extra_forbidden":
         return None
@@ -94,7 +96,10 @@ def _suggest_key(exc: ValidationError, schema: type[BaseModel]) -> str | None:
         if _is_container(field.annotation):  # skip the list index or dict key
             i += 1
         i += 1
-    known = list(getattr(model, "model_fields", {}))
+    known = [k for k in getattr(model, "model_fields", {}) if k not in ("source", "extension")]
+    section = getattr(model, "extension_section", None)
+    own = (extensions or {}).get(section) if section else None
+    known += list(getattr(own, "model_fields", {}))
     close = difflib.get_close_matches(str(loc[-1]), known, n=1)
-    allowed = ", ".join(k for k in known if k != "source")
+    allowed = ", ".join(known)
     return (f"did you mean {close[0]!r}? " if close else "") + f"allowed: {allowed}"

@@ -88,6 +88,34 @@ def _constants_for(data: Any, info=None) -> Any:
     return {**data, "constants": obj}
 
 
+def _extensions_for(data: Any, info, section: str, children: dict[str, str]) -> Any:
+    """Split the model's own keys off a config's raw mapping (section ``section``) and off each
+    item of its list fields ``children`` (``{field: section}``), as the model declares them
+    (:attr:`ModelDescriptor.extensions`); a before-validator."""
+    from pamid.config.common import extension_owners, split_extension
+
+    if not isinstance(data, dict):
+        return data
+    ref = _model_ref(data.get("model", "pam-arm"))
+    if ref is None or (isinstance(ref, str) and ref not in registry.names()):
+        return data  # the model field reports the problem
+    try:
+        desc = descriptor_of(ref, _base_of(info))
+    except PamidError:
+        return data  # the constants' validator reports it
+    known = registry.builtin().values()
+    ext = desc.extensions or {}
+    out = split_extension(data, ext.get(section), "", desc.name, extension_owners(section, known))
+    for key, sub in children.items():
+        items = out.get(key)
+        if isinstance(items, list):
+            owners = extension_owners(sub, known)
+            out[key] = [
+                split_extension(item, ext.get(sub), f"{key}[{i}].", desc.name, owners) for i, item in enumerate(items)
+            ]
+    return out
+
+
 def _check_model_name(v: Any) -> Any:
     if _model_ref(v) is None:
         raise ValueError(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from pydantic import (
     Field,
@@ -12,9 +12,17 @@ from pydantic import (
     model_validator,
 )
 
-from pamid.config.common import SYNTH_STEP_MS, Int, OutputDir, Strict, check_name, check_samples, check_step_ms
-from pamid.config.identify import Configuration, ExperimentConfig, MusclesConfig, _parse_configuration
-from pamid.config.model import ModelRef, ModelSection, _base_of, _check_param_names, descriptor_of
+from pamid.config.common import (
+    SYNTH_STEP_MS,
+    Extensible,
+    Int,
+    OutputDir,
+    Strict,
+    check_name,
+    check_samples,
+    check_step_ms,
+)
+from pamid.config.model import ModelRef, ModelSection, _base_of, _check_param_names, _extensions_for, descriptor_of
 from pamid.io.logs import LogFormat
 
 # --------------------------------------------------------------------------- loading
@@ -72,35 +80,29 @@ class InputWaveConfig(Strict):
     maximum: float | None = Field(None, description="clip the waveform above this (the column's unit)")
 
 
-class SynthLogConfig(Strict):
-    """One synthetic log to write."""
+class SynthLogConfig(Extensible):
+    """One synthetic log to write (a model may add keys of its own: the arm's ``configuration``)."""
+
+    extension_section: ClassVar[str] = "synth.logs"
 
     name: str
 
     _name = field_validator("name")(classmethod(lambda cls, v: check_name(v)))
     path: Path
-    configuration: Configuration = "short"
     inputs: dict[str, InputWaveConfig] | None = Field(
         None, description="this log's own waveforms (open loop), over the top-level inputs"
     )
 
-    @field_validator("configuration", mode="before")
-    @classmethod
-    def _configuration(cls, v):
-        return _parse_configuration(v)
 
-    @property
-    def theta2_rad(self) -> float:
-        return ExperimentConfig(log=self.path, configuration=self.configuration).theta2_rad
-
-
-class SynthConfig(ModelSection):
+class SynthConfig(ModelSection, Extensible):
     """A ``pamid synth`` run: parameter set, excitation, sensors, output files.
 
     The arm is driven by ``excitation:`` (an open-loop valve command or a PID on the measured
     angle) with ``sensors:``; any model can instead be driven open loop by ``inputs:`` (one
     waveform per model input) with ``noise:`` on its outputs.
     """
+
+    extension_section: ClassVar[str] = "synth"
 
     seed: Int = Field(0, ge=0)
     model: ModelRef = "pam-arm"
@@ -115,17 +117,22 @@ class SynthConfig(ModelSection):
     step_ms: float = Field(SYNTH_STEP_MS, gt=0)
 
     _step = field_validator("step_ms")(classmethod(lambda cls, v: check_step_ms(v)))
-    initial_pressure_kPa: tuple[float, float] = Field((300.0, 300.0), description="absolute, muscles a and b")
     excitation: ExcitationConfig = ExcitationConfig()
     sensors: SensorsConfig = SensorsConfig()
     inputs: dict[str, InputWaveConfig] | None = Field(None, description="open-loop waveform of each model input")
     initial: dict[str, float] = Field(default_factory=dict, description="initial value of outputs (column units)")
     noise: dict[str, float] = Field(default_factory=dict, description="sensor noise std of each output (column units)")
     format: LogFormat | None = None
-    muscles: MusclesConfig = MusclesConfig()
     logs: list[SynthLogConfig] = Field(min_length=1)
     output_dir: OutputDir = Path(".")
     source: Path | None = Field(None, exclude=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _extensions(cls, data, info):
+        """The model's own keys of the config and of each log (the arm's ``muscles``,
+        ``initial_pressure_kPa``, ``configuration``)."""
+        return _extensions_for(data, info, "synth", {"logs": "synth.logs"})
 
     @property
     def open_loop(self) -> bool:

@@ -13,7 +13,7 @@ code). The adapter says:
 - how the law's scalar command ``u`` becomes the plant's inputs (``actuate``), after the loop
   has clipped it to the scenario's command range;
 - any extra metrics it accumulates (``measure``) and the rows it records (``trace``);
-- on the Python side: the config sections it reads (``plant_schema``, ``config_keys``), the
+- on the Python side: the config sections it reads (``plant_schema``, ``extensions``), the
   controllers it offers (``controllers``), how a config's scenarios become kernel inputs
   (``scenarios``) and how its results are reported (``report``, ``plot_panels``).
 
@@ -39,7 +39,7 @@ run is unstable), then the effort sum(u^2) and the count of saturated samples (t
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 __all__ = ["ClosedLoopAdapter"]
@@ -85,10 +85,11 @@ class ClosedLoopAdapter:
         The type used when a config names none.
     plant_schema : type
         Pydantic schema of the control config's ``plant:`` section.
-    config_keys : tuple of str
-        Control-config keys (dotted: ``simulation.initial_pressure_kPa``,
-        ``scenarios.theta2_deg``) that apply to this plant only; a config of another plant
-        that sets one is refused.
+    extensions : mapping of str to type
+        The keys this plant adds to a control config: ``{section: pydantic schema}`` with the
+        sections ``control``, ``control.simulation`` and ``control.scenarios`` (the arm's
+        ``theta2_controller``, ``initial_pressure_kPa``, ``theta2_deg``...); they read as the
+        section's own attributes, and a config of another plant that sets one is refused.
     scenarios : callable
         ``scenarios(cfg) -> list[Scenario]``: the prepared runs of a control config.
     report : callable
@@ -136,7 +137,7 @@ class ClosedLoopAdapter:
     command: str = "u_cmd"
     command_unit: str = "-"
     command_label: str = "u_cmd [-]"
-    config_keys: tuple[str, ...] = ()
+    extensions: Mapping[str, type] = field(default_factory=dict)
     summary_columns: tuple[tuple[str, str, str | None], ...] = ()
     plot_panels: Callable | None = None
     stability_hint: str = ""

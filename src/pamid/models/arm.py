@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from pamid.models import kinematics
 from pamid.models.base import (
@@ -584,6 +585,84 @@ def _arm_experiment(cfg, exp, log, model):
     return inputs, measured, np.ones(3, dtype=bool)
 
 
+class MusclesConfig(BaseModel):
+    """Which model muscle each logged pressure belongs to (right = the other one)."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+    left: Literal["a", "b"] = Field("a", description="muscle of p_left ('a' lengthens with theta1)")
+
+    @property
+    def right(self) -> str:
+        return "b" if self.left == "a" else "a"
+
+
+def _parse_configuration(v):
+    """A log's configuration: 'short', 'long' or theta2 in deg in [0, 180]."""
+    from pamid.errors import shown
+
+    if isinstance(v, str) and v.strip().lower() in ("short", "long"):
+        return v.strip().lower()
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        try:
+            angle = float(v)
+        except OverflowError:  # an integer beyond a float's range
+            angle = math.inf
+        if math.isfinite(angle) and 0 <= angle <= 180:
+            return angle
+    raise ValueError(
+        f"configuration must be 'short' (theta2 = 0), 'long' (theta2 = 180 deg) or a theta2 "
+        f"angle in deg between 0 and 180, got {shown(v)}"
+    )
+
+
+class ArmLogKeys(BaseModel):
+    """What the arm adds to an experiment of an identify config and a log of a synth config:
+    its configuration (theta2 held during the log)."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+    configuration: Literal["short", "long"] | float = Field(
+        "short", description="'short' (theta2 = 0), 'long' (theta2 = 180 deg) or theta2 in deg"
+    )
+
+    _configuration = field_validator("configuration", mode="before")(
+        classmethod(lambda cls, v: _parse_configuration(v))
+    )
+
+    @property
+    def theta2_rad(self) -> float:
+        """theta2 of the configuration (rad)."""
+        if self.configuration == "short":
+            return 0.0
+        if self.configuration == "long":
+            return math.pi
+        return math.radians(float(self.configuration))
+
+
+class ArmIdentifyKeys(BaseModel):
+    """What the arm adds to an identify config: the muscle of each logged pressure."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+    muscles: MusclesConfig = MusclesConfig()
+
+
+class ArmSynthKeys(ArmIdentifyKeys):
+    """What the arm adds to a synth config: the muscles, and their pressures at the start."""
+
+    initial_pressure_kPa: tuple[float, float] = Field((300.0, 300.0), description="absolute, muscles a and b")
+
+
+#: the arm's keys in the sections of the identify and synth configs
+ARM_EXTENSIONS = {
+    "identify": ArmIdentifyKeys,
+    "identify.experiments": ArmLogKeys,
+    "synth": ArmSynthKeys,
+    "synth.logs": ArmLogKeys,
+}
+
+
 #: the arm's identification RK4 step (ms) when a config gives none: plants inside Table 4's
 #: ranges with fast pressure dynamics (a large Cf, small muscles) are unstable at 5 ms
 #: (docs/model.md section 11)
@@ -613,8 +692,7 @@ def _descriptor():
         log_signals=_arm_log_signals,
         experiment=_arm_experiment,
         default_step_ms=ARM_STEP_MS,
-        config_keys=("muscles",),
-        experiment_keys=("configuration",),
+        extensions=ARM_EXTENSIONS,
     )
 
 

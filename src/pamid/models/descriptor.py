@@ -68,8 +68,12 @@ class ModelDescriptor:
         ``synth(cfg, model, theta_si, rng, dt, substeps)``: the model's own way of making
         synthetic logs when a synth config gives no ``inputs:`` (the arm's closed-loop PID),
         yielding ``(log spec, time, {signal: SI values})``; None: open-loop ``inputs:`` only.
-    config_keys, experiment_keys : tuple of str
-        Keys of the identify config (and of each experiment) that apply to this model only.
+    extensions : mapping of str to type
+        The keys this model adds to a config's sections: ``{section: pydantic schema}`` with
+        the sections ``identify``, ``identify.experiments`` (also the validation logs),
+        ``synth`` and ``synth.logs`` (the arm: ``muscles``, ``configuration``). The config
+        reads them as the section's own attributes; a config of another model that sets one is
+        refused, naming the models it belongs to.
     closed_loop : callable, optional
         ``closed_loop() -> ClosedLoopAdapter``: what makes the model controllable by
         ``pamid control`` and ``pamid tune-controller`` (:mod:`pamid.control.adapter`): the
@@ -97,8 +101,7 @@ class ModelDescriptor:
     check_config: Callable | None = None
     forced: Callable | None = None
     synth: Callable | None = None
-    config_keys: tuple[str, ...] = ()
-    experiment_keys: tuple[str, ...] = ()
+    extensions: Mapping[str, type] = field(default_factory=dict)
     closed_loop: Callable | None = None
     source: str = "built-in"
     default_step_ms: float | None = None

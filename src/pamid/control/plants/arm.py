@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from numba import njit
@@ -440,6 +441,44 @@ class HardwareConfig(_Strict):
     friction_velocity_deg_s: float = Field(0.5, gt=0, description="smoothing velocity of the Coulomb friction")
 
 
+class Theta2PIDConfig(_Strict):
+    """PID of the theta2 axis: pressure command (bar gauge) per error unit (paper: P 3, I 0.12, D 0.04)."""
+
+    kp: float = 3.0
+    ki: float = 0.12
+    kd: float = 0.04
+    tf_s: float = Field(0.01, ge=0)
+    error_unit: Literal["rad", "deg"] = "deg"
+
+
+class ArmControlKeys(_Strict):
+    """What the arm adds to a control config: the theta2 axis's PID."""
+
+    theta2_controller: Theta2PIDConfig = Theta2PIDConfig()
+
+
+class ArmSimulationKeys(_Strict):
+    """What the arm adds to a control config's ``simulation``: the muscles' initial pressures."""
+
+    initial_pressure_kPa: tuple[float, float] = Field((300.0, 300.0), description="absolute, muscles a and b")
+
+
+class ArmScenarioKeys(_Strict):
+    """What the arm adds to a control scenario."""
+
+    theta2_deg: float = Field(0.0, ge=0, le=180, description="fixed theta2 for single-axis runs (deg)")
+    payload_kg: float = Field(0.0, ge=0, description="point mass at the end effector (plant only)")
+    tau_load_Nm: float = Field(0.0, description="constant external torque on theta1")
+
+
+#: the arm's keys in the sections of a control config
+ARM_CONTROL_EXTENSIONS = {
+    "control": ArmControlKeys,
+    "control.simulation": ArmSimulationKeys,
+    "control.scenarios": ArmScenarioKeys,
+}
+
+
 class PlantConfig(_Strict):
     """The simulated arm (``model: pam-arm``): parameters (paper units), mismatch against the
     controller's model, the assumed theta2 axis, the hardware imperfections."""
@@ -486,13 +525,7 @@ def arm_closed_loop():
                 controllers=CONTROLLERS,
                 default_controller="hosmc",
                 plant_schema=PlantConfig,
-                config_keys=(
-                    "theta2_controller",
-                    "simulation.initial_pressure_kPa",
-                    "scenarios.theta2_deg",
-                    "scenarios.payload_kg",
-                    "scenarios.tau_load_Nm",
-                ),
+                extensions=ARM_CONTROL_EXTENSIONS,
                 scenarios=arm_scenarios,
                 report=arm_report,
                 envelope_signals=arm_envelope_signals,
