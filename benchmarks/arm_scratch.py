@@ -2,7 +2,8 @@
 
     python benchmarks/arm_scratch.py [--plants 5] [--seeds 3] [--theta2 0 90 180]
                                      [--population N --generations N] [--step-ms MS]
-                                     [--variant rmse|noise] [--out FILE]
+                                     [--variant rmse|noise] [--polish METHOD [--polish-maxiter N]]
+                                     [--out FILE]
 
 Each plant is a physically valid parameter set drawn inside Table 4's search ranges
 (docs/model.md section 7) by a Latin hypercube with a fixed seed and thinned to the most
@@ -19,7 +20,8 @@ the true parameters replayed through the same fitness and step check (the noise 
 per (plant, seed), the fit's and the truth's RMSEs, pass or fail, and the time per fit;
 ``--population`` and ``--generations`` shorten the search (a smoke test, not a result);
 ``--step-ms`` sets ``simulator.step_ms`` and ``--variant`` the fitness (the defaults: the
-arm's 2.5 ms, the paper's ``rmse``).
+arm's 2.5 ms, the paper's ``rmse``); ``--polish`` the default search's local method (and
+``--polish-maxiter`` its budget).
 """
 
 from __future__ import annotations
@@ -185,9 +187,14 @@ def main() -> None:
     ap.add_argument("--generations", type=int, default=None, help="override ga.generations (not the default)")
     ap.add_argument("--step-ms", type=float, default=None, help="simulator.step_ms (default: the config default)")
     ap.add_argument("--variant", choices=["rmse", "noise"], default="rmse", help="fitness.variant")
+    ap.add_argument("--polish", default=None, help="override ga.polish.method (least-squares, Powell, CMA-ES ...)")
+    ap.add_argument("--polish-maxiter", type=int, default=None, help="override ga.polish.maxiter")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
-    ga = {k: v for k, v in (("population", args.population), ("generations", args.generations)) if v is not None}
+    ga: dict = {k: v for k, v in (("population", args.population), ("generations", args.generations)) if v is not None}
+    polish = {k: v for k, v in (("method", args.polish), ("maxiter", args.polish_maxiter)) if v is not None}
+    if polish:
+        ga["polish"] = polish
     res = run(
         args.plants,
         args.seeds,

@@ -67,8 +67,17 @@ def _polish_task(objective, x0, fixed, method, maxiter, loss, threads, seed, sig
     from pamid.ga.polish import polish
 
     numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
+    residuals = getattr(objective, "residual_function", None) if method == "least-squares" else None
     return polish(
-        objective.evaluate, x0, fixed=dict(fixed), method=method, maxiter=maxiter, loss=loss, seed=seed, sigma0=sigma0
+        objective.evaluate,
+        x0,
+        fixed=dict(fixed),
+        method=method,
+        maxiter=maxiter,
+        loss=loss,
+        seed=seed,
+        sigma0=sigma0,
+        residuals=residuals,
     )
 
 

@@ -196,6 +196,11 @@ class ControlConfig(Extensible):
             raise ValueError("objective: a tuning cost has no noise level; remove ga.objective")
         if v.windows is not None:
             raise ValueError("windows: a tuning scenario is simulated whole, not cut into windows; remove ga.windows")
+        if v.polish.enabled and v.polish.method == "least-squares":
+            raise ValueError(
+                "polish.method: least-squares needs a residual vector and a tuning cost has none; "
+                "use Powell, Nelder-Mead or CMA-ES"
+            )
         return v
 
     @model_validator(mode="before")

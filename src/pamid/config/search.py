@@ -71,7 +71,11 @@ class PolishConfig(Strict):
     """Optional local optimisation of the GA's best (scipy.optimize)."""
 
     enabled: bool = False
-    method: Literal["Powell", "Nelder-Mead", "L-BFGS-B", "CMA-ES"] = "Powell"
+    method: Literal["Powell", "Nelder-Mead", "L-BFGS-B", "CMA-ES", "least-squares"] = Field(
+        "Powell",
+        description="the local method; least-squares: trust-region steps on the logs' residual vector with "
+        "batched finite-difference Jacobians (pamid identify only)",
+    )
     maxiter: Int | None = Field(None, ge=1)
     sigma0: float | list[float] | None = Field(
         None,

@@ -21,9 +21,20 @@ from pamid.errors import OptimizerError
 
 __all__ = ["PolishResult", "polish", "POLISH_METHODS"]
 
-#: scipy.optimize.minimize methods that honour box bounds, and CMA-ES (the ``cma`` package),
-#: which evaluates a whole population per call.
-POLISH_METHODS = ("Powell", "Nelder-Mead", "L-BFGS-B", "TNC", "SLSQP", "trust-constr", "COBYLA", "CMA-ES")
+#: scipy.optimize.minimize methods that honour box bounds, CMA-ES (the ``cma`` package),
+#: which evaluates a whole population per call, and least squares on the problem's residual
+#: vector (:mod:`pamid.ga.lsq`).
+POLISH_METHODS = (
+    "Powell",
+    "Nelder-Mead",
+    "L-BFGS-B",
+    "TNC",
+    "SLSQP",
+    "trust-constr",
+    "COBYLA",
+    "CMA-ES",
+    "least-squares",
+)
 #: CMA-ES's step size in unit-cube coordinates and its default iteration limit
 CMA_SIGMA0 = 0.1
 CMA_MAXITER = 200
@@ -73,6 +84,7 @@ def polish(  # noqa: C901 - one dispatch over scipy's methods and CMA-ES, each a
     progress: Callable[[int, float], Any] | None = None,
     seed: int = 0,
     sigma0: float | Sequence[float] | None = None,
+    residuals: Callable[[np.ndarray], Callable[[np.ndarray], np.ndarray]] | None = None,
 ) -> PolishResult:
     """Locally optimise a genome in the unit cube, varying only the free genes.
 
@@ -109,6 +121,10 @@ def polish(  # noqa: C901 - one dispatch over scipy's methods and CMA-ES, each a
         from the best point so far and each with up to ``maxiter`` generations: a coarse
         step first, then finer ones, which climb a narrow peak that the coarse run walks
         past.
+    residuals : callable, optional
+        ``"least-squares"`` only: ``residuals(genome (d,))`` returns the batched residual
+        function weighted at that genome, ``fun(genomes (n, d)) -> (n, M)``, whose sum of squares
+        has the fitness's gradient there (:mod:`pamid.ga.lsq`).
 
     Notes
     -----
@@ -216,6 +232,8 @@ def polish(  # noqa: C901 - one dispatch over scipy's methods and CMA-ES, each a
         value = float(loss(f))
         return value if math.isfinite(value) else math.inf
 
+    if method == "least-squares":
+        return _least_squares(fitness_of, residuals, x, free_idx, f0, best, maxiter, progress, lambda: nfev, where)
     if method == "CMA-ES":
         return _cma(evaluate, x, free_idx, f0, best, maxiter, loss, progress, seed, nfev, sigmas)
 
@@ -243,6 +261,34 @@ def polish(  # noqa: C901 - one dispatch over scipy's methods and CMA-ES, each a
         nfev=nfev,
         success=bool(res.success),
         message=message,
+    )
+
+
+def _least_squares(fitness_of, residuals, x, free_idx, f0, best, maxiter, progress, evaluated, where) -> PolishResult:
+    """The ``"least-squares"`` polish (:func:`pamid.ga.lsq.least_squares_polish`)."""
+    from pamid.ga.lsq import least_squares_polish
+
+    if not callable(residuals):
+        raise OptimizerError(
+            "the least-squares polish needs the problem's residual vector",
+            where=f"{where}.method",
+            hint="use it for pamid identify (a tuning cost has no residuals), or another method",
+        )
+    extra = [0]
+
+    def count(k: int) -> int:
+        extra[0] += k
+        return evaluated() + extra[0]
+
+    success, message = least_squares_polish(fitness_of, residuals, x, free_idx, best, maxiter, progress, count)
+    improved = best["fitness"] > f0
+    message += (
+        f"; fitness improved from {f0:.6g} to {best['fitness']:.6g}"
+        if improved
+        else "; no better point than x0 was found"
+    )
+    return PolishResult(
+        x=np.clip(best["x"], 0.0, 1.0), fitness=float(best["fitness"]), nfev=count(0), success=success, message=message
     )
 
 

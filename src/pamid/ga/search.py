@@ -273,6 +273,9 @@ class Polish:
         ran on windows).
     progress : bool
         Report the polish's progress (phase ``"polish"``).
+    residuals : callable, optional
+        ``"least-squares"``: the problem's weighted residual function at a genome
+        (:meth:`~pamid.identification.problem.IdentificationProblem.residual_function`).
     """
 
     method: str
@@ -281,6 +284,7 @@ class Polish:
     sigma0: float | Sequence[float] | None = None
     evaluate: Callable | None = None
     progress: bool = False
+    residuals: Callable | None = None
 
 
 # ---------------------------------------------------------------- the registered methods
@@ -640,6 +644,7 @@ class Search:
                 progress=on_polish if report else None,
                 seed=polish_seed(seed, k),
                 sigma0=p.sigma0,
+                residuals=p.residuals,
             )
 
         starts = method.starts()

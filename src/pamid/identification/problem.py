@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -336,10 +336,7 @@ class IdentificationProblem(BoxProblem):
         sse = np.zeros((y, n))
         status = np.where(valid, STATUS_OK, STATUS_INVALID).astype(np.int8)
         w = np.where(self._used, self.fitness_spec.weights, 0.0)
-        # sum_j coef_j sqrt(SSE_j) is the fitness's denominator, SSE in SI
-        coef = w * self.fitness_spec.scales / np.sqrt(np.where(self._used, self._n_total, 1.0))
-        if self.fitness_spec.variant != "rmse":
-            coef = coef / np.where(self._used, self._norm, 1.0)  # unused outputs: already 0
+        coef = self._coefficients()
         limit = None  # the bound on the fitness's denominator, one per candidate
         if cutoff is not None:
             cf = np.broadcast_to(np.asarray(cutoff, dtype=float), (n,))
@@ -381,6 +378,56 @@ class IdentificationProblem(BoxProblem):
         fit = 1.0 / np.maximum(total, 1e-12)  # a perfect fit is capped, never inf
         fit[~scored | ~np.isfinite(total)] = 0.0
         return Evaluation(fitness=fit, rmse=rm, status=status)
+
+    def _coefficients(self) -> np.ndarray:
+        """``(Y,)``: the fitness's denominator is ``sum_j coef_j sqrt(SSE_j)``, SSE in SI pooled
+        over the logs (0 for an output no log uses)."""
+        w = np.where(self._used, self.fitness_spec.weights, 0.0)
+        coef = w * self.fitness_spec.scales / np.sqrt(np.where(self._used, self._n_total, 1.0))
+        if self.fitness_spec.variant != "rmse":
+            coef = coef / np.where(self._used, self._norm, 1.0)  # unused outputs: already 0
+        return coef
+
+    def residual_function(self, genome: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        """The least-squares polish's residual vector weighted at ``genome`` (``(d,)``, unit cube).
+
+        Returns ``fun(genomes (n, d)) -> (n, M)``: every used sample of every log, simulated
+        minus measured (SI) times ``sqrt(a_j)``, ``a_j = coef_j / sqrt(SSE_j)`` at ``genome``,
+        so that half its sum of squares has the gradient of the fitness's denominator
+        ``sum_j coef_j sqrt(SSE_j)`` there (:mod:`pamid.ga.lsq`); NaN rows for candidates that
+        fail. Replays of the whole logs at the problem's steps, a population per call.
+        """
+        coef = self._coefficients()
+
+        def raw(genomes: np.ndarray) -> tuple[list, np.ndarray]:
+            vals = self.decode(np.atleast_2d(np.asarray(genomes, dtype=float)))
+            c, valid = self._pack(vals)
+            status = np.where(valid, STATUS_OK, STATUS_INVALID).astype(np.int8)
+            parts = []
+            for i, (e, sub) in enumerate(zip(self.experiments, self.substeps, strict=True)):
+                r = self._recorded(i, c, valid, sub, vals)
+                assert r.traces is not None  # recorded
+                res = r.traces[:, e.used, :] - e.measured[:, e.used, None]  # (T, Y_i, n)
+                parts.append((res, np.flatnonzero(e.used)))
+                status = np.maximum(status, r.status)
+            return parts, status
+
+        parts, status = raw(np.asarray(genome, dtype=float)[None, :])
+        sse = np.zeros(self.model.n_outputs)
+        for res, cols in parts:
+            sse[cols] += np.nansum(res[:, :, 0] ** 2, axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = np.where(coef > 0, coef / np.sqrt(np.maximum(sse, 1e-300)), 0.0)
+        root = np.sqrt(a)
+
+        def fun(genomes: np.ndarray) -> np.ndarray:
+            parts, status = raw(genomes)
+            n = status.size
+            out = np.concatenate([(res * root[cols][None, :, None]).reshape(-1, n) for res, cols in parts], axis=0).T
+            out[status != STATUS_OK] = np.nan
+            return np.ascontiguousarray(out)
+
+        return fun
 
     def evaluate(self, genomes: np.ndarray, cutoff: float | None = None) -> np.ndarray:
         """GA objective: fitness ``(n,)`` of unit-cube genomes ``(n, d)`` (to maximise);

@@ -85,6 +85,7 @@ def _search(
             sigma0=g.polish.cma_sigma0(),
             evaluate=None if searched is polished else polished.evaluate,
             progress=polish_progress,
+            residuals=getattr(polished, "residual_function", None) if g.polish.method == "least-squares" else None,
         )
     checkpointer = Checkpointer(
         Path(checkpoint_dir) if checkpoint_dir else None,
