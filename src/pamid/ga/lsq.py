@@ -35,8 +35,8 @@ REWEIGHTS = 4
 RANK_RTOL = 1e-7
 #: scipy's tolerances (relative: the cost's change, the step, the gradient's scaled norm)
 TOL = 1e-8
-#: scipy's x_scale
-X_SCALE: str | float = "jac"
+#: scipy's x_scale (the unit cube is already scaled; "jac" took 1.7x the evaluations on the sample)
+X_SCALE = 1.0
 
 
 def _jacobian(fun: Callable, x: np.ndarray, free: np.ndarray, r0: np.ndarray) -> np.ndarray:
