@@ -215,21 +215,21 @@ def _names(cfg):
     src = f"{cfg.source}: " if cfg.source else ""
     if pc.track is not None and pc.track not in trackable:
         raise ConfigError(
-            f"plant.track {pc.track!r} is not an output of {cfg.model_name} that is also a state",
+            f"{pc.track!r} is not an output of {cfg.model_name} that is also a state",
             where=f"{src}plant.track",
             hint=f"track one of {', '.join(trackable) or '(none)'}",
         )
     drive = pc.drive or (actuated[0] if actuated else None)
     if drive not in actuated:
         raise ConfigError(
-            f"plant.drive {drive!r} is not an input of {cfg.model_name} a controller may drive",
+            f"{drive!r} is not an input of {cfg.model_name} a controller may drive",
             where=f"{src}plant.drive",
             hint=f"drive one of {', '.join(actuated) or '(none)'}",
         )
     for name in pc.inputs:
         if name not in cls.inputs:
             raise ConfigError(
-                f"plant.inputs: {name!r} is not an input of {cfg.model_name}",
+                f"{name!r} is not an input of {cfg.model_name}",
                 where=f"{src}plant.inputs.{name}",
                 hint=f"its inputs are {', '.join(cls.inputs)}",
             )
@@ -252,7 +252,7 @@ def _command_si(cfg, cls, drive) -> tuple[float, float]:
     except LogError:
         accepted = ", ".join(QUANTITIES.get(quantity, {"1": 1.0}))
         raise ConfigError(
-            f"plant.command.unit {unit!r} is not a unit of the {quantity} {drive}",
+            f"{unit!r} is not a unit of the {quantity} {drive}",
             where=f"{src}plant.command.unit",
             hint=f"use one of {accepted}",
         ) from None
