@@ -17,6 +17,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from pamid.cli.console import (
+    _compile_notice,
     _control_doc,
     _emit,
     _ga_progress,
@@ -390,7 +391,8 @@ def simulate(
             outputs=planned_outputs("simulate", cfg, log or []),
             replace_own=out_dir is None,
         ) as run:
-            result = api.simulate(cfg, params, log=log or None, defaults=defaults)
+            with _compile_notice(quiet or json_output):
+                result = api.simulate(cfg, params, log=log or None, defaults=defaults)
             path = write_simulation(result, run.path, force=True, config=cfg, inputs=run.inputs)
         if json_output:
             _emit(_result_doc("simulate", result, path))

@@ -69,10 +69,44 @@ def _done_fraction(p, total: int, max_time_s: float | None) -> float:
 
 
 @contextmanager
+def _compile_notice(quiet: bool):
+    """While the block runs (unless quiet): one line on stderr before the first kernel that
+    numba's cache does not hold is compiled (:data:`pamid.sim.layout.COMPILE_NOTICES`)."""
+    if quiet:
+        yield
+        return
+    from pamid.sim.layout import COMPILE_NOTICES
+
+    said: list[bool] = []
+
+    def notice(name: str) -> None:
+        if not said:
+            said.append(True)
+            err.print(
+                "compiling the simulator for this machine, once (tens of seconds; later runs load it from the cache)",
+                highlight=False,
+                soft_wrap=True,
+            )
+
+    COMPILE_NOTICES.append(notice)
+    try:
+        yield
+    finally:
+        COMPILE_NOTICES.remove(notice)
+
+
+@contextmanager
 def _ga_progress(total: int, quiet: bool, describe, max_time_s: float | None = None):
     """A rich progress bar for a GA run (on stderr); yields the callback, None when quiet.
     With ``max_time_s`` the bar fills with whichever budget, generations or time, ends the
-    search first."""
+    search first. Says once when a kernel is compiled (:func:`_compile_notice`)."""
+    with _compile_notice(quiet):
+        with _ga_bar(total, quiet, describe, max_time_s) as progress:
+            yield progress
+
+
+@contextmanager
+def _ga_bar(total: int, quiet: bool, describe, max_time_s: float | None = None):
     if quiet:
         yield None
         return
@@ -278,12 +312,14 @@ def _warn_envelope(excursions) -> None:
 
 @contextmanager
 def _status(text: str, quiet: bool):
-    """A spinner with ``text`` on stderr while a block runs, in a terminal and unless quiet."""
-    if quiet or not err.is_terminal:
-        yield
-        return
-    with err.status(escape(text) + " ..."):
-        yield
+    """A spinner with ``text`` on stderr while a block runs, in a terminal and unless quiet;
+    says once when a kernel is compiled (:func:`_compile_notice`)."""
+    with _compile_notice(quiet):
+        if quiet or not err.is_terminal:
+            yield
+            return
+        with err.status(escape(text) + " ..."):
+            yield
 
 
 def _print_control(result) -> None:

@@ -259,6 +259,9 @@ def compile_for(dispatcher, args, layout: Layout | None = None) -> None:
     with _compile_lock(dispatcher, sig), global_compiler_lock, _without_llvm_remarks():
         if sig in dispatcher.overloads:  # another thread compiled it meanwhile
             return
+        if COMPILE_NOTICES and is_cached(dispatcher, sig) is False:
+            for notice in list(COMPILE_NOTICES):
+                notice(getattr(dispatcher, "__name__", "kernel"))
         llvm.set_option("pamid", f"-force-vector-width={layout.vector_lanes}")
         if layout.vector_interleave:
             llvm.set_option("pamid", f"-force-vector-interleave={layout.vector_interleave}")
@@ -272,6 +275,22 @@ def compile_for(dispatcher, args, layout: Layout | None = None) -> None:
                 llvm.set_option("pamid", "-force-vector-interleave=0")
             if not layout.machine_scheduler:
                 llvm.set_option("pamid", "-enable-misched=true")
+
+
+#: called as ``notice(kernel_name)`` before a kernel that numba's cache does not hold is
+#: compiled (the command line says it once: the first compile takes tens of seconds)
+COMPILE_NOTICES: list = []
+
+
+def is_cached(dispatcher, sig) -> bool | None:
+    """Whether numba's disk cache holds ``dispatcher``'s compiled ``sig`` (its index lists it);
+    None where that cannot be told (no cache, another numba)."""
+    cache = getattr(dispatcher, "_cache", None)
+    try:
+        key = cache._index_key(sig, dispatcher.targetctx.codegen())  # type: ignore[union-attr]
+        return key in cache._cache_file._load_index()  # type: ignore[union-attr]
+    except Exception:  # numba's private cache API: no notice rather than an error
+        return None
 
 
 #: lock files this process holds open (closed in a forked child, which must not keep them)
