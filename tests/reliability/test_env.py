@@ -147,7 +147,7 @@ def _unshare_ro() -> list[str]:
 def test_a_read_only_install_and_home_with_a_cold_cache_compile_into_a_temporary_cache(cfg, tmp_path, root):
     """The installation's source folder and the home folder mounted read-only (in a private
     mount namespace), no user cache: the replay kernel compiles into a temporary folder, said
-    once, and the run succeeds; nothing is left behind."""
+    once, the compile is announced, and the run succeeds; nothing is left behind."""
     unshare = _unshare_ro()
     home, tmp = tmp_path / "home", tmp_path / "tmp"
     home.mkdir()
@@ -155,14 +155,15 @@ def test_a_read_only_install_and_home_with_a_cold_cache_compile_into_a_temporary
     src = Path(__import__("pamid").__file__).resolve().parent
     script = (
         f"mount --bind -o ro {src} {src} && mount --bind -o ro {home} {home} && "
-        f"exec {sys.executable} -m pamid simulate {cfg} --quiet -o {tmp_path / 'o'}"
+        f"exec {sys.executable} -m pamid simulate {cfg} -o {tmp_path / 'o'}"
     )
     env = _env({"HOME": str(home), "TMPDIR": str(tmp), "XDG_CACHE_HOME": None, "NUMBA_CACHE_DIR": None})
     env.pop("MPLCONFIGDIR", None)
     r = subprocess.run([*unshare, "sh", "-c", script], env=env, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("warning:") and "compiled-kernel cache" in lines[0], r.stderr
+    assert len(lines) == 2 and lines[0].startswith("warning:") and "compiled-kernel cache" in lines[0], r.stderr
+    assert lines[1].startswith("compiling the simulator for this machine, once"), r.stderr  # the cold cache said
     assert not list(tmp.iterdir()) and not list(home.iterdir())
 
 
