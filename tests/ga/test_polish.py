@@ -103,9 +103,16 @@ def test_polish_with_every_gene_fixed_only_evaluates_x0():
     assert res.nfev == 1 and res.success and np.array_equal(res.x, np.full(4, 0.5))
 
 
+def _smooth_residuals(genome):
+    """The residuals of :func:`smooth`: their squares sum to minus its fitness."""
+    w = np.sqrt(np.array([1.0, 10.0, 100.0, 3.0]))
+    return lambda genomes: w * (genomes - TARGET)
+
+
 def test_polish_methods_are_all_accepted():
     for method in POLISH_METHODS:
-        res = polish(smooth, np.full(4, 0.5), method=method.lower(), maxiter=10)
+        extra = {"residuals": _smooth_residuals} if method == "least-squares" else {}
+        res = polish(smooth, np.full(4, 0.5), method=method.lower(), maxiter=10, **extra)
         assert res.fitness >= smooth(np.full((1, 4), 0.5))[0]
 
 
