@@ -109,11 +109,16 @@ def least_squares_polish(
             g[free] = np.clip(z, 0.0, 1.0)
             return g
 
-        def f(z: np.ndarray, fun: Callable = fun) -> np.ndarray:
+        last: dict[str, Any] = {}  # the last point's residuals: scipy asks for f, then jac, at a point
+
+        def f(z: np.ndarray, fun: Callable = fun, last: dict = last) -> np.ndarray:
+            if "z" in last and np.array_equal(last["z"], z):
+                return last["r"].copy()
             with np.errstate(all="ignore"):
                 r = np.asarray(fun(genome(z)[None, :]), dtype=float)[0]
             count(1)
-            return r
+            last["z"], last["r"] = np.array(z, copy=True), r
+            return r.copy()
 
         def jac(z: np.ndarray, fun: Callable = fun) -> np.ndarray:
             r0 = f(z)
