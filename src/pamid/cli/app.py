@@ -575,19 +575,24 @@ def control(
             with _status(f"simulating {len(cfg.scenarios)} scenario(s)", quiet or json_output):
                 result = api.control(cfg, gains)
             path = write_control(result, run.path, force=True, inputs=run.inputs)
-        if json_output:
-            _emit(_control_doc("control", result, path))
-        else:
-            if not quiet:
-                _print_control(result)
-            out.print(
-                f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} {result.unit}; "
-                f"results in {escape(str(path))}",
-                highlight=False,
-                soft_wrap=True,
-            )
-        _warn_envelope(result.excursions)
-        _warn_unstable(result)
+        _report_control("control", result, path, json_output, quiet)
+
+
+def _report_control(command: str, result, path: Path, json_output: bool, quiet: bool) -> None:
+    """What control and tune-controller print: the ``--json`` object, or the table (unless
+    quiet) and the result line; then the envelope and stability warnings."""
+    if json_output:
+        _emit(_control_doc(command, result, path))
+    else:
+        if not quiet:
+            _print_control(result)
+        out.print(
+            f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} {result.unit}; results in {escape(str(path))}",
+            highlight=False,
+            soft_wrap=True,
+        )
+    _warn_envelope(result.excursions)
+    _warn_unstable(result)
 
 
 @_search_command("tune-controller")
@@ -619,19 +624,7 @@ def tune_controller(o: SearchOptions) -> None:
             if not math.isfinite(result.cost):
                 raise _no_valid_candidate(result, str(o.config), "an unstable or invalid closed loop")
             path = write_control(result, run.path, force=True, title="pamid tune-controller", inputs=run.inputs)
-        if o.json_output:
-            _emit(_control_doc("tune-controller", result, path))
-        else:
-            if not quiet:
-                _print_control(result)
-            out.print(
-                f"fitness (weighted {result.tracked} RMSE) {result.cost:.6g} {result.unit}; "
-                f"results in {escape(str(path))}",
-                highlight=False,
-                soft_wrap=True,
-            )
-        _warn_envelope(result.excursions)
-        _warn_unstable(result)
+        _report_control("tune-controller", result, path, o.json_output, quiet)
 
 
 @app.command()

@@ -57,19 +57,28 @@ def _model_ref(name: Any) -> Any:
     return None
 
 
-def _constants_for(data: Any, info=None) -> Any:
-    """Validate ``constants`` with the schema of the config's ``model`` (a before-validator)."""
+def _raw_descriptor(data: Any, info=None) -> ModelDescriptor | None:
+    """The descriptor of the model a raw config mapping names, for a before-validator; None
+    where ``data`` is no mapping or its ``model`` is malformed or unknown (the model field
+    reports that); ValueError where the model does not load."""
     if not isinstance(data, dict):
-        return data
+        return None
     ref = _model_ref(data.get("model", "pam-arm"))
     if ref is None or (isinstance(ref, str) and ref not in registry.names()):
-        return data  # the model field reports the problem
+        return None
     try:
-        desc = descriptor_of(ref, _base_of(info))
+        return descriptor_of(ref, _base_of(info))
     except PamidError as exc:
         raise ValueError(
             f"model: {exc.what}" + (f" ({exc.where})" if exc.where else "") + (f"; {exc.hint}" if exc.hint else "")
         ) from None
+
+
+def _constants_for(data: Any, info=None) -> Any:
+    """Validate ``constants`` with the schema of the config's ``model`` (a before-validator)."""
+    desc = _raw_descriptor(data, info)
+    if desc is None:
+        return data
     given = data.get("constants")
     if desc.constants is None:
         if given:
@@ -94,15 +103,9 @@ def _extensions_for(data: Any, info, section: str, children: dict[str, str]) -> 
     (:attr:`ModelDescriptor.extensions`); a before-validator."""
     from pamid.config.common import extension_owners, split_extension
 
-    if not isinstance(data, dict):
+    desc = _raw_descriptor(data, info)
+    if desc is None:
         return data
-    ref = _model_ref(data.get("model", "pam-arm"))
-    if ref is None or (isinstance(ref, str) and ref not in registry.names()):
-        return data  # the model field reports the problem
-    try:
-        desc = descriptor_of(ref, _base_of(info))
-    except PamidError:
-        return data  # the constants' validator reports it
     known = registry.builtin().values()
     ext = desc.extensions or {}
     out = split_extension(data, ext.get(section), "", desc.name, extension_owners(section, known))
