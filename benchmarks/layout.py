@@ -34,6 +34,7 @@ def main() -> None:
 
     from pamid.api import build_problem
     from pamid.sim import layout as L, replay as R
+    from pamid.sim.parallel import run_tasks
 
     host = L.host_layout()
     problem = build_problem(ROOT / "configs" / "quickstart.yaml")
@@ -71,8 +72,8 @@ def main() -> None:
             status, fail = np.zeros(n, np.int8), np.full(n, -1, np.int64)
             a = (x0, u, c, valid, h, s, y, False, np.full((1, y.shape[1], 1), np.nan), sse, status, fail, queues, w)
             a += (False, np.zeros(y.shape[1]), np.zeros((y.shape[1], n)), np.full(n, np.inf), np.zeros(1, np.int64))
-            L.compile_for(kern, a, lay)
-            kern(*a)
+            L.compile_for(kern, (*a, 0, queues), lay)
+            run_tasks(lambda first, last, a=a: kern(*a, first, last), queues, numba.get_num_threads())
             sums.append(sse)
         return sums
 

@@ -68,7 +68,7 @@ def _run(dispatcher, layout, x0, u, c, valid, h, substeps, y, queues, width):
     sse, status, fail = np.zeros((n_y, n)), np.zeros(n, np.int8), np.full(n, -1, np.int64)
     traces = np.full((t_len, n_y, n), np.nan)
     args = (x0, u, c, valid, h, substeps, y, True, traces, sse, status, fail, queues, width, False)
-    args += (np.zeros(n_y), np.zeros((n_y, n)), np.full(n, np.inf), np.zeros(1, np.int64))
+    args += (np.zeros(n_y), np.zeros((n_y, n)), np.full(n, np.inf), np.zeros(1, np.int64), 0, queues)
     L.compile_for(dispatcher, args, layout)
     dispatcher(*args)
     return sse, status, fail, traces

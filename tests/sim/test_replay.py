@@ -169,6 +169,8 @@ def test_lane_kernel_equals_the_numpy_backend(sample_problem, queues, width):
                 np.zeros((3, n)),
                 np.full(n, np.inf),
                 np.zeros(1, np.int64),
+                0,
+                queues,
             )
         else:
             R._replay_numpy(
@@ -231,6 +233,8 @@ def test_lane_layout_changes_no_bit(sample_problem):
             prev,
             lim,
             np.zeros(1, np.int64),
+            0,
+            queues,
         )
         return sse, status, fail
 

@@ -7,7 +7,8 @@ its command becomes the plant's inputs, extra metrics and recorded rows) comes f
 plant's :class:`~pamid.control.adapter.ClosedLoopAdapter`, whose lane kernels are compiled
 into the loop kernel: one kernel per (control law, adapter, plant model class).
 
-One compiled call simulates every candidate (``prange`` over blocks of :data:`LANES`);
+The candidates run in blocks of :data:`LANES`, the blocks on threads
+(:func:`pamid.sim.parallel.run_tasks`: one compiled call runs the blocks ``[first, last)``);
 metrics are accumulated online so that a tuning run keeps no traces. SI units inside.
 
 Each sample k, for each live candidate: the tracked error from the true state (metrics
@@ -30,17 +31,19 @@ import hashlib
 import inspect
 from dataclasses import dataclass, replace
 
+import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from numba.extending import register_jitable
 
 from pamid.errors import SimulationError
 from pamid.models.ops import Inlined
 from pamid.sim.layout import LaidOut, host_layout, wide_vectors
+from pamid.sim.parallel import NoAliasCompiler, halted, run_tasks
 from pamid.sim.replay import FASTMATH, STATUS_OK, STATUS_UNSTABLE, interruptible
 from pamid.sim.rk4 import make_rk4
 
-#: candidates per block of the closed-loop kernel (one block per prange iteration): the host
+#: candidates per block of the closed-loop kernel (one block per task of its threads): the host
 #: layout's (:func:`pamid.sim.layout.host_layout`); 64 with AVX-512 is 10 % faster than 32 at
 #: N = 500; a population of 40 then runs one block (one thread), 9 % slower than with 32
 #: (tune-quick 3.67 vs 3.37 s)
@@ -284,9 +287,9 @@ def _make_kernel(law, adapter, plant_cls, key: str):  # noqa: C901, PLR0915 - bu
     check = plant_cls.check
     start, measure, sense, actuate, trace = adapter.kernels()
 
-    @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
+    @njit(cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy", pipeline_class=NoAliasCompiler)
     def kernel(  # noqa: C901, PLR0912, PLR0913, PLR0915 - one compiled loop: numba inlines the model into one function
-        gains, ref, x0, c, ch, ts, substeps, sig, prm, record, metrics, status, traces, halt
+        gains, ref, x0, c, ch, ts, substeps, sig, prm, record, metrics, status, traces, halt, first, last
     ):
         n = gains.shape[1]
         n_g = gains.shape[0]
@@ -297,8 +300,8 @@ def _make_kernel(law, adapter, plant_cls, key: str):  # noqa: C901, PLR0915 - bu
         h = ts / substeps
         lo = ch[ch.shape[0] - 3]
         hi = ch[ch.shape[0] - 2]
-        for b in prange((n + W - 1) // W):
-            wide_vectors()  # the layout's register width (same results)
+        wide_vectors()  # the layout's register width (same results)
+        for b in range(first, last):
             o = b * W
             m = min(W, n - o)
             cc = np.empty((n_c, W))  # the plant's constants, the same in every lane
@@ -326,7 +329,7 @@ def _make_kernel(law, adapter, plant_cls, key: str):  # noqa: C901, PLR0915 - bu
             ys = np.zeros((Y, W))  # each lane's sensors
             raws = np.zeros(W)  # each lane's command before clipping
             for kk in range(t_len):
-                if halt[0] != 0:  # a signal reached the caller: stop within one sample
+                if halted(halt):  # type: ignore[call-arg]  # a signal reached the caller: stop within one sample
                     break
                 n_alive = 0
                 # 1. metrics and sensors, lane by lane
@@ -481,7 +484,10 @@ def run_loop(law, gains: np.ndarray, inp, record: bool = False) -> LoopResult:
         halt,
     )
     kern = kernel_for(law, ad, inp.model_class)
-    interruptible(lambda: kern(*args), halt, n * t_len * int(inp.substeps))
+    threads = numba.get_num_threads()
+    blocks = (n + LANES - 1) // LANES
+    work = n * t_len * int(inp.substeps)
+    interruptible(lambda: run_tasks(lambda a, b: kern(*args, a, b), blocks, threads), halt, work)
     return LoopResult(
         metrics=metrics, n_samples=t_len, status=status, traces=traces if record else None, names=ad.metrics
     )

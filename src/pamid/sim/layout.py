@@ -460,7 +460,7 @@ def wide_vectors():
 
     LLVM's x86 backend tunes AVX-512 CPUs to prefer 256-bit vectors ("prefer-256-bit") unless a
     function carries the attribute ``"prefer-vector-width"``; this call adds it to the function
-    it is compiled into (for a ``prange`` body: the outlined loop). On AVX-512 hosts the lane
+    it is compiled into. On AVX-512 hosts the lane
     kernels then run 8 candidates per instruction instead of 4 (8-12 % faster at 64 lanes,
     docs/performance.md). Per lane the arithmetic is the same whatever the width.
     """

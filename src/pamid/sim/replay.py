@@ -6,8 +6,8 @@ model of the protocol of :mod:`pamid.models.base` (any number of states, inputs 
 outputs). Two backends give the same arithmetic (the model kernels are written once):
 
 ``"numba"``
-    a compiled lane kernel, parallel over queues of candidates (``prange``), vectorised
-    over the lanes of a block, cached on disk.
+    a compiled lane kernel, parallel over queues of candidates (threads of
+    :mod:`pamid.sim.parallel`), vectorised over the lanes of a block, cached on disk.
 ``"numpy"``
     the same loop with every state a row over the population; slower, no compiler.
 
@@ -25,12 +25,13 @@ from typing import Literal
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from pamid.errors import ModelError, SimulationError
 from pamid.models.base import Model
 from pamid.models.ops import inlined
 from pamid.sim.layout import LaidOut, host_layout, wide_vectors
+from pamid.sim.parallel import NoAliasCompiler, halted, run_tasks
 from pamid.sim.rk4 import make_rk4, rk4_numpy
 from pamid.sim.status import Status
 
@@ -176,7 +177,9 @@ def _make_lane_kernel(  # noqa: C901, PLR0913, PLR0915 - builds the one compiled
     """The RK4 replay kernel of one model class, from its lane-form kernels.
 
     Candidates are split into ``n_queues`` contiguous queues, one block of ``width`` lanes
-    each (``prange`` over the queues; :func:`lane_blocks` picks both). Each sample, every
+    each (the queues ``[first, last)`` of one call, its last two arguments: the threads of
+    :func:`~pamid.sim.parallel.run_tasks` run them; :func:`lane_blocks` picks the number
+    and the width). Each sample, every
     lane takes its held inputs (the model's ``prepare`` once per sample), then the block
     advances by :func:`~pamid.sim.rk4.make_rk4`'s RK4 steps, whose stage loops over the lanes
     LLVM turns into SIMD code (the host's :func:`~pamid.sim.layout.host_layout`; see
@@ -213,7 +216,7 @@ def _make_lane_kernel(  # noqa: C901, PLR0913, PLR0915 - builds the one compiled
     rk4 = make_rk4(derivative, S, None if dtype is np.float64 else dtype)
     out_at = _output_at(output, U, output_inputs)
 
-    @njit(parallel=True, cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy")
+    @njit(cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy", pipeline_class=NoAliasCompiler)
     def kernel(  # noqa: C901, PLR0912, PLR0913, PLR0915 - one compiled loop: numba inlines the model into one function
         x0,
         u,
@@ -234,6 +237,8 @@ def _make_lane_kernel(  # noqa: C901, PLR0913, PLR0915 - builds the one compiled
         cut_prev,
         cut_limit,
         halt,
+        first,
+        last,
     ):
         W = WMAX  # the work arrays' row length, a constant: LLVM then sees rows apart
         n = x0.shape[1]
@@ -241,8 +246,8 @@ def _make_lane_kernel(  # noqa: C901, PLR0913, PLR0915 - builds the one compiled
         n_c = c.shape[0]
         if len(KEY) == 0:  # pragma: no cover - the key only keys the cache
             return
-        for b in prange(n_queues):
-            wide_vectors()  # the layout's register width (same results)
+        wide_vectors()  # the layout's register width (same results)
+        for b in range(first, last):
             q1 = n * (b + 1) // n_queues
             nxt = n * b // n_queues
             if nxt >= q1:
@@ -269,7 +274,7 @@ def _make_lane_kernel(  # noqa: C901, PLR0913, PLR0915 - builds the one compiled
             yv = np.empty((Y, W), DT)
             wa = min(width, W)  # lanes in use: [0, wa), shrinks once the queue is empty
             while True:
-                if halt[0] != 0:  # a signal reached the caller: stop within one sample
+                if halted(halt):  # type: ignore[call-arg]  # a signal reached the caller: stop within one sample
                     break
                 # 1. lanes without a candidate take the queue's next valid one
                 n_active = 0
@@ -710,7 +715,8 @@ def replay(
     cutting = bool(np.any(limit < np.inf))
     if backend == "numba":
         kern = kernel_for(model, precision) if precision == "float32" else None
-        queues, width = lane_blocks(n, numba.get_num_threads())
+        threads = numba.get_num_threads()
+        queues, width = lane_blocks(n, threads)
         halt = np.zeros(1, dtype=np.int64)
         rest = (
             int(substeps),
@@ -733,7 +739,8 @@ def replay(
             f32 = np.float32
             try:
                 blocks = (x0.astype(f32), u.astype(f32), c.astype(f32), valid, f32(h))
-                interruptible(lambda: kern(*blocks, *rest), halt, work)
+                k32 = kern
+                interruptible(lambda: run_tasks(lambda a, b: k32(*blocks, *rest, a, b), queues, threads), halt, work)
             except numba.core.errors.NumbaError as exc:  # its float32 copies do not compile
                 _log.warning(
                     "the float32 kernels of %s do not compile: screening in float64 (%s)", type(model).__name__, exc
@@ -742,7 +749,9 @@ def replay(
         if kern is None:
             try:
                 kern64 = kernel_for(model)
-                interruptible(lambda: kern64(x0, u, c, valid, h, *rest), halt, work)
+                interruptible(
+                    lambda: run_tasks(lambda a, b: kern64(x0, u, c, valid, h, *rest, a, b), queues, threads), halt, work
+                )
             except numba.core.errors.NumbaError as exc:  # the model's kernels do not compile
                 from pamid.models.registry import compile_error
 
