@@ -26,12 +26,12 @@ simulator:
 
 ga:
   population: 60
-  generations: 60
+  generations: 30
   pc: 0.9
   pm: 0.5
   elite: 2
   tournament: 3
-  polish: {enabled: true, method: Nelder-Mead}
+  polish: {enabled: true, method: least-squares}   # the logs' residuals: a few Jacobians from the GA's best
 
 fitness:
   units: {x: mm, p: kPa}
