@@ -342,3 +342,20 @@ def test_the_numpy_backend_stops_early_at_the_same_sample(sample_problem):
         i = stopped[0]
         # the stopped candidate's trace ends at the sample it stopped at
         assert np.isfinite(b.traces[b.fail_sample[i], 0, i]) and np.isnan(b.traces[b.fail_sample[i] + 1, 0, i])
+
+
+def test_the_reference_derivative_compiled_equals_its_numpy_form(sample_problem, monkeypatch):
+    """dop853_replay's compiled one-column derivative (IEEE arithmetic) and the numpy column
+    form it falls back to give the same reference (DOP853 at rtol 1e-10) to 1e-9."""
+    from pamid.sim import reference
+
+    p = sample_problem
+    e = p.experiments[0]
+    c, _ = p.model.pack(ARM_PARAMS.to_si(ARM_PARAMS.defaults)[None, :])
+    x0 = p._initial_states(e, c)
+    assert reference._compiled_rhs(type(p.model), p.model.n_inputs) is not None
+    fast = dop853_replay(p.model, c, x0, e.inputs[:150], e.dt)
+    monkeypatch.setitem(reference._RHS, type(p.model), None)  # as where numba cannot compile it
+    slow = dop853_replay(p.model, c, x0, e.inputs[:150], e.dt)
+    scale = np.max(np.abs(slow), axis=0)
+    assert np.all(np.abs(fast - slow) <= 1e-9 * scale)

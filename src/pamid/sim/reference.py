@@ -1,11 +1,19 @@
 """A high-accuracy reference integrator for checking the fixed-step simulator.
 
 scipy's DOP853 on one candidate, restarted at every sample because the input is held
-(zero-order hold) and jumps between samples. Slow (seconds per log); for tests, the
-convergence study and benchmarks, never for the search.
+(zero-order hold) and jumps between samples. For tests, the convergence study and
+benchmarks, never for the search.
+
+The derivative DOP853 calls is the model's lane kernel on one column, compiled by numba
+with IEEE arithmetic (no fast-math flags: none of the replay kernel's contractions) once per
+model class and process; where it does not compile, the numpy column form
+(:func:`pamid.models.base.column_forms`, the same arithmetic, about 300 us a call against
+a few us). The integrator, not the model's code, is what the reference stands for.
 """
 
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -14,6 +22,40 @@ from pamid.errors import SimulationError
 from pamid.models.base import Model, column_forms
 
 __all__ = ["dop853_replay"]
+
+_log = logging.getLogger(__name__)
+_RHS: dict = {}
+
+
+def _compiled_rhs(model_cls, n_inputs: int):
+    """``f(x, u, c, dx, uu)``: the derivative of one column ``x`` ``(S, 1)`` with the
+    inputs ``u`` ``(U,)`` (copied to ``uu`` ``(U, 1)`` and prepared), the constants ``c``
+    ``(K, 1)``, into ``dx`` ``(S, 1)``; compiled once per model class, or None where numba
+    cannot compile it."""
+    if model_cls in _RHS:
+        return _RHS[model_cls]
+    import numba
+    from numba import njit
+
+    derivative, prepare = model_cls.derivative, model_cls.prepare
+    U = int(n_inputs)
+
+    @njit(error_model="numpy")
+    def f(x, u, c, dx, uu):  # pragma: no cover - compiled
+        for j in range(U):
+            uu[j, 0] = u[j]
+        prepare(uu, c, 0)
+        derivative(x, uu, c, dx, 0)
+
+    s = len(model_cls.states)
+    probe = (np.zeros((s, 1)), np.zeros(U), np.zeros((1, 1)), np.zeros((s, 1)), np.zeros((U, 1)))
+    try:
+        f.compile(tuple(numba.typeof(a) for a in probe))
+    except Exception as exc:  # noqa: BLE001 - any failure: the numpy column form instead
+        _log.debug("the DOP853 reference of %s uses the numpy derivative: %s", model_cls.__name__, exc)
+        f = None
+    _RHS[model_cls] = f
+    return f
 
 
 def dop853_replay(
@@ -44,10 +86,16 @@ def dop853_replay(
     """
     rhs, output, _ = column_forms(type(model))
     s, y = model.n_states, model.n_outputs
+    fast = _compiled_rhs(type(model), model.n_inputs)
+    cc = np.ascontiguousarray(np.asarray(c, dtype=float).reshape(-1, 1))
+    uu = np.empty((model.n_inputs, 1))
 
     def f(_t, x, u):
         dx = np.empty((s, 1))
-        rhs(x.reshape(s, 1), u, c, dx)
+        if fast is not None:
+            fast(np.ascontiguousarray(x, dtype=float).reshape(s, 1), u, cc, dx, uu)
+        else:
+            rhs(x.reshape(s, 1), u, c, dx)
         return dx[:, 0]
 
     x = np.asarray(x0, dtype=float)[:, 0].copy()
