@@ -14,6 +14,7 @@ a few us). The integrator, not the model's code, is what the reference stands fo
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -49,13 +50,14 @@ def _compiled_rhs(model_cls, n_inputs: int):
 
     s = len(model_cls.states)
     probe = (np.zeros((s, 1)), np.zeros(U), np.zeros((1, 1)), np.zeros((s, 1)), np.zeros((U, 1)))
+    compiled: Any = f
     try:
         f.compile(tuple(numba.typeof(a) for a in probe))
     except Exception as exc:  # noqa: BLE001 - any failure: the numpy column form instead
         _log.debug("the DOP853 reference of %s uses the numpy derivative: %s", model_cls.__name__, exc)
-        f = None
-    _RHS[model_cls] = f
-    return f
+        compiled = None
+    _RHS[model_cls] = compiled
+    return compiled
 
 
 def dop853_replay(
