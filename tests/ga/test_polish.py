@@ -103,8 +103,9 @@ def test_polish_with_every_gene_fixed_only_evaluates_x0():
     assert res.nfev == 1 and res.success and np.array_equal(res.x, np.full(4, 0.5))
 
 
-def _smooth_residuals(genome):
-    """The residuals of :func:`smooth`: their squares sum to minus its fitness."""
+def _smooth_residuals(_genome):
+    """The residuals of :func:`smooth` (the same at every genome): their squares sum to minus
+    its fitness."""
     w = np.sqrt(np.array([1.0, 10.0, 100.0, 3.0]))
     return lambda genomes: w * (genomes - TARGET)
 

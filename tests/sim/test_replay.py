@@ -353,7 +353,7 @@ def test_the_reference_derivative_compiled_equals_its_numpy_form(sample_problem,
     e = p.experiments[0]
     c, _ = p.model.pack(ARM_PARAMS.to_si(ARM_PARAMS.defaults)[None, :])
     x0 = p._initial_states(e, c)
-    assert reference._compiled_rhs(type(p.model), p.model.n_inputs) is not None
+    assert reference._compiled_rhs(type(p.model)) is not None
     fast = dop853_replay(p.model, c, x0, e.inputs[:150], e.dt)
     monkeypatch.setitem(reference._RHS, type(p.model), None)  # as where numba cannot compile it
     slow = dop853_replay(p.model, c, x0, e.inputs[:150], e.dt)

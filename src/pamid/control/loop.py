@@ -39,8 +39,8 @@ from numba.extending import register_jitable
 from pamid.errors import SimulationError
 from pamid.models.ops import Inlined
 from pamid.sim.layout import LaidOut, host_layout, wide_vectors
-from pamid.sim.parallel import NoAliasCompiler, halted, run_tasks
-from pamid.sim.replay import FASTMATH, STATUS_OK, STATUS_UNSTABLE, interruptible
+from pamid.sim.parallel import NoAliasCompiler, halted
+from pamid.sim.replay import FASTMATH, STATUS_OK, STATUS_UNSTABLE, run_kernel
 from pamid.sim.rk4 import make_rk4
 
 #: candidates per block of the closed-loop kernel (one block per task of its threads): the host
@@ -484,10 +484,8 @@ def run_loop(law, gains: np.ndarray, inp, record: bool = False) -> LoopResult:
         halt,
     )
     kern = kernel_for(law, ad, inp.model_class)
-    threads = numba.get_num_threads()
     blocks = (n + LANES - 1) // LANES
-    work = n * t_len * int(inp.substeps)
-    interruptible(lambda: run_tasks(lambda a, b: kern(*args, a, b), blocks, threads), halt, work)
+    run_kernel(kern, args, blocks, numba.get_num_threads(), halt, n * t_len * int(inp.substeps))
     return LoopResult(
         metrics=metrics, n_samples=t_len, status=status, traces=traces if record else None, names=ad.metrics
     )

@@ -28,7 +28,7 @@ _log = logging.getLogger(__name__)
 _RHS: dict = {}
 
 
-def _compiled_rhs(model_cls, n_inputs: int):
+def _compiled_rhs(model_cls):
     """``f(x, u, c, dx, uu)``: the derivative of one column ``x`` ``(S, 1)`` with the
     inputs ``u`` ``(U,)`` (copied to ``uu`` ``(U, 1)`` and prepared), the constants ``c``
     ``(K, 1)``, into ``dx`` ``(S, 1)``; compiled once per model class, or None where numba
@@ -39,7 +39,7 @@ def _compiled_rhs(model_cls, n_inputs: int):
     from numba import njit
 
     derivative, prepare = model_cls.derivative, model_cls.prepare
-    U = int(n_inputs)
+    U = len(model_cls.inputs)
 
     @njit(error_model="numpy")
     def f(x, u, c, dx, uu):  # pragma: no cover - compiled
@@ -88,7 +88,7 @@ def dop853_replay(
     """
     rhs, output, _ = column_forms(type(model))
     s, y = model.n_states, model.n_outputs
-    fast = _compiled_rhs(type(model), model.n_inputs)
+    fast = _compiled_rhs(type(model))
     cc = np.ascontiguousarray(np.asarray(c, dtype=float).reshape(-1, 1))
     uu = np.empty((model.n_inputs, 1))
 

@@ -42,6 +42,7 @@ __all__ = [
     "substeps_for",
     "MAX_SUBSTEPS",
     "interruptible",
+    "run_kernel",
     "lane_blocks",
     "make_kernel",
     "kernel_for",
@@ -431,6 +432,13 @@ def outputs(model_cls, x, u, c, y, w) -> None:
 OFFLOAD_WORK = 2_000_000
 
 
+def run_kernel(kern, args: tuple, n_tasks: int, threads: int, halt: np.ndarray, work: int) -> None:
+    """Run a compiled kernel that takes its task range last, ``kern(*args, first, last)``,
+    over the tasks ``[0, n_tasks)`` on ``threads`` threads (:func:`~pamid.sim.parallel.run_tasks`),
+    :func:`interruptible` by its ``halt`` flag; ``work`` is its lane-steps."""
+    interruptible(lambda: run_tasks(lambda first, last: kern(*args, first, last), n_tasks, threads), halt, work)
+
+
 def interruptible(call, halt: np.ndarray, work: int = OFFLOAD_WORK):
     """Run a compiled kernel ``call()`` so that Ctrl-C, SIGTERM or SIGHUP stop it within one
     sample: in a helper thread while the main thread waits, and on a signal's exception the
@@ -739,8 +747,7 @@ def replay(
             f32 = np.float32
             try:
                 blocks = (x0.astype(f32), u.astype(f32), c.astype(f32), valid, f32(h))
-                k32 = kern
-                interruptible(lambda: run_tasks(lambda a, b: k32(*blocks, *rest, a, b), queues, threads), halt, work)
+                run_kernel(kern, (*blocks, *rest), queues, threads, halt, work)
             except numba.core.errors.NumbaError as exc:  # its float32 copies do not compile
                 _log.warning(
                     "the float32 kernels of %s do not compile: screening in float64 (%s)", type(model).__name__, exc
@@ -749,9 +756,7 @@ def replay(
         if kern is None:
             try:
                 kern64 = kernel_for(model)
-                interruptible(
-                    lambda: run_tasks(lambda a, b: kern64(x0, u, c, valid, h, *rest, a, b), queues, threads), halt, work
-                )
+                run_kernel(kern64, (x0, u, c, valid, h, *rest), queues, threads, halt, work)
             except numba.core.errors.NumbaError as exc:  # the model's kernels do not compile
                 from pamid.models.registry import compile_error
 
