@@ -296,3 +296,17 @@ def test_the_re_optimisation_at_the_shorter_step_uses_the_polish_step_sizes(ring
     cfg = problem_mod._as_config(path, {"ga": {"polish": polish}})
     _, _, info = api.check_steps(cfg, problem, ARM_PARAMS.defaults.copy(), refine=True)  # the truth rings
     assert info["refined"] and seen and all(s == ("CMA-ES", [0.2, 0.05]) for s in seen)
+
+
+def test_the_re_optimisation_at_the_shorter_step_runs_the_least_squares_polish(ringing):
+    """With ``ga.polish.method: least-squares`` the re-optimisation gets the problem's residual
+    vector (it was refused for want of one) and improves the ringing truth's fit at the
+    shorter step, as the other methods do."""
+    path, problem, _ = ringing
+    cfg = problem_mod._as_config(path, {"ga": {"polish": {"enabled": True, "method": "least-squares", "maxiter": 20}}})
+    values = ARM_PARAMS.defaults.copy()
+    finer, refined, info = api.check_steps(cfg, problem, values, refine=True)  # the truth rings
+    assert info["refined"] and info["nfev"] > 0
+    before = float(finer.evaluate_params(values[None, :]).fitness[0])
+    after = float(finer.evaluate_params(refined[None, :]).fitness[0])
+    assert after >= before

@@ -287,6 +287,13 @@ def _windows(problem: IdentificationProblem, cfg: IdentifyConfig) -> Identificat
     return win
 
 
+def _residuals(target, method: str):
+    """The residual function of ``target`` that the ``least-squares`` polish needs
+    (:meth:`~pamid.identification.problem.IdentificationProblem.residual_function`); None for
+    the other methods, and where ``target`` has none (the polish then says so)."""
+    return getattr(target, "residual_function", None) if method == "least-squares" else None
+
+
 def _objective(problem, objective: str, warn: bool = True):
     """The problem the search, its polish and the step check's re-optimisation maximise
     (``ga.objective``): ``problem`` itself, or its copy scored by each signal's RMSE over its

@@ -8,7 +8,7 @@ from pathlib import Path
 from pamid.config import IdentifyConfig
 from pamid.errors import ConfigError
 from pamid.ga.search import Checkpointer, Executor, Objective, Optimizer, Polish, Search, SearchResult
-from pamid.pipeline.problem import _objective, _windows
+from pamid.pipeline.problem import _objective, _residuals, _windows
 
 _log = logging.getLogger("pamid.pipeline")
 
@@ -85,7 +85,7 @@ def _search(
             sigma0=g.polish.cma_sigma0(),
             evaluate=None if searched is polished else polished.evaluate,
             progress=polish_progress,
-            residuals=getattr(polished, "residual_function", None) if g.polish.method == "least-squares" else None,
+            residuals=_residuals(polished, g.polish.method),
         )
     checkpointer = Checkpointer(
         Path(checkpoint_dir) if checkpoint_dir else None,

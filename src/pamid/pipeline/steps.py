@@ -11,7 +11,7 @@ from pamid.config import IdentifyConfig
 from pamid.config.common import MIN_STEP_MS
 from pamid.ga.search import inverse_loss
 from pamid.identification.problem import IdentificationProblem
-from pamid.pipeline.problem import _objective
+from pamid.pipeline.problem import _objective, _residuals
 from pamid.sim.status import Status
 
 _log = logging.getLogger("pamid.pipeline")
@@ -85,6 +85,7 @@ def check_steps(
             loss=inverse_loss,
             seed=cfg.seed,
             sigma0=cfg.ga.polish.cma_sigma0(),
+            residuals=_residuals(target, method),
         )
         if res.fitness > float(target.evaluate(start[None, :])[0]):
             values = current.decode(res.x[None, :])[0]
