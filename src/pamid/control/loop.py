@@ -53,6 +53,7 @@ __all__ = ["PlantInputs", "LoopResult", "run_loop", "kernel_for", "make_plant_bl
 
 _KERNELS: dict = {}
 _PLANT_BLOCKS: dict = {}
+_LAW_BLOCKS: dict = {}
 
 
 @dataclass
@@ -263,6 +264,18 @@ def _plant_block_for(plant_cls):
     return blk
 
 
+def _law_block_for(law, n_sensors: int):
+    """The law block of ``law`` (:func:`make_law_block`), made once per law and sensor count:
+    numba compiles a block once per process and function object, so every kernel of the law
+    (on each plant) shares its compiled code."""
+    key = (law, int(n_sensors))
+    blk = _LAW_BLOCKS.get(key)
+    if blk is None:
+        blk = make_law_block(law, int(n_sensors))
+        _LAW_BLOCKS[key] = blk
+    return blk
+
+
 def _make_kernel(law, adapter, plant_cls, key: str):  # noqa: C901, PLR0915 - builds the one compiled loop below
     """The closed-loop kernel of one law on one plant, candidates in blocks of :data:`LANES`.
 
@@ -283,7 +296,7 @@ def _make_kernel(law, adapter, plant_cls, key: str):  # noqa: C901, PLR0915 - bu
     NSCR = max(int(adapter.n_scratch), 1)
     TR = int(adapter.tracked_state)
     plant_block = _plant_block_for(plant_cls)
-    law_block = make_law_block(law, Y)
+    law_block = _law_block_for(law, Y)
     check = plant_cls.check
     start, measure, sense, actuate, trace = adapter.kernels()
 

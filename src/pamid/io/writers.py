@@ -742,4 +742,4 @@ def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 120) -> Path:
     """Save a matplotlib figure atomically; the format follows the suffix (.png, .pdf, .svg)."""
     target = Path(path)
     fmt = target.suffix.lstrip(".").lower() or "png"
-    return _atomic(target, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches="tight"))
+    return _atomic(target, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi))
