@@ -70,7 +70,7 @@ def sample_problem(quickstart):
 @pytest.fixture()
 def tiny_config(tmp_path, root) -> Path:
     """The quickstart on 3 s windows of both logs with a tiny GA budget (population 8, 3
-    generations, no polish); results in ``tmp_path / "out"``."""
+    generations, no polish) and no figures (``plots: false``); results in ``tmp_path / "out"``."""
     import yaml
 
     cfg = yaml.safe_load((root / "configs" / "quickstart.yaml").read_text())
@@ -79,6 +79,7 @@ def tiny_config(tmp_path, root) -> Path:
         e["window"] = [0.0, 3.0]
     cfg["output_dir"] = str(tmp_path / "out")
     cfg["ga"] = {"population": 8, "generations": 3, "polish": {"enabled": False}}
+    cfg["plots"] = False
     p = tmp_path / "tiny.yaml"
     p.write_text(yaml.safe_dump(cfg))
     return p

@@ -85,6 +85,37 @@ def test_identify_end_to_end(tiny_config, tmp_path):
     assert "--force" in res.output and "Traceback" not in res.output
 
 
+def test_plots_false_writes_the_same_results_without_the_figures(tiny_config, tmp_path, root):
+    """``plots: false``: no PNG and no image link in summary.md, the same numbers, for identify,
+    and for tune-controller and control."""
+    cfg = yaml.safe_load(tiny_config.read_text())
+    res = runner.invoke(app, ["identify", str(tiny_config), "--quiet", "--out", str(tmp_path / "with")])
+    assert res.exit_code == 0, res.output
+    off = tmp_path / "off.yaml"
+    off.write_text(yaml.safe_dump({**cfg, "plots": False}))
+    res = runner.invoke(app, ["identify", str(off), "--quiet", "--out", str(tmp_path / "without")])
+    assert res.exit_code == 0, res.output
+    with_, without = tmp_path / "with", tmp_path / "without"
+    assert {p.name for p in with_.glob("*.png")} >= {"fit_short.png", "fit_long.png", "convergence.png"}
+    assert not list(without.glob("*.png"))
+    assert "](" in (with_ / "summary.md").read_text() and "](" not in (without / "summary.md").read_text()
+    assert {p.name for p in without.iterdir()} == {p.name for p in with_.iterdir() if p.suffix != ".png"}
+    assert (without / "params.yaml").read_text() == (with_ / "params.yaml").read_text()
+    ctl = yaml.safe_load((root / "configs" / "tune-quick.yaml").read_text())
+    ctl.update(plots=False, output_dir=str(tmp_path / "tuned"))
+    ctl["ga"].update(population=4, generations=1)
+    ctl["scenarios"] = ctl["scenarios"][:1]
+    p = tmp_path / "ctl.yaml"
+    p.write_text(yaml.safe_dump(ctl))
+    res = runner.invoke(app, ["tune-controller", str(p), "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "tuned" / "gains.yaml").is_file() and not list((tmp_path / "tuned").glob("*.png"))
+    res = runner.invoke(app, ["control", str(p), "--quiet", "--out", str(tmp_path / "ctl")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "ctl" / "metrics.json").is_file() and not list((tmp_path / "ctl").glob("*.png"))
+    assert "](" not in (tmp_path / "ctl" / "summary.md").read_text()
+
+
 def test_same_seed_same_history_and_different_seeds_differ(tiny_config):
     a = api.identify(tiny_config, overrides={"seed": 11})
     b = api.identify(tiny_config, overrides={"seed": 11})

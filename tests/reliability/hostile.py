@@ -24,7 +24,7 @@ HOSTILE = settings(
 
 def small_config(root: Path, d: Path, rows: int = 200) -> dict:
     """The quickstart on the first ``rows`` rows of the short sample, GA 4 x 1, the step
-    checked but not refined, output in ``d/out``."""
+    checked but not refined, no figures, output in ``d/out``."""
     cfg = yaml.safe_load((root / "configs" / "quickstart.yaml").read_text())
     log = d / "log.csv"
     if not log.exists():
@@ -36,6 +36,9 @@ def small_config(root: Path, d: Path, rows: int = 200) -> dict:
     # refine itself is tested in tests/identification/test_steps.py)
     cfg["simulator"] = {**cfg.get("simulator", {}), "step_check": "check"}
     cfg["output_dir"] = str(d / "out")
+    # these runs test folders, messages and processes, not figures: the figures cost 1-3 s
+    # a run (tests/io/test_plots.py, tests/test_cli.py and the MPLBACKEND test keep them)
+    cfg["plots"] = False
     return copy.deepcopy(cfg)
 
 

@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from tests.reliability.hostile import invoke, one_error_line, small_config, write
 
@@ -94,6 +95,8 @@ def test_a_numba_setting_pamid_cannot_run_with_is_one_line(cfg, tmp_path, name, 
 
 @pytest.mark.slow
 def test_an_unknown_mplbackend_is_one_warning_and_the_plots_are_written(cfg, tmp_path):
+    c = yaml.safe_load(cfg.read_text())
+    cfg.write_text(yaml.safe_dump({**c, "plots": True}))
     r = _pamid("identify", cfg, "--quiet", "-o", tmp_path / "o", env={"MPLBACKEND": "bogus"})
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]

@@ -84,6 +84,7 @@ def test_odd_but_plain_names_stay_inside(root, tmp_path):
     """A name with brackets, spaces and letters of other scripts is used as it is, inside --out."""
     cfg = small_config(root, tmp_path)
     cfg["experiments"][0]["name"] = "[bold]Arm ü 1"
+    cfg["plots"] = True  # the name is a figure's file name too
     res = invoke("identify", write(tmp_path, cfg), "--quiet", "--out", tmp_path / "out")
     assert res.exit_code == 0, res.output
     assert (tmp_path / "out" / "fit_[bold]Arm ü 1.png").is_file()

@@ -54,6 +54,7 @@ def _pamid(*args) -> list[str]:
 def _config(tmp_path: Path, root: Path, **ga) -> Path:
     cfg = small_config(root, tmp_path)
     cfg["ga"] = {"population": 6, "generations": 2, "checkpoint_every": 1, **ga}
+    cfg["plots"] = True  # a whole set: figures too
     return write(tmp_path, cfg)
 
 

@@ -73,7 +73,7 @@ def no_search(monkeypatch):
 def _finished_once(tmp_path_factory, root) -> tuple[Path, Path]:
     d = tmp_path_factory.mktemp("finished")
     out = d / "run"
-    cfg = _config(d, root, out)
+    cfg = _config(d, root, out, plots=True)  # a whole set: figures too
     res = invoke("identify", cfg, "--out", out, "--quiet")
     assert res.exit_code == 0, res.output
     return cfg, out

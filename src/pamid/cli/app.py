@@ -574,7 +574,7 @@ def control(
         ) as run:
             with _status(f"simulating {len(cfg.scenarios)} scenario(s)", quiet or json_output):
                 result = api.control(cfg, gains)
-            path = write_control(result, run.path, force=True, inputs=run.inputs)
+            path = write_control(result, run.path, force=True, inputs=run.inputs, plots=cfg.plots)
         _report_control("control", result, path, json_output, quiet)
 
 
@@ -623,7 +623,9 @@ def tune_controller(o: SearchOptions) -> None:
                 )
             if not math.isfinite(result.cost):
                 raise _no_valid_candidate(result, str(o.config), "an unstable or invalid closed loop")
-            path = write_control(result, run.path, force=True, title="pamid tune-controller", inputs=run.inputs)
+            path = write_control(
+                result, run.path, force=True, title="pamid tune-controller", inputs=run.inputs, plots=cfg.plots
+            )
         _report_control("tune-controller", result, path, o.json_output, quiet)
 
 

@@ -174,6 +174,11 @@ class ControlConfig(Extensible):
 
     seed: Int = Field(0, ge=0)
     output_dir: OutputDir = Path("runs/control")
+    plots: bool = Field(
+        True,
+        description="write the run's figures (PNG); false leaves them out, for runs nobody looks at "
+        "(a sweep, a script)",
+    )
     model: ModelRef = Field(
         "pam-arm", description="the plant: a registered model with a closed-loop adapter (pam-arm, pam-joint)"
     )

@@ -190,6 +190,11 @@ class IdentifyConfig(ModelSection, Extensible):
 
     seed: Int = Field(0, ge=0, description="seed of the numpy Generator (>= 0): same seed, same result")
     output_dir: OutputDir = Field(Path("runs/identify"), description="where results go (relative to the config)")
+    plots: bool = Field(
+        True,
+        description="write the run's figures (PNG); false leaves them out, for runs nobody looks at "
+        "(a sweep, a script)",
+    )
     model: ModelRef = Field(
         "pam-arm",
         description="the plant: a registered model's name (pam-arm, pam-joint, cascaded-tanks, or one "

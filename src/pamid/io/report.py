@@ -5,7 +5,8 @@ folder inside the output folder and moved into place under a journal, so that th
 folder holds the old set or the new one, and only pamid's own files are ever replaced
 (:mod:`pamid.io.runs`); ``inputs`` are the run's input files, which are never overwritten.
 Units: parameters in the paper's units, errors in
-the fitness units of the config, time in seconds.
+the fitness units of the config, time in seconds. A config's ``plots: false`` leaves the
+figures (and their links in ``summary.md``) out of the set.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from pathlib import Path
 import pandas as pd
 
 from pamid._version import __version__
-from pamid.io.plots import plot_convergence, plot_traces
 from pamid.io.writers import prepare_output_dir, publish_set, write_json, write_parquet, write_text, write_yaml
 
 __all__ = ["write_assessment", "write_simulation", "write_identification", "write_control", "params_document"]
@@ -92,7 +92,12 @@ def _split_table(result) -> str:
     return "\n".join(lines)
 
 
-def _uncertainty_section(result, out: Path) -> list[str]:
+def _plots_on(config) -> bool:
+    """False where the config says ``plots: false`` (no config: the figures are written)."""
+    return bool(getattr(config, "plots", True))
+
+
+def _uncertainty_section(result, out: Path, plots: bool = True) -> list[str]:
     """Write ``uncertainty.json`` and its plots; the summary's lines."""
     from pamid.io.plots import plot_correlation, plot_profiles
 
@@ -100,7 +105,8 @@ def _uncertainty_section(result, out: Path) -> list[str]:
     if a is None:
         return []
     write_json(out / "uncertainty.json", a.document())
-    plot_correlation(a.correlation, list(a.names), out / "correlation.png")
+    if plots:
+        plot_correlation(a.correlation, list(a.names), out / "correlation.png")
     lines = [
         "## Uncertainty",
         "",
@@ -127,8 +133,9 @@ def _uncertainty_section(result, out: Path) -> list[str]:
     if getattr(result, "uncertainty_note", ""):
         notes.append(result.uncertainty_note)
     lines += [f"- {t}" for t in notes] + ([""] if notes else [])
-    lines += ["![correlation](correlation.png)", ""]
-    if a.profiles:
+    if plots:
+        lines += ["![correlation](correlation.png)", ""]
+    if plots and a.profiles:
         plot_profiles(a, out / "profiles.png")
         lines += ["![profiles](profiles.png)", ""]
     return lines
@@ -176,7 +183,11 @@ def plotted_pressures(result, df: pd.DataFrame, name: str, config=None) -> tuple
 
 
 def _plots(result, out: Path, config=None) -> list[Path]:
-    paths = []
+    from pamid.io.plots import plot_traces
+
+    paths: list[Path] = []
+    if not _plots_on(config):
+        return paths
     for name, df in result.traces.groupby("log", sort=False):
         shown_df, units = plotted_pressures(result, df, name, config)
         paths.append(
@@ -334,7 +345,8 @@ def _simulation_files(result, out: Path, tables: dict, title: str, config=None) 
         _metrics_table(result),
         "",
     ]
-    text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
+    if _plots_on(config):
+        text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
     write_text(out / "summary.md", "\n".join(text) + "\n")
 
 
@@ -386,6 +398,9 @@ def write_identification(result, out_dir, force: bool = False, config=None, inpu
 
 
 def _identification_files(result, out: Path, config=None) -> None:
+    from pamid.io.plots import plot_convergence, plot_traces
+
+    plots = _plots_on(config)
     write_yaml(out / "params.yaml", params_document(result))
     write_json(out / "metrics.json", _metrics_document(result))
     hist = pd.DataFrame(result.history)
@@ -394,10 +409,11 @@ def _identification_files(result, out: Path, config=None) -> None:
     _plots(result, out, config)
     noise = getattr(getattr(config, "ga", None), "objective", "fitness") == "noise"
     ylabel = "fitness over the noise levels (ga.objective: noise)" if noise else "fitness"
-    plot_convergence(hist, out / "convergence.png", title="GA convergence", ylabel=ylabel)
-    trust = _uncertainty_section(result, out)
+    if plots:
+        plot_convergence(hist, out / "convergence.png", title="GA convergence", ylabel=ylabel)
+    trust = _uncertainty_section(result, out, plots)
     val = getattr(result, "validation", None)
-    if val:
+    if val and plots:
         for name, df in val["traces"].groupby("log", sort=False):
             shown_df, units = plotted_pressures(result, df, name, config)
             plot_traces(
@@ -441,11 +457,11 @@ def _identification_files(result, out: Path, config=None) -> None:
         _split_table(result),
         "",
         *trust,
-        "![convergence](convergence.png)",
-        "",
     ]
-    text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
-    if val:
+    if plots:
+        text += ["![convergence](convergence.png)", ""]
+        text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
+    if val and plots:
         text += [f"![{n}](fit_{n}.png)" for n in val["logs"]]
     write_text(out / "summary.md", "\n".join(text) + "\n")
 
@@ -489,20 +505,22 @@ def _control_table(result) -> str:
     return "\n".join(lines)
 
 
-def write_control(result, out_dir, force: bool = False, title: str = "pamid control", inputs=()) -> Path:
+def write_control(
+    result, out_dir, force: bool = False, title: str = "pamid control", inputs=(), plots: bool = True
+) -> Path:
     """Write ``gains.yaml``, ``metrics.json``, ``traces.parquet``, one PNG per scenario and
     ``summary.md`` (plus ``history.parquet`` and ``convergence.png`` for a tuning result), as
-    one set."""
+    one set; ``plots=False`` (the config's ``plots: false``) leaves the PNGs out."""
     return publish_set(
         prepare_output_dir(out_dir, force),
-        lambda out: _control_files(result, out, title),
+        lambda out: _control_files(result, out, title, plots),
         command=title.removeprefix("pamid "),
         inputs=inputs,
     )
 
 
-def _control_files(result, out: Path, title: str) -> None:
-    from pamid.io.plots import plot_control
+def _control_files(result, out: Path, title: str, plots: bool = True) -> None:
+    from pamid.io.plots import plot_control, plot_convergence
 
     write_yaml(
         out / "gains.yaml",
@@ -517,7 +535,7 @@ def _control_files(result, out: Path, title: str) -> None:
     ad = getattr(result, "adapter", None)
     tracked = getattr(result, "tracked", "theta1")
     unit = getattr(result, "unit", "deg")
-    for name, df in result.traces.groupby("scenario", sort=False):
+    for name, df in result.traces.groupby("scenario", sort=False) if plots else ():
         panels = ad.plot_panels(df) if ad is not None and ad.plot_panels is not None else []
         plot_control(
             df,
@@ -545,16 +563,17 @@ def _control_files(result, out: Path, title: str) -> None:
     if history is not None and len(history):
         hist = pd.DataFrame(history)
         write_parquet(out / "history.parquet", hist)
-        plot_convergence(hist, out / "convergence.png", title=f"GA convergence (weighted {tracked} RMSE, {unit})")
+        if plots:
+            plot_convergence(hist, out / "convergence.png", title=f"GA convergence (weighted {tracked} RMSE, {unit})")
         text += [
             f"GA: {result.generations} generations, {result.evaluations} evaluations, "
             f"{result.elapsed_s:.1f} s; stopped: {result.message}.",
             "",
-            "![convergence](convergence.png)",
-            "",
+            *(["![convergence](convergence.png)", ""] if plots else []),
         ]
     text += ["## Scenarios", "", _control_table(result), ""]
-    text += [f"![{n}](control_{n}.png)" for n in result.metrics["scenarios"]]
+    if plots:
+        text += [f"![{n}](control_{n}.png)" for n in result.metrics["scenarios"]]
     write_text(out / "summary.md", "\n".join(text) + "\n")
 
 
@@ -577,7 +596,7 @@ def _assessment_files(assessment, extra: dict, out: Path, config) -> None:
         fit = config.fitness_resolved()
         units = dict(fit.units)
     shim = SimpleNamespace(uncertainty=assessment, units=units, uncertainty_note="")
-    lines = _uncertainty_section(shim, out)
+    lines = _uncertainty_section(shim, out, _plots_on(config))
     doc = {"fitness": extra.get("fitness"), "residual_tests": extra.get("residual_tests")}
     if extra.get("step_check"):
         doc["step_check"] = extra["step_check"]
