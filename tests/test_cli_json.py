@@ -74,7 +74,8 @@ def test_verbose_leaves_stdout_unchanged(tiny_config, tmp_path):
     assert loud.stdout == plain.stdout and plain.stdout.startswith("fitness ")
     assert "INFO" not in plain.stderr
     assert "INFO pamid.io.logs: log long (" in loud.stderr and "301 samples" in loud.stderr
-    assert f"INFO pamid.io.writers: results written: 8 files in {target}" in loud.stderr
+    # params, metrics, traces, summary and a CSV per log (tiny_config writes no figures)
+    assert f"INFO pamid.io.writers: results written: 6 files in {target}" in loud.stderr
     assert "DEBUG" not in loud.stderr
     assert _no_handler_left()
 
