@@ -54,6 +54,7 @@ __all__ = ["PlantInputs", "LoopResult", "run_loop", "kernel_for", "make_plant_bl
 _KERNELS: dict = {}
 _PLANT_BLOCKS: dict = {}
 _LAW_BLOCKS: dict = {}
+_ADAPTER_BLOCKS: dict = {}
 
 
 @dataclass
@@ -276,6 +277,75 @@ def _law_block_for(law, n_sensors: int):
     return blk
 
 
+def make_adapter_blocks(adapter):
+    """The adapter's two per-sample steps over the alive lanes ``[0, m)`` of one block, each a
+    numba function of its own (compiled into the kernels that call it, with their fast-math
+    flags), made once per adapter so that every law's kernel on the plant shares them:
+
+    - ``sense_block(x, c, ref_k, kk, sig, prm, mem, y, ys, acc, m, alive, ts)``: the metrics
+      of the true tracked state at the sample instant and the adapter's ``measure``, then its
+      sensors into column ``w`` of ``ys`` (Y, W);
+    - ``actuate_block(raws, lo, hi, x, c, kk, sig, prm, mem, scr, uu, ts, y, ys, acc, status,
+      record, traces, o, m, alive) -> n_alive``: each alive lane's raw command clipped to
+      ``[lo, hi]`` (a saturation counted, the effort summed; a non-finite command fails the
+      lane), handed to the adapter's ``actuate`` (and ``trace``, when ``record``).
+    """
+    Y = int(adapter.n_sensors)
+    NM = len(adapter.metrics)
+    EFF = NM - 2
+    SAT = NM - 1
+    TR = int(adapter.tracked_state)
+    _, measure, sense, actuate, trace = adapter.kernels()
+
+    def sense_block(x, c, ref_k, kk, sig, prm, mem, y, ys, acc, m, alive, ts):  # noqa: PLR0913  # pragma: no cover - compiled
+        for w in range(m):
+            if not alive[w]:
+                continue
+            e1 = x[TR, w] - ref_k[0]
+            acc[0, w] += e1 * e1
+            acc[1, w] = max(acc[1, w], abs(e1))
+            measure(x, c, w, kk, sig, prm, acc)
+            sense(x, c, w, kk, sig, prm, mem, y, ts)
+            for j in range(Y):
+                ys[j, w] = y[j]
+
+    def actuate_block(  # noqa: PLR0913 - the kernel's arrays
+        raws, lo, hi, x, c, kk, sig, prm, mem, scr, uu, ts, y, ys, acc, status, record, traces, o, m, alive
+    ):  # pragma: no cover - compiled
+        n_alive = 0
+        for w in range(m):
+            if not alive[w]:
+                continue
+            i = o + w
+            raw = raws[w]
+            for j in range(Y):
+                y[j] = ys[j, w]
+            if not np.isfinite(raw):  # the law cannot act (e.g. p(x) = 0 in its model): a failed run
+                alive[w] = False
+                status[i] = STATUS_UNSTABLE
+                continue
+            ucmd = min(max(raw, lo), hi)
+            if raw <= lo or raw >= hi:
+                acc[SAT, w] += 1.0
+            acc[EFF, w] += ucmd * ucmd
+            actuate(ucmd, y, x, c, w, kk, sig, prm, mem, scr, uu, ts)
+            if record:
+                trace(ucmd, x, c, w, kk, sig, prm, uu, traces, i)
+            n_alive += 1
+        return n_alive
+
+    jit = register_jitable(fastmath=set(FASTMATH), error_model="numpy", nogil=True)
+    return jit(sense_block), jit(actuate_block)
+
+
+def _adapter_blocks_for(adapter):
+    blks = _ADAPTER_BLOCKS.get(adapter)
+    if blks is None:
+        blks = make_adapter_blocks(adapter)
+        _ADAPTER_BLOCKS[adapter] = blks
+    return blks
+
+
 def _make_kernel(law, adapter, plant_cls, key: str):  # noqa: C901, PLR0915 - builds the one compiled loop below
     """The closed-loop kernel of one law on one plant, candidates in blocks of :data:`LANES`.
 
@@ -289,16 +359,14 @@ def _make_kernel(law, adapter, plant_cls, key: str):  # noqa: C901, PLR0915 - bu
     W = LANES
     Y = int(adapter.n_sensors)
     NM = len(adapter.metrics)
-    EFF = NM - 2
-    SAT = NM - 1
     NERR = NM - 2
     NMEM = max(int(adapter.n_memory), 1)
     NSCR = max(int(adapter.n_scratch), 1)
-    TR = int(adapter.tracked_state)
     plant_block = _plant_block_for(plant_cls)
     law_block = _law_block_for(law, Y)
+    sense_block, actuate_block = _adapter_blocks_for(adapter)
     check = plant_cls.check
-    start, measure, sense, actuate, trace = adapter.kernels()
+    start = adapter.kernels()[0]
 
     @njit(cache=True, nogil=True, fastmath=set(FASTMATH), error_model="numpy", pipeline_class=NoAliasCompiler)
     def kernel(  # noqa: C901, PLR0912, PLR0913, PLR0915 - one compiled loop: numba inlines the model into one function
@@ -344,41 +412,14 @@ def _make_kernel(law, adapter, plant_cls, key: str):  # noqa: C901, PLR0915 - bu
             for kk in range(t_len):
                 if halted(halt):  # type: ignore[call-arg]  # a signal reached the caller: stop within one sample
                     break
-                n_alive = 0
                 # 1. metrics and sensors, lane by lane
-                for w in range(m):
-                    if not alive[w]:
-                        continue
-                    # true-state metrics at the sample instant
-                    e1 = x[TR, w] - ref[kk, 0]
-                    acc[0, w] += e1 * e1
-                    acc[1, w] = max(acc[1, w], abs(e1))
-                    measure(x, c, w, kk, sig, prm, acc)
-                    sense(x, c, w, kk, sig, prm, mem, y, ts)
-                    for j in range(Y):
-                        ys[j, w] = y[j]
+                sense_block(x, c, ref[kk], kk, sig, prm, mem, y, ys, acc, m, alive, ts)
                 # 2. the law on the block (vectorised for a lane-form law)
                 law_block(ys, ref[kk], st, gs, ch, ts, m, alive, raws)
                 # 3. clip, count, actuate, lane by lane
-                for w in range(m):
-                    if not alive[w]:
-                        continue
-                    i = o + w
-                    raw = raws[w]
-                    for j in range(Y):
-                        y[j] = ys[j, w]
-                    if not np.isfinite(raw):  # the law cannot act (e.g. p(x) = 0 in its model): a failed run
-                        alive[w] = False
-                        status[i] = STATUS_UNSTABLE
-                        continue
-                    ucmd = min(max(raw, lo), hi)
-                    if raw <= lo or raw >= hi:
-                        acc[SAT, w] += 1.0
-                    acc[EFF, w] += ucmd * ucmd
-                    actuate(ucmd, y, x, c, w, kk, sig, prm, mem, scr, uu, ts)
-                    if record:
-                        trace(ucmd, x, c, w, kk, sig, prm, uu, traces, i)
-                    n_alive += 1
+                n_alive = actuate_block(
+                    raws, lo, hi, x, c, kk, sig, prm, mem, scr, uu, ts, y, ys, acc, status, record, traces, o, m, alive
+                )
                 if kk + 1 == t_len or n_alive == 0:
                     break
                 plant_block(x, uu, cc, h, substeps)
@@ -437,7 +478,7 @@ def kernel_for(law, adapter, plant_cls):
         modules = _model_modules(plant_cls) | {laws_mod, inspect.getmodule(law)}
         modules |= {inspect.getmodule(f) for f in adapter.kernels()}
         extra = inspect.getsource(_make_kernel) + inspect.getsource(make_plant_block)
-        extra += inspect.getsource(make_law_block) + loop_layout().key
+        extra += inspect.getsource(make_law_block) + inspect.getsource(make_adapter_blocks) + loop_layout().key
         try:  # a law defined outside pamid.control.laws: its own source keys the cache too
             extra += inspect.getsource(law)
         except (OSError, TypeError):
