@@ -334,7 +334,9 @@ def make_adapter_blocks(adapter):
             n_alive += 1
         return n_alive
 
-    jit = register_jitable(fastmath=set(FASTMATH), error_model="numpy", nogil=True)
+    # forceinline: LLVM inlines them into each kernel (marked alwaysinline), where the kernel's
+    # noalias arrays let it optimise them as before; numba types and lowers them once
+    jit = register_jitable(fastmath=set(FASTMATH), error_model="numpy", nogil=True, forceinline=True)
     return jit(sense_block), jit(actuate_block)
 
 
