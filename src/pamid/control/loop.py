@@ -27,6 +27,7 @@ three numbers the loop appends, the command range's ends and the holding command
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import inspect
 from dataclasses import dataclass, replace
@@ -52,9 +53,6 @@ LANES = host_layout().lanes
 __all__ = ["PlantInputs", "LoopResult", "run_loop", "kernel_for", "make_plant_block"]
 
 _KERNELS: dict = {}
-_PLANT_BLOCKS: dict = {}
-_LAW_BLOCKS: dict = {}
-_ADAPTER_BLOCKS: dict = {}
 
 
 @dataclass
@@ -257,26 +255,6 @@ def make_law_block(law, n_sensors: int):
     return register_jitable(fastmath=False, error_model="numpy", nogil=True)(law_block)
 
 
-def _plant_block_for(plant_cls):
-    blk = _PLANT_BLOCKS.get(plant_cls)
-    if blk is None:
-        blk = make_plant_block(plant_cls)
-        _PLANT_BLOCKS[plant_cls] = blk
-    return blk
-
-
-def _law_block_for(law, n_sensors: int):
-    """The law block of ``law`` (:func:`make_law_block`), made once per law and sensor count:
-    numba compiles a block once per process and function object, so every kernel of the law
-    (on each plant) shares its compiled code."""
-    key = (law, int(n_sensors))
-    blk = _LAW_BLOCKS.get(key)
-    if blk is None:
-        blk = make_law_block(law, int(n_sensors))
-        _LAW_BLOCKS[key] = blk
-    return blk
-
-
 def make_adapter_blocks(adapter):
     """The adapter's two per-sample steps over the alive lanes ``[0, m)`` of one block, each a
     numba function of its own (compiled into the kernels that call it, with their fast-math
@@ -340,12 +318,11 @@ def make_adapter_blocks(adapter):
     return jit(sense_block), jit(actuate_block)
 
 
-def _adapter_blocks_for(adapter):
-    blks = _ADAPTER_BLOCKS.get(adapter)
-    if blks is None:
-        blks = make_adapter_blocks(adapter)
-        _ADAPTER_BLOCKS[adapter] = blks
-    return blks
+#: the blocks of a plant class, a law and sensor count, an adapter: made once per process, as
+#: numba compiles a block once per function object, so that the kernels using one share it
+_plant_block_for = functools.cache(make_plant_block)
+_law_block_for = functools.cache(make_law_block)
+_adapter_blocks_for = functools.cache(make_adapter_blocks)
 
 
 def _make_kernel(law, adapter, plant_cls, key: str):  # noqa: C901, PLR0915 - builds the one compiled loop below

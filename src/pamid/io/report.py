@@ -98,15 +98,11 @@ def _plots_on(config) -> bool:
 
 
 def _uncertainty_section(result, out: Path, plots: bool = True) -> list[str]:
-    """Write ``uncertainty.json`` and its plots; the summary's lines."""
-    from pamid.io.plots import plot_correlation, plot_profiles
-
+    """Write ``uncertainty.json`` and its plots (``plots``); the summary's lines."""
     a = getattr(result, "uncertainty", None)
     if a is None:
         return []
     write_json(out / "uncertainty.json", a.document())
-    if plots:
-        plot_correlation(a.correlation, list(a.names), out / "correlation.png")
     lines = [
         "## Uncertainty",
         "",
@@ -134,10 +130,13 @@ def _uncertainty_section(result, out: Path, plots: bool = True) -> list[str]:
         notes.append(result.uncertainty_note)
     lines += [f"- {t}" for t in notes] + ([""] if notes else [])
     if plots:
+        from pamid.io.plots import plot_correlation, plot_profiles
+
+        plot_correlation(a.correlation, list(a.names), out / "correlation.png")
         lines += ["![correlation](correlation.png)", ""]
-    if plots and a.profiles:
-        plot_profiles(a, out / "profiles.png")
-        lines += ["![profiles](profiles.png)", ""]
+        if a.profiles:
+            plot_profiles(a, out / "profiles.png")
+            lines += ["![profiles](profiles.png)", ""]
     return lines
 
 
@@ -183,11 +182,11 @@ def plotted_pressures(result, df: pd.DataFrame, name: str, config=None) -> tuple
 
 
 def _plots(result, out: Path, config=None) -> list[Path]:
-    from pamid.io.plots import plot_traces
-
     paths: list[Path] = []
     if not _plots_on(config):
         return paths
+    from pamid.io.plots import plot_traces
+
     for name, df in result.traces.groupby("log", sort=False):
         shown_df, units = plotted_pressures(result, df, name, config)
         paths.append(
@@ -398,8 +397,6 @@ def write_identification(result, out_dir, force: bool = False, config=None, inpu
 
 
 def _identification_files(result, out: Path, config=None) -> None:
-    from pamid.io.plots import plot_convergence, plot_traces
-
     plots = _plots_on(config)
     write_yaml(out / "params.yaml", params_document(result))
     write_json(out / "metrics.json", _metrics_document(result))
@@ -407,14 +404,14 @@ def _identification_files(result, out: Path, config=None) -> None:
     write_parquet(out / "history.parquet", hist)
     write_parquet(out / "traces.parquet", result.traces)
     _plots(result, out, config)
-    noise = getattr(getattr(config, "ga", None), "objective", "fitness") == "noise"
-    ylabel = "fitness over the noise levels (ga.objective: noise)" if noise else "fitness"
-    if plots:
-        plot_convergence(hist, out / "convergence.png", title="GA convergence", ylabel=ylabel)
-    trust = _uncertainty_section(result, out, plots)
     val = getattr(result, "validation", None)
-    if val and plots:
-        for name, df in val["traces"].groupby("log", sort=False):
+    if plots:
+        from pamid.io.plots import plot_convergence, plot_traces
+
+        noise = getattr(getattr(config, "ga", None), "objective", "fitness") == "noise"
+        ylabel = "fitness over the noise levels (ga.objective: noise)" if noise else "fitness"
+        plot_convergence(hist, out / "convergence.png", title="GA convergence", ylabel=ylabel)
+        for name, df in val["traces"].groupby("log", sort=False) if val else ():
             shown_df, units = plotted_pressures(result, df, name, config)
             plot_traces(
                 shown_df,
@@ -423,6 +420,7 @@ def _identification_files(result, out: Path, config=None) -> None:
                 out / f"fit_{name}.png",
                 title=f"{name} (validation, not fitted): measured vs simulated",
             )
+    trust = _uncertainty_section(result, out, plots)
     pol = ""
     if result.polish:
         on = (
@@ -460,9 +458,7 @@ def _identification_files(result, out: Path, config=None) -> None:
     ]
     if plots:
         text += ["![convergence](convergence.png)", ""]
-        text += [f"![{n}](fit_{n}.png)" for n in result.metrics["logs"]]
-    if val and plots:
-        text += [f"![{n}](fit_{n}.png)" for n in val["logs"]]
+        text += [f"![{n}](fit_{n}.png)" for n in [*result.metrics["logs"], *(val["logs"] if val else ())]]
     write_text(out / "summary.md", "\n".join(text) + "\n")
 
 
@@ -520,7 +516,8 @@ def write_control(
 
 
 def _control_files(result, out: Path, title: str, plots: bool = True) -> None:
-    from pamid.io.plots import plot_control, plot_convergence
+    if plots:
+        from pamid.io.plots import plot_control, plot_convergence
 
     write_yaml(
         out / "gains.yaml",
